@@ -1,0 +1,54 @@
+//! Subcommands of the `tacflow` binary.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+mod features;
+mod synth;
+
+/// Marker tracking and Curl/Diff features for GelSight-style tactile sensors.
+#[derive(Debug, Parser)]
+#[command(name = "tacflow", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print one JSON object of tactile features per frame.
+    Features(features::FeaturesArgs),
+    /// Write the synthetic sample sequence (frames and ground truth) to a folder.
+    Synth(synth::SynthArgs),
+}
+
+/// The backend flag shared by every command that processes frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    #[default]
+    Cpu,
+}
+
+impl BackendArg {
+    pub fn choice(self) -> tacflow::BackendChoice {
+        match self {
+            BackendArg::Cpu => tacflow::BackendChoice::Cpu,
+        }
+    }
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Features(a) => features::run(a),
+        Command::Synth(a) => synth::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("tacflow: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

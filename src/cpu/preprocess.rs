@@ -1,0 +1,211 @@
+//! CPU twin of `shaders/preprocess.wgsl`.
+//!
+//! Algorithm (keep in sync with the shader's header):
+//! 1. `downscale_intensity`: sum R+G+B over each `downscale` x `downscale` block of the input
+//!    into one working pixel (an exact integer, so both backends agree bit for bit).
+//! 2. `background_rows` / `background_cols_darkness`: a separable box filter of half-width
+//!    `background_radius` (edges clamped) estimates the local background of the uneven, coloured
+//!    illumination; darkness = max(background - intensity, 0) in intensity levels (0-255 scale).
+//!    Box sums are integer sums, exact on both backends.
+//! 3. `smooth_rows` / `smooth_cols`: a separable Gaussian (sigma `smooth_sigma`, half-width
+//!    `smooth_radius`, edges clamped) smooths the darkness for peak finding.
+
+use crate::params::StageParams;
+
+/// Working buffers of the preprocess stage, allocated once per tracker.
+#[derive(Debug, Default, Clone)]
+pub struct PreprocessBuffers {
+    /// Block sums of R+G+B, one per working pixel.
+    pub intensity_sum: Vec<u32>,
+    /// Horizontal box sums of `intensity_sum`.
+    pub row_sum: Vec<u32>,
+    /// Darkness, intensity levels.
+    pub darkness: Vec<f32>,
+    /// Horizontally smoothed darkness.
+    pub row_smooth: Vec<f32>,
+    /// Smoothed darkness, intensity levels.
+    pub smooth: Vec<f32>,
+    /// Column accumulator of the vertical box filter.
+    col_acc: Vec<u32>,
+}
+
+impl PreprocessBuffers {
+    pub fn new(p: &StageParams) -> Self {
+        let n = (p.width * p.height) as usize;
+        Self {
+            intensity_sum: vec![0; n],
+            row_sum: vec![0; n],
+            darkness: vec![0.0; n],
+            row_smooth: vec![0.0; n],
+            smooth: vec![0.0; n],
+            col_acc: vec![0; p.width as usize],
+        }
+    }
+}
+
+/// Normalised Gaussian taps for offsets -r..=r. Both backends use these exact f32 values
+/// (the GPU gets them in a storage buffer).
+pub fn gaussian_weights(sigma: f32, radius: u32) -> Vec<f32> {
+    let r = radius as i32;
+    let mut w: Vec<f32> = (-r..=r)
+        .map(|k| (-(k * k) as f32 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let sum: f32 = w.iter().sum();
+    for v in &mut w {
+        *v /= sum;
+    }
+    w
+}
+
+/// Runs the whole stage: input RGB8 (row-major, `input_width` x `input_height`) to `bufs.smooth`.
+pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut PreprocessBuffers) {
+    downscale_intensity(p, rgb, &mut bufs.intensity_sum);
+    background_rows(p, &bufs.intensity_sum, &mut bufs.row_sum);
+    background_cols_darkness(
+        p,
+        &bufs.intensity_sum,
+        &bufs.row_sum,
+        &mut bufs.col_acc,
+        &mut bufs.darkness,
+    );
+    smooth_rows(p, weights, &bufs.darkness, &mut bufs.row_smooth);
+    smooth_cols(p, weights, &bufs.row_smooth, &mut bufs.smooth);
+}
+
+/// Working pixel (x, y) = sum of R+G+B over the input block [x*f, x*f+f) x [y*f, y*f+f).
+pub fn downscale_intensity(p: &StageParams, rgb: &[u8], out: &mut [u32]) {
+    let (w, h, f) = (p.width as usize, p.height as usize, p.downscale as usize);
+    let iw = p.input_width as usize;
+    if f == 1 {
+        for (o, px) in out[..w * h].iter_mut().zip(rgb.chunks_exact(3)) {
+            *o = px[0] as u32 + px[1] as u32 + px[2] as u32;
+        }
+        return;
+    }
+    for y in 0..h {
+        let row_out = &mut out[y * w..(y + 1) * w];
+        row_out.fill(0);
+        for dy in 0..f {
+            let row_in = &rgb[((y * f + dy) * iw) * 3..((y * f + dy) * iw + w * f) * 3];
+            for (x, o) in row_out.iter_mut().enumerate() {
+                let block = &row_in[x * f * 3..(x * f + f) * 3];
+                let mut s = 0u32;
+                for &v in block {
+                    s += v as u32;
+                }
+                *o += s;
+            }
+        }
+    }
+}
+
+/// Horizontal box sum of half-width `background_radius`, edges clamped (replicated).
+pub fn background_rows(p: &StageParams, input: &[u32], out: &mut [u32]) {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let r = p.background_radius as isize;
+    let last = w as isize - 1;
+    for y in 0..h {
+        let row = &input[y * w..(y + 1) * w];
+        let o = &mut out[y * w..(y + 1) * w];
+        // Running sum: exact in integers, so it equals the shader's direct sum.
+        let mut s: u32 = (-r..=r).map(|k| row[k.clamp(0, last) as usize]).sum();
+        o[0] = s;
+        for x in 1..w as isize {
+            s += row[(x + r).min(last) as usize];
+            s -= row[(x - r - 1).max(0) as usize];
+            o[x as usize] = s;
+        }
+    }
+}
+
+/// Vertical box sum of `row_sum`, then darkness = max(background - intensity, 0).
+pub fn background_cols_darkness(
+    p: &StageParams,
+    intensity_sum: &[u32],
+    row_sum: &[u32],
+    col_acc: &mut [u32],
+    darkness: &mut [f32],
+) {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let r = p.background_radius as isize;
+    let last = h as isize - 1;
+    let n = (2 * r + 1) as f32;
+    let f2 = (p.downscale * p.downscale) as f32;
+    let bg_scale = 1.0 / (3.0 * f2 * n * n);
+    let i_scale = 1.0 / (3.0 * f2);
+    col_acc.fill(0);
+    for k in -r..=r {
+        let row = &row_sum[k.clamp(0, last) as usize * w..][..w];
+        for (a, &v) in col_acc.iter_mut().zip(row) {
+            *a += v;
+        }
+    }
+    for y in 0..h as isize {
+        if y > 0 {
+            let add = &row_sum[(y + r).min(last) as usize * w..][..w];
+            let sub = &row_sum[(y - r - 1).max(0) as usize * w..][..w];
+            for ((a, &ad), &sb) in col_acc.iter_mut().zip(add).zip(sub) {
+                *a = *a + ad - sb;
+            }
+        }
+        let yu = y as usize;
+        let i_row = &intensity_sum[yu * w..(yu + 1) * w];
+        let d_row = &mut darkness[yu * w..(yu + 1) * w];
+        for ((d, &a), &i) in d_row.iter_mut().zip(col_acc.iter()).zip(i_row) {
+            *d = darkness_of(a, i, bg_scale, i_scale);
+        }
+    }
+}
+
+/// Darkness of one pixel from its box sum and its own intensity sum (shared with the shader).
+#[inline]
+pub fn darkness_of(box_sum: u32, intensity_sum: u32, bg_scale: f32, i_scale: f32) -> f32 {
+    (box_sum as f32 * bg_scale - intensity_sum as f32 * i_scale).max(0.0)
+}
+
+/// Horizontal Gaussian, edges clamped. Sums taps in increasing offset, as the shader does.
+pub fn smooth_rows(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f32]) {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let r = p.smooth_radius as usize;
+    for y in 0..h {
+        let row = &input[y * w..(y + 1) * w];
+        let o = &mut out[y * w..(y + 1) * w];
+        o.fill(0.0);
+        if w > 2 * r {
+            // Interior: tap-outer loops vectorise; the per-pixel summation order is unchanged.
+            for (k, &wk) in weights.iter().enumerate() {
+                let src = &row[k..k + w - 2 * r];
+                for (ov, &sv) in o[r..w - r].iter_mut().zip(src) {
+                    *ov += wk * sv;
+                }
+            }
+        }
+        let last = w as isize - 1;
+        for x in (0..r.min(w)).chain(w.saturating_sub(r).max(r.min(w))..w) {
+            let mut acc = 0.0f32;
+            for (k, &wk) in weights.iter().enumerate() {
+                let xi = (x as isize + k as isize - r as isize).clamp(0, last) as usize;
+                acc += wk * row[xi];
+            }
+            o[x] = acc;
+        }
+    }
+}
+
+/// Vertical Gaussian, edges clamped.
+pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f32]) {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let r = p.smooth_radius as isize;
+    let last = h as isize - 1;
+    for y in 0..h as isize {
+        let o = &mut out[y as usize * w..(y as usize + 1) * w];
+        o.fill(0.0);
+        for (k, &wk) in weights.iter().enumerate() {
+            let yi = (y + k as isize - r).clamp(0, last) as usize;
+            let src = &input[yi * w..(yi + 1) * w];
+            for (ov, &sv) in o.iter_mut().zip(src) {
+                *ov += wk * sv;
+            }
+        }
+    }
+}

@@ -1,0 +1,24 @@
+//! # tacflow
+//!
+//! Marker tracking for vision-based tactile sensors (GelSight-style gels with black marker
+//! dots), and the Curl/Diff features of stable placing.
+//!
+//! The pipeline runs per frame: `preprocess` (background-subtracted darkness), `detect`
+//! (dot centroids), `match_dots` (reference markers to dots), `field` (per-marker displacement
+//! gradient, curl, divergence) and `reduce` (frame means). Each stage exists as a CPU twin in
+//! [`cpu`]. See [`tracker`] for units and sign conventions.
+
+pub mod calibrate;
+pub mod cpu;
+pub mod error;
+pub mod frame;
+pub mod params;
+pub mod synth;
+pub mod tracker;
+
+pub use calibrate::{Calibration, CalibrationConfig};
+pub use error::{Result, TacflowError};
+pub use tracker::{
+    BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, StageTimings,
+    TactileFrame, TrackerConfig,
+};

@@ -1,0 +1,163 @@
+//! Plain-old-data structs shared by the CPU twin and the WGSL shaders.
+//!
+//! Keep in sync with `shaders/common.wgsl`: every struct here has a WGSL twin
+//! with the same field order and types, and a size assert below. nalgebra stays
+//! out of these structs on purpose: they are copied byte for byte to the GPU.
+
+use bytemuck::{Pod, Zeroable};
+
+/// Per-tracker constants, derived once from the reference frame by calibration.
+///
+/// All lengths are in *working* pixels: input pixels divided by `downscale`.
+/// Keep in sync with `struct Params` in `shaders/common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct StageParams {
+    /// Input frame width and height, px.
+    pub input_width: u32,
+    pub input_height: u32,
+    /// Working image width and height, px (input / downscale, rounded down).
+    pub width: u32,
+    pub height: u32,
+    /// Integer block size of the area-average downscale (1 = none).
+    pub downscale: u32,
+    /// Half-width of the box filter that estimates the local background, working px.
+    pub background_radius: u32,
+    /// Half-width of the Gaussian that smooths the darkness image, working px.
+    pub smooth_radius: u32,
+    /// Half-width of the square non-maximum-suppression window, working px.
+    pub nms_radius: u32,
+    /// Radius of the circular window of the sub-pixel centroid, working px.
+    pub centroid_radius: u32,
+    /// Capacity of the dot list; candidates beyond it are counted as overflow.
+    pub dot_capacity: u32,
+    /// Number of reference markers.
+    pub marker_count: u32,
+    /// Maximum number of lattice neighbours per marker (the stride of the neighbour table).
+    pub neighbor_stride: u32,
+    /// Standard deviation of the smoothing Gaussian, working px.
+    pub smooth_sigma: f32,
+    /// A dot candidate needs smoothed darkness at least this (intensity levels, 0-255 scale).
+    pub peak_threshold: f32,
+    /// Darkness below this level does not weigh in the centroid (intensity levels).
+    pub centroid_floor: f32,
+    /// Darkness at or above this level counts towards a dot's area (intensity levels).
+    pub area_level: f32,
+    /// Smallest and largest accepted dot area, working px^2.
+    pub min_area: f32,
+    pub max_area: f32,
+    /// Search radius of the matcher around a marker's prediction, working px.
+    pub match_radius: f32,
+    /// Marker lattice spacing estimated from the reference, working px.
+    pub spacing: f32,
+    /// Pixels of the centroid disc at or beyond this radius form the dot's surround ring, working px.
+    pub ring_radius: f32,
+    /// A candidate whose ring has a mean darkness above this is not an isolated dot (intensity levels).
+    pub ring_level: f32,
+    pub _pad: [u32; 2],
+}
+
+/// One detected dot, in working pixels. Keep in sync with `struct Dot` in `shaders/common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Dot {
+    /// Sub-pixel centroid, working px (x right, y down; pixel centres at integers).
+    pub x: f32,
+    pub y: f32,
+    /// Pixels whose darkness is at least `area_level`, working px^2.
+    pub area: f32,
+    /// Smoothed darkness at the peak, intensity levels. Zero marks a rejected candidate.
+    pub contrast: f32,
+}
+
+/// Match state of a marker. Keep in sync with the `STATE_*` constants in `shaders/common.wgsl`.
+pub mod state {
+    /// Matched to a detected dot this frame.
+    pub const MATCHED: u32 = 0;
+    /// Not matched; position inferred from the motion of matched lattice neighbours.
+    pub const INFERRED: u32 = 1;
+    /// Not matched and no neighbours to infer from; the position is the matcher's prediction.
+    pub const MISSING: u32 = 2;
+}
+
+/// Per-marker result of the match and field stages, working px.
+/// Keep in sync with `struct MarkerOut` in `shaders/common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct MarkerOut {
+    /// Current position, working px.
+    pub x: f32,
+    pub y: f32,
+    /// Index of the matched dot, or `u32::MAX`.
+    pub dot: u32,
+    /// One of [`state`]'s constants.
+    pub state: u32,
+    /// Displacement-gradient entries d(ux)/dx, d(ux)/dy, d(uy)/dx, d(uy)/dy, image axes, dimensionless.
+    pub grad: [f32; 4],
+    /// Curl and divergence in the sensor frame (x right, z up), dimensionless; valid when `field_valid` is 1.
+    pub curl: f32,
+    pub divergence: f32,
+    pub field_valid: u32,
+    pub _pad: u32,
+}
+
+/// Frame-level sums and counts, the output of the reduce stage.
+/// Keep in sync with `struct FrameSums` in `shaders/common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct FrameSums {
+    /// Dot candidates found (before area/contrast filtering), accepted dots, and candidates lost to overflow.
+    pub candidates: u32,
+    pub dots_valid: u32,
+    pub dot_overflow: u32,
+    /// Markers matched, inferred, and with a valid field estimate.
+    pub matched: u32,
+    pub inferred: u32,
+    pub field_valid: u32,
+    pub _pad: [u32; 2],
+    /// Mean displacement of matched markers, working px, image axes (x right, y down).
+    pub mean_ux: f32,
+    pub mean_uy: f32,
+    /// Mean curl and divergence over markers with a valid field, dimensionless, sensor frame.
+    pub mean_curl: f32,
+    pub mean_divergence: f32,
+}
+
+/// The matcher's global motion model: q = A p + b, working px.
+/// Keep in sync with `struct Affine` in `shaders/common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Affine {
+    /// Row-major 2x2 matrix a00, a01, a10, a11.
+    pub a: [f32; 4],
+    pub b: [f32; 2],
+    /// Number of pairs the fit used.
+    pub pairs: u32,
+    pub _pad: u32,
+}
+
+impl Affine {
+    pub const IDENTITY: Affine = Affine {
+        a: [1.0, 0.0, 0.0, 1.0],
+        b: [0.0, 0.0],
+        pairs: 0,
+        _pad: 0,
+    };
+
+    /// Applies the model to a point.
+    pub fn apply(&self, x: f32, y: f32) -> (f32, f32) {
+        (
+            self.a[0] * x + self.a[1] * y + self.b[0],
+            self.a[2] * x + self.a[3] * y + self.b[1],
+        )
+    }
+}
+
+/// No dot / no neighbour.
+pub const NONE: u32 = u32::MAX;
+
+const _: () = assert!(std::mem::size_of::<StageParams>() == 96);
+const _: () = assert!(std::mem::size_of::<Dot>() == 16);
+const _: () = assert!(std::mem::size_of::<MarkerOut>() == 48);
+const _: () = assert!(std::mem::size_of::<FrameSums>() == 48);
+const _: () = assert!(std::mem::size_of::<Affine>() == 32);

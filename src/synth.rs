@@ -1,0 +1,267 @@
+//! Synthetic GelSight-like frames and known warps, for samples, tests and the simulator.
+//!
+//! Two tools live here:
+//! - [`warp`] resamples a real frame through a known map (translation, rotation, dilation,
+//!   any field) with bilinear interpolation, giving frames whose true displacement is known.
+//! - [`SyntheticGel`] renders a gel from scratch: coloured, uneven illumination, blurred dark
+//!   dots on a lattice moved by a displacement field, gel texture and sensor noise. It is
+//!   deterministic for a seed.
+
+use image::{Rgb, RgbImage};
+
+/// Resamples `src` so that a point at `p` in `src` appears at `forward(p)`: the output pixel `q`
+/// takes the bilinear sample of `src` at `inverse(q)`. Samples outside the frame clamp to its edge.
+pub fn warp(src: &RgbImage, inverse: impl Fn(f64, f64) -> (f64, f64)) -> RgbImage {
+    let (w, h) = src.dimensions();
+    let mut out = RgbImage::new(w, h);
+    for (x, y, px) in out.enumerate_pixels_mut() {
+        let (sx, sy) = inverse(x as f64, y as f64);
+        *px = bilinear(src, sx, sy);
+    }
+    out
+}
+
+/// Bilinear sample with clamped edges; pixel centres at integer coordinates.
+pub fn bilinear(src: &RgbImage, x: f64, y: f64) -> Rgb<u8> {
+    let (w, h) = src.dimensions();
+    let x = x.clamp(0.0, (w - 1) as f64);
+    let y = y.clamp(0.0, (h - 1) as f64);
+    let (x0, y0) = (x.floor() as u32, y.floor() as u32);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let mut o = [0u8; 3];
+    for (c, oc) in o.iter_mut().enumerate() {
+        let v00 = src.get_pixel(x0, y0)[c] as f64;
+        let v10 = src.get_pixel(x1, y0)[c] as f64;
+        let v01 = src.get_pixel(x0, y1)[c] as f64;
+        let v11 = src.get_pixel(x1, y1)[c] as f64;
+        let v = (v00 * (1.0 - fx) + v10 * fx) * (1.0 - fy) + (v01 * (1.0 - fx) + v11 * fx) * fy;
+        *oc = v.round().clamp(0.0, 255.0) as u8;
+    }
+    Rgb(o)
+}
+
+/// An affine map q = A p + b in image coordinates (x right, y down), A row-major.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AffineMap {
+    pub a: [f64; 4],
+    pub b: [f64; 2],
+}
+
+impl AffineMap {
+    /// A translation by (dx, dy) image px.
+    pub fn translation(dx: f64, dy: f64) -> Self {
+        Self {
+            a: [1.0, 0.0, 0.0, 1.0],
+            b: [dx, dy],
+        }
+    }
+
+    /// A rotation by `theta` rad, counter-clockwise as displayed (z up), about (cx, cy).
+    pub fn rotation(theta: f64, cx: f64, cy: f64) -> Self {
+        let (s, c) = theta.sin_cos();
+        // With y pointing down, a counter-clockwise turn on screen is x' = c x + s y, y' = -s x + c y.
+        let a = [c, s, -s, c];
+        Self::about(a, cx, cy)
+    }
+
+    /// A uniform dilation by factor (1 + s) about (cx, cy).
+    pub fn dilation(s: f64, cx: f64, cy: f64) -> Self {
+        Self::about([1.0 + s, 0.0, 0.0, 1.0 + s], cx, cy)
+    }
+
+    fn about(a: [f64; 4], cx: f64, cy: f64) -> Self {
+        Self {
+            a,
+            b: [cx - (a[0] * cx + a[1] * cy), cy - (a[2] * cx + a[3] * cy)],
+        }
+    }
+
+    pub fn apply(&self, x: f64, y: f64) -> (f64, f64) {
+        (
+            self.a[0] * x + self.a[1] * y + self.b[0],
+            self.a[2] * x + self.a[3] * y + self.b[1],
+        )
+    }
+
+    pub fn inverse(&self) -> Self {
+        let [a, b, c, d] = self.a;
+        let det = a * d - b * c;
+        let ia = [d / det, -b / det, -c / det, a / det];
+        Self {
+            a: ia,
+            b: [
+                -(ia[0] * self.b[0] + ia[1] * self.b[1]),
+                -(ia[2] * self.b[0] + ia[3] * self.b[1]),
+            ],
+        }
+    }
+
+    /// Warps a frame by this map.
+    pub fn warp(&self, src: &RgbImage) -> RgbImage {
+        let inv = self.inverse();
+        warp(src, |x, y| inv.apply(x, y))
+    }
+}
+
+/// SplitMix64: a small, good, deterministic generator (no dependency needed).
+#[derive(Clone, Debug)]
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal (Box-Muller).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-12);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
+/// A synthetic GelSight-like gel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SyntheticGel {
+    pub width: u32,
+    pub height: u32,
+    /// Lattice spacing, px.
+    pub spacing: f64,
+    /// Dot radius, px (the dot edge is blurred over about 1.5 px).
+    pub dot_radius: f64,
+    /// Top-left lattice point, px.
+    pub origin: [f64; 2],
+    pub rows: u32,
+    pub cols: u32,
+    /// Standard deviation of the sensor noise, intensity levels.
+    pub noise: f64,
+    pub seed: u64,
+}
+
+impl Default for SyntheticGel {
+    /// A GelSight Mini-like 320 x 240 gel with 7 x 9 markers.
+    fn default() -> Self {
+        Self {
+            width: 320,
+            height: 240,
+            spacing: 34.0,
+            dot_radius: 5.0,
+            origin: [24.0, 18.0],
+            rows: 7,
+            cols: 9,
+            noise: 2.0,
+            seed: 7,
+        }
+    }
+}
+
+impl SyntheticGel {
+    /// Reference positions of the markers, image px, row-major.
+    pub fn lattice(&self) -> Vec<[f64; 2]> {
+        let mut v = Vec::new();
+        for r in 0..self.rows {
+            for c in 0..self.cols {
+                v.push([
+                    self.origin[0] + c as f64 * self.spacing,
+                    self.origin[1] + r as f64 * self.spacing,
+                ]);
+            }
+        }
+        v
+    }
+
+    /// Renders the gel with each marker at `lattice + displacement(lattice)` (image px).
+    /// `frame` varies the noise from frame to frame.
+    pub fn render(&self, frame: u64, displacement: impl Fn(f64, f64) -> (f64, f64)) -> RgbImage {
+        let (w, h) = (self.width as f64, self.height as f64);
+        let dots: Vec<[f64; 2]> = self
+            .lattice()
+            .into_iter()
+            .map(|p| {
+                let (dx, dy) = displacement(p[0], p[1]);
+                [p[0] + dx, p[1] + dy]
+            })
+            .collect();
+        let cell = self.spacing;
+        let gx = (w / cell).ceil() as usize + 1;
+        let gy = (h / cell).ceil() as usize + 1;
+        let mut grid: Vec<Vec<usize>> = vec![Vec::new(); gx * gy];
+        for (i, d) in dots.iter().enumerate() {
+            let cx = (d[0] / cell).floor().clamp(0.0, (gx - 1) as f64) as usize;
+            let cy = (d[1] / cell).floor().clamp(0.0, (gy - 1) as f64) as usize;
+            grid[cy * gx + cx].push(i);
+        }
+        let mut rng = SplitMix64(self.seed.wrapping_mul(0x1000_0001).wrapping_add(frame));
+        let mut img = RgbImage::new(self.width, self.height);
+        for (x, y, px) in img.enumerate_pixels_mut() {
+            let (xf, yf) = (x as f64, y as f64);
+            let (u, v) = (xf / w, yf / h);
+            // Uneven coloured illumination: a purple centre, blue-green edges, a vignette.
+            let r2 = (u - 0.55).powi(2) + (v - 0.5).powi(2);
+            let vignette = 1.0 - 0.8 * r2;
+            let base = [
+                (90.0 + 80.0 * (-r2 * 6.0).exp()) * vignette,
+                (120.0 + 30.0 * v - 40.0 * (-r2 * 6.0).exp()) * vignette,
+                (150.0 + 40.0 * u) * vignette,
+            ];
+            // Gel texture: faint ripples.
+            let ripple = 3.0 * ((xf * 0.37 + yf * 0.11).sin() * (yf * 0.23 - xf * 0.05).cos());
+            // Darkening by the nearest dots (soft discs).
+            let (cx, cy) = ((xf / cell) as isize, (yf / cell) as isize);
+            let mut cover = 0.0f64;
+            for gyi in (cy - 1).max(0)..=(cy + 1).min(gy as isize - 1) {
+                for gxi in (cx - 1).max(0)..=(cx + 1).min(gx as isize - 1) {
+                    for &i in &grid[gyi as usize * gx + gxi as usize] {
+                        let d = ((xf - dots[i][0]).powi(2) + (yf - dots[i][1]).powi(2)).sqrt();
+                        let t = ((self.dot_radius + 0.75 - d) / 1.5).clamp(0.0, 1.0);
+                        cover = cover.max(t * t * (3.0 - 2.0 * t));
+                    }
+                }
+            }
+            let dot_level = [25.0, 28.0, 35.0];
+            for c in 0..3 {
+                let bg = base[c] + ripple;
+                let val = bg * (1.0 - cover) + dot_level[c] * cover + self.noise * rng.normal();
+                px[c] = val.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        img
+    }
+}
+
+/// The displacement field of the bundled synthetic sequence at `frame` of `frames`: a round
+/// indenter presses, twists counter-clockwise (as displayed) and slides right, then releases.
+/// Returns image-axis displacement (dx, dy) in px at image point (x, y).
+pub fn press_twist_slide(
+    frame: u32,
+    frames: u32,
+    width: f64,
+    height: f64,
+) -> impl Fn(f64, f64) -> (f64, f64) {
+    // Load rises then falls: 0 at the first and last frame.
+    let phase = frame as f64 / (frames - 1).max(1) as f64;
+    let load = (std::f64::consts::PI * phase).sin().powi(2);
+    let (cx, cy) = (0.5 * width, 0.5 * height);
+    let sigma = 0.3 * width.min(height);
+    let twist = 0.06 * load; // rad at the centre
+    let slide = 5.0 * load; // px at the centre
+    let dilate = 0.03 * load;
+    move |x, y| {
+        let (rx, ry) = (x - cx, y - cy);
+        let g = (-(rx * rx + ry * ry) / (2.0 * sigma * sigma)).exp();
+        let (s, c) = (twist * g).sin_cos();
+        // Counter-clockwise on screen (y down): x' = c x + s y, y' = -s x + c y.
+        let (tx, ty) = (c * rx + s * ry - rx, -s * rx + c * ry - ry);
+        (tx + dilate * g * rx + slide * g, ty + dilate * g * ry)
+    }
+}

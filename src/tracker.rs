@@ -1,0 +1,346 @@
+//! [`MarkerTracker`]: the public entry point of the tactile pipeline.
+//!
+//! # Units and sign conventions
+//! - Image coordinates: x right, y down, pixels of the *input* frame, pixel centres at integers.
+//!   Marker positions ([`Marker::reference_px`], [`Marker::position_px`]) use them.
+//! - Tactile features use the sensor frame: x right, z up (the image y axis flipped).
+//!   [`Marker::displacement_px`] and [`TactileFrame::mean_displacement_px`] are `[dx, dz]` in px.
+//! - Curl = dAz/dx - dAx/dz and divergence = dAx/dx + dAz/dz of the displacement field A in the
+//!   sensor frame, dimensionless (px per px). A counter-clockwise rotation of the marker pattern
+//!   as displayed by a small angle theta (rad) gives curl about +2 theta and divergence about 0;
+//!   a uniform dilation by s gives divergence about 2 s.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
+use crate::cpu::CpuPipeline;
+use crate::error::{Result, TacflowError};
+use crate::params::{state, MarkerOut};
+
+/// Which backend runs the per-frame stages.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// The CPU twins.
+    #[default]
+    Cpu,
+    /// WGSL compute shaders through wgpu.
+    Gpu,
+    /// The GPU when an adapter opens, else the CPU (with a notice on stderr).
+    Auto,
+}
+
+/// The backend that actually ran a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    Cpu,
+    Gpu,
+}
+
+impl BackendKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BackendKind::Cpu => "cpu",
+            BackendKind::Gpu => "gpu",
+        }
+    }
+}
+
+/// How a tracker is built.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackerConfig {
+    pub backend: BackendChoice,
+    /// Track each frame from the previous one (a sequence) instead of from the reference alone.
+    pub track_sequence: bool,
+    pub calibration: CalibrationConfig,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            backend: BackendChoice::Cpu,
+            track_sequence: true,
+            calibration: CalibrationConfig::default(),
+        }
+    }
+}
+
+/// Match state of one marker in one frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MarkerState {
+    /// Matched to a dot detected in this frame.
+    Matched,
+    /// Not detected; position inferred from the motion of matched lattice neighbours.
+    Inferred,
+    /// Not detected and nothing to infer from (torn gel, off the edge, occluded).
+    Missing,
+}
+
+/// One reference marker in one frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Marker {
+    /// Position in the reference frame, input px, image axes (x right, y down).
+    pub reference_px: [f32; 2],
+    /// Position in this frame, input px, image axes. For `Missing` markers it is a prediction.
+    pub position_px: [f32; 2],
+    /// Displacement `[dx, dz]`, input px, sensor frame (x right, z up).
+    pub displacement_px: [f32; 2],
+    pub state: MarkerState,
+    /// The dot touches the image border in the reference (cut dot; its centroid is biased).
+    pub edge: bool,
+    /// Local curl and divergence (dimensionless, sensor frame), when the marker and enough
+    /// neighbours were matched.
+    pub curl: Option<f32>,
+    pub divergence: Option<f32>,
+}
+
+/// Wall time of each stage, ms. GPU stages are measured on the host around one submission.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StageTimings {
+    pub preprocess_ms: f64,
+    pub detect_ms: f64,
+    pub match_ms: f64,
+    pub field_ms: f64,
+    pub total_ms: f64,
+}
+
+/// What is wrong with a frame's result, if anything. A flagged frame still carries every number
+/// that could be computed; a controller should not act on it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct FrameFlags {
+    /// No marker was matched (black, white, blank or marker-free frame).
+    pub no_markers: bool,
+    /// Fewer than half of the reference markers were matched (occlusion, tearing, a wrong frame).
+    pub low_match: bool,
+    /// No marker had enough matched neighbours for curl and divergence.
+    pub no_field: bool,
+    /// More dot candidates than the dot list holds; some were not considered.
+    pub dot_overflow: bool,
+}
+
+impl FrameFlags {
+    /// True when no flag is set.
+    pub fn is_clear(&self) -> bool {
+        !(self.no_markers || self.low_match || self.no_field || self.dot_overflow)
+    }
+
+    /// The names of the set flags.
+    pub fn names(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        for (on, name) in [
+            (self.no_markers, "no_markers"),
+            (self.low_match, "low_match"),
+            (self.no_field, "no_field"),
+            (self.dot_overflow, "dot_overflow"),
+        ] {
+            if on {
+                v.push(name);
+            }
+        }
+        v
+    }
+}
+
+/// The tactile features of one frame.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct TactileFrame {
+    /// 0-based index of the frame since the tracker was made (or reset).
+    pub index: u64,
+    pub markers: Vec<Marker>,
+    pub markers_reference: usize,
+    /// Dots accepted by detection in this frame.
+    pub markers_detected: usize,
+    /// Dot candidates before filtering, and those lost to the list's capacity.
+    pub candidates: usize,
+    pub dot_overflow: usize,
+    pub matched: usize,
+    pub inferred: usize,
+    pub missing: usize,
+    /// Markers with a valid local curl and divergence.
+    pub field_markers: usize,
+    /// Mean displacement of matched markers, `[dx, dz]`, input px, sensor frame.
+    pub mean_displacement_px: Option<[f32; 2]>,
+    /// Mean curl over markers with a valid field (the paper's Curl), dimensionless.
+    pub curl: Option<f32>,
+    /// Mean divergence over markers with a valid field, dimensionless.
+    pub divergence: Option<f32>,
+    pub flags: FrameFlags,
+    pub timings: StageTimings,
+    pub backend: Option<BackendKind>,
+}
+
+enum Engine {
+    Cpu(CpuPipeline),
+}
+
+/// Tracks the markers of one tactile sensor against its reference (no-contact) frame.
+///
+/// Build it once from the reference frame; call [`MarkerTracker::process`] for every frame.
+/// All buffers are made once, so the CPU backend allocates nothing in
+/// [`MarkerTracker::process_into`] once the output has been filled once.
+pub struct MarkerTracker {
+    cal: Calibration,
+    engine: Engine,
+    track_sequence: bool,
+    /// Per-marker prediction for the next frame, working px.
+    pred: Vec<[f32; 2]>,
+    out: Vec<MarkerOut>,
+    next_index: u64,
+}
+
+impl MarkerTracker {
+    /// Calibrates from an RGB8 reference frame (row-major, 3 bytes a pixel).
+    pub fn new(
+        width: u32,
+        height: u32,
+        reference_rgb: &[u8],
+        config: &TrackerConfig,
+    ) -> Result<Self> {
+        let cal = Calibration::from_reference(width, height, reference_rgb, &config.calibration)?;
+        let engine = match config.backend {
+            BackendChoice::Cpu => Engine::Cpu(CpuPipeline::new(&cal)),
+            BackendChoice::Gpu | BackendChoice::Auto => {
+                return Err(TacflowError::NoAdapter(
+                    "this build has no GPU backend yet".into(),
+                ))
+            }
+        };
+        let pred = cal.reference.clone();
+        let out = vec![MarkerOut::default(); cal.reference.len()];
+        Ok(Self {
+            cal,
+            engine,
+            track_sequence: config.track_sequence,
+            pred,
+            out,
+            next_index: 0,
+        })
+    }
+
+    /// Calibrates from a reference image.
+    pub fn from_image(reference: &image::RgbImage, config: &TrackerConfig) -> Result<Self> {
+        Self::new(
+            reference.width(),
+            reference.height(),
+            reference.as_raw(),
+            config,
+        )
+    }
+
+    /// The calibration found in the reference frame.
+    pub fn calibration(&self) -> &Calibration {
+        &self.cal
+    }
+
+    /// The backend running the frames.
+    pub fn backend(&self) -> BackendKind {
+        match self.engine {
+            Engine::Cpu(_) => BackendKind::Cpu,
+        }
+    }
+
+    /// Number of reference markers.
+    pub fn marker_count(&self) -> usize {
+        self.cal.reference.len()
+    }
+
+    /// Forgets the sequence: the next frame is matched against the reference alone.
+    pub fn reset_tracking(&mut self) {
+        self.pred.copy_from_slice(&self.cal.reference);
+        self.next_index = 0;
+    }
+
+    /// Processes one frame.
+    pub fn process(&mut self, frame: &image::RgbImage) -> Result<TactileFrame> {
+        let mut out = TactileFrame::default();
+        self.process_into(frame.width(), frame.height(), frame.as_raw(), &mut out)?;
+        Ok(out)
+    }
+
+    /// Processes one RGB8 frame into `out`, reusing its marker list (no allocation once it has
+    /// held this tracker's markers). On error `out` and the tracking state are left unchanged.
+    pub fn process_into(
+        &mut self,
+        width: u32,
+        height: u32,
+        rgb: &[u8],
+        out: &mut TactileFrame,
+    ) -> Result<()> {
+        let p = &self.cal.params;
+        if width != p.input_width || height != p.input_height {
+            return Err(TacflowError::FrameSize {
+                got_width: width,
+                got_height: height,
+                want_width: p.input_width,
+                want_height: p.input_height,
+            });
+        }
+        check_buffer(width, height, rgb)?;
+        let t0 = Instant::now();
+        let mut timings = StageTimings::default();
+        if !self.track_sequence {
+            self.pred.copy_from_slice(&self.cal.reference);
+        }
+        let sums = match &mut self.engine {
+            Engine::Cpu(cpu) => cpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings),
+        };
+        timings.total_ms = crate::cpu::ms(t0.elapsed());
+
+        // Next prediction: where each marker is now (a prediction itself when missing).
+        if self.track_sequence {
+            for (p, m) in self.pred.iter_mut().zip(&self.out) {
+                *p = [m.x, m.y];
+            }
+        }
+
+        let cal = &self.cal;
+        let f = cal.params.downscale as f32;
+        out.markers.clear();
+        out.markers
+            .extend(self.out.iter().enumerate().map(|(i, m)| {
+                let r = cal.reference[i];
+                let field = m.field_valid != 0;
+                Marker {
+                    reference_px: [cal.to_input(r[0]), cal.to_input(r[1])],
+                    position_px: [cal.to_input(m.x), cal.to_input(m.y)],
+                    displacement_px: [(m.x - r[0]) * f, -(m.y - r[1]) * f],
+                    state: match m.state {
+                        state::MATCHED => MarkerState::Matched,
+                        state::INFERRED => MarkerState::Inferred,
+                        _ => MarkerState::Missing,
+                    },
+                    edge: cal.edge[i],
+                    curl: field.then_some(m.curl),
+                    divergence: field.then_some(m.divergence),
+                }
+            }));
+        let n = self.out.len();
+        out.index = self.next_index;
+        out.markers_reference = n;
+        out.markers_detected = sums.dots_valid as usize;
+        out.candidates = sums.candidates as usize;
+        out.dot_overflow = sums.dot_overflow as usize;
+        out.matched = sums.matched as usize;
+        out.inferred = sums.inferred as usize;
+        out.missing = n - out.matched - out.inferred;
+        out.field_markers = sums.field_valid as usize;
+        out.mean_displacement_px =
+            (sums.matched > 0).then_some([sums.mean_ux * f, -sums.mean_uy * f]);
+        out.curl = (sums.field_valid > 0).then_some(sums.mean_curl);
+        out.divergence = (sums.field_valid > 0).then_some(sums.mean_divergence);
+        out.flags = FrameFlags {
+            no_markers: sums.matched == 0,
+            low_match: (sums.matched as usize) * 2 < n,
+            no_field: sums.field_valid == 0,
+            dot_overflow: sums.dot_overflow > 0,
+        };
+        out.timings = timings;
+        out.backend = Some(self.backend());
+        self.next_index += 1;
+        Ok(())
+    }
+}
