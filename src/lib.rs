@@ -12,12 +12,14 @@ pub mod calibrate;
 pub mod cpu;
 pub mod error;
 pub mod frame;
+pub mod pair;
 pub mod params;
 pub mod synth;
 pub mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig};
 pub use error::{Result, TacflowError};
+pub use pair::{pair_features, PairFeatures};
 pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, StageTimings,
     TactileFrame, TrackerConfig,
