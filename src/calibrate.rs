@@ -163,10 +163,12 @@ impl Calibration {
             )));
         }
         let c = median(&mut contrasts);
-        p.peak_threshold = 0.4 * c;
-        p.area_level = 0.5 * c;
+        // Faint dots at the vignetted rim of a gel reach a third of the median contrast or less.
+        p.peak_threshold = 0.33 * c;
+        p.area_level = 0.4 * c;
         p.centroid_floor = 0.15 * c;
-        p.ring_level = 0.25 * c;
+        // Noise and texture leave a dark surround; a real dot sits on bright gel.
+        p.ring_level = 0.15 * c;
         detect::find_candidates(&p, &bufs.smooth, &mut cand);
         detect::measure_dots(&p, &bufs.darkness, &bufs.smooth, &cand, &mut dots);
         let mut areas: Vec<f32> = dots
@@ -191,7 +193,10 @@ impl Calibration {
 
         let reference: Vec<[f32; 2]> = dots.iter().map(|d| [d.x, d.y]).collect();
         p.marker_count = reference.len() as u32;
-        let neighbors = neighbor_table(&reference, NEIGHBOR_RADIUS_SPACINGS * s);
+        let mut neighbors = neighbor_table(&reference, NEIGHBOR_RADIUS_SPACINGS * s);
+        // Dots that touch the border are cut: their centroids are biased, so they are tracked
+        // but give no curl or divergence of their own (an empty neighbour row), which keeps them
+        // out of the frame means.
         let margin = 0.5 * d + 1.0;
         let edge = dots
             .iter()
@@ -200,9 +205,13 @@ impl Calibration {
                     || dt.y < margin
                     || dt.x > w as f32 - 1.0 - margin
                     || dt.y > h as f32 - 1.0 - margin
-                    || dt.area < 0.7 * a
             })
-            .collect();
+            .collect::<Vec<bool>>();
+        for (i, e) in edge.iter().enumerate() {
+            if *e {
+                neighbors[i * NEIGHBOR_STRIDE..(i + 1) * NEIGHBOR_STRIDE].fill(NONE);
+            }
+        }
         Ok(Self {
             params: p,
             weights,
