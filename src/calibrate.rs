@@ -259,7 +259,7 @@ fn estimate_scales(width: u32, height: u32, rgb: &[u8], f0: u32) -> Result<Scale
     let mut bufs = preprocess::PreprocessBuffers::new(&p);
     preprocess::downscale_intensity(&p, rgb, &mut bufs.intensity_sum);
     let isum = bufs.intensity_sum.clone();
-    preprocess::background_rows(&p, &isum, &mut bufs.row_sum);
+    preprocess::background_rows(&p, &isum, &mut Vec::new(), &mut bufs.row_sum);
     let mut acc = vec![0u32; w as usize];
     let rs = bufs.row_sum.clone();
     preprocess::background_cols_darkness(&p, &isum, &rs, &mut acc, &mut bufs.darkness);

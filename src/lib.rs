@@ -8,6 +8,7 @@
 //! gradient, curl, divergence) and `reduce` (frame means). Each stage exists as a CPU twin in
 //! [`cpu`]. See [`tracker`] for units and sign conventions.
 
+pub mod bench;
 pub mod calibrate;
 pub mod cpu;
 pub mod error;
@@ -24,3 +25,8 @@ pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, StageTimings,
     TactileFrame, TrackerConfig,
 };
+
+/// README's code blocks are compiled as doctests, so the documented usage cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+mod readme_doctests {}

@@ -17,7 +17,10 @@ fn lines(out: &[u8]) -> Vec<serde_json::Value> {
 
 #[test]
 fn prints_one_object_per_frame_in_order() {
-    let frames: Vec<_> = [0usize, 100, 101, 218].iter().map(|&i| common::gsmini(i)).collect();
+    let frames: Vec<_> = [0usize, 100, 101, 218]
+        .iter()
+        .map(|&i| common::gsmini(i))
+        .collect();
     let out = tacflow()
         .arg("features")
         .arg("--reference")
@@ -26,17 +29,32 @@ fn prints_one_object_per_frame_in_order() {
         .arg("--markers")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v = lines(&out.stdout);
     assert_eq!(v.len(), frames.len());
     for (i, (o, f)) in v.iter().zip(&frames).enumerate() {
         assert_eq!(o["frame"], f.display().to_string());
         assert_eq!(o["index"], i);
         assert_eq!(o["backend"], "cpu");
-        for key in ["markers_reference", "markers_detected", "matched", "mean_displacement_px", "curl", "divergence", "elapsed_ms"] {
+        for key in [
+            "markers_reference",
+            "markers_detected",
+            "matched",
+            "mean_displacement_px",
+            "curl",
+            "divergence",
+            "elapsed_ms",
+        ] {
             assert!(!o[key].is_null(), "{key} missing in {o}");
         }
-        assert_eq!(o["markers"].as_array().unwrap().len(), o["markers_reference"].as_u64().unwrap() as usize);
+        assert_eq!(
+            o["markers"].as_array().unwrap().len(),
+            o["markers_reference"].as_u64().unwrap() as usize
+        );
     }
     // Frame 0 against itself is still; frame 100 is pressed and sliding.
     let still = v[0]["mean_displacement_px"][0].as_f64().unwrap();
@@ -50,7 +68,10 @@ fn a_missing_or_wrong_size_frame_stops_with_its_name_and_keeps_earlier_lines() {
     std::fs::create_dir_all(&dir).unwrap();
     let small = dir.join("small.png");
     image::RgbImage::new(100, 80).save(&small).unwrap();
-    for (bad, needle) in [(dir.join("absent.png"), "absent.png"), (small.clone(), "small.png")] {
+    for (bad, needle) in [
+        (dir.join("absent.png"), "absent.png"),
+        (small.clone(), "small.png"),
+    ] {
         let out = tacflow()
             .arg("features")
             .arg("-r")
@@ -64,7 +85,11 @@ fn a_missing_or_wrong_size_frame_stops_with_its_name_and_keeps_earlier_lines() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "stderr does not name {needle}: {err}");
         let v = lines(&out.stdout);
-        assert_eq!(v.len(), 1, "the frame before the bad one is printed, nothing after");
+        assert_eq!(
+            v.len(),
+            1,
+            "the frame before the bad one is printed, nothing after"
+        );
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -79,7 +104,11 @@ fn a_folder_argument_expands_to_its_frames_in_name_order() {
         .arg(&dir)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v = lines(&out.stdout);
     assert_eq!(v.len(), 13, "ref.png and 12 frames");
     assert!(v[0]["frame"].as_str().unwrap().ends_with("frame_0000.png"));

@@ -22,7 +22,11 @@ fn synth_command_regenerates_the_committed_samples() {
         let name = entry.unwrap().file_name();
         let a = std::fs::read(samples().join(&name)).unwrap();
         let b = std::fs::read(out.join(&name)).unwrap_or_default();
-        assert!(a == b, "{} differs from a fresh `tacflow synth`", name.to_string_lossy());
+        assert!(
+            a == b,
+            "{} differs from a fresh `tacflow synth`",
+            name.to_string_lossy()
+        );
     }
     std::fs::remove_dir_all(&out).ok();
 }
@@ -31,16 +35,23 @@ fn synth_command_regenerates_the_committed_samples() {
 fn synthetic_sequence_matches_its_ground_truth() {
     let dir = samples();
     let gt: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("ground_truth.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("ground_truth.json")).unwrap())
+            .unwrap();
     let reference = tacflow::frame::load_rgb(&dir.join("ref.png")).unwrap();
     let mut t = MarkerTracker::from_image(&reference, &TrackerConfig::default()).unwrap();
     let truth_ref: Vec<[f64; 2]> = serde_json::from_value(gt["reference_px"].clone()).unwrap();
-    assert_eq!(t.marker_count(), truth_ref.len(), "every synthetic marker is found");
+    assert_eq!(
+        t.marker_count(),
+        truth_ref.len(),
+        "every synthetic marker is found"
+    );
     let mut worst = 0.0f64;
     for fr in gt["frames"].as_array().unwrap() {
         let name = fr["frame"].as_str().unwrap();
         let disp: Vec<[f64; 2]> = serde_json::from_value(fr["displacement_px"].clone()).unwrap();
-        let f = t.process(&tacflow::frame::load_rgb(&Path::new(&dir).join(name)).unwrap()).unwrap();
+        let f = t
+            .process(&tacflow::frame::load_rgb(&Path::new(&dir).join(name)).unwrap())
+            .unwrap();
         assert!(f.flags.is_clear(), "{name}: {:?}", f.flags);
         let (mut err, mut n) = (0.0, 0);
         for m in &f.markers {
@@ -49,10 +60,16 @@ fn synthetic_sequence_matches_its_ground_truth() {
             let (k, _) = truth_ref
                 .iter()
                 .enumerate()
-                .map(|(k, p)| (k, (p[0] - m.reference_px[0] as f64).hypot(p[1] - m.reference_px[1] as f64)))
+                .map(|(k, p)| {
+                    (
+                        k,
+                        (p[0] - m.reference_px[0] as f64).hypot(p[1] - m.reference_px[1] as f64),
+                    )
+                })
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .unwrap();
-            err += (m.displacement_px[0] as f64 - disp[k][0]).hypot(m.displacement_px[1] as f64 - disp[k][1]);
+            err += (m.displacement_px[0] as f64 - disp[k][0])
+                .hypot(m.displacement_px[1] as f64 - disp[k][1]);
             n += 1;
         }
         let mean = err / n as f64;

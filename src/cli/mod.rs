@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
+mod bench;
 mod features;
 mod synth;
 
@@ -19,6 +20,8 @@ struct Cli {
 enum Command {
     /// Print one JSON object of tactile features per frame.
     Features(features::FeaturesArgs),
+    /// Measure frames/s and per-frame latency, headless.
+    Bench(bench::BenchArgs),
     /// Write the synthetic sample sequence (frames and ground truth) to a folder.
     Synth(synth::SynthArgs),
 }
@@ -43,6 +46,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Features(a) => features::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Bench(a) => bench::run(a),
     };
     match result {
         Ok(code) => code,

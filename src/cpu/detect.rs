@@ -31,10 +31,24 @@ pub fn is_window_max(p: &StageParams, s: &[f32], x: usize, y: usize) -> bool {
     let r = p.nms_radius as usize;
     let idx = y * w + x;
     let v = s[idx];
+    // Interior pixels: the 8 neighbours inline, the cheapest rejection of a dot's flanks
+    // (earlier raster index wins ties, so the 4 earlier neighbours need >= and the 4 later >).
+    if x > 0 && y > 0 && x + 1 < w && y + 1 < h {
+        let (a, b) = (idx - w, idx + w);
+        if s[a - 1] >= v || s[a] >= v || s[a + 1] >= v || s[idx - 1] >= v {
+            return false;
+        }
+        if s[idx + 1] > v || s[b - 1] > v || s[b] > v || s[b + 1] > v {
+            return false;
+        }
+    }
     // The 3x3 neighbourhood first: it rejects the flanks of every dot cheaply. It is part of the
     // window, so the answer is the same as the full test alone.
-    if !beats_window(s, w, h, x, y, 1, v, idx) {
-        return false;
+    // Then a 7x7 window: a bump on a dot's flank finds the dot's peak there and stops early.
+    for k in [1, 3] {
+        if k < r && !beats_window(s, w, h, x, y, k, v, idx) {
+            return false;
+        }
     }
     beats_window(s, w, h, x, y, r, v, idx)
 }
@@ -71,16 +85,26 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
     let cap = p.dot_capacity as usize;
     out.clear();
     let mut found = 0u32;
+    const CHUNK: usize = 16;
     for y in 0..h {
         let row = &smooth[y * w..(y + 1) * w];
-        for (x, &v) in row.iter().enumerate() {
-            // The cheap threshold test rejects almost every pixel before the window test.
-            if v < p.peak_threshold || !is_window_max(p, smooth, x, y) {
+        for (c, chunk) in row.chunks(CHUNK).enumerate() {
+            // Most of a gel is below the threshold: skip whole chunks with one vector compare.
+            if !chunk
+                .iter()
+                .fold(false, |a, &v| a | (v >= p.peak_threshold))
+            {
                 continue;
             }
-            found += 1;
-            if out.len() < cap {
-                out.push((y * w + x) as u32);
+            for (k, &v) in chunk.iter().enumerate() {
+                let x = c * CHUNK + k;
+                if v < p.peak_threshold || !is_window_max(p, smooth, x, y) {
+                    continue;
+                }
+                found += 1;
+                if out.len() < cap {
+                    out.push((y * w + x) as u32);
+                }
             }
         }
     }
@@ -100,17 +124,16 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
     let ring2 = p.ring_radius * p.ring_radius;
     let (mut sw, mut sx, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut ring_sum, mut ring_n) = (0.0f32, 0.0f32);
-    for dy in -r..=r {
-        let y = cy + dy;
-        if y < 0 || y >= h {
-            continue;
+    for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
+        // The disc's span on this row, clipped to the frame: the same pixels, in the same
+        // order, as a per-pixel disc test.
+        let mut half = 0;
+        while (half + 1) * (half + 1) + dy * dy <= r2 {
+            half += 1;
         }
-        for dx in -r..=r {
-            let x = cx + dx;
-            if x < 0 || x >= w || dx * dx + dy * dy > r2 {
-                continue;
-            }
-            let d = darkness[(y * w + x) as usize];
+        let row = ((cy + dy) * w) as usize;
+        for dx in (-half).max(-cx)..=half.min(w - 1 - cx) {
+            let d = darkness[row + (cx + dx) as usize];
             let wgt = (d - p.centroid_floor).max(0.0);
             sw += wgt;
             sx += wgt * dx as f32;

@@ -27,6 +27,9 @@ pub struct PreprocessBuffers {
     pub smooth: Vec<f32>,
     /// Column accumulator of the vertical box filter.
     col_acc: Vec<u32>,
+    /// One edge-replicated row, for the row filters' clamp-free inner loops.
+    row_pad_u32: Vec<u32>,
+    row_pad_f32: Vec<f32>,
 }
 
 impl PreprocessBuffers {
@@ -39,6 +42,10 @@ impl PreprocessBuffers {
             row_smooth: vec![0.0; n],
             smooth: vec![0.0; n],
             col_acc: vec![0; p.width as usize],
+            row_pad_u32: Vec::with_capacity(
+                p.width as usize + 2 * p.background_radius as usize + 2,
+            ),
+            row_pad_f32: Vec::with_capacity(p.width as usize + 2 * p.smooth_radius as usize + 1),
         }
     }
 }
@@ -60,7 +67,12 @@ pub fn gaussian_weights(sigma: f32, radius: u32) -> Vec<f32> {
 /// Runs the whole stage: input RGB8 (row-major, `input_width` x `input_height`) to `bufs.smooth`.
 pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut PreprocessBuffers) {
     downscale_intensity(p, rgb, &mut bufs.intensity_sum);
-    background_rows(p, &bufs.intensity_sum, &mut bufs.row_sum);
+    background_rows(
+        p,
+        &bufs.intensity_sum,
+        &mut bufs.row_pad_u32,
+        &mut bufs.row_sum,
+    );
     background_cols_darkness(
         p,
         &bufs.intensity_sum,
@@ -68,7 +80,13 @@ pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut Prepr
         &mut bufs.col_acc,
         &mut bufs.darkness,
     );
-    smooth_rows(p, weights, &bufs.darkness, &mut bufs.row_smooth);
+    smooth_rows(
+        p,
+        weights,
+        &bufs.darkness,
+        &mut bufs.row_pad_f32,
+        &mut bufs.row_smooth,
+    );
     smooth_cols(p, weights, &bufs.row_smooth, &mut bufs.smooth);
 }
 
@@ -100,20 +118,24 @@ pub fn downscale_intensity(p: &StageParams, rgb: &[u8], out: &mut [u32]) {
 }
 
 /// Horizontal box sum of half-width `background_radius`, edges clamped (replicated).
-pub fn background_rows(p: &StageParams, input: &[u32], out: &mut [u32]) {
+/// `pad` is scratch space (its capacity is reused).
+pub fn background_rows(p: &StageParams, input: &[u32], pad: &mut Vec<u32>, out: &mut [u32]) {
     let (w, h) = (p.width as usize, p.height as usize);
-    let r = p.background_radius as isize;
-    let last = w as isize - 1;
+    let r = p.background_radius as usize;
     for y in 0..h {
         let row = &input[y * w..(y + 1) * w];
         let o = &mut out[y * w..(y + 1) * w];
+        // pad[k] = row[clamp(k - r - 1)], so the window of x is pad[x + 1..=x + 2r + 1].
+        pad.clear();
+        pad.resize(r + 1, row[0]);
+        pad.extend_from_slice(row);
+        pad.resize(w + 2 * r + 1, row[w - 1]);
         // Running sum: exact in integers, so it equals the shader's direct sum.
-        let mut s: u32 = (-r..=r).map(|k| row[k.clamp(0, last) as usize]).sum();
+        let mut s: u32 = pad[1..2 * r + 2].iter().sum();
         o[0] = s;
-        for x in 1..w as isize {
-            s += row[(x + r).min(last) as usize];
-            s -= row[(x - r - 1).max(0) as usize];
-            o[x as usize] = s;
+        for (x, ox) in o.iter_mut().enumerate().skip(1) {
+            s = s + pad[x + 2 * r + 1] - pad[x];
+            *ox = s;
         }
     }
 }
@@ -164,30 +186,30 @@ pub fn darkness_of(box_sum: u32, intensity_sum: u32, bg_scale: f32, i_scale: f32
 }
 
 /// Horizontal Gaussian, edges clamped. Sums taps in increasing offset, as the shader does.
-pub fn smooth_rows(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f32]) {
+/// `pad` is scratch space (its capacity is reused).
+pub fn smooth_rows(
+    p: &StageParams,
+    weights: &[f32],
+    input: &[f32],
+    pad: &mut Vec<f32>,
+    out: &mut [f32],
+) {
     let (w, h) = (p.width as usize, p.height as usize);
     let r = p.smooth_radius as usize;
     for y in 0..h {
         let row = &input[y * w..(y + 1) * w];
         let o = &mut out[y * w..(y + 1) * w];
+        // pad[k] = row[clamp(k - r)]: tap k of pixel x is pad[x + k].
+        pad.clear();
+        pad.resize(r, row[0]);
+        pad.extend_from_slice(row);
+        pad.resize(w + 2 * r, row[w - 1]);
         o.fill(0.0);
-        if w > 2 * r {
-            // Interior: tap-outer loops vectorise; the per-pixel summation order is unchanged.
-            for (k, &wk) in weights.iter().enumerate() {
-                let src = &row[k..k + w - 2 * r];
-                for (ov, &sv) in o[r..w - r].iter_mut().zip(src) {
-                    *ov += wk * sv;
-                }
+        // Tap-outer loops vectorise; the per-pixel summation order is unchanged.
+        for (k, &wk) in weights.iter().enumerate() {
+            for (ov, &sv) in o.iter_mut().zip(&pad[k..k + w]) {
+                *ov += wk * sv;
             }
-        }
-        let last = w as isize - 1;
-        for x in (0..r.min(w)).chain(w.saturating_sub(r).max(r.min(w))..w) {
-            let mut acc = 0.0f32;
-            for (k, &wk) in weights.iter().enumerate() {
-                let xi = (x as isize + k as isize - r as isize).clamp(0, last) as usize;
-                acc += wk * row[xi];
-            }
-            o[x] = acc;
         }
     }
 }

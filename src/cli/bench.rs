@@ -1,0 +1,177 @@
+//! `tacflow bench`: headless throughput and latency of the whole pipeline and of each stage.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use serde_json::json;
+use tacflow::bench::{bench_frames, cpu_name, LatencyStats};
+use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Backends to measure.
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: BenchBackend,
+    /// Frame size, WxH (320x240 GelSight Mini SDK, 3280x2464 native).
+    #[arg(long, default_value = "320x240")]
+    size: String,
+    /// Timed frames per backend (after a warm-up of 10).
+    #[arg(long, default_value_t = 300)]
+    frames: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum BenchBackend {
+    Cpu,
+    Both,
+}
+
+/// A validated benchmark configuration.
+struct BenchConfig {
+    width: u32,
+    height: u32,
+    frames: usize,
+    backends: Vec<BackendChoice>,
+    json: bool,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--size {s}: expected WxH, e.g. 320x240"))?;
+    let (w, h): (u32, u32) = (w.trim().parse()?, h.trim().parse()?);
+    if !(8..=16384).contains(&w) || !(8..=16384).contains(&h) {
+        bail!("--size {s}: each side must be 8 to 16384 px");
+    }
+    Ok((w, h))
+}
+
+impl TryFrom<BenchArgs> for BenchConfig {
+    type Error = anyhow::Error;
+    fn try_from(a: BenchArgs) -> Result<Self> {
+        let (width, height) = parse_size(&a.size)?;
+        if a.frames == 0 {
+            bail!("--frames must be at least 1");
+        }
+        let backends = match a.backend {
+            BenchBackend::Cpu => vec![BackendChoice::Cpu],
+            BenchBackend::Both => vec![BackendChoice::Cpu],
+        };
+        Ok(Self {
+            width,
+            height,
+            frames: a.frames,
+            backends,
+            json: a.json,
+        })
+    }
+}
+
+pub fn run(a: BenchArgs) -> Result<ExitCode> {
+    let cfg = BenchConfig::try_from(a)?;
+    let src = bench_frames(cfg.width, cfg.height, 16)?;
+    let mut results = Vec::new();
+    for &backend in &cfg.backends {
+        let config = TrackerConfig {
+            backend,
+            ..TrackerConfig::default()
+        };
+        let mut tracker = MarkerTracker::from_image(&src.reference, &config)?;
+        let mut out = TactileFrame::default();
+        let (w, h) = (cfg.width, cfg.height);
+        for f in src.frames.iter().cycle().take(10) {
+            tracker.process_into(w, h, f.as_raw(), &mut out)?;
+        }
+        let mut total = Vec::with_capacity(cfg.frames);
+        let mut stages: [Vec<f64>; 4] = Default::default();
+        let t0 = Instant::now();
+        for f in src.frames.iter().cycle().take(cfg.frames) {
+            let t = Instant::now();
+            tracker.process_into(w, h, f.as_raw(), &mut out)?;
+            total.push(t.elapsed().as_secs_f64() * 1e3);
+            let s = out.timings;
+            for (v, x) in
+                stages
+                    .iter_mut()
+                    .zip([s.preprocess_ms, s.detect_ms, s.match_ms, s.field_ms])
+            {
+                v.push(x);
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let cal = tracker.calibration();
+        results.push(json!({
+            "backend": tracker.backend().as_str(),
+            "device": cpu_name(),
+            "frames": cfg.frames,
+            "frames_per_s": cfg.frames as f64 / wall,
+            "latency": LatencyStats::of(&total),
+            "stages": {
+                "preprocess": LatencyStats::of(&stages[0]),
+                "detect": LatencyStats::of(&stages[1]),
+                "match": LatencyStats::of(&stages[2]),
+                "field": LatencyStats::of(&stages[3]),
+            },
+            "markers": tracker.marker_count(),
+            "downscale": cal.params.downscale,
+            "working_size": [cal.params.width, cal.params.height],
+        }));
+    }
+    let report = json!({
+        "size": [cfg.width, cfg.height],
+        "source": src.source,
+        "cpu": cpu_name(),
+        "results": results,
+    });
+    if cfg.json {
+        println!("{report}");
+    } else {
+        print_table(&report);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_table(r: &serde_json::Value) {
+    println!(
+        "tacflow bench: {}x{} frames, {}",
+        r["size"][0],
+        r["size"][1],
+        r["source"].as_str().unwrap_or("")
+    );
+    println!("cpu: {}", r["cpu"].as_str().unwrap_or(""));
+    for b in r["results"].as_array().into_iter().flatten() {
+        let l = &b["latency"];
+        println!(
+            "\n{} on {} ({} markers, downscale {} to {}x{}): {:.1} frames/s",
+            b["backend"].as_str().unwrap_or(""),
+            b["device"].as_str().unwrap_or(""),
+            b["markers"],
+            b["downscale"],
+            b["working_size"][0],
+            b["working_size"][1],
+            b["frames_per_s"].as_f64().unwrap_or(0.0)
+        );
+        println!(
+            "  {:<12} {:>9} {:>9} {:>9}",
+            "stage", "median", "p99", "max"
+        );
+        let row = |name: &str, s: &serde_json::Value| {
+            println!(
+                "  {:<12} {:>7.3}ms {:>7.3}ms {:>7.3}ms",
+                name,
+                s["median_ms"].as_f64().unwrap_or(0.0),
+                s["p99_ms"].as_f64().unwrap_or(0.0),
+                s["max_ms"].as_f64().unwrap_or(0.0)
+            )
+        };
+        for st in ["preprocess", "detect", "match", "field"] {
+            row(st, &b["stages"][st]);
+        }
+        row("whole frame", l);
+    }
+}
