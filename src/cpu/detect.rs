@@ -53,6 +53,9 @@ pub fn is_window_max(p: &StageParams, s: &[f32], x: usize, y: usize) -> bool {
     beats_window(s, w, h, x, y, r, v, idx)
 }
 
+/// True when no pixel of the (clipped) window of half-width `r` beats `v` at raster index `idx`.
+/// Rows above the centre and the pixels left of it come earlier in raster order, so they beat
+/// `v` when greater or equal; the others only when greater.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn beats_window(
@@ -125,23 +128,37 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
     let (mut sw, mut sx, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut ring_sum, mut ring_n) = (0.0f32, 0.0f32);
     for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
-        // The disc's span on this row, clipped to the frame: the same pixels, in the same
-        // order, as a per-pixel disc test.
-        let mut half = 0;
+        // The disc's span on this row, clipped to the frame, and the span inside the ring
+        // radius: the same pixels, in the same order, as a per-pixel disc test.
+        let (mut half, mut inner) = (0i32, -1i32);
         while (half + 1) * (half + 1) + dy * dy <= r2 {
             half += 1;
         }
-        let row = ((cy + dy) * w) as usize;
-        for dx in (-half).max(-cx)..=half.min(w - 1 - cx) {
-            let d = darkness[row + (cx + dx) as usize];
+        while (((inner + 1) * (inner + 1) + dy * dy) as f32) < ring2 && inner < half {
+            inner += 1;
+        }
+        let (lo, hi) = ((-half).max(-cx), half.min(w - 1 - cx));
+        if lo > hi {
+            continue;
+        }
+        let row = ((cy + dy) * w + cx) as isize;
+        let span = &darkness[(row + lo as isize) as usize..=(row + hi as isize) as usize];
+        let mut fx = lo as f32;
+        let (mut row_w, mut row_a) = (0.0f32, 0u32);
+        for &d in span {
             let wgt = (d - p.centroid_floor).max(0.0);
-            sw += wgt;
-            sx += wgt * dx as f32;
-            sy += wgt * dy as f32;
-            if d >= p.area_level {
-                area += 1.0;
-            }
-            if (dx * dx + dy * dy) as f32 >= ring2 {
+            row_w += wgt;
+            sx += wgt * fx;
+            fx += 1.0;
+            row_a += (d >= p.area_level) as u32;
+        }
+        sw += row_w;
+        sy += row_w * dy as f32;
+        area += row_a as f32;
+        // Ring pixels: |dx| > inner, left part then right part (raster order).
+        for (k, &d) in span.iter().enumerate() {
+            let dx = lo + k as i32;
+            if dx.abs() > inner {
                 ring_sum += d;
                 ring_n += 1.0;
             }

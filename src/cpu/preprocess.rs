@@ -133,8 +133,8 @@ pub fn background_rows(p: &StageParams, input: &[u32], pad: &mut Vec<u32>, out: 
         // Running sum: exact in integers, so it equals the shader's direct sum.
         let mut s: u32 = pad[1..2 * r + 2].iter().sum();
         o[0] = s;
-        for (x, ox) in o.iter_mut().enumerate().skip(1) {
-            s = s + pad[x + 2 * r + 1] - pad[x];
+        for ((ox, &add), &sub) in o.iter_mut().zip(&pad[2 * r + 1..]).zip(&pad[..]).skip(1) {
+            s = s + add - sub;
             *ox = s;
         }
     }
