@@ -8,6 +8,7 @@
 //! gradient, curl, divergence) and `reduce` (frame means). Each stage exists as a CPU twin in
 //! [`cpu`]. See [`tracker`] for units and sign conventions.
 
+pub mod annotate;
 pub mod calibrate;
 pub mod cpu;
 pub mod error;
