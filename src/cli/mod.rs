@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
+mod annotate;
 mod features;
 mod synth;
 
@@ -17,6 +18,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Draw displacement arrows, Curl, Divergence (and Diff for two sensors) onto frames.
+    Annotate(annotate::AnnotateArgs),
     /// Print one JSON object of tactile features per frame.
     Features(features::FeaturesArgs),
     /// Write the synthetic sample sequence (frames and ground truth) to a folder.
@@ -41,6 +44,7 @@ impl BackendArg {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Annotate(a) => annotate::run(a),
         Command::Features(a) => features::run(a),
         Command::Synth(a) => synth::run(a),
     };
