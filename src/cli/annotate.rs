@@ -731,9 +731,10 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
             extra.push_str(&format!(", features {}", f.display()));
         }
         eprintln!(
-            "annotated {} frames ({marker_text}, {:.1} matched per frame): {:.1} ms per frame \
+            "annotated {} frame{} ({marker_text}, {:.1} matched per frame): {:.1} ms per frame \
              (tracking {:.1}, drawing {:.1}, writing {:.1}), {wall_s:.2} s in all; PNGs in {}{extra}",
             totals.steps,
+            if totals.steps == 1 { "" } else { "s" },
             totals.matched as f64 / n,
             (totals.track_ms + totals.draw_ms + totals.write_ms) / n,
             totals.track_ms / n,
