@@ -379,10 +379,10 @@ fn without_reference_the_first_frame_is_the_reference_and_frame_zero() {
         .map(without_timing)
         .collect();
     assert_eq!(got, want);
-    assert_eq!(
-        got[0]["mean_displacement_px"][0].as_f64().unwrap().abs() < 1e-3,
-        true
-    );
+    // The reference matched against itself: no motion, annotated as frame 0.
+    let d0 = &got[0]["mean_displacement_px"];
+    assert!(d0[0].as_f64().unwrap().abs() < 1e-3 && d0[1].as_f64().unwrap().abs() < 1e-3);
+    assert_eq!(got[0]["index"], 0);
     assert!(out.path().join("frame_0000.png").is_file());
 }
 

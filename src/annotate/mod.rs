@@ -325,7 +325,7 @@ impl Annotator {
             for (text, color) in &line.pieces {
                 x = self
                     .font
-                    .draw(img, text, x, baseline.round(), m.px, *color, right);
+                    .draw(img, text, [x, baseline.round()], m.px, *color, right);
             }
         }
         r

@@ -45,21 +45,20 @@ impl MonoFont {
         }
     }
 
-    /// Draws `text` with its first baseline at `(x, baseline)` px and returns the x after it.
+    /// Draws `text` starting at `origin = [x, baseline]` px and returns the x after it.
     /// Glyphs are clipped to `clip_right` (exclusive) and to the image.
     pub fn draw(
         &self,
         img: &mut RgbImage,
         text: &str,
-        x: f32,
-        baseline: f32,
+        origin: [f32; 2],
         px: f32,
         color: Rgb<u8>,
         clip_right: f32,
     ) -> f32 {
         let scale = PxScale::from(px);
         let advance = self.metrics(px).advance;
-        let mut pen_x = x;
+        let [mut pen_x, baseline] = origin;
         for ch in text.chars() {
             if pen_x + advance > clip_right + 0.5 {
                 break;
@@ -96,8 +95,7 @@ mod tests {
         let end = f.draw(
             &mut img,
             "Curl +0.01",
-            2.0,
-            2.0 + m.ascent,
+            [2.0, 2.0 + m.ascent],
             12.0,
             Rgb([255; 3]),
             80.0,
