@@ -168,10 +168,18 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
         &frame("frame_0000"),
         &frames,
         "--out",
-        out.path(),
-        "--quiet"
+        out.path()
     ]);
     assert_ok(&o);
+    // stderr is a pipe here: no progress bar, only the summary line, naming the folder.
+    let err = stderr(&o);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("annotated 8 frames (76 markers"), "{err}");
+    assert!(
+        err.trim_end()
+            .ends_with(&format!("PNGs in {}", out.path().display())),
+        "{err}"
+    );
     // Where each marker is, according to `tacflow features --markers` on the same input.
     let f = run(&args![
         "features",
@@ -285,6 +293,7 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
         "--quiet"
     ]);
     assert_ok(&o);
+    assert_eq!(stderr(&o), "", "--quiet prints nothing on success");
     let got: Vec<Value> = json_lines(&std::fs::read_to_string(&jsonl).unwrap())
         .into_iter()
         .map(without_timing)

@@ -369,6 +369,11 @@ impl Drop for RecordingWriter {
     }
 }
 
+/// NeuQuant speed of the GIF palettes (1 best .. 30 fastest). On 320x240 frames 30 saves only
+/// about a fifth of the GIF time (mapping pixels to the palette and LZW dominate), so the
+/// better palette of 10 is kept.
+const GIF_SPEED: i32 = 10;
+
 /// The animated GIF, written to a temporary file while the run goes on.
 struct GifOutput {
     file: AtomicFile,
@@ -387,8 +392,7 @@ impl GifOutput {
             inner: BufWriter::new(file.create()?),
             error: Rc::clone(&error),
         };
-        // Speed 10 of 1-30: NeuQuant palettes good enough for arrows, a few ms a frame.
-        let mut encoder = GifEncoder::new_with_speed(w, 10);
+        let mut encoder = GifEncoder::new_with_speed(w, GIF_SPEED);
         encoder.set_repeat(Repeat::Infinite)?;
         Ok(Self {
             file,
@@ -528,9 +532,17 @@ fn feature_row(
     (v, csv)
 }
 
-/// Reads and tracks one sensor's frame; errors name the frame.
-fn track(tracker: &mut MarkerTracker, path: &Path, out: &mut TactileFrame) -> Result<RgbImage> {
+/// Reads and tracks one sensor's frame; errors name the frame. Adds the reading time to
+/// `read_ms`.
+fn track(
+    tracker: &mut MarkerTracker,
+    path: &Path,
+    out: &mut TactileFrame,
+    read_ms: &mut f64,
+) -> Result<RgbImage> {
+    let t = Instant::now();
     let img = frame::load_rgb(path)?;
+    *read_ms += t.elapsed().as_secs_f64() * 1e3;
     tracker
         .process_into(img.width(), img.height(), img.as_raw(), out)
         .with_context(|| format!("processing {}", path.display()))?;
@@ -541,6 +553,7 @@ fn track(tracker: &mut MarkerTracker, path: &Path, out: &mut TactileFrame) -> Re
 #[derive(Default)]
 struct Totals {
     steps: usize,
+    read_ms: f64,
     track_ms: f64,
     draw_ms: f64,
     write_ms: f64,
@@ -610,7 +623,7 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         // Read and track every sensor's frame; an unreadable one skips the step or stops.
         let mut images = Vec::with_capacity(paths.len());
         for (i, path) in paths.iter().enumerate() {
-            match track(&mut trackers[i], path, &mut results[i]) {
+            match track(&mut trackers[i], path, &mut results[i], &mut totals.read_ms) {
                 Ok(img) => images.push(img),
                 Err(e) if cfg.keep_going => {
                     let reason = format!("{e:#}");
@@ -732,11 +745,13 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         }
         eprintln!(
             "annotated {} frame{} ({marker_text}, {:.1} matched per frame): {:.1} ms per frame \
-             (tracking {:.1}, drawing {:.1}, writing {:.1}), {wall_s:.2} s in all; PNGs in {}{extra}",
+             (reading {:.1}, tracking {:.1}, drawing {:.1}, writing {:.1}), {wall_s:.2} s in all; \
+             PNGs in {}{extra}",
             totals.steps,
             if totals.steps == 1 { "" } else { "s" },
             totals.matched as f64 / n,
-            (totals.track_ms + totals.draw_ms + totals.write_ms) / n,
+            (totals.read_ms + totals.track_ms + totals.draw_ms + totals.write_ms) / n,
+            totals.read_ms / n,
             totals.track_ms / n,
             totals.draw_ms / n,
             totals.write_ms / n,
