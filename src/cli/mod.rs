@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
+mod annotate;
 mod bench;
 mod features;
 mod synth;
@@ -18,6 +19,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Draw displacement arrows, Curl, Divergence (and Diff for two sensors) onto frames.
+    Annotate(annotate::AnnotateArgs),
     /// Print one JSON object of tactile features per frame.
     Features(features::FeaturesArgs),
     /// Measure frames/s and per-frame latency, headless.
@@ -44,6 +47,7 @@ impl BackendArg {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Annotate(a) => annotate::run(a),
         Command::Features(a) => features::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),
