@@ -21,8 +21,11 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 300)]
     frames: usize,
     /// Print one JSON object instead of a table.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "markdown")]
     json: bool,
+    /// Print the rows of README's benchmark table (size, backend, device, median, p99, frames/s).
+    #[arg(long)]
+    markdown: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -38,6 +41,7 @@ struct BenchConfig {
     frames: usize,
     backends: Vec<BackendChoice>,
     json: bool,
+    markdown: bool,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {
@@ -68,6 +72,7 @@ impl TryFrom<BenchArgs> for BenchConfig {
             frames: a.frames,
             backends,
             json: a.json,
+            markdown: a.markdown,
         })
     }
 }
@@ -130,6 +135,8 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
     });
     if cfg.json {
         println!("{report}");
+    } else if cfg.markdown {
+        print_markdown(&report);
     } else {
         print_table(&report);
     }
@@ -173,5 +180,24 @@ fn print_table(r: &serde_json::Value) {
             row(st, &b["stages"][st]);
         }
         row("whole frame", l);
+    }
+}
+
+/// `| size | backend | device | median | p99 | max | frames/s |` rows.
+fn print_markdown(r: &serde_json::Value) {
+    for b in r["results"].as_array().into_iter().flatten() {
+        let l = &b["latency"];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+        println!(
+            "| {}x{} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.0} |",
+            r["size"][0],
+            r["size"][1],
+            b["backend"].as_str().unwrap_or(""),
+            b["device"].as_str().unwrap_or(""),
+            f(&l["median_ms"]),
+            f(&l["p99_ms"]),
+            f(&l["max_ms"]),
+            f(&b["frames_per_s"])
+        );
     }
 }

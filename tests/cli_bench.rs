@@ -1,0 +1,50 @@
+//! `tacflow bench`, run as the real binary.
+
+use std::process::Command;
+
+#[test]
+fn bench_json_reports_latency_stages_and_the_machine() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(["bench", "--frames", "20", "--json", "--size", "400x300"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["size"], serde_json::json!([400, 300]));
+    assert!(v["source"].as_str().unwrap().contains("400x300"));
+    let r = &v["results"][0];
+    assert_eq!(r["backend"], "cpu");
+    assert_eq!(r["frames"], 20);
+    let l = &r["latency"];
+    let (med, p99, max) = (
+        l["median_ms"].as_f64().unwrap(),
+        l["p99_ms"].as_f64().unwrap(),
+        l["max_ms"].as_f64().unwrap(),
+    );
+    assert!(med > 0.0 && med <= p99 && p99 <= max, "{l}");
+    assert!(r["frames_per_s"].as_f64().unwrap() > 0.0);
+    for st in ["preprocess", "detect", "match", "field"] {
+        assert!(
+            r["stages"][st]["median_ms"].as_f64().unwrap() >= 0.0,
+            "{st}"
+        );
+    }
+    assert!(
+        r["markers"].as_u64().unwrap() > 50,
+        "real or synthetic gel markers found at 400x300"
+    );
+}
+
+#[test]
+fn bench_rejects_a_bad_size() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(["bench", "--size", "320by240"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("WxH"));
+}
