@@ -9,6 +9,7 @@
 //! [`cpu`]. See [`tracker`] for units and sign conventions.
 
 pub mod calibrate;
+pub mod control;
 pub mod cpu;
 pub mod error;
 pub mod frame;

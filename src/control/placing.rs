@@ -1,0 +1,449 @@
+//! The placing sequence (paper section V-B) as an explicit state machine around one
+//! deterministic [`PlacingController::step`].
+//!
+//! ```text
+//!  Hold ──references taken──▶ Descend ──F_z > 1 N──▶ Place ──settled / timeout──▶ Release ──▶ Done
+//!    └───────────────┴──── any safety stop ────────────┴──────────────────────────▶ Fault
+//! ```
+//!
+//! - **Hold**: zero velocity in the tilted pose before contact; the source averages its
+//!   references (F/T offset, tactile reference) for `hold_duration_s`.
+//! - **Descend**: `descend_speed_m_s` along base -z until the base-frame F_z (offset removed,
+//!   filtered) exceeds `contact_force_n`.
+//! - **Place**: the admittance law on the source's wrench, until the source's residuals (Curl
+//!   and Diff, or tau_x and tau_y) stay inside tolerance for `settle_time_s`, or
+//!   `place_timeout_s` passes.
+//! - **Release**: zero velocity and `open_gripper` for `release_duration_s`, then **Done**.
+//! - **Fault**: latched zero velocity with the reason, until [`PlacingController::reset`].
+//!
+//! Each transition is reported in [`Command::transitions`]. A stale tactile sample in Place is
+//! not a fault: it gives zero velocity and [`StopReason::StaleTactile`] until a fresh sample
+//! arrives (the watchdog).
+
+use super::admittance::AdmittanceConfig;
+use super::frames::{integrate_rotation, tilt_from_vertical, Base, Ee, Rot, Twist, V3};
+use super::wrench::{StepInputs, WrenchEstimate, WrenchSource};
+use super::StopReason;
+
+/// Where the placing sequence is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlacingState {
+    Hold,
+    Descend,
+    Place,
+    Release,
+    Done,
+    Fault,
+}
+
+impl PlacingState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlacingState::Hold => "hold",
+            PlacingState::Descend => "descend",
+            PlacingState::Place => "place",
+            PlacingState::Release => "release",
+            PlacingState::Done => "done",
+            PlacingState::Fault => "fault",
+        }
+    }
+}
+
+/// Why a transition happened.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TransitionCause {
+    /// The hold ended with the references fixed.
+    ReferencesTaken,
+    /// The base-frame F_z passed the contact threshold, N.
+    Contact { force_z_n: f64 },
+    /// The residuals stayed inside tolerance for the settle time.
+    Settled,
+    /// Place lasted `place_timeout_s` without settling (the paper stops after "sufficient time").
+    PlaceTimeout,
+    /// The release time passed.
+    Released,
+    /// A safety stop.
+    Fault(StopReason),
+}
+
+/// One state change, at controller time `time_s` (s since construction or reset).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    pub from: PlacingState,
+    pub to: PlacingState,
+    pub time_s: f64,
+    pub cause: TransitionCause,
+}
+
+/// Settings of the sequence and the safety limits. Defaults follow the paper where it gives a
+/// value (200 Hz, 0.005 m/s, 1 N, 5 N).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlacingConfig {
+    pub admittance: AdmittanceConfig,
+    /// Nominal control rate, Hz (the paper's 200 Hz). `step` takes the real `dt`; this only sets
+    /// [`PlacingConfig::nominal_dt_s`].
+    pub control_rate_hz: f64,
+    /// A `dt` above this (or not positive, or not finite) is a fault, s.
+    pub max_dt_s: f64,
+    /// Reference taking time in Hold, s.
+    pub hold_duration_s: f64,
+    /// Hold longer than this without the references ready is a fault, s.
+    pub hold_timeout_s: f64,
+    /// Descend speed along base -z, m/s (paper: 0.005).
+    pub descend_speed_m_s: f64,
+    /// Base-frame F_z that starts placing, N (paper: 1).
+    pub contact_force_n: f64,
+    /// Descend longer than this without contact is a fault, s.
+    pub descend_timeout_s: f64,
+    /// Residuals inside tolerance this long end placing, s.
+    pub settle_time_s: f64,
+    /// Placing ends (Release) after this long even if not settled, s.
+    pub place_timeout_s: f64,
+    /// Time the gripper is given to open, s.
+    pub release_duration_s: f64,
+    /// Offset-removed force norm above this is a fault, N.
+    pub max_force_n: f64,
+    /// Offset-removed sensor torque norm above this is a fault, N m.
+    pub max_torque_nm: f64,
+    /// The EE may turn at most this far from its hold orientation, rad.
+    pub max_rotation_from_hold_rad: f64,
+    /// The EE z axis may tilt at most this far from vertical, rad.
+    pub max_tilt_from_vertical_rad: f64,
+}
+
+impl Default for PlacingConfig {
+    fn default() -> Self {
+        Self {
+            admittance: AdmittanceConfig::default(),
+            control_rate_hz: 200.0,
+            max_dt_s: 0.05,
+            hold_duration_s: 0.5,
+            hold_timeout_s: 3.0,
+            descend_speed_m_s: 0.005,
+            contact_force_n: 1.0,
+            descend_timeout_s: 60.0,
+            settle_time_s: 1.0,
+            place_timeout_s: 20.0,
+            release_duration_s: 0.5,
+            max_force_n: 40.0,
+            max_torque_nm: 3.0,
+            max_rotation_from_hold_rad: 0.6,
+            max_tilt_from_vertical_rad: 1.0,
+        }
+    }
+}
+
+impl PlacingConfig {
+    /// `1 / control_rate_hz`, s.
+    pub fn nominal_dt_s(&self) -> f64 {
+        1.0 / self.control_rate_hz
+    }
+}
+
+/// What one step commands, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Command {
+    /// The velocity to command, EE frame (m/s of the force application point, rad/s).
+    pub twist_ee: Twist<Ee>,
+    /// The same twist in the base frame.
+    pub twist_base: Twist<Base>,
+    /// Open the gripper (Release and Done).
+    pub open_gripper: bool,
+    /// The state after this step.
+    pub state: PlacingState,
+    /// Transitions made in this step, in order (usually none).
+    pub transitions: Vec<Transition>,
+    /// Why motion is stopped, when it is (fault, watchdog).
+    pub stop: Option<StopReason>,
+    /// The source's estimate, when one was made this step.
+    pub estimate: Option<WrenchEstimate>,
+    /// Controller time after this step, s.
+    pub time_s: f64,
+}
+
+/// The stable-placing controller: the state machine, a [`WrenchSource`] and the admittance law.
+///
+/// Deterministic: the same inputs and `dt`s give the same commands. It needs no robot: feed it
+/// the EE orientation, the raw F/T reading and any new tactile sample each control step.
+#[derive(Clone, Debug)]
+pub struct PlacingController<S: WrenchSource> {
+    pub config: PlacingConfig,
+    source: S,
+    state: PlacingState,
+    time_s: f64,
+    entered_s: f64,
+    settled_since_s: Option<f64>,
+    hold_orientation: Option<Rot<Base, Ee>>,
+    fault: Option<StopReason>,
+}
+
+impl<S: WrenchSource> PlacingController<S> {
+    /// Starts in Hold at time 0.
+    pub fn new(config: PlacingConfig, source: S) -> Self {
+        Self {
+            config,
+            source,
+            state: PlacingState::Hold,
+            time_s: 0.0,
+            entered_s: 0.0,
+            settled_since_s: None,
+            hold_orientation: None,
+            fault: None,
+        }
+    }
+
+    pub fn state(&self) -> PlacingState {
+        self.state
+    }
+    /// Controller time, s since construction or reset.
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+    /// The latched fault, if any.
+    pub fn fault(&self) -> Option<StopReason> {
+        self.fault
+    }
+    pub fn source(&self) -> &S {
+        &self.source
+    }
+    /// The EE orientation fixed at the end of the hold.
+    pub fn hold_orientation(&self) -> Option<Rot<Base, Ee>> {
+        self.hold_orientation
+    }
+
+    /// Back to Hold at time 0 with a fresh source (references are taken again).
+    pub fn reset(&mut self, source: S) {
+        *self = Self::new(self.config, source);
+    }
+
+    fn go(&mut self, to: PlacingState, cause: TransitionCause, log: &mut Vec<Transition>) {
+        log.push(Transition {
+            from: self.state,
+            to,
+            time_s: self.time_s,
+            cause,
+        });
+        self.state = to;
+        self.entered_s = self.time_s;
+        self.settled_since_s = None;
+    }
+
+    fn elapsed(&self) -> f64 {
+        self.time_s - self.entered_s
+    }
+
+    fn finish(
+        &self,
+        twist_ee: Twist<Ee>,
+        ee: &Rot<Base, Ee>,
+        transitions: Vec<Transition>,
+        stop: Option<StopReason>,
+        estimate: Option<WrenchEstimate>,
+    ) -> Command {
+        let twist_base = if ee.is_finite() {
+            twist_ee.rotate(ee)
+        } else {
+            Twist::zeros()
+        };
+        Command {
+            twist_ee,
+            twist_base,
+            open_gripper: matches!(self.state, PlacingState::Release | PlacingState::Done),
+            state: self.state,
+            transitions,
+            stop,
+            estimate,
+            time_s: self.time_s,
+        }
+    }
+
+    fn faulted(
+        &mut self,
+        reason: StopReason,
+        ee: &Rot<Base, Ee>,
+        mut log: Vec<Transition>,
+        estimate: Option<WrenchEstimate>,
+    ) -> Command {
+        self.fault = Some(reason);
+        self.go(
+            PlacingState::Fault,
+            TransitionCause::Fault(reason),
+            &mut log,
+        );
+        self.finish(Twist::zeros(), ee, log, Some(reason), estimate)
+    }
+
+    /// One control step: `inputs` of this instant, `dt` s since the previous step (nominally
+    /// [`PlacingConfig::nominal_dt_s`]). Never panics; bad input gives a zero twist and a reason.
+    pub fn step(&mut self, inputs: &StepInputs, dt: f64) -> Command {
+        let ee = inputs.ee_in_base;
+        let log = Vec::new();
+        if self.state == PlacingState::Fault {
+            return self.finish(Twist::zeros(), &ee, log, self.fault, None);
+        }
+        if !(dt.is_finite() && dt > 0.0 && dt <= self.config.max_dt_s) {
+            return self.faulted(StopReason::InvalidDt { dt_s: dt }, &ee, log, None);
+        }
+        self.time_s += dt;
+        if self.state == PlacingState::Done {
+            return self.finish(Twist::zeros(), &ee, log, None, None);
+        }
+        if !ee.is_finite() {
+            return self.faulted(
+                StopReason::InvalidInput { what: "ee_in_base" },
+                &ee,
+                log,
+                None,
+            );
+        }
+        if !inputs.ft_raw.is_finite() {
+            return self.faulted(StopReason::InvalidInput { what: "ft_raw" }, &ee, log, None);
+        }
+        if inputs.tactile.is_some_and(|t| !t.is_finite()) {
+            return self.faulted(StopReason::InvalidInput { what: "tactile" }, &ee, log, None);
+        }
+        let tilt = tilt_from_vertical(&ee);
+        if tilt > self.config.max_tilt_from_vertical_rad {
+            let reason = StopReason::TiltLimit {
+                tilt_rad: tilt,
+                max_rad: self.config.max_tilt_from_vertical_rad,
+            };
+            return self.faulted(reason, &ee, log, None);
+        }
+        if self.state == PlacingState::Hold {
+            return self.hold_step(inputs, log);
+        }
+        let est = self.source.update(inputs, self.time_s, dt);
+        if let Some(reason) = self.limits(&est) {
+            return self.faulted(reason, &ee, log, Some(est));
+        }
+        self.active_step(inputs, dt, est, log)
+    }
+
+    fn hold_step(&mut self, inputs: &StepInputs, mut log: Vec<Transition>) -> Command {
+        let ee = inputs.ee_in_base;
+        self.source.observe_reference(inputs, self.time_s);
+        if self.elapsed() >= self.config.hold_duration_s && self.source.reference_ready() {
+            if let Err(reason) = self.source.take_reference() {
+                return self.faulted(reason, &ee, log, None);
+            }
+            self.hold_orientation = Some(ee);
+            self.go(
+                PlacingState::Descend,
+                TransitionCause::ReferencesTaken,
+                &mut log,
+            );
+        } else if self.elapsed() >= self.config.hold_timeout_s {
+            let reason = self
+                .source
+                .take_reference()
+                .err()
+                .unwrap_or(StopReason::ReferenceMissing { what: "references" });
+            return self.faulted(reason, &ee, log, None);
+        }
+        self.finish(Twist::zeros(), &ee, log, None, None)
+    }
+
+    fn limits(&self, est: &WrenchEstimate) -> Option<StopReason> {
+        let f = est.ft_unfiltered.force.norm();
+        if f > self.config.max_force_n {
+            return Some(StopReason::ForceLimit {
+                force_n: f,
+                max_n: self.config.max_force_n,
+            });
+        }
+        let t = est.ft_unfiltered.torque.norm();
+        if t > self.config.max_torque_nm {
+            return Some(StopReason::TorqueLimit {
+                torque_nm: t,
+                max_nm: self.config.max_torque_nm,
+            });
+        }
+        None
+    }
+
+    fn active_step(
+        &mut self,
+        inputs: &StepInputs,
+        dt: f64,
+        est: WrenchEstimate,
+        mut log: Vec<Transition>,
+    ) -> Command {
+        let ee = inputs.ee_in_base;
+        let cfg = self.config;
+        if self.state == PlacingState::Descend {
+            let fz = est.force_base.z();
+            if fz > cfg.contact_force_n {
+                self.go(
+                    PlacingState::Place,
+                    TransitionCause::Contact { force_z_n: fz },
+                    &mut log,
+                );
+            } else if self.elapsed() > cfg.descend_timeout_s {
+                let reason = StopReason::DescendTimeout {
+                    elapsed_s: self.elapsed(),
+                };
+                return self.faulted(reason, &ee, log, Some(est));
+            } else {
+                let down = V3::<Base>::new(0.0, 0.0, -cfg.descend_speed_m_s.abs());
+                let twist = Twist::new(ee.inverse() * down, V3::zeros());
+                return self.finish(twist, &ee, log, None, Some(est));
+            }
+        }
+        if self.state == PlacingState::Place {
+            if self.elapsed() >= cfg.place_timeout_s {
+                self.go(
+                    PlacingState::Release,
+                    TransitionCause::PlaceTimeout,
+                    &mut log,
+                );
+                return self.finish(Twist::zeros(), &ee, log, None, Some(est));
+            }
+            if let Some(reason) = est.unavailable {
+                self.settled_since_s = None;
+                return self.finish(Twist::zeros(), &ee, log, Some(reason), Some(est));
+            }
+            if est.inside_tolerance {
+                let since = *self.settled_since_s.get_or_insert(self.time_s);
+                if self.time_s - since >= cfg.settle_time_s {
+                    self.go(PlacingState::Release, TransitionCause::Settled, &mut log);
+                    return self.finish(Twist::zeros(), &ee, log, None, Some(est));
+                }
+            } else {
+                self.settled_since_s = None;
+            }
+            let twist = cfg.admittance.twist(&est.wrench_ee, &ee);
+            if let Some(reason) = self.tilt_check(&ee, &twist, dt) {
+                return self.faulted(reason, &ee, log, Some(est));
+            }
+            return self.finish(twist, &ee, log, None, Some(est));
+        }
+        // Release.
+        if self.elapsed() >= cfg.release_duration_s {
+            self.go(PlacingState::Done, TransitionCause::Released, &mut log);
+        }
+        self.finish(Twist::zeros(), &ee, log, None, Some(est))
+    }
+
+    /// The orientation this command would reach after `dt` must stay inside the tilt ranges.
+    fn tilt_check(&self, ee: &Rot<Base, Ee>, twist: &Twist<Ee>, dt: f64) -> Option<StopReason> {
+        let next = integrate_rotation(ee, &twist.angular, dt);
+        let tilt = tilt_from_vertical(&next);
+        if tilt > self.config.max_tilt_from_vertical_rad {
+            return Some(StopReason::TiltLimit {
+                tilt_rad: tilt,
+                max_rad: self.config.max_tilt_from_vertical_rad,
+            });
+        }
+        if let Some(hold) = self.hold_orientation {
+            let turned = (hold.inverse() * next).angle();
+            if turned > self.config.max_rotation_from_hold_rad {
+                return Some(StopReason::RotationLimit {
+                    rotation_rad: turned,
+                    max_rad: self.config.max_rotation_from_hold_rad,
+                });
+            }
+        }
+        None
+    }
+}
