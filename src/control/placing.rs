@@ -333,6 +333,7 @@ impl<S: WrenchSource> PlacingController<S> {
                 TransitionCause::ReferencesTaken,
                 &mut log,
             );
+            return self.finish(self.descend_twist(&ee), &ee, log, None, None);
         } else if self.elapsed() >= self.config.hold_timeout_s {
             let reason = self
                 .source
@@ -385,8 +386,7 @@ impl<S: WrenchSource> PlacingController<S> {
                 };
                 return self.faulted(reason, &ee, log, Some(est));
             } else {
-                let down = V3::<Base>::new(0.0, 0.0, -cfg.descend_speed_m_s.abs());
-                let twist = Twist::new(ee.inverse() * down, V3::zeros());
+                let twist = self.descend_twist(&ee);
                 return self.finish(twist, &ee, log, None, Some(est));
             }
         }
@@ -423,6 +423,12 @@ impl<S: WrenchSource> PlacingController<S> {
             self.go(PlacingState::Done, TransitionCause::Released, &mut log);
         }
         self.finish(Twist::zeros(), &ee, log, None, Some(est))
+    }
+
+    /// `descend_speed_m_s` along base -z, expressed in the EE frame.
+    fn descend_twist(&self, ee: &Rot<Base, Ee>) -> Twist<Ee> {
+        let down = V3::<Base>::new(0.0, 0.0, -self.config.descend_speed_m_s.abs());
+        Twist::new(ee.inverse() * down, V3::zeros())
     }
 
     /// The orientation this command would reach after `dt` must stay inside the tilt ranges.
