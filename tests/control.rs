@@ -176,7 +176,7 @@ impl Sim {
     }
 
     fn inputs(&mut self) -> StepInputs {
-        let tactile = if self.steps % self.tactile_period_steps == 0 {
+        let tactile = if self.steps.is_multiple_of(self.tactile_period_steps) {
             let (f1, f2) = self.tactile_frames();
             Some(TactileSample::from_frames(&f1, &f2, self.tactile_latency_s))
         } else {

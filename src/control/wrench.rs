@@ -22,10 +22,12 @@ use crate::tracker::TactileFrame;
 ///
 /// Eq. 2 is implemented as written, `F = R F'`, `tau = R tau' + d x (R F')`, with `d` expressed
 /// in the EE frame and pointing from the force application point P to the sensor origin S.
-/// That is the reading under which eq. 2 is exact (the torque about P of a force F at S-relative
-/// lever is `tau_S + (S - P) x F`); the paper's wording "from the F/T sensor to the EE, in the F/T
-/// sensor coordinate" gives the same vector up to that sign and a rotation, which
-/// [`FtMount::from_ee_origin_in_sensor`] takes care of.
+/// That is the reading under which eq. 2 is exact: a wrench measured about S is, about P,
+/// `tau_P = tau_S + (S - P) x F`. The paper words `d` as "from the F/T sensor coordinate to the
+/// EE coordinate, in the F/T sensor coordinate", i.e. `P - S` in sensor axes, which is the same
+/// vector up to its sign and a rotation; [`FtMount::from_ee_origin_in_sensor`] takes it in that
+/// form and converts it. The test `eq2_force_at_the_application_point_has_no_torque_there`
+/// pins the physics down (a force applied at P has no torque about P).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FtMount {
     /// R of eq. 2: maps F/T-sensor-frame vectors to the EE frame.
