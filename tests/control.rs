@@ -400,6 +400,22 @@ fn state_machine_reports_each_transition_with_its_time() {
     assert!(d.twist_base.angular.norm() < 1e-15);
     // Release for 0.5 s, gripper open, zero velocity, then Done.
     assert_eq!(all[2].cause, TransitionCause::Settled);
+    // Settled means: torques inside tolerance and pressing about F_tz, held for settle_time_s.
+    let settled_step = r
+        .commands
+        .iter()
+        .position(|c| {
+            c.transitions
+                .iter()
+                .any(|t| t.cause == TransitionCause::Settled)
+        })
+        .unwrap();
+    let hold_steps = (config.settle_time_s / DT) as usize;
+    for c in &r.commands[settled_step - hold_steps..settled_step] {
+        let e = c.estimate.unwrap();
+        assert!(e.inside_tolerance);
+        assert!((e.force_base.z() - 5.0).abs() <= config.settle_force_band_n);
+    }
     assert!((all[3].time_s - all[2].time_s - config.release_duration_s).abs() < 1.5 * DT);
     let rel = r.first_in(PlacingState::Release).unwrap();
     assert!(rel.open_gripper && rel.twist_ee.is_zero());
@@ -798,13 +814,14 @@ fn property_nonzero_error_outside_the_dead_band_yields_to_it() {
     }
 }
 
-/// The README example, compiled and run.
+/// The README example (README-control-section.md), compiled and run; keep the two in sync.
 #[test]
 fn readme_example() {
     use tacflow::control::{
-        FtSensor, PlacingConfig, PlacingController, PlacingState, StepInputs, TactileSample,
+        FtSensor, PlacingConfig, PlacingController, PlacingState, Rot, StepInputs, TactileSample,
         TactileWrenchSource, Wrench, V3,
     };
+
     let config = PlacingConfig::default();
     let dt = config.nominal_dt_s(); // 1 / 200 Hz
     let mut controller = PlacingController::new(config, TactileWrenchSource::default());

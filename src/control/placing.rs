@@ -11,8 +11,8 @@
 //! - **Descend**: `descend_speed_m_s` along base -z until the base-frame F_z (offset removed,
 //!   filtered) exceeds `contact_force_n`.
 //! - **Place**: the admittance law on the source's wrench, until the source's residuals (Curl
-//!   and Diff, or tau_x and tau_y) stay inside tolerance for `settle_time_s`, or
-//!   `place_timeout_s` passes.
+//!   and Diff, or tau_x and tau_y) stay inside tolerance, with F_z within
+//!   `settle_force_band_n` of F_tz, for `settle_time_s`, or `place_timeout_s` passes.
 //! - **Release**: zero velocity and `open_gripper` for `release_duration_s`, then **Done**.
 //! - **Fault**: latched zero velocity with the reason, until [`PlacingController::reset`].
 //!
@@ -97,6 +97,9 @@ pub struct PlacingConfig {
     pub descend_timeout_s: f64,
     /// Residuals inside tolerance this long end placing, s.
     pub settle_time_s: f64,
+    /// Settling also needs the base F_z within this band of F_tz, N (placed means pressed with
+    /// about the target force, not just touching).
+    pub settle_force_band_n: f64,
     /// Placing ends (Release) after this long even if not settled, s.
     pub place_timeout_s: f64,
     /// Time the gripper is given to open, s.
@@ -123,6 +126,7 @@ impl Default for PlacingConfig {
             contact_force_n: 1.0,
             descend_timeout_s: 60.0,
             settle_time_s: 1.0,
+            settle_force_band_n: 1.0,
             place_timeout_s: 20.0,
             release_duration_s: 0.5,
             max_force_n: 40.0,
@@ -403,7 +407,9 @@ impl<S: WrenchSource> PlacingController<S> {
                 self.settled_since_s = None;
                 return self.finish(Twist::zeros(), &ee, log, Some(reason), Some(est));
             }
-            if est.inside_tolerance {
+            let force_ok = (est.force_base.z() - cfg.admittance.target_force_n).abs()
+                <= cfg.settle_force_band_n;
+            if est.inside_tolerance && force_ok {
                 let since = *self.settled_since_s.get_or_insert(self.time_s);
                 if self.time_s - since >= cfg.settle_time_s {
                     self.go(PlacingState::Release, TransitionCause::Settled, &mut log);

@@ -677,6 +677,56 @@ mod tests {
     }
 
     #[test]
+    fn tactile_estimate_converts_diff_from_the_tactile_frame() {
+        let mut src = TactileWrenchSource::new(TactileConfig {
+            subtract_hold_reference: false,
+            ..TactileConfig::default()
+        });
+        let hold = StepInputs {
+            tactile: Some(TactileSample::from_features(0.0, 0.0, 0.0)),
+            ..StepInputs::default()
+        };
+        src.observe_reference(&hold, 0.0);
+        src.take_reference().unwrap();
+        // Diff = 5 px, no curl: tau_x (tactile) = -0.02 * 5 = -0.1 N m.
+        let sample = Some(TactileSample::from_features(0.0, 5.0, 0.0));
+        // EE pitched by 0.3 rad about base y: tactile x = base x; in the EE frame base x is
+        // (cos 0.3, 0, sin 0.3).
+        let pitched = StepInputs {
+            ee_in_base: Rot::from_euler_angles(0.0, 0.3, 0.0),
+            tactile: sample,
+            ..StepInputs::default()
+        };
+        let e = src.update(&pitched, 0.01, 0.005);
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        assert!(close(&e.wrench_ee.torque, [-0.1 * c, 0.0, -0.1 * s]));
+        assert_eq!(e.residual, [5.0, 0.0]);
+        assert!(!e.inside_tolerance);
+        // Rolled only: tactile x = EE x, the roll torque maps unchanged; curl adds tau_y.
+        let rolled = StepInputs {
+            ee_in_base: Rot::from_euler_angles(0.2, 0.0, 0.4),
+            tactile: Some(TactileSample::from_features(-0.125, 5.0, 0.0)),
+            ..StepInputs::default()
+        };
+        let e = src.update(&rolled, 0.02, 0.005);
+        assert!(close(&e.wrench_ee.torque, [-0.1, 0.25, 0.0]));
+        assert_eq!(e.tactile_age_s, Some(0.0));
+        // Held and aging without new samples.
+        let none = StepInputs {
+            tactile: None,
+            ..rolled
+        };
+        let e = src.update(&none, 0.1, 0.005);
+        assert!((e.tactile_age_s.unwrap() - 0.08).abs() < 1e-12);
+        assert!(e.unavailable.is_none());
+        let e = src.update(&none, 0.3, 0.005);
+        assert!(matches!(
+            e.unavailable,
+            Some(StopReason::StaleTactile { .. })
+        ));
+    }
+
+    #[test]
     fn tactile_torque_signs_follow_the_paper() {
         let s = TactileWrenchSource::default();
         // Clockwise marker rotation (negative Curl) = contact on the left = positive tau_y.
