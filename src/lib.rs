@@ -11,6 +11,7 @@
 pub mod annotate;
 pub mod bench;
 pub mod calibrate;
+pub mod control;
 pub mod cpu;
 pub mod error;
 pub mod frame;
