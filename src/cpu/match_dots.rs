@@ -205,7 +205,7 @@ pub fn affine_from_moments(
     }
 }
 
-/// pred2[i] = A pred[i] + b.
+/// `pred2[i] = A pred[i] + b`.
 pub fn predict_affine(affine: &Affine, pred: &[[f32; 2]], pred2: &mut [[f32; 2]]) {
     for (o, p) in pred2.iter_mut().zip(pred) {
         let (x, y) = affine.apply(p[0], p[1]);
