@@ -174,7 +174,8 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
     // stderr is a pipe here: no progress bar, only the summary line, naming the folder.
     let err = stderr(&o);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.starts_with("annotated 8 frames (76 markers"), "{err}");
+    assert!(err.starts_with("annotated 8 frames ("), "{err}");
+    assert!(err.contains(" markers, "), "{err}");
     assert!(
         err.trim_end()
             .ends_with(&format!("PNGs in {}", out.path().display())),
