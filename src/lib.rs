@@ -12,6 +12,7 @@ pub mod calibrate;
 pub mod cpu;
 pub mod error;
 pub mod frame;
+pub mod gpu;
 pub mod pair;
 pub mod params;
 pub mod synth;
@@ -19,6 +20,7 @@ pub mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig};
 pub use error::{Result, TacflowError};
+pub use gpu::{GpuContext, GpuCounters, GpuPipeline};
 pub use pair::{pair_features, PairFeatures};
 pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, StageTimings,

@@ -17,6 +17,7 @@ use serde::Serialize;
 use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
 use crate::cpu::CpuPipeline;
 use crate::error::{Result, TacflowError};
+use crate::gpu::{GpuCounters, GpuPipeline};
 use crate::params::{state, MarkerOut};
 
 /// Which backend runs the per-frame stages.
@@ -171,10 +172,13 @@ pub struct TactileFrame {
     pub flags: FrameFlags,
     pub timings: StageTimings,
     pub backend: Option<BackendKind>,
+    /// Name of the GPU adapter that ran the frame (GPU backend only).
+    pub adapter: Option<String>,
 }
 
 enum Engine {
     Cpu(CpuPipeline),
+    Gpu(Box<GpuPipeline>),
 }
 
 /// Tracks the markers of one tactile sensor against its reference (no-contact) frame.
@@ -203,11 +207,16 @@ impl MarkerTracker {
         let cal = Calibration::from_reference(width, height, reference_rgb, &config.calibration)?;
         let engine = match config.backend {
             BackendChoice::Cpu => Engine::Cpu(CpuPipeline::new(&cal)),
-            BackendChoice::Gpu | BackendChoice::Auto => {
-                return Err(TacflowError::NoAdapter(
-                    "this build has no GPU backend yet".into(),
-                ))
-            }
+            BackendChoice::Gpu => Engine::Gpu(Box::new(GpuPipeline::new(&cal)?)),
+            BackendChoice::Auto => match GpuPipeline::new(&cal) {
+                Ok(gpu) => Engine::Gpu(Box::new(gpu)),
+                Err(e) => {
+                    eprintln!(
+                        "tacflow: notice: GPU backend unavailable ({e}); using the CPU backend"
+                    );
+                    Engine::Cpu(CpuPipeline::new(&cal))
+                }
+            },
         };
         let pred = cal.reference.clone();
         let out = vec![MarkerOut::default(); cal.reference.len()];
@@ -240,6 +249,23 @@ impl MarkerTracker {
     pub fn backend(&self) -> BackendKind {
         match self.engine {
             Engine::Cpu(_) => BackendKind::Cpu,
+            Engine::Gpu(_) => BackendKind::Gpu,
+        }
+    }
+
+    /// Name of the GPU adapter, when the GPU backend runs the frames.
+    pub fn adapter_name(&self) -> Option<&str> {
+        match &self.engine {
+            Engine::Cpu(_) => None,
+            Engine::Gpu(g) => Some(g.context().adapter_name()),
+        }
+    }
+
+    /// GPU resources created so far by this tracker's context (GPU backend only).
+    pub fn gpu_counters(&self) -> Option<GpuCounters> {
+        match &self.engine {
+            Engine::Cpu(_) => None,
+            Engine::Gpu(g) => Some(g.context().counters()),
         }
     }
 
@@ -287,6 +313,9 @@ impl MarkerTracker {
         }
         let sums = match &mut self.engine {
             Engine::Cpu(cpu) => cpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings),
+            // On error the prediction and `out` are untouched (the marker buffer may hold a
+            // partial readback, but it is overwritten by the next successful frame).
+            Engine::Gpu(gpu) => gpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings)?,
         };
         timings.total_ms = crate::cpu::ms(t0.elapsed());
 
@@ -340,6 +369,16 @@ impl MarkerTracker {
         };
         out.timings = timings;
         out.backend = Some(self.backend());
+        match &self.engine {
+            Engine::Cpu(_) => out.adapter = None,
+            Engine::Gpu(g) => {
+                let name = g.context().adapter_name();
+                // Allocates only when the name changes (the first frame of an output).
+                if out.adapter.as_deref() != Some(name) {
+                    out.adapter = Some(name.to_owned());
+                }
+            }
+        }
         self.next_index += 1;
         Ok(())
     }

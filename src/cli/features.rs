@@ -44,6 +44,7 @@ pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) 
         "divergence": f.divergence,
         "flags": f.flags.names(),
         "backend": f.backend.map(|b| b.as_str()),
+        "adapter": f.adapter,
         "elapsed_ms": f.timings.total_ms,
         "stage_ms": f.timings,
     });

@@ -26,14 +26,22 @@ enum Command {
 /// The backend flag shared by every command that processes frames.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum BackendArg {
+    /// The CPU twins.
     #[default]
     Cpu,
+    /// WGSL compute shaders on a wgpu adapter (WGPU_BACKEND, WGPU_ADAPTER_NAME pick it); fails
+    /// without one.
+    Gpu,
+    /// The GPU when an adapter opens, else the CPU with a notice on stderr.
+    Auto,
 }
 
 impl BackendArg {
     pub fn choice(self) -> tacflow::BackendChoice {
         match self {
             BackendArg::Cpu => tacflow::BackendChoice::Cpu,
+            BackendArg::Gpu => tacflow::BackendChoice::Gpu,
+            BackendArg::Auto => tacflow::BackendChoice::Auto,
         }
     }
 }

@@ -1,0 +1,109 @@
+// common.wgsl: structs and constants shared by every tacflow stage.
+//
+// Prepended to each stage file at composition time (src/gpu/shaders.rs). Keep in sync with
+// src/params.rs: every struct here mirrors a #[repr(C)] bytemuck struct with the same field
+// order, types and size (size asserts live on the Rust side). Rust `[u32; 2]` pads are spelled
+// as scalar pads here so that the uniform layout rules do not add array strides.
+
+// Keep in sync with `StageParams` in src/params.rs (96 bytes).
+struct Params {
+    input_width: u32,
+    input_height: u32,
+    width: u32,
+    height: u32,
+    downscale: u32,
+    background_radius: u32,
+    smooth_radius: u32,
+    nms_radius: u32,
+    centroid_radius: u32,
+    dot_capacity: u32,
+    marker_count: u32,
+    neighbor_stride: u32,
+    smooth_sigma: f32,
+    peak_threshold: f32,
+    centroid_floor: f32,
+    area_level: f32,
+    min_area: f32,
+    max_area: f32,
+    match_radius: f32,
+    spacing: f32,
+    ring_radius: f32,
+    ring_level: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Keep in sync with `Dot` in src/params.rs (16 bytes). Working px; contrast 0 = rejected.
+struct Dot {
+    x: f32,
+    y: f32,
+    area: f32,
+    contrast: f32,
+}
+
+// Keep in sync with `MarkerOut` in src/params.rs (48 bytes).
+struct MarkerOut {
+    x: f32,
+    y: f32,
+    dot: u32,
+    state: u32,
+    grad: vec4<f32>,
+    curl: f32,
+    divergence: f32,
+    field_valid: u32,
+    _pad: u32,
+}
+
+// Keep in sync with `FrameSums` in src/params.rs (48 bytes).
+struct FrameSums {
+    candidates: u32,
+    dots_valid: u32,
+    dot_overflow: u32,
+    matched: u32,
+    inferred: u32,
+    field_valid: u32,
+    _pad0: u32,
+    _pad1: u32,
+    mean_ux: f32,
+    mean_uy: f32,
+    mean_curl: f32,
+    mean_divergence: f32,
+}
+
+// Keep in sync with `Affine` in src/params.rs (32 bytes). q = A p + b, A row-major.
+struct Affine {
+    a: vec4<f32>,
+    b: vec2<f32>,
+    pairs: u32,
+    _pad: u32,
+}
+
+// Detection counts, written by detect.wgsl and read by match_dots.wgsl and reduce.wgsl. The first
+// three words are the indirect dispatch arguments of the per-dot passes (64 dots a workgroup).
+// Keep in sync with `DetectCounts` in src/gpu/layout.rs (32 bytes).
+struct DetectCounts {
+    dispatch_x: u32,
+    dispatch_y: u32,
+    dispatch_z: u32,
+    // Candidates found in the whole frame (may exceed the capacity).
+    found: u32,
+    // Candidates kept in the dot list: min(found, dot_capacity).
+    kept: u32,
+    // Candidates lost to the capacity: found - kept.
+    overflow: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Match states. Keep in sync with `params::state` in src/params.rs.
+const STATE_MATCHED: u32 = 0u;
+const STATE_INFERRED: u32 = 1u;
+const STATE_MISSING: u32 = 2u;
+
+// No dot / no neighbour / no marker (u32::MAX). Keep in sync with `params::NONE`.
+const NONE: u32 = 0xffffffffu;
+
+// Workgroup sizes. Keep in sync with src/gpu/layout.rs.
+const WG_2D: u32 = 16u;
+const WG_1D: u32 = 64u;
+const WG_REDUCE: u32 = 256u;

@@ -1,0 +1,245 @@
+// match_dots.wgsl: reference markers -> detected dots (twin: src/cpu/match_dots.rs).
+//
+// Algorithm (keep in sync with the twin's header). Input: one prediction per reference marker.
+// 0. reset_markers / reset_dots: nothing assigned, no dot claimed.
+// 1. Pass 1, nearest_dot_per_marker + nearest_marker_per_dot + resolve_mutual: each marker takes
+//    the nearest accepted, unclaimed dot within `match_radius` of its prediction, each such dot
+//    the nearest unassigned prediction within the same radius (loops in index order, so ties go
+//    to the lower index); a pair is matched only when the choice is mutual.
+// 2. fit_affine (one workgroup): least-squares affine motion q = A p + b from the pass-1 pairs
+//    (prediction -> dot) with the twin's two passes: means, then centred second moments (each a
+//    strided per-invocation sum followed by a fixed tree, deterministic), then
+//    affine_from_moments with the twin's fallbacks (fewer than 3 pairs or det <= 0.05 (tr/2)^2:
+//    a translation; no pairs: the identity).
+// 3. predict_affine, then pass 2 (the `_affine` entry points read the affine prediction pred2)
+//    matches the unmatched markers, mutually, to the dots nobody claimed.
+// The number of dots is `counts.kept` from detect; per-dot passes use an indirect dispatch.
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> counts: DetectCounts;
+@group(0) @binding(2) var<storage, read> dots: array<Dot>;
+@group(0) @binding(3) var<storage, read> pred: array<vec2<f32>>;
+@group(0) @binding(4) var<storage, read_write> pred2: array<vec2<f32>>;
+@group(0) @binding(5) var<storage, read_write> marker_best: array<u32>;
+@group(0) @binding(6) var<storage, read_write> dot_best: array<u32>;
+@group(0) @binding(7) var<storage, read_write> assign: array<u32>;
+@group(0) @binding(8) var<storage, read_write> dot_claimed: array<u32>;
+@group(0) @binding(9) var<storage, read_write> affine: Affine;
+
+fn prediction(i: u32, pass2: bool) -> vec2<f32> {
+    if (pass2) {
+        return pred2[i];
+    }
+    return pred[i];
+}
+
+fn dist2(a: vec2<f32>, d: Dot) -> f32 {
+    let dx = d.x - a.x;
+    let dy = d.y - a.y;
+    return dx * dx + dy * dy;
+}
+
+@compute @workgroup_size(WG_1D, 1, 1)
+fn reset_markers(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
+    assign[i] = NONE;
+    marker_best[i] = NONE;
+}
+
+@compute @workgroup_size(WG_1D, 1, 1)
+fn reset_dots(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let j = gid.x;
+    if (j >= counts.kept) {
+        return;
+    }
+    dot_claimed[j] = 0u;
+    dot_best[j] = NONE;
+}
+
+fn nearest_dot(i: u32, pass2: bool) {
+    var o = NONE;
+    if (assign[i] == NONE) {
+        let p = prediction(i, pass2);
+        var best = params.match_radius * params.match_radius;
+        let n = counts.kept;
+        for (var j = 0u; j < n; j++) {
+            let d = dots[j];
+            if (d.contrast <= 0.0 || dot_claimed[j] != 0u) {
+                continue;
+            }
+            let e = dist2(p, d);
+            if (e <= best && (o == NONE || e < best)) {
+                best = e;
+                o = j;
+            }
+        }
+    }
+    marker_best[i] = o;
+}
+
+fn nearest_marker(j: u32, pass2: bool) {
+    var o = NONE;
+    let d = dots[j];
+    if (d.contrast > 0.0 && dot_claimed[j] == 0u) {
+        var best = params.match_radius * params.match_radius;
+        for (var i = 0u; i < params.marker_count; i++) {
+            if (assign[i] != NONE) {
+                continue;
+            }
+            let e = dist2(prediction(i, pass2), d);
+            if (e <= best && (o == NONE || e < best)) {
+                best = e;
+                o = i;
+            }
+        }
+    }
+    dot_best[j] = o;
+}
+
+@compute @workgroup_size(WG_1D, 1, 1)
+fn nearest_dot_per_marker(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x < params.marker_count) {
+        nearest_dot(gid.x, false);
+    }
+}
+
+@compute @workgroup_size(WG_1D, 1, 1)
+fn nearest_dot_per_marker_affine(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x < params.marker_count) {
+        nearest_dot(gid.x, true);
+    }
+}
+
+@compute @workgroup_size(WG_1D, 1, 1)
+fn nearest_marker_per_dot(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x < counts.kept) {
+        nearest_marker(gid.x, false);
+    }
+}
+
+@compute @workgroup_size(WG_1D, 1, 1)
+fn nearest_marker_per_dot_affine(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x < counts.kept) {
+        nearest_marker(gid.x, true);
+    }
+}
+
+// Marker i and dot j are matched when each chose the other. Only invocation i writes assign[i],
+// and only the one marker that dot j chose can write dot_claimed[j]: no races.
+@compute @workgroup_size(WG_1D, 1, 1)
+fn resolve_mutual(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
+    let j = marker_best[i];
+    if (assign[i] == NONE && j != NONE && dot_best[j] == i) {
+        assign[i] = j;
+        dot_claimed[j] = 1u;
+    }
+}
+
+var<workgroup> red_a: array<vec4<f32>, WG_REDUCE>;
+var<workgroup> red_b: array<vec4<f32>, WG_REDUCE>;
+var<workgroup> red_n: array<u32, WG_REDUCE>;
+
+// Tree sum of red_a, red_b, red_n into slot 0 (fixed order: deterministic).
+fn tree_sum(t: u32) {
+    for (var step = WG_REDUCE / 2u; step > 0u; step = step / 2u) {
+        if (t < step) {
+            red_a[t] += red_a[t + step];
+            red_b[t] += red_b[t + step];
+            red_n[t] += red_n[t + step];
+        }
+        workgroupBarrier();
+    }
+}
+
+// The twin's affine_from_moments: A = Sqp Spp^-1, b = mean_q - A mean_p, with its fallbacks.
+fn affine_from_moments(n: u32, mp: vec2<f32>, mq: vec2<f32>, spp: vec3<f32>, sqp: vec4<f32>) -> Affine {
+    let sxx = spp.x;
+    let sxy = spp.y;
+    let syy = spp.z;
+    let det = sxx * syy - sxy * sxy;
+    let tr = 0.5 * (sxx + syy);
+    var a = vec4<f32>(1.0, 0.0, 0.0, 1.0);
+    if (n >= 3u && det > 0.05 * tr * tr && det > 0.0) {
+        let inv = 1.0 / det;
+        a = vec4<f32>(
+            (sqp.x * syy - sqp.y * sxy) * inv,
+            (sqp.y * sxx - sqp.x * sxy) * inv,
+            (sqp.z * syy - sqp.w * sxy) * inv,
+            (sqp.w * sxx - sqp.z * sxy) * inv,
+        );
+    }
+    let b = vec2<f32>(mq.x - (a.x * mp.x + a.y * mp.y), mq.y - (a.z * mp.x + a.w * mp.y));
+    return Affine(a, b, n, 0u);
+}
+
+@compute @workgroup_size(WG_REDUCE, 1, 1)
+fn fit_affine(@builtin(local_invocation_index) t: u32) {
+    let m = params.marker_count;
+    // Pass 1: means.
+    var n = 0u;
+    var s = vec4<f32>(0.0);
+    for (var i = t; i < m; i += WG_REDUCE) {
+        let j = assign[i];
+        if (j == NONE) {
+            continue;
+        }
+        let d = dots[j];
+        n += 1u;
+        s += vec4<f32>(pred[i].x, pred[i].y, d.x, d.y);
+    }
+    red_a[t] = s;
+    red_b[t] = vec4<f32>(0.0);
+    red_n[t] = n;
+    workgroupBarrier();
+    tree_sum(t);
+    let total = red_n[0];
+    let nf = f32(total);
+    let mean = red_a[0] / max(nf, 1.0);
+    workgroupBarrier();
+    // Pass 2: centred second moments.
+    var spp = vec4<f32>(0.0);
+    var sqp = vec4<f32>(0.0);
+    for (var i = t; i < m; i += WG_REDUCE) {
+        let j = assign[i];
+        if (j == NONE) {
+            continue;
+        }
+        let d = dots[j];
+        let ax = pred[i].x - mean.x;
+        let ay = pred[i].y - mean.y;
+        let bx = d.x - mean.z;
+        let by = d.y - mean.w;
+        spp += vec4<f32>(ax * ax, ax * ay, ay * ay, 0.0);
+        sqp += vec4<f32>(bx * ax, bx * ay, by * ax, by * ay);
+    }
+    red_a[t] = spp;
+    red_b[t] = sqp;
+    red_n[t] = 0u;
+    workgroupBarrier();
+    tree_sum(t);
+    if (t == 0u) {
+        if (total == 0u) {
+            affine = Affine(vec4<f32>(1.0, 0.0, 0.0, 1.0), vec2<f32>(0.0), 0u, 0u);
+        } else {
+            affine = affine_from_moments(total, mean.xy, mean.zw, red_a[0].xyz, red_b[0]);
+        }
+    }
+}
+
+@compute @workgroup_size(WG_1D, 1, 1)
+fn predict_affine(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
+    let p = pred[i];
+    let a = affine.a;
+    pred2[i] = vec2<f32>(a.x * p.x + a.y * p.y + affine.b.x, a.z * p.x + a.w * p.y + affine.b.y);
+}

@@ -1,0 +1,34 @@
+//! GPU-only POD structs and workgroup sizes. Keep in sync with `shaders/common.wgsl`.
+
+use bytemuck::{Pod, Zeroable};
+
+/// Workgroup edge of the per-pixel passes (16 x 16). Keep in sync with `WG_2D`.
+pub const WG_2D: u32 = 16;
+/// Workgroup size of the per-row, per-marker and per-dot passes. Keep in sync with `WG_1D`.
+pub const WG_1D: u32 = 64;
+/// Workgroup size of the single-workgroup scans and reductions. Keep in sync with `WG_REDUCE`.
+pub const WG_REDUCE: u32 = 256;
+
+/// Detection counts written by `scan_rows`; the first three words are the indirect dispatch
+/// arguments of the per-dot passes. Keep in sync with `struct DetectCounts` in `common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct DetectCounts {
+    pub dispatch_x: u32,
+    pub dispatch_y: u32,
+    pub dispatch_z: u32,
+    /// Candidates found in the whole frame.
+    pub found: u32,
+    /// Candidates kept: min(found, dot_capacity).
+    pub kept: u32,
+    /// Candidates lost to the capacity.
+    pub overflow: u32,
+    pub _pad: [u32; 2],
+}
+
+const _: () = assert!(std::mem::size_of::<DetectCounts>() == 32);
+
+/// Number of workgroups that cover `n` items in groups of `size`.
+pub fn groups(n: u32, size: u32) -> u32 {
+    n.div_ceil(size)
+}

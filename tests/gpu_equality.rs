@@ -1,0 +1,240 @@
+//! The GPU backend equals its CPU twin: every real sample frame, the synthetic gel, the
+//! ground-truth warps, odd and large frame sizes. Runs on any wgpu adapter (lavapipe in CI).
+//! Without an adapter every test fails, unless TACFLOW_ALLOW_NO_GPU=1 (loud skip).
+
+mod gpu_common;
+
+use gpu_common::*;
+use tacflow::synth::{press_twist_slide, AffineMap, SyntheticGel};
+use tacflow::{BackendChoice, MarkerTracker, TacflowError};
+
+#[test]
+fn gsmini_press_slide_every_frame_equals_cpu() {
+    let test = "gsmini_press_slide";
+    if !gpu_available(test) {
+        return;
+    }
+    let dir = samples_dir().join("gsmini-press-slide");
+    let paths = frames(&dir, "frame_");
+    assert_eq!(paths.len(), 219, "gsmini-press-slide frames");
+    let reference = load(&paths[0]);
+    let (mut cpu, mut gpu) = tracker_pair(&reference, true);
+    let t0 = std::time::Instant::now();
+    let mut matched = 0;
+    for p in &paths {
+        let frame = load(p);
+        let label = p.file_name().unwrap().to_string_lossy().to_string();
+        let g = check_frame(test, &label, &mut cpu, &mut gpu, &frame);
+        matched += g.matched;
+    }
+    eprintln!(
+        "{test}: {} frames equal in {:.1} s (both backends), mean matched {:.1}",
+        paths.len(),
+        t0.elapsed().as_secs_f64(),
+        matched as f64 / paths.len() as f64
+    );
+    assert!(matched > 0);
+}
+
+#[test]
+fn gelslim_ball_press_every_sample_equals_cpu() {
+    let test = "gelslim_ball_press";
+    if !gpu_available(test) {
+        return;
+    }
+    let dir = samples_dir().join("gelslim-ball-press");
+    let reference = load(&dir.join("ref.jpg"));
+    let paths = frames(&dir, "sample_");
+    assert_eq!(paths.len(), 39, "gelslim-ball-press samples");
+    // Each sample is an independent press: match it against the reference alone.
+    let (mut cpu, mut gpu) = tracker_pair(&reference, false);
+    check_frame(test, "ref.jpg", &mut cpu, &mut gpu, &reference);
+    for p in &paths {
+        let frame = load(p);
+        let label = p.file_name().unwrap().to_string_lossy().to_string();
+        check_frame(test, &label, &mut cpu, &mut gpu, &frame);
+    }
+}
+
+#[test]
+fn synthetic_press_twist_slide_equals_cpu() {
+    let test = "synthetic_press_twist_slide";
+    if !gpu_available(test) {
+        return;
+    }
+    let gel = SyntheticGel::default();
+    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let (mut cpu, mut gpu) = tracker_pair(&reference, true);
+    let frames = 12;
+    for k in 0..frames {
+        let field = press_twist_slide(k, frames, gel.width as f64, gel.height as f64);
+        let frame = gel.render(k as u64 + 1, &field);
+        let g = check_frame(test, &format!("frame_{k:04}"), &mut cpu, &mut gpu, &frame);
+        assert!(g.matched >= 50, "frame {k}: matched {}", g.matched);
+    }
+}
+
+/// Ground-truth warps of gsmini frame_0000 on the GPU: the GPU equals the CPU and recovers the map.
+#[test]
+fn warps_of_gsmini_frame_0000_recover_the_map_on_gpu() {
+    let test = "warps_gsmini";
+    if !gpu_available(test) {
+        return;
+    }
+    let reference = load(&samples_dir().join("gsmini-press-slide/frame_0000.png"));
+    let (mut cpu, mut gpu) = tracker_pair(&reference, false);
+    let (cx, cy) = (
+        (reference.width() - 1) as f64 / 2.0,
+        (reference.height() - 1) as f64 / 2.0,
+    );
+
+    let map = AffineMap::translation(3.0, -2.0);
+    let g = check_frame(
+        test,
+        "translation",
+        &mut cpu,
+        &mut gpu,
+        &map.warp(&reference),
+    );
+    let d = g.mean_displacement_px.expect("mean displacement");
+    // Sensor frame has z up: an image shift of -2 px in y is +2 px in z.
+    assert!(
+        (d[0] - 3.0).abs() < 0.1 && (d[1] - 2.0).abs() < 0.1,
+        "translation: mean {d:?}"
+    );
+
+    for deg in [3.0f64, -3.0] {
+        let theta = deg.to_radians();
+        let map = AffineMap::rotation(theta, cx, cy);
+        let g = check_frame(
+            test,
+            &format!("rotation_{deg}"),
+            &mut cpu,
+            &mut gpu,
+            &map.warp(&reference),
+        );
+        let curl = g.curl.expect("curl") as f64;
+        let want = 2.0 * theta.sin();
+        assert!(
+            (curl - want).abs() <= 0.05 * want.abs(),
+            "{deg} deg: curl {curl} vs {want}"
+        );
+        let div = g.divergence.expect("divergence") as f64;
+        assert!(
+            (div - 2.0 * (theta.cos() - 1.0)).abs() <= 0.01,
+            "{deg} deg: div {div}"
+        );
+    }
+
+    let map = AffineMap::dilation(0.02, cx, cy);
+    let g = check_frame(test, "dilation", &mut cpu, &mut gpu, &map.warp(&reference));
+    let div = g.divergence.expect("divergence") as f64;
+    let curl = g.curl.expect("curl") as f64;
+    assert!(
+        (div - 0.04).abs() <= 0.1 * 0.04,
+        "dilation: divergence {div}"
+    );
+    assert!(curl.abs() < 0.003, "dilation: curl {curl}");
+}
+
+fn gel_of_size(width: u32, height: u32, spacing: f64, dot_radius: f64) -> SyntheticGel {
+    let origin = [0.6 * spacing, 0.55 * spacing];
+    SyntheticGel {
+        width,
+        height,
+        spacing,
+        dot_radius,
+        origin,
+        cols: ((width as f64 - origin[0]) / spacing).floor() as u32,
+        rows: ((height as f64 - origin[1]) / spacing).floor() as u32,
+        ..SyntheticGel::default()
+    }
+}
+
+fn check_gel(test: &str, gel: &SyntheticGel) -> MarkerTracker {
+    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let (mut cpu, mut gpu) = tracker_pair(&reference, true);
+    for k in 0..4u32 {
+        let field = press_twist_slide(k + 1, 6, gel.width as f64, gel.height as f64);
+        let frame = gel.render(k as u64 + 1, &field);
+        let g = check_frame(test, &format!("frame_{k}"), &mut cpu, &mut gpu, &frame);
+        assert!(
+            g.matched * 2 >= g.markers_reference,
+            "{test}: frame {k}: matched {} of {}",
+            g.matched,
+            g.markers_reference
+        );
+    }
+    gpu
+}
+
+#[test]
+fn frame_sizes_that_are_not_multiples_of_the_workgroup_work() {
+    let test = "odd_sizes";
+    if !gpu_available(test) {
+        return;
+    }
+    for (w, h) in [(333u32, 251u32), (250, 170)] {
+        let gpu = check_gel(&format!("{test}_{w}x{h}"), &gel_of_size(w, h, 34.0, 5.0));
+        let p = &gpu.calibration().params;
+        assert!(
+            p.width % 16 != 0 || p.height % 16 != 0,
+            "{w}x{h}: working size {}x{} is a multiple of 16",
+            p.width,
+            p.height
+        );
+    }
+}
+
+#[test]
+fn a_1280x960_frame_works() {
+    let test = "frame_1280x960";
+    if !gpu_available(test) {
+        return;
+    }
+    let gpu = check_gel(test, &gel_of_size(1280, 960, 80.0, 12.0));
+    let p = &gpu.calibration().params;
+    assert_eq!((p.input_width, p.input_height), (1280, 960));
+}
+
+/// A tiny gel forced to an 8 x 8 px working image, the smallest the pipeline accepts.
+#[test]
+fn a_tiny_8x8_working_frame_works_and_smaller_is_a_clean_error() {
+    let test = "tiny_frame";
+    if !gpu_available(test) {
+        return;
+    }
+    let gel = SyntheticGel {
+        width: 32,
+        height: 32,
+        spacing: 10.0,
+        dot_radius: 2.0,
+        origin: [6.0, 6.0],
+        rows: 3,
+        cols: 3,
+        noise: 0.5,
+        ..SyntheticGel::default()
+    };
+    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let mut cfg = config(BackendChoice::Cpu, true);
+    cfg.calibration.downscale = Some(4);
+    let mut cpu = MarkerTracker::from_image(&reference, &cfg).expect("CPU tracker on 8x8");
+    cfg.backend = BackendChoice::Gpu;
+    let mut gpu = MarkerTracker::from_image(&reference, &cfg).expect("GPU tracker on 8x8");
+    let p = &gpu.calibration().params;
+    assert_eq!((p.width, p.height), (8, 8));
+    for k in 0..3u64 {
+        let frame = gel.render(k + 1, |_, _| (0.3 * k as f64, -0.2 * k as f64));
+        check_frame(test, &format!("frame_{k}"), &mut cpu, &mut gpu, &frame);
+    }
+
+    // Below 8 x 8 working px: a FrameTooSmall error, no panic, on both backends.
+    for backend in [BackendChoice::Gpu, BackendChoice::Cpu] {
+        let small = image::RgbImage::from_pixel(7, 7, image::Rgb([120, 120, 120]));
+        match MarkerTracker::from_image(&small, &config(backend, true)) {
+            Err(TacflowError::FrameTooSmall { .. }) => {}
+            Err(e) => panic!("{backend:?}: 7x7 frame: wrong error {e}"),
+            Ok(_) => panic!("{backend:?}: 7x7 frame accepted"),
+        }
+    }
+}
