@@ -79,7 +79,8 @@ struct Affine {
 }
 
 // Detection counts, written by detect.wgsl and read by match_dots.wgsl and reduce.wgsl. The first
-// three words are the indirect dispatch arguments of the per-dot passes (64 dots a workgroup).
+// three words are the indirect dispatch arguments of the per-dot passes (64 dots a workgroup);
+// the host copies them into an INDIRECT buffer between two compute passes.
 // Keep in sync with `DetectCounts` in src/gpu/layout.rs (32 bytes).
 struct DetectCounts {
     dispatch_x: u32,

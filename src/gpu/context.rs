@@ -87,13 +87,17 @@ impl GpuContext {
     }
 
     async fn new_async() -> Result<Self> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        // Primary backends (Vulkan, Metal, DX12) unless WGPU_BACKEND says otherwise: probing
+        // GL on a headless machine only prints EGL/Wayland noise, and GL compute is a fallback.
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
+        let desc_backends = desc.backends;
+        let instance = wgpu::Instance::new(desc);
         let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
             Ok(want) if !want.trim().is_empty() => {
                 // wgpu's initialize_adapter_from_env panics when nothing matches; we report it.
                 let want_l = want.to_lowercase();
-                let adapters = instance.enumerate_adapters(wgpu::Backends::all()).await;
+                let adapters = instance.enumerate_adapters(desc_backends).await;
                 let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
                 adapters
                     .into_iter()
@@ -319,8 +323,14 @@ fn describe(e: &wgpu::Error) -> String {
     }
 }
 
-fn first_line(s: &str) -> &str {
-    s.lines().find(|l| !l.trim().is_empty()).unwrap_or(s).trim()
+/// wgpu's multi-line description as one line, without its generic "Validation Error" heading.
+fn first_line(s: &str) -> String {
+    let parts: Vec<&str> = s
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && *l != "Validation Error" && *l != "Caused by:")
+        .collect();
+    parts.join("; ")
 }
 
 /// Bytes of one row padded to wgpu's 256-byte copy-row alignment. The readback buffer lays its

@@ -4,8 +4,9 @@
 //! ```text
 //!  host: rgb (u32 words) ──write_buffer──► rgb_words     pred ──write_buffer──► pred
 //!  preprocess: rgb_words ► intensity_sum ► row_sum ► darkness ► row_smooth ► smoothed
-//!  detect:     smoothed ► flags ► row_count ► row_offset ► candidates ► dots   (+ counts,
-//!              which is also the indirect dispatch of every per-dot pass)
+//!  detect:     smoothed ► flags ► row_count ► row_offset ► candidates, counts
+//!  ── end of compute pass 1; copy counts[0..3] ► dot_dispatch (indirect args) ──
+//!  detect:     candidates ► dots   (indirect: one invocation per kept candidate)
 //!  match_dots: pred, dots ► marker_best / dot_best ► assign, dot_claimed ► affine ► pred2 ► pass 2
 //!  field:      reference, neighbors, dots, assign, pred2 ► markers (MarkerOut)
 //!  reduce:     markers, counts, dots ► sums (FrameSums)
@@ -235,6 +236,10 @@ impl PreprocessStage {
 struct DetectStage {
     kernels: Kernels,
     counts: wgpu::Buffer,
+    /// A copy of the first three words of `counts`: the indirect dispatch of the per-dot passes.
+    /// It is never bound as storage, because a buffer bound writable in the active bind group
+    /// cannot also be the indirect argument of the same dispatch.
+    dot_dispatch: wgpu::Buffer,
     dots: wgpu::Buffer,
     _buffers: Vec<wgpu::Buffer>,
     bind_group: wgpu::BindGroup,
@@ -268,8 +273,9 @@ impl DetectStage {
         let counts = ctx.create_buffer(
             "detect_counts",
             std::mem::size_of::<DetectCounts>() as u64,
-            STORAGE | U::INDIRECT,
+            STORAGE,
         );
+        let dot_dispatch = ctx.create_buffer("dot_dispatch", 12, U::INDIRECT | U::COPY_DST);
         let dots = ctx.create_buffer("dots", cap * std::mem::size_of::<Dot>() as u64, STORAGE);
         let bind_group = kernels.bind_group(
             ctx,
@@ -289,6 +295,7 @@ impl DetectStage {
         Ok(Self {
             kernels,
             counts,
+            dot_dispatch,
             dots,
             _buffers: vec![flags, row_count, row_offset, candidates],
             bind_group,
@@ -297,7 +304,9 @@ impl DetectStage {
         })
     }
 
-    fn encode(&self, pass: &mut wgpu::ComputePass<'_>) {
+    /// The candidate passes, up to the scan and scatter; then [`Self::copy_dispatch`] between
+    /// compute passes, then [`Self::encode_measure`].
+    fn encode_candidates(&self, pass: &mut wgpu::ComputePass<'_>) {
         let k = &self.kernels;
         pass.set_bind_group(0, &self.bind_group, &[]);
         pass.set_pipeline(k.get("mark_candidates"));
@@ -308,8 +317,16 @@ impl DetectStage {
         pass.dispatch_workgroups(1, 1, 1);
         pass.set_pipeline(k.get("scatter_candidates"));
         pass.dispatch_workgroups(self.row_groups, 1, 1);
-        pass.set_pipeline(k.get("measure_dots"));
-        pass.dispatch_workgroups_indirect(&self.counts, 0);
+    }
+
+    fn copy_dispatch(&self, encoder: &mut wgpu::CommandEncoder) {
+        encoder.copy_buffer_to_buffer(&self.counts, 0, &self.dot_dispatch, 0, 12);
+    }
+
+    fn encode_measure(&self, pass: &mut wgpu::ComputePass<'_>) {
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.set_pipeline(self.kernels.get("measure_dots"));
+        pass.dispatch_workgroups_indirect(&self.dot_dispatch, 0);
     }
 }
 
@@ -383,7 +400,7 @@ impl MatchStage {
         };
         let per_dot = |pass: &mut wgpu::ComputePass<'_>, ep: &str| {
             pass.set_pipeline(k.get(ep));
-            pass.dispatch_workgroups_indirect(&det.counts, 0);
+            pass.dispatch_workgroups_indirect(&det.dot_dispatch, 0);
         };
         pass.set_bind_group(0, &self.bind_group, &[]);
         per_marker(pass, "reset_markers");
@@ -613,11 +630,19 @@ impl GpuPipeline {
                 });
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("tacflow"),
+                    label: Some("preprocess+candidates"),
                     timestamp_writes: None,
                 });
                 self.pre.encode(&mut pass);
-                self.det.encode(&mut pass);
+                self.det.encode_candidates(&mut pass);
+            }
+            self.det.copy_dispatch(&mut encoder);
+            {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("measure+match+field+reduce"),
+                    timestamp_writes: None,
+                });
+                self.det.encode_measure(&mut pass);
                 self.mat.encode(&mut pass, &self.det);
                 self.fld.encode(&mut pass);
                 self.red.encode(&mut pass);
