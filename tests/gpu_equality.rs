@@ -197,35 +197,33 @@ fn a_1280x960_frame_works() {
     assert_eq!((p.input_width, p.input_height), (1280, 960));
 }
 
-/// A tiny gel forced to an 8 x 8 px working image, the smallest the pipeline accepts.
+/// A tiny 8 x 8 px gel with a 2 x 2 marker lattice: the smallest frame calibration accepts.
 #[test]
-fn a_tiny_8x8_working_frame_works_and_smaller_is_a_clean_error() {
+fn a_tiny_8x8_frame_works_and_smaller_is_a_clean_error() {
     let test = "tiny_frame";
     if !gpu_available(test) {
         return;
     }
     let gel = SyntheticGel {
-        width: 32,
-        height: 32,
-        spacing: 10.0,
-        dot_radius: 2.0,
-        origin: [6.0, 6.0],
-        rows: 3,
-        cols: 3,
+        width: 8,
+        height: 8,
+        spacing: 3.5,
+        dot_radius: 0.9,
+        origin: [2.25, 2.25],
+        rows: 2,
+        cols: 2,
         noise: 0.5,
         ..SyntheticGel::default()
     };
     let reference = gel.render(0, |_, _| (0.0, 0.0));
-    let mut cfg = config(BackendChoice::Cpu, true);
-    cfg.calibration.downscale = Some(4);
-    let mut cpu = MarkerTracker::from_image(&reference, &cfg).expect("CPU tracker on 8x8");
-    cfg.backend = BackendChoice::Gpu;
-    let mut gpu = MarkerTracker::from_image(&reference, &cfg).expect("GPU tracker on 8x8");
+    let (mut cpu, mut gpu) = tracker_pair(&reference, true);
+    assert_eq!(gpu.marker_count(), 4);
     let p = &gpu.calibration().params;
     assert_eq!((p.width, p.height), (8, 8));
     for k in 0..3u64 {
         let frame = gel.render(k + 1, |_, _| (0.3 * k as f64, -0.2 * k as f64));
-        check_frame(test, &format!("frame_{k}"), &mut cpu, &mut gpu, &frame);
+        let g = check_frame(test, &format!("frame_{k}"), &mut cpu, &mut gpu, &frame);
+        assert!(g.matched >= 3, "tiny frame {k}: matched {}", g.matched);
     }
 
     // Below 8 x 8 working px: a FrameTooSmall error, no panic, on both backends.

@@ -1,0 +1,150 @@
+//! The GPU backend's resource discipline, error paths and CLI: steady-state frames create no GPU
+//! resources; shader and buffer errors become `TacflowError::Gpu`; `--backend gpu|cpu|auto`.
+//! Without an adapter the GPU tests fail, unless TACFLOW_ALLOW_NO_GPU=1 (loud skip).
+
+mod gpu_common;
+
+use std::process::Command;
+
+use gpu_common::*;
+use tacflow::{BackendChoice, GpuContext, MarkerTracker, TacflowError};
+
+#[test]
+fn steady_state_frames_create_no_gpu_resources() {
+    let test = "steady_state_resources";
+    if !gpu_available(test) {
+        return;
+    }
+    let dir = samples_dir().join("gsmini-press-slide");
+    let paths = frames(&dir, "frame_");
+    let reference = load(&paths[0]);
+    let mut gpu = MarkerTracker::from_image(&reference, &config(BackendChoice::Gpu, true))
+        .expect("GPU tracker");
+    let built = gpu.gpu_counters().expect("GPU tracker has counters");
+    // 5 stages: one bind group each; 21 entry points, one pipeline each.
+    assert_eq!(built.bind_groups, 5, "{built:?}");
+    assert_eq!(built.pipelines, 21, "{built:?}");
+    assert_eq!(built.shader_modules, 5, "{built:?}");
+    assert!(built.buffers >= 25, "{built:?}");
+    let mut out = tacflow::TactileFrame::default();
+    for (k, p) in paths.iter().step_by(20).enumerate() {
+        let img = load(p);
+        gpu.process_into(img.width(), img.height(), img.as_raw(), &mut out)
+            .expect("frame");
+        assert_eq!(
+            gpu.gpu_counters().unwrap(),
+            built,
+            "frame {k} ({}) created GPU resources",
+            p.display()
+        );
+    }
+    assert!(out.matched > 0);
+    let cpu = MarkerTracker::from_image(&reference, &config(BackendChoice::Cpu, true)).unwrap();
+    assert!(cpu.gpu_counters().is_none() && cpu.adapter_name().is_none());
+}
+
+#[test]
+fn shader_and_buffer_errors_become_plain_gpu_errors() {
+    let test = "gpu_errors";
+    if !gpu_available(test) {
+        return;
+    }
+    let ctx = GpuContext::new().expect("context");
+    let bad = ctx.scoped("compiling a broken shader", || {
+        ctx.create_shader_module("broken", "fn broken( {")
+    });
+    match bad {
+        Err(TacflowError::Gpu(msg)) => {
+            assert!(msg.starts_with("compiling a broken shader: "), "{msg}");
+            assert!(!msg.contains('\n'), "one-line message: {msg}");
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("a broken shader was accepted"),
+    }
+    let huge = ctx.scoped("a 1 TiB buffer", || {
+        ctx.create_buffer("huge", 1 << 40, wgpu::BufferUsages::STORAGE)
+    });
+    assert!(matches!(huge, Err(TacflowError::Gpu(_))), "{huge:?}");
+    // The context still works after captured errors.
+    ctx.scoped("a small buffer", || {
+        ctx.create_buffer("small", 16, wgpu::BufferUsages::STORAGE)
+    })
+    .expect("small buffer after errors");
+}
+
+fn features(backend: &str, env: &[(&str, &str)]) -> std::process::Output {
+    let dir = samples_dir().join("gsmini-press-slide");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tacflow"));
+    cmd.args(["features", "--backend", backend, "--reference"])
+        .arg(dir.join("frame_0000.png"))
+        .arg(dir.join("frame_0100.png"))
+        .arg(dir.join("frame_0120.png"));
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("running tacflow")
+}
+
+fn json_lines(out: &std::process::Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON line"))
+        .collect()
+}
+
+#[test]
+fn cli_backend_gpu_reports_the_adapter_and_equals_cpu() {
+    let test = "cli_backend_gpu";
+    if !gpu_available(test) {
+        return;
+    }
+    let gpu = features("gpu", &[]);
+    assert!(
+        gpu.status.success(),
+        "{}",
+        String::from_utf8_lossy(&gpu.stderr)
+    );
+    let cpu = features("cpu", &[]);
+    assert!(
+        cpu.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cpu.stderr)
+    );
+    let (g, c) = (json_lines(&gpu), json_lines(&cpu));
+    assert_eq!(g.len(), 2);
+    assert_eq!(c.len(), 2);
+    for (g, c) in g.iter().zip(&c) {
+        assert_eq!(g["backend"], "gpu");
+        assert!(g["adapter"].as_str().is_some_and(|s| !s.is_empty()), "{g}");
+        assert_eq!(c["backend"], "cpu");
+        assert!(c["adapter"].is_null());
+        assert_eq!(g["matched"], c["matched"]);
+        let (gc, cc) = (g["curl"].as_f64().unwrap(), c["curl"].as_f64().unwrap());
+        assert!((gc - cc).abs() <= 1e-5, "curl gpu {gc} cpu {cc}");
+    }
+}
+
+#[test]
+fn cli_auto_falls_back_to_cpu_with_a_notice_and_gpu_fails_cleanly() {
+    // Needs no adapter: the variable names one that does not exist.
+    let env = [("WGPU_ADAPTER_NAME", "no-such-adapter-tacflow-test")];
+    let auto = features("auto", &env);
+    let stderr = String::from_utf8_lossy(&auto.stderr);
+    assert!(auto.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("notice") && stderr.contains("CPU"),
+        "no fallback notice: {stderr}"
+    );
+    let lines = json_lines(&auto);
+    assert_eq!(lines.len(), 2);
+    assert!(lines
+        .iter()
+        .all(|l| l["backend"] == "cpu" && l["adapter"].is_null()));
+
+    let gpu = features("gpu", &env);
+    let stderr = String::from_utf8_lossy(&gpu.stderr);
+    assert_eq!(gpu.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no GPU adapter"), "{stderr}");
+    assert!(stderr.contains("no-such-adapter-tacflow-test"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
