@@ -68,8 +68,7 @@ mod tests {
 
     #[test]
     fn missing_sensor_gives_no_diff() {
-        let mut empty = TactileFrame::default();
-        empty.curl = None;
+        let empty = TactileFrame::default();
         let p = pair_features(&frame(1.0, 0.02), &empty, true);
         assert_eq!(p.diff_px, None);
         assert_eq!(p.curl, Some(0.02));

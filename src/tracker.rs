@@ -177,7 +177,7 @@ pub struct TactileFrame {
 }
 
 enum Engine {
-    Cpu(CpuPipeline),
+    Cpu(Box<CpuPipeline>),
     Gpu(Box<GpuPipeline>),
 }
 
@@ -206,7 +206,7 @@ impl MarkerTracker {
     ) -> Result<Self> {
         let cal = Calibration::from_reference(width, height, reference_rgb, &config.calibration)?;
         let engine = match config.backend {
-            BackendChoice::Cpu => Engine::Cpu(CpuPipeline::new(&cal)),
+            BackendChoice::Cpu => Engine::Cpu(Box::new(CpuPipeline::new(&cal))),
             BackendChoice::Gpu => Engine::Gpu(Box::new(GpuPipeline::new(&cal)?)),
             BackendChoice::Auto => match GpuPipeline::new(&cal) {
                 Ok(gpu) => Engine::Gpu(Box::new(gpu)),
@@ -214,7 +214,7 @@ impl MarkerTracker {
                     eprintln!(
                         "tacflow: notice: GPU backend unavailable ({e}); using the CPU backend"
                     );
-                    Engine::Cpu(CpuPipeline::new(&cal))
+                    Engine::Cpu(Box::new(CpuPipeline::new(&cal)))
                 }
             },
         };

@@ -148,3 +148,40 @@ fn cli_auto_falls_back_to_cpu_with_a_notice_and_gpu_fails_cleanly() {
     assert!(stderr.contains("no-such-adapter-tacflow-test"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+/// The comparator itself (no GPU needed): it passes equal results, flags differences beyond the
+/// tolerances, and on failure writes both results and the frame to the folder it names.
+#[test]
+fn the_cpu_gpu_comparator_catches_differences_and_writes_them() {
+    let reference = load(&samples_dir().join("gsmini-press-slide/frame_0000.png"));
+    let frame = load(&samples_dir().join("gsmini-press-slide/frame_0100.png"));
+    let mut t = MarkerTracker::from_image(&reference, &config(BackendChoice::Cpu, true)).unwrap();
+    let a = t.process(&frame).unwrap();
+    assert!(differences(&a, &a).is_empty());
+
+    let mut near = a.clone();
+    near.markers[0].position_px[0] += 0.5 * POSITION_TOL_PX;
+    assert!(differences(&a, &near).is_empty());
+
+    let mut far = a.clone();
+    far.markers[0].position_px[0] += 2.0 * POSITION_TOL_PX;
+    far.curl = far.curl.map(|c| c + 10.0 * MEAN_TOL);
+    let i = far.markers.iter().position(|m| m.curl.is_some()).unwrap();
+    far.markers[i].divergence = far.markers[i].divergence.map(|d| d + 10.0 * FIELD_TOL);
+    let d = differences(&a, &far);
+    assert_eq!(d.len(), 3, "{d:#?}");
+
+    let msg = std::panic::catch_unwind(|| {
+        assert_equal("comparator_self_test", "frame 0100", &frame, &a, &far)
+    })
+    .expect_err("assert_equal must fail")
+    .downcast::<String>()
+    .expect("panic message");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("target/tacflow-test-failures/comparator_self_test/frame_0100");
+    assert!(msg.contains(&dir.display().to_string()), "{msg}");
+    for f in ["cpu.json", "gpu.json", "frame.png"] {
+        assert!(dir.join(f).is_file(), "{f} not written");
+    }
+    std::fs::remove_dir_all(dir.parent().unwrap()).ok();
+}

@@ -20,18 +20,24 @@ fn gsmini_press_slide_every_frame_equals_cpu() {
     let reference = load(&paths[0]);
     let (mut cpu, mut gpu) = tracker_pair(&reference, true);
     let t0 = std::time::Instant::now();
-    let mut matched = 0;
+    let (mut matched, mut cpu_ms, mut gpu_ms) = (0, 0.0, 0.0);
     for p in &paths {
         let frame = load(p);
         let label = p.file_name().unwrap().to_string_lossy().to_string();
-        let g = check_frame(test, &label, &mut cpu, &mut gpu, &frame);
+        let (c, g) = check_frame_both(test, &label, &mut cpu, &mut gpu, &frame);
         matched += g.matched;
+        cpu_ms += c.timings.total_ms;
+        gpu_ms += g.timings.total_ms;
     }
+    let n = paths.len() as f64;
     eprintln!(
-        "{test}: {} frames equal in {:.1} s (both backends), mean matched {:.1}",
+        "{test}: {} frames equal in {:.1} s; per frame: gpu {:.2} ms ({}), cpu {:.2} ms; mean matched {:.1}",
         paths.len(),
         t0.elapsed().as_secs_f64(),
-        matched as f64 / paths.len() as f64
+        gpu_ms / n,
+        gpu.adapter_name().unwrap_or("?"),
+        cpu_ms / n,
+        matched as f64 / n
     );
     assert!(matched > 0);
 }
@@ -49,11 +55,23 @@ fn gelslim_ball_press_every_sample_equals_cpu() {
     // Each sample is an independent press: match it against the reference alone.
     let (mut cpu, mut gpu) = tracker_pair(&reference, false);
     check_frame(test, "ref.jpg", &mut cpu, &mut gpu, &reference);
+    let (mut cpu_ms, mut gpu_ms) = (0.0, 0.0);
     for p in &paths {
         let frame = load(p);
         let label = p.file_name().unwrap().to_string_lossy().to_string();
-        check_frame(test, &label, &mut cpu, &mut gpu, &frame);
+        let (c, g) = check_frame_both(test, &label, &mut cpu, &mut gpu, &frame);
+        assert!(g.matched > 0, "{label}: nothing matched");
+        cpu_ms += c.timings.total_ms;
+        gpu_ms += g.timings.total_ms;
     }
+    let n = paths.len() as f64;
+    eprintln!(
+        "{test}: {} samples equal; per frame: gpu {:.2} ms, cpu {:.2} ms; {} markers",
+        paths.len(),
+        gpu_ms / n,
+        cpu_ms / n,
+        gpu.marker_count()
+    );
 }
 
 #[test]
@@ -178,7 +196,8 @@ fn frame_sizes_that_are_not_multiples_of_the_workgroup_work() {
         let gpu = check_gel(&format!("{test}_{w}x{h}"), &gel_of_size(w, h, 34.0, 5.0));
         let p = &gpu.calibration().params;
         assert!(
-            p.width % 16 != 0 || p.height % 16 != 0,
+            !p.width.is_multiple_of(tacflow::gpu::layout::WG_2D)
+                || !p.height.is_multiple_of(tacflow::gpu::layout::WG_2D),
             "{w}x{h}: working size {}x{} is a multiple of 16",
             p.width,
             p.height
@@ -195,6 +214,13 @@ fn a_1280x960_frame_works() {
     let gpu = check_gel(test, &gel_of_size(1280, 960, 80.0, 12.0));
     let p = &gpu.calibration().params;
     assert_eq!((p.input_width, p.input_height), (1280, 960));
+    eprintln!(
+        "{test}: working {}x{} px (downscale {}), {} markers",
+        p.width,
+        p.height,
+        p.downscale,
+        gpu.marker_count()
+    );
 }
 
 /// A tiny 8 x 8 px gel with a 2 x 2 marker lattice: the smallest frame calibration accepts.

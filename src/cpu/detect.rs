@@ -10,8 +10,8 @@
 //!    `centroid_radius` give the sub-pixel centroid (weight = max(darkness - centroid_floor, 0));
 //!    the area is the number of pixels in the disc with darkness >= `area_level`. A candidate
 //!    whose area lies outside [min_area, max_area], or whose surround ring (disc pixels at radius
-//!    >= `ring_radius`) has a mean darkness above `ring_level`, is not an isolated dot (noise,
-//!    texture, merged blobs) and is rejected: its `contrast` is set to 0.
+//!    at least `ring_radius`) has a mean darkness above `ring_level`, is not an isolated dot
+//!    (noise, texture, merged blobs) and is rejected: its `contrast` is set to 0.
 
 use crate::params::{Dot, StageParams};
 

@@ -228,7 +228,7 @@ impl GpuContext {
             data.len() as u64,
             usage | wgpu::BufferUsages::COPY_DST,
         );
-        if data.len() % 4 == 0 {
+        if data.len().is_multiple_of(4) {
             self.queue.write_buffer(&buf, 0, data);
         } else {
             let mut padded = data.to_vec();

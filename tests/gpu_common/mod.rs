@@ -231,6 +231,17 @@ pub fn check_frame(
     gpu: &mut MarkerTracker,
     frame: &image::RgbImage,
 ) -> TactileFrame {
+    check_frame_both(test, label, cpu, gpu, frame).1
+}
+
+/// Like [`check_frame`], returning the CPU and the GPU result.
+pub fn check_frame_both(
+    test: &str,
+    label: &str,
+    cpu: &mut MarkerTracker,
+    gpu: &mut MarkerTracker,
+    frame: &image::RgbImage,
+) -> (TactileFrame, TactileFrame) {
     let c = cpu
         .process(frame)
         .unwrap_or_else(|e| panic!("{label}: cpu: {e}"));
@@ -243,5 +254,5 @@ pub fn check_frame(
         "{label}: the GPU result names no adapter"
     );
     assert_equal(test, label, frame, &c, &g);
-    g
+    (c, g)
 }
