@@ -313,8 +313,7 @@ impl MarkerTracker {
         }
         let sums = match &mut self.engine {
             Engine::Cpu(cpu) => cpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings),
-            // On error the prediction and `out` are untouched (the marker buffer may hold a
-            // partial readback, but it is overwritten by the next successful frame).
+            // On error nothing was read back: the markers, the prediction and `out` are untouched.
             Engine::Gpu(gpu) => gpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings)?,
         };
         timings.total_ms = crate::cpu::ms(t0.elapsed());

@@ -185,3 +185,33 @@ fn the_cpu_gpu_comparator_catches_differences_and_writes_them() {
     }
     std::fs::remove_dir_all(dir.parent().unwrap()).ok();
 }
+
+#[test]
+fn a_lost_device_is_a_clean_error_not_a_panic() {
+    let test = "device_lost";
+    if !gpu_available(test) {
+        return;
+    }
+    let reference = load(&samples_dir().join("gsmini-press-slide/frame_0000.png"));
+    let cal = tacflow::Calibration::from_reference(
+        reference.width(),
+        reference.height(),
+        reference.as_raw(),
+        &tacflow::CalibrationConfig::default(),
+    )
+    .unwrap();
+    let mut gpu = tacflow::GpuPipeline::new(&cal).expect("GPU pipeline");
+    let mut out = vec![tacflow::params::MarkerOut::default(); cal.reference.len()];
+    let mut t = tacflow::StageTimings::default();
+    gpu.run(&cal, reference.as_raw(), &cal.reference, &mut out, &mut t)
+        .expect("frame before the loss");
+    gpu.context().device.destroy();
+    let r = gpu.run(&cal, reference.as_raw(), &cal.reference, &mut out, &mut t);
+    match r {
+        Err(TacflowError::Gpu(msg)) | Err(TacflowError::Readback(msg)) => {
+            eprintln!("{test}: {msg}");
+            assert!(!msg.is_empty() && !msg.contains('\n'), "{msg:?}");
+        }
+        other => panic!("a frame on a destroyed device gave {other:?}"),
+    }
+}
