@@ -99,7 +99,9 @@ pub struct Marker {
     pub divergence: Option<f32>,
 }
 
-/// Wall time of each stage, ms. GPU stages are measured on the host around one submission.
+/// Wall time of each stage, ms. The GPU backend runs all stages in one submission and does not
+/// time them one by one: its per-stage fields are 0 and `total_ms` holds the whole frame
+/// (uploads, submission, wait and readback), measured on the host.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct StageTimings {
     pub preprocess_ms: f64,

@@ -192,6 +192,7 @@ fn frame_sizes_that_are_not_multiples_of_the_workgroup_work() {
     if !gpu_available(test) {
         return;
     }
+    // 333 x 251 x 3 bytes is not a multiple of 4 either: the last upload word is padded.
     for (w, h) in [(333u32, 251u32), (250, 170)] {
         let gpu = check_gel(&format!("{test}_{w}x{h}"), &gel_of_size(w, h, 34.0, 5.0));
         let p = &gpu.calibration().params;
