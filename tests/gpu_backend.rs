@@ -10,6 +10,14 @@ use gpu_common::*;
 use tacflow::{BackendChoice, GpuContext, MarkerTracker, TacflowError};
 
 #[test]
+fn trackers_and_pipelines_stay_send() {
+    fn assert_send<T: Send>() {}
+    assert_send::<MarkerTracker>();
+    assert_send::<tacflow::GpuPipeline>();
+    assert_send::<GpuContext>();
+}
+
+#[test]
 fn steady_state_frames_create_no_gpu_resources() {
     let test = "steady_state_resources";
     if !gpu_available(test) {

@@ -106,22 +106,20 @@ fn warps_of_gsmini_frame_0000_recover_the_map_on_gpu() {
         (reference.height() - 1) as f64 / 2.0,
     );
 
-    let map = AffineMap::translation(3.0, -2.0);
-    let g = check_frame(
-        test,
-        "translation",
-        &mut cpu,
-        &mut gpu,
-        &map.warp(&reference),
-    );
-    let d = g.mean_displacement_px.expect("mean displacement");
-    // Sensor frame has z up: an image shift of -2 px in y is +2 px in z.
-    assert!(
-        (d[0] - 3.0).abs() < 0.1 && (d[1] - 2.0).abs() < 0.1,
-        "translation: mean {d:?}"
-    );
+    // A fractional shift resamples every pixel; the whole-pixel one moves the lattice by 3 px.
+    for (dx, dy) in [(1.4, -0.7), (3.0, -2.0)] {
+        let map = AffineMap::translation(dx, dy);
+        let label = format!("translation_{dx}_{dy}");
+        let g = check_frame(test, &label, &mut cpu, &mut gpu, &map.warp(&reference));
+        let d = g.mean_displacement_px.expect("mean displacement");
+        // Sensor frame has z up: an image shift of dy px in y is -dy px in z.
+        assert!(
+            (d[0] as f64 - dx).abs() < 0.1 && (d[1] as f64 + dy).abs() < 0.1,
+            "{label}: mean {d:?}"
+        );
+    }
 
-    for deg in [3.0f64, -3.0] {
+    for deg in [1.0f64, -1.0, 3.0, -3.0, 5.0, -5.0] {
         let theta = deg.to_radians();
         let map = AffineMap::rotation(theta, cx, cy);
         let g = check_frame(
