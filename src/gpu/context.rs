@@ -448,3 +448,18 @@ impl<'a> Segments<'a> {
         &self.bytes[o..o + self.sizes[k] as usize]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::padded_row_bytes;
+
+    #[test]
+    fn rows_pad_to_256_bytes() {
+        assert_eq!(padded_row_bytes(0), 0);
+        assert_eq!(padded_row_bytes(1), 256);
+        assert_eq!(padded_row_bytes(48), 256);
+        assert_eq!(padded_row_bytes(256), 256);
+        assert_eq!(padded_row_bytes(257), 512);
+        assert_eq!(padded_row_bytes(70 * 48), 3584);
+    }
+}

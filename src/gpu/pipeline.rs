@@ -1,5 +1,6 @@
 //! [`GpuPipeline`]: one struct per stage (pipelines, layouts, buffers, bind groups made once per
-//! tracker) and the per-frame encoding: two uploads, one compute pass, one submission, one readback.
+//! tracker) and the per-frame encoding: two uploads, two compute passes with a 12-byte copy between
+//! them, one submission, one readback.
 //!
 //! ```text
 //!  host: rgb (u32 words) ──write_buffer──► rgb_words     pred ──write_buffer──► pred
