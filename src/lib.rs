@@ -15,6 +15,7 @@ pub mod control;
 pub mod cpu;
 pub mod error;
 pub mod frame;
+pub mod gpu;
 pub mod pair;
 pub mod params;
 pub mod synth;
@@ -22,6 +23,7 @@ pub mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig};
 pub use error::{Result, TacflowError};
+pub use gpu::{GpuContext, GpuCounters, GpuPipeline};
 pub use pair::{pair_features, PairFeatures};
 pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, StageTimings,

@@ -17,6 +17,7 @@ use serde::Serialize;
 use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
 use crate::cpu::CpuPipeline;
 use crate::error::{Result, TacflowError};
+use crate::gpu::{GpuCounters, GpuPipeline};
 use crate::params::{state, MarkerOut};
 
 /// Which backend runs the per-frame stages.
@@ -98,7 +99,9 @@ pub struct Marker {
     pub divergence: Option<f32>,
 }
 
-/// Wall time of each stage, ms. GPU stages are measured on the host around one submission.
+/// Wall time of each stage, ms. The GPU backend runs all stages in one submission and does not
+/// time them one by one: its per-stage fields are 0 and `total_ms` holds the whole frame
+/// (uploads, submission, wait and readback), measured on the host.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct StageTimings {
     pub preprocess_ms: f64,
@@ -171,10 +174,13 @@ pub struct TactileFrame {
     pub flags: FrameFlags,
     pub timings: StageTimings,
     pub backend: Option<BackendKind>,
+    /// Name of the GPU adapter that ran the frame (GPU backend only).
+    pub adapter: Option<String>,
 }
 
 enum Engine {
-    Cpu(CpuPipeline),
+    Cpu(Box<CpuPipeline>),
+    Gpu(Box<GpuPipeline>),
 }
 
 /// Tracks the markers of one tactile sensor against its reference (no-contact) frame.
@@ -202,12 +208,17 @@ impl MarkerTracker {
     ) -> Result<Self> {
         let cal = Calibration::from_reference(width, height, reference_rgb, &config.calibration)?;
         let engine = match config.backend {
-            BackendChoice::Cpu => Engine::Cpu(CpuPipeline::new(&cal)),
-            BackendChoice::Gpu | BackendChoice::Auto => {
-                return Err(TacflowError::NoAdapter(
-                    "this build has no GPU backend yet".into(),
-                ))
-            }
+            BackendChoice::Cpu => Engine::Cpu(Box::new(CpuPipeline::new(&cal))),
+            BackendChoice::Gpu => Engine::Gpu(Box::new(GpuPipeline::new(&cal)?)),
+            BackendChoice::Auto => match GpuPipeline::new(&cal) {
+                Ok(gpu) => Engine::Gpu(Box::new(gpu)),
+                Err(e) => {
+                    eprintln!(
+                        "tacflow: notice: GPU backend unavailable ({e}); using the CPU backend"
+                    );
+                    Engine::Cpu(Box::new(CpuPipeline::new(&cal)))
+                }
+            },
         };
         let pred = cal.reference.clone();
         let out = vec![MarkerOut::default(); cal.reference.len()];
@@ -240,6 +251,23 @@ impl MarkerTracker {
     pub fn backend(&self) -> BackendKind {
         match self.engine {
             Engine::Cpu(_) => BackendKind::Cpu,
+            Engine::Gpu(_) => BackendKind::Gpu,
+        }
+    }
+
+    /// Name of the GPU adapter, when the GPU backend runs the frames.
+    pub fn adapter_name(&self) -> Option<&str> {
+        match &self.engine {
+            Engine::Cpu(_) => None,
+            Engine::Gpu(g) => Some(g.context().adapter_name()),
+        }
+    }
+
+    /// GPU resources created so far by this tracker's context (GPU backend only).
+    pub fn gpu_counters(&self) -> Option<GpuCounters> {
+        match &self.engine {
+            Engine::Cpu(_) => None,
+            Engine::Gpu(g) => Some(g.context().counters()),
         }
     }
 
@@ -287,6 +315,8 @@ impl MarkerTracker {
         }
         let sums = match &mut self.engine {
             Engine::Cpu(cpu) => cpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings),
+            // On error nothing was read back: the markers, the prediction and `out` are untouched.
+            Engine::Gpu(gpu) => gpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings)?,
         };
         timings.total_ms = crate::cpu::ms(t0.elapsed());
 
@@ -340,6 +370,16 @@ impl MarkerTracker {
         };
         out.timings = timings;
         out.backend = Some(self.backend());
+        match &self.engine {
+            Engine::Cpu(_) => out.adapter = None,
+            Engine::Gpu(g) => {
+                let name = g.context().adapter_name();
+                // Allocates only when the name changes (the first frame of an output).
+                if out.adapter.as_deref() != Some(name) {
+                    out.adapter = Some(name.to_owned());
+                }
+            }
+        }
         self.next_index += 1;
         Ok(())
     }
