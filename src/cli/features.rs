@@ -71,6 +71,7 @@ pub const CSV_COLUMNS: &[(&str, &str)] = &[
     ("divergence", "/divergence"),
     ("flags", "/flags"),
     ("backend", "/backend"),
+    ("adapter", "/adapter"),
     ("elapsed_ms", "/elapsed_ms"),
     ("preprocess_ms", "/stage_ms/preprocess_ms"),
     ("detect_ms", "/stage_ms/detect_ms"),
