@@ -162,6 +162,9 @@ fn measure_dot(pixel: u32) -> Dot {
         if (y < 0 || y >= h) {
             continue;
         }
+        // Row sums first, then into the totals: the CPU twin's order of additions.
+        var row_w = 0.0;
+        var row_a = 0u;
         for (var dx = -r; dx <= r; dx++) {
             let x = cx + dx;
             if (x < 0 || x >= w || dx * dx + dy * dy > r2) {
@@ -169,17 +172,19 @@ fn measure_dot(pixel: u32) -> Dot {
             }
             let d = darkness[u32(y * w + x)];
             let wgt = max(d - params.centroid_floor, 0.0);
-            sw += wgt;
+            row_w += wgt;
             sx += wgt * f32(dx);
-            sy += wgt * f32(dy);
             if (d >= params.area_level) {
-                area += 1.0;
+                row_a += 1u;
             }
             if (f32(dx * dx + dy * dy) >= ring2) {
                 ring_sum += d;
                 ring_n += 1.0;
             }
         }
+        sw += row_w;
+        sy += row_w * f32(dy);
+        area += f32(row_a);
     }
     let ring_ok = ring_n == 0.0 || ring_sum <= params.ring_level * ring_n;
     let accepted = sw > 0.0 && area >= params.min_area && area <= params.max_area && ring_ok;

@@ -148,3 +148,58 @@ fn overflow_keeps_the_first_candidates_in_raster_order_and_counts_the_rest() {
         assert_outputs_equal(&format!("capacity {cap}"), &c, &g);
     }
 }
+
+#[test]
+fn frames_in_flight_give_the_same_results_as_one_at_a_time() {
+    let test = "pipeline_in_flight";
+    if !gpu_available(test) {
+        return;
+    }
+    let dir = samples_dir().join("gsmini-press-slide");
+    let reference = load(&dir.join("frame_0000.png"));
+    let cal = Calibration::from_reference(
+        reference.width(),
+        reference.height(),
+        reference.as_raw(),
+        &CalibrationConfig::default(),
+    )
+    .unwrap();
+    let frames: Vec<_> = [
+        "frame_0090.png",
+        "frame_0120.png",
+        "frame_0160.png",
+        "frame_0200.png",
+    ]
+    .iter()
+    .map(|n| load(&dir.join(n)))
+    .collect();
+    let m = cal.reference.len();
+    let mut cpu = CpuPipeline::new(&cal);
+    let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+    let mut t = StageTimings::default();
+    // Three frames in flight at once, read oldest first, then a fourth in a reused slot.
+    let mut pending = std::collections::VecDeque::new();
+    let mut results = Vec::new();
+    for (k, f) in frames.iter().enumerate() {
+        if pending.len() == tacflow::gpu::FRAMES_IN_FLIGHT {
+            let mut out = vec![MarkerOut::default(); m];
+            let sums = gpu
+                .read_frame(pending.pop_front().unwrap(), &mut out)
+                .unwrap();
+            results.push((sums, out));
+        }
+        let slot = k % tacflow::gpu::FRAMES_IN_FLIGHT;
+        pending.push_back(gpu.submit_frame(f.as_raw(), &cal.reference, slot).unwrap());
+    }
+    while let Some(p) = pending.pop_front() {
+        let mut out = vec![MarkerOut::default(); m];
+        let sums = gpu.read_frame(p, &mut out).unwrap();
+        results.push((sums, out));
+    }
+    assert_eq!(results.len(), frames.len());
+    for (k, (f, g)) in frames.iter().zip(&results).enumerate() {
+        let mut co = vec![MarkerOut::default(); m];
+        let cs = cpu.run(&cal, f.as_raw(), &cal.reference, &mut co, &mut t);
+        assert_outputs_equal(&format!("in-flight frame {k}"), &(cs, co), g);
+    }
+}

@@ -31,6 +31,7 @@ pub struct BenchArgs {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum BenchBackend {
     Cpu,
+    Gpu,
     Both,
 }
 
@@ -64,7 +65,8 @@ impl TryFrom<BenchArgs> for BenchConfig {
         }
         let backends = match a.backend {
             BenchBackend::Cpu => vec![BackendChoice::Cpu],
-            BenchBackend::Both => vec![BackendChoice::Cpu],
+            BenchBackend::Gpu => vec![BackendChoice::Gpu],
+            BenchBackend::Both => vec![BackendChoice::Cpu, BackendChoice::Gpu],
         };
         Ok(Self {
             width,
@@ -110,17 +112,36 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         }
         let wall = t0.elapsed().as_secs_f64();
         let cal = tracker.calibration();
+        let gpu = tracker.backend() == tacflow::BackendKind::Gpu;
+        let device = tracker
+            .adapter_name()
+            .map(str::to_owned)
+            .unwrap_or_else(cpu_name);
+        // The GPU runs all stages in one submission: they are not timed one by one.
+        let stage = |v: &[f64]| {
+            if gpu {
+                serde_json::Value::Null
+            } else {
+                json!(LatencyStats::of(v))
+            }
+        };
+        let pipelined = if gpu {
+            Some(pipelined_throughput(cal, &src.frames, cfg.frames)?)
+        } else {
+            None
+        };
         results.push(json!({
             "backend": tracker.backend().as_str(),
-            "device": cpu_name(),
+            "device": device,
+            "pipelined": pipelined,
             "frames": cfg.frames,
             "frames_per_s": cfg.frames as f64 / wall,
             "latency": LatencyStats::of(&total),
             "stages": {
-                "preprocess": LatencyStats::of(&stages[0]),
-                "detect": LatencyStats::of(&stages[1]),
-                "match": LatencyStats::of(&stages[2]),
-                "field": LatencyStats::of(&stages[3]),
+                "preprocess": stage(&stages[0]),
+                "detect": stage(&stages[1]),
+                "match": stage(&stages[2]),
+                "field": stage(&stages[3]),
             },
             "markers": tracker.marker_count(),
             "downscale": cal.params.downscale,
@@ -141,6 +162,46 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         print_table(&report);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Throughput with `FRAMES_IN_FLIGHT` frames in flight: lone frames against the reference, so
+/// no frame waits for the previous one's result. Returns frames/s and the latency from
+/// submission to readback.
+fn pipelined_throughput(
+    cal: &tacflow::Calibration,
+    frames: &[image::RgbImage],
+    count: usize,
+) -> Result<serde_json::Value> {
+    use std::collections::VecDeque;
+    use tacflow::gpu::{GpuPipeline, FRAMES_IN_FLIGHT};
+    use tacflow::params::MarkerOut;
+    let mut gpu = GpuPipeline::new(cal)?;
+    let mut out = vec![MarkerOut::default(); cal.reference.len()];
+    let mut pending = VecDeque::with_capacity(FRAMES_IN_FLIGHT);
+    let mut latency = Vec::with_capacity(count);
+    let t0 = Instant::now();
+    for (k, f) in frames.iter().cycle().take(count).enumerate() {
+        if pending.len() == FRAMES_IN_FLIGHT {
+            let (frame, t): (tacflow::gpu::InFlight, Instant) = pending.pop_front().unwrap();
+            gpu.read_frame(frame, &mut out)?;
+            latency.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let t = Instant::now();
+        pending.push_back((
+            gpu.submit_frame(f.as_raw(), &cal.reference, k % FRAMES_IN_FLIGHT)?,
+            t,
+        ));
+    }
+    while let Some((frame, t)) = pending.pop_front() {
+        gpu.read_frame(frame, &mut out)?;
+        latency.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    Ok(json!({
+        "frames_in_flight": FRAMES_IN_FLIGHT,
+        "frames_per_s": count as f64 / wall,
+        "latency": LatencyStats::of(&latency),
+    }))
 }
 
 fn print_table(r: &serde_json::Value) {
@@ -168,6 +229,10 @@ fn print_table(r: &serde_json::Value) {
             "stage", "median", "p99", "max"
         );
         let row = |name: &str, s: &serde_json::Value| {
+            if s.is_null() {
+                println!("  {name:<12} (not timed separately: one GPU submission per frame)");
+                return;
+            }
             println!(
                 "  {:<12} {:>7.3}ms {:>7.3}ms {:>7.3}ms",
                 name,
@@ -180,16 +245,25 @@ fn print_table(r: &serde_json::Value) {
             row(st, &b["stages"][st]);
         }
         row("whole frame", l);
+        let p = &b["pipelined"];
+        if !p.is_null() {
+            println!(
+                "  pipelined, {} frames in flight: {:.1} frames/s, submit-to-result median {:.3} ms",
+                p["frames_in_flight"],
+                p["frames_per_s"].as_f64().unwrap_or(0.0),
+                p["latency"]["median_ms"].as_f64().unwrap_or(0.0)
+            );
+        }
     }
 }
 
-/// `| size | backend | device | median | p99 | max | frames/s |` rows.
+/// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows.
 fn print_markdown(r: &serde_json::Value) {
     for b in r["results"].as_array().into_iter().flatten() {
         let l = &b["latency"];
         let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
         println!(
-            "| {}x{} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.0} |",
+            "| {}x{} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.1} | {} |",
             r["size"][0],
             r["size"][1],
             b["backend"].as_str().unwrap_or(""),
@@ -197,7 +271,10 @@ fn print_markdown(r: &serde_json::Value) {
             f(&l["median_ms"]),
             f(&l["p99_ms"]),
             f(&l["max_ms"]),
-            f(&b["frames_per_s"])
+            f(&b["frames_per_s"]),
+            b["pipelined"]["frames_per_s"]
+                .as_f64()
+                .map_or("-".to_string(), |v| format!("{v:.1}"))
         );
     }
 }

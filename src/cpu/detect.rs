@@ -155,13 +155,15 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         sw += row_w;
         sy += row_w * dy as f32;
         area += row_a as f32;
-        // Ring pixels: |dx| > inner, left part then right part (raster order).
-        for (k, &d) in span.iter().enumerate() {
-            let dx = lo + k as i32;
-            if dx.abs() > inner {
-                ring_sum += d;
-                ring_n += 1.0;
-            }
+        // Ring pixels: |dx| > inner, the left part then the right part (raster order).
+        let left = ((-inner).min(hi + 1) - lo).max(0) as usize;
+        let right_start = ((inner + 1).max(lo) - lo) as usize;
+        for &d in span[..left]
+            .iter()
+            .chain(&span[right_start.max(left).min(span.len())..])
+        {
+            ring_sum += d;
+            ring_n += 1.0;
         }
     }
     let ring_ok = ring_n == 0.0 || ring_sum <= p.ring_level * ring_n;

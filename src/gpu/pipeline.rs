@@ -530,8 +530,20 @@ pub struct GpuPipeline {
     mat: MatchStage,
     fld: FieldStage,
     red: ReduceStage,
-    readback: Readback,
+    /// One readback buffer per frame in flight (see [`GpuPipeline::submit_frame`]).
+    readbacks: Vec<Readback>,
     markers: usize,
+}
+
+/// Frames a pipeline can have in flight at once: one readback buffer each.
+pub const FRAMES_IN_FLIGHT: usize = 3;
+
+/// A frame submitted with [`GpuPipeline::submit_frame`], to be read with
+/// [`GpuPipeline::read_frame`].
+#[derive(Debug)]
+pub struct InFlight {
+    slot: usize,
+    submission: wgpu::SubmissionIndex,
 }
 
 impl std::fmt::Debug for GpuPipeline {
@@ -571,15 +583,19 @@ impl GpuPipeline {
         let fld = FieldStage::new(c, cal, &constants, &det, &mat)?;
         let red = ReduceStage::new(c, &constants, &det, &fld)?;
         let m = cal.reference.len();
-        let readback = ctx.scoped("making the readback buffer", || {
-            Readback::new(
-                c,
-                "readback",
-                &[
-                    std::mem::size_of::<FrameSums>() as u64,
-                    (m * std::mem::size_of::<MarkerOut>()) as u64,
-                ],
-            )
+        let readbacks = ctx.scoped("making the readback buffers", || {
+            (0..FRAMES_IN_FLIGHT)
+                .map(|_| {
+                    Readback::new(
+                        c,
+                        "readback",
+                        &[
+                            std::mem::size_of::<FrameSums>() as u64,
+                            (m * std::mem::size_of::<MarkerOut>()) as u64,
+                        ],
+                    )
+                })
+                .collect::<Vec<_>>()
         })?;
         Ok(Self {
             ctx,
@@ -589,7 +605,7 @@ impl GpuPipeline {
             mat,
             fld,
             red,
-            readback,
+            readbacks,
             markers: m,
         })
     }
@@ -620,7 +636,28 @@ impl GpuPipeline {
                 self.markers
             )));
         }
+        let frame = self.submit_frame(rgb, pred, 0)?;
+        let sums = self.read_frame(frame, out)?;
+        *timings = StageTimings::default();
+        Ok(sums)
+    }
+
+    /// Uploads a frame and submits all its stages without waiting: the GPU works on it while the
+    /// host goes on. `slot` (0 to [`FRAMES_IN_FLIGHT`] - 1) picks the readback buffer; frames in
+    /// flight at the same time need different slots. Queue order serialises the frames on the
+    /// GPU, so they share every other buffer safely. Predictions must not depend on a frame still
+    /// in flight (lone frames against the reference, as in the throughput benchmark).
+    pub fn submit_frame(&mut self, rgb: &[u8], pred: &[[f32; 2]], slot: usize) -> Result<InFlight> {
+        if pred.len() != self.markers || slot >= self.readbacks.len() {
+            return Err(TacflowError::Config(format!(
+                "{} predictions for {} markers, readback slot {slot} of {}",
+                pred.len(),
+                self.markers,
+                self.readbacks.len()
+            )));
+        }
         let ctx = &*self.ctx;
+        let readback = &self.readbacks[slot];
         let submission = ctx.scoped("running a frame", || {
             self.pre.upload(ctx, rgb);
             ctx.queue.write_buffer(&self.mat.pred, 0, cast_slice(pred));
@@ -648,15 +685,27 @@ impl GpuPipeline {
                 self.fld.encode(&mut pass);
                 self.red.encode(&mut pass);
             }
-            self.readback.copy_into(&mut encoder, 0, &self.red.sums);
-            self.readback.copy_into(&mut encoder, 1, &self.fld.markers);
+            readback.copy_into(&mut encoder, 0, &self.red.sums);
+            readback.copy_into(&mut encoder, 1, &self.fld.markers);
             ctx.queue.submit([encoder.finish()])
         })?;
-        let sums = self.readback.read(ctx, submission, |seg| {
+        Ok(InFlight { slot, submission })
+    }
+
+    /// Waits for a submitted frame and reads its results: one [`MarkerOut`] per marker into
+    /// `out`, and the frame sums.
+    pub fn read_frame(&mut self, frame: InFlight, out: &mut [MarkerOut]) -> Result<FrameSums> {
+        if out.len() != self.markers {
+            return Err(TacflowError::Config(format!(
+                "{} outputs for {} markers",
+                out.len(),
+                self.markers
+            )));
+        }
+        let ctx = &*self.ctx;
+        self.readbacks[frame.slot].read(ctx, frame.submission, |seg| {
             bytemuck::cast_slice_mut::<MarkerOut, u8>(out).copy_from_slice(seg.get(1));
             bytemuck::pod_read_unaligned::<FrameSums>(seg.get(0))
-        })?;
-        *timings = StageTimings::default();
-        Ok(sums)
+        })
     }
 }
