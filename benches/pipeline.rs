@@ -2,11 +2,25 @@
 //! (320 x 240) and at the sensor's native size (3280 x 2464). Frames come from
 //! `tacflow::bench::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
 //! made once per tracker (calibration, buffers, and for the GPU the device) is made outside the
-//! timed loop.
+//! timed loop; GPU timings include upload, submission and readback. CPU and GPU run side by side.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use tacflow::cpu::{detect, match_dots, preprocess};
-use tacflow::{MarkerTracker, TactileFrame, TrackerConfig};
+use tacflow::gpu::{GpuPipeline, GpuStage};
+use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
+
+/// A GPU pipeline, or `None` (with a loud notice) when no adapter opens and
+/// `TACFLOW_ALLOW_NO_GPU=1` says that is expected; otherwise no adapter is a failure.
+fn gpu_pipeline(cal: &tacflow::Calibration) -> Option<GpuPipeline> {
+    match GpuPipeline::new(cal) {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var("TACFLOW_ALLOW_NO_GPU").as_deref() == Ok("1") => {
+            eprintln!("\n*** NOTICE: GPU benches SKIPPED: {e} (TACFLOW_ALLOW_NO_GPU=1) ***\n");
+            None
+        }
+        Err(e) => panic!("no GPU for the GPU benches: {e} (set TACFLOW_ALLOW_NO_GPU=1 to skip)"),
+    }
+}
 
 const SIZES: [(u32, u32); 2] = [(320, 240), (3280, 2464)];
 
@@ -38,6 +52,27 @@ fn stages(c: &mut Criterion) {
             b.iter(|| match_dots::match_dots(p.match_radius, &cal.reference, &dots, &mut mb))
         });
         g.finish();
+
+        // The GPU stages, each as the prefix of the pipeline that ends with it (upload,
+        // submission and readback included); a stage's cost is the step between prefixes.
+        if let Some(mut gpu) = gpu_pipeline(&cal) {
+            let mut g = c.benchmark_group(format!("gpu_stage_prefixes_{w}x{h}"));
+            g.sample_size(10);
+            for (name, last) in [
+                ("preprocess", GpuStage::Preprocess),
+                ("to_detect", GpuStage::Detect),
+                ("to_match_dots", GpuStage::Match),
+                ("to_reduce", GpuStage::Reduce),
+            ] {
+                g.bench_function(name, |b| {
+                    b.iter(|| {
+                        gpu.run_stage_prefix(frame.as_raw(), &cal.reference, last)
+                            .unwrap()
+                    })
+                });
+            }
+            g.finish();
+        }
     }
 }
 

@@ -125,15 +125,19 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                 json!(LatencyStats::of(v))
             }
         };
-        let pipelined = if gpu {
-            Some(pipelined_throughput(cal, &src.frames, cfg.frames)?)
+        let (pipelined, prefixes) = if gpu {
+            (
+                Some(pipelined_throughput(cal, &src.frames, cfg.frames)?),
+                Some(stage_prefixes(cal, &src.frames, cfg.frames.min(100))?),
+            )
         } else {
-            None
+            (None, None)
         };
         results.push(json!({
             "backend": tracker.backend().as_str(),
             "device": device,
             "pipelined": pipelined,
+            "gpu_stage_prefixes": prefixes,
             "frames": cfg.frames,
             "frames_per_s": cfg.frames as f64 / wall,
             "latency": LatencyStats::of(&total),
@@ -204,6 +208,33 @@ fn pipelined_throughput(
     }))
 }
 
+/// Median latency of each prefix of the GPU pipeline (upload, the stages up to the named one,
+/// submission, readback), ms: a stage costs the step from the previous prefix.
+fn stage_prefixes(
+    cal: &tacflow::Calibration,
+    frames: &[image::RgbImage],
+    count: usize,
+) -> Result<serde_json::Value> {
+    use tacflow::gpu::{GpuPipeline, GpuStage};
+    let mut gpu = GpuPipeline::new(cal)?;
+    let mut v = serde_json::Map::new();
+    for (name, last) in [
+        ("preprocess", GpuStage::Preprocess),
+        ("to_detect", GpuStage::Detect),
+        ("to_match", GpuStage::Match),
+        ("to_reduce", GpuStage::Reduce),
+    ] {
+        let mut t = Vec::with_capacity(count);
+        for f in frames.iter().cycle().take(count.max(1)) {
+            let t0 = Instant::now();
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, last)?;
+            t.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        v.insert(name.into(), json!(LatencyStats::of(&t).median_ms));
+    }
+    Ok(serde_json::Value::Object(v))
+}
+
 fn print_table(r: &serde_json::Value) {
     println!(
         "tacflow bench: {}x{} frames, {}",
@@ -245,6 +276,16 @@ fn print_table(r: &serde_json::Value) {
             row(st, &b["stages"][st]);
         }
         row("whole frame", l);
+        if let Some(pre) = b["gpu_stage_prefixes"].as_object() {
+            let parts: Vec<String> = pre
+                .iter()
+                .map(|(k, v)| format!("{k} {:.3} ms", v.as_f64().unwrap_or(0.0)))
+                .collect();
+            println!(
+                "  GPU pipeline prefixes (median, cumulative): {}",
+                parts.join(", ")
+            );
+        }
         let p = &b["pipelined"];
         if !p.is_null() {
             println!(

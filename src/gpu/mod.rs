@@ -13,4 +13,4 @@ pub mod pipeline;
 pub mod shaders;
 
 pub use context::{GpuContext, GpuCounters};
-pub use pipeline::{GpuPipeline, InFlight, FRAMES_IN_FLIGHT};
+pub use pipeline::{GpuPipeline, GpuStage, InFlight, FRAMES_IN_FLIGHT};

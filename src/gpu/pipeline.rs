@@ -535,6 +535,16 @@ pub struct GpuPipeline {
     markers: usize,
 }
 
+/// The GPU stages in pipeline order, for [`GpuPipeline::run_stage_prefix`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum GpuStage {
+    Preprocess,
+    Detect,
+    Match,
+    /// Field and reduce, the last stages.
+    Reduce,
+}
+
 /// Frames a pipeline can have in flight at once: one readback buffer each.
 pub const FRAMES_IN_FLIGHT: usize = 3;
 
@@ -656,9 +666,22 @@ impl GpuPipeline {
                 self.readbacks.len()
             )));
         }
+        let submission = self.encode_and_submit(rgb, pred, slot, GpuStage::Reduce)?;
+        Ok(InFlight { slot, submission })
+    }
+
+    /// Uploads a frame, encodes the stages up to and including `last`, copies the frame sums
+    /// and markers into readback slot `slot`, and submits: one submission.
+    fn encode_and_submit(
+        &mut self,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        slot: usize,
+        last: GpuStage,
+    ) -> Result<wgpu::SubmissionIndex> {
         let ctx = &*self.ctx;
         let readback = &self.readbacks[slot];
-        let submission = ctx.scoped("running a frame", || {
+        ctx.scoped("running a frame", || {
             self.pre.upload(ctx, rgb);
             ctx.queue.write_buffer(&self.mat.pred, 0, cast_slice(pred));
             let mut encoder = ctx
@@ -672,24 +695,42 @@ impl GpuPipeline {
                     timestamp_writes: None,
                 });
                 self.pre.encode(&mut pass);
-                self.det.encode_candidates(&mut pass);
+                if last >= GpuStage::Detect {
+                    self.det.encode_candidates(&mut pass);
+                }
             }
-            self.det.copy_dispatch(&mut encoder);
-            {
+            if last >= GpuStage::Detect {
+                self.det.copy_dispatch(&mut encoder);
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("measure+match+field+reduce"),
                     timestamp_writes: None,
                 });
                 self.det.encode_measure(&mut pass);
-                self.mat.encode(&mut pass, &self.det);
-                self.fld.encode(&mut pass);
-                self.red.encode(&mut pass);
+                if last >= GpuStage::Match {
+                    self.mat.encode(&mut pass, &self.det);
+                }
+                if last >= GpuStage::Reduce {
+                    self.fld.encode(&mut pass);
+                    self.red.encode(&mut pass);
+                }
             }
             readback.copy_into(&mut encoder, 0, &self.red.sums);
             readback.copy_into(&mut encoder, 1, &self.fld.markers);
             ctx.queue.submit([encoder.finish()])
-        })?;
-        Ok(InFlight { slot, submission })
+        })
+    }
+
+    /// Runs only the stages up to and including `last` on a frame and waits for them, for
+    /// per-stage benchmarks (the differences of successive prefixes are the stages' costs).
+    /// Upload, submission and the readback are included, as in a real frame.
+    pub fn run_stage_prefix(
+        &mut self,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        last: GpuStage,
+    ) -> Result<()> {
+        let submission = self.encode_and_submit(rgb, pred, 0, last)?;
+        self.readbacks[0].read(&self.ctx, submission, |_| ())
     }
 
     /// Waits for a submitted frame and reads its results: one [`MarkerOut`] per marker into
