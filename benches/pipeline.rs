@@ -98,6 +98,26 @@ fn whole_pipeline(c: &mut Criterion) {
                 })
             },
         );
+        // The same frames on the GPU backend; the device is made here, outside the timed loop.
+        let cal = tracker.calibration().clone();
+        if gpu_pipeline(&cal).is_some() {
+            let config = TrackerConfig {
+                backend: BackendChoice::Gpu,
+                ..TrackerConfig::default()
+            };
+            let mut gpu = MarkerTracker::from_image(&src.reference, &config).unwrap();
+            g.bench_with_input(
+                BenchmarkId::new("gpu", format!("{w}x{h}")),
+                &src,
+                |b, src| {
+                    b.iter(|| {
+                        k = (k + 1) % src.frames.len();
+                        gpu.process_into(w, h, src.frames[k].as_raw(), &mut out)
+                            .unwrap();
+                    })
+                },
+            );
+        }
     }
     g.finish();
 }
