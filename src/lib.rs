@@ -10,6 +10,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod control;
 pub mod cpu;
 pub mod error;
 pub mod frame;
