@@ -16,6 +16,7 @@ pub mod error;
 pub mod frame;
 pub mod pair;
 pub mod params;
+pub mod sim;
 pub mod synth;
 pub mod tracker;
 
