@@ -6,6 +6,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 mod bench;
 mod features;
+mod place;
+mod reproduce;
 mod synth;
 
 /// Marker tracking and Curl/Diff features for GelSight-style tactile sensors.
@@ -24,6 +26,10 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Write the synthetic sample sequence (frames and ground truth) to a folder.
     Synth(synth::SynthArgs),
+    /// Simulate one stable-placing trial (physics, sensors, controller in the loop).
+    Place(place::PlaceArgs),
+    /// Run the paper's Table I or II in the simulator, beside the paper's figures.
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 /// The backend flag shared by every command that processes frames.
@@ -47,6 +53,8 @@ pub fn main() -> ExitCode {
         Command::Features(a) => features::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Place(a) => place::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
     };
     match result {
         Ok(code) => code,

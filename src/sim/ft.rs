@@ -43,6 +43,14 @@ impl FtNoise {
         torque_sigma_nm: 0.002,
         cable_nm_per_rad: 0.2,
     };
+    /// Every level multiplied by `s` (for sweeps; 0 gives [`FtNoise::NONE`]).
+    pub fn scaled(self, s: f64) -> FtNoise {
+        FtNoise {
+            force_sigma_n: self.force_sigma_n * s,
+            torque_sigma_nm: self.torque_sigma_nm * s,
+            cable_nm_per_rad: self.cable_nm_per_rad * s,
+        }
+    }
     /// An ideal sensor (still quantised).
     pub const NONE: FtNoise = FtNoise {
         force_sigma_n: 0.0,

@@ -15,6 +15,7 @@
 
 pub mod ft;
 pub mod objects;
+pub mod plot;
 pub mod tactile;
 pub mod trial;
 pub mod world;
