@@ -96,7 +96,10 @@ fn list() {
         "{:<22} {:<20} {:>7} {:>7} {:>7} {:>7}  {:<44} note",
         "slug", "category", "mass_g", "com_mm", "grasp", "margin", "support polygon"
     );
-    let mut all = vec![sim::objects::small_rectangular(0.01), sim::objects::large_rectangular(0.01)];
+    let mut all = vec![
+        sim::objects::small_rectangular(0.01),
+        sim::objects::large_rectangular(0.01),
+    ];
     all.extend(sim::table2_objects().into_iter().skip(2));
     for o in all {
         println!(

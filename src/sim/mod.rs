@@ -16,6 +16,7 @@
 pub mod ft;
 pub mod objects;
 pub mod plot;
+pub mod table;
 pub mod tactile;
 pub mod trial;
 pub mod world;

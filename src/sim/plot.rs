@@ -43,21 +43,43 @@ pub fn plot_trial(result: &TrialResult, path: &Path) -> crate::Result<()> {
         (
             "object tilt from stable pose [deg]".into(),
             vec![
-                ("roll", RED, tr.iter().map(|p| (p.t_s, p.roll_deg)).collect()),
-                ("pitch", BLUE, tr.iter().map(|p| (p.t_s, p.pitch_deg)).collect()),
+                (
+                    "roll",
+                    RED,
+                    tr.iter().map(|p| (p.t_s, p.roll_deg)).collect(),
+                ),
+                (
+                    "pitch",
+                    BLUE,
+                    tr.iter().map(|p| (p.t_s, p.pitch_deg)).collect(),
+                ),
             ],
         ),
         (
             "Curl (reference subtracted)".into(),
-            vec![("curl", MAGENTA, tr.iter().filter_map(|p| Some((p.t_s, p.curl?))).collect())],
+            vec![(
+                "curl",
+                MAGENTA,
+                tr.iter().filter_map(|p| Some((p.t_s, p.curl?))).collect(),
+            )],
         ),
         (
             "Diff [px] (reference subtracted)".into(),
-            vec![("diff", GREEN, tr.iter().filter_map(|p| Some((p.t_s, p.diff_px?))).collect())],
+            vec![(
+                "diff",
+                GREEN,
+                tr.iter()
+                    .filter_map(|p| Some((p.t_s, p.diff_px?)))
+                    .collect(),
+            )],
         ),
         (
             "F_z base frame [N]".into(),
-            vec![("F_z", BLACK, tr.iter().map(|p| (p.t_s, p.force_z_n)).collect())],
+            vec![(
+                "F_z",
+                BLACK,
+                tr.iter().map(|p| (p.t_s, p.force_z_n)).collect(),
+            )],
         ),
     ];
     for (area, (title, lines)) in panels.iter().zip(series.iter()) {

@@ -1,0 +1,229 @@
+//! The placing simulator end to end: physics, sensor models, the real controller and (for the
+//! tactile method) the real image pipeline.
+
+use std::process::Command;
+
+use tacflow::sim::objects::{large_rectangular, object_by_slug, small_rectangular};
+use tacflow::sim::{run_trial, FtNoise, Method, TrialConfig, TrialResult};
+
+fn trial(cfg: &TrialConfig) -> TrialResult {
+    run_trial(cfg).expect("trial runs")
+}
+
+#[test]
+fn tactile_lands_a_tilted_small_block_flat_from_all_four_directions() {
+    for (roll, pitch) in [(10.0, 10.0), (-10.0, 10.0), (10.0, -10.0), (-10.0, -10.0)] {
+        let cfg = TrialConfig::new(small_rectangular(0.01), Method::Tactile, roll, pitch, 1);
+        let r = trial(&cfg);
+        assert!(r.tactile_frames > 20, "tactile pipeline ran: {r:?}");
+        assert!(r.contact_time_s.is_some(), "contact detected: {r:?}");
+        assert!(!r.toppled, "{roll}/{pitch}: {r:?}");
+        assert!(
+            r.final_roll_error_deg < 1.0 && r.final_pitch_error_deg < 1.0,
+            "{roll}/{pitch}: roll {} pitch {}",
+            r.final_roll_error_deg,
+            r.final_pitch_error_deg
+        );
+    }
+}
+
+#[test]
+fn ft_with_an_ideal_sensor_lands_the_small_block_flat() {
+    for (roll, pitch) in [(10.0, 10.0), (-10.0, -10.0)] {
+        let mut cfg = TrialConfig::new(small_rectangular(0.025), Method::Ft, roll, pitch, 2);
+        cfg.ft_noise = FtNoise::NONE;
+        let r = trial(&cfg);
+        assert!(!r.toppled);
+        assert!(
+            r.final_roll_error_deg < 1.0 && r.final_pitch_error_deg < 1.0,
+            "{roll}/{pitch}: {r:?}"
+        );
+    }
+}
+
+fn ft_condition(obj: tacflow::sim::ObjectSpec, scale: f64, trials: u64) -> (usize, f64) {
+    let mut ok = 0;
+    let mut err = 0.0;
+    for seed in 0..trials {
+        let mut cfg = TrialConfig::new(obj.clone(), Method::Ft, 10.0, 10.0, seed);
+        cfg.ft_noise = FtNoise::STATED.scaled(scale);
+        let r = trial(&cfg);
+        ok += r.success_2deg as usize;
+        err += 0.5 * (r.final_roll_error_deg + r.final_pitch_error_deg);
+    }
+    (ok, err / trials as f64)
+}
+
+/// Table I's trend for the baseline: success falls (and the error grows) as the support polygon
+/// shrinks and the grasp rises. At the stated noise and bias no condition fails in this
+/// simulator (see the README), so the trend is checked there as "never better" and, strictly, at
+/// three times the stated levels, where the physics makes the small, high grasp fail first.
+#[test]
+fn ft_baseline_degrades_as_the_support_shrinks_and_the_grasp_rises() {
+    let trials = 3;
+    for scale in [1.0, 3.0] {
+        let (ok_l1, e_l1) = ft_condition(large_rectangular(0.01), scale, trials);
+        let (ok_s1, e_s1) = ft_condition(small_rectangular(0.01), scale, trials);
+        let (ok_s25, e_s25) = ft_condition(small_rectangular(0.025), scale, trials);
+        eprintln!(
+            "x{scale}: large 1.0 cm {ok_l1}/{trials} {e_l1:.2} deg, small 1.0 cm {ok_s1}/{trials} {e_s1:.2} deg, small 2.5 cm {ok_s25}/{trials} {e_s25:.2} deg"
+        );
+        assert!(
+            ok_l1 >= ok_s1 && ok_s1 >= ok_s25,
+            "success not monotone at x{scale}"
+        );
+        assert!(
+            e_l1 < e_s1 && e_s1 < e_s25,
+            "error not monotone at x{scale}"
+        );
+        if scale == 3.0 {
+            assert!(
+                ok_s25 < ok_l1,
+                "the small high grasp should fail more at x3"
+            );
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_result() {
+    let cfg = TrialConfig::new(small_rectangular(0.025), Method::Tactile, -10.0, 10.0, 7);
+    let a = trial(&cfg);
+    let b = trial(&cfg);
+    assert_eq!(
+        a.final_roll_error_deg.to_bits(),
+        b.final_roll_error_deg.to_bits()
+    );
+    assert_eq!(
+        a.final_pitch_error_deg.to_bits(),
+        b.final_pitch_error_deg.to_bits()
+    );
+    assert_eq!(a.simulated_s.to_bits(), b.simulated_s.to_bits());
+    assert_eq!(a.tactile_frames, b.tactile_frames);
+    let mut other = cfg.clone();
+    other.method = Method::Ft;
+    other.seed = 8;
+    let c = trial(&other);
+    let d = trial(&other);
+    assert_eq!(
+        c.final_roll_error_deg.to_bits(),
+        d.final_roll_error_deg.to_bits()
+    );
+}
+
+#[test]
+fn a_toppled_object_is_reported_as_a_failure() {
+    // The hand-cream tube (20 mm cap) with a badly biased F/T sensor and a 20 degree tilt: the
+    // controller pushes it over.
+    let obj = object_by_slug("hand-cream-tube", None).unwrap();
+    let mut cfg = TrialConfig::new(obj, Method::Ft, 20.0, 20.0, 0);
+    cfg.ft_noise = FtNoise::STATED.scaled(15.0);
+    let r = trial(&cfg);
+    assert!(r.toppled, "{r:?}");
+    assert!(!r.success_1deg && !r.success_2deg);
+    assert!(r.released_lean_deg > 20.0);
+}
+
+#[test]
+fn every_table2_stand_in_runs_and_makes_contact() {
+    // One short smoke run per stand-in: the physics stays finite and the pipeline runs.
+    for o in tacflow::sim::table2_objects() {
+        let mut cfg = TrialConfig::new(o.clone(), Method::Ft, 10.0, -10.0, 3);
+        cfg.controller.place_timeout_s = 2.0;
+        let r = trial(&cfg);
+        assert!(
+            r.final_roll_error_deg.is_finite() && r.released_lean_deg.is_finite(),
+            "{}: {r:?}",
+            o.slug
+        );
+        assert!(r.contact_time_s.is_some(), "{}: no contact: {r:?}", o.slug);
+    }
+}
+
+fn tacflow(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(args)
+        .output()
+        .expect("run tacflow")
+}
+
+#[test]
+fn cli_place_json_list_and_errors() {
+    let out = tacflow(&[
+        "place",
+        "--object",
+        "large-rectangular",
+        "--method",
+        "ft",
+        "--roll",
+        "-10",
+        "--pitch",
+        "10",
+        "--grasp-height",
+        "2.5",
+        "--seed",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    for k in [
+        "final_roll_error_deg",
+        "final_pitch_error_deg",
+        "toppled",
+        "simulated_s",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}: {v}");
+    }
+    assert!(v["final_roll_error_deg"].as_f64().unwrap() < 2.0);
+
+    let list = tacflow(&["place", "--list"]);
+    assert!(list.status.success());
+    let text = String::from_utf8_lossy(&list.stdout);
+    for slug in [
+        "small-rectangular",
+        "wooden-cylinder",
+        "beaker",
+        "v-block",
+        "joint",
+        "round-bottom-flask",
+        "bottle-with-liquid",
+    ] {
+        assert!(text.contains(slug), "{slug} not listed");
+    }
+    assert_eq!(text.lines().count(), 1 + 18);
+
+    let bad = tacflow(&["place", "--object", "teapot"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown object"));
+    let bad = tacflow(&["place", "--object", "beaker", "--roll", "nan"]);
+    assert!(!bad.status.success());
+}
+
+#[test]
+fn cli_place_plot_writes_a_png() {
+    let dir = std::env::temp_dir().join(format!("tacflow-sim-plot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("trial.png");
+    let out = tacflow(&[
+        "place",
+        "--object",
+        "small-rectangular",
+        "--method",
+        "tactile",
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&png).expect("a PNG");
+    assert_eq!((img.width(), img.height()), (900, 1000));
+    let _ = std::fs::remove_dir_all(&dir);
+}
