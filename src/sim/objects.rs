@@ -261,7 +261,7 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
     let arm = |s: f64| Part::TiltedCuboid {
         center: [0.0, s * 0.017, 0.03],
         half: [0.015, 0.005, 0.032],
-        angle_rad: -s * 0.5236,
+        angle_rad: -s * std::f64::consts::FRAC_PI_6,
     };
     let mut vb = spec(
         "v-block",

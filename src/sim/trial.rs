@@ -290,7 +290,7 @@ pub fn run_trial(cfg: &TrialConfig) -> crate::Result<TrialResult> {
         let ft_raw = ft.read(&at_ee, &r);
         let mut tactile = None;
         if let Some(s) = sensors.as_mut() {
-            if k % tactile_every == 0 {
+            if k.is_multiple_of(tactile_every) {
                 let g0 = world.gels[0];
                 let g1 = world.gels[1];
                 let f0 = s[0]
