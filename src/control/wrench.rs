@@ -22,10 +22,12 @@ use crate::tracker::TactileFrame;
 ///
 /// Eq. 2 is implemented as written, `F = R F'`, `tau = R tau' + d x (R F')`, with `d` expressed
 /// in the EE frame and pointing from the force application point P to the sensor origin S.
-/// That is the reading under which eq. 2 is exact (the torque about P of a force F at S-relative
-/// lever is `tau_S + (S - P) x F`); the paper's wording "from the F/T sensor to the EE, in the F/T
-/// sensor coordinate" gives the same vector up to that sign and a rotation, which
-/// [`FtMount::from_ee_origin_in_sensor`] takes care of.
+/// That is the reading under which eq. 2 is exact: a wrench measured about S is, about P,
+/// `tau_P = tau_S + (S - P) x F`. The paper words `d` as "from the F/T sensor coordinate to the
+/// EE coordinate, in the F/T sensor coordinate", i.e. `P - S` in sensor axes, which is the same
+/// vector up to its sign and a rotation; [`FtMount::from_ee_origin_in_sensor`] takes it in that
+/// form and converts it. The test `eq2_force_at_the_application_point_has_no_torque_there`
+/// pins the physics down (a force applied at P has no torque about P).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FtMount {
     /// R of eq. 2: maps F/T-sensor-frame vectors to the EE frame.
@@ -672,6 +674,56 @@ mod tests {
         assert!(p.take_offset());
         let out = p.update(&g, 0.005);
         assert!(out.at_ee.force.norm() < 1e-12 && out.at_ee.torque.norm() < 1e-12);
+    }
+
+    #[test]
+    fn tactile_estimate_converts_diff_from_the_tactile_frame() {
+        let mut src = TactileWrenchSource::new(TactileConfig {
+            subtract_hold_reference: false,
+            ..TactileConfig::default()
+        });
+        let hold = StepInputs {
+            tactile: Some(TactileSample::from_features(0.0, 0.0, 0.0)),
+            ..StepInputs::default()
+        };
+        src.observe_reference(&hold, 0.0);
+        src.take_reference().unwrap();
+        // Diff = 5 px, no curl: tau_x (tactile) = -0.02 * 5 = -0.1 N m.
+        let sample = Some(TactileSample::from_features(0.0, 5.0, 0.0));
+        // EE pitched by 0.3 rad about base y: tactile x = base x; in the EE frame base x is
+        // (cos 0.3, 0, sin 0.3).
+        let pitched = StepInputs {
+            ee_in_base: Rot::from_euler_angles(0.0, 0.3, 0.0),
+            tactile: sample,
+            ..StepInputs::default()
+        };
+        let e = src.update(&pitched, 0.01, 0.005);
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        assert!(close(&e.wrench_ee.torque, [-0.1 * c, 0.0, -0.1 * s]));
+        assert_eq!(e.residual, [5.0, 0.0]);
+        assert!(!e.inside_tolerance);
+        // Rolled only: tactile x = EE x, the roll torque maps unchanged; curl adds tau_y.
+        let rolled = StepInputs {
+            ee_in_base: Rot::from_euler_angles(0.2, 0.0, 0.4),
+            tactile: Some(TactileSample::from_features(-0.125, 5.0, 0.0)),
+            ..StepInputs::default()
+        };
+        let e = src.update(&rolled, 0.02, 0.005);
+        assert!(close(&e.wrench_ee.torque, [-0.1, 0.25, 0.0]));
+        assert_eq!(e.tactile_age_s, Some(0.0));
+        // Held and aging without new samples.
+        let none = StepInputs {
+            tactile: None,
+            ..rolled
+        };
+        let e = src.update(&none, 0.1, 0.005);
+        assert!((e.tactile_age_s.unwrap() - 0.08).abs() < 1e-12);
+        assert!(e.unavailable.is_none());
+        let e = src.update(&none, 0.3, 0.005);
+        assert!(matches!(
+            e.unavailable,
+            Some(StopReason::StaleTactile { .. })
+        ));
     }
 
     #[test]
