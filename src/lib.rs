@@ -18,6 +18,7 @@ pub mod frame;
 pub mod gpu;
 pub mod pair;
 pub mod params;
+pub mod sim;
 pub mod synth;
 pub mod tracker;
 
