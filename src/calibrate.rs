@@ -118,7 +118,8 @@ impl Calibration {
             height: h,
             downscale: f,
             background_radius: (1.5 * d).ceil().max(2.0) as u32,
-            smooth_radius: (2.0 * sigma).ceil() as u32,
+            // 1.5 sigma keeps 87 % of the Gaussian: enough to pick peaks, 2 taps cheaper.
+            smooth_radius: (1.5 * sigma).ceil() as u32,
             nms_radius: (0.35 * s).round().max(1.0) as u32,
             centroid_radius: d.min(0.5 * s).round().max(2.0) as u32,
             dot_capacity: ((4.0 * expected) as u32 + 64)

@@ -9,6 +9,20 @@ use tacflow::cpu::CpuPipeline;
 use tacflow::params::{FrameSums, MarkerOut};
 use tacflow::{Calibration, CalibrationConfig, GpuPipeline, StageTimings};
 
+/// The gsmini sample folder and the calibration on its first frame.
+fn gsmini_calibration() -> (std::path::PathBuf, Calibration) {
+    let dir = samples_dir().join("gsmini-press-slide");
+    let reference = load(&dir.join("frame_0000.png"));
+    let cal = Calibration::from_reference(
+        reference.width(),
+        reference.height(),
+        reference.as_raw(),
+        &CalibrationConfig::default(),
+    )
+    .unwrap();
+    (dir, cal)
+}
+
 fn run_both(
     cal: &Calibration,
     rgb: &[u8],
@@ -97,15 +111,7 @@ fn marker_outputs_and_dot_indices_equal_the_cpu() {
     if !gpu_available(test) {
         return;
     }
-    let dir = samples_dir().join("gsmini-press-slide");
-    let reference = load(&dir.join("frame_0000.png"));
-    let cal = Calibration::from_reference(
-        reference.width(),
-        reference.height(),
-        reference.as_raw(),
-        &CalibrationConfig::default(),
-    )
-    .unwrap();
+    let (dir, cal) = gsmini_calibration();
     for name in [
         "frame_0000.png",
         "frame_0090.png",
@@ -126,15 +132,7 @@ fn overflow_keeps_the_first_candidates_in_raster_order_and_counts_the_rest() {
     if !gpu_available(test) {
         return;
     }
-    let dir = samples_dir().join("gsmini-press-slide");
-    let reference = load(&dir.join("frame_0000.png"));
-    let mut cal = Calibration::from_reference(
-        reference.width(),
-        reference.height(),
-        reference.as_raw(),
-        &CalibrationConfig::default(),
-    )
-    .unwrap();
+    let (dir, mut cal) = gsmini_calibration();
     let f = load(&dir.join("frame_0120.png"));
     for cap in [1u32, 17, 40] {
         cal.params.dot_capacity = cap;
@@ -155,15 +153,7 @@ fn frames_in_flight_give_the_same_results_as_one_at_a_time() {
     if !gpu_available(test) {
         return;
     }
-    let dir = samples_dir().join("gsmini-press-slide");
-    let reference = load(&dir.join("frame_0000.png"));
-    let cal = Calibration::from_reference(
-        reference.width(),
-        reference.height(),
-        reference.as_raw(),
-        &CalibrationConfig::default(),
-    )
-    .unwrap();
+    let (dir, cal) = gsmini_calibration();
     let frames: Vec<_> = [
         "frame_0090.png",
         "frame_0120.png",

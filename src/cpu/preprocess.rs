@@ -95,7 +95,17 @@ pub fn downscale_intensity(p: &StageParams, rgb: &[u8], out: &mut [u32]) {
     let (w, h, f) = (p.width as usize, p.height as usize, p.downscale as usize);
     let iw = p.input_width as usize;
     if f == 1 {
-        for (o, px) in out[..w * h].iter_mut().zip(rgb.chunks_exact(3)) {
+        // Four pixels (12 bytes) at a time: a shape the compiler turns into vector code.
+        let (out4, rest) = out[..w * h].split_at_mut(w * h / 4 * 4);
+        for (o, px) in out4.chunks_exact_mut(4).zip(rgb.chunks_exact(12)) {
+            let b: &[u8; 12] = px.try_into().unwrap_or(&[0; 12]);
+            o[0] = b[0] as u32 + b[1] as u32 + b[2] as u32;
+            o[1] = b[3] as u32 + b[4] as u32 + b[5] as u32;
+            o[2] = b[6] as u32 + b[7] as u32 + b[8] as u32;
+            o[3] = b[9] as u32 + b[10] as u32 + b[11] as u32;
+        }
+        let done = out4.len();
+        for (o, px) in rest.iter_mut().zip(rgb[done * 3..].chunks_exact(3)) {
             *o = px[0] as u32 + px[1] as u32 + px[2] as u32;
         }
         return;
