@@ -1,0 +1,125 @@
+//! The crate's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong while opening or reading a frame source.
+///
+/// Errors that concern one file or device name it; I/O errors keep their source.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// A file or folder could not be opened or read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file or folder.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An image file could not be decoded.
+    #[error("cannot decode image {path}: {source}")]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+    /// A JPEG frame is corrupt or truncated (it is never half-decoded).
+    #[error("corrupt JPEG: {0}")]
+    Jpeg(String),
+    /// A file is not a readable MJPEG AVI.
+    #[error("{path}: not a readable MJPEG AVI: {reason}")]
+    Avi {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The `ffmpeg`/`ffprobe` programs are needed and not on PATH.
+    #[error(
+        "{path}: reading this format needs the `{program}` program, which is not on PATH \
+         (Debian/Ubuntu: `apt-get install ffmpeg`; other systems: install FFmpeg)"
+    )]
+    FfmpegMissing {
+        /// The video file.
+        path: PathBuf,
+        /// `ffmpeg` or `ffprobe`.
+        program: &'static str,
+    },
+    /// ffmpeg or ffprobe ran and failed.
+    #[error("{path}: ffmpeg failed: {message}")]
+    Ffmpeg {
+        /// The video file.
+        path: PathBuf,
+        /// Its stderr, or what went wrong.
+        message: String,
+    },
+    /// A camera device does not exist.
+    #[error("camera {device}: no such device{hint}")]
+    DeviceMissing {
+        /// Path or name as given.
+        device: String,
+        /// The devices that exist, as a sentence starting with "; " (or empty).
+        hint: String,
+    },
+    /// A camera is opened by another program.
+    #[error("camera {device} is busy (another program is using it); it offers: {offers}")]
+    DeviceBusy {
+        /// The device.
+        device: String,
+        /// The formats it lists.
+        offers: String,
+    },
+    /// A camera offers no format this crate can decode at the requested size.
+    #[error("camera {device} has no usable format ({wanted}); it offers: {offers}")]
+    NoUsableFormat {
+        /// The device.
+        device: String,
+        /// What was asked for.
+        wanted: String,
+        /// The formats it lists.
+        offers: String,
+    },
+    /// A camera failed (ioctl error, unplugged and not back).
+    #[error("camera {device}: {source}")]
+    Device {
+        /// The device.
+        device: String,
+        /// What the driver said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A source argument that names nothing this crate can read.
+    #[error("{0}")]
+    Spec(String),
+    /// A frame whose size differs from the stream's.
+    #[error("frame {sequence} is {got_width}x{got_height} px, the stream is {want_width}x{want_height} px")]
+    FrameSize {
+        /// Sequence number of the frame.
+        sequence: u64,
+        /// Its width, px.
+        got_width: u32,
+        /// Its height, px.
+        got_height: u32,
+        /// The stream's width, px.
+        want_width: u32,
+        /// The stream's height, px.
+        want_height: u32,
+    },
+    /// The worker thread that decodes frames stopped unexpectedly.
+    #[error("the frame decoding thread stopped: {0}")]
+    Worker(String),
+}
+
+/// Shorthand for results whose error is [`IoError`].
+pub type Result<T, E = IoError> = std::result::Result<T, E>;
