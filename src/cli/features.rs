@@ -7,18 +7,42 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{json, Value};
-use tacflow::{frame, MarkerTracker, TactileFrame, TrackerConfig};
+use tacflow::{MarkerTracker, TactileFrame, TrackerConfig};
+use tacflow_io::{DctScale, OpenOptions, Pace, SourceArg, StdinFormat};
 
 use super::BackendArg;
 
 #[derive(Debug, Args)]
 pub struct FeaturesArgs {
-    /// Reference (no-contact) frame.
+    /// Reference (no-contact) frame; without it the first frame of the source is the reference
+    /// (or the mean of the first --reference-frames). A reference inside a given folder or
+    /// pattern is not also processed as a frame.
     #[arg(long, short)]
-    reference: PathBuf,
-    /// Frames, in order: files, folders (their PNG/JPEG files by name) or `*` patterns.
-    #[arg(required = true)]
+    reference: Option<PathBuf>,
+    /// Average the first N frames of the source into the reference (without --reference).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    reference_frames: u32,
+    /// Frames, in order: image files, folders (their PNG/JPEG files in natural order), `*`
+    /// patterns, one video (.avi MJPEG natively; .mp4 and others through ffmpeg), a raw MJPEG
+    /// stream (.mjpeg), a tacflow recording, or `-` for stdin.
+    #[arg(required_unless_present = "camera", conflicts_with = "camera")]
     frames: Vec<PathBuf>,
+    /// A V4L2 camera: /dev/videoN, videoN, a /dev/v4l/by-id name (or a unique part of one), or
+    /// the preset `gelsight-mini` (`gelsight-mini=DEVICE` to name its device).
+    #[arg(long)]
+    camera: Option<String>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t)]
+    format: OutputFormat,
+    /// JPEG DCT scale (1, 1/2, 1/4, 1/8); other images are box-averaged by the same factor.
+    #[arg(long, default_value = "1", value_parser = parse_scale)]
+    dct_scale: DctScale,
+    /// stdin carries raw RGB8 frames of this size (WIDTHxHEIGHT) instead of JPEG images.
+    #[arg(long, value_parser = parse_size)]
+    stdin_rgb: Option<(u32, u32)>,
+    /// Replay recordings and video files at their recorded rate instead of as fast as possible.
+    #[arg(long)]
+    realtime: bool,
     /// Add the per-marker list to every object.
     #[arg(long)]
     markers: bool,
@@ -27,6 +51,53 @@ pub struct FeaturesArgs {
     no_tracking: bool,
     #[arg(long, value_enum, default_value_t)]
     backend: BackendArg,
+}
+
+/// How `features` writes its rows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum OutputFormat {
+    /// One JSON object per line.
+    #[default]
+    Json,
+    /// CSV with a header row (the columns of [`CSV_COLUMNS`]).
+    Csv,
+}
+
+pub fn parse_scale(s: &str) -> std::result::Result<DctScale, String> {
+    DctScale::parse(s).ok_or_else(|| format!("{s:?}: expected 1, 1/2, 1/4 or 1/8"))
+}
+
+pub fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT"))?;
+    match (w.parse::<u32>(), h.parse::<u32>()) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => Err(format!("{s:?}: expected WIDTHxHEIGHT in px")),
+    }
+}
+
+/// Pixel-wise mean of frames of one size.
+pub fn mean_image(frames: &[&image::RgbImage]) -> image::RgbImage {
+    let (w, h) = frames[0].dimensions();
+    let mut sum = vec![0u32; (w * h * 3) as usize];
+    for f in frames {
+        for (s, p) in sum.iter_mut().zip(f.as_raw()) {
+            *s += u32::from(*p);
+        }
+    }
+    let n = frames.len() as u32;
+    let px = sum.iter().map(|s| ((s + n / 2) / n) as u8).collect();
+    image::RgbImage::from_raw(w, h, px).expect("same size as the frames")
+}
+
+/// Adds the source's fields to a [`frame_json`] object: sequence, capture time, frames dropped
+/// before, and latency from receipt (capture, for a camera) to features.
+pub fn set_source_fields(v: &mut Value, f: &tacflow_io::Frame, latency_ms: f64) {
+    v["sequence"] = json!(f.sequence);
+    v["timestamp_s"] = json!(f.timestamp_s);
+    v["dropped_before"] = json!(f.dropped_before);
+    v["latency_ms"] = json!(latency_ms);
 }
 
 /// The JSON object of one frame, shared with `annotate --features`.
@@ -47,6 +118,10 @@ pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) 
         "adapter": f.adapter,
         "elapsed_ms": f.timings.total_ms,
         "stage_ms": f.timings,
+        "sequence": Value::Null,
+        "timestamp_s": Value::Null,
+        "dropped_before": Value::Null,
+        "latency_ms": Value::Null,
     });
     if with_markers {
         v["markers"] = serde_json::to_value(&f.markers).unwrap_or(Value::Null);
@@ -78,6 +153,10 @@ pub const CSV_COLUMNS: &[(&str, &str)] = &[
     ("match_ms", "/stage_ms/match_ms"),
     ("field_ms", "/stage_ms/field_ms"),
     ("total_ms", "/stage_ms/total_ms"),
+    ("sequence", "/sequence"),
+    ("timestamp_s", "/timestamp_s"),
+    ("dropped_before", "/dropped_before"),
+    ("latency_ms", "/latency_ms"),
 ];
 
 /// One CSV cell: numbers as JSON writes them (so CSV and JSON lines carry the same values),
@@ -100,27 +179,168 @@ pub fn csv_cell(v: Option<&Value>) -> String {
     }
 }
 
+/// Opens the source of `features`/`annotate`-style arguments.
+pub fn open_source(
+    frames: &[PathBuf],
+    camera: Option<&str>,
+    exclude: Option<&std::path::Path>,
+    scale: DctScale,
+    stdin_rgb: Option<(u32, u32)>,
+    realtime: bool,
+) -> Result<tacflow_io::Source> {
+    let args: Vec<SourceArg> = match camera {
+        Some(c) => vec![SourceArg::Camera(c.to_string())],
+        None => frames.iter().cloned().map(SourceArg::Path).collect(),
+    };
+    let mut opts = OpenOptions {
+        exclude: exclude.map(|p| p.to_path_buf()),
+        pace: if realtime {
+            Pace::Recorded
+        } else {
+            Pace::AsFast
+        },
+        stdin: match stdin_rgb {
+            Some((w, h)) => StdinFormat::Rgb24(w, h),
+            None => StdinFormat::Jpeg,
+        },
+        ..OpenOptions::default()
+    };
+    opts.decode.scale = scale;
+    Ok(tacflow_io::open(&args, &opts)?)
+}
+
 pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
-    let frames = frame::expand_frame_args(&a.frames)?;
     let config = TrackerConfig {
         backend: a.backend.choice(),
         track_sequence: !a.no_tracking,
         ..TrackerConfig::default()
     };
-    let reference = frame::load_rgb(&a.reference)?;
-    let mut tracker = MarkerTracker::from_image(&reference, &config)
-        .with_context(|| format!("calibrating from {}", a.reference.display()))?;
+    let mut source = open_source(
+        &a.frames,
+        a.camera.as_deref(),
+        a.reference.as_deref(),
+        a.dct_scale,
+        a.stdin_rgb,
+        a.realtime,
+    )?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
+    if a.format == OutputFormat::Csv {
+        let names: Vec<&str> = CSV_COLUMNS.iter().map(|(n, _)| *n).collect();
+        writeln!(out, "{}", names.join(","))?;
+    }
+    // Frames read before the tracker exists (the reference frames) wait here.
+    let mut pending: std::collections::VecDeque<tacflow_io::Frame> = Default::default();
+    let mut tracker = match &a.reference {
+        Some(path) => {
+            let mut r = tacflow_io::source::DecodeStage::new(tacflow_io::DecodeOptions {
+                scale: a.dct_scale,
+                ..Default::default()
+            });
+            let raw = tacflow_io::readers::read_image_file(path)?;
+            let img = match r.decode(tacflow_io::source::RawItem::Frame(
+                tacflow_io::source::RawFrame {
+                    sequence: 0,
+                    timestamp_s: 0.0,
+                    name: path.display().to_string(),
+                    payload: raw,
+                },
+            )) {
+                tacflow_io::Item::Frame(f) => f.image,
+                tacflow_io::Item::Skipped { reason, .. } => anyhow::bail!("{reason}"),
+                tacflow_io::Item::Gap { .. } => unreachable!("a file has no gaps"),
+            };
+            Some(
+                MarkerTracker::from_image(&img, &config)
+                    .with_context(|| format!("calibrating from {}", path.display()))?,
+            )
+        }
+        None => None,
+    };
+    let (mut skipped, mut gaps) = (0u64, 0u64);
     let mut result = TactileFrame::default();
-    for path in &frames {
-        let img = frame::load_rgb(path)?;
-        tracker
-            .process_into(img.width(), img.height(), img.as_raw(), &mut result)
-            .with_context(|| format!("processing {}", path.display()))?;
-        writeln!(out, "{}", frame_json(path, &result, a.markers))?;
+    loop {
+        let next = if tracker.is_some() {
+            pending.pop_front()
+        } else {
+            None
+        };
+        let frame = match next {
+            Some(f) => f,
+            None => match source.next() {
+                None => break,
+                Some(Err(e)) => return Err(e.into()),
+                Some(Ok(tacflow_io::Item::Skipped { sequence, reason })) => {
+                    skipped += 1;
+                    eprintln!("tacflow: frame {sequence} skipped: {reason}");
+                    continue;
+                }
+                Some(Ok(tacflow_io::Item::Gap { gap_s, reason })) => {
+                    gaps += 1;
+                    eprintln!("tacflow: no frames for {gap_s:.2} s: {reason}");
+                    continue;
+                }
+                Some(Ok(tacflow_io::Item::Frame(f))) => f,
+            },
+        };
+        if tracker.is_none() {
+            pending.push_back(frame);
+            if pending.len() < a.reference_frames as usize {
+                continue;
+            }
+            let imgs: Vec<&image::RgbImage> = pending.iter().map(|f| &f.image).collect();
+            let reference = mean_image(&imgs);
+            tracker = Some(
+                MarkerTracker::from_image(&reference, &config).with_context(|| {
+                    format!(
+                        "calibrating from the first {} frame(s) of {}",
+                        pending.len(),
+                        source.description()
+                    )
+                })?,
+            );
+            continue;
+        }
+        let t = tracker.as_mut().expect("set above");
+        t.process_into(
+            frame.image.width(),
+            frame.image.height(),
+            frame.image.as_raw(),
+            &mut result,
+        )
+        .with_context(|| format!("processing {}", frame.name))?;
+        let latency_ms = (tacflow_io::monotonic_s() - frame.received_s) * 1e3;
+        let mut v = frame_json(std::path::Path::new(&frame.name), &result, a.markers);
+        set_source_fields(&mut v, &frame, latency_ms);
+        match a.format {
+            OutputFormat::Json => writeln!(out, "{v}")?,
+            OutputFormat::Csv => {
+                let cells: Vec<String> = CSV_COLUMNS
+                    .iter()
+                    .map(|(_, p)| csv_cell(v.pointer(p)))
+                    .collect();
+                writeln!(out, "{}", cells.join(","))?;
+            }
+        }
+        if source.is_live() {
+            out.flush()?;
+        }
     }
     out.flush()?;
+    if tracker.is_none() {
+        anyhow::bail!(
+            "{} gave {} frame(s), fewer than the {} reference frame(s) needed",
+            source.description(),
+            pending.len(),
+            a.reference_frames
+        );
+    }
+    if skipped > 0 || gaps > 0 {
+        eprintln!(
+            "tacflow: {skipped} frame(s) skipped, {gaps} gap(s) in {}",
+            source.description()
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 

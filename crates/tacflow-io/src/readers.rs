@@ -80,6 +80,10 @@ pub fn read_image_file(path: &Path) -> Result<Payload> {
 }
 
 impl RawSource for ImageFiles {
+    fn skip_is_error(&self) -> bool {
+        true
+    }
+
     fn next_raw(&mut self) -> Option<Result<RawItem>> {
         let path = self.paths.next()?;
         let sequence = self.sequence;

@@ -82,6 +82,11 @@ pub trait RawSource: Send {
     fn fps(&self) -> Option<f64> {
         None
     }
+    /// Frames the user named one by one (image files): one that cannot be decoded is an error,
+    /// not a skipped frame of a stream.
+    fn skip_is_error(&self) -> bool {
+        false
+    }
 }
 
 /// A decoded frame.
@@ -163,6 +168,8 @@ pub struct DecodeOptions {
 
 /// Turns raw frames into RGB frames at the configured size, counting what is lost.
 pub struct DecodeStage {
+    /// The frames come from a camera: [`Frame::received_s`] is the capture time.
+    pub live: bool,
     opts: DecodeOptions,
     jpeg: JpegDecoder,
     size: Option<(u32, u32)>,
@@ -173,6 +180,7 @@ impl DecodeStage {
     /// A stage with `opts`.
     pub fn new(opts: DecodeOptions) -> Self {
         Self {
+            live: false,
             opts,
             jpeg: JpegDecoder::new(opts.scale),
             size: None,
@@ -187,14 +195,19 @@ impl DecodeStage {
             RawItem::Skipped { sequence, reason } => return Item::Skipped { sequence, reason },
             RawItem::Gap { gap_s, reason } => return Item::Gap { gap_s, reason },
         };
-        let received_s = monotonic_s();
+        let received_s = if self.live {
+            f.timestamp_s
+        } else {
+            monotonic_s()
+        };
+        let name = f.name;
         let (image, jpeg) = match f.payload {
             Payload::Jpeg(bytes) => match self.jpeg.decode(&bytes) {
                 Ok(img) => (img, self.opts.keep_jpeg.then_some(bytes)),
                 Err(e) => {
                     return Item::Skipped {
                         sequence: f.sequence,
-                        reason: e.to_string(),
+                        reason: format!("{name}: {e}"),
                     }
                 }
             },
@@ -224,14 +237,16 @@ impl DecodeStage {
             Some(want) if want != dims => {
                 return Item::Skipped {
                     sequence: f.sequence,
-                    reason: IoError::FrameSize {
-                        sequence: f.sequence,
-                        got_width: dims.0,
-                        got_height: dims.1,
-                        want_width: want.0,
-                        want_height: want.1,
-                    }
-                    .to_string(),
+                    reason: format!(
+                        "{name}: {}",
+                        IoError::FrameSize {
+                            sequence: f.sequence,
+                            got_width: dims.0,
+                            got_height: dims.1,
+                            want_width: want.0,
+                            want_height: want.1,
+                        }
+                    ),
                 }
             }
             Some(_) => {}
@@ -245,7 +260,7 @@ impl DecodeStage {
             timestamp_s: f.timestamp_s,
             received_s,
             dropped_before,
-            name: f.name,
+            name,
             image,
             jpeg,
         })
@@ -374,6 +389,7 @@ impl Source {
     pub fn spawn(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Self {
         let live = raw.is_live();
         let fps = raw.fps();
+        let strict = raw.skip_is_error();
         let queue = Arc::new(Queue {
             state: Mutex::new(QueueState::default()),
             changed: Condvar::new(),
@@ -386,9 +402,14 @@ impl Source {
             .spawn(move || {
                 let mut raw = raw;
                 let mut stage = DecodeStage::new(opts);
+                stage.live = live;
                 while let Some(r) = raw.next_raw() {
+                    let r = match r.map(|it| stage.decode(it)) {
+                        Ok(Item::Skipped { reason, .. }) if strict => Err(IoError::Spec(reason)),
+                        other => other,
+                    };
                     let failed = r.is_err();
-                    if !q.push(r.map(|it| stage.decode(it))) || failed {
+                    if !q.push(r) || failed {
                         break;
                     }
                 }
