@@ -1,10 +1,12 @@
 //! Criterion benches: each CPU stage and the whole pipeline at the GelSight Mini SDK size
 //! (320 x 240) and at the sensor's native size (3280 x 2464). Frames come from
-//! `tacflow::bench::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
+//! `tacflow::synth::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
 //! made once per tracker (calibration, buffers, and for the GPU the device) is made outside the
 //! timed loop; GPU timings include upload, submission and readback. CPU and GPU run side by side.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use tacflow_test_support as common;
+
 use tacflow::cpu::{detect, match_dots, preprocess};
 use tacflow::gpu::{GpuPipeline, GpuStage};
 use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
@@ -26,7 +28,8 @@ const SIZES: [(u32, u32); 2] = [(320, 240), (3280, 2464)];
 
 fn stages(c: &mut Criterion) {
     for (w, h) in SIZES {
-        let src = tacflow::bench::bench_frames(w, h, 4).expect("bench frames");
+        let src = tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 4)
+            .expect("bench frames");
         let frame = &src.frames[1];
         let tracker = MarkerTracker::from_image(&src.reference, &TrackerConfig::default()).unwrap();
         let cal = tracker.calibration().clone();
@@ -80,7 +83,8 @@ fn whole_pipeline(c: &mut Criterion) {
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(20);
     for (w, h) in SIZES {
-        let src = tacflow::bench::bench_frames(w, h, 8).expect("bench frames");
+        let src = tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 8)
+            .expect("bench frames");
         let mut tracker =
             MarkerTracker::from_image(&src.reference, &TrackerConfig::default()).unwrap();
         let mut out = TactileFrame::default();

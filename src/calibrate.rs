@@ -44,6 +44,7 @@ impl Default for CalibrationConfig {
 /// Everything the per-frame stages need, derived from the reference frame.
 #[derive(Clone, Debug)]
 pub struct Calibration {
+    /// The per-frame parameters every stage reads (working size, thresholds, radii).
     pub params: StageParams,
     /// Smoothing taps, offsets -r..=r.
     pub weights: Vec<f32>,
@@ -57,6 +58,7 @@ pub struct Calibration {
     pub edge: Vec<bool>,
     /// Dot diameter and lattice spacing, input px.
     pub dot_diameter_px: f32,
+    /// Nearest-neighbour distance of the marker lattice, input px.
     pub spacing_px: f32,
 }
 

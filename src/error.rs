@@ -6,33 +6,76 @@ use std::path::PathBuf;
 ///
 /// Errors that concern one input file name it, so that a command processing a
 /// long sequence can say exactly which frame was bad.
+///
+/// Variants that wrap another library's error keep it as their [`std::error::Error::source`]
+/// (print the chain, e.g. with `anyhow`'s `{:#}`, to see it). New variants may be added.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum TacflowError {
-    /// A file could not be read or decoded as an image.
-    #[error("cannot read image {path}: {reason}")]
-    ImageRead { path: PathBuf, reason: String },
+    /// A file or folder could not be opened or read.
+    #[error("cannot read {path}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A file could not be decoded as an image (unknown format, corrupt or truncated data).
+    #[error("cannot read image {path}")]
+    ImageDecode {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+
+    /// A folder or pattern named on the command line holds no image.
+    #[error("no image found at {path}: {reason}")]
+    NoImages {
+        /// The folder or pattern.
+        path: PathBuf,
+        /// What was looked for.
+        reason: String,
+    },
 
     /// A file could not be written.
-    #[error("cannot write {path}: {reason}")]
-    Write { path: PathBuf, reason: String },
+    #[error("cannot write {path}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The writer's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
 
     /// A frame's size differs from the reference frame's.
     #[error(
         "frame is {got_width}x{got_height} px but the reference is {want_width}x{want_height} px"
     )]
     FrameSize {
+        /// The frame's width, px.
         got_width: u32,
+        /// The frame's height, px.
         got_height: u32,
+        /// The reference's width, px.
         want_width: u32,
+        /// The reference's height, px.
         want_height: u32,
     },
 
     /// A frame buffer whose length does not match its stated size.
     #[error("frame buffer holds {got} bytes, {width}x{height} RGB8 needs {want}")]
     BufferLength {
+        /// Bytes given.
         got: usize,
+        /// Bytes needed.
         want: usize,
+        /// The stated width, px.
         width: u32,
+        /// The stated height, px.
         height: u32,
     },
 
@@ -40,7 +83,14 @@ pub enum TacflowError {
     #[error(
         "frame of {width}x{height} px is too small (at least {min}x{min} px after downscaling)"
     )]
-    FrameTooSmall { width: u32, height: u32, min: u32 },
+    FrameTooSmall {
+        /// The frame's width, px.
+        width: u32,
+        /// The frame's height, px.
+        height: u32,
+        /// The smallest side the pipeline accepts, working px.
+        min: u32,
+    },
 
     /// Calibration found no usable marker lattice in the reference frame.
     #[error("no markers found in the reference frame: {0}")]
@@ -50,11 +100,28 @@ pub enum TacflowError {
     #[error("invalid configuration: {0}")]
     Config(String),
 
-    /// No GPU adapter could be found or opened.
+    /// No GPU adapter could be found or opened (the reason, in words).
     #[error("no GPU adapter available: {0}")]
     NoAdapter(String),
 
-    /// The GPU device failed (lost, out of memory, validation error).
+    /// wgpu found no adapter.
+    #[cfg(feature = "gpu")]
+    #[error("no GPU adapter available (install a Vulkan driver, e.g. Mesa's lavapipe, or use the CPU backend)")]
+    RequestAdapter(#[source] wgpu::RequestAdapterError),
+
+    /// An adapter was found but no device could be opened on it.
+    #[cfg(feature = "gpu")]
+    #[error("no GPU adapter available: cannot open a device on {adapter}")]
+    RequestDevice {
+        /// The adapter's name.
+        adapter: String,
+        /// wgpu's error.
+        #[source]
+        source: wgpu::RequestDeviceError,
+    },
+
+    /// The GPU device failed (lost, out of memory, validation error). wgpu's own error is not
+    /// `Sync`, so its description is kept as text.
     #[error("GPU error: {0}")]
     Gpu(String),
 

@@ -6,20 +6,18 @@ use crate::error::{Result, TacflowError};
 
 /// Loads an image file (PNG, JPEG, GIF) as RGB8.
 pub fn load_rgb(path: &Path) -> Result<image::RgbImage> {
+    let io = |source| TacflowError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let img = image::ImageReader::open(path)
-        .map_err(|e| TacflowError::ImageRead {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?
+        .map_err(io)?
         .with_guessed_format()
-        .map_err(|e| TacflowError::ImageRead {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?
+        .map_err(io)?
         .decode()
-        .map_err(|e| TacflowError::ImageRead {
+        .map_err(|source| TacflowError::ImageDecode {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            source,
         })?;
     Ok(img.to_rgb8())
 }
@@ -44,9 +42,9 @@ pub fn expand_frame_args(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
             let pat = name.to_string();
             let mut v = list_images(dir, |n| glob_match(&pat, n))?;
             if v.is_empty() {
-                return Err(TacflowError::ImageRead {
+                return Err(TacflowError::NoImages {
                     path: a.clone(),
-                    reason: "the pattern matches no image".into(),
+                    reason: "the pattern matches no PNG or JPEG file".into(),
                 });
             }
             out.append(&mut v);
@@ -63,9 +61,9 @@ fn is_image_name(n: &str) -> bool {
 }
 
 fn list_images(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
-    let rd = std::fs::read_dir(dir).map_err(|e| TacflowError::ImageRead {
+    let rd = std::fs::read_dir(dir).map_err(|source| TacflowError::Io {
         path: dir.to_path_buf(),
-        reason: e.to_string(),
+        source,
     })?;
     let mut v: Vec<PathBuf> = rd
         .filter_map(|e| e.ok())

@@ -3,35 +3,61 @@
 //! Marker tracking for vision-based tactile sensors (GelSight-style gels with black marker
 //! dots), and the Curl/Diff features of stable placing.
 //!
-//! The pipeline runs per frame: `preprocess` (background-subtracted darkness), `detect`
-//! (dot centroids), `match_dots` (reference markers to dots), `field` (per-marker displacement
-//! gradient, curl, divergence) and `reduce` (frame means). Each stage exists as a CPU twin in
-//! [`cpu`]. See [`tracker`] for units and sign conventions.
+//! [`MarkerTracker`] calibrates on a reference (no-contact) frame, then runs five stages on every
+//! frame: `preprocess` (background-subtracted darkness), `detect` (dot centroids), `match_dots`
+//! (reference markers to dots), `field` (per-marker displacement gradient, curl, divergence) and
+//! `reduce` (frame means). Each stage is a WGSL compute shader (`shaders/<stage>.wgsl`, the
+//! `gpu` feature, on by default) with a CPU twin of the same name; the CPU backend needs no GPU.
+//! Units and sign conventions are stated in [`tracker`]; two sensors give Diff through
+//! [`pair_features`].
+//!
+//! ```
+//! use tacflow::{synth::SyntheticGel, MarkerTracker, TrackerConfig};
+//!
+//! // A synthetic gel and the same gel shifted 2 px right (image x) and 1 px down (image y).
+//! let gel = SyntheticGel::default();
+//! let reference = gel.render(0, |_, _| (0.0, 0.0));
+//! let frame = gel.render(1, |_, _| (2.0, 1.0));
+//!
+//! let mut tracker = MarkerTracker::from_image(&reference, &TrackerConfig::default())?;
+//! let features = tracker.process(&frame)?;
+//! let [dx, dz] = features.mean_displacement_px.expect("markers matched");
+//! // The sensor frame is x right, z up: an image shift down is a negative dz.
+//! assert!((dx - 2.0).abs() < 0.1 && (dz + 1.0).abs() < 0.1);
+//! assert!(features.curl.expect("a field").abs() < 1e-3);
+//! # Ok::<(), tacflow::TacflowError>(())
+//! ```
+//!
+//! The rest of tacflow builds on this crate: `tacflow-control` (the placing controller),
+//! `tacflow-annotate` (drawing), `tacflow-sim` (the placing simulator) and `tacflow-cli` (the
+//! `tacflow` program).
+#![warn(missing_docs)]
 
-pub mod annotate;
-pub mod bench;
+#[doc(hidden)]
+pub mod backend;
 pub mod calibrate;
-pub mod control;
+#[doc(hidden)]
 pub mod cpu;
 pub mod error;
 pub mod frame;
+#[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod pair;
+#[doc(hidden)]
 pub mod params;
-pub mod sim;
 pub mod synth;
+pub mod timing;
 pub mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig};
 pub use error::{Result, TacflowError};
+#[cfg(feature = "gpu")]
 pub use gpu::{GpuContext, GpuCounters, GpuPipeline};
+/// The image types that appear in tacflow's signatures.
+pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};
+pub use timing::StageTimings;
 pub use tracker::{
-    BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, StageTimings,
-    TactileFrame, TrackerConfig,
+    BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, TactileFrame,
+    TrackerConfig,
 };
-
-/// README's code blocks are compiled as doctests, so the documented usage cannot rot.
-#[cfg(doctest)]
-#[doc = include_str!("../README.md")]
-mod readme_doctests {}

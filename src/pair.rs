@@ -6,12 +6,11 @@
 //! sign of its curl) is flipped into sensor 1's frame. z (up, towards the desk normal) is shared,
 //! so Diff is unaffected by mirroring.
 
-use serde::Serialize;
-
 use crate::tracker::TactileFrame;
 
 /// Two-sensor features, in sensor 1's tactile frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct PairFeatures {
     /// Diff = mean z-displacement of sensor 1 minus that of sensor 2, px (paper eq. 4).
     pub diff_px: Option<f32>,
@@ -19,6 +18,7 @@ pub struct PairFeatures {
     pub curl: Option<f32>,
     /// Each sensor's curl as seen in sensor 1's frame, dimensionless.
     pub curl_first: Option<f32>,
+    /// Sensor 2's curl in sensor 1's frame (mirrored when asked), dimensionless.
     pub curl_second: Option<f32>,
 }
 

@@ -7,6 +7,8 @@
 //!   dots on a lattice moved by a displacement field, gel texture and sensor noise. It is
 //!   deterministic for a seed.
 
+use std::path::Path;
+
 use image::{Rgb, RgbImage};
 
 /// Resamples `src` so that a point at `p` in `src` appears at `forward(p)`: the output pixel `q`
@@ -44,7 +46,9 @@ pub fn bilinear(src: &RgbImage, x: f64, y: f64) -> Rgb<u8> {
 /// An affine map q = A p + b in image coordinates (x right, y down), A row-major.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AffineMap {
+    /// The linear part, row-major `[a11, a12, a21, a22]` (image axes).
     pub a: [f64; 4],
+    /// The translation, px.
     pub b: [f64; 2],
 }
 
@@ -77,6 +81,7 @@ impl AffineMap {
         }
     }
 
+    /// Maps a point, px.
     pub fn apply(&self, x: f64, y: f64) -> (f64, f64) {
         (
             self.a[0] * x + self.a[1] * y + self.b[0],
@@ -84,6 +89,7 @@ impl AffineMap {
         )
     }
 
+    /// The inverse map.
     pub fn inverse(&self) -> Self {
         let [a, b, c, d] = self.a;
         let det = a * d - b * c;
@@ -109,6 +115,7 @@ impl AffineMap {
 pub struct SplitMix64(pub u64);
 
 impl SplitMix64 {
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -133,7 +140,9 @@ impl SplitMix64 {
 /// A synthetic GelSight-like gel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SyntheticGel {
+    /// Frame width, px.
     pub width: u32,
+    /// Frame height, px.
     pub height: u32,
     /// Lattice spacing, px.
     pub spacing: f64,
@@ -141,10 +150,13 @@ pub struct SyntheticGel {
     pub dot_radius: f64,
     /// Top-left lattice point, px.
     pub origin: [f64; 2],
+    /// Lattice rows.
     pub rows: u32,
+    /// Lattice columns.
     pub cols: u32,
     /// Standard deviation of the sensor noise, intensity levels.
     pub noise: f64,
+    /// Seed of the noise and texture.
     pub seed: u64,
 }
 
@@ -264,4 +276,70 @@ pub fn press_twist_slide(
         let (tx, ty) = (c * rx + s * ry - rx, -s * rx + c * ry - ry);
         (tx + dilate * g * rx + slide * g, ty + dilate * g * ry)
     }
+}
+
+/// Frames to benchmark: a reference and a sequence, all of one size.
+pub struct BenchFrames {
+    /// The no-contact frame.
+    pub reference: RgbImage,
+    /// Frames of the press and slide.
+    pub frames: Vec<RgbImage>,
+    /// Where the frames came from, in words.
+    pub source: String,
+}
+
+/// Real GelSight Mini frames from `samples_dir` (reference frame_0000 and `count` frames spread
+/// over the press and slide) scaled to `width` x `height`; the synthetic gel when no samples
+/// folder is given. [`BenchFrames::source`] says which.
+pub fn bench_frames(
+    samples_dir: Option<&Path>,
+    width: u32,
+    height: u32,
+    count: usize,
+) -> crate::Result<BenchFrames> {
+    if let Some(dir) = samples_dir {
+        let seq = dir.join("gsmini-press-slide");
+        let load = |i: usize| -> crate::Result<RgbImage> {
+            let img = crate::frame::load_rgb(&seq.join(format!("frame_{i:04}.png")))?;
+            Ok(scale(&img, width, height))
+        };
+        let reference = load(0)?;
+        // Frames 60-205 hold the presses and slides.
+        let frames = (0..count.max(1))
+            .map(|k| load(60 + (k * 145) / count.max(1)))
+            .collect::<crate::Result<Vec<_>>>()?;
+        return Ok(BenchFrames {
+            reference,
+            frames,
+            source: format!(
+                "real GelSight Mini frames ({}) scaled from 320x240 to {width}x{height}",
+                short(&seq)
+            ),
+        });
+    }
+    let gel = SyntheticGel::default();
+    let reference = scale(&gel.render(0, |_, _| (0.0, 0.0)), width, height);
+    let n = count.max(2) as u32;
+    let frames = (0..n)
+        .map(|k| {
+            let f = press_twist_slide(k, n, gel.width as f64, gel.height as f64);
+            scale(&gel.render(k as u64 + 1, f), width, height)
+        })
+        .collect();
+    Ok(BenchFrames {
+        reference,
+        frames,
+        source: format!("synthetic gel (tacflow::synth) scaled from 320x240 to {width}x{height}"),
+    })
+}
+
+fn short(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn scale(img: &RgbImage, width: u32, height: u32) -> RgbImage {
+    if img.dimensions() == (width, height) {
+        return img.clone();
+    }
+    image::imageops::resize(img, width, height, image::imageops::FilterType::Triangle)
 }

@@ -12,36 +12,46 @@
 
 use std::time::Instant;
 
-use serde::Serialize;
-
+use crate::backend::{Backend, CpuPipeline};
 use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
-use crate::cpu::CpuPipeline;
 use crate::error::{Result, TacflowError};
-use crate::gpu::{GpuCounters, GpuPipeline};
 use crate::params::{state, MarkerOut};
+use crate::timing::StageTimings;
 
 /// Which backend runs the per-frame stages.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize),
+    serde(rename_all = "lowercase")
+)]
 pub enum BackendChoice {
     /// The CPU twins.
     #[default]
     Cpu,
     /// WGSL compute shaders through wgpu.
     Gpu,
-    /// The GPU when an adapter opens, else the CPU (with a notice on stderr).
+    /// The GPU when an adapter opens, else the CPU; [`MarkerTracker::backend_notice`] says
+    /// why the CPU was used.
     Auto,
 }
 
 /// The backend that actually ran a frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize),
+    serde(rename_all = "lowercase")
+)]
 pub enum BackendKind {
+    /// The CPU twins.
     Cpu,
+    /// The WGSL stages on a wgpu adapter.
     Gpu,
 }
 
 impl BackendKind {
+    /// `"cpu"` or `"gpu"`, as in the JSON output.
     pub fn as_str(self) -> &'static str {
         match self {
             BackendKind::Cpu => "cpu",
@@ -53,9 +63,11 @@ impl BackendKind {
 /// How a tracker is built.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrackerConfig {
+    /// Which backend runs the frames.
     pub backend: BackendChoice,
     /// Track each frame from the previous one (a sequence) instead of from the reference alone.
     pub track_sequence: bool,
+    /// How the reference frame is calibrated.
     pub calibration: CalibrationConfig,
 }
 
@@ -70,8 +82,12 @@ impl Default for TrackerConfig {
 }
 
 /// Match state of one marker in one frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize),
+    serde(rename_all = "lowercase")
+)]
 pub enum MarkerState {
     /// Matched to a dot detected in this frame.
     Matched,
@@ -82,7 +98,8 @@ pub enum MarkerState {
 }
 
 /// One reference marker in one frame.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Marker {
     /// Position in the reference frame, input px, image axes (x right, y down).
     pub reference_px: [f32; 2],
@@ -90,30 +107,22 @@ pub struct Marker {
     pub position_px: [f32; 2],
     /// Displacement `[dx, dz]`, input px, sensor frame (x right, z up).
     pub displacement_px: [f32; 2],
+    /// Whether the marker was matched, inferred or missing.
     pub state: MarkerState,
     /// The dot touches the image border in the reference (cut dot; its centroid is biased).
     pub edge: bool,
-    /// Local curl and divergence (dimensionless, sensor frame), when the marker and enough
-    /// neighbours were matched.
+    /// Local curl (dimensionless, sensor frame). `None` when the marker or too few of its
+    /// lattice neighbours were matched for a least-squares gradient (a torn or occluded gel, the
+    /// frame edge): a number there would be a guess.
     pub curl: Option<f32>,
+    /// Local divergence (dimensionless, sensor frame); `None` as for `curl`.
     pub divergence: Option<f32>,
-}
-
-/// Wall time of each stage, ms. The GPU backend runs all stages in one submission and does not
-/// time them one by one: its per-stage fields are 0 and `total_ms` holds the whole frame
-/// (uploads, submission, wait and readback), measured on the host.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct StageTimings {
-    pub preprocess_ms: f64,
-    pub detect_ms: f64,
-    pub match_ms: f64,
-    pub field_ms: f64,
-    pub total_ms: f64,
 }
 
 /// What is wrong with a frame's result, if anything. A flagged frame still carries every number
 /// that could be computed; a controller should not act on it.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct FrameFlags {
     /// No marker was matched (black, white, blank or marker-free frame).
     pub no_markers: bool,
@@ -149,38 +158,44 @@ impl FrameFlags {
 }
 
 /// The tactile features of one frame.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct TactileFrame {
     /// 0-based index of the frame since the tracker was made (or reset).
     pub index: u64,
+    /// One entry per reference marker, in the reference's order.
     pub markers: Vec<Marker>,
+    /// Markers found in the reference frame.
     pub markers_reference: usize,
     /// Dots accepted by detection in this frame.
     pub markers_detected: usize,
-    /// Dot candidates before filtering, and those lost to the list's capacity.
+    /// Dot candidates before filtering.
     pub candidates: usize,
+    /// Candidates lost to the dot list's capacity.
     pub dot_overflow: usize,
+    /// Markers matched to a dot of this frame.
     pub matched: usize,
+    /// Markers not detected, placed by their matched neighbours' motion.
     pub inferred: usize,
+    /// Markers neither matched nor inferred.
     pub missing: usize,
     /// Markers with a valid local curl and divergence.
     pub field_markers: usize,
     /// Mean displacement of matched markers, `[dx, dz]`, input px, sensor frame.
     pub mean_displacement_px: Option<[f32; 2]>,
-    /// Mean curl over markers with a valid field (the paper's Curl), dimensionless.
+    /// Mean curl over markers with a valid field (the paper's Curl), dimensionless. `None` when
+    /// no marker had a valid field (see [`FrameFlags::no_field`]): there is no Curl to act on.
     pub curl: Option<f32>,
     /// Mean divergence over markers with a valid field, dimensionless.
     pub divergence: Option<f32>,
+    /// What is wrong with this frame, if anything; act only on clear frames.
     pub flags: FrameFlags,
+    /// Wall time per stage, ms.
     pub timings: StageTimings,
+    /// The backend that ran the frame.
     pub backend: Option<BackendKind>,
     /// Name of the GPU adapter that ran the frame (GPU backend only).
     pub adapter: Option<String>,
-}
-
-enum Engine {
-    Cpu(Box<CpuPipeline>),
-    Gpu(Box<GpuPipeline>),
 }
 
 /// Tracks the markers of one tactile sensor against its reference (no-contact) frame.
@@ -190,7 +205,9 @@ enum Engine {
 /// [`MarkerTracker::process_into`] once the output has been filled once.
 pub struct MarkerTracker {
     cal: Calibration,
-    engine: Engine,
+    engine: Box<dyn Backend>,
+    /// Why `Auto` fell back to the CPU, if it did.
+    notice: Option<String>,
     track_sequence: bool,
     /// Per-marker prediction for the next frame, working px.
     pred: Vec<[f32; 2]>,
@@ -207,24 +224,13 @@ impl MarkerTracker {
         config: &TrackerConfig,
     ) -> Result<Self> {
         let cal = Calibration::from_reference(width, height, reference_rgb, &config.calibration)?;
-        let engine = match config.backend {
-            BackendChoice::Cpu => Engine::Cpu(Box::new(CpuPipeline::new(&cal))),
-            BackendChoice::Gpu => Engine::Gpu(Box::new(GpuPipeline::new(&cal)?)),
-            BackendChoice::Auto => match GpuPipeline::new(&cal) {
-                Ok(gpu) => Engine::Gpu(Box::new(gpu)),
-                Err(e) => {
-                    eprintln!(
-                        "tacflow: notice: GPU backend unavailable ({e}); using the CPU backend"
-                    );
-                    Engine::Cpu(Box::new(CpuPipeline::new(&cal)))
-                }
-            },
-        };
+        let (engine, notice) = open_backend(config.backend, &cal)?;
         let pred = cal.reference.clone();
         let out = vec![MarkerOut::default(); cal.reference.len()];
         Ok(Self {
             cal,
             engine,
+            notice,
             track_sequence: config.track_sequence,
             pred,
             out,
@@ -249,26 +255,24 @@ impl MarkerTracker {
 
     /// The backend running the frames.
     pub fn backend(&self) -> BackendKind {
-        match self.engine {
-            Engine::Cpu(_) => BackendKind::Cpu,
-            Engine::Gpu(_) => BackendKind::Gpu,
-        }
+        self.engine.kind()
+    }
+
+    /// Why [`BackendChoice::Auto`] runs the CPU backend (the GPU error), if it does. The library
+    /// never prints: a program shows this to its user.
+    pub fn backend_notice(&self) -> Option<&str> {
+        self.notice.as_deref()
     }
 
     /// Name of the GPU adapter, when the GPU backend runs the frames.
     pub fn adapter_name(&self) -> Option<&str> {
-        match &self.engine {
-            Engine::Cpu(_) => None,
-            Engine::Gpu(g) => Some(g.context().adapter_name()),
-        }
+        self.engine.adapter_name()
     }
 
     /// GPU resources created so far by this tracker's context (GPU backend only).
-    pub fn gpu_counters(&self) -> Option<GpuCounters> {
-        match &self.engine {
-            Engine::Cpu(_) => None,
-            Engine::Gpu(g) => Some(g.context().counters()),
-        }
+    #[cfg(feature = "gpu")]
+    pub fn gpu_counters(&self) -> Option<crate::gpu::GpuCounters> {
+        self.engine.gpu_counters()
     }
 
     /// Number of reference markers.
@@ -313,12 +317,11 @@ impl MarkerTracker {
         if !self.track_sequence {
             self.pred.copy_from_slice(&self.cal.reference);
         }
-        let sums = match &mut self.engine {
-            Engine::Cpu(cpu) => cpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings),
-            // On error nothing was read back: the markers, the prediction and `out` are untouched.
-            Engine::Gpu(gpu) => gpu.run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings)?,
-        };
-        timings.total_ms = crate::cpu::ms(t0.elapsed());
+        // On error nothing was written: the markers, the prediction and `out` are untouched.
+        let sums = self
+            .engine
+            .run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings)?;
+        timings.total_ms = crate::timing::ms(t0.elapsed());
 
         // Next prediction: where each marker is now (a prediction itself when missing).
         if self.track_sequence {
@@ -370,17 +373,48 @@ impl MarkerTracker {
         };
         out.timings = timings;
         out.backend = Some(self.backend());
-        match &self.engine {
-            Engine::Cpu(_) => out.adapter = None,
-            Engine::Gpu(g) => {
-                let name = g.context().adapter_name();
-                // Allocates only when the name changes (the first frame of an output).
-                if out.adapter.as_deref() != Some(name) {
-                    out.adapter = Some(name.to_owned());
-                }
+        match self.engine.adapter_name() {
+            None => out.adapter = None,
+            // Allocates only when the name changes (the first frame of an output).
+            Some(name) if out.adapter.as_deref() != Some(name) => {
+                out.adapter = Some(name.to_owned())
             }
+            Some(_) => {}
         }
         self.next_index += 1;
         Ok(())
     }
+}
+
+/// Opens the backend `choice` asks for: the backend, and for `Auto` on the CPU the reason.
+fn open_backend(
+    choice: BackendChoice,
+    cal: &Calibration,
+) -> Result<(Box<dyn Backend>, Option<String>)> {
+    let cpu = || -> Box<dyn Backend> { Box::new(CpuPipeline::new(cal)) };
+    match choice {
+        BackendChoice::Cpu => Ok((cpu(), None)),
+        BackendChoice::Gpu => Ok((open_gpu(cal)?, None)),
+        BackendChoice::Auto => match open_gpu(cal) {
+            Ok(gpu) => Ok((gpu, None)),
+            Err(e) => Ok((
+                cpu(),
+                Some(format!(
+                    "GPU backend unavailable ({e}); using the CPU backend"
+                )),
+            )),
+        },
+    }
+}
+
+#[cfg(feature = "gpu")]
+fn open_gpu(cal: &Calibration) -> Result<Box<dyn Backend>> {
+    Ok(Box::new(crate::gpu::GpuPipeline::new(cal)?))
+}
+
+#[cfg(not(feature = "gpu"))]
+fn open_gpu(_cal: &Calibration) -> Result<Box<dyn Backend>> {
+    Err(TacflowError::NoAdapter(
+        "tacflow was built without its `gpu` feature".into(),
+    ))
 }

@@ -1,6 +1,6 @@
 //! Bad input gets a clear error or a flagged result, never a panic.
 
-mod common;
+use tacflow_test_support as common;
 
 use image::{Rgb, RgbImage};
 use tacflow::synth::SplitMix64;

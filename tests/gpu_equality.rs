@@ -2,7 +2,7 @@
 //! ground-truth warps, odd and large frame sizes. Runs on any wgpu adapter (lavapipe in CI).
 //! Without an adapter every test fails, unless TACFLOW_ALLOW_NO_GPU=1 (loud skip).
 
-mod gpu_common;
+use tacflow_test_support as gpu_common;
 
 use gpu_common::*;
 use tacflow::synth::{press_twist_slide, AffineMap, SyntheticGel};

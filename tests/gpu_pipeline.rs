@@ -2,10 +2,10 @@
 //! same predictions: the raw FrameSums and MarkerOut arrays, including each marker's dot index
 //! (which checks that the GPU dot list has the CPU's raster order), and the overflow path.
 
-mod gpu_common;
+use tacflow_test_support as gpu_common;
 
 use gpu_common::*;
-use tacflow::cpu::CpuPipeline;
+use tacflow::backend::CpuPipeline;
 use tacflow::params::{FrameSums, MarkerOut};
 use tacflow::{Calibration, CalibrationConfig, GpuPipeline, StageTimings};
 
@@ -32,7 +32,7 @@ fn run_both(
     let mut gpu = GpuPipeline::new(cal).expect("GPU pipeline");
     let mut t = StageTimings::default();
     let (mut co, mut go) = (vec![MarkerOut::default(); m], vec![MarkerOut::default(); m]);
-    let cs = cpu.run(cal, rgb, &cal.reference, &mut co, &mut t);
+    let cs = cpu.run_frame(cal, rgb, &cal.reference, &mut co, &mut t);
     let gs = gpu
         .run(cal, rgb, &cal.reference, &mut go, &mut t)
         .expect("GPU frame");
@@ -189,7 +189,7 @@ fn frames_in_flight_give_the_same_results_as_one_at_a_time() {
     assert_eq!(results.len(), frames.len());
     for (k, (f, g)) in frames.iter().zip(&results).enumerate() {
         let mut co = vec![MarkerOut::default(); m];
-        let cs = cpu.run(&cal, f.as_raw(), &cal.reference, &mut co, &mut t);
+        let cs = cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut co, &mut t);
         assert_outputs_equal(&format!("in-flight frame {k}"), &(cs, co), g);
     }
 }

@@ -1,6 +1,6 @@
 //! Ground truth on real gels: warp real reference frames by known fields and recover them.
 
-mod common;
+use tacflow_test_support as common;
 
 use tacflow::synth::AffineMap;
 use tacflow::{BackendChoice, MarkerState, MarkerTracker, TrackerConfig};

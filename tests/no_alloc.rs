@@ -1,6 +1,6 @@
 //! A steady-state frame of the CPU backend allocates nothing on the heap.
 
-mod common;
+use tacflow_test_support as common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

@@ -1,6 +1,6 @@
 //! The CPU pipeline on real GelSight frames: detection counts, sequence tracking, hard gels.
 
-mod common;
+use tacflow_test_support as common;
 
 use tacflow::{MarkerState, MarkerTracker, TrackerConfig};
 

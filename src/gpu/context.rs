@@ -16,13 +16,18 @@ const FRAME_TIMEOUT: Duration = Duration::from_secs(30);
 /// Numbers of GPU resources created through a [`GpuContext`] since it was made.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GpuCounters {
+    /// Buffers created.
     pub buffers: u64,
+    /// Bind groups created.
     pub bind_groups: u64,
+    /// Bind group layouts created.
     pub bind_group_layouts: u64,
+    /// Pipeline layouts created.
     pub pipeline_layouts: u64,
+    /// Compute pipelines created.
     pub pipelines: u64,
+    /// Shader modules created.
     pub shader_modules: u64,
-    pub textures: u64,
 }
 
 impl GpuCounters {
@@ -34,7 +39,6 @@ impl GpuCounters {
             + self.pipeline_layouts
             + self.pipelines
             + self.shader_modules
-            + self.textures
     }
 }
 
@@ -46,7 +50,6 @@ struct AtomicCounters {
     pipeline_layouts: AtomicU64,
     pipelines: AtomicU64,
     shader_modules: AtomicU64,
-    textures: AtomicU64,
 }
 
 fn bump(c: &AtomicU64) {
@@ -56,7 +59,9 @@ fn bump(c: &AtomicU64) {
 /// The wgpu device and everything made once per tracker. Every resource the backend creates
 /// goes through the `create_*` methods here, which count it.
 pub struct GpuContext {
+    /// The device; create resources through the counting `create_*` methods.
     pub device: wgpu::Device,
+    /// The device's queue.
     pub queue: wgpu::Queue,
     adapter_info: wgpu::AdapterInfo,
     counters: AtomicCounters,
@@ -121,11 +126,7 @@ impl GpuContext {
                     ..Default::default()
                 })
                 .await
-                .map_err(|e| {
-                    TacflowError::NoAdapter(format!(
-                        "{e} (install a Vulkan driver, e.g. Mesa's lavapipe, or use --backend cpu)"
-                    ))
-                })?,
+                .map_err(TacflowError::RequestAdapter)?,
         };
         let adapter_info = adapter.get_info();
         let have = adapter.limits().max_storage_buffers_per_shader_stage;
@@ -147,11 +148,9 @@ impl GpuContext {
                 ..Default::default()
             })
             .await
-            .map_err(|e| {
-                TacflowError::NoAdapter(format!(
-                    "cannot open a device on {}: {e}",
-                    adapter_info.name
-                ))
+            .map_err(|source| TacflowError::RequestDevice {
+                adapter: adapter_info.name.clone(),
+                source,
             })?;
         let uncaptured = Arc::new(Mutex::new(None));
         let sink = uncaptured.clone();
@@ -200,10 +199,10 @@ impl GpuContext {
             pipeline_layouts: g(&c.pipeline_layouts),
             pipelines: g(&c.pipelines),
             shader_modules: g(&c.shader_modules),
-            textures: g(&c.textures),
         }
     }
 
+    /// Creates a zeroed buffer (counted).
     pub fn create_buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
         bump(&self.counters.buffers);
         // Sizes are rounded up to 4 bytes (wgpu's copy alignment); never zero.
@@ -238,11 +237,13 @@ impl GpuContext {
         buf
     }
 
+    /// Creates a bind group (counted).
     pub fn create_bind_group(&self, desc: &wgpu::BindGroupDescriptor<'_>) -> wgpu::BindGroup {
         bump(&self.counters.bind_groups);
         self.device.create_bind_group(desc)
     }
 
+    /// Creates a bind group layout (counted).
     pub fn create_bind_group_layout(
         &self,
         desc: &wgpu::BindGroupLayoutDescriptor<'_>,
@@ -251,6 +252,7 @@ impl GpuContext {
         self.device.create_bind_group_layout(desc)
     }
 
+    /// Creates a pipeline layout (counted).
     pub fn create_pipeline_layout(
         &self,
         desc: &wgpu::PipelineLayoutDescriptor<'_>,
@@ -259,6 +261,7 @@ impl GpuContext {
         self.device.create_pipeline_layout(desc)
     }
 
+    /// Creates a compute pipeline (counted).
     pub fn create_compute_pipeline(
         &self,
         desc: &wgpu::ComputePipelineDescriptor<'_>,
@@ -267,6 +270,7 @@ impl GpuContext {
         self.device.create_compute_pipeline(desc)
     }
 
+    /// Creates a shader module from WGSL source (counted).
     pub fn create_shader_module(&self, label: &str, wgsl: &str) -> wgpu::ShaderModule {
         bump(&self.counters.shader_modules);
         self.device
@@ -274,12 +278,6 @@ impl GpuContext {
                 label: Some(label),
                 source: wgpu::ShaderSource::Wgsl(wgsl.into()),
             })
-    }
-
-    /// Textures are not used by the pipeline today; this is the one place to create them.
-    pub fn create_texture(&self, desc: &wgpu::TextureDescriptor<'_>) -> wgpu::Texture {
-        bump(&self.counters.textures);
-        self.device.create_texture(desc)
     }
 
     /// Runs `f` inside validation and out-of-memory error scopes and turns a captured error, a

@@ -14,8 +14,11 @@ pub const WG_REDUCE: u32 = 256;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
 pub struct DetectCounts {
+    /// Indirect dispatch x: workgroups of the per-dot passes.
     pub dispatch_x: u32,
+    /// Indirect dispatch y (1).
     pub dispatch_y: u32,
+    /// Indirect dispatch z (1).
     pub dispatch_z: u32,
     /// Candidates found in the whole frame.
     pub found: u32,
@@ -23,6 +26,7 @@ pub struct DetectCounts {
     pub kept: u32,
     /// Candidates lost to the capacity.
     pub overflow: u32,
+    /// Padding to 16 bytes (WGSL struct alignment).
     pub _pad: [u32; 2],
 }
 

@@ -24,7 +24,7 @@ use super::shaders::{self, ShaderStage};
 use crate::calibrate::Calibration;
 use crate::error::{Result, TacflowError};
 use crate::params::{Dot, FrameSums, MarkerOut};
-use crate::tracker::StageTimings;
+use crate::timing::StageTimings;
 
 use wgpu::BufferUsages as U;
 
@@ -538,8 +538,11 @@ pub struct GpuPipeline {
 /// The GPU stages in pipeline order, for [`GpuPipeline::run_stage_prefix`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum GpuStage {
+    /// Background subtraction and smoothing.
     Preprocess,
+    /// Dot candidates and centroids.
     Detect,
+    /// Marker-to-dot matching.
     Match,
     /// Field and reduce, the last stages.
     Reduce,
@@ -626,7 +629,7 @@ impl GpuPipeline {
     }
 
     /// Runs all stages on one RGB8 frame (already checked for size), like
-    /// [`crate::cpu::CpuPipeline::run`]: `pred` is one prediction per marker in working px, `out`
+    /// [`crate::backend::CpuPipeline::run_frame`]: `pred` is one prediction per marker in working px, `out`
     /// receives one [`MarkerOut`] per marker. One submission, one readback. The stages run in one
     /// submission and are not timed one by one: the per-stage fields of `timings` are left at 0
     /// and the caller's `total_ms` holds the whole frame.
@@ -748,5 +751,30 @@ impl GpuPipeline {
             bytemuck::cast_slice_mut::<MarkerOut, u8>(out).copy_from_slice(seg.get(1));
             bytemuck::pod_read_unaligned::<FrameSums>(seg.get(0))
         })
+    }
+}
+
+impl crate::backend::Backend for GpuPipeline {
+    fn kind(&self) -> crate::tracker::BackendKind {
+        crate::tracker::BackendKind::Gpu
+    }
+
+    fn run(
+        &mut self,
+        cal: &Calibration,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> Result<FrameSums> {
+        GpuPipeline::run(self, cal, rgb, pred, out, timings)
+    }
+
+    fn adapter_name(&self) -> Option<&str> {
+        Some(self.context().adapter_name())
+    }
+
+    fn gpu_counters(&self) -> Option<super::GpuCounters> {
+        Some(self.context().counters())
     }
 }

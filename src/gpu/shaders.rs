@@ -31,6 +31,7 @@ impl ShaderStage {
     }
 }
 
+/// `shaders/preprocess.wgsl`.
 pub const PREPROCESS: ShaderStage = ShaderStage {
     name: "preprocess",
     source: include_str!("../../shaders/preprocess.wgsl"),
@@ -43,6 +44,7 @@ pub const PREPROCESS: ShaderStage = ShaderStage {
     ],
 };
 
+/// `shaders/detect.wgsl`.
 pub const DETECT: ShaderStage = ShaderStage {
     name: "detect",
     source: include_str!("../../shaders/detect.wgsl"),
@@ -55,6 +57,7 @@ pub const DETECT: ShaderStage = ShaderStage {
     ],
 };
 
+/// `shaders/match_dots.wgsl`.
 pub const MATCH_DOTS: ShaderStage = ShaderStage {
     name: "match_dots",
     source: include_str!("../../shaders/match_dots.wgsl"),
@@ -71,12 +74,14 @@ pub const MATCH_DOTS: ShaderStage = ShaderStage {
     ],
 };
 
+/// `shaders/field.wgsl`.
 pub const FIELD: ShaderStage = ShaderStage {
     name: "field",
     source: include_str!("../../shaders/field.wgsl"),
     entry_points: &["field"],
 };
 
+/// `shaders/reduce.wgsl`.
 pub const REDUCE: ShaderStage = ShaderStage {
     name: "reduce",
     source: include_str!("../../shaders/reduce.wgsl"),

@@ -1,0 +1,762 @@
+//! `tacflow annotate`: frames drawn with displacement arrows and a feature panel, as PNGs (and
+//! optionally an animated GIF and a features file).
+//!
+//! Safety: inputs are never overwritten (every output path is compared with every input, links
+//! resolved), a non-empty output folder needs `--force`, PNGs are written to a temporary file and
+//! renamed, so an interrupted run leaves only complete pictures; the GIF and features file are
+//! completed and renamed into place even when the run stops on a bad frame.
+
+use std::cell::RefCell;
+use std::collections::{HashMap, HashSet};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::rc::Rc;
+use std::time::Instant;
+
+use anyhow::{bail, ensure, Context, Result};
+use clap::Args;
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{Delay, RgbImage};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::{json, Value};
+use tacflow::{frame, pair_features, MarkerTracker, PairFeatures, TactileFrame, TrackerConfig};
+use tacflow_annotate::{AnnotateStyle, Annotator};
+
+use super::features::{csv_cell, frame_json, CSV_COLUMNS};
+use super::BackendArg;
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["frames", "left"])))]
+pub struct AnnotateArgs {
+    /// Reference (no-contact) frame. Without it the first frame is the reference (and is
+    /// annotated too, as frame 0).
+    #[arg(long, short, conflicts_with_all = ["left", "right"])]
+    reference: Option<PathBuf>,
+    /// Frames, in order: files, folders (their PNG/JPEG files by name) or `*` patterns.
+    #[arg(conflicts_with_all = ["left", "right"])]
+    frames: Vec<PathBuf>,
+    /// Two sensors: the frames of the left sensor (sensor 1), drawn on the left.
+    #[arg(long, num_args = 1.., requires = "right", value_name = "FRAMES")]
+    left: Vec<PathBuf>,
+    /// Two sensors: the frames of the right sensor (sensor 2), as many as --left.
+    #[arg(long, num_args = 1.., requires = "left", value_name = "FRAMES")]
+    right: Vec<PathBuf>,
+    /// Reference frame of the left sensor (default: its first frame).
+    #[arg(long, requires = "left")]
+    left_reference: Option<PathBuf>,
+    /// Reference frame of the right sensor (default: its first frame).
+    #[arg(long, requires = "right")]
+    right_reference: Option<PathBuf>,
+    /// The right sensor faces the left one: mirror its x axis (and curl) into the left sensor's
+    /// frame for the pair features. The picture is drawn as its camera saw it.
+    #[arg(long, requires = "left")]
+    mirror_right: bool,
+    /// Output folder for the annotated PNGs (one per frame, named after the input file).
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Arrow length per px of displacement.
+    #[arg(long, default_value_t = 8.0)]
+    arrow_scale: f32,
+    /// Also write an animated GIF of the annotated sequence (loops forever).
+    #[arg(long, value_name = "FILE")]
+    gif: Option<PathBuf>,
+    /// Frames per second of the GIF (1-100; GIF delays are in 1/100 s, and some viewers slow
+    /// down anything above 50).
+    #[arg(long, default_value_t = 25, requires = "gif")]
+    fps: u32,
+    /// Also write the per-frame features (the fields of `tacflow features`): CSV for a `.csv`
+    /// file, JSON lines for `.jsonl`, `.ndjson` or `.json`.
+    #[arg(long, value_name = "FILE")]
+    features: Option<PathBuf>,
+    /// Match every frame against the reference alone instead of tracking the sequence.
+    #[arg(long)]
+    no_tracking: bool,
+    #[arg(long, value_enum, default_value_t)]
+    backend: BackendArg,
+    /// Write into a non-empty output folder (inputs are still never overwritten).
+    #[arg(long)]
+    force: bool,
+    /// Skip unreadable frames (reported by name, listed at the end) instead of stopping.
+    #[arg(long)]
+    keep_going: bool,
+    /// No progress bar and no summary line (errors and skipped frames are still reported).
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum FeatureFormat {
+    Csv,
+    JsonLines,
+}
+
+/// One sensor's input: its reference and its frames.
+#[derive(Debug)]
+struct SensorInput {
+    reference: PathBuf,
+    frames: Vec<PathBuf>,
+}
+
+/// The validated configuration of a run.
+#[derive(Debug)]
+struct AnnotateConfig {
+    /// One sensor, or two (left, right) with as many frames each.
+    sensors: Vec<SensorInput>,
+    mirror_right: bool,
+    out_dir: PathBuf,
+    /// The PNG written for step `k`.
+    png_paths: Vec<PathBuf>,
+    gif: Option<(PathBuf, u32)>,
+    features: Option<(PathBuf, FeatureFormat)>,
+    tracker: TrackerConfig,
+    style: AnnotateStyle,
+    keep_going: bool,
+    quiet: bool,
+}
+
+/// The path a file will have, symbolic links resolved, for comparison with other paths.
+fn resolved(path: &Path) -> Result<PathBuf> {
+    if let Ok(p) = path.canonicalize() {
+        return Ok(p);
+    }
+    let name = path
+        .file_name()
+        .with_context(|| format!("{} is not a file name", path.display()))?;
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let parent = parent
+        .canonicalize()
+        .with_context(|| format!("the folder of {} does not exist", path.display()))?;
+    Ok(parent.join(name))
+}
+
+fn feature_format(path: &Path) -> Result<FeatureFormat> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("csv") => Ok(FeatureFormat::Csv),
+        Some("jsonl" | "ndjson" | "json") => Ok(FeatureFormat::JsonLines),
+        _ => bail!(
+            "--features {}: the extension must be .csv, .jsonl, .ndjson or .json",
+            path.display()
+        ),
+    }
+}
+
+impl AnnotateConfig {
+    fn from_args(a: AnnotateArgs) -> Result<Self> {
+        ensure!(
+            a.arrow_scale.is_finite() && a.arrow_scale > 0.0,
+            "--arrow-scale must be a positive number, got {}",
+            a.arrow_scale
+        );
+        ensure!(
+            (1..=100).contains(&a.fps),
+            "--fps must be 1 to 100, got {}",
+            a.fps
+        );
+        let sensor =
+            |reference: Option<PathBuf>, args: &[PathBuf], what: &str| -> Result<SensorInput> {
+                let frames = frame::expand_frame_args(args)?;
+                ensure!(!frames.is_empty(), "no {what}frames given");
+                let reference = reference.unwrap_or_else(|| frames[0].clone());
+                Ok(SensorInput { reference, frames })
+            };
+        let sensors = if a.left.is_empty() {
+            vec![sensor(a.reference, &a.frames, "")?]
+        } else {
+            let l = sensor(a.left_reference, &a.left, "--left ")?;
+            let r = sensor(a.right_reference, &a.right, "--right ")?;
+            ensure!(
+                l.frames.len() == r.frames.len(),
+                "--left has {} frames but --right has {}: the two sensors need one frame each per step",
+                l.frames.len(),
+                r.frames.len()
+            );
+            vec![l, r]
+        };
+
+        // The output folder: created when missing, refused when it holds anything (unless
+        // --force).
+        let out_dir = a.out;
+        if out_dir.exists() {
+            ensure!(
+                out_dir.is_dir(),
+                "--out {} exists and is not a folder",
+                out_dir.display()
+            );
+            let entries = std::fs::read_dir(&out_dir)
+                .with_context(|| format!("reading {}", out_dir.display()))?
+                .count();
+            ensure!(
+                entries == 0 || a.force,
+                "the output folder {} is not empty ({entries} entries); use --force to write into it",
+                out_dir.display()
+            );
+        } else {
+            std::fs::create_dir_all(&out_dir)
+                .with_context(|| format!("creating {}", out_dir.display()))?;
+        }
+
+        // One PNG per step, named after the (left) input file.
+        let mut png_paths = Vec::new();
+        let mut by_name: HashMap<PathBuf, &Path> = HashMap::new();
+        for f in &sensors[0].frames {
+            let stem = f
+                .file_stem()
+                .with_context(|| format!("{} has no file name", f.display()))?;
+            let mut name = stem.to_os_string();
+            name.push(".png");
+            let p = out_dir.join(name);
+            if let Some(other) = by_name.insert(p.clone(), f) {
+                bail!(
+                    "frames {} and {} would both be written to {}; give frames with distinct file names",
+                    other.display(),
+                    f.display(),
+                    p.display()
+                );
+            }
+            png_paths.push(p);
+        }
+
+        // Never overwrite an input, and never write two outputs to one path.
+        let mut inputs: HashMap<PathBuf, &Path> = HashMap::new();
+        for s in &sensors {
+            for p in std::iter::once(&s.reference).chain(&s.frames) {
+                if let Ok(r) = p.canonicalize() {
+                    inputs.insert(r, p);
+                }
+            }
+        }
+        let features = a
+            .features
+            .map(|p| feature_format(&p).map(|f| (p, f)))
+            .transpose()?;
+        let mut outputs: HashSet<PathBuf> = HashSet::new();
+        let extra = a.gif.iter().chain(features.as_ref().map(|(p, _)| p));
+        for p in png_paths.iter().chain(extra) {
+            let r = resolved(p)?;
+            if let Some(input) = inputs.get(&r) {
+                bail!(
+                    "refusing to overwrite the input {} with an output",
+                    input.display()
+                );
+            }
+            ensure!(
+                outputs.insert(r),
+                "{} is named for two outputs",
+                p.display()
+            );
+        }
+        Ok(Self {
+            mirror_right: a.mirror_right,
+            out_dir,
+            png_paths,
+            gif: a.gif.map(|g| (g, a.fps)),
+            features,
+            tracker: TrackerConfig {
+                backend: a.backend.choice(),
+                track_sequence: !a.no_tracking,
+                ..TrackerConfig::default()
+            },
+            style: AnnotateStyle {
+                arrow_scale: a.arrow_scale,
+                ..AnnotateStyle::default()
+            },
+            keep_going: a.keep_going,
+            quiet: a.quiet,
+            sensors,
+        })
+    }
+}
+
+/// A temporary file next to `dest`, renamed onto it when complete.
+struct AtomicFile {
+    tmp: PathBuf,
+    dest: PathBuf,
+}
+
+impl AtomicFile {
+    fn new(dest: &Path) -> Self {
+        let name = dest
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let tmp = dest.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+        Self {
+            tmp,
+            dest: dest.to_path_buf(),
+        }
+    }
+
+    fn create(&self) -> Result<File> {
+        File::create(&self.tmp).with_context(|| format!("creating {}", self.tmp.display()))
+    }
+
+    fn commit(&self) -> Result<()> {
+        std::fs::rename(&self.tmp, &self.dest)
+            .with_context(|| format!("renaming {} to {}", self.tmp.display(), self.dest.display()))
+    }
+
+    fn discard(&self) {
+        let _ = std::fs::remove_file(&self.tmp);
+    }
+}
+
+/// Writes `img` as a PNG at `path` through a temporary file and a rename.
+fn write_png_atomic(img: &RgbImage, path: &Path) -> Result<()> {
+    let file = AtomicFile::new(path);
+    let result = (|| {
+        let mut w = BufWriter::new(file.create()?);
+        img.write_with_encoder(PngEncoder::new_with_quality(
+            &mut w,
+            CompressionType::Fast,
+            FilterType::Adaptive,
+        ))?;
+        w.flush()?;
+        drop(w);
+        file.commit()
+    })();
+    if result.is_err() {
+        file.discard();
+    }
+    result.with_context(|| format!("writing {}", path.display()))
+}
+
+/// A writer that never reports an error to its user but records the first one: the GIF
+/// encoder panics when writing its trailer fails on drop, so it must never see a failure.
+struct RecordingWriter {
+    inner: BufWriter<File>,
+    error: Rc<RefCell<Option<std::io::Error>>>,
+}
+
+impl RecordingWriter {
+    fn record(&self, r: std::io::Result<()>) {
+        if let Err(e) = r {
+            self.error.borrow_mut().get_or_insert(e);
+        }
+    }
+}
+
+impl Write for RecordingWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.error.borrow().is_none() {
+            let r = self.inner.write_all(buf);
+            self.record(r);
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.error.borrow().is_none() {
+            let r = self.inner.flush();
+            self.record(r);
+        }
+        Ok(())
+    }
+}
+
+impl Drop for RecordingWriter {
+    fn drop(&mut self) {
+        let _ = self.flush();
+    }
+}
+
+/// NeuQuant speed of the GIF palettes (1 best .. 30 fastest). On 320x240 frames 30 saves only
+/// about a fifth of the GIF time (mapping pixels to the palette and LZW dominate), so the
+/// better palette of 10 is kept.
+const GIF_SPEED: i32 = 10;
+
+/// The animated GIF, written to a temporary file while the run goes on.
+struct GifOutput {
+    file: AtomicFile,
+    encoder: Option<GifEncoder<RecordingWriter>>,
+    /// The first write error of the encoder's writer.
+    error: Rc<RefCell<Option<std::io::Error>>>,
+    delay: Delay,
+    frames: usize,
+}
+
+impl GifOutput {
+    fn open(path: &Path, fps: u32) -> Result<Self> {
+        let file = AtomicFile::new(path);
+        let error = Rc::new(RefCell::new(None));
+        let w = RecordingWriter {
+            inner: BufWriter::new(file.create()?),
+            error: Rc::clone(&error),
+        };
+        let mut encoder = GifEncoder::new_with_speed(w, GIF_SPEED);
+        encoder.set_repeat(Repeat::Infinite)?;
+        Ok(Self {
+            file,
+            encoder: Some(encoder),
+            error,
+            delay: Delay::from_numer_denom_ms(100_000 / fps, 100),
+            frames: 0,
+        })
+    }
+
+    fn push(&mut self, img: &RgbImage) -> Result<()> {
+        let rgba = image::DynamicImage::ImageRgb8(img.clone()).into_rgba8();
+        if let Some(enc) = self.encoder.as_mut() {
+            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, self.delay))
+                .with_context(|| format!("encoding {}", self.file.dest.display()))?;
+            self.frames += 1;
+        }
+        if let Some(e) = self.error.borrow().as_ref() {
+            bail!("writing {}: {e}", self.file.tmp.display());
+        }
+        Ok(())
+    }
+
+    /// Completes the GIF (trailer, flush) and renames it into place. A GIF needs a frame:
+    /// without one nothing is written.
+    fn finish(mut self) -> Result<Option<PathBuf>> {
+        // Dropping the encoder writes the trailer and flushes the file.
+        drop(self.encoder.take());
+        if self.frames == 0 {
+            self.file.discard();
+            return Ok(None);
+        }
+        if let Some(e) = self.error.borrow_mut().take() {
+            self.file.discard();
+            return Err(e).with_context(|| format!("writing {}", self.file.dest.display()));
+        }
+        self.file.commit()?;
+        Ok(Some(self.file.dest.clone()))
+    }
+}
+
+/// The features file, written to a temporary file while the run goes on.
+struct FeaturesOutput {
+    file: AtomicFile,
+    w: BufWriter<File>,
+    format: FeatureFormat,
+    header_written: bool,
+    rows: usize,
+}
+
+impl FeaturesOutput {
+    fn open(path: &Path, format: FeatureFormat) -> Result<Self> {
+        let file = AtomicFile::new(path);
+        let w = BufWriter::new(file.create()?);
+        Ok(Self {
+            file,
+            w,
+            format,
+            header_written: false,
+            rows: 0,
+        })
+    }
+
+    /// Writes one row: a JSON object, flattened into CSV columns (`prefix`-named, per sensor)
+    /// when the file is CSV.
+    fn push(&mut self, row: &Value, csv: &[(String, String)]) -> Result<()> {
+        let r = (|| -> std::io::Result<()> {
+            match self.format {
+                FeatureFormat::JsonLines => writeln!(self.w, "{row}"),
+                FeatureFormat::Csv => {
+                    if !self.header_written {
+                        let names: Vec<&str> = csv.iter().map(|(n, _)| n.as_str()).collect();
+                        writeln!(self.w, "{}", names.join(","))?;
+                        self.header_written = true;
+                    }
+                    let cells: Vec<&str> = csv.iter().map(|(_, c)| c.as_str()).collect();
+                    writeln!(self.w, "{}", cells.join(","))
+                }
+            }
+        })();
+        r.with_context(|| format!("writing {}", self.file.tmp.display()))?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<PathBuf> {
+        let r = self
+            .w
+            .flush()
+            .and_then(|_| self.w.get_ref().sync_all())
+            .with_context(|| format!("writing {}", self.file.dest.display()));
+        if r.is_err() {
+            self.file.discard();
+            r?;
+        }
+        self.file.commit()?;
+        Ok(self.file.dest.clone())
+    }
+}
+
+/// The CSV cells of one sensor's [`frame_json`] object, column names prefixed.
+fn csv_cells(v: &Value, prefix: &str, out: &mut Vec<(String, String)>) {
+    for (name, ptr) in CSV_COLUMNS {
+        out.push((format!("{prefix}{name}"), csv_cell(v.pointer(ptr))));
+    }
+}
+
+/// One step's features as a JSON object and as CSV cells.
+fn feature_row(
+    paths: &[&Path],
+    frames: &[TactileFrame],
+    pair: Option<&PairFeatures>,
+    mirror_right: bool,
+) -> (Value, Vec<(String, String)>) {
+    let mut csv = Vec::new();
+    if let [path] = paths {
+        let v = frame_json(path, &frames[0], false);
+        csv_cells(&v, "", &mut csv);
+        return (v, csv);
+    }
+    let left = frame_json(paths[0], &frames[0], false);
+    let right = frame_json(paths[1], &frames[1], false);
+    csv_cells(&left, "left_", &mut csv);
+    csv_cells(&right, "right_", &mut csv);
+    let p = pair.copied().unwrap_or_default();
+    let pv = serde_json::to_value(p).unwrap_or(Value::Null);
+    for key in ["diff_px", "curl", "curl_first", "curl_second"] {
+        csv.push((format!("pair_{key}"), csv_cell(pv.get(key))));
+    }
+    csv.push(("mirror_right".into(), mirror_right.to_string()));
+    let v = json!({
+        "left": left,
+        "right": right,
+        "pair": pv,
+        "mirror_right": mirror_right,
+    });
+    (v, csv)
+}
+
+/// Reads and tracks one sensor's frame; errors name the frame. Adds the reading time to
+/// `read_ms`.
+fn track(
+    tracker: &mut MarkerTracker,
+    path: &Path,
+    out: &mut TactileFrame,
+    read_ms: &mut f64,
+) -> Result<RgbImage> {
+    let t = Instant::now();
+    let img = frame::load_rgb(path)?;
+    *read_ms += t.elapsed().as_secs_f64() * 1e3;
+    tracker
+        .process_into(img.width(), img.height(), img.as_raw(), out)
+        .with_context(|| format!("processing {}", path.display()))?;
+    Ok(img)
+}
+
+/// Per-step totals for the summary, ms.
+#[derive(Default)]
+struct Totals {
+    steps: usize,
+    read_ms: f64,
+    track_ms: f64,
+    draw_ms: f64,
+    write_ms: f64,
+    matched: usize,
+}
+
+pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
+    let cfg = AnnotateConfig::from_args(a)?;
+    let annotator = Annotator::new(cfg.style.clone())?;
+    let mut trackers = Vec::new();
+    for s in &cfg.sensors {
+        let reference = frame::load_rgb(&s.reference)?;
+        trackers.push(
+            crate::open_tracker(&reference, &cfg.tracker)
+                .with_context(|| format!("calibrating from {}", s.reference.display()))?,
+        );
+    }
+    let markers: Vec<usize> = trackers.iter().map(|t| t.marker_count()).collect();
+    let steps = cfg.png_paths.len();
+
+    let mut gif = cfg
+        .gif
+        .as_ref()
+        .map(|(p, fps)| GifOutput::open(p, *fps))
+        .transpose()?;
+    let mut features = match cfg.features.as_ref() {
+        Some((p, f)) => match FeaturesOutput::open(p, *f) {
+            Ok(o) => Some(o),
+            Err(e) => {
+                if let Some(g) = gif.take() {
+                    let _ = g.finish();
+                }
+                return Err(e);
+            }
+        },
+        None => None,
+    };
+
+    let bar = if cfg.quiet || steps <= 3 {
+        ProgressBar::hidden()
+    } else {
+        // indicatif draws nothing when stderr is not a terminal.
+        let b = ProgressBar::with_draw_target(Some(steps as u64), ProgressDrawTarget::stderr());
+        if let Ok(style) = ProgressStyle::with_template(
+            "{bar:32.cyan/blue} {pos}/{len} frames  {per_sec}  eta {eta}  {wide_msg}",
+        ) {
+            b.set_style(style);
+        }
+        b
+    };
+
+    let t_run = Instant::now();
+    let mut results: Vec<TactileFrame> = vec![TactileFrame::default(); trackers.len()];
+    let mut skipped: Vec<(PathBuf, String)> = Vec::new();
+    let mut totals = Totals::default();
+    let mut failure: Option<anyhow::Error> = None;
+    let mut written = 0usize;
+
+    'steps: for (k, png) in cfg.png_paths.iter().enumerate() {
+        let paths: Vec<&Path> = cfg.sensors.iter().map(|s| s.frames[k].as_path()).collect();
+        bar.set_message(
+            paths[0]
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        );
+        // Read and track every sensor's frame; an unreadable one skips the step or stops.
+        let mut images = Vec::with_capacity(paths.len());
+        for (i, path) in paths.iter().enumerate() {
+            match track(&mut trackers[i], path, &mut results[i], &mut totals.read_ms) {
+                Ok(img) => images.push(img),
+                Err(e) if cfg.keep_going => {
+                    let reason = format!("{e:#}");
+                    bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", path.display()));
+                    skipped.push((path.to_path_buf(), reason));
+                    bar.inc(1);
+                    continue 'steps;
+                }
+                Err(e) => {
+                    failure = Some(e);
+                    break 'steps;
+                }
+            }
+        }
+        totals.track_ms += results.iter().map(|r| r.timings.total_ms).sum::<f64>();
+        totals.matched += results.iter().map(|r| r.matched).sum::<usize>();
+
+        let t_draw = Instant::now();
+        let pair =
+            (results.len() == 2).then(|| pair_features(&results[0], &results[1], cfg.mirror_right));
+        let annotated = match &pair {
+            None => annotator.annotate(&images[0], &results[0]),
+            Some(p) => annotator.annotate_pair(
+                &images[0],
+                &results[0],
+                &images[1],
+                &results[1],
+                p,
+                cfg.mirror_right,
+            ),
+        };
+        totals.draw_ms += t_draw.elapsed().as_secs_f64() * 1e3;
+
+        let t_write = Instant::now();
+        let step = (|| -> Result<()> {
+            write_png_atomic(&annotated, png)?;
+            if let Some(g) = gif.as_mut() {
+                g.push(&annotated)?;
+            }
+            if let Some(f) = features.as_mut() {
+                let (row, csv) = feature_row(&paths, &results, pair.as_ref(), cfg.mirror_right);
+                f.push(&row, &csv)?;
+            }
+            Ok(())
+        })();
+        totals.write_ms += t_write.elapsed().as_secs_f64() * 1e3;
+        if let Err(e) = step {
+            failure = Some(e);
+            break;
+        }
+        written += 1;
+        totals.steps += 1;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let wall_s = t_run.elapsed().as_secs_f64();
+
+    // Complete what was written, whether the run finished or stopped.
+    let mut finish_errors = Vec::new();
+    let gif_path = gif.map(|g| g.finish()).transpose().unwrap_or_else(|e| {
+        finish_errors.push(e);
+        None
+    });
+    let gif_path = gif_path.flatten();
+    let features_path = features
+        .map(|f| f.finish())
+        .transpose()
+        .unwrap_or_else(|e| {
+            finish_errors.push(e);
+            None
+        });
+
+    if let Some(e) = failure {
+        eprintln!(
+            "tacflow: stopped after {written} of {steps} frames; the {written} annotated PNGs in {} {}are complete",
+            cfg.out_dir.display(),
+            match (&gif_path, &features_path) {
+                (None, None) => String::new(),
+                _ => "and the GIF / features file hold them ".into(),
+            }
+        );
+        for fe in finish_errors {
+            eprintln!("tacflow: error: {fe:#}");
+        }
+        return Err(e);
+    }
+    if let Some(e) = finish_errors.into_iter().next() {
+        return Err(e);
+    }
+
+    if !skipped.is_empty() {
+        eprintln!(
+            "tacflow: skipped {} unreadable frame{}:",
+            skipped.len(),
+            if skipped.len() == 1 { "" } else { "s" }
+        );
+        for (p, reason) in &skipped {
+            eprintln!("  {}: {reason}", p.display());
+        }
+    }
+    if !cfg.quiet {
+        let n = totals.steps.max(1) as f64;
+        let marker_text = match markers.as_slice() {
+            [m] => format!("{m} markers"),
+            ms => format!(
+                "{} markers",
+                ms.iter()
+                    .map(|m| m.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" + ")
+            ),
+        };
+        let mut extra = String::new();
+        if let Some(g) = &gif_path {
+            extra.push_str(&format!(", GIF {}", g.display()));
+        }
+        if let Some(f) = &features_path {
+            extra.push_str(&format!(", features {}", f.display()));
+        }
+        eprintln!(
+            "annotated {} frame{} ({marker_text}, {:.1} matched per frame): {:.1} ms per frame \
+             (reading {:.1}, tracking {:.1}, drawing {:.1}, writing {:.1}), {wall_s:.2} s in all; \
+             PNGs in {}{extra}",
+            totals.steps,
+            if totals.steps == 1 { "" } else { "s" },
+            totals.matched as f64 / n,
+            (totals.read_ms + totals.track_ms + totals.draw_ms + totals.write_ms) / n,
+            totals.read_ms / n,
+            totals.track_ms / n,
+            totals.draw_ms / n,
+            totals.write_ms / n,
+            cfg.out_dir.display(),
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

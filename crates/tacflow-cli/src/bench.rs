@@ -1,0 +1,323 @@
+//! `tacflow bench`: headless throughput and latency of the whole pipeline and of each stage.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use crate::bench_frames::{cpu_name, LatencyStats};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use serde_json::json;
+use tacflow::synth::bench_frames;
+use tacflow::{BackendChoice, TactileFrame, TrackerConfig};
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Backends to measure.
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: BenchBackend,
+    /// Frame size, WxH (320x240 GelSight Mini SDK, 3280x2464 native).
+    #[arg(long, default_value = "320x240")]
+    size: String,
+    /// Timed frames per backend (after a warm-up of 10).
+    #[arg(long, default_value_t = 300)]
+    frames: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long, conflicts_with = "markdown")]
+    json: bool,
+    /// Print the rows of README's benchmark table (size, backend, device, median, p99, frames/s).
+    #[arg(long)]
+    markdown: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum BenchBackend {
+    Cpu,
+    Gpu,
+    Both,
+}
+
+/// A validated benchmark configuration.
+struct BenchConfig {
+    width: u32,
+    height: u32,
+    frames: usize,
+    backends: Vec<BackendChoice>,
+    json: bool,
+    markdown: bool,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--size {s}: expected WxH, e.g. 320x240"))?;
+    let (w, h): (u32, u32) = (w.trim().parse()?, h.trim().parse()?);
+    if !(8..=16384).contains(&w) || !(8..=16384).contains(&h) {
+        bail!("--size {s}: each side must be 8 to 16384 px");
+    }
+    Ok((w, h))
+}
+
+impl TryFrom<BenchArgs> for BenchConfig {
+    type Error = anyhow::Error;
+    fn try_from(a: BenchArgs) -> Result<Self> {
+        let (width, height) = parse_size(&a.size)?;
+        if a.frames == 0 {
+            bail!("--frames must be at least 1");
+        }
+        let backends = match a.backend {
+            BenchBackend::Cpu => vec![BackendChoice::Cpu],
+            BenchBackend::Gpu => vec![BackendChoice::Gpu],
+            BenchBackend::Both => vec![BackendChoice::Cpu, BackendChoice::Gpu],
+        };
+        Ok(Self {
+            width,
+            height,
+            frames: a.frames,
+            backends,
+            json: a.json,
+            markdown: a.markdown,
+        })
+    }
+}
+
+pub fn run(a: BenchArgs) -> Result<ExitCode> {
+    let cfg = BenchConfig::try_from(a)?;
+    let samples = crate::samples::samples_dir(None)?;
+    let src = bench_frames(samples.as_deref(), cfg.width, cfg.height, 16)?;
+    let mut results = Vec::new();
+    for &backend in &cfg.backends {
+        let config = TrackerConfig {
+            backend,
+            ..TrackerConfig::default()
+        };
+        let mut tracker = crate::open_tracker(&src.reference, &config)?;
+        let mut out = TactileFrame::default();
+        let (w, h) = (cfg.width, cfg.height);
+        for f in src.frames.iter().cycle().take(10) {
+            tracker.process_into(w, h, f.as_raw(), &mut out)?;
+        }
+        let mut total = Vec::with_capacity(cfg.frames);
+        let mut stages: [Vec<f64>; 4] = Default::default();
+        let t0 = Instant::now();
+        for f in src.frames.iter().cycle().take(cfg.frames) {
+            let t = Instant::now();
+            tracker.process_into(w, h, f.as_raw(), &mut out)?;
+            total.push(t.elapsed().as_secs_f64() * 1e3);
+            let s = out.timings;
+            for (v, x) in
+                stages
+                    .iter_mut()
+                    .zip([s.preprocess_ms, s.detect_ms, s.match_ms, s.field_ms])
+            {
+                v.push(x);
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let cal = tracker.calibration();
+        let gpu = tracker.backend() == tacflow::BackendKind::Gpu;
+        let device = tracker
+            .adapter_name()
+            .map(str::to_owned)
+            .unwrap_or_else(cpu_name);
+        // The GPU runs all stages in one submission: they are not timed one by one.
+        let stage = |v: &[f64]| {
+            if gpu {
+                serde_json::Value::Null
+            } else {
+                json!(LatencyStats::of(v))
+            }
+        };
+        let (pipelined, prefixes) = if gpu {
+            (
+                Some(pipelined_throughput(cal, &src.frames, cfg.frames)?),
+                Some(stage_prefixes(cal, &src.frames, cfg.frames.min(100))?),
+            )
+        } else {
+            (None, None)
+        };
+        results.push(json!({
+            "backend": tracker.backend().as_str(),
+            "device": device,
+            "pipelined": pipelined,
+            "gpu_stage_prefixes": prefixes,
+            "frames": cfg.frames,
+            "frames_per_s": cfg.frames as f64 / wall,
+            "latency": LatencyStats::of(&total),
+            "stages": {
+                "preprocess": stage(&stages[0]),
+                "detect": stage(&stages[1]),
+                "match": stage(&stages[2]),
+                "field": stage(&stages[3]),
+            },
+            "markers": tracker.marker_count(),
+            "downscale": cal.params.downscale,
+            "working_size": [cal.params.width, cal.params.height],
+        }));
+    }
+    let report = json!({
+        "size": [cfg.width, cfg.height],
+        "source": src.source,
+        "cpu": cpu_name(),
+        "results": results,
+    });
+    if cfg.json {
+        println!("{report}");
+    } else if cfg.markdown {
+        print_markdown(&report);
+    } else {
+        print_table(&report);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Throughput with `FRAMES_IN_FLIGHT` frames in flight: lone frames against the reference, so
+/// no frame waits for the previous one's result. Returns frames/s and the latency from
+/// submission to readback.
+fn pipelined_throughput(
+    cal: &tacflow::Calibration,
+    frames: &[image::RgbImage],
+    count: usize,
+) -> Result<serde_json::Value> {
+    use std::collections::VecDeque;
+    use tacflow::gpu::{GpuPipeline, FRAMES_IN_FLIGHT};
+    use tacflow::params::MarkerOut;
+    let mut gpu = GpuPipeline::new(cal)?;
+    let mut out = vec![MarkerOut::default(); cal.reference.len()];
+    let mut pending = VecDeque::with_capacity(FRAMES_IN_FLIGHT);
+    let mut latency = Vec::with_capacity(count);
+    let t0 = Instant::now();
+    for (k, f) in frames.iter().cycle().take(count).enumerate() {
+        if pending.len() == FRAMES_IN_FLIGHT {
+            let (frame, t): (tacflow::gpu::InFlight, Instant) = pending.pop_front().unwrap();
+            gpu.read_frame(frame, &mut out)?;
+            latency.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let t = Instant::now();
+        pending.push_back((
+            gpu.submit_frame(f.as_raw(), &cal.reference, k % FRAMES_IN_FLIGHT)?,
+            t,
+        ));
+    }
+    while let Some((frame, t)) = pending.pop_front() {
+        gpu.read_frame(frame, &mut out)?;
+        latency.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    Ok(json!({
+        "frames_in_flight": FRAMES_IN_FLIGHT,
+        "frames_per_s": count as f64 / wall,
+        "latency": LatencyStats::of(&latency),
+    }))
+}
+
+/// Median latency of each prefix of the GPU pipeline (upload, the stages up to the named one,
+/// submission, readback), ms: a stage costs the step from the previous prefix.
+fn stage_prefixes(
+    cal: &tacflow::Calibration,
+    frames: &[image::RgbImage],
+    count: usize,
+) -> Result<serde_json::Value> {
+    use tacflow::gpu::{GpuPipeline, GpuStage};
+    let mut gpu = GpuPipeline::new(cal)?;
+    let mut v = serde_json::Map::new();
+    for (name, last) in [
+        ("preprocess", GpuStage::Preprocess),
+        ("to_detect", GpuStage::Detect),
+        ("to_match", GpuStage::Match),
+        ("to_reduce", GpuStage::Reduce),
+    ] {
+        let mut t = Vec::with_capacity(count);
+        for f in frames.iter().cycle().take(count.max(1)) {
+            let t0 = Instant::now();
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, last)?;
+            t.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        v.insert(name.into(), json!(LatencyStats::of(&t).median_ms));
+    }
+    Ok(serde_json::Value::Object(v))
+}
+
+fn print_table(r: &serde_json::Value) {
+    println!(
+        "tacflow bench: {}x{} frames, {}",
+        r["size"][0],
+        r["size"][1],
+        r["source"].as_str().unwrap_or("")
+    );
+    println!("cpu: {}", r["cpu"].as_str().unwrap_or(""));
+    for b in r["results"].as_array().into_iter().flatten() {
+        let l = &b["latency"];
+        println!(
+            "\n{} on {} ({} markers, downscale {} to {}x{}): {:.1} frames/s",
+            b["backend"].as_str().unwrap_or(""),
+            b["device"].as_str().unwrap_or(""),
+            b["markers"],
+            b["downscale"],
+            b["working_size"][0],
+            b["working_size"][1],
+            b["frames_per_s"].as_f64().unwrap_or(0.0)
+        );
+        println!(
+            "  {:<12} {:>9} {:>9} {:>9}",
+            "stage", "median", "p99", "max"
+        );
+        let row = |name: &str, s: &serde_json::Value| {
+            if s.is_null() {
+                println!("  {name:<12} (not timed separately: one GPU submission per frame)");
+                return;
+            }
+            println!(
+                "  {:<12} {:>7.3}ms {:>7.3}ms {:>7.3}ms",
+                name,
+                s["median_ms"].as_f64().unwrap_or(0.0),
+                s["p99_ms"].as_f64().unwrap_or(0.0),
+                s["max_ms"].as_f64().unwrap_or(0.0)
+            )
+        };
+        for st in ["preprocess", "detect", "match", "field"] {
+            row(st, &b["stages"][st]);
+        }
+        row("whole frame", l);
+        if let Some(pre) = b["gpu_stage_prefixes"].as_object() {
+            let parts: Vec<String> = pre
+                .iter()
+                .map(|(k, v)| format!("{k} {:.3} ms", v.as_f64().unwrap_or(0.0)))
+                .collect();
+            println!(
+                "  GPU pipeline prefixes (median, cumulative): {}",
+                parts.join(", ")
+            );
+        }
+        let p = &b["pipelined"];
+        if !p.is_null() {
+            println!(
+                "  pipelined, {} frames in flight: {:.1} frames/s, submit-to-result median {:.3} ms",
+                p["frames_in_flight"],
+                p["frames_per_s"].as_f64().unwrap_or(0.0),
+                p["latency"]["median_ms"].as_f64().unwrap_or(0.0)
+            );
+        }
+    }
+}
+
+/// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows.
+fn print_markdown(r: &serde_json::Value) {
+    for b in r["results"].as_array().into_iter().flatten() {
+        let l = &b["latency"];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+        println!(
+            "| {}x{} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.1} | {} |",
+            r["size"][0],
+            r["size"][1],
+            b["backend"].as_str().unwrap_or(""),
+            b["device"].as_str().unwrap_or(""),
+            f(&l["median_ms"]),
+            f(&l["p99_ms"]),
+            f(&l["max_ms"]),
+            f(&b["frames_per_s"]),
+            b["pipelined"]["frames_per_s"]
+                .as_f64()
+                .map_or("-".to_string(), |v| format!("{v:.1}"))
+        );
+    }
+}

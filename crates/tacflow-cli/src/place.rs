@@ -1,0 +1,165 @@
+//! `tacflow place`: one simulated placing trial (or `--list` the objects).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use serde_json::json;
+use tacflow_sim::{self as sim, Method, TrialConfig};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    Tactile,
+    Ft,
+}
+
+impl MethodArg {
+    pub fn method(self) -> Method {
+        match self {
+            MethodArg::Tactile => Method::Tactile,
+            MethodArg::Ft => Method::Ft,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct PlaceArgs {
+    /// Object slug (see --list).
+    #[arg(long, required_unless_present = "list")]
+    object: Option<String>,
+    /// Wrench source of the controller.
+    #[arg(long, value_enum, default_value = "tactile")]
+    method: MethodArg,
+    /// Pre-placing roll, tactile frame, degrees.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    roll: f64,
+    /// Pre-placing pitch, tactile frame, degrees.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    pitch: f64,
+    /// Grasp height above the desk, cm (default: the object's own).
+    #[arg(long)]
+    grasp_height: Option<f64>,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Scale the stated F/T noise and cable bias (0: an ideal, quantised sensor).
+    #[arg(long, default_value_t = 1.0)]
+    ft_noise_scale: f64,
+    /// Tactile frame rate, Hz.
+    #[arg(long, default_value_t = 10.0)]
+    tactile_hz: f64,
+    /// Draw tilt, Curl, Diff and F_z over time to this PNG.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Write the time series (200 Hz: tilt, Curl, Diff, F_z, the controller's torques, the gels'
+    /// twist and shear, the state) to this CSV.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// List the objects and their parameters.
+    #[arg(long)]
+    list: bool,
+    /// Folder of the real GelSight samples (default: TACFLOW_SAMPLES, else ../shared/samples;
+    /// the synthetic gel when neither exists).
+    #[arg(long)]
+    samples: Option<PathBuf>,
+}
+
+/// Validated configuration.
+pub fn config(a: &PlaceArgs) -> Result<TrialConfig> {
+    let reference = crate::samples::sim_reference(a.samples.as_deref())?;
+    let slug = a.object.as_deref().unwrap_or_default();
+    let grasp = match a.grasp_height {
+        Some(cm) if !(cm.is_finite() && (0.2..=20.0).contains(&cm)) => {
+            bail!("--grasp-height {cm} cm is outside 0.2..20 cm")
+        }
+        Some(cm) => Some(cm / 100.0),
+        None => None,
+    };
+    let Some(object) = sim::object_by_slug(slug, grasp) else {
+        bail!("unknown object {slug:?}; `tacflow place --list` lists them");
+    };
+    for (name, v) in [("--roll", a.roll), ("--pitch", a.pitch)] {
+        if !(v.is_finite() && v.abs() <= 30.0) {
+            bail!("{name} {v} degrees is outside -30..30");
+        }
+    }
+    if !(a.ft_noise_scale.is_finite() && a.ft_noise_scale >= 0.0) {
+        bail!("--ft-noise-scale must be a non-negative number");
+    }
+    if !(a.tactile_hz.is_finite() && (1.0..=100.0).contains(&a.tactile_hz)) {
+        bail!("--tactile-hz must be within 1..100");
+    }
+    let mut c = TrialConfig::new(
+        object,
+        a.method.method(),
+        a.roll,
+        a.pitch,
+        a.seed,
+        reference,
+    );
+    c.ft_noise = sim::FtNoise::STATED.scaled(a.ft_noise_scale);
+    c.tactile_rate_hz = a.tactile_hz;
+    c.record = a.plot.is_some() || a.trace.is_some();
+    Ok(c)
+}
+
+fn list() {
+    println!(
+        "{:<22} {:<20} {:>7} {:>7} {:>7} {:>7}  {:<44} note",
+        "slug", "category", "mass_g", "com_mm", "grasp", "margin", "support polygon"
+    );
+    let mut all = vec![
+        sim::objects::small_rectangular(0.01),
+        sim::objects::large_rectangular(0.01),
+    ];
+    all.extend(sim::table2_objects().into_iter().skip(2));
+    for o in all {
+        println!(
+            "{:<22} {:<20} {:>7.0} {:>7.1} {:>5.1}cm {:>5.1}mm  {:<44} {}",
+            o.slug,
+            o.category,
+            sim::objects::total_mass(&o) * 1000.0,
+            o.com_m[2] * 1000.0,
+            o.grasp_m[2] * 100.0,
+            o.support_margin_m * 1000.0,
+            o.support,
+            o.note
+        );
+    }
+}
+
+pub fn run(a: PlaceArgs) -> Result<ExitCode> {
+    if a.list {
+        list();
+        return Ok(ExitCode::SUCCESS);
+    }
+    let cfg = config(&a)?;
+    let r = sim::run_trial(&cfg).context("simulating the trial")?;
+    if let Some(p) = &a.plot {
+        sim::plot::plot_trial(&r, p).with_context(|| format!("plotting to {}", p.display()))?;
+    }
+    if let Some(p) = &a.trace {
+        std::fs::write(p, sim::trace_csv(&r.trace))
+            .with_context(|| format!("writing the trace to {}", p.display()))?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&json!(r))?);
+    } else {
+        println!(
+            "{} / {}: roll error {:.2} deg, pitch error {:.2} deg, toppled {}, {} ({:.1} s simulated in {:.1} s)",
+            r.object,
+            r.method.as_str(),
+            r.final_roll_error_deg,
+            r.final_pitch_error_deg,
+            r.toppled,
+            r.end,
+            r.simulated_s,
+            r.wall_s
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,114 @@
+//! `tacflow reproduce`: the paper's Table I or II in the simulator, beside the paper's figures.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use tacflow_sim::table::{self, Job};
+use tacflow_sim::{FtNoise, Method};
+
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Which table: 1 (grasp height and support polygon) or 2 (18 objects).
+    #[arg(long)]
+    table: u32,
+    /// Trials per object and method (the paper: 10).
+    #[arg(long, default_value_t = 10)]
+    trials: usize,
+    /// First seed; trial i uses seed + i.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write every trial to this CSV file.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Also run the F/T baseline with the stated noise and cable bias scaled by each factor
+    /// (comma-separated, e.g. 0,1,2,4) and print success per factor.
+    #[arg(long, value_delimiter = ',')]
+    ft_noise_sweep: Vec<f64>,
+    /// Worker threads (results do not depend on it).
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Folder of the real GelSight samples (default: TACFLOW_SAMPLES, else ../shared/samples;
+    /// the synthetic gel when neither exists).
+    #[arg(long)]
+    samples: Option<PathBuf>,
+}
+
+pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
+    let rows = match a.table {
+        1 => table::table1_rows(),
+        2 => table::table2_rows(),
+        t => bail!("--table {t}: the paper has tables 1 and 2"),
+    };
+    if a.trials == 0 || a.trials > 1000 {
+        bail!("--trials must be within 1..1000");
+    }
+    if a.ft_noise_sweep
+        .iter()
+        .any(|s| !(s.is_finite() && *s >= 0.0))
+    {
+        bail!("--ft-noise-sweep factors must be non-negative numbers");
+    }
+    let reference = crate::samples::sim_reference(a.samples.as_deref())?;
+    let t0 = std::time::Instant::now();
+    let jobs = table::jobs(
+        a.table,
+        &rows,
+        a.trials,
+        a.seed,
+        FtNoise::STATED,
+        &reference,
+    );
+    let results = table::run_jobs(&jobs, a.threads).context("running the trials")?;
+    let n = FtNoise::STATED;
+    let title = format!(
+        "Table {} (simulated, {} trials per row and method, seeds {}..{}; F/T noise {} N / {} N m, cable {} N m/rad)",
+        if a.table == 1 { "I" } else { "II" },
+        a.trials,
+        a.seed,
+        a.seed + a.trials as u64 - 1,
+        n.force_sigma_n,
+        n.torque_sigma_nm,
+        n.cable_nm_per_rad
+    );
+    print!("{}", table::format_table(&title, &rows, &jobs, &results));
+    let mut all_jobs: Vec<Job> = jobs;
+    let mut all_results = results;
+    if !a.ft_noise_sweep.is_empty() {
+        println!("\nF/T noise sweep (F/T baseline; factor x stated noise and cable bias): <1 deg, <2 deg, toppled, mean error");
+        for &f in &a.ft_noise_sweep {
+            let noise = FtNoise::STATED.scaled(f);
+            let jobs: Vec<Job> = table::jobs(a.table, &rows, a.trials, a.seed, noise, &reference)
+                .into_iter()
+                .filter(|j| j.config.method == Method::Ft)
+                .collect();
+            let results = table::run_jobs(&jobs, a.threads).context("running the sweep")?;
+            for (ri, row) in rows.iter().enumerate() {
+                let rs: Vec<_> = jobs
+                    .iter()
+                    .zip(&results)
+                    .filter(|(j, _)| j.row == ri)
+                    .map(|(_, r)| r)
+                    .collect();
+                let c = table::cell(&rs);
+                println!(
+                    "  x{f:<4} {:<38} {:>2}/{} {:>2}/{} {:>2} {:>6.2} deg",
+                    row.label, c.below1, c.n, c.below2, c.n, c.toppled, c.mean_error_deg
+                );
+            }
+            all_jobs.extend(jobs);
+            all_results.extend(results);
+        }
+    }
+    if let Some(p) = &a.csv {
+        std::fs::write(p, table::csv(&rows, &all_jobs, &all_results))
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    eprintln!(
+        "{} trials in {:.1} s",
+        all_results.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,40 @@
+//! Where the command line finds the real GelSight samples: `--samples DIR`, else the
+//! `TACFLOW_SAMPLES` environment variable, else `../shared/samples` from the current directory
+//! (the layout of a checkout beside its `shared/` folder). The libraries never look: they take
+//! the folder as an argument.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use tacflow_sim::ReferenceFrame;
+
+/// The folder checked for when no folder is named.
+const DEFAULT_SAMPLES: &str = "../shared/samples";
+
+/// The samples folder: the one named (which must exist), else the environment's or the default
+/// one when it holds the GelSight Mini sequence, else none.
+pub fn samples_dir(named: Option<&Path>) -> Result<Option<PathBuf>> {
+    if let Some(dir) = named {
+        anyhow::ensure!(dir.is_dir(), "--samples {}: no such folder", dir.display());
+        return Ok(Some(dir.to_path_buf()));
+    }
+    let found = std::env::var_os("TACFLOW_SAMPLES")
+        .map(PathBuf::from)
+        .into_iter()
+        .chain([PathBuf::from(DEFAULT_SAMPLES)])
+        .find(|d| d.join(ReferenceFrame::GSMINI_REFERENCE).is_file());
+    Ok(found)
+}
+
+/// The simulator's reference frame: the real GelSight Mini frame from the samples folder, else
+/// the synthetic gel. Says on stderr which one it uses (stdout stays machine-readable).
+pub fn sim_reference(named: Option<&Path>) -> Result<Arc<ReferenceFrame>> {
+    let reference = match samples_dir(named)? {
+        Some(dir) => ReferenceFrame::from_samples(&dir)
+            .with_context(|| format!("reading the reference frame from {}", dir.display()))?,
+        None => ReferenceFrame::synthetic(),
+    };
+    eprintln!("tacflow: reference frame: {}", reference.source);
+    Ok(Arc::new(reference))
+}

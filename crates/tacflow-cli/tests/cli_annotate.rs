@@ -1,0 +1,751 @@
+//! `tacflow annotate` end to end: the real binary on real GelSight Mini frames.
+//!
+//! Frames of gsmini-press-slide: frame_0000 is the reference, 0001-0003 are still (no contact),
+//! 0100-0104 are pressed and sliding (mean motion 3-5 px).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use serde_json::Value;
+use tacflow_annotate::{AnnotateStyle, Annotator, Rect};
+
+const STILL: &[&str] = &["frame_0001", "frame_0002", "frame_0003"];
+const MOVING: &[&str] = &[
+    "frame_0100",
+    "frame_0101",
+    "frame_0102",
+    "frame_0103",
+    "frame_0104",
+];
+
+fn samples() -> PathBuf {
+    tacflow_test_support::samples_dir().join("gsmini-press-slide")
+}
+
+fn frame(name: &str) -> PathBuf {
+    samples().join(format!("{name}.png"))
+}
+
+/// A fresh, empty folder under the system temp dir, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let p = std::env::temp_dir().join(format!(
+            "tacflow-annotate-{tag}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+
+    fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn tacflow(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(args)
+        .output()
+        .expect("running tacflow")
+}
+
+macro_rules! args {
+    ($($a:expr),* $(,)?) => {{
+        let mut v: Vec<std::ffi::OsString> = Vec::new();
+        $( extend_args(&mut v, $a); )*
+        v
+    }};
+}
+
+trait IntoArgs {
+    fn push_to(self, v: &mut Vec<std::ffi::OsString>);
+}
+impl IntoArgs for &str {
+    fn push_to(self, v: &mut Vec<std::ffi::OsString>) {
+        v.push(self.into());
+    }
+}
+impl IntoArgs for &Path {
+    fn push_to(self, v: &mut Vec<std::ffi::OsString>) {
+        v.push(self.into());
+    }
+}
+impl IntoArgs for &PathBuf {
+    fn push_to(self, v: &mut Vec<std::ffi::OsString>) {
+        v.push(self.into());
+    }
+}
+impl IntoArgs for &Vec<PathBuf> {
+    fn push_to(self, v: &mut Vec<std::ffi::OsString>) {
+        v.extend(self.iter().map(|p| p.into()));
+    }
+}
+fn extend_args(v: &mut Vec<std::ffi::OsString>, a: impl IntoArgs) {
+    a.push_to(v);
+}
+
+fn run(args: &[std::ffi::OsString]) -> Output {
+    let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+    tacflow(&refs)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_ok(o: &Output) {
+    assert!(o.status.success(), "tacflow failed: {}", stderr(o));
+}
+
+fn load(p: &Path) -> image::RgbImage {
+    tacflow::frame::load_rgb(p).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn json_lines(text: &str) -> Vec<Value> {
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad JSON line {l}: {e}")))
+        .collect()
+}
+
+/// Drops the timing fields, which differ from run to run.
+fn without_timing(mut v: Value) -> Value {
+    if let Some(o) = v.as_object_mut() {
+        o.remove("elapsed_ms");
+        o.remove("stage_ms");
+    }
+    v
+}
+
+fn panel_bounds(w: u32, h: u32) -> Rect {
+    Annotator::new(AnnotateStyle::default())
+        .unwrap()
+        .frame_panel_bounds(Rect {
+            x: 0,
+            y: 0,
+            width: w,
+            height: h,
+        })
+}
+
+fn pixel_differs(a: &image::RgbImage, b: &image::RgbImage, x: u32, y: u32) -> bool {
+    let (p, q) = (a.get_pixel(x, y).0, b.get_pixel(x, y).0);
+    p.iter()
+        .zip(q)
+        .map(|(&u, v)| u.abs_diff(v) as u32)
+        .sum::<u32>()
+        > 40
+}
+
+#[test]
+fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
+    let out = TempDir::new("arrows");
+    let frames: Vec<PathBuf> = STILL.iter().chain(MOVING).map(|n| frame(n)).collect();
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        &frames,
+        "--out",
+        out.path()
+    ]);
+    assert_ok(&o);
+    // stderr is a pipe here: no progress bar, only the summary line, naming the folder.
+    let err = stderr(&o);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("annotated 8 frames ("), "{err}");
+    assert!(err.contains(" markers, "), "{err}");
+    assert!(
+        err.trim_end()
+            .ends_with(&format!("PNGs in {}", out.path().display())),
+        "{err}"
+    );
+    // Where each marker is, according to `tacflow features --markers` on the same input.
+    let f = run(&args![
+        "features",
+        "-r",
+        &frame("frame_0000"),
+        &frames,
+        "--markers"
+    ]);
+    assert_ok(&f);
+    let features = json_lines(&String::from_utf8_lossy(&f.stdout));
+    assert_eq!(features.len(), frames.len());
+
+    let scale = AnnotateStyle::default().arrow_scale;
+    for (path, feat) in frames.iter().zip(&features) {
+        let name = path.file_name().unwrap();
+        let input = load(path);
+        let annotated = load(&out.path().join(name));
+        assert_eq!(annotated.dimensions(), input.dimensions(), "{name:?}");
+        let panel = panel_bounds(input.width(), input.height());
+        let stem = path.file_stem().unwrap().to_str().unwrap();
+        if STILL.contains(&stem) {
+            // No contact: every pixel outside the panel is the input's.
+            let changed = annotated
+                .enumerate_pixels()
+                .filter(|(x, y, p)| !panel.contains(*x, *y) && *p != input.get_pixel(*x, *y))
+                .count();
+            assert_eq!(
+                changed, 0,
+                "{name:?}: {changed} px changed on a still frame"
+            );
+            continue;
+        }
+        // Moving: along every long arrow of a matched marker the picture differs from the input.
+        let mut checked = 0;
+        for m in feat["markers"].as_array().unwrap() {
+            if m["state"] != "matched" {
+                continue;
+            }
+            let r = [
+                m["reference_px"][0].as_f64().unwrap() as f32,
+                m["reference_px"][1].as_f64().unwrap() as f32,
+            ];
+            let d = [
+                m["displacement_px"][0].as_f64().unwrap() as f32,
+                m["displacement_px"][1].as_f64().unwrap() as f32,
+            ];
+            let tip = [r[0] + scale * d[0], r[1] - scale * d[1]];
+            if (tip[0] - r[0]).hypot(tip[1] - r[1]) < 16.0 {
+                continue;
+            }
+            for t in [0.25f32, 0.4, 0.55, 0.7] {
+                let (x, y) = (r[0] + t * (tip[0] - r[0]), r[1] + t * (tip[1] - r[1]));
+                let (x, y) = (x.round(), y.round());
+                if x < 0.0 || y < 0.0 || x >= input.width() as f32 || y >= input.height() as f32 {
+                    continue;
+                }
+                let (x, y) = (x as u32, y as u32);
+                if panel.contains(x, y) {
+                    continue;
+                }
+                assert!(
+                    pixel_differs(&annotated, &input, x, y),
+                    "{name:?}: no arrow at ({x}, {y}) on the way from {r:?} to {tip:?}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(
+            checked >= 40,
+            "{name:?}: only {checked} arrow points checked"
+        );
+        // Arrows are drawn only near the markers: a good part of the picture is untouched.
+        let same = annotated
+            .enumerate_pixels()
+            .filter(|(x, y, p)| *p == input.get_pixel(*x, *y))
+            .count();
+        assert!(
+            same > (input.width() * input.height() / 3) as usize,
+            "{name:?}: {same} px untouched"
+        );
+    }
+}
+
+#[test]
+fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
+    let out = TempDir::new("features");
+    let files = TempDir::new("features-files");
+    let frames: Vec<PathBuf> = [STILL[0], MOVING[0], MOVING[2], MOVING[4]]
+        .iter()
+        .map(|n| frame(n))
+        .collect();
+    let jsonl = files.path().join("f.jsonl");
+    let csv = files.path().join("f.csv");
+    let f = run(&args!["features", "-r", &frame("frame_0000"), &frames]);
+    assert_ok(&f);
+    let want: Vec<Value> = json_lines(&String::from_utf8_lossy(&f.stdout))
+        .into_iter()
+        .map(without_timing)
+        .collect();
+    assert_eq!(want.len(), frames.len());
+
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        &frames,
+        "--out",
+        out.path(),
+        "--features",
+        &jsonl,
+        "--quiet"
+    ]);
+    assert_ok(&o);
+    assert_eq!(stderr(&o), "", "--quiet prints nothing on success");
+    let got: Vec<Value> = json_lines(&std::fs::read_to_string(&jsonl).unwrap())
+        .into_iter()
+        .map(without_timing)
+        .collect();
+    assert_eq!(got, want);
+
+    let out2 = TempDir::new("features-csv");
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        &frames,
+        "--out",
+        out2.path(),
+        "--features",
+        &csv,
+        "-q"
+    ]);
+    assert_ok(&o);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), want.len());
+    let ptr = |col: &str| -> String {
+        match col {
+            "mean_displacement_dx_px" => "/mean_displacement_px/0".into(),
+            "mean_displacement_dz_px" => "/mean_displacement_px/1".into(),
+            c => format!("/{c}"),
+        }
+    };
+    let mut compared = 0;
+    for (row, w) in rows.iter().zip(&want) {
+        assert_eq!(row.len(), header.len());
+        for (col, cell) in header.iter().zip(row) {
+            let Some(v) = w.pointer(&ptr(col)) else {
+                assert!(
+                    col.ends_with("_ms"),
+                    "CSV column {col} is not a features field"
+                );
+                continue;
+            };
+            match v {
+                Value::Null => assert_eq!(*cell, "", "{col}"),
+                Value::String(s) => assert_eq!(cell, s, "{col}"),
+                Value::Number(n) => {
+                    // Both files print the same f64; serde_json's default parser may round the
+                    // JSON side one ulp off, so allow a few ulps.
+                    let (c, j) = (cell.parse::<f64>().unwrap(), n.as_f64().unwrap());
+                    let ulps = 4.0 * f64::EPSILON * c.abs().max(j.abs());
+                    assert!((c - j).abs() <= ulps, "{col}: CSV {c} vs JSON {j}");
+                }
+                Value::Array(a) => {
+                    let names: Vec<&str> = a.iter().map(|x| x.as_str().unwrap()).collect();
+                    assert_eq!(*cell, names.join(" "), "{col}");
+                }
+                other => panic!("{col}: unexpected {other}"),
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 4 * 12, "only {compared} cells compared");
+}
+
+#[test]
+fn without_reference_the_first_frame_is_the_reference_and_frame_zero() {
+    let out = TempDir::new("noref");
+    let files = TempDir::new("noref-files");
+    let jsonl = files.path().join("f.jsonl");
+    let frames: Vec<PathBuf> = ["frame_0000", MOVING[1], MOVING[3]]
+        .iter()
+        .map(|n| frame(n))
+        .collect();
+    let o = run(&args![
+        "annotate",
+        &frames,
+        "--out",
+        out.path(),
+        "--features",
+        &jsonl,
+        "-q"
+    ]);
+    assert_ok(&o);
+    let f = run(&args!["features", "-r", &frames[0], &frames]);
+    assert_ok(&f);
+    let want: Vec<Value> = json_lines(&String::from_utf8_lossy(&f.stdout))
+        .into_iter()
+        .map(without_timing)
+        .collect();
+    let got: Vec<Value> = json_lines(&std::fs::read_to_string(&jsonl).unwrap())
+        .into_iter()
+        .map(without_timing)
+        .collect();
+    assert_eq!(got, want);
+    // The reference matched against itself: no motion, annotated as frame 0.
+    let d0 = &got[0]["mean_displacement_px"];
+    assert!(d0[0].as_f64().unwrap().abs() < 1e-3 && d0[1].as_f64().unwrap().abs() < 1e-3);
+    assert_eq!(got[0]["index"], 0);
+    assert!(out.path().join("frame_0000.png").is_file());
+}
+
+#[test]
+fn gif_decodes_with_one_frame_per_input_and_loops() {
+    use image::AnimationDecoder;
+    let out = TempDir::new("gif");
+    let files = TempDir::new("gif-files");
+    let gif = files.path().join("seq.gif");
+    let frames: Vec<PathBuf> = STILL.iter().chain(MOVING).map(|n| frame(n)).collect();
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        &frames,
+        "--out",
+        out.path(),
+        "--gif",
+        &gif,
+        "-q"
+    ]);
+    assert_ok(&o);
+    let bytes = std::fs::read(&gif).unwrap();
+    // NETSCAPE2.0 application extension with a loop count of 0: repeat forever.
+    let pos = bytes
+        .windows(11)
+        .position(|w| w == b"NETSCAPE2.0")
+        .expect("no loop extension");
+    assert_eq!(&bytes[pos + 11..pos + 15], &[3, 1, 0, 0]);
+    let decoder = image::codecs::gif::GifDecoder::new(std::io::Cursor::new(bytes)).unwrap();
+    let decoded = decoder.into_frames().collect_frames().unwrap();
+    assert_eq!(decoded.len(), frames.len());
+    for f in &decoded {
+        assert_eq!(f.buffer().dimensions(), (320, 240));
+        assert_eq!(f.delay().numer_denom_ms(), (40, 1), "25 fps");
+    }
+    // Nothing but the GIF in its folder: the temporary file was renamed.
+    assert_eq!(std::fs::read_dir(files.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn a_non_empty_output_folder_needs_force() {
+    let out = TempDir::new("nonempty");
+    let keep = out.path().join("notes.txt");
+    std::fs::write(&keep, "mine").unwrap();
+    let frames = vec![frame(MOVING[0])];
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        &frames,
+        "--out",
+        out.path()
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("not empty"), "{}", stderr(&o));
+    assert!(!out.path().join("frame_0100.png").exists());
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        &frames,
+        "--out",
+        out.path(),
+        "--force"
+    ]);
+    assert_ok(&o);
+    assert!(out.path().join("frame_0100.png").is_file());
+    assert_eq!(std::fs::read_to_string(&keep).unwrap(), "mine");
+    // The summary names the output folder.
+    assert!(stderr(&o).contains("annotated 1 frame "), "{}", stderr(&o));
+}
+
+#[test]
+fn inputs_are_never_overwritten() {
+    let dir = TempDir::new("inputs");
+    for n in ["frame_0000", "frame_0100", "frame_0101"] {
+        std::fs::copy(frame(n), dir.path().join(format!("{n}.png"))).unwrap();
+    }
+    let before: Vec<Vec<u8>> = ["frame_0000", "frame_0100", "frame_0101"]
+        .iter()
+        .map(|n| std::fs::read(dir.path().join(format!("{n}.png"))).unwrap())
+        .collect();
+    let reference = dir.path().join("frame_0000.png");
+    let frames = vec![
+        dir.path().join("frame_0100.png"),
+        dir.path().join("frame_0101.png"),
+    ];
+    // Output folder = the input folder, even with --force.
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &reference,
+        &frames,
+        "--out",
+        dir.path(),
+        "--force"
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("refusing to overwrite"),
+        "{}",
+        stderr(&o)
+    );
+    // The GIF or the features file named as an input.
+    let out = TempDir::new("inputs-out");
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &reference,
+        &frames,
+        "--out",
+        out.path(),
+        "--gif",
+        &frames[0]
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("refusing to overwrite"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &reference,
+        &frames,
+        "--out",
+        out.path(),
+        "--features",
+        &dir.path().join("frame_0000.png")
+    ]);
+    assert!(!o.status.success(), "a .png features file was accepted");
+    let after: Vec<Vec<u8>> = ["frame_0000", "frame_0100", "frame_0101"]
+        .iter()
+        .map(|n| std::fs::read(dir.path().join(format!("{n}.png"))).unwrap())
+        .collect();
+    assert!(before == after, "an input file changed");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        3,
+        "files were added to the input folder"
+    );
+}
+
+/// Frames 0100, 0101, a corrupt 0102 and 0103 in a folder.
+fn folder_with_corrupt_frame() -> (TempDir, PathBuf) {
+    let dir = TempDir::new("corrupt-in");
+    for n in ["frame_0100", "frame_0101", "frame_0103"] {
+        std::fs::copy(frame(n), dir.path().join(format!("{n}.png"))).unwrap();
+    }
+    let bad = dir.path().join("frame_0102.png");
+    let mut bytes = std::fs::read(frame("frame_0102")).unwrap();
+    bytes.truncate(200);
+    std::fs::write(&bad, bytes).unwrap();
+    (dir, bad)
+}
+
+#[test]
+fn a_corrupt_frame_stops_the_run_by_name_and_what_was_written_stays_valid() {
+    let (input, bad) = folder_with_corrupt_frame();
+    let out = TempDir::new("corrupt-out");
+    let files = TempDir::new("corrupt-files");
+    let gif = files.path().join("a.gif");
+    let jsonl = files.path().join("a.jsonl");
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        input.path(),
+        "--out",
+        out.path(),
+        "--gif",
+        &gif,
+        "--features",
+        &jsonl
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains(&bad.display().to_string()),
+        "the bad frame is not named: {err}"
+    );
+    let mut written: Vec<String> = std::fs::read_dir(out.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    assert_eq!(
+        written,
+        ["frame_0100.png", "frame_0101.png"],
+        "no temporary files either"
+    );
+    for w in &written {
+        assert_eq!(load(&out.path().join(w)).dimensions(), (320, 240));
+    }
+    use image::AnimationDecoder;
+    let g = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+        std::fs::File::open(&gif).unwrap(),
+    ))
+    .unwrap();
+    assert_eq!(g.into_frames().collect_frames().unwrap().len(), 2);
+    assert_eq!(
+        json_lines(&std::fs::read_to_string(&jsonl).unwrap()).len(),
+        2
+    );
+}
+
+#[test]
+fn keep_going_skips_a_corrupt_frame_and_lists_it() {
+    let (input, bad) = folder_with_corrupt_frame();
+    let out = TempDir::new("keep-out");
+    let pattern = input.path().join("frame_*.png");
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &frame("frame_0000"),
+        &pattern,
+        "--out",
+        out.path(),
+        "--keep-going"
+    ]);
+    assert_ok(&o);
+    let err = stderr(&o);
+    let listed = err
+        .split("skipped 1 unreadable frame")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no list: {err}"));
+    assert!(listed.contains(&bad.display().to_string()), "{err}");
+    let mut written: Vec<String> = std::fs::read_dir(out.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    assert_eq!(
+        written,
+        ["frame_0100.png", "frame_0101.png", "frame_0103.png"]
+    );
+    assert!(err.contains("annotated 3 frames"), "{err}");
+}
+
+#[test]
+fn two_sensors_side_by_side_with_diff() {
+    let out = TempDir::new("pair");
+    let files = TempDir::new("pair-files");
+    let jsonl = files.path().join("p.jsonl");
+    let csv = files.path().join("p.csv");
+    let left: Vec<PathBuf> = ["frame_0000", MOVING[0], MOVING[2]]
+        .iter()
+        .map(|n| frame(n))
+        .collect();
+    // The right sensor sees a different moment of the same press: a Diff that is not zero.
+    let right: Vec<PathBuf> = ["frame_0000", STILL[0], MOVING[4]]
+        .iter()
+        .map(|n| frame(n))
+        .collect();
+    let run_pair = |features: &PathBuf, out: &Path| {
+        run(&args![
+            "annotate",
+            "--left",
+            &left,
+            "--right",
+            &right,
+            "--mirror-right",
+            "--out",
+            out,
+            "--features",
+            features,
+            "-q"
+        ])
+    };
+    let o = run_pair(&jsonl, out.path());
+    assert_ok(&o);
+    let lines = json_lines(&std::fs::read_to_string(&jsonl).unwrap());
+    assert_eq!(lines.len(), 3);
+    let fl = run(&args!["features", "-r", &left[0], &left]);
+    let fr = run(&args!["features", "-r", &right[0], &right]);
+    let (wl, wr) = (
+        json_lines(&String::from_utf8_lossy(&fl.stdout)),
+        json_lines(&String::from_utf8_lossy(&fr.stdout)),
+    );
+    for (k, line) in lines.iter().enumerate() {
+        assert_eq!(
+            without_timing(line["left"].clone()),
+            without_timing(wl[k].clone())
+        );
+        assert_eq!(
+            without_timing(line["right"].clone()),
+            without_timing(wr[k].clone())
+        );
+        let dz = |v: &Value| v["mean_displacement_px"][1].as_f64().unwrap();
+        let diff = line["pair"]["diff_px"].as_f64().unwrap();
+        assert!((diff - (dz(&wl[k]) - dz(&wr[k]))).abs() < 1e-5, "{diff}");
+        // Mirrored: the right sensor's curl changes sign in the left sensor's frame.
+        let (cr, c2) = (wr[k]["curl"].as_f64(), line["pair"]["curl_second"].as_f64());
+        if let (Some(cr), Some(c2)) = (cr, c2) {
+            assert!((c2 + cr).abs() < 1e-6);
+        }
+        assert_eq!(line["mirror_right"], true);
+    }
+    assert!(lines[2]["pair"]["diff_px"].as_f64().unwrap().abs() > 0.1);
+    let png = load(&out.path().join("frame_0102.png"));
+    assert_eq!(png.dimensions(), (640, 240));
+    // The right half is the right sensor's frame (0104), not the left's.
+    let r = load(&frame(MOVING[4]));
+    let same_right = (0..240)
+        .flat_map(|y| (0..320).map(move |x| (x, y)))
+        .filter(|&(x, y)| png.get_pixel(320 + x, y) == r.get_pixel(x, y))
+        .count();
+    assert!(same_right > 320 * 240 / 3, "{same_right}");
+
+    let out2 = TempDir::new("pair-csv");
+    assert_ok(&run_pair(&csv, out2.path()));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    for col in [
+        "left_curl",
+        "right_curl",
+        "pair_diff_px",
+        "pair_curl",
+        "mirror_right",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "{col} missing from {header}"
+        );
+    }
+    assert_eq!(text.lines().count(), 4);
+}
+
+#[test]
+fn bad_arguments_are_clear_errors() {
+    let out = TempDir::new("badargs");
+    let frames = vec![frame(MOVING[0])];
+    for (extra, needle) in [
+        (vec!["--arrow-scale", "0"], "arrow-scale"),
+        (vec!["--gif", "x.gif", "--fps", "0"], "fps"),
+        (vec!["--features", "x.txt"], "extension"),
+    ] {
+        let mut a = args![
+            "annotate",
+            "-r",
+            &frame("frame_0000"),
+            &frames,
+            "--out",
+            out.path()
+        ];
+        a.extend(extra.iter().map(std::ffi::OsString::from));
+        let o = run(&a);
+        assert!(!o.status.success(), "{extra:?} accepted");
+        assert!(stderr(&o).contains(needle), "{extra:?}: {}", stderr(&o));
+    }
+    // Left and right with different frame counts.
+    let o = run(&args![
+        "annotate",
+        "--left",
+        &vec![frame(MOVING[0]), frame(MOVING[1])],
+        "--right",
+        &frames,
+        "--out",
+        out.path()
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--right has 1"), "{}", stderr(&o));
+}

@@ -1,0 +1,116 @@
+//! `tacflow features`, run as the real binary.
+
+use tacflow_test_support as common;
+
+use std::process::Command;
+
+fn tacflow() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tacflow"))
+}
+
+fn lines(out: &[u8]) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(out)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect()
+}
+
+#[test]
+fn prints_one_object_per_frame_in_order() {
+    let frames: Vec<_> = [0usize, 100, 101, 218]
+        .iter()
+        .map(|&i| common::gsmini(i))
+        .collect();
+    let out = tacflow()
+        .arg("features")
+        .arg("--reference")
+        .arg(common::gsmini(0))
+        .args(&frames)
+        .arg("--markers")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = lines(&out.stdout);
+    assert_eq!(v.len(), frames.len());
+    for (i, (o, f)) in v.iter().zip(&frames).enumerate() {
+        assert_eq!(o["frame"], f.display().to_string());
+        assert_eq!(o["index"], i);
+        assert_eq!(o["backend"], "cpu");
+        for key in [
+            "markers_reference",
+            "markers_detected",
+            "matched",
+            "mean_displacement_px",
+            "curl",
+            "divergence",
+            "elapsed_ms",
+        ] {
+            assert!(!o[key].is_null(), "{key} missing in {o}");
+        }
+        assert_eq!(
+            o["markers"].as_array().unwrap().len(),
+            o["markers_reference"].as_u64().unwrap() as usize
+        );
+    }
+    // Frame 0 against itself is still; frame 100 is pressed and sliding.
+    let still = v[0]["mean_displacement_px"][0].as_f64().unwrap();
+    let moving = v[1]["mean_displacement_px"][0].as_f64().unwrap();
+    assert!(still.abs() < 0.01 && moving.abs() > 2.0, "{still} {moving}");
+}
+
+#[test]
+fn a_missing_or_wrong_size_frame_stops_with_its_name_and_keeps_earlier_lines() {
+    let dir = std::env::temp_dir().join(format!("tacflow-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let small = dir.join("small.png");
+    image::RgbImage::new(100, 80).save(&small).unwrap();
+    for (bad, needle) in [
+        (dir.join("absent.png"), "absent.png"),
+        (small.clone(), "small.png"),
+    ] {
+        let out = tacflow()
+            .arg("features")
+            .arg("-r")
+            .arg(common::gsmini(0))
+            .arg(common::gsmini(1))
+            .arg(&bad)
+            .arg(common::gsmini(2))
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "stderr does not name {needle}: {err}");
+        let v = lines(&out.stdout);
+        assert_eq!(
+            v.len(),
+            1,
+            "the frame before the bad one is printed, nothing after"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_folder_argument_expands_to_its_frames_in_name_order() {
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../samples/synthetic");
+    let out = tacflow()
+        .arg("features")
+        .arg("-r")
+        .arg(dir.join("ref.png"))
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = lines(&out.stdout);
+    assert_eq!(v.len(), 13, "ref.png and 12 frames");
+    assert!(v[0]["frame"].as_str().unwrap().ends_with("frame_0000.png"));
+    assert!(v[12]["frame"].as_str().unwrap().ends_with("ref.png"));
+}

@@ -1,0 +1,111 @@
+//! `tacflow place` through the real binary.
+
+use std::process::Command;
+
+fn tacflow(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(args)
+        .output()
+        .expect("run tacflow")
+}
+
+#[test]
+fn cli_place_json_list_and_errors() {
+    let out = tacflow(&[
+        "place",
+        "--object",
+        "large-rectangular",
+        "--method",
+        "ft",
+        "--roll",
+        "-10",
+        "--pitch",
+        "10",
+        "--grasp-height",
+        "2.5",
+        "--seed",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    for k in [
+        "final_roll_error_deg",
+        "final_pitch_error_deg",
+        "toppled",
+        "simulated_s",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}: {v}");
+    }
+    assert!(v["final_roll_error_deg"].as_f64().unwrap() < 2.0);
+
+    let list = tacflow(&["place", "--list"]);
+    assert!(list.status.success());
+    let text = String::from_utf8_lossy(&list.stdout);
+    for slug in [
+        "small-rectangular",
+        "wooden-cylinder",
+        "beaker",
+        "v-block",
+        "joint",
+        "round-bottom-flask",
+        "bottle-with-liquid",
+    ] {
+        assert!(text.contains(slug), "{slug} not listed");
+    }
+    assert_eq!(text.lines().count(), 1 + 18);
+
+    let bad = tacflow(&["place", "--object", "teapot"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown object"));
+    let bad = tacflow(&["place", "--object", "beaker", "--roll", "nan"]);
+    assert!(!bad.status.success());
+}
+
+#[test]
+fn cli_place_plot_writes_a_png() {
+    let dir = std::env::temp_dir().join(format!("tacflow-sim-plot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("trial.png");
+    let csv = dir.join("trace.csv");
+    let out = tacflow(&[
+        "place",
+        "--object",
+        "small-rectangular",
+        "--method",
+        "tactile",
+        "--plot",
+        png.to_str().unwrap(),
+        "--trace",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&png).expect("a PNG");
+    assert_eq!((img.width(), img.height()), (900, 1000));
+    // The trace: a header with units, one row per 200 Hz control step, the states in order.
+    let text = std::fs::read_to_string(&csv).expect("a trace CSV");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 13, "{header:?}");
+    assert_eq!(header[0], "t_s");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() > 400, "{} rows", rows.len());
+    assert!(rows.iter().all(|r| r.len() == 13));
+    let t: Vec<f64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    assert!(t.windows(2).all(|w| (w[1] - w[0] - 0.005).abs() < 1e-3));
+    let states: Vec<&str> = rows.iter().map(|r| r[12]).collect();
+    let first = |s: &str| states.iter().position(|x| *x == s).unwrap_or(usize::MAX);
+    assert!(first("hold") < first("descend") && first("descend") < first("place"));
+    // Where the block is pressed, F_z is near the 5 N target.
+    let fz_last: f64 = rows.last().unwrap()[5].parse().unwrap();
+    assert!((fz_last - 5.0).abs() < 1.5, "F_z {fz_last}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

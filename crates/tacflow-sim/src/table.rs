@@ -1,0 +1,375 @@
+//! The paper's Tables I and II in the simulator, beside the paper's own figures, and the F/T
+//! noise sweep.
+//!
+//! Columns as the paper's: roll, pitch and all (roll and pitch pooled) error as mean +- std over
+//! the trials, shown only when every trial ended below 2 degrees and did not topple ("-"
+//! otherwise, as the paper does); counts of trials below 1 and 2 degrees (both axes, not
+//! toppled).
+
+use std::fmt::Write as _;
+
+use tacflow::synth::SplitMix64;
+
+use super::ft::FtNoise;
+use super::objects::{large_rectangular, small_rectangular, table2_objects, ObjectSpec};
+use super::tactile::ReferenceFrame;
+use super::trial::{run_trial, Method, TrialConfig, TrialResult};
+
+/// The paper's figures for one row and method: roll, pitch, all ("-" where the paper has none),
+/// counts < 1 and < 2 degrees out of 10.
+#[derive(Clone, Copy, Debug)]
+pub struct PaperCell {
+    pub roll: &'static str,
+    pub pitch: &'static str,
+    pub all: &'static str,
+    pub below1: u32,
+    pub below2: u32,
+}
+
+const fn c(
+    roll: &'static str,
+    pitch: &'static str,
+    all: &'static str,
+    b1: u32,
+    b2: u32,
+) -> PaperCell {
+    PaperCell {
+        roll,
+        pitch,
+        all,
+        below1: b1,
+        below2: b2,
+    }
+}
+
+const NONE: fn(u32, u32) -> PaperCell = |b1, b2| c("-", "-", "-", b1, b2);
+
+/// One row of a table: the object setup and the paper's tactile and F/T figures.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub label: String,
+    pub object: ObjectSpec,
+    pub paper_tactile: PaperCell,
+    pub paper_ft: PaperCell,
+}
+
+/// Table I: the blocks at 1.0 and 2.5 cm (copied from the paper's Table I).
+pub fn table1_rows() -> Vec<Row> {
+    let t = |l: &str, o, pt, pf| Row {
+        label: l.into(),
+        object: o,
+        paper_tactile: pt,
+        paper_ft: pf,
+    };
+    vec![
+        t(
+            "Large rectangular 1.0 cm",
+            large_rectangular(0.01),
+            c("0.4±0.2", "0.2±0.2", "0.3±0.2", 10, 10),
+            c("0.4±0.2", "0.2±0.2", "0.3±0.2", 10, 10),
+        ),
+        t(
+            "Large rectangular 2.5 cm",
+            large_rectangular(0.025),
+            c("0.4±0.3", "0.2±0.1", "0.3±0.2", 10, 10),
+            c("0.3±0.2", "0.3±0.2", "0.3±0.2", 10, 10),
+        ),
+        t(
+            "Small rectangular 1.0 cm",
+            small_rectangular(0.01),
+            c("0.3±0.1", "0.1±0.1", "0.2±0.2", 10, 10),
+            NONE(6, 6),
+        ),
+        t(
+            "Small rectangular 2.5 cm",
+            small_rectangular(0.025),
+            c("0.3±0.2", "0.1±0.1", "0.2±0.2", 10, 10),
+            NONE(0, 0),
+        ),
+    ]
+}
+
+/// Table II: the 18 objects (figures copied from the paper's Table II).
+pub fn table2_rows() -> Vec<Row> {
+    let paper: [(PaperCell, PaperCell); 18] = [
+        (c("0.4±0.2", "0.1±0.1", "0.2±0.2", 10, 10), NONE(2, 2)),
+        (
+            c("0.4±0.3", "0.3±0.2", "0.4±0.3", 10, 10),
+            c("0.4±0.2", "0.4±0.3", "0.4±0.2", 10, 10),
+        ),
+        (c("0.4±0.2", "0.2±0.1", "0.3±0.2", 10, 10), NONE(7, 7)),
+        (c("0.2±0.2", "0.1±0.1", "0.2±0.1", 10, 10), NONE(6, 7)),
+        (c("0.2±0.2", "0.3±0.1", "0.3±0.2", 10, 10), NONE(4, 4)),
+        (
+            c("0.2±0.1", "0.2±0.1", "0.2±0.1", 10, 10),
+            c("0.3±0.2", "0.1±0.1", "0.2±0.2", 10, 10),
+        ),
+        (c("0.4±0.3", "0.2±0.1", "0.3±0.2", 10, 10), NONE(1, 1)),
+        (c("0.7±0.5", "0.2±0.1", "0.4±0.5", 8, 10), NONE(0, 0)),
+        (c("0.3±0.2", "0.9±0.1", "0.6±0.3", 10, 10), NONE(6, 6)),
+        (c("0.2±0.2", "0.2±0.1", "0.2±0.2", 10, 10), NONE(0, 0)),
+        (
+            c("0.2±0.2", "0.2±0.1", "0.2±0.1", 10, 10),
+            c("0.2±0.2", "0.1±0.1", "0.2±0.1", 10, 10),
+        ),
+        (c("0.4±0.2", "0.2±0.1", "0.3±0.2", 10, 10), NONE(2, 2)),
+        (c("0.3±0.2", "0.2±0.1", "0.2±0.2", 10, 10), NONE(1, 1)),
+        (c("0.4±0.3", "0.4±0.2", "0.4±0.2", 10, 10), NONE(4, 4)),
+        (
+            c("0.1±0.1", "0.6±0.2", "0.3±0.3", 10, 10),
+            c("0.2±0.2", "0.5±0.2", "0.3±0.2", 10, 10),
+        ),
+        (
+            c("0.4±0.2", "0.1±0.1", "0.3±0.2", 10, 10),
+            c("0.3±0.2", "0.1±0.1", "0.2±0.2", 10, 10),
+        ),
+        (c("0.4±0.2", "0.2±0.2", "0.3±0.2", 10, 10), NONE(0, 0)),
+        (c("0.4±0.3", "0.2±0.2", "0.3±0.2", 10, 10), NONE(4, 5)),
+    ];
+    table2_objects()
+        .into_iter()
+        .zip(paper)
+        .map(|(o, (pt, pf))| Row {
+            label: format!("{} / {}", o.category, o.name),
+            object: o,
+            paper_tactile: pt,
+            paper_ft: pf,
+        })
+        .collect()
+}
+
+/// Table I's tilt: 10 degrees in roll and pitch.
+pub fn table1_tilt(_seed: u64) -> (f64, f64) {
+    (10.0, 10.0)
+}
+
+/// Table II's tilt for an object: each axis `sign * N(mean, 1)` degrees, the sign uniform where
+/// the paper draws it, fixed where it does not (the Joint).
+pub fn table2_tilt(o: &ObjectSpec, seed: u64) -> (f64, f64) {
+    let mut rng = SplitMix64(seed ^ 0x7117_7117);
+    let mut axis = |mean: f64, random_sign: bool| {
+        let sign = if random_sign && rng.uniform() < 0.5 {
+            -1.0
+        } else {
+            1.0
+        };
+        sign * (mean + rng.normal())
+    };
+    let t = o.tilt;
+    let roll = axis(t.roll_mean_deg, t.roll_random_sign);
+    let pitch = axis(t.pitch_mean_deg, t.pitch_random_sign);
+    (roll, pitch)
+}
+
+/// One job of a table run.
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub row: usize,
+    pub trial: usize,
+    pub config: TrialConfig,
+}
+
+/// The trials of a table: `trials` per row and method, seeds `seed0 + trial`.
+pub fn jobs(
+    table: u32,
+    rows: &[Row],
+    trials: usize,
+    seed0: u64,
+    ft_noise: FtNoise,
+    reference: &std::sync::Arc<ReferenceFrame>,
+) -> Vec<Job> {
+    let mut v = Vec::new();
+    for (ri, row) in rows.iter().enumerate() {
+        for method in [Method::Tactile, Method::Ft] {
+            for t in 0..trials {
+                let seed = seed0 + t as u64;
+                let (roll, pitch) = if table == 1 {
+                    table1_tilt(seed)
+                } else {
+                    table2_tilt(&row.object, seed)
+                };
+                let mut config = TrialConfig::new(
+                    row.object.clone(),
+                    method,
+                    roll,
+                    pitch,
+                    seed,
+                    reference.clone(),
+                );
+                config.ft_noise = ft_noise;
+                v.push(Job {
+                    row: ri,
+                    trial: t,
+                    config,
+                });
+            }
+        }
+    }
+    v
+}
+
+/// Runs jobs on `threads` threads; results in job order. Each trial is independent and seeded,
+/// so the thread count does not change any result.
+pub fn run_jobs(jobs: &[Job], threads: usize) -> tacflow::Result<Vec<TrialResult>> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out: Vec<std::sync::Mutex<Option<tacflow::Result<TrialResult>>>> =
+        jobs.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if i >= jobs.len() {
+                    break;
+                }
+                let r = run_trial(&jobs[i].config);
+                *out[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+            });
+        }
+    });
+    out.into_iter()
+        .map(|m| {
+            m.into_inner()
+                .unwrap_or_else(|e| e.into_inner())
+                .unwrap_or_else(|| Err(tacflow::TacflowError::Config("trial not run".into())))
+        })
+        .collect()
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+/// Our figures for one row and method.
+#[derive(Clone, Debug)]
+pub struct Cell {
+    pub roll: String,
+    pub pitch: String,
+    pub all: String,
+    pub below1: usize,
+    pub below2: usize,
+    pub toppled: usize,
+    pub n: usize,
+    /// Mean of the pooled roll and pitch errors over every trial, degrees (toppled included).
+    pub mean_error_deg: f64,
+}
+
+pub fn cell(results: &[&TrialResult]) -> Cell {
+    let roll: Vec<f64> = results.iter().map(|r| r.final_roll_error_deg).collect();
+    let pitch: Vec<f64> = results.iter().map(|r| r.final_pitch_error_deg).collect();
+    let all: Vec<f64> = roll.iter().chain(&pitch).copied().collect();
+    let shown = results.iter().all(|r| r.success_2deg);
+    let f = |v: &[f64]| {
+        if shown {
+            let (m, s) = mean_std(v);
+            format!("{m:.1}±{s:.1}")
+        } else {
+            "-".into()
+        }
+    };
+    Cell {
+        roll: f(&roll),
+        pitch: f(&pitch),
+        all: f(&all),
+        below1: results.iter().filter(|r| r.success_1deg).count(),
+        below2: results.iter().filter(|r| r.success_2deg).count(),
+        toppled: results.iter().filter(|r| r.toppled).count(),
+        n: results.len(),
+        mean_error_deg: mean_std(&all).0,
+    }
+}
+
+/// The table as text: per row, our tactile and F/T figures and the paper's.
+pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "{title}");
+    let _ = writeln!(
+        s,
+        "{:<38} {:<6} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
+        "object",
+        "method",
+        "roll",
+        "pitch",
+        "all",
+        "<1",
+        "<2",
+        "topl",
+        "roll",
+        "pitch",
+        "all",
+        "<1",
+        "<2"
+    );
+    for (ri, row) in rows.iter().enumerate() {
+        for (method, paper) in [
+            (Method::Tactile, &row.paper_tactile),
+            (Method::Ft, &row.paper_ft),
+        ] {
+            let rs: Vec<&TrialResult> = jobs
+                .iter()
+                .zip(results)
+                .filter(|(j, _)| j.row == ri && j.config.method == method)
+                .map(|(_, r)| r)
+                .collect();
+            let c = cell(&rs);
+            let _ = writeln!(
+                s,
+                "{:<38} {:<6} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
+                row.label,
+                method.as_str(),
+                c.roll,
+                c.pitch,
+                c.all,
+                format!("{}/{}", c.below1, c.n),
+                format!("{}/{}", c.below2, c.n),
+                c.toppled,
+                paper.roll,
+                paper.pitch,
+                paper.all,
+                format!("{}/10", paper.below1),
+                format!("{}/10", paper.below2),
+            );
+        }
+    }
+    s
+}
+
+/// Every trial as CSV (header + one line per trial).
+pub fn csv(rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
+    let mut s = String::from(
+        "row,object,grasp_height_m,method,trial,seed,initial_roll_deg,initial_pitch_deg,final_roll_error_deg,final_pitch_error_deg,released_lean_deg,toppled,success_1deg,success_2deg,end,contact_time_s,place_duration_s,simulated_s,wall_s,tactile_frames,ft_force_sigma_n,ft_torque_sigma_nm,ft_cable_nm_per_rad\n",
+    );
+    for (j, r) in jobs.iter().zip(results) {
+        let n = j.config.ft_noise;
+        let _ = writeln!(
+            s,
+            "\"{}\",{},{},{},{},{},{:.3},{:.3},{:.4},{:.4},{:.3},{},{},{},\"{}\",{},{:.3},{:.3},{:.3},{},{},{},{}",
+            rows[j.row].label,
+            r.object,
+            j.config.object.grasp_m[2],
+            r.method.as_str(),
+            j.trial,
+            r.seed,
+            r.initial_roll_deg,
+            r.initial_pitch_deg,
+            r.final_roll_error_deg,
+            r.final_pitch_error_deg,
+            r.released_lean_deg,
+            r.toppled,
+            r.success_1deg,
+            r.success_2deg,
+            r.end.replace('"', "'"),
+            r.contact_time_s.map_or(String::new(), |t| format!("{t:.3}")),
+            r.place_duration_s,
+            r.simulated_s,
+            r.wall_s,
+            r.tactile_frames,
+            n.force_sigma_n,
+            n.torque_sigma_nm,
+            n.cable_nm_per_rad,
+        );
+    }
+    s
+}

@@ -1,0 +1,296 @@
+//! Helpers shared by the integration tests and benches of every tacflow crate: where the real
+//! samples are, loading frames, opening a GPU or failing loudly, and comparing the GPU backend
+//! with its CPU twin. Not published.
+#![warn(missing_docs)]
+
+use std::path::{Path, PathBuf};
+
+use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
+
+/// The folder of the real GelSight samples: `TACFLOW_SAMPLES`, else `../shared/samples` beside
+/// the workspace. Tests fail (never skip) when it is missing: CI always has it.
+pub fn samples_dir() -> PathBuf {
+    let dir = std::env::var_os("TACFLOW_SAMPLES")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/samples")
+        });
+    assert!(
+        dir.join("gsmini-press-slide/frame_0000.png").is_file(),
+        "real samples not found at {} (set TACFLOW_SAMPLES to the folder holding gsmini-press-slide/ and gelslim-ball-press/)",
+        dir.display()
+    );
+    dir
+}
+
+/// GelSight Mini frame `i` of `gsmini-press-slide` (0-218).
+pub fn gsmini(i: usize) -> PathBuf {
+    samples_dir().join(format!("gsmini-press-slide/frame_{i:04}.png"))
+}
+
+/// The GelSlim reference (no contact) frame.
+pub fn gelslim_ref() -> PathBuf {
+    samples_dir().join("gelslim-ball-press/ref.jpg")
+}
+
+/// The GelSlim press frames `sample_N.jpg`.
+pub fn gelslim_samples() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(samples_dir().join("gelslim-ball-press"))
+        .expect("gelslim folder")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("sample_")
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Loads a frame, panicking with the error's text.
+pub fn load(p: &std::path::Path) -> image::RgbImage {
+    tacflow::frame::load_rgb(p).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Tolerances of the GPU backend against its CPU twin.
+/// Marker positions, px.
+pub const POSITION_TOL_PX: f32 = 0.02;
+/// Per-marker curl and divergence (dimensionless).
+pub const FIELD_TOL: f32 = 1e-4;
+/// Frame means (dimensionless or px).
+pub const MEAN_TOL: f32 = 1e-5;
+
+/// True when a GPU adapter opens. Without one the test fails, unless TACFLOW_ALLOW_NO_GPU=1,
+/// where it prints a loud notice and the caller returns (skips).
+pub fn gpu_available(test: &str) -> bool {
+    match tacflow::GpuContext::new() {
+        Ok(ctx) => {
+            eprintln!("{test}: GPU adapter: {}", ctx.adapter_name());
+            true
+        }
+        Err(e) => {
+            if std::env::var("TACFLOW_ALLOW_NO_GPU").as_deref() == Ok("1") {
+                eprintln!(
+                    "\n!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!\n\
+                     !!! {test}: SKIPPED, no GPU adapter ({e})\n\
+                     !!! TACFLOW_ALLOW_NO_GPU=1 is set, so this is not a failure.\n\
+                     !!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!\n"
+                );
+                false
+            } else {
+                panic!(
+                    "{test}: no GPU adapter: {e}. Install a Vulkan driver (Debian: \
+                     mesa-vulkan-drivers for lavapipe) or set TACFLOW_ALLOW_NO_GPU=1 to skip."
+                );
+            }
+        }
+    }
+}
+
+/// Sorted image files of a folder whose names start with `prefix`.
+pub fn frames(dir: &Path, prefix: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                n.starts_with(prefix) && (n.ends_with(".png") || n.ends_with(".jpg"))
+            })
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// A tracker configuration with the given backend and sequence tracking.
+pub fn config(backend: BackendChoice, track_sequence: bool) -> TrackerConfig {
+    TrackerConfig {
+        backend,
+        track_sequence,
+        ..TrackerConfig::default()
+    }
+}
+
+/// A CPU and a GPU tracker calibrated on the same reference.
+pub fn tracker_pair(
+    reference: &image::RgbImage,
+    track_sequence: bool,
+) -> (MarkerTracker, MarkerTracker) {
+    let cpu = MarkerTracker::from_image(reference, &config(BackendChoice::Cpu, track_sequence))
+        .expect("CPU tracker");
+    let gpu = MarkerTracker::from_image(reference, &config(BackendChoice::Gpu, track_sequence))
+        .expect("GPU tracker");
+    (cpu, gpu)
+}
+
+fn close(a: f32, b: f32, tol: f32) -> bool {
+    (a - b).abs() <= tol
+}
+
+fn close_opt(a: Option<f32>, b: Option<f32>, tol: f32) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => close(a, b, tol),
+        (None, None) => true,
+        _ => false,
+    }
+}
+
+/// Every difference between the CPU and the GPU result beyond the tolerances, one line each.
+pub fn differences(cpu: &TactileFrame, gpu: &TactileFrame) -> Vec<String> {
+    let mut d = Vec::new();
+    let counts = [
+        ("markers", cpu.markers.len(), gpu.markers.len()),
+        (
+            "markers_detected",
+            cpu.markers_detected,
+            gpu.markers_detected,
+        ),
+        ("candidates", cpu.candidates, gpu.candidates),
+        ("dot_overflow", cpu.dot_overflow, gpu.dot_overflow),
+        ("matched", cpu.matched, gpu.matched),
+        ("inferred", cpu.inferred, gpu.inferred),
+        ("missing", cpu.missing, gpu.missing),
+        ("field_markers", cpu.field_markers, gpu.field_markers),
+    ];
+    for (name, c, g) in counts {
+        if c != g {
+            d.push(format!("{name}: cpu {c}, gpu {g}"));
+        }
+    }
+    if cpu.flags != gpu.flags {
+        d.push(format!("flags: cpu {:?}, gpu {:?}", cpu.flags, gpu.flags));
+    }
+    for (i, (c, g)) in cpu.markers.iter().zip(&gpu.markers).enumerate() {
+        if c.state != g.state {
+            d.push(format!(
+                "marker {i}: state cpu {:?}, gpu {:?}",
+                c.state, g.state
+            ));
+            continue;
+        }
+        for k in 0..2 {
+            if !close(c.position_px[k], g.position_px[k], POSITION_TOL_PX) {
+                d.push(format!(
+                    "marker {i}: position cpu {:?}, gpu {:?}",
+                    c.position_px, g.position_px
+                ));
+                break;
+            }
+        }
+        if !close_opt(c.curl, g.curl, FIELD_TOL)
+            || !close_opt(c.divergence, g.divergence, FIELD_TOL)
+        {
+            d.push(format!(
+                "marker {i}: curl/div cpu {:?}/{:?}, gpu {:?}/{:?}",
+                c.curl, c.divergence, g.curl, g.divergence
+            ));
+        }
+    }
+    if !close_opt(cpu.curl, gpu.curl, MEAN_TOL)
+        || !close_opt(cpu.divergence, gpu.divergence, MEAN_TOL)
+    {
+        d.push(format!(
+            "mean curl/div cpu {:?}/{:?}, gpu {:?}/{:?}",
+            cpu.curl, cpu.divergence, gpu.curl, gpu.divergence
+        ));
+    }
+    match (cpu.mean_displacement_px, gpu.mean_displacement_px) {
+        (Some(c), Some(g)) if close(c[0], g[0], MEAN_TOL) && close(c[1], g[1], MEAN_TOL) => {}
+        (None, None) => {}
+        (c, g) => d.push(format!("mean displacement cpu {c:?}, gpu {g:?}")),
+    }
+    d
+}
+
+/// Asserts equality; on failure writes cpu.json, gpu.json and frame.png into a folder under
+/// [`failure_dir`] and names it in the panic message.
+pub fn assert_equal(
+    test: &str,
+    label: &str,
+    frame: &image::RgbImage,
+    cpu: &TactileFrame,
+    gpu: &TactileFrame,
+) {
+    let diffs = differences(cpu, gpu);
+    if diffs.is_empty() {
+        return;
+    }
+    let safe: String = label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let dir = failure_dir().join(test).join(safe);
+    let written = std::fs::create_dir_all(&dir)
+        .and_then(|_| {
+            std::fs::write(
+                dir.join("cpu.json"),
+                serde_json::to_string_pretty(cpu).unwrap(),
+            )
+        })
+        .and_then(|_| {
+            std::fs::write(
+                dir.join("gpu.json"),
+                serde_json::to_string_pretty(gpu).unwrap(),
+            )
+        })
+        .map_err(|e| e.to_string())
+        .and_then(|_| frame.save(dir.join("frame.png")).map_err(|e| e.to_string()));
+    let shown: Vec<&String> = diffs.iter().take(12).collect();
+    panic!(
+        "{test}: {label}: GPU differs from CPU in {} ways: {shown:#?}\nresults and frame written to {} ({})",
+        diffs.len(),
+        dir.display(),
+        match written {
+            Ok(()) => "ok".to_string(),
+            Err(e) => format!("writing failed: {e}"),
+        }
+    );
+}
+
+/// Runs both trackers on `frame` and asserts equality; returns the GPU result.
+pub fn check_frame(
+    test: &str,
+    label: &str,
+    cpu: &mut MarkerTracker,
+    gpu: &mut MarkerTracker,
+    frame: &image::RgbImage,
+) -> TactileFrame {
+    check_frame_both(test, label, cpu, gpu, frame).1
+}
+
+/// Like [`check_frame`], returning the CPU and the GPU result.
+pub fn check_frame_both(
+    test: &str,
+    label: &str,
+    cpu: &mut MarkerTracker,
+    gpu: &mut MarkerTracker,
+    frame: &image::RgbImage,
+) -> (TactileFrame, TactileFrame) {
+    let c = cpu
+        .process(frame)
+        .unwrap_or_else(|e| panic!("{label}: cpu: {e}"));
+    let g = gpu
+        .process(frame)
+        .unwrap_or_else(|e| panic!("{label}: gpu: {e}"));
+    assert_eq!(g.backend, Some(tacflow::BackendKind::Gpu));
+    assert!(
+        g.adapter.is_some(),
+        "{label}: the GPU result names no adapter"
+    );
+    assert_equal(test, label, frame, &c, &g);
+    (c, g)
+}
+
+/// Where failing comparisons leave their evidence: `tacflow-test-failures/` in the workspace's
+/// `target/` folder.
+pub fn failure_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/tacflow-test-failures")
+}

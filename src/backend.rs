@@ -1,0 +1,139 @@
+//! The seam between [`crate::MarkerTracker`] and its backends: one trait that the CPU backend
+//! ([`CpuPipeline`], the CPU twins of `src/cpu/`) and the GPU backend
+//! ([`crate::gpu::GpuPipeline`], the WGSL stages) implement. The tracker holds a
+//! `Box<dyn Backend>` and never asks which one it has beyond [`Backend::kind`].
+
+use std::time::Instant;
+
+use crate::calibrate::Calibration;
+use crate::cpu;
+use crate::error::Result;
+use crate::params::{Dot, FrameSums, MarkerOut};
+use crate::timing::{ms, StageTimings};
+use crate::tracker::BackendKind;
+
+/// What a backend does for the tracker: run every stage on one frame.
+pub trait Backend: Send {
+    /// Which backend this is.
+    fn kind(&self) -> BackendKind;
+
+    /// Runs all stages on one RGB8 frame (already checked for size). `pred` holds one
+    /// prediction per marker (working px), `out` receives one [`MarkerOut`] per marker; on
+    /// error `out` is left unchanged.
+    fn run(
+        &mut self,
+        cal: &Calibration,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> Result<FrameSums>;
+
+    /// Name of the adapter that runs the frames (GPU backends only).
+    fn adapter_name(&self) -> Option<&str> {
+        None
+    }
+
+    /// GPU resources created so far (GPU backends only).
+    #[cfg(feature = "gpu")]
+    fn gpu_counters(&self) -> Option<crate::gpu::GpuCounters> {
+        None
+    }
+}
+
+/// The CPU backend: every buffer is allocated once, so a steady-state frame allocates nothing.
+#[derive(Debug, Clone)]
+pub struct CpuPipeline {
+    pre: cpu::preprocess::PreprocessBuffers,
+    candidates: Vec<u32>,
+    dots: Vec<Dot>,
+    matching: cpu::match_dots::MatchBuffers,
+}
+
+impl CpuPipeline {
+    /// Sizes every buffer for the calibration's frame size and marker count.
+    pub fn new(cal: &Calibration) -> Self {
+        let p = &cal.params;
+        let cap = p.dot_capacity as usize;
+        Self {
+            pre: cpu::preprocess::PreprocessBuffers::new(p),
+            candidates: Vec::with_capacity(cap),
+            dots: Vec::with_capacity(cap),
+            matching: cpu::match_dots::MatchBuffers::new(cal.reference.len(), cap),
+        }
+    }
+
+    /// Runs all stages on one RGB8 frame (already checked for size). `pred` is one prediction per
+    /// marker in working px; `out` receives one [`MarkerOut`] per marker. Infallible: every
+    /// buffer was sized at construction.
+    pub fn run_frame(
+        &mut self,
+        cal: &Calibration,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> FrameSums {
+        let p = &cal.params;
+        let t0 = Instant::now();
+        cpu::preprocess::preprocess(p, &cal.weights, rgb, &mut self.pre);
+        let t1 = Instant::now();
+        let counts = cpu::detect::find_candidates(p, &self.pre.smooth, &mut self.candidates);
+        let valid = cpu::detect::measure_dots(
+            p,
+            &self.pre.darkness,
+            &self.pre.smooth,
+            &self.candidates,
+            &mut self.dots,
+        );
+        let t2 = Instant::now();
+        cpu::match_dots::match_dots(p.match_radius, pred, &self.dots, &mut self.matching);
+        let t3 = Instant::now();
+        cpu::field::field(
+            p.neighbor_stride as usize,
+            &cal.reference,
+            &cal.neighbors,
+            &self.dots,
+            &self.matching.assign,
+            &self.matching.pred2,
+            out,
+        );
+        let mut sums = cpu::reduce::reduce(&cal.reference, out);
+        let t4 = Instant::now();
+        sums.candidates = counts.found;
+        sums.dot_overflow = counts.overflow;
+        sums.dots_valid = valid;
+        timings.preprocess_ms = ms(t1 - t0);
+        timings.detect_ms = ms(t2 - t1);
+        timings.match_ms = ms(t3 - t2);
+        timings.field_ms = ms(t4 - t3);
+        sums
+    }
+
+    /// The darkness image of the last frame (working px, intensity levels), for diagnostics.
+    pub fn darkness(&self) -> &[f32] {
+        &self.pre.darkness
+    }
+
+    /// The dots of the last frame, accepted and rejected (contrast 0), working px.
+    pub fn dots(&self) -> &[Dot] {
+        &self.dots
+    }
+}
+
+impl Backend for CpuPipeline {
+    fn kind(&self) -> BackendKind {
+        BackendKind::Cpu
+    }
+
+    fn run(
+        &mut self,
+        cal: &Calibration,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> Result<FrameSums> {
+        Ok(self.run_frame(cal, rgb, pred, out, timings))
+    }
+}

@@ -1,0 +1,24 @@
+//! Per-stage wall times. Below the tracker and the backends, which both fill them.
+
+/// Wall time of each stage, ms. The GPU backend runs all stages in one submission and does not
+/// time them one by one: its per-stage fields are 0 and `total_ms` holds the whole frame
+/// (uploads, submission, wait and readback), measured on the host.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct StageTimings {
+    /// Background subtraction and smoothing, ms.
+    pub preprocess_ms: f64,
+    /// Dot candidates and centroids, ms.
+    pub detect_ms: f64,
+    /// Marker-to-dot matching, ms.
+    pub match_ms: f64,
+    /// Displacement gradient, curl, divergence and the frame means, ms.
+    pub field_ms: f64,
+    /// The whole frame as the caller sees it (checks, stages, conversion of the result), ms.
+    pub total_ms: f64,
+}
+
+/// A duration in milliseconds.
+pub(crate) fn ms(d: std::time::Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
