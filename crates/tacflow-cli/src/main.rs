@@ -11,6 +11,7 @@ mod bench;
 mod bench_frames;
 mod features;
 mod place;
+mod record;
 mod reproduce;
 mod samples;
 mod synth;
@@ -29,6 +30,9 @@ enum Command {
     Annotate(annotate::AnnotateArgs),
     /// Print one JSON object of tactile features per frame.
     Features(features::FeaturesArgs),
+    /// Record a camera (or any source) to an MJPEG AVI plus its timestamps; JPEG bytes are
+    /// copied unchanged.
+    Record(record::RecordArgs),
     /// Measure frames/s and per-frame latency, headless.
     Bench(bench::BenchArgs),
     /// Write the synthetic sample sequence (frames and ground truth) to a folder.
@@ -80,6 +84,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Annotate(a) => annotate::run(a),
         Command::Features(a) => features::run(a),
+        Command::Record(a) => record::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Place(a) => place::run(a),

@@ -95,7 +95,7 @@ fn a_missing_or_wrong_size_frame_stops_with_its_name_and_keeps_earlier_lines() {
 }
 
 #[test]
-fn a_folder_argument_expands_to_its_frames_in_name_order() {
+fn a_folder_argument_expands_to_its_frames_in_natural_order_without_the_reference() {
     let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../samples/synthetic");
     let out = tacflow()
         .arg("features")
@@ -110,7 +110,8 @@ fn a_folder_argument_expands_to_its_frames_in_name_order() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v = lines(&out.stdout);
-    assert_eq!(v.len(), 13, "ref.png and 12 frames");
+    assert_eq!(v.len(), 12, "12 frames; ref.png is the reference, not a frame");
     assert!(v[0]["frame"].as_str().unwrap().ends_with("frame_0000.png"));
-    assert!(v[12]["frame"].as_str().unwrap().ends_with("ref.png"));
+    assert!(v[11]["frame"].as_str().unwrap().ends_with("frame_0011.png"));
+    assert!(v.iter().all(|o| !o["frame"].as_str().unwrap().ends_with("ref.png")));
 }

@@ -1,0 +1,230 @@
+//! `tacflow features` and `tacflow record` on videos, streams and stdin, as the real binary.
+//! The recordings are made at test time from the shared real frames.
+
+use tacflow_test_support as common;
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+fn tacflow() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tacflow"))
+}
+
+fn lines(out: &[u8]) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(out)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tacflow-cli-src-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn jpeg(i: usize) -> Vec<u8> {
+    let img = common::load(&common::gsmini(i));
+    let mut buf = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, 90)
+        .encode_image(&img)
+        .unwrap();
+    buf
+}
+
+const PICKS: [usize; 6] = [0, 60, 100, 101, 150, 200];
+
+fn make_avi(dir: &std::path::Path) -> PathBuf {
+    let p = dir.join("in.avi");
+    let mut w = tacflow_io::avi::AviWriter::create(&p, 320, 240, 25.0).unwrap();
+    for i in PICKS {
+        w.write_jpeg(&jpeg(i)).unwrap();
+    }
+    w.finish().unwrap();
+    p
+}
+
+fn ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn features_of_an_avi_with_the_first_frame_as_reference_and_timestamps() {
+    let d = tmp("avi");
+    let avi = make_avi(&d);
+    let out = tacflow().arg("features").arg(&avi).output().unwrap();
+    ok(&out);
+    let v = lines(&out.stdout);
+    assert_eq!(v.len(), PICKS.len());
+    for (i, o) in v.iter().enumerate() {
+        assert_eq!(o["sequence"], i);
+        assert!((o["timestamp_s"].as_f64().unwrap() - i as f64 * 0.04).abs() < 1e-9);
+        assert!(o["latency_ms"].as_f64().unwrap() >= 0.0);
+        assert_eq!(o["dropped_before"], 0);
+    }
+    // Frame 0 is the reference: still. Frame 100 is pressed and sliding.
+    assert!(v[0]["mean_displacement_px"][0].as_f64().unwrap().abs() < 0.05);
+    assert!(
+        v[2]["mean_displacement_px"][0].as_f64().unwrap().abs() > 1.0,
+        "{}",
+        v[2]
+    );
+    // The same frames as JPEG files give the same numbers (the AVI holds the same bytes).
+    for (k, i) in PICKS.iter().enumerate() {
+        std::fs::write(d.join(format!("f_{k}.jpg")), jpeg(*i)).unwrap();
+    }
+    let out = tacflow()
+        .arg("features")
+        .arg(d.join("f_*.jpg"))
+        .output()
+        .unwrap();
+    ok(&out);
+    let w = lines(&out.stdout);
+    for (a, b) in v.iter().zip(&w) {
+        assert_eq!(a["mean_displacement_px"], b["mean_displacement_px"]);
+        assert_eq!(a["curl"], b["curl"]);
+    }
+    // CSV: a header and one row per frame, with the new columns.
+    let out = tacflow()
+        .args(["features", "--format", "csv", "--reference-frames", "2"])
+        .arg(&avi)
+        .output()
+        .unwrap();
+    ok(&out);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows.len(), 1 + PICKS.len());
+    assert!(
+        rows[0].ends_with("sequence,timestamp_s,dropped_before,latency_ms"),
+        "{}",
+        rows[0]
+    );
+    assert!(rows[3].split(',').nth(20) == Some("2"), "{}", rows[3]);
+}
+
+#[test]
+fn record_copies_jpeg_bytes_and_replay_gives_the_same_features() {
+    let d = tmp("rec");
+    let avi = make_avi(&d);
+    let out = tacflow()
+        .arg("record")
+        .arg(&avi)
+        .arg("--out")
+        .arg(d.join("rec"))
+        .output()
+        .unwrap();
+    ok(&out);
+    let rec = d.join("rec/cam0.avi");
+    assert!(d.join("rec/cam0.timestamps.csv").is_file());
+    let mut a = tacflow_io::avi::AviReader::open(&avi).unwrap();
+    let mut b = tacflow_io::avi::AviReader::open(&rec).unwrap();
+    assert_eq!(a.frames.len(), b.frames.len());
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    for i in 0..a.frames.len() {
+        a.read_frame(i, &mut x).unwrap();
+        b.read_frame(i, &mut y).unwrap();
+        assert_eq!(x, y, "frame {i} re-encoded");
+    }
+    let f1 = lines(&tacflow().arg("features").arg(&avi).output().unwrap().stdout);
+    let f2 = lines(&tacflow().arg("features").arg(&rec).output().unwrap().stdout);
+    assert_eq!(f1.len(), f2.len());
+    for (p, q) in f1.iter().zip(&f2) {
+        assert_eq!(p["curl"], q["curl"]);
+        assert_eq!(p["divergence"], q["divergence"]);
+        assert_eq!(p["timestamp_s"], q["timestamp_s"]);
+    }
+    // Never overwrites.
+    let again = tacflow()
+        .arg("record")
+        .arg(&avi)
+        .arg("--out")
+        .arg(d.join("rec"))
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+}
+
+#[test]
+fn stdin_jpegs_with_a_truncated_one_reported_by_sequence() {
+    let mut bytes = Vec::new();
+    for (k, i) in PICKS.iter().enumerate() {
+        let j = jpeg(*i);
+        bytes.extend_from_slice(if k == 3 { &j[..j.len() / 3] } else { &j });
+    }
+    let mut child = tacflow()
+        .args(["features", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(&bytes).unwrap();
+    let out = child.wait_with_output().unwrap();
+    ok(&out);
+    let v = lines(&out.stdout);
+    let seqs: Vec<u64> = v.iter().map(|o| o["sequence"].as_u64().unwrap()).collect();
+    assert_eq!(seqs, [0, 1, 2, 4, 5]);
+    assert_eq!(v[3]["dropped_before"], 1);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("frame 3 skipped"), "{err}");
+}
+
+#[test]
+fn stdin_raw_rgb_of_a_stated_size() {
+    let mut bytes = Vec::new();
+    for i in [0, 100] {
+        bytes.extend_from_slice(common::load(&common::gsmini(i)).as_raw());
+    }
+    let mut child = tacflow()
+        .args(["features", "--stdin-rgb", "320x240", "--reference"])
+        .arg(common::gsmini(0))
+        .arg("-")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(&bytes).unwrap();
+    let out = child.wait_with_output().unwrap();
+    ok(&out);
+    let v = lines(&out.stdout);
+    // Same pixels as the PNG files: the same numbers as `features` on the files.
+    let files = tacflow()
+        .arg("features")
+        .arg("--reference")
+        .arg(common::gsmini(0))
+        .arg(common::gsmini(0))
+        .arg(common::gsmini(100))
+        .output()
+        .unwrap();
+    let w = lines(&files.stdout);
+    assert_eq!(v.len(), 2);
+    assert_eq!(v[1]["curl"], w[1]["curl"]);
+    assert_eq!(v[1]["mean_displacement_px"], w[1]["mean_displacement_px"]);
+}
+
+#[test]
+fn a_missing_camera_is_a_clear_error() {
+    let out = tacflow()
+        .args(["features", "--camera", "/dev/video-tacflow-none"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("/dev/video-tacflow-none: no such device"),
+        "{err}"
+    );
+    let out = tacflow()
+        .args(["features", "--camera", "gelsight-mini"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("GelSight: no such device"));
+}
