@@ -110,8 +110,14 @@ fn a_folder_argument_expands_to_its_frames_in_natural_order_without_the_referenc
         String::from_utf8_lossy(&out.stderr)
     );
     let v = lines(&out.stdout);
-    assert_eq!(v.len(), 12, "12 frames; ref.png is the reference, not a frame");
+    assert_eq!(
+        v.len(),
+        12,
+        "12 frames; ref.png is the reference, not a frame"
+    );
     assert!(v[0]["frame"].as_str().unwrap().ends_with("frame_0000.png"));
     assert!(v[11]["frame"].as_str().unwrap().ends_with("frame_0011.png"));
-    assert!(v.iter().all(|o| !o["frame"].as_str().unwrap().ends_with("ref.png")));
+    assert!(v
+        .iter()
+        .all(|o| !o["frame"].as_str().unwrap().ends_with("ref.png")));
 }
