@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{json, Value};
 use tacflow::{TactileFrame, TrackerConfig};
-use tacflow_io::{DctScale, OpenOptions, Pace, SourceArg, StdinFormat};
+use tacflow_io::{DctScale, DecodeOptions, OpenOptions, Pace, SourceArg, StdinFormat};
 
 use super::BackendArg;
 
@@ -35,8 +35,12 @@ pub struct FeaturesArgs {
     #[arg(long, value_enum, default_value_t)]
     format: OutputFormat,
     /// JPEG DCT scale (1, 1/2, 1/4, 1/8); other images are box-averaged by the same factor.
-    #[arg(long, default_value = "1", value_parser = parse_scale)]
+    #[arg(long, default_value = "1", value_parser = parse_scale, conflicts_with = "preset")]
     dct_scale: DctScale,
+    /// Decode every source as this camera preset does (`gelsight-mini`: 1/8 DCT scale and the
+    /// gel border cropped), e.g. to replay a full-size recording as the camera would be read.
+    #[arg(long, value_parser = parse_preset)]
+    preset: Option<tacflow_io::Preset>,
     /// stdin carries raw RGB8 frames of this size (WIDTHxHEIGHT) instead of JPEG images.
     #[arg(long, value_parser = parse_size)]
     stdin_rgb: Option<(u32, u32)>,
@@ -65,6 +69,27 @@ pub enum OutputFormat {
 
 pub fn parse_scale(s: &str) -> std::result::Result<DctScale, String> {
     DctScale::parse(s).ok_or_else(|| format!("{s:?}: expected 1, 1/2, 1/4 or 1/8"))
+}
+
+/// A preset by name (see [`tacflow_io::presets`]).
+pub fn parse_preset(s: &str) -> std::result::Result<tacflow_io::Preset, String> {
+    let all = tacflow_io::presets();
+    let names: Vec<&str> = all.iter().map(|p| p.name).collect();
+    all.iter()
+        .find(|p| p.name == s)
+        .cloned()
+        .ok_or_else(|| format!("{s:?}: no such preset (known: {})", names.join(", ")))
+}
+
+/// The decode options of a run: the preset's (scale and crop) when one is given, else `scale`.
+pub fn decode_options(scale: DctScale, preset: Option<&tacflow_io::Preset>) -> DecodeOptions {
+    match preset {
+        Some(p) => p.decode,
+        None => DecodeOptions {
+            scale,
+            ..DecodeOptions::default()
+        },
+    }
 }
 
 pub fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
@@ -179,12 +204,14 @@ pub fn csv_cell(v: Option<&Value>) -> String {
     }
 }
 
-/// Opens the source of `features`/`annotate`-style arguments.
+/// Opens the source of `features`/`annotate`-style arguments. `decode` comes from
+/// [`decode_options`]; a preset's capture format applies to a camera.
 pub fn open_source(
     frames: &[PathBuf],
     camera: Option<&str>,
     exclude: Option<&std::path::Path>,
-    scale: DctScale,
+    decode: DecodeOptions,
+    preset: Option<&tacflow_io::Preset>,
     stdin_rgb: Option<(u32, u32)>,
     realtime: bool,
 ) -> Result<tacflow_io::Source> {
@@ -192,7 +219,9 @@ pub fn open_source(
         Some(c) => vec![SourceArg::Camera(c.to_string())],
         None => frames.iter().cloned().map(SourceArg::Path).collect(),
     };
-    let mut opts = OpenOptions {
+    let opts = OpenOptions {
+        decode,
+        camera: preset.map(|p| p.request.clone()).unwrap_or_default(),
         exclude: exclude.map(|p| p.to_path_buf()),
         pace: if realtime {
             Pace::Recorded
@@ -205,8 +234,26 @@ pub fn open_source(
         },
         ..OpenOptions::default()
     };
-    opts.decode.scale = scale;
     Ok(tacflow_io::open(&args, &opts)?)
+}
+
+/// Reads a reference image file decoded as the frames are (DCT scale and crop), so it has
+/// their size.
+pub fn load_reference(path: &std::path::Path, decode: DecodeOptions) -> Result<image::RgbImage> {
+    let mut stage = tacflow_io::source::DecodeStage::new(decode);
+    let raw = tacflow_io::readers::read_image_file(path)?;
+    match stage.decode(tacflow_io::source::RawItem::Frame(
+        tacflow_io::source::RawFrame {
+            sequence: 0,
+            timestamp_s: 0.0,
+            name: path.display().to_string(),
+            payload: raw,
+        },
+    )) {
+        tacflow_io::Item::Frame(f) => Ok(f.image),
+        tacflow_io::Item::Skipped { reason, .. } => anyhow::bail!("{reason}"),
+        tacflow_io::Item::Gap { .. } => anyhow::bail!("{}: a file has no gaps", path.display()),
+    }
 }
 
 pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
@@ -215,11 +262,13 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
         track_sequence: !a.no_tracking,
         ..TrackerConfig::default()
     };
+    let decode = decode_options(a.dct_scale, a.preset.as_ref());
     let mut source = open_source(
         &a.frames,
         a.camera.as_deref(),
         a.reference.as_deref(),
-        a.dct_scale,
+        decode,
+        a.preset.as_ref(),
         a.stdin_rgb,
         a.realtime,
     )?;
@@ -233,23 +282,7 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
     let mut pending: std::collections::VecDeque<tacflow_io::Frame> = Default::default();
     let mut tracker = match &a.reference {
         Some(path) => {
-            let mut r = tacflow_io::source::DecodeStage::new(tacflow_io::DecodeOptions {
-                scale: a.dct_scale,
-                ..Default::default()
-            });
-            let raw = tacflow_io::readers::read_image_file(path)?;
-            let img = match r.decode(tacflow_io::source::RawItem::Frame(
-                tacflow_io::source::RawFrame {
-                    sequence: 0,
-                    timestamp_s: 0.0,
-                    name: path.display().to_string(),
-                    payload: raw,
-                },
-            )) {
-                tacflow_io::Item::Frame(f) => f.image,
-                tacflow_io::Item::Skipped { reason, .. } => anyhow::bail!("{reason}"),
-                tacflow_io::Item::Gap { .. } => unreachable!("a file has no gaps"),
-            };
+            let img = load_reference(path, decode)?;
             Some(
                 crate::open_tracker(&img, &config)
                     .with_context(|| format!("calibrating from {}", path.display()))?,

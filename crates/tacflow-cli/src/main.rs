@@ -10,6 +10,7 @@ mod annotate;
 mod bench;
 mod bench_frames;
 mod features;
+mod live;
 mod place;
 mod record;
 mod reproduce;
@@ -30,6 +31,9 @@ enum Command {
     Annotate(annotate::AnnotateArgs),
     /// Print one JSON object of tactile features per frame.
     Features(features::FeaturesArgs),
+    /// Features of one or two sensors (cameras, or recordings standing in) as JSON lines as the
+    /// frames come; two sensors are paired by capture time and give Diff.
+    Live(live::LiveArgs),
     /// Record a camera (or any source) to an MJPEG AVI plus its timestamps; JPEG bytes are
     /// copied unchanged.
     Record(record::RecordArgs),
@@ -84,6 +88,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Annotate(a) => annotate::run(a),
         Command::Features(a) => features::run(a),
+        Command::Live(a) => live::run(a),
         Command::Record(a) => record::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),

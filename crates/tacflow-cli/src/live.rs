@@ -1,0 +1,559 @@
+//! `tacflow live`: features of one or two sensors as JSON lines, as the frames come.
+//!
+//! Each sensor is read (decoded on its source's worker) and tracked on its own thread; the
+//! main thread pairs the two streams by nearest capture timestamp, computes Diff and writes one
+//! line per frame of sensor 1. Every queue on the way is bounded: a slow consumer makes a
+//! camera's source drop its oldest frame (counted in `dropped_before`), never a backlog.
+
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
+use std::time::Duration;
+
+use anyhow::{bail, ensure, Context, Result};
+use clap::Args;
+use image::RgbImage;
+use serde_json::{json, Value};
+use tacflow::{pair_features, TactileFrame, TrackerConfig};
+use tacflow_annotate::{AnnotateStyle, Annotator};
+use tacflow_io::{avi::AviWriter, DctScale, Item, OpenOptions, Pace, Preset, SourceArg};
+
+use super::features::{
+    decode_options, frame_json, load_reference, mean_image, parse_preset, parse_scale,
+    set_source_fields,
+};
+use super::BackendArg;
+
+#[derive(Debug, Args)]
+pub struct LiveArgs {
+    /// Sensor 1 (left): a camera (/dev/videoN, videoN, a /dev/v4l/by-id name or part of one,
+    /// `gelsight-mini` or `gelsight-mini=DEVICE`), or a file source (a recording, video, folder
+    /// or pattern: an existing file or folder is read as a file) which, with --realtime, stands
+    /// in for a camera.
+    #[arg(long, value_name = "DEV")]
+    camera: String,
+    /// Sensor 2 (right), as --camera: its frames are paired with sensor 1's by nearest capture
+    /// time and Diff is computed.
+    #[arg(long, value_name = "DEV")]
+    camera2: Option<String>,
+    /// Reference (no-contact) image of sensor 1; without it the mean of its first
+    /// --reference-frames frames.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    /// Reference image of sensor 2.
+    #[arg(long, requires = "camera2")]
+    reference2: Option<PathBuf>,
+    /// Average the first N frames of a sensor into its reference (when no reference file).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    reference_frames: u32,
+    /// Decode file sources (and cameras) as this preset does (`gelsight-mini`: 1/8 DCT scale,
+    /// gel border cropped). A camera named by a preset uses it anyway.
+    #[arg(long, value_parser = parse_preset)]
+    preset: Option<Preset>,
+    /// JPEG DCT scale (1, 1/2, 1/4, 1/8) of file sources and plain cameras.
+    #[arg(long, default_value = "1", value_parser = parse_scale, conflicts_with = "preset")]
+    dct_scale: DctScale,
+    /// Replay file sources at their recorded rate (a recording then behaves as the camera did).
+    #[arg(long)]
+    realtime: bool,
+    /// Do not mirror sensor 2: by default it faces sensor 1, so its x axis (and curl) is
+    /// mirrored into sensor 1's frame for the pair features. Diff is unaffected.
+    #[arg(long, requires = "camera2")]
+    no_mirror: bool,
+    /// Frames paired further apart than this, ms, give no pair features (flag `skew_exceeded`).
+    /// The default is half a frame period of a 25 frames/s sensor.
+    #[arg(long, default_value_t = 20.0)]
+    max_skew_ms: f64,
+    /// Write the annotated frames: an MJPEG AVI when the name ends in `.avi`, else a folder of
+    /// PNGs (`frame_SEQUENCE.png`, SEQUENCE of sensor 1).
+    #[arg(long, value_name = "PATH")]
+    annotate_out: Option<PathBuf>,
+    /// Write over an existing --annotate-out AVI, or into a non-empty folder.
+    #[arg(long)]
+    force: bool,
+    /// Stop after this many lines (a camera runs until interrupted otherwise).
+    #[arg(long)]
+    frames: Option<u64>,
+    /// Add the per-marker list to every sensor's object.
+    #[arg(long)]
+    markers: bool,
+    /// Match every frame against the reference alone instead of tracking the sequence.
+    #[arg(long)]
+    no_tracking: bool,
+    #[arg(long, value_enum, default_value_t)]
+    backend: BackendArg,
+}
+
+/// How long the pairing waits for sensor 2 on a live source before pairing sensor 1's frame
+/// with what it has (a camera that stopped must not stall sensor 1): ten 25 frames/s periods.
+const LIVE_PAIR_WAIT: Duration = Duration::from_millis(400);
+
+/// Tracked frames waiting between a sensor's thread and the pairing. Two let tracking of the
+/// next frame overlap pairing of this one; more would only add latency.
+const SENSOR_QUEUE: usize = 2;
+
+/// Frame rate written into an annotated AVI when the source states none, frames/s (the
+/// GelSight Mini's).
+const DEFAULT_FPS: f64 = 25.0;
+
+/// JPEG quality of annotated frames in an AVI (drawn lines and text stay sharp).
+const ANNOTATED_JPEG_QUALITY: u8 = 90;
+
+/// One tracked frame of one sensor.
+struct Tracked {
+    frame: tacflow_io::Frame,
+    result: TactileFrame,
+    /// Capture (receipt for files) to features, ms.
+    latency_ms: f64,
+}
+
+/// What a sensor's thread sends.
+enum Msg {
+    Frame(Box<Tracked>),
+    /// A skipped frame or a gap, already worded for stderr.
+    Note { skipped: bool, text: String },
+    Failed(anyhow::Error),
+}
+
+/// One sensor's stream, as the pairing sees it.
+struct Sensor {
+    rx: Receiver<Msg>,
+    live: bool,
+    /// Nominal frame rate, frames/s, when the source states one.
+    fps: Option<f64>,
+    ended: bool,
+    description: String,
+    skipped: u64,
+    gaps: u64,
+}
+
+impl Sensor {
+    /// The next tracked frame; `Ok(None)` at the end (or, with `wait`, when none came in time).
+    fn next(&mut self, label: &str, wait: Option<Duration>) -> Result<Option<Box<Tracked>>> {
+        loop {
+            if self.ended {
+                return Ok(None);
+            }
+            let msg = match wait {
+                None => self.rx.recv().ok(),
+                Some(d) => match self.rx.recv_timeout(d) {
+                    Ok(m) => Some(m),
+                    Err(RecvTimeoutError::Timeout) => return Ok(None),
+                    Err(RecvTimeoutError::Disconnected) => None,
+                },
+            };
+            match msg {
+                None => self.ended = true,
+                Some(Msg::Frame(t)) => return Ok(Some(t)),
+                Some(Msg::Note { skipped, text }) => {
+                    if skipped {
+                        self.skipped += 1;
+                    } else {
+                        self.gaps += 1;
+                    }
+                    eprintln!("tacflow: {label}: {text}");
+                }
+                Some(Msg::Failed(e)) => {
+                    return Err(e.context(format!("{label} ({})", self.description)))
+                }
+            }
+        }
+    }
+}
+
+/// A `--camera` value: an existing file or folder, a pattern or `-` is a file source; anything
+/// else names a camera.
+fn source_arg(spec: &str) -> SourceArg {
+    let p = Path::new(spec);
+    if spec == "-" || spec.contains('*') || p.is_file() || p.is_dir() {
+        SourceArg::Path(p.to_path_buf())
+    } else {
+        SourceArg::Camera(spec.to_string())
+    }
+}
+
+/// Opens one sensor and starts its thread: reference, tracker, then every frame tracked and
+/// sent. The tracker lives on that thread.
+fn start_sensor(
+    spec: &str,
+    reference: Option<&Path>,
+    a: &LiveArgs,
+    config: &TrackerConfig,
+) -> Result<Sensor> {
+    let decode = decode_options(a.dct_scale, a.preset.as_ref());
+    let opts = OpenOptions {
+        decode,
+        pace: if a.realtime {
+            Pace::Recorded
+        } else {
+            Pace::AsFast
+        },
+        camera: a
+            .preset
+            .as_ref()
+            .map(|p| p.request.clone())
+            .unwrap_or_default(),
+        exclude: reference.map(Path::to_path_buf),
+        ..OpenOptions::default()
+    };
+    let source = tacflow_io::open(&[source_arg(spec)], &opts)?;
+    let reference = reference
+        .map(|p| load_reference(p, decode).with_context(|| format!("reading {}", p.display())))
+        .transpose()?;
+    let (tx, rx) = sync_channel(SENSOR_QUEUE);
+    let live = source.is_live();
+    let fps = source.fps();
+    let description = source.description().to_string();
+    let config = config.clone();
+    let reference_frames = a.reference_frames as usize;
+    std::thread::Builder::new()
+        .name(format!("tacflow live {spec}"))
+        .spawn(move || {
+            if let Err(e) = sensor_loop(source, reference, reference_frames, &config, &tx) {
+                let _ = tx.send(Msg::Failed(e));
+            }
+        })
+        .context("starting a sensor thread")?;
+    Ok(Sensor {
+        rx,
+        live,
+        fps,
+        ended: false,
+        description,
+        skipped: 0,
+        gaps: 0,
+    })
+}
+
+/// A sensor thread's body; returns when the source ends or the pairing has gone.
+fn sensor_loop(
+    mut source: tacflow_io::Source,
+    reference: Option<RgbImage>,
+    reference_frames: usize,
+    config: &TrackerConfig,
+    tx: &SyncSender<Msg>,
+) -> Result<()> {
+    let mut tracker = reference
+        .map(|r| crate::open_tracker(&r, config).context("calibrating from the reference"))
+        .transpose()?;
+    let mut pending: VecDeque<tacflow_io::Frame> = VecDeque::new();
+    loop {
+        let frame = match tracker.as_ref().and_then(|_| pending.pop_front()) {
+            Some(f) => f,
+            None => match source.next() {
+                None => break,
+                Some(Err(e)) => return Err(e.into()),
+                Some(Ok(Item::Skipped { sequence, reason })) => {
+                    let text = format!("frame {sequence} skipped: {reason}");
+                    if tx.send(Msg::Note { skipped: true, text }).is_err() {
+                        return Ok(());
+                    }
+                    continue;
+                }
+                Some(Ok(Item::Gap { gap_s, reason })) => {
+                    let text = format!("no frames for {gap_s:.2} s: {reason}");
+                    if tx.send(Msg::Note { skipped: false, text }).is_err() {
+                        return Ok(());
+                    }
+                    continue;
+                }
+                Some(Ok(Item::Frame(f))) => f,
+            },
+        };
+        let Some(t) = tracker.as_mut() else {
+            pending.push_back(frame);
+            if pending.len() >= reference_frames {
+                let imgs: Vec<&RgbImage> = pending.iter().map(|f| &f.image).collect();
+                tracker = Some(crate::open_tracker(&mean_image(&imgs), config).with_context(
+                    || format!("calibrating from the first {} frame(s)", pending.len()),
+                )?);
+            }
+            continue;
+        };
+        let mut result = TactileFrame::default();
+        let img = &frame.image;
+        t.process_into(img.width(), img.height(), img.as_raw(), &mut result)
+            .with_context(|| format!("processing {}", frame.name))?;
+        let latency_ms = (tacflow_io::monotonic_s() - frame.received_s) * 1e3;
+        let msg = Msg::Frame(Box::new(Tracked {
+            frame,
+            result,
+            latency_ms,
+        }));
+        if tx.send(msg).is_err() {
+            return Ok(());
+        }
+    }
+    if tracker.is_none() {
+        bail!(
+            "{} frame(s) came, fewer than the {reference_frames} reference frame(s) needed",
+            pending.len()
+        );
+    }
+    Ok(())
+}
+
+/// Chooses sensor 2's frame for a sensor-1 frame at `t1_s`: the nearer in capture time of the
+/// last one at or before it and the first after it. Drops sensor-2 frames no later sensor-1
+/// frame can pair with (the sensor-1 frames come in time order). Returns the index in `buf`.
+fn nearest(buf: &mut VecDeque<Box<Tracked>>, t1_s: f64) -> Option<usize> {
+    while buf.len() >= 2 && buf[1].frame.timestamp_s <= t1_s {
+        buf.pop_front();
+    }
+    let dist = |i: usize| (buf[i].frame.timestamp_s - t1_s).abs();
+    match buf.len() {
+        0 => None,
+        1 => Some(0),
+        // Ties go to the earlier frame, which has already been captured.
+        _ => Some(if dist(1) < dist(0) { 1 } else { 0 }),
+    }
+}
+
+/// Whether `buf` holds a sensor-2 frame at or after `t1_s` (then the nearest is known).
+fn brackets(buf: &VecDeque<Box<Tracked>>, t1_s: f64) -> bool {
+    buf.back().is_some_and(|t| t.frame.timestamp_s >= t1_s)
+}
+
+/// Where annotated frames go.
+enum AnnotatedOut {
+    Folder(PathBuf),
+    /// The path, the frame rate, and the writer once the first frame gives the size.
+    Avi(PathBuf, f64, Option<AviWriter>),
+}
+
+impl AnnotatedOut {
+    fn open(path: &Path, force: bool, fps: f64) -> Result<Self> {
+        let is_avi = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("avi"));
+        if is_avi {
+            if path.exists() {
+                ensure!(
+                    force && path.is_file(),
+                    "--annotate-out {} exists; use --force to replace it",
+                    path.display()
+                );
+                std::fs::remove_file(path)
+                    .with_context(|| format!("removing {}", path.display()))?;
+            }
+            return Ok(Self::Avi(path.to_path_buf(), fps, None));
+        }
+        if path.exists() {
+            ensure!(
+                path.is_dir(),
+                "--annotate-out {} exists and is not a folder",
+                path.display()
+            );
+            let n = std::fs::read_dir(path)
+                .with_context(|| format!("reading {}", path.display()))?
+                .count();
+            ensure!(
+                n == 0 || force,
+                "the folder {} is not empty ({n} entries); use --force to write into it",
+                path.display()
+            );
+        } else {
+            std::fs::create_dir_all(path)
+                .with_context(|| format!("creating {}", path.display()))?;
+        }
+        Ok(Self::Folder(path.to_path_buf()))
+    }
+
+    fn push(&mut self, img: &RgbImage, sequence: u64) -> Result<()> {
+        match self {
+            Self::Folder(dir) => {
+                let p = dir.join(format!("frame_{sequence:06}.png"));
+                img.save(&p)
+                    .with_context(|| format!("writing {}", p.display()))?;
+            }
+            Self::Avi(path, fps, w) => {
+                if w.is_none() {
+                    *w = Some(AviWriter::create(path, img.width(), img.height(), *fps)?);
+                }
+                let mut jpeg = Vec::new();
+                image::codecs::jpeg::JpegEncoder::new_with_quality(
+                    &mut jpeg,
+                    ANNOTATED_JPEG_QUALITY,
+                )
+                .encode_image(img)
+                .context("encoding an annotated frame")?;
+                w.as_mut().expect("created above").write_jpeg(&jpeg)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<()> {
+        if let Self::Avi(_, _, Some(w)) = self {
+            w.finish()?;
+        }
+        Ok(())
+    }
+}
+
+/// One sensor's JSON object: the fields of `tacflow features`.
+fn sensor_json(t: &Tracked, markers: bool) -> Value {
+    let mut v = frame_json(Path::new(&t.frame.name), &t.result, markers);
+    set_source_fields(&mut v, &t.frame, t.latency_ms);
+    v
+}
+
+pub fn run(a: LiveArgs) -> Result<ExitCode> {
+    ensure!(
+        a.max_skew_ms.is_finite() && a.max_skew_ms >= 0.0,
+        "--max-skew-ms must be a non-negative number of ms, got {}",
+        a.max_skew_ms
+    );
+    let config = TrackerConfig {
+        backend: a.backend.choice(),
+        track_sequence: !a.no_tracking,
+        ..TrackerConfig::default()
+    };
+    let mut s1 = start_sensor(&a.camera, a.reference.as_deref(), &a, &config)?;
+    let mut s2 = a
+        .camera2
+        .as_deref()
+        .map(|c| start_sensor(c, a.reference2.as_deref(), &a, &config))
+        .transpose()?;
+    let mirror = !a.no_mirror;
+    let annotator = Annotator::new(AnnotateStyle::default())?;
+    let mut annotated = a
+        .annotate_out
+        .as_deref()
+        .map(|p| AnnotatedOut::open(p, a.force, s1.fps.unwrap_or(DEFAULT_FPS)))
+        .transpose()?;
+
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let mut buf2: VecDeque<Box<Tracked>> = VecDeque::new();
+    let mut lines = 0u64;
+    let result = (|| -> Result<()> {
+        while a.frames.is_none_or(|n| lines < n) {
+            let Some(t1) = s1.next("sensor 1", None)? else {
+                break;
+            };
+            let t1_s = t1.frame.timestamp_s;
+            let mut row = sensor_json(&t1, a.markers);
+            let mut picture = None;
+            if let Some(s2) = s2.as_mut() {
+                // Read sensor 2 until one of its frames is at or after sensor 1's.
+                while !brackets(&buf2, t1_s) {
+                    let wait = s2.live.then_some(LIVE_PAIR_WAIT);
+                    match s2.next("sensor 2", wait)? {
+                        Some(t2) => buf2.push_back(t2),
+                        None => break,
+                    }
+                }
+                let partner = nearest(&mut buf2, t1_s).map(|i| &buf2[i]);
+                let skew_ms = partner.map(|t2| (t2.frame.timestamp_s - t1_s) * 1e3);
+                let exceeded = skew_ms.is_none_or(|s| s.abs() > a.max_skew_ms);
+                let pair = partner
+                    .filter(|_| !exceeded)
+                    .map(|t2| pair_features(&t1.result, &t2.result, mirror));
+                let mut flags: Vec<&str> = Vec::new();
+                if partner.is_none() {
+                    flags.push("no_partner");
+                } else if exceeded {
+                    flags.push("skew_exceeded");
+                }
+                row = json!({
+                    "left": row,
+                    "right": partner.map_or(Value::Null, |t2| sensor_json(t2, a.markers)),
+                    "pair": pair.map_or(Value::Null, |p| {
+                        serde_json::to_value(p).unwrap_or(Value::Null)
+                    }),
+                    "skew_ms": skew_ms,
+                    "mirror_right": mirror,
+                    "flags": flags,
+                });
+                if annotated.is_some() {
+                    picture = Some(match (partner, &pair) {
+                        (Some(t2), Some(p)) => annotator.annotate_pair(
+                            &t1.frame.image,
+                            &t1.result,
+                            &t2.frame.image,
+                            &t2.result,
+                            p,
+                            mirror,
+                        ),
+                        (Some(t2), None) => annotator.annotate_pair(
+                            &t1.frame.image,
+                            &t1.result,
+                            &t2.frame.image,
+                            &t2.result,
+                            &Default::default(),
+                            mirror,
+                        ),
+                        (None, _) => annotator.annotate(&t1.frame.image, &t1.result),
+                    });
+                }
+            } else if annotated.is_some() {
+                picture = Some(annotator.annotate(&t1.frame.image, &t1.result));
+            }
+            writeln!(out, "{row}")?;
+            out.flush()?;
+            if let (Some(w), Some(img)) = (annotated.as_mut(), picture) {
+                w.push(&img, t1.frame.sequence)?;
+            }
+            lines += 1;
+        }
+        Ok(())
+    })();
+    // Complete the AVI whether the run finished or stopped.
+    let finished = annotated.map(AnnotatedOut::finish).transpose();
+    result?;
+    finished?;
+    for (label, s) in std::iter::once(("sensor 1", &s1)).chain(s2.iter().map(|s| ("sensor 2", s)))
+    {
+        if s.skipped > 0 || s.gaps > 0 {
+            eprintln!(
+                "tacflow: {label}: {} frame(s) skipped, {} gap(s) in {}",
+                s.skipped, s.gaps, s.description
+            );
+        }
+    }
+    if lines == 0 {
+        bail!("{} gave no frame after its reference", s1.description);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(t: f64) -> Box<Tracked> {
+        Box::new(Tracked {
+            frame: tacflow_io::Frame {
+                sequence: 0,
+                timestamp_s: t,
+                received_s: t,
+                dropped_before: 0,
+                name: String::new(),
+                image: RgbImage::new(1, 1),
+                jpeg: None,
+            },
+            result: TactileFrame::default(),
+            latency_ms: 0.0,
+        })
+    }
+
+    #[test]
+    fn nearest_picks_the_closer_neighbour_and_keeps_frames_later_ones_need() {
+        let mut buf: VecDeque<_> = [0.00, 0.033, 0.066, 0.1].into_iter().map(at).collect();
+        assert!(brackets(&buf, 0.05));
+        let i = nearest(&mut buf, 0.05).unwrap();
+        assert_eq!(buf[i].frame.timestamp_s, 0.066);
+        // 0.0 can pair with nothing later: gone. 0.033 stays (it is before 0.05).
+        assert_eq!(buf.front().unwrap().frame.timestamp_s, 0.033);
+        let i = nearest(&mut buf, 0.09).unwrap();
+        assert_eq!(buf[i].frame.timestamp_s, 0.1);
+        assert!(!brackets(&buf, 0.2));
+        let i = nearest(&mut buf, 0.2).unwrap();
+        assert_eq!(buf[i].frame.timestamp_s, 0.1);
+        assert!(nearest(&mut VecDeque::new(), 0.0).is_none());
+    }
+}
