@@ -22,22 +22,38 @@ use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{Delay, RgbImage};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{json, Value};
-use tacflow::{frame, pair_features, MarkerTracker, PairFeatures, TactileFrame, TrackerConfig};
+use tacflow::{pair_features, PairFeatures, TactileFrame, TrackerConfig};
 use tacflow_annotate::{AnnotateStyle, Annotator};
 
-use super::features::{csv_cell, frame_json, CSV_COLUMNS};
+use super::annotate_source::{Fed, FedFrame, Feed, SensorInput, SourceFields, StreamOptions};
+use super::features::{csv_cell, frame_json, set_fields, CSV_COLUMNS};
 use super::BackendArg;
 
 #[derive(Debug, Args)]
-#[command(group(clap::ArgGroup::new("input").required(true).args(["frames", "left"])))]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["frames", "left", "camera"])))]
 pub struct AnnotateArgs {
     /// Reference (no-contact) frame. Without it the first frame is the reference (and is
     /// annotated too, as frame 0).
     #[arg(long, short, conflicts_with_all = ["left", "right"])]
     reference: Option<PathBuf>,
-    /// Frames, in order: files, folders (their PNG/JPEG files by name) or `*` patterns.
-    #[arg(conflicts_with_all = ["left", "right"])]
+    /// Frames, in order: files, folders (their PNG/JPEG files by name) or `*` patterns; or one
+    /// video (.avi MJPEG natively, .mp4 and others through ffmpeg), raw MJPEG stream, tacflow
+    /// recording, or `-` for JPEGs on stdin (PNGs named `STEM_SEQUENCE.png`).
+    #[arg(conflicts_with_all = ["left", "right", "camera"])]
     frames: Vec<PathBuf>,
+    /// A V4L2 camera (as `features --camera`), annotated until interrupted.
+    #[arg(long, conflicts_with_all = ["left", "right"])]
+    camera: Option<String>,
+    /// Decode streams as this camera preset does (`gelsight-mini`: 1/8 DCT scale, gel border
+    /// cropped).
+    #[arg(long, value_parser = super::features::parse_preset)]
+    preset: Option<tacflow_io::Preset>,
+    /// JPEG DCT scale (1, 1/2, 1/4, 1/8) of streams.
+    #[arg(long, default_value = "1", value_parser = super::features::parse_scale, conflicts_with = "preset")]
+    dct_scale: tacflow_io::DctScale,
+    /// Replay recordings and videos at their recorded rate.
+    #[arg(long)]
+    realtime: bool,
     /// Two sensors: the frames of the left sensor (sensor 1), drawn on the left.
     #[arg(long, num_args = 1.., requires = "right", value_name = "FRAMES")]
     left: Vec<PathBuf>,
@@ -93,21 +109,16 @@ enum FeatureFormat {
     JsonLines,
 }
 
-/// One sensor's input: its reference and its frames.
-#[derive(Debug)]
-struct SensorInput {
-    reference: PathBuf,
-    frames: Vec<PathBuf>,
-}
-
 /// The validated configuration of a run.
 #[derive(Debug)]
 struct AnnotateConfig {
     /// One sensor, or two (left, right) with as many frames each.
     sensors: Vec<SensorInput>,
+    /// How streams (videos, recordings, stdin, cameras) are read.
+    stream: StreamOptions,
     mirror_right: bool,
     out_dir: PathBuf,
-    /// The PNG written for step `k`.
+    /// The PNG written for step `k` of image files (streams name theirs as they come).
     png_paths: Vec<PathBuf>,
     gif: Option<(PathBuf, u32)>,
     features: Option<(PathBuf, FeatureFormat)>,
@@ -164,23 +175,39 @@ impl AnnotateConfig {
         );
         let sensor =
             |reference: Option<PathBuf>, args: &[PathBuf], what: &str| -> Result<SensorInput> {
-                let frames = frame::expand_frame_args(args)?;
-                ensure!(!frames.is_empty(), "no {what}frames given");
-                let reference = reference.unwrap_or_else(|| frames[0].clone());
-                Ok(SensorInput { reference, frames })
+                let s = SensorInput::new(reference, args, None);
+                if what.is_empty() {
+                    s
+                } else {
+                    s.with_context(|| format!("{what}frames"))
+                }
             };
-        let sensors = if a.left.is_empty() {
+        let sensors = if let Some(c) = a.camera.as_deref() {
+            vec![SensorInput::new(a.reference, &[], Some(c))?]
+        } else if a.left.is_empty() {
             vec![sensor(a.reference, &a.frames, "")?]
         } else {
             let l = sensor(a.left_reference, &a.left, "--left ")?;
             let r = sensor(a.right_reference, &a.right, "--right ")?;
-            ensure!(
-                l.frames.len() == r.frames.len(),
-                "--left has {} frames but --right has {}: the two sensors need one frame each per step",
-                l.frames.len(),
-                r.frames.len()
-            );
+            if let (Some(lf), Some(rf)) = (l.files(), r.files()) {
+                ensure!(
+                    lf.len() == rf.len(),
+                    "--left has {} frames but --right has {}: the two sensors need one frame each per step",
+                    lf.len(),
+                    rf.len()
+                );
+            }
             vec![l, r]
+        };
+        let decode = super::features::decode_options(a.dct_scale, a.preset.as_ref());
+        let stream = StreamOptions {
+            decode,
+            camera: a
+                .preset
+                .as_ref()
+                .map(|p| p.request.clone())
+                .unwrap_or_default(),
+            realtime: a.realtime,
         };
 
         // The output folder: created when missing, refused when it holds anything (unless
@@ -205,10 +232,23 @@ impl AnnotateConfig {
                 .with_context(|| format!("creating {}", out_dir.display()))?;
         }
 
+        // A stream's PNGs are named as its frames come: its reference may not sit among them.
+        for s in &sensors {
+            if let (Some(r), None) = (&s.reference, s.files()) {
+                let r = resolved(r)?;
+                ensure!(
+                    r.parent() != Some(resolved(&out_dir)?.as_path()),
+                    "the reference {} is inside the output folder {}",
+                    r.display(),
+                    out_dir.display()
+                );
+            }
+        }
+
         // One PNG per step, named after the (left) input file.
         let mut png_paths = Vec::new();
         let mut by_name: HashMap<PathBuf, &Path> = HashMap::new();
-        for f in &sensors[0].frames {
+        for f in sensors[0].files().unwrap_or_default() {
             let stem = f
                 .file_stem()
                 .with_context(|| format!("{} has no file name", f.display()))?;
@@ -229,7 +269,7 @@ impl AnnotateConfig {
         // Never overwrite an input, and never write two outputs to one path.
         let mut inputs: HashMap<PathBuf, &Path> = HashMap::new();
         for s in &sensors {
-            for p in std::iter::once(&s.reference).chain(&s.frames) {
+            for p in s.input_paths() {
                 if let Ok(r) = p.canonicalize() {
                     inputs.insert(r, p);
                 }
@@ -273,6 +313,7 @@ impl AnnotateConfig {
             keep_going: a.keep_going,
             quiet: a.quiet,
             sensors,
+            stream,
         })
     }
 }
@@ -503,18 +544,31 @@ fn csv_cells(v: &Value, prefix: &str, out: &mut Vec<(String, String)>) {
 /// One step's features as a JSON object and as CSV cells.
 fn feature_row(
     paths: &[&Path],
+    sources: &[SourceFields],
     frames: &[TactileFrame],
     pair: Option<&PairFeatures>,
     mirror_right: bool,
 ) -> (Value, Vec<(String, String)>) {
     let mut csv = Vec::new();
-    if let [path] = paths {
-        let v = frame_json(path, &frames[0], false);
+    let json = |i: usize| {
+        let mut v = frame_json(paths[i], &frames[i], false);
+        let s = &sources[i];
+        set_fields(
+            &mut v,
+            s.sequence,
+            s.timestamp_s,
+            s.dropped_before,
+            s.latency_ms,
+        );
+        v
+    };
+    if paths.len() == 1 {
+        let v = json(0);
         csv_cells(&v, "", &mut csv);
         return (v, csv);
     }
-    let left = frame_json(paths[0], &frames[0], false);
-    let right = frame_json(paths[1], &frames[1], false);
+    let left = json(0);
+    let right = json(1);
     csv_cells(&left, "left_", &mut csv);
     csv_cells(&right, "right_", &mut csv);
     let p = pair.copied().unwrap_or_default();
@@ -532,21 +586,31 @@ fn feature_row(
     (v, csv)
 }
 
-/// Reads and tracks one sensor's frame; errors name the frame. Adds the reading time to
-/// `read_ms`.
-fn track(
-    tracker: &mut MarkerTracker,
-    path: &Path,
-    out: &mut TactileFrame,
-    read_ms: &mut f64,
-) -> Result<RgbImage> {
-    let t = Instant::now();
-    let img = frame::load_rgb(path)?;
-    *read_ms += t.elapsed().as_secs_f64() * 1e3;
-    tracker
-        .process_into(img.width(), img.height(), img.as_raw(), out)
-        .with_context(|| format!("processing {}", path.display()))?;
-    Ok(img)
+/// A sensor's next frame: `Ok(None)` at the end, `Ok(Some(Err((name, error))))` for an
+/// unreadable image file. A stream's corrupt frames are reported (on stderr and in `skipped`)
+/// and passed over, its gaps reported.
+fn next_frame(
+    feed: &mut Feed,
+    bar: &ProgressBar,
+    skipped: &mut Vec<(PathBuf, String)>,
+) -> Result<Option<std::result::Result<FedFrame, (PathBuf, anyhow::Error)>>> {
+    loop {
+        match feed.next().transpose()? {
+            None => return Ok(None),
+            Some(Fed::Frame(f)) => return Ok(Some(Ok(f))),
+            Some(Fed::Note(n)) => bar.suspend(|| eprintln!("tacflow: {n}")),
+            Some(Fed::Unreadable {
+                name,
+                error,
+                in_stream: true,
+            }) => {
+                let reason = format!("{error:#}");
+                bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", name.display()));
+                skipped.push((name, reason));
+            }
+            Some(Fed::Unreadable { name, error, .. }) => return Ok(Some(Err((name, error)))),
+        }
+    }
 }
 
 /// Per-step totals for the summary, ms.
@@ -564,15 +628,22 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
     let cfg = AnnotateConfig::from_args(a)?;
     let annotator = Annotator::new(cfg.style.clone())?;
     let mut trackers = Vec::new();
+    let mut feeds = Vec::new();
     for s in &cfg.sensors {
-        let reference = frame::load_rgb(&s.reference)?;
+        let (feed, reference) = Feed::open(s, &cfg.stream)?;
+        let from = match &s.reference {
+            Some(p) => p.display().to_string(),
+            None => format!("the first frame of {}", feed.description()),
+        };
         trackers.push(
             crate::open_tracker(&reference, &cfg.tracker)
-                .with_context(|| format!("calibrating from {}", s.reference.display()))?,
+                .with_context(|| format!("calibrating from {from}"))?,
         );
+        feeds.push(feed);
     }
     let markers: Vec<usize> = trackers.iter().map(|t| t.marker_count()).collect();
-    let steps = cfg.png_paths.len();
+    // Known for image files; a stream's length is known when it ends.
+    let steps = cfg.sensors[0].files().map(|f| f.len());
 
     let mut gif = cfg
         .gif
@@ -592,11 +663,12 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         None => None,
     };
 
-    let bar = if cfg.quiet || steps <= 3 {
+    let bar = if cfg.quiet || steps.is_none_or(|n| n <= 3) {
         ProgressBar::hidden()
     } else {
         // indicatif draws nothing when stderr is not a terminal.
-        let b = ProgressBar::with_draw_target(Some(steps as u64), ProgressDrawTarget::stderr());
+        let b =
+            ProgressBar::with_draw_target(steps.map(|n| n as u64), ProgressDrawTarget::stderr());
         if let Ok(style) = ProgressStyle::with_template(
             "{bar:32.cyan/blue} {pos}/{len} frames  {per_sec}  eta {eta}  {wide_msg}",
         ) {
@@ -612,32 +684,101 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
     let mut failure: Option<anyhow::Error> = None;
     let mut written = 0usize;
 
-    'steps: for (k, png) in cfg.png_paths.iter().enumerate() {
-        let paths: Vec<&Path> = cfg.sensors.iter().map(|s| s.frames[k].as_path()).collect();
+    'steps: for k in 0usize.. {
+        // Read every sensor's frame of this step, then track them; an unreadable file (or one
+        // that fails to track) skips the step or stops; a stream's corrupt frame is skipped.
+        let t_read = Instant::now();
+        let mut fed = Vec::with_capacity(feeds.len());
+        let mut unreadable = None;
+        for i in 0..feeds.len() {
+            match next_frame(&mut feeds[i], &bar, &mut skipped) {
+                Err(e) => {
+                    failure = Some(e);
+                    break 'steps;
+                }
+                Ok(None) if i == 0 => {
+                    // The end. With two sensors, the other must end too.
+                    if let Some(other) = feeds.get_mut(1) {
+                        if let Ok(Some(_)) = next_frame(other, &bar, &mut skipped) {
+                            failure = Some(anyhow::anyhow!(
+                                "--right has more frames than --left ({k}): the two sensors need \
+                                 one frame each per step"
+                            ));
+                        }
+                    }
+                    break 'steps;
+                }
+                Ok(None) => {
+                    failure = Some(anyhow::anyhow!(
+                        "--right ended after {k} frames, --left has more: the two sensors need \
+                         one frame each per step"
+                    ));
+                    break 'steps;
+                }
+                Ok(Some(Ok(f))) => fed.push(f),
+                Ok(Some(Err(bad))) => {
+                    unreadable.get_or_insert(bad);
+                }
+            }
+        }
+        totals.read_ms += t_read.elapsed().as_secs_f64() * 1e3;
+        if let [a, b] = fed.as_slice() {
+            if a.sequence != b.sequence {
+                failure = Some(anyhow::anyhow!(
+                    "the two sensors are out of step at {} and {} (a frame was lost from one); \
+                     `tacflow live` pairs two streams by capture time",
+                    a.name.display(),
+                    b.name.display()
+                ));
+                break 'steps;
+            }
+        }
+        let sequence = fed.first().map_or(k as u64, |f| f.sequence);
+        let mut names: Vec<PathBuf> = Vec::with_capacity(fed.len());
+        let mut sources: Vec<SourceFields> = Vec::with_capacity(fed.len());
+        let mut images = Vec::with_capacity(fed.len());
+        if unreadable.is_none() {
+            for (i, f) in fed.into_iter().enumerate() {
+                let r = trackers[i]
+                    .process_into(
+                        f.image.width(),
+                        f.image.height(),
+                        f.image.as_raw(),
+                        &mut results[i],
+                    )
+                    .with_context(|| format!("processing {}", f.name.display()));
+                if let Err(e) = r {
+                    unreadable = Some((f.name, e));
+                    break;
+                }
+                sources.push(SourceFields::of(&f));
+                names.push(f.name);
+                images.push(f.image);
+            }
+        }
+        if let Some((name, e)) = unreadable {
+            if cfg.keep_going {
+                let reason = format!("{e:#}");
+                bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", name.display()));
+                skipped.push((name, reason));
+                bar.inc(1);
+                continue 'steps;
+            }
+            failure = Some(e);
+            break 'steps;
+        }
+        let paths: Vec<&Path> = names.iter().map(PathBuf::as_path).collect();
+        let png = match feeds[0].png_name(sequence) {
+            Some(name) => cfg.out_dir.join(name),
+            None => cfg.png_paths[k].clone(),
+        };
+        let png = &png;
         bar.set_message(
             paths[0]
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
         );
-        // Read and track every sensor's frame; an unreadable one skips the step or stops.
-        let mut images = Vec::with_capacity(paths.len());
-        for (i, path) in paths.iter().enumerate() {
-            match track(&mut trackers[i], path, &mut results[i], &mut totals.read_ms) {
-                Ok(img) => images.push(img),
-                Err(e) if cfg.keep_going => {
-                    let reason = format!("{e:#}");
-                    bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", path.display()));
-                    skipped.push((path.to_path_buf(), reason));
-                    bar.inc(1);
-                    continue 'steps;
-                }
-                Err(e) => {
-                    failure = Some(e);
-                    break 'steps;
-                }
-            }
-        }
         totals.track_ms += results.iter().map(|r| r.timings.total_ms).sum::<f64>();
         totals.matched += results.iter().map(|r| r.matched).sum::<usize>();
 
@@ -664,7 +805,8 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
                 g.push(&annotated)?;
             }
             if let Some(f) = features.as_mut() {
-                let (row, csv) = feature_row(&paths, &results, pair.as_ref(), cfg.mirror_right);
+                let (row, csv) =
+                    feature_row(&paths, &sources, &results, pair.as_ref(), cfg.mirror_right);
                 f.push(&row, &csv)?;
             }
             Ok(())
@@ -698,7 +840,8 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
 
     if let Some(e) = failure {
         eprintln!(
-            "tacflow: stopped after {written} of {steps} frames; the {written} annotated PNGs in {} {}are complete",
+            "tacflow: stopped after {written}{} frames; the {written} annotated PNGs in {} {}are complete",
+            steps.map(|n| format!(" of {n}")).unwrap_or_default(),
             cfg.out_dir.display(),
             match (&gif_path, &features_path) {
                 (None, None) => String::new(),

@@ -119,9 +119,15 @@ pub fn mean_image(frames: &[&image::RgbImage]) -> image::RgbImage {
 /// Adds the source's fields to a [`frame_json`] object: sequence, capture time, frames dropped
 /// before, and latency from receipt (capture, for a camera) to features.
 pub fn set_source_fields(v: &mut Value, f: &tacflow_io::Frame, latency_ms: f64) {
-    v["sequence"] = json!(f.sequence);
-    v["timestamp_s"] = json!(f.timestamp_s);
-    v["dropped_before"] = json!(f.dropped_before);
+    set_fields(v, f.sequence, f.timestamp_s, f.dropped_before, latency_ms);
+}
+
+/// [`set_source_fields`] from the values: sequence, capture time (s), frames dropped before,
+/// latency (ms).
+pub fn set_fields(v: &mut Value, sequence: u64, timestamp_s: f64, dropped: u64, latency_ms: f64) {
+    v["sequence"] = json!(sequence);
+    v["timestamp_s"] = json!(timestamp_s);
+    v["dropped_before"] = json!(dropped);
     v["latency_ms"] = json!(latency_ms);
 }
 

@@ -113,7 +113,10 @@ struct Tracked {
 enum Msg {
     Frame(Box<Tracked>),
     /// A skipped frame or a gap, already worded for stderr.
-    Note { skipped: bool, text: String },
+    Note {
+        skipped: bool,
+        text: String,
+    },
     Failed(anyhow::Error),
 }
 
@@ -247,14 +250,26 @@ fn sensor_loop(
                 Some(Err(e)) => return Err(e.into()),
                 Some(Ok(Item::Skipped { sequence, reason })) => {
                     let text = format!("frame {sequence} skipped: {reason}");
-                    if tx.send(Msg::Note { skipped: true, text }).is_err() {
+                    if tx
+                        .send(Msg::Note {
+                            skipped: true,
+                            text,
+                        })
+                        .is_err()
+                    {
                         return Ok(());
                     }
                     continue;
                 }
                 Some(Ok(Item::Gap { gap_s, reason })) => {
                     let text = format!("no frames for {gap_s:.2} s: {reason}");
-                    if tx.send(Msg::Note { skipped: false, text }).is_err() {
+                    if tx
+                        .send(Msg::Note {
+                            skipped: false,
+                            text,
+                        })
+                        .is_err()
+                    {
                         return Ok(());
                     }
                     continue;
@@ -266,9 +281,11 @@ fn sensor_loop(
             pending.push_back(frame);
             if pending.len() >= reference_frames {
                 let imgs: Vec<&RgbImage> = pending.iter().map(|f| &f.image).collect();
-                tracker = Some(crate::open_tracker(&mean_image(&imgs), config).with_context(
-                    || format!("calibrating from the first {} frame(s)", pending.len()),
-                )?);
+                tracker = Some(
+                    crate::open_tracker(&mean_image(&imgs), config).with_context(|| {
+                        format!("calibrating from the first {} frame(s)", pending.len())
+                    })?,
+                );
             }
             continue;
         };
@@ -506,8 +523,7 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
     let finished = annotated.map(AnnotatedOut::finish).transpose();
     result?;
     finished?;
-    for (label, s) in std::iter::once(("sensor 1", &s1)).chain(s2.iter().map(|s| ("sensor 2", s)))
-    {
+    for (label, s) in std::iter::once(("sensor 1", &s1)).chain(s2.iter().map(|s| ("sensor 2", s))) {
         if s.skipped > 0 || s.gaps > 0 {
             eprintln!(
                 "tacflow: {label}: {} frame(s) skipped, {} gap(s) in {}",

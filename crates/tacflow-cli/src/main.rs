@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 
 mod annotate;
+mod annotate_source;
 mod bench;
 mod bench_frames;
 mod features;

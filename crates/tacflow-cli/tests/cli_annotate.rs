@@ -120,11 +120,14 @@ fn json_lines(text: &str) -> Vec<Value> {
         .collect()
 }
 
-/// Drops the timing fields, which differ from run to run.
+/// Drops the timing fields, which differ from run to run (for image files the capture time
+/// is the read time).
 fn without_timing(mut v: Value) -> Value {
     if let Some(o) = v.as_object_mut() {
         o.remove("elapsed_ms");
         o.remove("stage_ms");
+        o.remove("timestamp_s");
+        o.remove("latency_ms");
     }
     v
 }
@@ -323,7 +326,7 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
         for (col, cell) in header.iter().zip(row) {
             let Some(v) = w.pointer(&ptr(col)) else {
                 assert!(
-                    col.ends_with("_ms"),
+                    col.ends_with("_ms") || *col == "timestamp_s",
                     "CSV column {col} is not a features field"
                 );
                 continue;

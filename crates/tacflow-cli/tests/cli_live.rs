@@ -63,10 +63,8 @@ fn tactile(v: &Value) -> tacflow::TactileFrame {
     let mut f = tacflow::TactileFrame::default();
     let d = &v["mean_displacement_px"];
     if !d.is_null() {
-        f.mean_displacement_px = Some([
-            d[0].as_f64().unwrap() as f32,
-            d[1].as_f64().unwrap() as f32,
-        ]);
+        f.mean_displacement_px =
+            Some([d[0].as_f64().unwrap() as f32, d[1].as_f64().unwrap() as f32]);
     }
     f.curl = v["curl"].as_f64().map(|c| c as f32);
     f
@@ -130,7 +128,10 @@ fn two_recordings_as_two_sensors_pair_by_nearest_time_with_skew_and_diff() {
         }
         let t2 = f2[j]["timestamp_s"].as_f64().unwrap();
         assert_eq!(row["right"]["sequence"], j, "line {k}: {row}");
-        assert_eq!(row["right"]["mean_displacement_px"], f2[j]["mean_displacement_px"]);
+        assert_eq!(
+            row["right"]["mean_displacement_px"],
+            f2[j]["mean_displacement_px"]
+        );
         let skew = row["skew_ms"].as_f64().unwrap();
         assert!((skew - (t2 - t1) * 1e3).abs() < 1e-6, "line {k}: {skew}");
         assert_eq!(row["mirror_right"], true);
@@ -152,9 +153,14 @@ fn two_recordings_as_two_sensors_pair_by_nearest_time_with_skew_and_diff() {
         }
     }
     // Sensor 2 runs out 0.15 s early: the last sensor-1 frames have no partner close enough.
-    assert!(paired >= 20 && exceeded >= 3, "{paired} paired, {exceeded} too far apart");
+    assert!(
+        paired >= 20 && exceeded >= 3,
+        "{paired} paired, {exceeded} too far apart"
+    );
     // Contact differs between the sensors: Diff is not zero everywhere.
-    assert!(v.iter().any(|r| r["pair"]["diff_px"].as_f64().is_some_and(|d| d.abs() > 0.5)));
+    assert!(v
+        .iter()
+        .any(|r| r["pair"]["diff_px"].as_f64().is_some_and(|d| d.abs() > 0.5)));
 
     // The annotated AVI: one frame per line, both sensors side by side.
     let avi = tacflow_io::avi::AviReader::open(&d.join("pair.avi")).unwrap();
@@ -208,7 +214,13 @@ fn one_sensor_gives_the_features_of_features_and_annotated_pngs() {
     let v = lines(&out.stdout);
     assert_eq!(v.len(), f1.len());
     for (a, b) in v.iter().zip(&f1) {
-        for key in ["curl", "divergence", "mean_displacement_px", "timestamp_s", "sequence"] {
+        for key in [
+            "curl",
+            "divergence",
+            "mean_displacement_px",
+            "timestamp_s",
+            "sequence",
+        ] {
             assert_eq!(a[key], b[key], "{key}");
         }
         assert!(a["latency_ms"].as_f64().unwrap() >= 0.0);

@@ -228,3 +228,79 @@ fn a_missing_camera_is_a_clear_error() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("GelSight: no such device"));
 }
+
+#[test]
+fn annotate_reads_videos_as_features_does_one_and_two_sensors() {
+    let d = tmp("annotate");
+    let avi = make_avi(&d);
+    let f = lines(&tacflow().arg("features").arg(&avi).output().unwrap().stdout);
+    let out = tacflow()
+        .arg("annotate")
+        .arg(&avi)
+        .arg("--out")
+        .arg(d.join("one"))
+        .arg("--features")
+        .arg(d.join("one.jsonl"))
+        .output()
+        .unwrap();
+    ok(&out);
+    // The first frame is the reference and frame 0; PNGs are named STEM_SEQUENCE.
+    for k in 0..PICKS.len() {
+        let png = d.join(format!("one/in_{k:06}.png"));
+        let img = image::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
+        assert_eq!(image::GenericImageView::dimensions(&img), (320, 240));
+    }
+    let text = std::fs::read_to_string(d.join("one.jsonl")).unwrap();
+    let a = lines(text.as_bytes());
+    assert_eq!(a.len(), f.len());
+    for (x, y) in a.iter().zip(&f) {
+        assert_eq!(x["frame"], y["frame"]);
+        assert_eq!(x["curl"], y["curl"]);
+        assert_eq!(x["mean_displacement_px"], y["mean_displacement_px"]);
+    }
+    // Two sensors from two videos: step k pairs frame k of each; Diff as pair_features gives.
+    let rev = d.join("rev.avi");
+    let mut w = tacflow_io::avi::AviWriter::create(&rev, 320, 240, 25.0).unwrap();
+    for i in [0, 200, 150, 101, 100, 60] {
+        w.write_jpeg(&jpeg(i)).unwrap();
+    }
+    w.finish().unwrap();
+    let g = lines(&tacflow().arg("features").arg(&rev).output().unwrap().stdout);
+    let out = tacflow()
+        .args(["annotate", "--mirror-right", "--left"])
+        .arg(&avi)
+        .arg("--right")
+        .arg(&rev)
+        .arg("--out")
+        .arg(d.join("two"))
+        .arg("--features")
+        .arg(d.join("two.jsonl"))
+        .output()
+        .unwrap();
+    ok(&out);
+    let text = std::fs::read_to_string(d.join("two.jsonl")).unwrap();
+    let rows = lines(text.as_bytes());
+    assert_eq!(rows.len(), PICKS.len());
+    for (k, r) in rows.iter().enumerate() {
+        let dz = |v: &serde_json::Value| v["mean_displacement_px"][1].as_f64().unwrap() as f32;
+        assert_eq!(r["left"]["curl"], f[k]["curl"]);
+        assert_eq!(r["right"]["curl"], g[k]["curl"]);
+        let diff = r["pair"]["diff_px"].as_f64().unwrap() as f32;
+        assert_eq!(diff, dz(&f[k]) - dz(&g[k]), "step {k}");
+    }
+    assert!(d.join("two/in_000005.png").is_file());
+    // A video and a different number of frames on the other side is a clear error.
+    let out = tacflow()
+        .args(["annotate", "--left"])
+        .arg(&avi)
+        .arg("--right")
+        .arg(common::gsmini(0))
+        .arg("--out")
+        .arg(d.join("three"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("one frame each per step"), "{err}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -1,0 +1,292 @@
+//! Where `tacflow annotate` gets its frames: image files (read one by one, as always: an
+//! unreadable file is an error the run stops on, or skips with `--keep-going`), or any other
+//! `tacflow-io` source (a video, a recording, a raw MJPEG stream, stdin, a camera), read as a
+//! stream whose corrupt frames are skipped and reported by sequence number.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use image::RgbImage;
+use tacflow::frame;
+use tacflow_io::{DecodeOptions, Item, OpenOptions, Pace, PathKind, SourceArg};
+
+/// How stream sources are opened (flags of `annotate`).
+#[derive(Clone, Debug, Default)]
+pub struct StreamOptions {
+    /// DCT scale and crop.
+    pub decode: DecodeOptions,
+    /// The preset's capture format for a camera.
+    pub camera: tacflow_io::CameraRequest,
+    /// Replay at the recorded rate.
+    pub realtime: bool,
+}
+
+/// One sensor's frames.
+#[derive(Debug)]
+pub enum SensorFrames {
+    /// Image files, in order.
+    Files(Vec<PathBuf>),
+    /// One video, stream, stdin (`-`) or camera.
+    Stream(SourceArg),
+}
+
+/// One sensor's input: its reference and its frames.
+#[derive(Debug)]
+pub struct SensorInput {
+    /// The reference image; `None` for a stream without `--reference` (its first frame is the
+    /// reference, and is annotated too, as frame 0).
+    pub reference: Option<PathBuf>,
+    /// The frames.
+    pub frames: SensorFrames,
+}
+
+impl SensorInput {
+    /// The sensor of `args` (or `camera`), with `reference` or else its first frame.
+    pub fn new(reference: Option<PathBuf>, args: &[PathBuf], camera: Option<&str>) -> Result<Self> {
+        if let Some(c) = camera {
+            return Ok(Self {
+                reference,
+                frames: SensorFrames::Stream(SourceArg::Camera(c.to_string())),
+            });
+        }
+        let stream = args
+            .iter()
+            .any(|p| tacflow_io::path_kind(p) != PathKind::Images);
+        if stream {
+            anyhow::ensure!(
+                args.len() == 1,
+                "a video, stream or stdin must be the only frames of a sensor (images may be \
+                 listed together)"
+            );
+            return Ok(Self {
+                reference,
+                frames: SensorFrames::Stream(SourceArg::Path(args[0].clone())),
+            });
+        }
+        let frames = frame::expand_frame_args(args)?;
+        anyhow::ensure!(!frames.is_empty(), "no frames given");
+        let reference = Some(reference.unwrap_or_else(|| frames[0].clone()));
+        Ok(Self {
+            reference,
+            frames: SensorFrames::Files(frames),
+        })
+    }
+
+    /// The image files, when the frames are files.
+    pub fn files(&self) -> Option<&[PathBuf]> {
+        match &self.frames {
+            SensorFrames::Files(f) => Some(f),
+            SensorFrames::Stream(_) => None,
+        }
+    }
+
+    /// The paths this sensor reads (never to be overwritten).
+    pub fn input_paths(&self) -> Vec<&Path> {
+        let mut v: Vec<&Path> = self.reference.iter().map(PathBuf::as_path).collect();
+        match &self.frames {
+            SensorFrames::Files(f) => v.extend(f.iter().map(PathBuf::as_path)),
+            SensorFrames::Stream(SourceArg::Path(p)) => v.push(p),
+            SensorFrames::Stream(SourceArg::Camera(_)) => {}
+        }
+        v
+    }
+}
+
+/// A frame to annotate.
+pub struct FedFrame {
+    /// The file, or `SOURCE#SEQUENCE`: the `frame` field of the features.
+    pub name: PathBuf,
+    /// The stream's sequence number (the position for files).
+    pub sequence: u64,
+    /// Capture time, s (read time for files; see `tacflow_io::Frame::timestamp_s`).
+    pub timestamp_s: f64,
+    /// When the bytes arrived, s on `tacflow_io::monotonic_s`'s clock (latency is from here).
+    pub received_s: f64,
+    /// Frames lost right before this one.
+    pub dropped_before: u64,
+    /// The pixels.
+    pub image: RgbImage,
+}
+
+/// The source fields of a features row (see `features::set_fields`).
+pub struct SourceFields {
+    /// The frame's sequence number.
+    pub sequence: u64,
+    /// Capture time, s.
+    pub timestamp_s: f64,
+    /// Frames lost right before it.
+    pub dropped_before: u64,
+    /// Receipt to features, ms.
+    pub latency_ms: f64,
+}
+
+impl SourceFields {
+    /// The fields of `f`, tracked just now.
+    pub fn of(f: &FedFrame) -> Self {
+        Self {
+            sequence: f.sequence,
+            timestamp_s: f.timestamp_s,
+            dropped_before: f.dropped_before,
+            latency_ms: (tacflow_io::monotonic_s() - f.received_s) * 1e3,
+        }
+    }
+}
+
+/// A sensor's frames, in order.
+pub enum Feed {
+    /// Image files, read one by one.
+    Files(std::vec::IntoIter<PathBuf>, u64),
+    /// A decoded stream; the reference frame taken from it waits here to be annotated first.
+    Stream {
+        source: tacflow_io::Source,
+        first: Option<FedFrame>,
+        /// The file stem of the PNGs (`STEM_SEQUENCE.png`).
+        stem: String,
+    },
+}
+
+/// What a feed gives next.
+pub enum Fed {
+    /// A frame.
+    Frame(FedFrame),
+    /// A frame that could not be read: the file (an error of the run, or skipped with
+    /// `--keep-going`) or a stream's skipped frame (always skipped).
+    Unreadable {
+        /// The file, or `SOURCE#SEQUENCE`.
+        name: PathBuf,
+        /// Why.
+        error: anyhow::Error,
+        /// Whether the frame was part of a stream (skipped, never an error of the run).
+        in_stream: bool,
+    },
+    /// A note for stderr (a camera's gap).
+    Note(String),
+}
+
+impl Feed {
+    /// Opens `input`; returns the feed and the reference image.
+    pub fn open(input: &SensorInput, opts: &StreamOptions) -> Result<(Self, RgbImage)> {
+        let arg = match &input.frames {
+            SensorFrames::Files(files) => {
+                let reference = input.reference.as_deref().expect("files have a reference");
+                let img = frame::load_rgb(reference)?;
+                return Ok((Feed::Files(files.clone().into_iter(), 0), img));
+            }
+            SensorFrames::Stream(arg) => arg,
+        };
+        let o = OpenOptions {
+            decode: opts.decode,
+            camera: opts.camera.clone(),
+            pace: if opts.realtime {
+                Pace::Recorded
+            } else {
+                Pace::AsFast
+            },
+            ..OpenOptions::default()
+        };
+        let source = tacflow_io::open(std::slice::from_ref(arg), &o)?;
+        let stem = match arg {
+            SourceArg::Path(p) if p.as_os_str() == "-" => "stdin".to_string(),
+            SourceArg::Path(p) => p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "frame".into()),
+            SourceArg::Camera(_) => "camera".into(),
+        };
+        let mut feed = Feed::Stream {
+            source,
+            first: None,
+            stem,
+        };
+        let reference = match &input.reference {
+            Some(p) => super::features::load_reference(p, opts.decode)
+                .with_context(|| format!("reading the reference {}", p.display()))?,
+            None => loop {
+                match feed.next() {
+                    None => anyhow::bail!("{} gave no frame", feed.description()),
+                    Some(Ok(Fed::Frame(f))) => {
+                        let img = f.image.clone();
+                        if let Feed::Stream { first, .. } = &mut feed {
+                            *first = Some(f);
+                        }
+                        break img;
+                    }
+                    Some(Ok(Fed::Unreadable { name, error, .. })) => {
+                        eprintln!("tacflow: skipping {}: {error:#}", name.display())
+                    }
+                    Some(Ok(Fed::Note(n))) => eprintln!("tacflow: {n}"),
+                    Some(Err(e)) => return Err(e),
+                }
+            },
+        };
+        Ok((feed, reference))
+    }
+
+    /// What this feed reads, for messages.
+    pub fn description(&self) -> String {
+        match self {
+            Feed::Files(..) => "the image files".into(),
+            Feed::Stream { source, .. } => source.description().to_string(),
+        }
+    }
+
+    /// The PNG name of a streamed frame (`None` for files: they keep their own names).
+    pub fn png_name(&self, sequence: u64) -> Option<String> {
+        match self {
+            Feed::Files(..) => None,
+            Feed::Stream { stem, .. } => Some(format!("{stem}_{sequence:06}.png")),
+        }
+    }
+
+    /// The next frame; `None` at the end; `Err` when the source itself fails.
+    pub fn next(&mut self) -> Option<Result<Fed>> {
+        match self {
+            Feed::Files(paths, k) => {
+                let p = paths.next()?;
+                let sequence = *k;
+                *k += 1;
+                let received_s = tacflow_io::monotonic_s();
+                Some(Ok(match frame::load_rgb(&p) {
+                    Ok(image) => Fed::Frame(FedFrame {
+                        name: p,
+                        sequence,
+                        timestamp_s: received_s,
+                        received_s,
+                        dropped_before: 0,
+                        image,
+                    }),
+                    Err(e) => Fed::Unreadable {
+                        name: p,
+                        error: e.into(),
+                        in_stream: false,
+                    },
+                }))
+            }
+            Feed::Stream { source, first, .. } => {
+                if let Some(f) = first.take() {
+                    return Some(Ok(Fed::Frame(f)));
+                }
+                let desc = source.description().to_string();
+                Some(match source.next()? {
+                    Err(e) => Err(anyhow::Error::from(e).context(desc)),
+                    Ok(Item::Frame(f)) => Ok(Fed::Frame(FedFrame {
+                        name: PathBuf::from(f.name),
+                        sequence: f.sequence,
+                        timestamp_s: f.timestamp_s,
+                        received_s: f.received_s,
+                        dropped_before: f.dropped_before,
+                        image: f.image,
+                    })),
+                    Ok(Item::Skipped { sequence, reason }) => Ok(Fed::Unreadable {
+                        name: PathBuf::from(format!("{desc}#{sequence}")),
+                        error: anyhow::anyhow!("{reason}"),
+                        in_stream: true,
+                    }),
+                    Ok(Item::Gap { gap_s, reason }) => Ok(Fed::Note(format!(
+                        "no frames for {gap_s:.2} s from {desc}: {reason}"
+                    ))),
+                })
+            }
+        }
+    }
+}
