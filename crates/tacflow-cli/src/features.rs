@@ -210,6 +210,17 @@ pub fn csv_cell(v: Option<&Value>) -> String {
     }
 }
 
+/// A `--camera` value: an existing file or folder, a pattern or `-` is a file source; anything
+/// else names a camera.
+pub fn source_arg(spec: &str) -> SourceArg {
+    let p = std::path::Path::new(spec);
+    if spec == "-" || spec.contains('*') || p.is_file() || p.is_dir() {
+        SourceArg::Path(p.to_path_buf())
+    } else {
+        SourceArg::Camera(spec.to_string())
+    }
+}
+
 /// Opens the source of `features`/`annotate`-style arguments. `decode` comes from
 /// [`decode_options`]; a preset's capture format applies to a camera.
 pub fn open_source(

@@ -18,11 +18,11 @@ use image::RgbImage;
 use serde_json::{json, Value};
 use tacflow::{pair_features, TactileFrame, TrackerConfig};
 use tacflow_annotate::{AnnotateStyle, Annotator};
-use tacflow_io::{avi::AviWriter, DctScale, Item, OpenOptions, Pace, Preset, SourceArg};
+use tacflow_io::{avi::AviWriter, DctScale, Item, OpenOptions, Pace, Preset};
 
 use super::features::{
     decode_options, frame_json, load_reference, mean_image, parse_preset, parse_scale,
-    set_source_fields,
+    set_source_fields, source_arg,
 };
 use super::BackendArg;
 
@@ -163,17 +163,6 @@ impl Sensor {
                 }
             }
         }
-    }
-}
-
-/// A `--camera` value: an existing file or folder, a pattern or `-` is a file source; anything
-/// else names a camera.
-fn source_arg(spec: &str) -> SourceArg {
-    let p = Path::new(spec);
-    if spec == "-" || spec.contains('*') || p.is_file() || p.is_dir() {
-        SourceArg::Path(p.to_path_buf())
-    } else {
-        SourceArg::Camera(spec.to_string())
     }
 }
 

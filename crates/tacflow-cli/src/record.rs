@@ -1,26 +1,31 @@
-//! `tacflow record`: an MJPEG AVI plus its timestamps, from a camera or any other source.
+//! `tacflow record`: an MJPEG AVI plus its timestamps per camera, from cameras or any other
+//! source. Several cameras are recorded at once, each on its own thread, with timestamps on one
+//! clock, so that their replays can be paired by capture time (`tacflow live`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::{ensure, Context, Result};
 use clap::Args;
-use tacflow_io::recording::Recorder;
+use tacflow_io::recording::{sidecar_path, Recorder};
 use tacflow_io::{Item, OpenOptions, SourceArg};
+
+use super::features::source_arg;
 
 #[derive(Debug, Args)]
 pub struct RecordArgs {
     /// What to record: a video, stream or images (as `features` takes them).
     #[arg(required_unless_present = "camera", conflicts_with = "camera")]
     source: Vec<PathBuf>,
-    /// A camera (as `features --camera`).
+    /// A camera (as `features --camera`); repeat for several cameras, recorded at once to
+    /// `cam0.avi`, `cam1.avi`, ... (an existing file or folder stands in for a camera).
     #[arg(long)]
-    camera: Option<String>,
-    /// Folder for `cam0.avi` and `cam0.timestamps.csv` (created; existing files are never
+    camera: Vec<String>,
+    /// Folder for `camN.avi` and `camN.timestamps.csv` (created; existing files are never
     /// overwritten).
     #[arg(long)]
     out: PathBuf,
-    /// Stop after this many frames (a camera records until interrupted otherwise).
+    /// Stop after this many frames per camera (a camera records until interrupted otherwise).
     #[arg(long)]
     frames: Option<u64>,
 }
@@ -29,33 +34,96 @@ pub struct RecordArgs {
 /// copied unchanged and never re-encoded.
 const REENCODE_QUALITY: u8 = 95;
 
+/// What one camera's recording did.
+struct Recorded {
+    frames: u64,
+    skipped: u64,
+    description: String,
+    path: PathBuf,
+}
+
 pub fn run(a: RecordArgs) -> Result<ExitCode> {
-    let args: Vec<SourceArg> = match &a.camera {
-        Some(c) => vec![SourceArg::Camera(c.clone())],
-        None => a.source.iter().cloned().map(SourceArg::Path).collect(),
+    let sources: Vec<Vec<SourceArg>> = if a.camera.is_empty() {
+        vec![a.source.iter().cloned().map(SourceArg::Path).collect()]
+    } else {
+        a.camera.iter().map(|c| vec![source_arg(c)]).collect()
     };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let paths: Vec<PathBuf> = (0..sources.len())
+        .map(|i| a.out.join(format!("cam{i}.avi")))
+        .collect();
+    // Refuse before any camera starts, rather than after one has recorded.
+    for p in &paths {
+        for q in [p.clone(), sidecar_path(p)] {
+            ensure!(
+                !q.exists(),
+                "{} exists; recordings are never overwritten",
+                q.display()
+            );
+        }
+    }
     let mut opts = OpenOptions::default();
     opts.decode.keep_jpeg = true;
-    let source = tacflow_io::open(&args, &opts)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let path = a.out.join("cam0.avi");
+    let opened: Vec<tacflow_io::Source> = sources
+        .iter()
+        .map(|s| tacflow_io::open(s, &opts))
+        .collect::<std::result::Result<_, _>>()?;
+    let max = a.frames;
+    let results: Vec<Result<Recorded>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = opened
+            .into_iter()
+            .zip(&paths)
+            .map(|(source, path)| scope.spawn(move || record_one(source, path, max)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a recording thread panicked")))
+            })
+            .collect()
+    });
+    let mut first_error = None;
+    for r in results {
+        match r {
+            Ok(r) => eprintln!(
+                "tacflow: recorded {} frame(s) of {} to {} ({} skipped)",
+                r.frames,
+                r.description,
+                r.path.display(),
+                r.skipped
+            ),
+            Err(e) => {
+                eprintln!("tacflow: error: {e:#}");
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(ExitCode::SUCCESS),
+    }
+}
+
+/// Records `source` to `path` (and its sidecar) until it ends or `max` frames.
+fn record_one(source: tacflow_io::Source, path: &Path, max: Option<u64>) -> Result<Recorded> {
     let fps = source.fps().unwrap_or(25.0);
-    let desc = source.description().to_string();
+    let description = source.description().to_string();
     let mut rec: Option<Recorder> = None;
     let (mut n, mut skipped) = (0u64, 0u64);
     for item in source {
-        match item? {
+        match item.with_context(|| description.clone())? {
             Item::Skipped { sequence, reason } => {
                 skipped += 1;
-                eprintln!("tacflow: frame {sequence} skipped: {reason}");
+                eprintln!("tacflow: {description}: frame {sequence} skipped: {reason}");
             }
             Item::Gap { gap_s, reason } => {
-                eprintln!("tacflow: no frames for {gap_s:.2} s: {reason}")
+                eprintln!("tacflow: {description}: no frames for {gap_s:.2} s: {reason}")
             }
             Item::Frame(f) => {
                 if rec.is_none() {
                     rec = Some(Recorder::create(
-                        &path,
+                        path,
                         f.image.width(),
                         f.image.height(),
                         fps,
@@ -77,7 +145,7 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
                 };
                 r.write(&f, encoded.as_deref())?;
                 n += 1;
-                if a.frames.is_some_and(|max| n >= max) {
+                if max.is_some_and(|max| n >= max) {
                     break;
                 }
             }
@@ -85,11 +153,12 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
     }
     match rec {
         Some(r) => r.finish()?,
-        None => anyhow::bail!("{desc} gave no frame to record"),
+        None => anyhow::bail!("{description} gave no frame to record"),
     }
-    eprintln!(
-        "tacflow: recorded {n} frame(s) of {desc} to {} ({skipped} skipped)",
-        path.display()
-    );
-    Ok(ExitCode::SUCCESS)
+    Ok(Recorded {
+        frames: n,
+        skipped,
+        description,
+        path: path.to_path_buf(),
+    })
 }

@@ -304,3 +304,64 @@ fn annotate_reads_videos_as_features_does_one_and_two_sensors() {
     assert!(err.contains("one frame each per step"), "{err}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn record_several_cameras_at_once_one_avi_each() {
+    let d = tmp("rec2");
+    let avi = make_avi(&d);
+    let other = d.join("other.avi");
+    let mut w = tacflow_io::avi::AviWriter::create(&other, 320, 240, 25.0).unwrap();
+    for i in [0, 10, 20, 30, 40, 50, 60] {
+        w.write_jpeg(&jpeg(i)).unwrap();
+    }
+    w.finish().unwrap();
+    // Files stand in for the cameras.
+    let out = tacflow()
+        .args(["record", "--frames", "5", "--camera"])
+        .arg(&avi)
+        .arg("--camera")
+        .arg(&other)
+        .arg("--out")
+        .arg(d.join("rec"))
+        .output()
+        .unwrap();
+    ok(&out);
+    for (src, rec) in [(&avi, "cam0"), (&other, "cam1")] {
+        let mut a = tacflow_io::avi::AviReader::open(src).unwrap();
+        let mut b = tacflow_io::avi::AviReader::open(&d.join(format!("rec/{rec}.avi"))).unwrap();
+        assert_eq!(b.frames.len(), 5, "{rec}: --frames per camera");
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        for i in 0..5 {
+            a.read_frame(i, &mut x).unwrap();
+            b.read_frame(i, &mut y).unwrap();
+            assert_eq!(x, y, "{rec} frame {i} re-encoded");
+        }
+        let side =
+            tacflow_io::recording::read_timestamps(&d.join(format!("rec/{rec}.timestamps.csv")))
+                .unwrap();
+        assert_eq!(side.len(), 5);
+    }
+    // The two replay as two sensors.
+    let out = tacflow()
+        .args(["live", "--camera"])
+        .arg(d.join("rec/cam0.avi"))
+        .arg("--camera2")
+        .arg(d.join("rec/cam1.avi"))
+        .output()
+        .unwrap();
+    ok(&out);
+    let v = lines(&out.stdout);
+    assert_eq!(v.len(), 5);
+    assert!(v.iter().all(|r| r["skew_ms"] == 0.0), "{v:?}");
+    // An existing recording is refused before anything is recorded.
+    let again = tacflow()
+        .args(["record", "--camera"])
+        .arg(&other)
+        .arg("--out")
+        .arg(d.join("rec"))
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("never overwritten"));
+    std::fs::remove_dir_all(&d).unwrap();
+}
