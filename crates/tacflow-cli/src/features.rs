@@ -249,7 +249,6 @@ pub fn open_source(
             Some((w, h)) => StdinFormat::Rgb24(w, h),
             None => StdinFormat::Jpeg,
         },
-        ..OpenOptions::default()
     };
     Ok(tacflow_io::open(&args, &opts)?)
 }
