@@ -508,13 +508,21 @@ fn feature_row(
     mirror_right: bool,
 ) -> (Value, Vec<(String, String)>) {
     let mut csv = Vec::new();
+    // Files in input order: the sequence number is the frame's position, nothing is dropped;
+    // there is no capture clock, so timestamp_s and latency_ms stay null.
+    let frame_json = |path: &Path, f: &TactileFrame| {
+        let mut v = frame_json(path, f, false);
+        v["sequence"] = serde_json::json!(f.index);
+        v["dropped_before"] = serde_json::json!(0);
+        v
+    };
     if let [path] = paths {
-        let v = frame_json(path, &frames[0], false);
+        let v = frame_json(path, &frames[0]);
         csv_cells(&v, "", &mut csv);
         return (v, csv);
     }
-    let left = frame_json(paths[0], &frames[0], false);
-    let right = frame_json(paths[1], &frames[1], false);
+    let left = frame_json(paths[0], &frames[0]);
+    let right = frame_json(paths[1], &frames[1]);
     csv_cells(&left, "left_", &mut csv);
     csv_cells(&right, "right_", &mut csv);
     let p = pair.copied().unwrap_or_default();

@@ -125,6 +125,9 @@ fn without_timing(mut v: Value) -> Value {
     if let Some(o) = v.as_object_mut() {
         o.remove("elapsed_ms");
         o.remove("stage_ms");
+        // Capture time and latency are wall-clock readings of one run.
+        o.remove("timestamp_s");
+        o.remove("latency_ms");
     }
     v
 }
@@ -323,7 +326,7 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
         for (col, cell) in header.iter().zip(row) {
             let Some(v) = w.pointer(&ptr(col)) else {
                 assert!(
-                    col.ends_with("_ms"),
+                    col.ends_with("_ms") || *col == "timestamp_s",
                     "CSV column {col} is not a features field"
                 );
                 continue;
