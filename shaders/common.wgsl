@@ -108,3 +108,40 @@ const NONE: u32 = 0xffffffffu;
 const WG_2D: u32 = 16u;
 const WG_1D: u32 = 64u;
 const WG_REDUCE: u32 = 256u;
+
+// The 2x2 least-squares solve of field.wgsl (displacement gradient) and match_dots.wgsl (affine
+// motion). Twin: `solve_lsq_2x2` in src/cpu/lsq.rs; keep the two in sync.
+//
+// A spread S = sum x x^T (symmetric, given as sxx, sxy, syy) is refused as degenerate unless
+// det(S) > LSQ_MIN_SPREAD (trace(S)/2)^2, i.e. 4 l1 l2 / (l1 + l2)^2 > 0.05 for its eigenvalues:
+// the weaker axis keeps at least about 1.3 % of the stronger one's variance. Nearly collinear
+// points leave the solution across their line undetermined (noise over a tiny eigenvalue).
+// Keep in sync with `LSQ_MIN_SPREAD` in src/cpu/lsq.rs.
+const LSQ_MIN_SPREAD: f32 = 0.05;
+
+// The solution M (row-major m00, m01, m10, m11) and whether the spread allowed one.
+struct Lsq2x2 {
+    m: vec4<f32>,
+    ok: bool,
+}
+
+// Least squares of y = M x over pairs: M = A S^-1 with A = sum y x^T (row-major axx, axy, ayx,
+// ayy) and S as above.
+fn solve_lsq_2x2(s: vec3<f32>, a: vec4<f32>) -> Lsq2x2 {
+    let sxx = s.x;
+    let sxy = s.y;
+    let syy = s.z;
+    let det = sxx * syy - sxy * sxy;
+    let tr = 0.5 * (sxx + syy);
+    if (!(det > LSQ_MIN_SPREAD * tr * tr && det > 0.0)) {
+        return Lsq2x2(vec4<f32>(0.0), false);
+    }
+    let inv = 1.0 / det;
+    let m = vec4<f32>(
+        (a.x * syy - a.y * sxy) * inv,
+        (a.y * sxx - a.x * sxy) * inv,
+        (a.z * syy - a.w * sxy) * inv,
+        (a.w * sxx - a.z * sxy) * inv,
+    );
+    return Lsq2x2(m, true);
+}

@@ -3,10 +3,15 @@
 // Algorithm (keep in sync with the twin's header), one invocation per marker (marker_field):
 // - Matched: u_i = x_i - X_i. Over the matched lattice neighbours j (the reference neighbour
 //   table, `neighbor_stride` slots, in table order), least squares of u_j - u_i = G (X_j - X_i)
-//   gives G = (sum du dX^T)(sum dX dX^T)^-1 (image axes). It needs n >= 2 and
-//   det > 0.05 (trace/2)^2. Sensor frame (x right, z up): curl = G01 - G10, divergence = G00 + G11.
-// - Not matched: with >= 2 matched neighbours the displacement is their mean (STATE_INFERRED);
-//   otherwise the position is the pass-2 affine prediction (STATE_MISSING). No field either way.
+//   gives G = (sum du dX^T)(sum dX dX^T)^-1 (image axes) through solve_lsq_2x2 (common.wgsl):
+//   it needs FIELD_MIN_NEIGHBORS neighbours and a spread that is not degenerate. Sensor frame
+//   (x right, z up): curl = G01 - G10, divergence = G00 + G11.
+// - Not matched: with FIELD_MIN_NEIGHBORS or more matched neighbours the displacement is their
+//   mean (STATE_INFERRED); otherwise the position is the pass-2 affine prediction (STATE_MISSING). No field either way.
+
+// A gradient, or an inferred displacement, needs this many matched neighbours.
+// Keep in sync with `FIELD_MIN_NEIGHBORS` in src/cpu/field.rs.
+const FIELD_MIN_NEIGHBORS: u32 = 2u;
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> reference: array<vec2<f32>>;
@@ -54,20 +59,15 @@ fn marker_field(i: u32) -> MarkerOut {
             ayx += vy * ex;
             ayy += vy * ey;
         }
-        let det = sxx * syy - sxy * sxy;
-        let tr = 0.5 * (sxx + syy);
-        if (n >= 2u && det > 0.05 * tr * tr && det > 0.0) {
-            let inv = 1.0 / det;
-            let g = vec4<f32>(
-                (axx * syy - axy * sxy) * inv,
-                (axy * sxx - axx * sxy) * inv,
-                (ayx * syy - ayy * sxy) * inv,
-                (ayy * sxx - ayx * sxy) * inv,
-            );
-            out.grad = g;
-            out.curl = g.y - g.z;
-            out.divergence = g.x + g.w;
-            out.field_valid = 1u;
+        if (n >= FIELD_MIN_NEIGHBORS) {
+            let fit = solve_lsq_2x2(vec3<f32>(sxx, sxy, syy), vec4<f32>(axx, axy, ayx, ayy));
+            if (fit.ok) {
+                let g = fit.m;
+                out.grad = g;
+                out.curl = g.y - g.z;
+                out.divergence = g.x + g.w;
+                out.field_valid = 1u;
+            }
         }
     } else {
         var n = 0u;
@@ -84,7 +84,7 @@ fn marker_field(i: u32) -> MarkerOut {
             sx += dj.x - rj.x;
             sy += dj.y - rj.y;
         }
-        if (n >= 2u) {
+        if (n >= FIELD_MIN_NEIGHBORS) {
             out.x = ri.x + sx / f32(n);
             out.y = ri.y + sy / f32(n);
             out.state = STATE_INFERRED;

@@ -1,19 +1,26 @@
 // match_dots.wgsl: reference markers -> detected dots (twin: src/cpu/match_dots.rs).
 //
 // Algorithm (keep in sync with the twin's header). Input: one prediction per reference marker.
-// 0. reset_markers / reset_dots: nothing assigned, no dot claimed.
-// 1. Pass 1, nearest_dot_per_marker + nearest_marker_per_dot + resolve_mutual: each marker takes
-//    the nearest accepted, unclaimed dot within `match_radius` of its prediction, each such dot
-//    the nearest unassigned prediction within the same radius (loops in index order, so ties go
-//    to the lower index); a pair is matched only when the choice is mutual.
+// 0. reset_markers / reset_dots: nothing assigned, no dot claimed; pred2 (the predictions the
+//    next pass matches from) starts as a copy of pred.
+// 1. A mutual pass, nearest_dot_per_marker + nearest_marker_per_dot + resolve_mutual: each
+//    unassigned marker takes the nearest accepted, unclaimed dot within `match_radius` of its
+//    pred2 prediction, each such dot the nearest unassigned prediction within the same radius
+//    (loops in index order, so ties go to the lower index); a pair is matched only when the
+//    choice is mutual. Pass 1 runs it on the predictions as given.
 // 2. fit_affine (one workgroup): least-squares affine motion q = A p + b from the pass-1 pairs
 //    (prediction -> dot) with the twin's two passes: means, then centred second moments (each a
 //    strided per-invocation sum followed by a fixed tree, deterministic), then
-//    affine_from_moments with the twin's fallbacks (fewer than 3 pairs or det <= 0.05 (tr/2)^2:
-//    a translation; no pairs: the identity).
-// 3. predict_affine, then pass 2 (the `_affine` entry points read the affine prediction pred2)
-//    matches the unmatched markers, mutually, to the dots nobody claimed.
+//    affine_from_moments with the twin's fallbacks (fewer than AFFINE_MIN_PAIRS pairs or a
+//    degenerate spread, see solve_lsq_2x2: a translation; no pairs: the identity).
+// 3. predict_affine writes pred2 = A pred + b, and pass 2 is the same mutual pass again: it
+//    matches the unmatched markers to the dots nobody claimed. field.wgsl reads pred2 (the
+//    affine prediction) for the markers that stay unmatched.
 // The number of dots is `counts.kept` from detect; per-dot passes use an indirect dispatch.
+
+// The affine fit needs this many pairs; with fewer it is a translation.
+// Keep in sync with `AFFINE_MIN_PAIRS` in src/cpu/match_dots.rs.
+const AFFINE_MIN_PAIRS: u32 = 3u;
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> counts: DetectCounts;
@@ -25,13 +32,6 @@
 @group(0) @binding(7) var<storage, read_write> assign: array<u32>;
 @group(0) @binding(8) var<storage, read_write> dot_claimed: array<u32>;
 @group(0) @binding(9) var<storage, read_write> affine: Affine;
-
-fn prediction(i: u32, pass2: bool) -> vec2<f32> {
-    if (pass2) {
-        return pred2[i];
-    }
-    return pred[i];
-}
 
 fn dist2(a: vec2<f32>, d: Dot) -> f32 {
     let dx = d.x - a.x;
@@ -47,6 +47,7 @@ fn reset_markers(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     assign[i] = NONE;
     marker_best[i] = NONE;
+    pred2[i] = pred[i];
 }
 
 @compute @workgroup_size(WG_1D, 1, 1)
@@ -59,10 +60,16 @@ fn reset_dots(@builtin(global_invocation_id) gid: vec3<u32>) {
     dot_best[j] = NONE;
 }
 
-fn nearest_dot(i: u32, pass2: bool) {
+// The twin's nearest_dot_per_marker, for marker i.
+@compute @workgroup_size(WG_1D, 1, 1)
+fn nearest_dot_per_marker(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
     var o = NONE;
     if (assign[i] == NONE) {
-        let p = prediction(i, pass2);
+        let p = pred2[i];
         var best = params.match_radius * params.match_radius;
         let n = counts.kept;
         for (var j = 0u; j < n; j++) {
@@ -80,7 +87,13 @@ fn nearest_dot(i: u32, pass2: bool) {
     marker_best[i] = o;
 }
 
-fn nearest_marker(j: u32, pass2: bool) {
+// The twin's nearest_marker_per_dot, for dot j.
+@compute @workgroup_size(WG_1D, 1, 1)
+fn nearest_marker_per_dot(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let j = gid.x;
+    if (j >= counts.kept) {
+        return;
+    }
     var o = NONE;
     let d = dots[j];
     if (d.contrast > 0.0 && dot_claimed[j] == 0u) {
@@ -89,7 +102,7 @@ fn nearest_marker(j: u32, pass2: bool) {
             if (assign[i] != NONE) {
                 continue;
             }
-            let e = dist2(prediction(i, pass2), d);
+            let e = dist2(pred2[i], d);
             if (e <= best && (o == NONE || e < best)) {
                 best = e;
                 o = i;
@@ -97,34 +110,6 @@ fn nearest_marker(j: u32, pass2: bool) {
         }
     }
     dot_best[j] = o;
-}
-
-@compute @workgroup_size(WG_1D, 1, 1)
-fn nearest_dot_per_marker(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if (gid.x < params.marker_count) {
-        nearest_dot(gid.x, false);
-    }
-}
-
-@compute @workgroup_size(WG_1D, 1, 1)
-fn nearest_dot_per_marker_affine(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if (gid.x < params.marker_count) {
-        nearest_dot(gid.x, true);
-    }
-}
-
-@compute @workgroup_size(WG_1D, 1, 1)
-fn nearest_marker_per_dot(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if (gid.x < counts.kept) {
-        nearest_marker(gid.x, false);
-    }
-}
-
-@compute @workgroup_size(WG_1D, 1, 1)
-fn nearest_marker_per_dot_affine(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if (gid.x < counts.kept) {
-        nearest_marker(gid.x, true);
-    }
 }
 
 // Marker i and dot j are matched when each chose the other. Only invocation i writes assign[i],
@@ -158,22 +143,15 @@ fn tree_sum(t: u32) {
     }
 }
 
-// The twin's affine_from_moments: A = Sqp Spp^-1, b = mean_q - A mean_p, with its fallbacks.
+// The twin's affine_from_moments: A = Sqp Spp^-1 (solve_lsq_2x2 of common.wgsl, at least 3
+// pairs), else the identity (a translation); b = mean_q - A mean_p.
 fn affine_from_moments(n: u32, mp: vec2<f32>, mq: vec2<f32>, spp: vec3<f32>, sqp: vec4<f32>) -> Affine {
-    let sxx = spp.x;
-    let sxy = spp.y;
-    let syy = spp.z;
-    let det = sxx * syy - sxy * sxy;
-    let tr = 0.5 * (sxx + syy);
     var a = vec4<f32>(1.0, 0.0, 0.0, 1.0);
-    if (n >= 3u && det > 0.05 * tr * tr && det > 0.0) {
-        let inv = 1.0 / det;
-        a = vec4<f32>(
-            (sqp.x * syy - sqp.y * sxy) * inv,
-            (sqp.y * sxx - sqp.x * sxy) * inv,
-            (sqp.z * syy - sqp.w * sxy) * inv,
-            (sqp.w * sxx - sqp.z * sxy) * inv,
-        );
+    if (n >= AFFINE_MIN_PAIRS) {
+        let fit = solve_lsq_2x2(spp, sqp);
+        if (fit.ok) {
+            a = fit.m;
+        }
     }
     let b = vec2<f32>(mq.x - (a.x * mp.x + a.y * mp.y), mq.y - (a.z * mp.x + a.w * mp.y));
     return Affine(a, b, n, 0u);

@@ -2,18 +2,26 @@
 //!
 //! Algorithm (keep in sync with the shader's header). Input: one prediction per reference marker
 //! (the reference position for a lone frame, the previous position when tracking a sequence).
-//! 1. Pass 1, `nearest_dot_per_marker` + `nearest_marker_per_dot` + `resolve_mutual`: each
-//!    marker takes the nearest accepted dot within `match_radius` of its prediction, each dot the
-//!    nearest prediction within the same radius; a pair is matched only when the choice is mutual
-//!    (ties go to the lower index). Anything else stays unmatched: a wrong dot is never taken.
+//! 1. Pass 1, the mutual pass `nearest_dot_per_marker` + `nearest_marker_per_dot` +
+//!    `resolve_mutual` on the predictions: each unassigned marker takes the nearest accepted,
+//!    unclaimed dot within `match_radius` of its prediction, each such dot the nearest
+//!    unassigned prediction within the same radius; a pair is matched only when the choice is
+//!    mutual (ties go to the lower index). Anything else stays unmatched: a wrong dot is never
+//!    taken.
 //! 2. `fit_affine`: least-squares affine motion q = A p + b from the pass-1 pairs (prediction to
-//!    dot), on centred coordinates; fewer than 3 pairs or a degenerate spread give a pure
-//!    translation (or the identity without pairs).
-//! 3. `predict_affine` then pass 2: the unmatched markers are predicted again through the affine
-//!    model and matched, mutually, to the dots nobody claimed. This recovers markers that moved
-//!    more than `match_radius` with the rest of the gel (rotations, large shears).
+//!    dot), on centred coordinates; fewer than [`AFFINE_MIN_PAIRS`] pairs or a degenerate spread
+//!    ([`solve_lsq_2x2`]) give a pure translation (or the identity without pairs).
+//! 3. `predict_affine` then pass 2, the same mutual pass on the affine predictions: the
+//!    unmatched markers are matched, mutually, to the dots nobody claimed. This recovers markers
+//!    that moved more than `match_radius` with the rest of the gel (rotations, large shears).
 
+use super::lsq::solve_lsq_2x2;
 use crate::params::{Affine, Dot, NONE};
+
+/// The affine fit needs this many pairs (three points in general position fix its six
+/// parameters); with fewer it is a pure translation. Keep in sync with `AFFINE_MIN_PAIRS` in
+/// `shaders/match_dots.wgsl`.
+pub const AFFINE_MIN_PAIRS: u32 = 3;
 
 /// Working buffers of the match stage, allocated once per tracker.
 #[derive(Debug, Clone)]
@@ -173,7 +181,8 @@ pub fn fit_affine(pred: &[[f32; 2]], dots: &[Dot], assign: &[u32]) -> Affine {
     )
 }
 
-/// Solves A = Sqp Spp^-1, b = mean_q - A mean_p; falls back to a translation when degenerate.
+/// Solves A = Sqp Spp^-1 ([`solve_lsq_2x2`], at least [`AFFINE_MIN_PAIRS`] pairs), else keeps
+/// the identity (a translation); b = mean_q - A mean_p.
 pub fn affine_from_moments(
     n: u32,
     mp: [f32; 2],
@@ -181,19 +190,10 @@ pub fn affine_from_moments(
     spp: [f32; 3],
     sqp: [f32; 4],
 ) -> Affine {
-    let [sxx, sxy, syy] = spp;
-    let det = sxx * syy - sxy * sxy;
-    let tr = 0.5 * (sxx + syy);
-    let mut a = [1.0, 0.0, 0.0, 1.0];
-    if n >= 3 && det > 0.05 * tr * tr && det > 0.0 {
-        let inv = 1.0 / det;
-        a = [
-            (sqp[0] * syy - sqp[1] * sxy) * inv,
-            (sqp[1] * sxx - sqp[0] * sxy) * inv,
-            (sqp[2] * syy - sqp[3] * sxy) * inv,
-            (sqp[3] * sxx - sqp[2] * sxy) * inv,
-        ];
-    }
+    let a = (n >= AFFINE_MIN_PAIRS)
+        .then(|| solve_lsq_2x2(spp, sqp))
+        .flatten()
+        .unwrap_or(Affine::IDENTITY.a);
     Affine {
         a,
         b: [
@@ -213,62 +213,202 @@ pub fn predict_affine(affine: &Affine, pred: &[[f32; 2]], pred2: &mut [[f32; 2]]
     }
 }
 
+/// One mutual pass: the unassigned markers (predicted at `pred`) and the unclaimed accepted
+/// dots choose each other ([`nearest_dot_per_marker`], [`nearest_marker_per_dot`]) and the mutual
+/// choices are kept ([`resolve_mutual`]). Pass 1 runs it on the predictions, pass 2 on the affine
+/// predictions.
+fn mutual_pass(
+    radius: f32,
+    pred: &[[f32; 2]],
+    dots: &[Dot],
+    marker_best: &mut [u32],
+    dot_best: &mut [u32],
+    assign: &mut [u32],
+    claimed: &mut [u32],
+) {
+    nearest_dot_per_marker(radius, pred, dots, assign, claimed, marker_best);
+    nearest_marker_per_dot(radius, pred, dots, assign, claimed, dot_best);
+    resolve_mutual(marker_best, dot_best, assign, claimed);
+}
+
 /// Runs the whole stage; `bufs.assign` holds the result.
 pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut MatchBuffers) {
     let m = pred.len();
-    bufs.assign[..m].fill(NONE);
-    bufs.dot_claimed.clear();
-    bufs.dot_claimed.resize(dots.len(), 0);
-    bufs.dot_best.clear();
-    bufs.dot_best.resize(dots.len(), NONE);
+    let MatchBuffers {
+        marker_best,
+        dot_best,
+        assign,
+        dot_claimed,
+        pred2,
+        affine,
+    } = bufs;
+    assign[..m].fill(NONE);
+    dot_claimed.clear();
+    dot_claimed.resize(dots.len(), 0);
+    dot_best.clear();
+    dot_best.resize(dots.len(), NONE);
 
-    let b = &mut *bufs;
-    nearest_dot_per_marker(
+    mutual_pass(
         radius,
         pred,
         dots,
-        &b.assign,
-        &b.dot_claimed,
-        &mut b.marker_best,
+        marker_best,
+        dot_best,
+        assign,
+        dot_claimed,
     );
-    nearest_marker_per_dot(
+    *affine = fit_affine(pred, dots, assign);
+    predict_affine(affine, pred, pred2);
+    mutual_pass(
         radius,
-        pred,
+        pred2,
         dots,
-        &b.assign,
-        &b.dot_claimed,
-        &mut b.dot_best,
+        marker_best,
+        dot_best,
+        assign,
+        dot_claimed,
     );
-    resolve_mutual(
-        &b.marker_best,
-        &b.dot_best,
-        &mut b.assign,
-        &mut b.dot_claimed,
-    );
+}
 
-    b.affine = fit_affine(pred, dots, &b.assign);
-    predict_affine(&b.affine, pred, &mut b.pred2);
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-    nearest_dot_per_marker(
-        radius,
-        &b.pred2,
-        dots,
-        &b.assign,
-        &b.dot_claimed,
-        &mut b.marker_best,
-    );
-    nearest_marker_per_dot(
-        radius,
-        &b.pred2,
-        dots,
-        &b.assign,
-        &b.dot_claimed,
-        &mut b.dot_best,
-    );
-    resolve_mutual(
-        &b.marker_best,
-        &b.dot_best,
-        &mut b.assign,
-        &mut b.dot_claimed,
-    );
+    fn dot(x: f32, y: f32) -> Dot {
+        Dot {
+            x,
+            y,
+            area: 9.0,
+            contrast: 10.0,
+        }
+    }
+
+    fn run(radius: f32, pred: &[[f32; 2]], dots: &[Dot]) -> MatchBuffers {
+        let mut b = MatchBuffers::new(pred.len(), dots.len());
+        match_dots(radius, pred, dots, &mut b);
+        b
+    }
+
+    #[test]
+    fn equidistant_markers_tie_to_the_lower_index() {
+        // Two markers 1 px either side of one dot: the dot picks marker 0.
+        let b = run(2.0, &[[9.0, 5.0], [11.0, 5.0]], &[dot(10.0, 5.0)]);
+        assert_eq!(b.assign, vec![0, NONE]);
+        // One marker between two equidistant dots: it picks dot 0.
+        let b = run(2.0, &[[10.0, 5.0]], &[dot(9.0, 5.0), dot(11.0, 5.0)]);
+        assert_eq!(b.assign, vec![0]);
+    }
+
+    #[test]
+    fn only_mutual_choices_match_and_a_dot_is_never_taken_twice() {
+        // Marker 0's nearest dot is dot 0, whose nearest marker is marker 1: marker 1 gets it;
+        // marker 0 then has no free dot within the radius.
+        let pred = [[0.0, 0.0], [1.6, 0.0]];
+        let b = run(2.0, &pred, &[dot(1.5, 0.0)]);
+        assert_eq!(b.assign, vec![NONE, 0]);
+        assert_eq!(b.dot_claimed, vec![1]);
+    }
+
+    #[test]
+    fn rejected_and_distant_dots_are_never_matched() {
+        let rejected = Dot {
+            contrast: 0.0,
+            ..dot(5.0, 5.0)
+        };
+        let b = run(2.0, &[[5.0, 5.0]], &[rejected, dot(7.5, 5.0)]);
+        assert_eq!(b.assign, vec![NONE]);
+        // On the radius counts as inside.
+        let b = run(2.5, &[[5.0, 5.0]], &[rejected, dot(7.5, 5.0)]);
+        assert_eq!(b.assign, vec![1]);
+    }
+
+    /// A 5 x 5 lattice of spacing 10 and its image under q = A p + b.
+    fn lattice(a: [f32; 4], b: [f32; 2]) -> (Vec<[f32; 2]>, Vec<Dot>) {
+        let p: Vec<[f32; 2]> = (0..25)
+            .map(|i| [10.0 * (i % 5) as f32, 10.0 * (i / 5) as f32])
+            .collect();
+        let model = Affine {
+            a,
+            b,
+            pairs: 0,
+            _pad: 0,
+        };
+        let q = p
+            .iter()
+            .map(|&[x, y]| {
+                let (qx, qy) = model.apply(x, y);
+                dot(qx, qy)
+            })
+            .collect();
+        (p, q)
+    }
+
+    #[test]
+    fn pass_2_recovers_markers_that_moved_past_the_radius_with_the_gel() {
+        // A rotation by 8 degrees about the lattice centre: the outer markers move up to 4 px,
+        // beyond the 3 px radius, the inner ones less.
+        let (s, c) = (8f32.to_radians().sin(), 8f32.to_radians().cos());
+        let b = [20.0 - (c * 20.0 - s * 20.0), 20.0 - (s * 20.0 + c * 20.0)];
+        let (pred, dots) = lattice([c, -s, s, c], b);
+        let mut bufs = MatchBuffers::new(pred.len(), dots.len());
+        match_dots(3.0, &pred, &dots, &mut bufs);
+        let (assign, affine) = (bufs.assign.clone(), bufs.affine);
+        assert!(
+            affine.pairs >= 3 && affine.pairs < 25,
+            "pass 1: {} pairs",
+            affine.pairs
+        );
+        assert!((affine.a[1] + s).abs() < 1e-3, "{affine:?}");
+        assert_eq!(
+            assign,
+            (0..25).collect::<Vec<u32>>(),
+            "every marker on its own dot"
+        );
+        for (p2, d) in bufs.pred2.iter().zip(&dots) {
+            assert!((p2[0] - d.x).abs() < 1e-3 && (p2[1] - d.y).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn the_affine_fit_recovers_a_general_map_and_falls_back_when_degenerate() {
+        let (a, b) = ([1.02, 0.05, -0.03, 0.97], [1.5, -0.5]);
+        let (pred, dots) = lattice(a, b);
+        let all: Vec<u32> = (0..25).collect();
+        let fit = fit_affine(&pred, &dots, &all);
+        assert_eq!(fit.pairs, 25);
+        for (got, want) in fit.a.iter().zip(a) {
+            assert!((got - want).abs() < 1e-4, "{fit:?}");
+        }
+        assert!((fit.b[0] - b[0]).abs() < 1e-3 && (fit.b[1] - b[1]).abs() < 1e-3);
+
+        // Two pairs: a translation by the mean displacement.
+        let mut two = vec![NONE; 25];
+        two[0] = 0;
+        two[6] = 6;
+        let fit = fit_affine(&pred, &dots, &two);
+        assert_eq!((fit.a, fit.pairs), (Affine::IDENTITY.a, 2));
+        let mean_x = 0.5 * ((dots[0].x - pred[0][0]) + (dots[6].x - pred[6][0]));
+        let mean_y = 0.5 * ((dots[0].y - pred[0][1]) + (dots[6].y - pred[6][1]));
+        assert!((fit.b[0] - mean_x).abs() < 1e-4 && (fit.b[1] - mean_y).abs() < 1e-4);
+
+        // Five pairs on one lattice row: collinear, so a translation too.
+        let mut row = vec![NONE; 25];
+        for (i, r) in row.iter_mut().enumerate().take(5) {
+            *r = i as u32;
+        }
+        let fit = fit_affine(&pred, &dots, &row);
+        assert_eq!((fit.a, fit.pairs), (Affine::IDENTITY.a, 5));
+
+        // No pairs: the identity.
+        assert_eq!(fit_affine(&pred, &dots, &[NONE; 25]), Affine::IDENTITY);
+    }
+
+    #[test]
+    fn a_frame_without_dots_leaves_every_marker_unmatched_at_its_prediction() {
+        let pred = [[3.0, 4.0], [13.0, 4.0]];
+        let b = run(3.0, &pred, &[]);
+        assert_eq!(b.assign, vec![NONE, NONE]);
+        assert_eq!(b.affine, Affine::IDENTITY);
+        assert_eq!(b.pred2, pred.to_vec());
+    }
 }

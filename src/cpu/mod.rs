@@ -3,10 +3,12 @@
 //!
 //! Each module here has the name of a shader in `shaders/` and reads like it: the same passes,
 //! the same arithmetic in f32, the same tie-breaking. The twins are the oracle of the GPU tests
-//! and the `cpu` backend for machines without a GPU.
+//! and the `cpu` backend for machines without a GPU. [`lsq`] is the twin of the least-squares
+//! solve in `shaders/common.wgsl`.
 
 pub mod detect;
 pub mod field;
+pub mod lsq;
 pub mod match_dots;
 pub mod preprocess;
 pub mod reduce;
