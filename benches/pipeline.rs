@@ -1,5 +1,7 @@
-//! Criterion benches: each CPU stage and the whole pipeline at the GelSight Mini SDK size
-//! (320 x 240) and at the sensor's native size (3280 x 2464). Frames come from
+//! Criterion benches: each stage and the whole pipeline at the GelSight Mini SDK size
+//! (320 x 240) and at the sensor's native size (3280 x 2464), through the public API only: a CPU
+//! stage's time is the tracker's own per-stage timing, a GPU stage's the step between pipeline
+//! prefixes. Frames come from
 //! `tacflow::synth::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
 //! made once per tracker (calibration, buffers, and for the GPU the device) is made outside the
 //! timed loop; GPU timings include upload, submission and readback. CPU and GPU run side by side.
@@ -7,9 +9,10 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use tacflow_test_support as common;
 
-use tacflow::cpu::{detect, match_dots, preprocess};
+use std::time::Duration;
+
 use tacflow::gpu::{GpuPipeline, GpuStage};
-use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
+use tacflow::{BackendChoice, MarkerTracker, StageTimings, TactileFrame, TrackerConfig};
 
 /// A GPU pipeline, or `None` (with a loud notice) when no adapter opens and
 /// `TACFLOW_ALLOW_NO_GPU=1` says that is expected; otherwise no adapter is a failure.
@@ -31,29 +34,41 @@ fn stages(c: &mut Criterion) {
         let src = tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 4)
             .expect("bench frames");
         let frame = &src.frames[1];
-        let tracker = MarkerTracker::from_image(&src.reference, &TrackerConfig::default()).unwrap();
+        // Lone frames against the reference, as the stages see them in `tacflow bench`.
+        let lone = TrackerConfig {
+            track_sequence: false,
+            ..TrackerConfig::default()
+        };
+        let mut tracker = MarkerTracker::from_image(&src.reference, &lone).unwrap();
         let cal = tracker.calibration().clone();
-        let p = cal.params;
         let mut g = c.benchmark_group(format!("cpu_stages_{w}x{h}"));
         g.sample_size(20);
         g.throughput(Throughput::Elements(1));
-        let mut bufs = preprocess::PreprocessBuffers::new(&p);
-        g.bench_function("preprocess", |b| {
-            b.iter(|| preprocess::preprocess(&p, &cal.weights, frame.as_raw(), &mut bufs))
-        });
-        preprocess::preprocess(&p, &cal.weights, frame.as_raw(), &mut bufs);
-        let mut cand = Vec::with_capacity(p.dot_capacity as usize);
-        let mut dots = Vec::with_capacity(p.dot_capacity as usize);
-        g.bench_function("detect", |b| {
-            b.iter(|| {
-                detect::find_candidates(&p, &bufs.smooth, &mut cand);
-                detect::measure_dots(&p, &bufs.darkness, &bufs.smooth, &cand, &mut dots)
-            })
-        });
-        let mut mb = match_dots::MatchBuffers::new(cal.reference.len(), p.dot_capacity as usize);
-        g.bench_function("match_dots", |b| {
-            b.iter(|| match_dots::match_dots(p.match_radius, &cal.reference, &dots, &mut mb))
-        });
+        let mut out = TactileFrame::default();
+        // Each CPU stage's own wall time as the tracker measures it (`StageTimings`), summed over
+        // the iterations of whole frames.
+        for (name, stage_ms) in [
+            (
+                "preprocess",
+                (|t| t.preprocess_ms) as fn(&StageTimings) -> f64,
+            ),
+            ("detect", |t| t.detect_ms),
+            ("match_dots", |t| t.match_ms),
+            ("field_reduce", |t| t.field_ms),
+        ] {
+            g.bench_function(name, |b| {
+                b.iter_custom(|iters| {
+                    let mut total_ms = 0.0;
+                    for _ in 0..iters {
+                        tracker
+                            .process_into(w, h, frame.as_raw(), &mut out)
+                            .unwrap();
+                        total_ms += stage_ms(&out.timings);
+                    }
+                    Duration::from_secs_f64(total_ms * 1e-3)
+                })
+            });
+        }
         g.finish();
 
         // The GPU stages, each as the prefix of the pipeline that ends with it (upload,

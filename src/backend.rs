@@ -44,10 +44,14 @@ pub trait Backend: Send {
 /// The CPU backend: every buffer is allocated once, so a steady-state frame allocates nothing.
 #[derive(Debug, Clone)]
 pub struct CpuPipeline {
-    pre: cpu::preprocess::PreprocessBuffers,
-    candidates: Vec<u32>,
-    dots: Vec<Dot>,
-    matching: cpu::match_dots::MatchBuffers,
+    /// Preprocess images of the last frame (darkness, smoothed darkness, ...).
+    pub(crate) pre: cpu::preprocess::PreprocessBuffers,
+    /// Candidate pixels of the last frame, raster indices in raster order.
+    pub(crate) candidates: Vec<u32>,
+    /// Dots of the last frame, accepted and rejected (contrast 0), working px.
+    pub(crate) dots: Vec<Dot>,
+    /// Match state of the last frame (assignment, pass-2 predictions, affine model).
+    pub(crate) matching: cpu::match_dots::MatchBuffers,
 }
 
 impl CpuPipeline {
@@ -108,16 +112,6 @@ impl CpuPipeline {
         timings.match_ms = ms(t3 - t2);
         timings.field_ms = ms(t4 - t3);
         sums
-    }
-
-    /// The darkness image of the last frame (working px, intensity levels), for diagnostics.
-    pub fn darkness(&self) -> &[f32] {
-        &self.pre.darkness
-    }
-
-    /// The dots of the last frame, accepted and rejected (contrast 0), working px.
-    pub fn dots(&self) -> &[Dot] {
-        &self.dots
     }
 }
 

@@ -33,17 +33,14 @@
 //! `tacflow` program).
 #![warn(missing_docs)]
 
-#[doc(hidden)]
-pub mod backend;
+mod backend;
 pub mod calibrate;
-#[doc(hidden)]
-pub mod cpu;
+mod cpu;
 pub mod error;
 pub mod frame;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod pair;
-#[doc(hidden)]
 pub mod params;
 pub mod synth;
 pub mod timing;

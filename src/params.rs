@@ -1,8 +1,14 @@
-//! Plain-old-data structs shared by the CPU twin and the WGSL shaders.
+//! The raw per-tracker and per-frame records of the stages: plain-old-data structs shared by the
+//! CPU twins and the WGSL shaders, byte for byte.
 //!
-//! Keep in sync with `shaders/common.wgsl`: every struct here has a WGSL twin
-//! with the same field order and types, and a size assert below. nalgebra stays
-//! out of these structs on purpose: they are copied byte for byte to the GPU.
+//! Most users never see them: [`crate::MarkerTracker`] turns them into [`crate::TactileFrame`]
+//! (input px, sensor frame). They appear in [`crate::Calibration::params`] and in the advanced
+//! API of the GPU pipeline ([`MarkerOut`] and [`FrameSums`] are what `GpuPipeline` reads back),
+//! all in *working* px (input px divided by the downscale) and image axes (x right, y down).
+//!
+//! Keep in sync with `shaders/common.wgsl`: every struct here has a WGSL twin with the same
+//! field order and types, and a size assert below (the shader tests compare both sizes). nalgebra
+//! stays out of these structs on purpose: they are copied byte for byte to the GPU.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -13,11 +19,13 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct StageParams {
-    /// Input frame width and height, px.
+    /// Input frame width, px.
     pub input_width: u32,
+    /// Input frame height, px.
     pub input_height: u32,
-    /// Working image width and height, px (input / downscale, rounded down).
+    /// Working image width, px (input / downscale, rounded down).
     pub width: u32,
+    /// Working image height, px (input / downscale, rounded down).
     pub height: u32,
     /// Integer block size of the area-average downscale (1 = none).
     pub downscale: u32,
@@ -43,8 +51,9 @@ pub struct StageParams {
     pub centroid_floor: f32,
     /// Darkness at or above this level counts towards a dot's area (intensity levels).
     pub area_level: f32,
-    /// Smallest and largest accepted dot area, working px^2.
+    /// Smallest accepted dot area, working px^2.
     pub min_area: f32,
+    /// Largest accepted dot area, working px^2.
     pub max_area: f32,
     /// Search radius of the matcher around a marker's prediction, working px.
     pub match_radius: f32,
@@ -54,6 +63,7 @@ pub struct StageParams {
     pub ring_radius: f32,
     /// A candidate whose ring has a mean darkness above this is not an isolated dot (intensity levels).
     pub ring_level: f32,
+    /// Padding to the WGSL struct's 16-byte alignment.
     pub _pad: [u32; 2],
 }
 
@@ -61,8 +71,9 @@ pub struct StageParams {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Dot {
-    /// Sub-pixel centroid, working px (x right, y down; pixel centres at integers).
+    /// Sub-pixel centroid x, working px (x right; pixel centres at integers).
     pub x: f32,
+    /// Sub-pixel centroid y, working px (y down).
     pub y: f32,
     /// Pixels whose darkness is at least `area_level`, working px^2.
     pub area: f32,
@@ -85,8 +96,9 @@ pub mod state {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct MarkerOut {
-    /// Current position, working px.
+    /// Current position x, working px (x right).
     pub x: f32,
+    /// Current position y, working px (y down).
     pub y: f32,
     /// Index of the matched dot, or `u32::MAX`.
     pub dot: u32,
@@ -94,10 +106,13 @@ pub struct MarkerOut {
     pub state: u32,
     /// Displacement-gradient entries d(ux)/dx, d(ux)/dy, d(uy)/dx, d(uy)/dy, image axes, dimensionless.
     pub grad: [f32; 4],
-    /// Curl and divergence in the sensor frame (x right, z up), dimensionless; valid when `field_valid` is 1.
+    /// Curl in the sensor frame (x right, z up), dimensionless; valid when `field_valid` is 1.
     pub curl: f32,
+    /// Divergence in the sensor frame, dimensionless; valid when `field_valid` is 1.
     pub divergence: f32,
+    /// 1 when the marker has a least-squares gradient, else 0.
     pub field_valid: u32,
+    /// Padding to 16 bytes.
     pub _pad: u32,
 }
 
@@ -106,20 +121,27 @@ pub struct MarkerOut {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct FrameSums {
-    /// Dot candidates found (before area/contrast filtering), accepted dots, and candidates lost to overflow.
+    /// Dot candidates found (before area/contrast filtering).
     pub candidates: u32,
+    /// Accepted dots.
     pub dots_valid: u32,
+    /// Candidates lost to the dot list's capacity.
     pub dot_overflow: u32,
-    /// Markers matched, inferred, and with a valid field estimate.
+    /// Markers matched.
     pub matched: u32,
+    /// Markers inferred from their neighbours.
     pub inferred: u32,
+    /// Markers with a valid field estimate.
     pub field_valid: u32,
+    /// Padding to the WGSL struct's 16-byte alignment.
     pub _pad: [u32; 2],
-    /// Mean displacement of matched markers, working px, image axes (x right, y down).
+    /// Mean x displacement of matched markers, working px, image axes (x right).
     pub mean_ux: f32,
+    /// Mean y displacement of matched markers, working px, image axes (y down).
     pub mean_uy: f32,
-    /// Mean curl and divergence over markers with a valid field, dimensionless, sensor frame.
+    /// Mean curl over markers with a valid field, dimensionless, sensor frame.
     pub mean_curl: f32,
+    /// Mean divergence over markers with a valid field, dimensionless, sensor frame.
     pub mean_divergence: f32,
 }
 
@@ -130,13 +152,16 @@ pub struct FrameSums {
 pub struct Affine {
     /// Row-major 2x2 matrix a00, a01, a10, a11.
     pub a: [f32; 4],
+    /// Translation b, working px.
     pub b: [f32; 2],
     /// Number of pairs the fit used.
     pub pairs: u32,
+    /// Padding to 32 bytes.
     pub _pad: u32,
 }
 
 impl Affine {
+    /// No motion (the model without pairs).
     pub const IDENTITY: Affine = Affine {
         a: [1.0, 0.0, 0.0, 1.0],
         b: [0.0, 0.0],

@@ -27,9 +27,10 @@ fn steady_state_frames_create_no_gpu_resources() {
     let mut gpu = MarkerTracker::from_image(&reference, &config(BackendChoice::Gpu, true))
         .expect("GPU tracker");
     let built = gpu.gpu_counters().expect("GPU tracker has counters");
-    // 5 stages: one bind group each; 21 entry points, one pipeline each.
+    // 5 stages: one bind group each; 19 entry points, one pipeline each (the two passes of
+    // match_dots share their three).
     assert_eq!(built.bind_groups, 5, "{built:?}");
-    assert_eq!(built.pipelines, 21, "{built:?}");
+    assert_eq!(built.pipelines, 19, "{built:?}");
     assert_eq!(built.shader_modules, 5, "{built:?}");
     assert!(built.buffers >= 25, "{built:?}");
     let mut out = tacflow::TactileFrame::default();
@@ -130,11 +131,10 @@ fn a_lost_device_is_a_clean_error_not_a_panic() {
     .unwrap();
     let mut gpu = tacflow::GpuPipeline::new(&cal).expect("GPU pipeline");
     let mut out = vec![tacflow::params::MarkerOut::default(); cal.reference.len()];
-    let mut t = tacflow::StageTimings::default();
-    gpu.run(&cal, reference.as_raw(), &cal.reference, &mut out, &mut t)
+    gpu.run(reference.as_raw(), &cal.reference, &mut out)
         .expect("frame before the loss");
     gpu.context().device.destroy();
-    let r = gpu.run(&cal, reference.as_raw(), &cal.reference, &mut out, &mut t);
+    let r = gpu.run(reference.as_raw(), &cal.reference, &mut out);
     match r {
         Err(TacflowError::Gpu(msg)) | Err(TacflowError::Readback(msg)) => {
             eprintln!("{test}: {msg}");

@@ -194,9 +194,10 @@ fn frame_sizes_that_are_not_multiples_of_the_workgroup_work() {
     for (w, h) in [(333u32, 251u32), (250, 170)] {
         let gpu = check_gel(&format!("{test}_{w}x{h}"), &gel_of_size(w, h, 34.0, 5.0));
         let p = &gpu.calibration().params;
+        // The per-pixel passes run in 16 x 16 workgroups (`WG_2D` of common.wgsl): this case
+        // must leave partial ones.
         assert!(
-            !p.width.is_multiple_of(tacflow::gpu::layout::WG_2D)
-                || !p.height.is_multiple_of(tacflow::gpu::layout::WG_2D),
+            !p.width.is_multiple_of(16) || !p.height.is_multiple_of(16),
             "{w}x{h}: working size {}x{} is a multiple of 16",
             p.width,
             p.height

@@ -1,5 +1,5 @@
 //! [`GpuContext`]: the long-lived instance, adapter, device and queue; counted resource creation;
-//! error capture; and the one readback helper.
+//! error capture; and the one readback helper (crate-private).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -7,8 +7,9 @@ use std::time::Duration;
 
 use crate::error::{Result, TacflowError};
 
-/// Storage buffers one shader stage binds at most (the match stage binds 9).
-pub const REQUIRED_STORAGE_BUFFERS_PER_STAGE: u32 = 10;
+/// Storage buffers one shader stage binds at most: the device limit tacflow asks for (the
+/// largest binding table of the shader registry, the match stage's).
+pub const REQUIRED_STORAGE_BUFFERS_PER_STAGE: u32 = super::shaders::MAX_STORAGE_BUFFERS_PER_STAGE;
 
 /// How long a frame may take on the device before the readback gives up.
 const FRAME_TIMEOUT: Duration = Duration::from_secs(30);
@@ -331,9 +332,9 @@ fn first_line(s: &str) -> String {
     parts.join("; ")
 }
 
-/// Bytes of one row padded to wgpu's 256-byte copy-row alignment. The readback buffer lays its
-/// segments out at these offsets, so the same layout serves buffer and texture copies.
-pub fn padded_row_bytes(unpadded: u64) -> u64 {
+/// Bytes of one segment padded to wgpu's 256-byte copy-row alignment: the readback buffer lays
+/// its segments out at these offsets.
+fn padded_row_bytes(unpadded: u64) -> u64 {
     unpadded.next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64)
 }
 
@@ -342,7 +343,7 @@ type MapResult = Arc<Mutex<Option<std::result::Result<(), wgpu::BufferAsyncError
 /// The one readback path: a MAP_READ buffer made once, holding several segments, each starting
 /// at a 256-byte-aligned offset. [`Readback::read`] maps it, waits for the submission, hands
 /// the bytes to a closure and unmaps it, turning every failure into [`TacflowError::Readback`].
-pub struct Readback {
+pub(crate) struct Readback {
     buffer: wgpu::Buffer,
     offsets: Vec<u64>,
     sizes: Vec<u64>,
@@ -351,7 +352,7 @@ pub struct Readback {
 
 impl Readback {
     /// A readback buffer for segments of the given sizes (bytes).
-    pub fn new(ctx: &GpuContext, label: &str, sizes: &[u64]) -> Self {
+    pub(crate) fn new(ctx: &GpuContext, label: &str, sizes: &[u64]) -> Self {
         let mut offsets = Vec::with_capacity(sizes.len());
         let mut end = 0u64;
         for &s in sizes {
@@ -372,12 +373,17 @@ impl Readback {
     }
 
     /// Records the copy of `src` (from offset 0) into segment `k`.
-    pub fn copy_into(&self, encoder: &mut wgpu::CommandEncoder, k: usize, src: &wgpu::Buffer) {
+    pub(crate) fn copy_into(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        k: usize,
+        src: &wgpu::Buffer,
+    ) {
         encoder.copy_buffer_to_buffer(src, 0, &self.buffer, self.offsets[k], self.sizes[k]);
     }
 
     /// Waits for `submission`, maps the buffer and calls `f` with its segments.
-    pub fn read<R>(
+    pub(crate) fn read<R>(
         &self,
         ctx: &GpuContext,
         submission: wgpu::SubmissionIndex,
@@ -433,7 +439,7 @@ impl Readback {
 }
 
 /// The mapped bytes of a [`Readback`], by segment.
-pub struct Segments<'a> {
+pub(crate) struct Segments<'a> {
     bytes: &'a [u8],
     offsets: &'a [u64],
     sizes: &'a [u64],
@@ -441,7 +447,7 @@ pub struct Segments<'a> {
 
 impl<'a> Segments<'a> {
     /// The bytes of segment `k` (its unpadded size).
-    pub fn get(&self, k: usize) -> &'a [u8] {
+    pub(crate) fn get(&self, k: usize) -> &'a [u8] {
         let o = self.offsets[k] as usize;
         &self.bytes[o..o + self.sizes[k] as usize]
     }

@@ -1,4 +1,5 @@
-//! GPU-only POD structs and workgroup sizes. Keep in sync with `shaders/common.wgsl`.
+//! GPU-only POD structs and the workgroup sizes the host dispatches by. Keep in sync with
+//! `shaders/common.wgsl` (the single-workgroup passes' `WG_REDUCE` never reaches the host).
 
 use bytemuck::{Pod, Zeroable};
 
@@ -6,8 +7,6 @@ use bytemuck::{Pod, Zeroable};
 pub const WG_2D: u32 = 16;
 /// Workgroup size of the per-row, per-marker and per-dot passes. Keep in sync with `WG_1D`.
 pub const WG_1D: u32 = 64;
-/// Workgroup size of the single-workgroup scans and reductions. Keep in sync with `WG_REDUCE`.
-pub const WG_REDUCE: u32 = 256;
 
 /// Detection counts written by `scan_rows`; the first three words are the indirect dispatch
 /// arguments of the per-dot passes. Keep in sync with `struct DetectCounts` in `common.wgsl`.

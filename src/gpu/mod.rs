@@ -1,16 +1,25 @@
-//! The GPU backend: the per-frame stages as WGSL compute shaders on wgpu, equal to the CPU twins
-//! in [`crate::cpu`] (the oracle of the GPU tests).
+//! The GPU backend: the per-frame stages as WGSL compute shaders on wgpu, equal to their CPU
+//! twins in `src/cpu/` (the oracle of the GPU tests).
 //!
-//! - [`shaders`]: the registry of `shaders/*.wgsl`.
-//! - [`context::GpuContext`]: instance, adapter, device, queue, counted resource creation, error
-//!   capture, and the one readback helper [`context::Readback`].
-//! - [`pipeline::GpuPipeline`]: one struct per stage, made once per tracker; one submission and
-//!   one small readback (FrameSums and the MarkerOut array) per frame.
+//! Each stage has three files of one name: `shaders/<stage>.wgsl`, its host code
+//! `src/gpu/<stage>.rs` (buffers, bind group, dispatches) and its CPU twin `src/cpu/<stage>.rs`.
+//! The shader registry (`src/gpu/shaders.rs`) names every entry point and binding once;
+//! [`context::GpuContext`] holds the device and counts every resource it creates;
+//! [`GpuPipeline`] makes the stages once per tracker and runs a frame in one submission and one
+//! small readback (the frame sums and one [`crate::params::MarkerOut`] per marker).
 
 pub mod context;
-pub mod layout;
-pub mod pipeline;
-pub mod shaders;
+mod detect;
+mod field;
+mod kernels;
+pub(crate) mod layout;
+mod match_dots;
+mod pipeline;
+mod preprocess;
+mod reduce;
+pub(crate) mod shaders;
+#[cfg(test)]
+mod tests;
 
 pub use context::{GpuContext, GpuCounters};
 pub use pipeline::{GpuPipeline, GpuStage, InFlight, FRAMES_IN_FLIGHT};

@@ -1,21 +1,74 @@
-//! The shader registry: every WGSL file of `shaders/`, loaded with `include_str!` from here only.
+//! The shader registry: every WGSL file of `shaders/`, loaded with `include_str!` from here only,
+//! with the interface the host builds on: its compute entry points and its bindings.
 //!
 //! A stage's module is `common.wgsl` (the struct mirrors of [`crate::params`] and the constants)
-//! followed by the stage's own file; [`ShaderStage::compose`] builds it. `tests/shaders.rs`
-//! validates every composed module with naga and checks that each listed entry point exists.
+//! followed by the stage's own file; [`ShaderStage::compose`] builds it. The host
+//! (`src/gpu/<stage>.rs`) builds each bind group layout from [`ShaderStage::bindings`] and
+//! dispatches the names of [`entry`]; the tests of this module validate every composed module
+//! with naga and check both tables against it (entry points, binding numbers, names and access
+//! modes).
 
 /// Structs and constants shared by every stage. Keep in sync with `src/params.rs`.
 pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
 
-/// One WGSL file of a pipeline stage and the entry points the host dispatches.
+/// How a stage's shader declares one of its buffers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    /// `var<uniform>`.
+    Uniform,
+    /// `var<storage, read>`.
+    Read,
+    /// `var<storage, read_write>`.
+    ReadWrite,
+}
+
+/// One `@group(0) @binding(n)` buffer of a stage's shader.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Binding {
+    /// The binding number `n`.
+    pub binding: u32,
+    /// How the shader declares it.
+    pub access: Access,
+    /// The WGSL variable's name (also the bind group entry the host must pass).
+    pub name: &'static str,
+}
+
+const fn uniform(binding: u32, name: &'static str) -> Binding {
+    Binding {
+        binding,
+        access: Access::Uniform,
+        name,
+    }
+}
+
+const fn read(binding: u32, name: &'static str) -> Binding {
+    Binding {
+        binding,
+        access: Access::Read,
+        name,
+    }
+}
+
+const fn read_write(binding: u32, name: &'static str) -> Binding {
+    Binding {
+        binding,
+        access: Access::ReadWrite,
+        name,
+    }
+}
+
+/// One WGSL file of a pipeline stage and its interface.
 #[derive(Clone, Copy, Debug)]
 pub struct ShaderStage {
-    /// The stage's name, also the name of its CPU twin in `src/cpu/`.
+    /// The stage's name, also the name of its CPU twin in `src/cpu/` and its host code in
+    /// `src/gpu/`.
     pub name: &'static str,
     /// The file's text, without `common.wgsl`.
     pub source: &'static str,
     /// Compute entry points, in dispatch order.
     pub entry_points: &'static [&'static str],
+    /// The buffers of its bind group (group 0), in binding order.
+    pub bindings: &'static [Binding],
 }
 
 impl ShaderStage {
@@ -29,64 +82,214 @@ impl ShaderStage {
         s.push_str(self.source);
         s
     }
+
+    /// Storage buffers (read or read-write) the stage binds.
+    pub const fn storage_buffers(&self) -> u32 {
+        let mut n = 0;
+        let mut k = 0;
+        while k < self.bindings.len() {
+            if !matches!(self.bindings[k].access, Access::Uniform) {
+                n += 1;
+            }
+            k += 1;
+        }
+        n
+    }
+}
+
+/// The compute entry points of each stage, named once: the registry lists them and the host
+/// dispatches them.
+pub mod entry {
+    /// `shaders/preprocess.wgsl`.
+    pub mod preprocess {
+        /// Block sums of R+G+B.
+        pub const DOWNSCALE_INTENSITY: &str = "downscale_intensity";
+        /// Horizontal box sums.
+        pub const BACKGROUND_ROWS: &str = "background_rows";
+        /// Vertical box sums and darkness.
+        pub const BACKGROUND_COLS_DARKNESS: &str = "background_cols_darkness";
+        /// Horizontal Gaussian.
+        pub const SMOOTH_ROWS: &str = "smooth_rows";
+        /// Vertical Gaussian.
+        pub const SMOOTH_COLS: &str = "smooth_cols";
+    }
+
+    /// `shaders/detect.wgsl`.
+    pub mod detect {
+        /// Per-pixel candidate flags.
+        pub const MARK_CANDIDATES: &str = "mark_candidates";
+        /// Candidates per row.
+        pub const COUNT_ROW_CANDIDATES: &str = "count_row_candidates";
+        /// Prefix sum of the row counts, detection counts, indirect dispatch size.
+        pub const SCAN_ROWS: &str = "scan_rows";
+        /// The candidate list in raster order.
+        pub const SCATTER_CANDIDATES: &str = "scatter_candidates";
+        /// Centroid, area and acceptance per kept candidate (indirect).
+        pub const MEASURE_DOTS: &str = "measure_dots";
+    }
+
+    /// `shaders/match_dots.wgsl`.
+    pub mod match_dots {
+        /// Nothing assigned; pass 1 predicts from `pred`.
+        pub const RESET_MARKERS: &str = "reset_markers";
+        /// No dot claimed (indirect).
+        pub const RESET_DOTS: &str = "reset_dots";
+        /// Mutual pass: each marker's nearest dot.
+        pub const NEAREST_DOT_PER_MARKER: &str = "nearest_dot_per_marker";
+        /// Mutual pass: each dot's nearest marker (indirect).
+        pub const NEAREST_MARKER_PER_DOT: &str = "nearest_marker_per_dot";
+        /// Mutual pass: keep the mutual choices.
+        pub const RESOLVE_MUTUAL: &str = "resolve_mutual";
+        /// Least-squares affine motion from the pass-1 pairs (one workgroup).
+        pub const FIT_AFFINE: &str = "fit_affine";
+        /// Pass-2 predictions through the affine model.
+        pub const PREDICT_AFFINE: &str = "predict_affine";
+    }
+
+    /// `shaders/field.wgsl`.
+    pub mod field {
+        /// Per-marker gradient, curl and divergence.
+        pub const FIELD: &str = "field";
+    }
+
+    /// `shaders/reduce.wgsl`.
+    pub mod reduce {
+        /// Frame counts and means (one workgroup).
+        pub const REDUCE: &str = "reduce";
+    }
 }
 
 /// `shaders/preprocess.wgsl`.
-pub const PREPROCESS: ShaderStage = ShaderStage {
-    name: "preprocess",
-    source: include_str!("../../shaders/preprocess.wgsl"),
-    entry_points: &[
-        "downscale_intensity",
-        "background_rows",
-        "background_cols_darkness",
-        "smooth_rows",
-        "smooth_cols",
-    ],
+pub const PREPROCESS: ShaderStage = {
+    use entry::preprocess::*;
+    ShaderStage {
+        name: "preprocess",
+        source: include_str!("../../shaders/preprocess.wgsl"),
+        entry_points: &[
+            DOWNSCALE_INTENSITY,
+            BACKGROUND_ROWS,
+            BACKGROUND_COLS_DARKNESS,
+            SMOOTH_ROWS,
+            SMOOTH_COLS,
+        ],
+        bindings: &[
+            uniform(0, "params"),
+            uniform(1, "scales"),
+            read(2, "rgb_words"),
+            read(3, "weights"),
+            read_write(4, "intensity_sum"),
+            read_write(5, "row_sum"),
+            read_write(6, "darkness"),
+            read_write(7, "row_smooth"),
+            read_write(8, "smoothed"),
+        ],
+    }
 };
 
 /// `shaders/detect.wgsl`.
-pub const DETECT: ShaderStage = ShaderStage {
-    name: "detect",
-    source: include_str!("../../shaders/detect.wgsl"),
-    entry_points: &[
-        "mark_candidates",
-        "count_row_candidates",
-        "scan_rows",
-        "scatter_candidates",
-        "measure_dots",
-    ],
+pub const DETECT: ShaderStage = {
+    use entry::detect::*;
+    ShaderStage {
+        name: "detect",
+        source: include_str!("../../shaders/detect.wgsl"),
+        entry_points: &[
+            MARK_CANDIDATES,
+            COUNT_ROW_CANDIDATES,
+            SCAN_ROWS,
+            SCATTER_CANDIDATES,
+            MEASURE_DOTS,
+        ],
+        bindings: &[
+            uniform(0, "params"),
+            read(1, "smoothed"),
+            read(2, "darkness"),
+            read_write(3, "flags"),
+            read_write(4, "row_count"),
+            read_write(5, "row_offset"),
+            read_write(6, "candidates"),
+            read_write(7, "counts"),
+            read_write(8, "dots"),
+        ],
+    }
 };
 
 /// `shaders/match_dots.wgsl`.
-pub const MATCH_DOTS: ShaderStage = ShaderStage {
-    name: "match_dots",
-    source: include_str!("../../shaders/match_dots.wgsl"),
-    entry_points: &[
-        "reset_markers",
-        "reset_dots",
-        "nearest_dot_per_marker",
-        "nearest_marker_per_dot",
-        "resolve_mutual",
-        "fit_affine",
-        "predict_affine",
-        "nearest_dot_per_marker_affine",
-        "nearest_marker_per_dot_affine",
-    ],
+pub const MATCH_DOTS: ShaderStage = {
+    use entry::match_dots::*;
+    ShaderStage {
+        name: "match_dots",
+        source: include_str!("../../shaders/match_dots.wgsl"),
+        entry_points: &[
+            RESET_MARKERS,
+            RESET_DOTS,
+            NEAREST_DOT_PER_MARKER,
+            NEAREST_MARKER_PER_DOT,
+            RESOLVE_MUTUAL,
+            FIT_AFFINE,
+            PREDICT_AFFINE,
+        ],
+        bindings: &[
+            uniform(0, "params"),
+            read(1, "counts"),
+            read(2, "dots"),
+            read(3, "pred"),
+            read_write(4, "pred2"),
+            read_write(5, "marker_best"),
+            read_write(6, "dot_best"),
+            read_write(7, "assign"),
+            read_write(8, "dot_claimed"),
+            read_write(9, "affine"),
+        ],
+    }
 };
 
 /// `shaders/field.wgsl`.
 pub const FIELD: ShaderStage = ShaderStage {
     name: "field",
     source: include_str!("../../shaders/field.wgsl"),
-    entry_points: &["field"],
+    entry_points: &[entry::field::FIELD],
+    bindings: &[
+        uniform(0, "params"),
+        read(1, "reference"),
+        read(2, "neighbors"),
+        read(3, "dots"),
+        read(4, "assign"),
+        read(5, "pred2"),
+        read_write(6, "markers"),
+    ],
 };
 
 /// `shaders/reduce.wgsl`.
 pub const REDUCE: ShaderStage = ShaderStage {
     name: "reduce",
     source: include_str!("../../shaders/reduce.wgsl"),
-    entry_points: &["reduce"],
+    entry_points: &[entry::reduce::REDUCE],
+    bindings: &[
+        uniform(0, "params"),
+        read(1, "reference"),
+        read(2, "markers"),
+        read(3, "counts"),
+        read(4, "dots"),
+        read_write(5, "sums"),
+    ],
 };
 
 /// Every stage, in pipeline order.
 pub const ALL: [ShaderStage; 5] = [PREPROCESS, DETECT, MATCH_DOTS, FIELD, REDUCE];
+
+/// The most storage buffers any stage binds: the per-stage limit a device must offer.
+pub const MAX_STORAGE_BUFFERS_PER_STAGE: u32 = {
+    let mut max = 0;
+    let mut k = 0;
+    while k < ALL.len() {
+        let n = ALL[k].storage_buffers();
+        if n > max {
+            max = n;
+        }
+        k += 1;
+    }
+    max
+};
+
+#[cfg(test)]
+mod tests;

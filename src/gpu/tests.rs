@@ -1,0 +1,534 @@
+//! Stage-level equality of [`GpuPipeline`] and its CPU twins ([`CpuPipeline`]) on the same
+//! frames and predictions: the intermediate buffers of each stage read back from the device
+//! (preprocess images, the detect candidate list, counts and dots, the match assignment and
+//! pass-2 predictions), then the raw FrameSums and MarkerOut arrays, the overflow path and frames
+//! in flight. Runs on any wgpu adapter (lavapipe in CI); without one every test fails, unless
+//! TACFLOW_ALLOW_NO_GPU=1 (loud skip, see `tacflow_test_support::gpu_available`).
+
+use bytemuck::{cast_slice, pod_read_unaligned, Pod};
+use tacflow_test_support::{
+    gpu_available, load, samples_dir, FIELD_TOL, MEAN_TOL, POSITION_TOL_PX,
+};
+
+use super::context::{GpuContext, Readback};
+use super::layout::DetectCounts;
+use super::{GpuPipeline, GpuStage, FRAMES_IN_FLIGHT};
+use crate::backend::CpuPipeline;
+use crate::calibrate::{Calibration, CalibrationConfig};
+use crate::params::{Affine, Dot, FrameSums, MarkerOut};
+use crate::synth::{press_twist_slide, SyntheticGel};
+use crate::timing::StageTimings;
+
+/// Float images of the preprocess stage: a few f32 roundings apart at most (the shader's scales
+/// and taps are the twin's f32 values; a GPU may fuse a multiply and an add), intensity levels.
+const IMAGE_TOL: f32 = 1e-3;
+/// Dot centroids of the detect stage, working px.
+const DOT_TOL_PX: f32 = 1e-3;
+
+/// Calibration on a reference frame.
+fn calibrate(reference: &image::RgbImage) -> Calibration {
+    Calibration::from_reference(
+        reference.width(),
+        reference.height(),
+        reference.as_raw(),
+        &CalibrationConfig::default(),
+    )
+    .expect("calibration")
+}
+
+/// The gsmini sample folder and the calibration on its first frame.
+fn gsmini_calibration() -> (std::path::PathBuf, Calibration) {
+    let dir = samples_dir().join("gsmini-press-slide");
+    let cal = calibrate(&load(&dir.join("frame_0000.png")));
+    (dir, cal)
+}
+
+/// The cases of the per-stage comparisons: real frames of both sensors (the GelSlim one is
+/// downscaled), and a synthetic gel whose working size is no multiple of the 16 x 16 workgroup
+/// and whose RGB bytes are no multiple of 4 (the padded upload word).
+fn stage_cases() -> Vec<(String, Calibration, Vec<image::RgbImage>)> {
+    let (dir, cal) = gsmini_calibration();
+    let gsmini = ["frame_0000.png", "frame_0120.png", "frame_0190.png"]
+        .iter()
+        .map(|n| load(&dir.join(n)))
+        .collect();
+    let gelslim_dir = samples_dir().join("gelslim-ball-press");
+    let gelslim_ref = load(&gelslim_dir.join("ref.jpg"));
+    let gelslim_cal = calibrate(&gelslim_ref);
+    let gelslim = vec![gelslim_ref, load(&gelslim_dir.join("sample_10.jpg"))];
+    let gel = SyntheticGel {
+        width: 333,
+        height: 251,
+        spacing: 34.0,
+        dot_radius: 5.0,
+        origin: [20.4, 18.7],
+        cols: 9,
+        rows: 6,
+        ..SyntheticGel::default()
+    };
+    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let odd_cal = calibrate(&reference);
+    let odd = (1..3u32)
+        .map(|k| {
+            gel.render(
+                k as u64,
+                press_twist_slide(k, 4, gel.width as f64, gel.height as f64),
+            )
+        })
+        .collect();
+    vec![
+        ("gsmini".into(), cal, gsmini),
+        ("gelslim".into(), gelslim_cal, gelslim),
+        ("synthetic 333x251".into(), odd_cal, odd),
+    ]
+}
+
+/// Copies `buffers` (name, bytes) of a finished frame into one readback buffer and reads them.
+fn read_back(ctx: &GpuContext, buffers: &[(&wgpu::Buffer, u64)]) -> Vec<Vec<u8>> {
+    let sizes: Vec<u64> = buffers.iter().map(|&(_, n)| n.max(4)).collect();
+    let readback = Readback::new(ctx, "test readback", &sizes);
+    let mut encoder = ctx
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+    for (k, &(b, _)) in buffers.iter().enumerate() {
+        readback.copy_into(&mut encoder, k, b);
+    }
+    let submission = ctx.queue.submit([encoder.finish()]);
+    readback
+        .read(ctx, submission, |seg| {
+            buffers
+                .iter()
+                .enumerate()
+                .map(|(k, &(_, n))| seg.get(k)[..n as usize].to_vec())
+                .collect()
+        })
+        .expect("readback")
+}
+
+fn as_vec<T: Pod>(bytes: &[u8]) -> Vec<T> {
+    let n = std::mem::size_of::<T>();
+    bytes.chunks_exact(n).map(pod_read_unaligned).collect()
+}
+
+fn assert_close(label: &str, what: &str, cpu: &[f32], gpu: &[f32], tol: f32) {
+    assert_eq!(cpu.len(), gpu.len(), "{label}: {what} length");
+    let (worst, at) = cpu
+        .iter()
+        .zip(gpu)
+        .enumerate()
+        .map(|(i, (c, g))| ((c - g).abs(), i))
+        .fold((0.0f32, 0), |a, b| if b.0 > a.0 { b } else { a });
+    assert!(
+        worst <= tol,
+        "{label}: {what}[{at}]: cpu {} gpu {} (tolerance {tol})",
+        cpu[at],
+        gpu[at]
+    );
+}
+
+#[test]
+fn preprocess_images_equal_the_cpu() {
+    if !gpu_available("stage_preprocess") {
+        return;
+    }
+    for (case, cal, frames) in stage_cases() {
+        let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+        let mut cpu = CpuPipeline::new(&cal);
+        let p = &cal.params;
+        let n = p.width as u64 * p.height as u64 * 4;
+        for (k, f) in frames.iter().enumerate() {
+            let label = format!("{case} frame {k}");
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Preprocess)
+                .expect("GPU preprocess");
+            crate::cpu::preprocess::preprocess(p, &cal.weights, f.as_raw(), &mut cpu.pre);
+            let b = &gpu.pre.bound;
+            let got = read_back(
+                gpu.context(),
+                &[
+                    (b.buffer("intensity_sum"), n),
+                    (b.buffer("row_sum"), n),
+                    (b.buffer("darkness"), n),
+                    (b.buffer("row_smooth"), n),
+                    (b.buffer("smoothed"), n),
+                ],
+            );
+            // Integer sums are exact on both sides.
+            assert!(
+                as_vec::<u32>(&got[0]) == cpu.pre.intensity_sum,
+                "{label}: intensity sums"
+            );
+            assert!(
+                as_vec::<u32>(&got[1]) == cpu.pre.row_sum,
+                "{label}: row sums"
+            );
+            let darkness = as_vec::<f32>(&got[2]);
+            assert_close(&label, "darkness", &cpu.pre.darkness, &darkness, IMAGE_TOL);
+            let row_smooth = as_vec::<f32>(&got[3]);
+            assert_close(
+                &label,
+                "row_smooth",
+                &cpu.pre.row_smooth,
+                &row_smooth,
+                IMAGE_TOL,
+            );
+            let smoothed = as_vec::<f32>(&got[4]);
+            assert_close(&label, "smoothed", &cpu.pre.smooth, &smoothed, IMAGE_TOL);
+            assert!(
+                cpu.pre.smooth.iter().any(|&v| v > p.peak_threshold),
+                "{label}: the frame has dots"
+            );
+        }
+    }
+}
+
+/// The detect stage's counts, candidate list and dots of the last GPU frame.
+fn gpu_detect(gpu: &GpuPipeline, cal: &Calibration) -> (DetectCounts, Vec<u32>, Vec<Dot>) {
+    let cap = cal.params.dot_capacity as u64;
+    let b = &gpu.det.bound;
+    let got = read_back(
+        gpu.context(),
+        &[
+            (
+                b.buffer("counts"),
+                std::mem::size_of::<DetectCounts>() as u64,
+            ),
+            (b.buffer("candidates"), cap * 4),
+            (b.buffer("dots"), cap * std::mem::size_of::<Dot>() as u64),
+        ],
+    );
+    let counts: DetectCounts = pod_read_unaligned(&got[0]);
+    let kept = counts.kept as usize;
+    let candidates = as_vec::<u32>(&got[1])[..kept].to_vec();
+    let dots = as_vec::<Dot>(&got[2])[..kept].to_vec();
+    (counts, candidates, dots)
+}
+
+fn assert_detect_equal(label: &str, cal: &Calibration, gpu: &GpuPipeline, cpu: &CpuPipeline) {
+    let (counts, candidates, dots) = gpu_detect(gpu, cal);
+    let found = cpu.candidates.len() as u32;
+    let cap = cal.params.dot_capacity;
+    assert_eq!(counts.kept, found.min(cap), "{label}: kept");
+    assert!(
+        candidates == cpu.candidates,
+        "{label}: candidate list (raster order) differs"
+    );
+    assert_eq!(dots.len(), cpu.dots.len(), "{label}: dots");
+    for (i, (c, g)) in cpu.dots.iter().zip(&dots).enumerate() {
+        assert_eq!(
+            c.contrast > 0.0,
+            g.contrast > 0.0,
+            "{label}: dot {i} accepted"
+        );
+        assert_eq!(c.area, g.area, "{label}: dot {i} area");
+        assert!(
+            (c.x - g.x).abs() <= DOT_TOL_PX && (c.y - g.y).abs() <= DOT_TOL_PX,
+            "{label}: dot {i}: cpu ({}, {}) gpu ({}, {})",
+            c.x,
+            c.y,
+            g.x,
+            g.y
+        );
+        assert!(
+            (c.contrast - g.contrast).abs() <= IMAGE_TOL,
+            "{label}: dot {i} contrast"
+        );
+    }
+    assert_eq!(
+        counts.dispatch_x,
+        counts.kept.div_ceil(super::layout::WG_1D)
+    );
+    assert_eq!((counts.dispatch_y, counts.dispatch_z), (1, 1), "{label}");
+}
+
+#[test]
+fn detect_candidates_counts_and_dots_equal_the_cpu() {
+    if !gpu_available("stage_detect") {
+        return;
+    }
+    for (case, cal, frames) in stage_cases() {
+        let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+        let mut cpu = CpuPipeline::new(&cal);
+        let mut out = vec![MarkerOut::default(); cal.reference.len()];
+        let mut t = StageTimings::default();
+        for (k, f) in frames.iter().enumerate() {
+            let label = format!("{case} frame {k}");
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Detect)
+                .expect("GPU detect");
+            let sums = cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut out, &mut t);
+            let (counts, _, _) = gpu_detect(&gpu, &cal);
+            assert_eq!(
+                (counts.found, counts.overflow),
+                (sums.candidates, sums.dot_overflow),
+                "{label}: found, overflow"
+            );
+            assert!(sums.dots_valid > 0, "{label}: no dots");
+            assert_detect_equal(&label, &cal, &gpu, &cpu);
+        }
+    }
+}
+
+#[test]
+fn detect_overflow_keeps_the_first_candidates_in_raster_order() {
+    if !gpu_available("stage_detect_overflow") {
+        return;
+    }
+    let (dir, mut cal) = gsmini_calibration();
+    let f = load(&dir.join("frame_0120.png"));
+    for cap in [1u32, 17, 40] {
+        cal.params.dot_capacity = cap;
+        let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+        let mut cpu = CpuPipeline::new(&cal);
+        let mut out = vec![MarkerOut::default(); cal.reference.len()];
+        let sums = cpu.run_frame(
+            &cal,
+            f.as_raw(),
+            &cal.reference,
+            &mut out,
+            &mut StageTimings::default(),
+        );
+        gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Detect)
+            .expect("GPU detect");
+        let (counts, _, _) = gpu_detect(&gpu, &cal);
+        assert!(counts.found > cap, "cap {cap}: only {} found", counts.found);
+        assert_eq!(
+            (counts.found, counts.kept, counts.overflow),
+            (sums.candidates, cap, sums.candidates - cap),
+            "cap {cap}"
+        );
+        assert_detect_equal(&format!("capacity {cap}"), &cal, &gpu, &cpu);
+    }
+}
+
+#[test]
+fn match_assignment_and_pass_2_predictions_equal_the_cpu() {
+    if !gpu_available("stage_match") {
+        return;
+    }
+    for (case, cal, frames) in stage_cases() {
+        let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+        let mut cpu = CpuPipeline::new(&cal);
+        let m = cal.reference.len() as u64;
+        let mut out = vec![MarkerOut::default(); cal.reference.len()];
+        let mut t = StageTimings::default();
+        for (k, f) in frames.iter().enumerate() {
+            let label = format!("{case} frame {k}");
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Match)
+                .expect("GPU match");
+            cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut out, &mut t);
+            let b = &gpu.mat.bound;
+            let got = read_back(
+                gpu.context(),
+                &[
+                    (b.buffer("assign"), m * 4),
+                    (b.buffer("pred2"), m * 8),
+                    (b.buffer("affine"), std::mem::size_of::<Affine>() as u64),
+                ],
+            );
+            let assign = as_vec::<u32>(&got[0]);
+            assert!(assign == cpu.matching.assign, "{label}: assignment differs");
+            assert!(
+                assign.iter().any(|&j| j != crate::params::NONE),
+                "{label}: nothing matched"
+            );
+            let affine: Affine = pod_read_unaligned(&got[2]);
+            let want = cpu.matching.affine;
+            assert_eq!(affine.pairs, want.pairs, "{label}: affine pairs");
+            assert_close(&label, "affine A", &want.a, &affine.a, 1e-4);
+            assert_close(&label, "affine b", &want.b, &affine.b, 1e-2);
+            let pred2: &[f32] = cast_slice(&cpu.matching.pred2);
+            assert_close(&label, "pred2", pred2, &as_vec::<f32>(&got[1]), 1e-2);
+        }
+    }
+}
+
+fn run_both(
+    cal: &Calibration,
+    rgb: &[u8],
+) -> ((FrameSums, Vec<MarkerOut>), (FrameSums, Vec<MarkerOut>)) {
+    let m = cal.reference.len();
+    let mut cpu = CpuPipeline::new(cal);
+    let mut gpu = GpuPipeline::new(cal).expect("GPU pipeline");
+    let mut t = StageTimings::default();
+    let (mut co, mut go) = (vec![MarkerOut::default(); m], vec![MarkerOut::default(); m]);
+    let cs = cpu.run_frame(cal, rgb, &cal.reference, &mut co, &mut t);
+    let gs = gpu.run(rgb, &cal.reference, &mut go).expect("GPU frame");
+    ((cs, co), (gs, go))
+}
+
+fn assert_outputs_equal(
+    label: &str,
+    c: &(FrameSums, Vec<MarkerOut>),
+    g: &(FrameSums, Vec<MarkerOut>),
+) {
+    let (cs, gs) = (&c.0, &g.0);
+    assert_eq!(
+        (
+            cs.candidates,
+            cs.dots_valid,
+            cs.dot_overflow,
+            cs.matched,
+            cs.inferred,
+            cs.field_valid
+        ),
+        (
+            gs.candidates,
+            gs.dots_valid,
+            gs.dot_overflow,
+            gs.matched,
+            gs.inferred,
+            gs.field_valid
+        ),
+        "{label}: counts"
+    );
+    for (a, b, what) in [
+        (cs.mean_ux, gs.mean_ux, "mean_ux"),
+        (cs.mean_uy, gs.mean_uy, "mean_uy"),
+        (cs.mean_curl, gs.mean_curl, "mean_curl"),
+        (cs.mean_divergence, gs.mean_divergence, "mean_divergence"),
+    ] {
+        assert!((a - b).abs() <= MEAN_TOL, "{label}: {what} cpu {a} gpu {b}");
+    }
+    for (i, (a, b)) in c.1.iter().zip(&g.1).enumerate() {
+        assert_eq!(
+            (a.dot, a.state, a.field_valid),
+            (b.dot, b.state, b.field_valid),
+            "{label}: marker {i}"
+        );
+        // Working px here; the input-px tolerance over the largest downscale used (2) is safe.
+        assert!(
+            (a.x - b.x).abs() <= POSITION_TOL_PX / 2.0
+                && (a.y - b.y).abs() <= POSITION_TOL_PX / 2.0,
+            "{label}: marker {i}: cpu ({}, {}) gpu ({}, {})",
+            a.x,
+            a.y,
+            b.x,
+            b.y
+        );
+        for k in 0..4 {
+            assert!(
+                (a.grad[k] - b.grad[k]).abs() <= FIELD_TOL,
+                "{label}: marker {i} grad {k}"
+            );
+        }
+        assert!(
+            (a.curl - b.curl).abs() <= FIELD_TOL,
+            "{label}: marker {i} curl"
+        );
+        assert!(
+            (a.divergence - b.divergence).abs() <= FIELD_TOL,
+            "{label}: marker {i} div"
+        );
+    }
+}
+
+#[test]
+fn marker_outputs_and_dot_indices_equal_the_cpu() {
+    if !gpu_available("pipeline_outputs") {
+        return;
+    }
+    let (dir, cal) = gsmini_calibration();
+    for name in [
+        "frame_0000.png",
+        "frame_0090.png",
+        "frame_0140.png",
+        "frame_0190.png",
+    ] {
+        let f = load(&dir.join(name));
+        let (c, g) = run_both(&cal, f.as_raw());
+        assert_eq!(c.0.dot_overflow, 0);
+        assert!(c.0.matched > 0);
+        assert_outputs_equal(name, &c, &g);
+    }
+}
+
+#[test]
+fn overflow_keeps_the_first_candidates_in_raster_order_and_counts_the_rest() {
+    if !gpu_available("pipeline_overflow") {
+        return;
+    }
+    let (dir, mut cal) = gsmini_calibration();
+    let f = load(&dir.join("frame_0120.png"));
+    for cap in [1u32, 17, 40] {
+        cal.params.dot_capacity = cap;
+        let (c, g) = run_both(&cal, f.as_raw());
+        assert!(
+            c.0.candidates > cap,
+            "cap {cap}: only {} candidates",
+            c.0.candidates
+        );
+        assert_eq!(c.0.dot_overflow, c.0.candidates - cap, "cap {cap}");
+        assert_outputs_equal(&format!("capacity {cap}"), &c, &g);
+    }
+}
+
+#[test]
+fn frames_in_flight_give_the_same_results_as_one_at_a_time() {
+    if !gpu_available("pipeline_in_flight") {
+        return;
+    }
+    let (dir, cal) = gsmini_calibration();
+    let frames: Vec<_> = [
+        "frame_0090.png",
+        "frame_0120.png",
+        "frame_0160.png",
+        "frame_0200.png",
+    ]
+    .iter()
+    .map(|n| load(&dir.join(n)))
+    .collect();
+    let m = cal.reference.len();
+    let mut cpu = CpuPipeline::new(&cal);
+    let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+    let mut t = StageTimings::default();
+    // Three frames in flight at once, read oldest first, then a fourth in a reused slot.
+    let mut pending = std::collections::VecDeque::new();
+    let mut results = Vec::new();
+    for (k, f) in frames.iter().enumerate() {
+        if pending.len() == FRAMES_IN_FLIGHT {
+            let mut out = vec![MarkerOut::default(); m];
+            let sums = gpu
+                .read_frame(pending.pop_front().unwrap(), &mut out)
+                .unwrap();
+            results.push((sums, out));
+        }
+        let slot = k % FRAMES_IN_FLIGHT;
+        pending.push_back(gpu.submit_frame(f.as_raw(), &cal.reference, slot).unwrap());
+    }
+    while let Some(p) = pending.pop_front() {
+        let mut out = vec![MarkerOut::default(); m];
+        let sums = gpu.read_frame(p, &mut out).unwrap();
+        results.push((sums, out));
+    }
+    assert_eq!(results.len(), frames.len());
+    for (k, (f, g)) in frames.iter().zip(&results).enumerate() {
+        let mut co = vec![MarkerOut::default(); m];
+        let cs = cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut co, &mut t);
+        assert_outputs_equal(&format!("in-flight frame {k}"), &(cs, co), g);
+    }
+}
+
+#[test]
+fn wrong_sizes_are_errors_not_panics() {
+    if !gpu_available("pipeline_sizes") {
+        return;
+    }
+    let (dir, cal) = gsmini_calibration();
+    let f = load(&dir.join("frame_0000.png"));
+    let m = cal.reference.len();
+    let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+    let mut out = vec![MarkerOut::default(); m];
+    let raw = f.as_raw();
+    assert!(gpu
+        .run(&raw[..raw.len() - 3], &cal.reference, &mut out)
+        .is_err());
+    assert!(gpu.run(raw, &cal.reference[1..], &mut out).is_err());
+    assert!(gpu.run(raw, &cal.reference, &mut out[1..]).is_err());
+    assert!(gpu
+        .submit_frame(raw, &cal.reference, FRAMES_IN_FLIGHT)
+        .is_err());
+    assert!(gpu
+        .run_stage_prefix(&raw[3..], &cal.reference, GpuStage::Detect)
+        .is_err());
+    // The pipeline still runs a good frame.
+    assert!(gpu.run(raw, &cal.reference, &mut out).unwrap().matched > 0);
+}
