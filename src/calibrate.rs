@@ -13,12 +13,107 @@ use crate::cpu::{detect, preprocess};
 use crate::error::{Result, TacflowError};
 use crate::params::{Dot, StageParams, NONE};
 
-/// Lattice neighbours kept per marker for the field stage.
+/// Lattice neighbours kept per marker for the field stage: the 8 of a square or the 6 of a
+/// hexagonal lattice, with room for one more ring on irregular gels.
 pub const NEIGHBOR_STRIDE: usize = 8;
-/// Neighbours are searched within this many lattice spacings.
+/// Neighbours are searched within this many lattice spacings: past the diagonal neighbours of a
+/// square lattice (sqrt 2 = 1.41), short of the second ring (2).
 pub const NEIGHBOR_RADIUS_SPACINGS: f32 = 1.6;
-/// Working images smaller than this on either side are refused.
+/// Working images smaller than this on either side are refused: a smaller frame cannot hold
+/// the 2 x 2 lattice of [`MIN_MARKERS`] dots with their surround.
 pub const MIN_WORKING_SIDE: u32 = 8;
+/// Fewest markers a calibration accepts: a 2 x 2 lattice, the least that gives a spacing, an
+/// affine motion and a gradient.
+pub const MIN_MARKERS: usize = 4;
+
+// Scale estimate (steps 1-3), on a coarse image.
+
+/// The scale estimate runs on the frame downscaled to about this long side, px: blobs and
+/// spacing come out as well as at full size, at a fraction of the cost on 3280 x 2464 frames.
+const COARSE_LONG_SIDE_PX: u32 = 640;
+/// The coarse background box has a half-width of 1/12 of the short side: wider than any marker
+/// lattice's dots, narrow enough to follow the gel's uneven illumination.
+const COARSE_BACKGROUND_DIVISOR: u32 = 12;
+/// Smallest half-width of a background box, px: a box of 5 px still averages over the dot.
+const MIN_BACKGROUND_RADIUS_PX: u32 = 2;
+/// A frame whose darkest spot is less than this far below its surroundings (intensity levels)
+/// holds no markers (blank, overexposed or marker-free gels).
+const MIN_PEAK_LEVELS: f32 = 8.0;
+/// The noise level is this percentile of the coarse darkness: dots cover far less than a
+/// quarter of a gel, so it is the typical deviation of bare gel.
+const NOISE_PERCENTILE: usize = 75;
+/// Floor of the noise level, intensity levels (8-bit quantisation of a perfectly flat gel).
+const MIN_NOISE_LEVELS: f32 = 0.5;
+/// Blobs of fewer coarse pixels are noise, not dots.
+const MIN_BLOB_AREA_PX: f32 = 3.0;
+/// Blobs outside this band around the median blob area (merged dots, specks) are left out of
+/// the scale estimate.
+const BLOB_AREA_BAND: (f32, f32) = (0.25, 4.0);
+/// Dots must stand this many noise levels out of the bare gel (median blob peak).
+const MIN_BLOB_SNR: f32 = 4.0;
+/// A blob's nearest-neighbour distance within this band around the median counts as lattice
+/// spacing (perspective and gel stretch leave a regular lattice well inside it).
+const LATTICE_SPACING_BAND: (f32, f32) = (0.7, 1.3);
+/// At least this fraction of the blobs must sit at the lattice spacing...
+const MIN_LATTICE_FRACTION: f32 = 0.6;
+/// ...and the spacing must be this many dot diameters: touching blobs are texture, not markers.
+const MIN_SPACING_DIAMETERS: f32 = 1.5;
+
+// Stage parameters (step 4), from the dot diameter d and the spacing s in working px.
+
+/// The smoothing sigma is the dot diameter divided by this: a sixth of the dot smooths pixel
+/// noise and keeps one peak per dot without flattening it.
+const DIAMETERS_PER_SIGMA: f32 = 6.0;
+/// Smallest smoothing sigma, working px: below it the Gaussian is almost a single tap.
+const MIN_SIGMA_PX: f32 = 0.8;
+/// Half-width of the smoothing Gaussian, sigmas: 1.5 sigma keeps 87 % of the Gaussian, enough
+/// to pick peaks, 2 taps cheaper than 2 sigma.
+const SMOOTH_RADIUS_SIGMAS: f32 = 1.5;
+/// Half-width of the background box per dot diameter: the box (3 diameters wide) sees mostly
+/// bright gel around each dot, so the dot does not darken its own background.
+const BACKGROUND_RADIUS_DIAMETERS: f32 = 1.5;
+/// Half-width of the non-maximum-suppression window per spacing: well below half a spacing, so
+/// a neighbouring dot never suppresses a dot.
+const NMS_RADIUS_SPACINGS: f32 = 0.35;
+/// The centroid disc's radius is the dot diameter (the dot and its blurred rim), at most this
+/// many spacings (short of the neighbours) and at least [`MIN_CENTROID_RADIUS_PX`].
+const CENTROID_RADIUS_SPACINGS: f32 = 0.5;
+/// Smallest centroid disc radius, working px: a sub-pixel centroid needs a few pixels a side.
+const MIN_CENTROID_RADIUS_PX: f32 = 2.0;
+/// The dot list holds this many candidates per expected lattice dot (noise candidates, a
+/// sensor with denser markers than the reference shows)...
+const DOT_CAPACITY_PER_MARKER: f32 = 4.0;
+/// ...plus this many for small gels...
+const DOT_CAPACITY_SLACK: u32 = 64;
+/// ...rounded up to a power of two, and at most this many (a 3280 x 2464 frame at its finest
+/// lattice needs a few thousand).
+const MAX_DOT_CAPACITY: u32 = 1 << 16;
+/// The surround ring starts at this many dot diameters from the centre: beyond the dot's
+/// radius (0.5) with a margin for blur.
+const RING_RADIUS_DIAMETERS: f32 = 0.75;
+
+// Contrast levels and area bounds, from the provisional detection passes.
+
+/// The first provisional pass takes Otsu's level of the smoothed darkness, at least this many
+/// intensity levels (a flat gel gives Otsu's level 0).
+const MIN_PROVISIONAL_LEVEL: f32 = 1.0;
+/// Peak threshold per median dot contrast: faint dots at the vignetted rim of a gel reach a
+/// third of the median contrast or less.
+const PEAK_THRESHOLD_CONTRASTS: f32 = 0.33;
+/// Area level per median contrast: a bit above the peak threshold, so that a faint dot's area
+/// is its core, not its blurred halo.
+const AREA_LEVEL_CONTRASTS: f32 = 0.4;
+/// Centroid floor per median contrast: the gel's noise below it does not pull the centroid.
+const CENTROID_FLOOR_CONTRASTS: f32 = 0.15;
+/// Ring level per median contrast: noise and texture leave a dark surround; a real dot sits on
+/// bright gel.
+const RING_LEVEL_CONTRASTS: f32 = 0.15;
+/// Accepted dot areas per median area: a dot cut by the frame edge keeps 30 %, two merged dots
+/// reach 2 and more; 3 leaves room for a pressed, flattened dot.
+const AREA_BAND_MEDIANS: (f32, f32) = (0.3, 3.0);
+/// Markers whose centroid lies within half a dot diameter plus this many working px of the
+/// border are cut dots (see [`Calibration::edge`]).
+const EDGE_MARGIN_PX: f32 = 1.0;
 
 /// Tunable fractions of the calibration. The defaults suit GelSight Mini and GelSlim gels.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,12 +164,6 @@ impl Calibration {
         (v + 0.5) * f - 0.5
     }
 
-    /// Converts an input-pixel coordinate to working pixels.
-    pub fn to_working(&self, v: f32) -> f32 {
-        let f = self.params.downscale as f32;
-        (v + 0.5) / f - 0.5
-    }
-
     /// Calibrates from an RGB8 reference frame.
     pub fn from_reference(
         width: u32,
@@ -91,7 +180,7 @@ impl Calibration {
             });
         }
         // (1)-(3) coarse scales.
-        let f0 = (width.max(height) / 640).max(1);
+        let f0 = (width.max(height) / COARSE_LONG_SIDE_PX).max(1);
         let scales = estimate_scales(width, height, rgb, f0)?;
         let d_in = scales.diameter * f0 as f32;
         let s_in = scales.spacing * f0 as f32;
@@ -110,8 +199,9 @@ impl Calibration {
         let d = d_in / f as f32;
         let s = s_in / f as f32;
 
-        // (4) stage parameters from the scales; contrast levels are set after a provisional pass.
-        let sigma = (d / 6.0).max(0.8);
+        // (4) stage parameters from the scales; contrast levels and area bounds are set by the
+        // provisional passes below.
+        let sigma = (d / DIAMETERS_PER_SIGMA).max(MIN_SIGMA_PX);
         let expected = (w as f32 * h as f32) / (s * s);
         let mut p = StageParams {
             input_width: width,
@@ -119,14 +209,18 @@ impl Calibration {
             width: w,
             height: h,
             downscale: f,
-            background_radius: (1.5 * d).ceil().max(2.0) as u32,
-            // 1.5 sigma keeps 87 % of the Gaussian: enough to pick peaks, 2 taps cheaper.
-            smooth_radius: (1.5 * sigma).ceil() as u32,
-            nms_radius: (0.35 * s).round().max(1.0) as u32,
-            centroid_radius: d.min(0.5 * s).round().max(2.0) as u32,
-            dot_capacity: ((4.0 * expected) as u32 + 64)
+            background_radius: (BACKGROUND_RADIUS_DIAMETERS * d)
+                .ceil()
+                .max(MIN_BACKGROUND_RADIUS_PX as f32) as u32,
+            smooth_radius: (SMOOTH_RADIUS_SIGMAS * sigma).ceil() as u32,
+            nms_radius: (NMS_RADIUS_SPACINGS * s).round().max(1.0) as u32,
+            centroid_radius: d
+                .min(CENTROID_RADIUS_SPACINGS * s)
+                .round()
+                .max(MIN_CENTROID_RADIUS_PX) as u32,
+            dot_capacity: ((DOT_CAPACITY_PER_MARKER * expected) as u32 + DOT_CAPACITY_SLACK)
                 .next_power_of_two()
-                .min(1 << 16),
+                .min(MAX_DOT_CAPACITY),
             marker_count: 0,
             neighbor_stride: NEIGHBOR_STRIDE as u32,
             smooth_sigma: sigma,
@@ -137,7 +231,7 @@ impl Calibration {
             max_area: f32::MAX,
             match_radius: cfg.match_radius_spacings * s,
             spacing: s,
-            ring_radius: 0.75 * d,
+            ring_radius: RING_RADIUS_DIAMETERS * d,
             ring_level: f32::MAX,
             _pad: [0; 2],
         };
@@ -145,54 +239,39 @@ impl Calibration {
         let mut bufs = preprocess::PreprocessBuffers::new(&p);
         preprocess::preprocess(&p, &weights, rgb, &mut bufs);
 
-        // Provisional pass: Otsu on the smoothed darkness picks the peaks; their median contrast
-        // sets the real levels.
+        // The provisional passes: the real detect stage on the reference with the levels set so
+        // far. Otsu's level on the smoothed darkness picks the peaks, their median contrast sets
+        // the contrast levels, the median area of the dots then accepted the area bounds.
+        let mut detection = Detection::default();
         let t = otsu(&bufs.smooth);
-        p.peak_threshold = t.max(1.0);
-        p.area_level = t.max(1.0);
-        let mut cand = Vec::new();
-        let mut dots = Vec::new();
-        detect::find_candidates(&p, &bufs.smooth, &mut cand);
-        detect::measure_dots(&p, &bufs.darkness, &bufs.smooth, &cand, &mut dots);
-        let mut contrasts: Vec<f32> = dots
-            .iter()
-            .map(|d| d.contrast)
-            .filter(|&c| c > 0.0)
-            .collect();
-        if contrasts.len() < 4 {
-            return Err(TacflowError::NoMarkers(format!(
-                "only {} dark peaks above Otsu's level {t:.1}",
-                contrasts.len()
-            )));
-        }
+        p.peak_threshold = t.max(MIN_PROVISIONAL_LEVEL);
+        p.area_level = t.max(MIN_PROVISIONAL_LEVEL);
+        let mut contrasts = detection.accepted(
+            &p,
+            &bufs,
+            |d| d.contrast,
+            |n| format!("only {n} dark peaks above Otsu's level {t:.1}"),
+        )?;
         let c = median(&mut contrasts);
-        // Faint dots at the vignetted rim of a gel reach a third of the median contrast or less.
-        p.peak_threshold = 0.33 * c;
-        p.area_level = 0.4 * c;
-        p.centroid_floor = 0.15 * c;
-        // Noise and texture leave a dark surround; a real dot sits on bright gel.
-        p.ring_level = 0.15 * c;
-        detect::find_candidates(&p, &bufs.smooth, &mut cand);
-        detect::measure_dots(&p, &bufs.darkness, &bufs.smooth, &cand, &mut dots);
-        let mut areas: Vec<f32> = dots
-            .iter()
-            .filter(|d| d.contrast > 0.0)
-            .map(|d| d.area)
-            .collect();
-        if areas.len() < 4 {
-            return Err(TacflowError::NoMarkers("fewer than 4 isolated dots".into()));
-        }
+        p.peak_threshold = PEAK_THRESHOLD_CONTRASTS * c;
+        p.area_level = AREA_LEVEL_CONTRASTS * c;
+        p.centroid_floor = CENTROID_FLOOR_CONTRASTS * c;
+        p.ring_level = RING_LEVEL_CONTRASTS * c;
+        let mut areas = detection.accepted(
+            &p,
+            &bufs,
+            |d| d.area,
+            |_| format!("fewer than {MIN_MARKERS} isolated dots"),
+        )?;
         let a = median(&mut areas);
-        p.min_area = (0.3 * a).max(1.0);
-        p.max_area = 3.0 * a;
-        detect::find_candidates(&p, &bufs.smooth, &mut cand);
-        detect::measure_dots(&p, &bufs.darkness, &bufs.smooth, &cand, &mut dots);
-        dots.retain(|d| d.contrast > 0.0);
-        if dots.len() < 4 {
-            return Err(TacflowError::NoMarkers(
-                "fewer than 4 dots after filtering".into(),
-            ));
-        }
+        p.min_area = (AREA_BAND_MEDIANS.0 * a).max(1.0);
+        p.max_area = AREA_BAND_MEDIANS.1 * a;
+        let dots = detection.accepted(
+            &p,
+            &bufs,
+            |d| *d,
+            |_| format!("fewer than {MIN_MARKERS} dots after filtering"),
+        )?;
 
         let reference: Vec<[f32; 2]> = dots.iter().map(|d| [d.x, d.y]).collect();
         p.marker_count = reference.len() as u32;
@@ -200,7 +279,7 @@ impl Calibration {
         // Dots that touch the border are cut: their centroids are biased, so they are tracked
         // but give no curl or divergence of their own (an empty neighbour row), which keeps them
         // out of the frame means.
-        let margin = 0.5 * d + 1.0;
+        let margin = 0.5 * d + EDGE_MARGIN_PX;
         let edge = dots
             .iter()
             .map(|dt| {
@@ -228,8 +307,47 @@ impl Calibration {
     }
 }
 
+/// The buffers of the provisional detection passes, reused from pass to pass.
+#[derive(Default)]
+struct Detection {
+    candidates: Vec<u32>,
+    dots: Vec<Dot>,
+}
+
+impl Detection {
+    /// One provisional pass: the detect stage on the preprocessed reference with the levels of
+    /// `p`; `value` of every accepted dot, or [`TacflowError::NoMarkers`] with `too_few(n)` when
+    /// fewer than [`MIN_MARKERS`] are accepted.
+    fn accepted<T>(
+        &mut self,
+        p: &StageParams,
+        bufs: &preprocess::PreprocessBuffers,
+        value: impl Fn(&Dot) -> T,
+        too_few: impl FnOnce(usize) -> String,
+    ) -> Result<Vec<T>> {
+        detect::find_candidates(p, &bufs.smooth, &mut self.candidates);
+        detect::measure_dots(
+            p,
+            &bufs.darkness,
+            &bufs.smooth,
+            &self.candidates,
+            &mut self.dots,
+        );
+        let v: Vec<T> = self
+            .dots
+            .iter()
+            .filter(|d| d.contrast > 0.0)
+            .map(value)
+            .collect();
+        if v.len() < MIN_MARKERS {
+            return Err(TacflowError::NoMarkers(too_few(v.len())));
+        }
+        Ok(v)
+    }
+}
+
 /// Checks that an RGB8 buffer holds exactly `width * height` pixels.
-pub fn check_buffer(width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+pub(crate) fn check_buffer(width: u32, height: u32, rgb: &[u8]) -> Result<()> {
     let want = width as usize * height as usize * 3;
     if rgb.len() != want {
         return Err(TacflowError::BufferLength {
@@ -256,20 +374,15 @@ fn estimate_scales(width: u32, height: u32, rgb: &[u8], f0: u32) -> Result<Scale
         width: w,
         height: h,
         downscale: f0,
-        background_radius: (w.min(h) / 12).max(2),
+        background_radius: (w.min(h) / COARSE_BACKGROUND_DIVISOR).max(MIN_BACKGROUND_RADIUS_PX),
         ..bytemuck::Zeroable::zeroed()
     };
     let mut bufs = preprocess::PreprocessBuffers::new(&p);
-    preprocess::downscale_intensity(&p, rgb, &mut bufs.intensity_sum);
-    let isum = bufs.intensity_sum.clone();
-    preprocess::background_rows(&p, &isum, &mut Vec::new(), &mut bufs.row_sum);
-    let mut acc = vec![0u32; w as usize];
-    let rs = bufs.row_sum.clone();
-    preprocess::background_cols_darkness(&p, &isum, &rs, &mut acc, &mut bufs.darkness);
+    preprocess::darkness(&p, rgb, &mut bufs);
     let dark = &bufs.darkness;
 
     let peak = dark.iter().cloned().fold(0.0f32, f32::max);
-    if peak < 8.0 {
+    if peak < MIN_PEAK_LEVELS {
         return Err(TacflowError::NoMarkers(format!(
             "the darkest spot is only {peak:.1} levels below its surroundings"
         )));
@@ -278,7 +391,7 @@ fn estimate_scales(width: u32, height: u32, rgb: &[u8], f0: u32) -> Result<Scale
     // 75th percentile of darkness (dots cover far less than a quarter of a gel).
     let mut dev: Vec<f32> = dark.clone();
     dev.sort_by(|a, b| a.total_cmp(b));
-    let noise = dev[dev.len() * 3 / 4].max(0.5);
+    let noise = dev[dev.len() * NOISE_PERCENTILE / 100].max(MIN_NOISE_LEVELS);
     let t = otsu(dark);
 
     // Connected components (4-connected) of darkness > t.
@@ -321,19 +434,19 @@ fn estimate_scales(width: u32, height: u32, rgb: &[u8], f0: u32) -> Result<Scale
         }
         comps.push((n, sx / n, sy / n, pk));
     }
-    comps.retain(|c| c.0 >= 3.0);
-    if comps.len() < 4 {
+    comps.retain(|c| c.0 >= MIN_BLOB_AREA_PX);
+    if comps.len() < MIN_MARKERS {
         return Err(TacflowError::NoMarkers(format!(
-            "{} dark blobs found, a marker lattice needs at least 4",
+            "{} dark blobs found, a marker lattice needs at least {MIN_MARKERS}",
             comps.len()
         )));
     }
     let mut areas: Vec<f32> = comps.iter().map(|c| c.0).collect();
     let a = median(&mut areas);
-    comps.retain(|c| c.0 >= 0.25 * a && c.0 <= 4.0 * a);
+    comps.retain(|c| c.0 >= BLOB_AREA_BAND.0 * a && c.0 <= BLOB_AREA_BAND.1 * a);
     let mut peaks: Vec<f32> = comps.iter().map(|c| c.3).collect();
     let pk = median(&mut peaks);
-    if pk < 4.0 * noise {
+    if pk < MIN_BLOB_SNR * noise {
         return Err(TacflowError::NoMarkers(format!(
             "dark blobs ({pk:.1} levels) do not stand out of the noise ({noise:.1} levels)"
         )));
@@ -353,11 +466,13 @@ fn estimate_scales(width: u32, height: u32, rgb: &[u8], f0: u32) -> Result<Scale
     let spacing = median(&mut nn.clone());
     let regular = nn
         .iter_mut()
-        .filter(|v| **v >= 0.7 * spacing && **v <= 1.3 * spacing)
+        .filter(|v| {
+            **v >= LATTICE_SPACING_BAND.0 * spacing && **v <= LATTICE_SPACING_BAND.1 * spacing
+        })
         .count() as f32
         / nn.len() as f32;
     let diameter = 2.0 * (a / std::f32::consts::PI).sqrt();
-    if regular < 0.6 || spacing < 1.5 * diameter {
+    if regular < MIN_LATTICE_FRACTION || spacing < MIN_SPACING_DIAMETERS * diameter {
         return Err(TacflowError::NoMarkers(format!(
             "the dark blobs do not form a lattice ({:.0} % at the typical spacing {spacing:.1} px, dot {diameter:.1} px)",
             regular * 100.0
@@ -367,7 +482,7 @@ fn estimate_scales(width: u32, height: u32, rgb: &[u8], f0: u32) -> Result<Scale
 }
 
 /// Otsu's threshold over a 256-bin histogram of the values in [0, max].
-pub fn otsu(v: &[f32]) -> f32 {
+pub(crate) fn otsu(v: &[f32]) -> f32 {
     let max = v.iter().cloned().fold(0.0f32, f32::max);
     if max <= 0.0 {
         return 0.0;
@@ -407,7 +522,7 @@ fn median(v: &mut [f32]) -> f32 {
 }
 
 /// Up to `NEIGHBOR_STRIDE` nearest other markers within `radius`, nearest first, NONE-padded.
-pub fn neighbor_table(pos: &[[f32; 2]], radius: f32) -> Vec<u32> {
+pub(crate) fn neighbor_table(pos: &[[f32; 2]], radius: f32) -> Vec<u32> {
     let mut table = vec![NONE; pos.len() * NEIGHBOR_STRIDE];
     let mut near: Vec<(f32, u32)> = Vec::new();
     for (i, a) in pos.iter().enumerate() {

@@ -204,3 +204,181 @@ pub fn measure_dots(
     }
     valid
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(w: u32, h: u32) -> StageParams {
+        StageParams {
+            input_width: w,
+            input_height: h,
+            width: w,
+            height: h,
+            downscale: 1,
+            nms_radius: 2,
+            centroid_radius: 2,
+            dot_capacity: 64,
+            peak_threshold: 1.0,
+            centroid_floor: 0.0,
+            area_level: 1.0,
+            min_area: 1.0,
+            max_area: 100.0,
+            ring_radius: 2.0,
+            ring_level: f32::MAX,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+
+    fn candidates(p: &StageParams, s: &[f32]) -> (Vec<u32>, CandidateCounts) {
+        let mut out = Vec::new();
+        let counts = find_candidates(p, s, &mut out);
+        (out, counts)
+    }
+
+    #[test]
+    fn a_plateau_keeps_only_its_first_pixel_in_raster_order() {
+        let p = params(9, 7);
+        let mut s = vec![0.0f32; 63];
+        // A 2 x 2 plateau at (3..5, 2..4) and a single peak of the same height elsewhere.
+        for (x, y) in [(3, 2), (4, 2), (3, 3), (4, 3)] {
+            s[y * 9 + x] = 5.0;
+        }
+        s[5 * 9 + 8] = 5.0;
+        let (c, n) = candidates(&p, &s);
+        assert_eq!(c, vec![2 * 9 + 3, 5 * 9 + 8]);
+        assert_eq!((n.found, n.overflow), (2, 0));
+    }
+
+    #[test]
+    fn peaks_at_the_corners_and_edges_are_found_in_the_clipped_window() {
+        let p = params(8, 6);
+        let mut s = vec![0.0f32; 48];
+        for (x, y, v) in [
+            (0, 0, 3.0),
+            (7, 0, 4.0),
+            (0, 5, 2.0),
+            (7, 5, 6.0),
+            (4, 0, 2.5),
+        ] {
+            s[y * 8 + x] = v;
+        }
+        let (c, _) = candidates(&p, &s);
+        assert_eq!(c, vec![0, 4, 7, 40, 47]);
+        // The window test itself, at each corner.
+        assert!(is_window_max(&p, &s, 0, 0) && is_window_max(&p, &s, 7, 5));
+    }
+
+    #[test]
+    fn a_weaker_peak_inside_the_window_is_suppressed_and_below_threshold_is_ignored() {
+        let mut p = params(12, 5);
+        let mut s = vec![0.0f32; 60];
+        s[2 * 12 + 3] = 5.0;
+        s[2 * 12 + 5] = 4.0; // 2 px away: inside the nms window of the first
+        s[2 * 12 + 9] = 0.5; // a local maximum below the threshold
+        let (c, _) = candidates(&p, &s);
+        assert_eq!(c, vec![2 * 12 + 3]);
+        p.nms_radius = 1;
+        let (c, _) = candidates(&p, &s);
+        assert_eq!(c, vec![2 * 12 + 3, 2 * 12 + 5]);
+    }
+
+    #[test]
+    fn overflow_keeps_the_first_candidates_and_counts_the_rest() {
+        let mut p = params(20, 20);
+        let mut s = vec![0.0f32; 400];
+        let peaks: Vec<u32> = (0..4)
+            .flat_map(|y| (0..4).map(move |x| (y * 5 + 2) * 20 + x * 5 + 2))
+            .collect();
+        for &i in &peaks {
+            s[i as usize] = 3.0;
+        }
+        p.dot_capacity = 5;
+        let (c, n) = candidates(&p, &s);
+        assert_eq!(c, peaks[..5].to_vec());
+        assert_eq!((n.found, n.overflow), (16, 11));
+    }
+
+    /// A darkness image with a symmetric dot of radius 1.5 centred at (cx, cy), depth 10.
+    fn dot_image(w: usize, h: usize, cx: f32, cy: f32) -> Vec<f32> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                let r2 = (x - cx).powi(2) + (y - cy).powi(2);
+                if r2 <= 2.25 {
+                    10.0
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_symmetric_dot_has_its_centre_as_centroid_and_its_disc_as_area() {
+        let p = params(11, 11);
+        let d = dot_image(11, 11, 5.0, 5.0);
+        let dot = measure_dot(&p, &d, &d, 5 * 11 + 5);
+        assert_eq!((dot.x, dot.y), (5.0, 5.0));
+        assert_eq!(dot.area, 9.0);
+        assert_eq!(dot.contrast, 10.0);
+        // Weight on one side pulls the centroid there, in image axes.
+        let mut d2 = d.clone();
+        d2[5 * 11 + 6] = 20.0;
+        let dot = measure_dot(&p, &d2, &d2, 5 * 11 + 5);
+        assert!(dot.x > 5.0 && dot.y == 5.0, "{dot:?}");
+    }
+
+    #[test]
+    fn a_dot_cut_by_the_frame_edge_is_measured_inside_the_frame() {
+        let p = params(10, 8);
+        let d = dot_image(10, 8, 0.0, 7.0);
+        let dot = measure_dot(&p, &d, &d, 7 * 10);
+        assert!(dot.contrast > 0.0, "{dot:?}");
+        // Only the quarter disc inside the frame weighs in: the centroid moves inwards.
+        assert!(
+            dot.x > 0.0 && dot.x < 1.0 && dot.y < 7.0 && dot.y > 6.0,
+            "{dot:?}"
+        );
+        assert_eq!(dot.area, 4.0);
+    }
+
+    #[test]
+    fn a_dark_surround_or_a_wrong_area_rejects_a_candidate() {
+        let mut p = params(11, 11);
+        let mut d = dot_image(11, 11, 5.0, 5.0);
+        p.ring_level = 1.0;
+        assert!(
+            measure_dot(&p, &d, &d, 60).contrast > 0.0,
+            "bright surround"
+        );
+        // Texture: the ring pixels (radius >= 2) are dark too.
+        for (x, y) in [(3, 5), (7, 5), (5, 3), (5, 7)] {
+            d[y * 11 + x] = 10.0;
+        }
+        assert_eq!(measure_dot(&p, &d, &d, 60).contrast, 0.0, "dark ring");
+        let d = dot_image(11, 11, 5.0, 5.0);
+        p.ring_level = f32::MAX;
+        p.min_area = 10.0;
+        assert_eq!(measure_dot(&p, &d, &d, 60).contrast, 0.0, "too small");
+        p.min_area = 1.0;
+        p.max_area = 8.0;
+        assert_eq!(measure_dot(&p, &d, &d, 60).contrast, 0.0, "too large");
+        // Nothing above the centroid floor: no weight, rejected, centroid at the pixel.
+        p.max_area = 100.0;
+        p.centroid_floor = 20.0;
+        let dot = measure_dot(&p, &d, &d, 60);
+        assert_eq!((dot.x, dot.y, dot.contrast), (5.0, 5.0, 0.0));
+    }
+
+    #[test]
+    fn measure_dots_keeps_rejected_dots_in_order_and_counts_the_accepted() {
+        let p = params(11, 11);
+        let d = dot_image(11, 11, 5.0, 5.0);
+        let mut dots = Vec::new();
+        let valid = measure_dots(&p, &d, &d, &[60, 0], &mut dots);
+        assert_eq!(valid, 1);
+        assert_eq!(dots.len(), 2);
+        assert!(dots[0].contrast > 0.0 && dots[1].contrast == 0.0);
+    }
+}

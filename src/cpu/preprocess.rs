@@ -66,6 +66,20 @@ pub fn gaussian_weights(sigma: f32, radius: u32) -> Vec<f32> {
 
 /// Runs the whole stage: input RGB8 (row-major, `input_width` x `input_height`) to `bufs.smooth`.
 pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut PreprocessBuffers) {
+    darkness(p, rgb, bufs);
+    smooth_rows(
+        p,
+        weights,
+        &bufs.darkness,
+        &mut bufs.row_pad_f32,
+        &mut bufs.row_smooth,
+    );
+    smooth_cols(p, weights, &bufs.row_smooth, &mut bufs.smooth);
+}
+
+/// Steps 1 and 2: input RGB8 to `bufs.darkness` (the calibration's coarse scale estimate stops
+/// here).
+pub fn darkness(p: &StageParams, rgb: &[u8], bufs: &mut PreprocessBuffers) {
     downscale_intensity(p, rgb, &mut bufs.intensity_sum);
     background_rows(
         p,
@@ -80,14 +94,6 @@ pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut Prepr
         &mut bufs.col_acc,
         &mut bufs.darkness,
     );
-    smooth_rows(
-        p,
-        weights,
-        &bufs.darkness,
-        &mut bufs.row_pad_f32,
-        &mut bufs.row_smooth,
-    );
-    smooth_cols(p, weights, &bufs.row_smooth, &mut bufs.smooth);
 }
 
 /// Working pixel (x, y) = sum of R+G+B over the input block [x*f, x*f+f) x [y*f, y*f+f).
@@ -239,5 +245,154 @@ pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f
                 *ov += wk * sv;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Parameters of a `w` x `h` working image, downscale `f`.
+    fn params(w: u32, h: u32, f: u32, background_radius: u32, smooth_radius: u32) -> StageParams {
+        StageParams {
+            input_width: w * f,
+            input_height: h * f,
+            width: w,
+            height: h,
+            downscale: f,
+            background_radius,
+            smooth_radius,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+
+    /// A deterministic RGB8 test pattern.
+    fn pattern(w: u32, h: u32) -> Vec<u8> {
+        (0..w * h * 3)
+            .map(|i| ((i * 37 + i / 7) % 251) as u8)
+            .collect()
+    }
+
+    fn clamp(v: i64, n: usize) -> usize {
+        v.clamp(0, n as i64 - 1) as usize
+    }
+
+    #[test]
+    fn downscale_sums_every_block_exactly_including_the_last_partial_chunk() {
+        // 7 x 3: 21 pixels, not a multiple of the 4-pixel fast path.
+        for f in [1u32, 2, 3] {
+            let (w, h) = (7u32, 3u32);
+            let p = params(w, h, f, 1, 1);
+            let (iw, ih) = (w * f, h * f);
+            let rgb = pattern(iw, ih);
+            let mut out = vec![0u32; (w * h) as usize];
+            downscale_intensity(&p, &rgb, &mut out);
+            for y in 0..h as usize {
+                for x in 0..w as usize {
+                    let mut want = 0u32;
+                    for dy in 0..f as usize {
+                        for dx in 0..f as usize {
+                            let px = (y * f as usize + dy) * iw as usize + x * f as usize + dx;
+                            want += rgb[3 * px..3 * px + 3]
+                                .iter()
+                                .map(|&v| v as u32)
+                                .sum::<u32>();
+                        }
+                    }
+                    assert_eq!(out[y * w as usize + x], want, "f {f} ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn box_sums_clamp_at_the_edges_even_past_the_whole_row() {
+        // A radius wider than the image: every window reaches past both edges.
+        for r in [1u32, 4, 9] {
+            let (w, h) = (6usize, 5usize);
+            let p = params(w as u32, h as u32, 1, r, 1);
+            let input: Vec<u32> = (0..(w * h) as u32).map(|i| i * 7 % 23).collect();
+            let mut rows = vec![0u32; w * h];
+            background_rows(&p, &input, &mut Vec::new(), &mut rows);
+            let mut dark = vec![0f32; w * h];
+            background_cols_darkness(&p, &input, &rows, &mut vec![0; w], &mut dark);
+            let (n, ri) = ((2 * r + 1) as f32, r as i64);
+            for y in 0..h {
+                for x in 0..w {
+                    let row: u32 = (-ri..=ri)
+                        .map(|k| input[y * w + clamp(x as i64 + k, w)])
+                        .sum();
+                    assert_eq!(rows[y * w + x], row, "r {r} row sum ({x}, {y})");
+                    let boxed: u32 = (-ri..=ri)
+                        .map(|k| rows[clamp(y as i64 + k, h) * w + x])
+                        .sum();
+                    let want = darkness_of(boxed, input[y * w + x], 1.0 / (3.0 * n * n), 1.0 / 3.0);
+                    assert_eq!(dark[y * w + x], want, "r {r} darkness ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_uniform_gel_has_no_darkness_and_a_dark_dot_has_its_depth() {
+        let (w, h) = (15u32, 11u32);
+        let p = params(w, h, 1, 3, 1);
+        let mut rgb = vec![200u8; (w * h * 3) as usize];
+        let mut bufs = PreprocessBuffers::new(&p);
+        darkness(&p, &rgb, &mut bufs);
+        assert!(bufs.darkness.iter().all(|&d| d == 0.0));
+        // One pixel 150 levels darker than the gel: its box (49 px) mean drops by 150 / 49.
+        let c = (5 * w + 7) as usize;
+        rgb[3 * c..3 * c + 3].fill(50);
+        darkness(&p, &rgb, &mut bufs);
+        let want = 150.0 - 150.0 / 49.0;
+        assert!(
+            (bufs.darkness[c] - want).abs() < 1e-3,
+            "{}",
+            bufs.darkness[c]
+        );
+        // Brighter than their background (which holds the dark pixel): clamped to 0.
+        assert_eq!(bufs.darkness[c + 1], 0.0);
+    }
+
+    #[test]
+    fn gaussian_taps_are_symmetric_and_sum_to_one() {
+        for (sigma, r) in [(0.8f32, 2u32), (1.7, 3), (3.0, 5)] {
+            let taps = gaussian_weights(sigma, r);
+            assert_eq!(taps.len(), 2 * r as usize + 1);
+            assert!((taps.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+            for k in 0..taps.len() {
+                assert_eq!(taps[k], taps[taps.len() - 1 - k]);
+            }
+            assert!(taps[r as usize] > taps[0]);
+        }
+    }
+
+    #[test]
+    fn smoothing_equals_the_clamped_convolution_in_tap_order_bit_for_bit() {
+        let (w, h) = (9usize, 7usize);
+        let p = params(w as u32, h as u32, 1, 1, 3);
+        let taps = gaussian_weights(1.4, 3);
+        let input: Vec<f32> = (0..w * h).map(|i| ((i * 13) % 17) as f32 * 0.37).collect();
+        let mut rows = vec![0f32; w * h];
+        smooth_rows(&p, &taps, &input, &mut Vec::new(), &mut rows);
+        let mut cols = vec![0f32; w * h];
+        smooth_cols(&p, &taps, &rows, &mut cols);
+        for y in 0..h {
+            for x in 0..w {
+                let (mut a, mut b) = (0.0f32, 0.0f32);
+                for (k, &t) in taps.iter().enumerate() {
+                    let o = k as i64 - 3;
+                    a += t * input[y * w + clamp(x as i64 + o, w)];
+                    b += t * rows[clamp(y as i64 + o, h) * w + x];
+                }
+                assert_eq!(rows[y * w + x], a, "rows ({x}, {y})");
+                assert_eq!(cols[y * w + x], b, "cols ({x}, {y})");
+            }
+        }
+        // A constant image stays constant (up to the taps' rounding), edges included.
+        let flat = vec![10.0f32; w * h];
+        smooth_rows(&p, &taps, &flat, &mut Vec::new(), &mut rows);
+        assert!(rows.iter().all(|&v| (v - 10.0).abs() < 1e-4));
     }
 }

@@ -37,3 +37,48 @@ pub fn reduce(reference: &[[f32; 2]], markers: &[MarkerOut]) -> FrameSums {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn marker(x: f32, y: f32, state: u32, field: Option<(f32, f32)>) -> MarkerOut {
+        MarkerOut {
+            x,
+            y,
+            state,
+            curl: field.map_or(0.0, |f| f.0),
+            divergence: field.map_or(0.0, |f| f.1),
+            field_valid: field.is_some() as u32,
+            ..MarkerOut::default()
+        }
+    }
+
+    #[test]
+    fn nothing_matched_gives_zero_counts_and_zero_means() {
+        let s = reduce(
+            &[[1.0, 1.0], [2.0, 2.0]],
+            &[marker(5.0, 5.0, state::MISSING, None); 2],
+        );
+        assert_eq!(s, FrameSums::default());
+        assert_eq!(reduce(&[], &[]), FrameSums::default());
+    }
+
+    #[test]
+    fn means_run_over_matched_markers_and_valid_fields_only() {
+        let reference = [[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0]];
+        let markers = [
+            marker(1.0, 2.0, state::MATCHED, Some((0.1, 0.3))),
+            marker(13.0, -2.0, state::MATCHED, None),
+            // Inferred and missing positions do not enter the mean displacement.
+            marker(50.0, 50.0, state::INFERRED, None),
+            marker(90.0, 90.0, state::MISSING, Some((0.5, -0.1))),
+        ];
+        let s = reduce(&reference, &markers);
+        assert_eq!((s.matched, s.inferred, s.field_valid), (2, 1, 2));
+        assert_eq!((s.mean_ux, s.mean_uy), (2.0, 0.0));
+        assert!((s.mean_curl - 0.3).abs() < 1e-6 && (s.mean_divergence - 0.1).abs() < 1e-6);
+        // Detection counts are the caller's.
+        assert_eq!((s.candidates, s.dots_valid, s.dot_overflow), (0, 0, 0));
+    }
+}
