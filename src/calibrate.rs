@@ -129,7 +129,9 @@ pub struct CalibrationConfig {
 impl Default for CalibrationConfig {
     fn default() -> Self {
         Self {
+            // Under half a spacing: a marker's search never reaches its neighbour's dot.
             match_radius_spacings: 0.4,
+            // Enough pixels across a dot for a sub-pixel centroid; larger dots only cost time.
             target_dot_diameter_px: 8.0,
             downscale: None,
         }
@@ -539,4 +541,91 @@ pub(crate) fn neighbor_table(pos: &[[f32; 2]], radius: f32) -> Vec<u32> {
         }
     }
     table
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn otsu_splits_two_populations_between_them() {
+        let mut v = vec![2.0f32; 900];
+        v.extend(std::iter::repeat_n(40.0f32, 100));
+        let t = otsu(&v);
+        // Every split in the gap separates the classes equally well; the first is taken, at
+        // the centre of the lower population's bin (the histogram resolves 40 / 255 levels).
+        assert!((t - 2.0).abs() <= 40.0 / 255.0 && t < 40.0, "{t}");
+        assert_eq!(otsu(&[0.0; 16]), 0.0, "a flat image");
+    }
+
+    #[test]
+    fn the_neighbour_table_lists_the_ring_nearest_first_and_pads_with_none() {
+        // A 3 x 3 square lattice of spacing 10; the radius of the calibration (1.6 spacings)
+        // takes the 4 edge and the 4 diagonal neighbours of the middle.
+        let pos: Vec<[f32; 2]> = (0..9)
+            .map(|i| [10.0 * (i % 3) as f32, 10.0 * (i / 3) as f32])
+            .collect();
+        let t = neighbor_table(&pos, NEIGHBOR_RADIUS_SPACINGS * 10.0);
+        let middle = &t[4 * NEIGHBOR_STRIDE..5 * NEIGHBOR_STRIDE];
+        // Equal distances in index order: the edge neighbours, then the diagonals.
+        assert_eq!(middle, &[1, 3, 5, 7, 0, 2, 6, 8]);
+        let corner = &t[..NEIGHBOR_STRIDE];
+        assert_eq!(corner, &[1, 3, 4, NONE, NONE, NONE, NONE, NONE]);
+    }
+
+    #[test]
+    fn frames_without_a_lattice_are_refused_with_no_markers() {
+        let cfg = CalibrationConfig::default();
+        let flat = vec![128u8; 64 * 48 * 3];
+        assert!(matches!(
+            Calibration::from_reference(64, 48, &flat, &cfg),
+            Err(TacflowError::NoMarkers(_))
+        ));
+        // Two dark blobs: dark enough, but not a lattice of MIN_MARKERS.
+        let mut two = flat.clone();
+        for (cx, cy) in [(16usize, 24usize), (48, 24)] {
+            for y in cy - 2..=cy + 2 {
+                for x in cx - 2..=cx + 2 {
+                    two[3 * (y * 64 + x)..3 * (y * 64 + x) + 3].fill(20);
+                }
+            }
+        }
+        assert!(matches!(
+            Calibration::from_reference(64, 48, &two, &cfg),
+            Err(TacflowError::NoMarkers(_))
+        ));
+        assert!(matches!(
+            Calibration::from_reference(64, 48, &flat[3..], &cfg),
+            Err(TacflowError::BufferLength { .. })
+        ));
+    }
+
+    #[test]
+    fn a_synthetic_lattice_gives_its_markers_and_scales() {
+        let gel = crate::synth::SyntheticGel::default();
+        let reference = gel.render(0, |_, _| (0.0, 0.0));
+        let cal = Calibration::from_reference(
+            reference.width(),
+            reference.height(),
+            reference.as_raw(),
+            &CalibrationConfig::default(),
+        )
+        .expect("calibration");
+        let lattice = (gel.rows * gel.cols) as usize;
+        assert!(
+            cal.reference.len() >= lattice,
+            "{} markers",
+            cal.reference.len()
+        );
+        assert!(
+            (cal.spacing_px - gel.spacing as f32).abs() < 0.1 * gel.spacing as f32,
+            "spacing {} vs {}",
+            cal.spacing_px,
+            gel.spacing
+        );
+        let p = &cal.params;
+        assert_eq!(p.marker_count as usize, cal.reference.len());
+        assert!(p.peak_threshold > 0.0 && p.min_area >= 1.0 && p.max_area > p.min_area);
+        assert_eq!(cal.neighbors.len(), cal.reference.len() * NEIGHBOR_STRIDE);
+    }
 }
