@@ -1,6 +1,6 @@
 //! [`GpuPipeline`]: the orchestration of the stages (each in its own file beside this one,
-//! `src/gpu/<stage>.rs`, made once per tracker) and the per-frame encoding: two uploads, two compute passes with a 12-byte copy between
-//! them, one submission, one readback.
+//! `src/gpu/<stage>.rs`, made once per tracker) and the per-frame encoding: two uploads, two
+//! compute passes with a 12-byte copy between them, one submission, one readback.
 //!
 //! ```text
 //!  host: rgb (u32 words) ──write_buffer──► rgb_words     pred ──write_buffer──► pred
@@ -8,7 +8,8 @@
 //!  detect:     smoothed ► flags ► row_count ► row_offset ► candidates, counts
 //!  ── end of compute pass 1; copy counts[0..3] ► dot_dispatch (indirect args) ──
 //!  detect:     candidates ► dots   (indirect: one invocation per kept candidate)
-//!  match_dots: pred, dots ► marker_best / dot_best ► assign, dot_claimed ► affine ► pred2 ► pass 2
+//!  match_dots: pred ► pred2, dots ► marker_best / dot_best ► assign, dot_claimed ► affine
+//!              ► pred2 = affine(pred) ► the same mutual pass again
 //!  field:      reference, neighbors, dots, assign, pred2 ► markers (MarkerOut)
 //!  reduce:     markers, counts, dots ► sums (FrameSums)
 //!  readback:   sums (48 B) + markers (48 B each), one mapped buffer
@@ -205,7 +206,7 @@ impl GpuPipeline {
 
     /// Uploads a frame, encodes the stages up to and including `last`, copies the frame sums
     /// and markers into readback slot `slot`, and submits: one submission.
-    pub(crate) fn encode_and_submit(
+    fn encode_and_submit(
         &mut self,
         rgb: &[u8],
         pred: &[[f32; 2]],

@@ -83,7 +83,7 @@ fn stage_cases() -> Vec<(String, Calibration, Vec<image::RgbImage>)> {
     ]
 }
 
-/// Copies `buffers` (name, bytes) of a finished frame into one readback buffer and reads them.
+/// Copies `buffers` (buffer, bytes) of a finished frame into one readback buffer and reads them.
 fn read_back(ctx: &GpuContext, buffers: &[(&wgpu::Buffer, u64)]) -> Vec<Vec<u8>> {
     let sizes: Vec<u64> = buffers.iter().map(|&(_, n)| n.max(4)).collect();
     let readback = Readback::new(ctx, "test readback", &sizes);
