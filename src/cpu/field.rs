@@ -21,7 +21,6 @@ use crate::params::{state, Dot, MarkerOut, NONE};
 pub const FIELD_MIN_NEIGHBORS: u32 = 2;
 
 /// Field estimate of one marker.
-#[allow(clippy::too_many_arguments)]
 pub fn marker_field(
     i: usize,
     stride: usize,
