@@ -126,6 +126,7 @@ fn without_timing(mut v: Value) -> Value {
     if let Some(o) = v.as_object_mut() {
         o.remove("elapsed_ms");
         o.remove("stage_ms");
+        // Capture time and latency are wall-clock readings of one run.
         o.remove("timestamp_s");
         o.remove("latency_ms");
     }
