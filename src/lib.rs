@@ -49,7 +49,7 @@ pub mod tracker;
 pub use calibrate::{Calibration, CalibrationConfig};
 pub use error::{Result, TacflowError};
 #[cfg(feature = "gpu")]
-pub use gpu::{GpuContext, GpuCounters, GpuPipeline};
+pub use gpu::{AdapterPolicy, GpuContext, GpuCounters, GpuPipeline};
 /// The image types that appear in tacflow's signatures.
 pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};

@@ -31,8 +31,10 @@ pub enum BackendChoice {
     Cpu,
     /// WGSL compute shaders through wgpu.
     Gpu,
-    /// The GPU when an adapter opens, else the CPU; [`MarkerTracker::backend_notice`] says
-    /// why the CPU was used.
+    /// The GPU when a hardware adapter opens, else the CPU; [`MarkerTracker::backend_notice`]
+    /// says why the CPU was used. A software adapter (wgpu `DeviceType::Cpu`, e.g. llvmpipe)
+    /// runs the pipeline tens of times slower than the CPU backend, so `Auto` takes it only
+    /// when `WGPU_ADAPTER_NAME` names it; [`BackendChoice::Gpu`] takes any adapter.
     Auto,
 }
 
@@ -394,8 +396,8 @@ fn open_backend(
     let cpu = || -> Box<dyn Backend> { Box::new(CpuPipeline::new(cal)) };
     match choice {
         BackendChoice::Cpu => Ok((cpu(), None)),
-        BackendChoice::Gpu => Ok((open_gpu(cal)?, None)),
-        BackendChoice::Auto => match open_gpu(cal) {
+        BackendChoice::Gpu => Ok((open_gpu(cal, false)?, None)),
+        BackendChoice::Auto => match open_gpu(cal, true) {
             Ok(gpu) => Ok((gpu, None)),
             Err(e) => Ok((
                 cpu(),
@@ -407,13 +409,21 @@ fn open_backend(
     }
 }
 
+/// Opens the GPU backend; `hardware_only` refuses a software adapter that was not named.
 #[cfg(feature = "gpu")]
-fn open_gpu(cal: &Calibration) -> Result<Box<dyn Backend>> {
-    Ok(Box::new(crate::gpu::GpuPipeline::new(cal)?))
+fn open_gpu(cal: &Calibration, hardware_only: bool) -> Result<Box<dyn Backend>> {
+    use crate::gpu::{AdapterPolicy, GpuContext, GpuPipeline};
+    let policy = if hardware_only {
+        AdapterPolicy::HardwareUnlessNamed
+    } else {
+        AdapterPolicy::Any
+    };
+    let ctx = std::sync::Arc::new(GpuContext::open(policy)?);
+    Ok(Box::new(GpuPipeline::with_context(ctx, cal)?))
 }
 
 #[cfg(not(feature = "gpu"))]
-fn open_gpu(_cal: &Calibration) -> Result<Box<dyn Backend>> {
+fn open_gpu(_cal: &Calibration, _hardware_only: bool) -> Result<Box<dyn Backend>> {
     Err(TacflowError::NoAdapter(
         "tacflow was built without its `gpu` feature".into(),
     ))

@@ -57,6 +57,17 @@ fn bump(c: &AtomicU64) {
     c.fetch_add(1, Ordering::Relaxed);
 }
 
+/// Which adapters [`GpuContext::open`] accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AdapterPolicy {
+    /// Whatever adapter wgpu offers, software rasterisers (llvmpipe / lavapipe) included.
+    Any,
+    /// A hardware adapter; a software one (wgpu `DeviceType::Cpu`) only when `WGPU_ADAPTER_NAME`
+    /// names it. `BackendChoice::Auto` uses this: a software adapter runs the pipeline tens of
+    /// times slower than the CPU backend, so picking it silently would only cost time.
+    HardwareUnlessNamed,
+}
+
 /// The wgpu device and everything made once per tracker. Every resource the backend creates
 /// goes through the `create_*` methods here, which count it.
 pub struct GpuContext {
@@ -89,18 +100,26 @@ impl GpuContext {
     /// `WGPU_ADAPTER_NAME` (a case-insensitive substring of the adapter name) and
     /// `WGPU_POWER_PREF` through wgpu's `from_env` helpers.
     pub fn new() -> Result<Self> {
-        pollster::block_on(Self::new_async())
+        pollster::block_on(Self::new_async(AdapterPolicy::Any))
     }
 
-    async fn new_async() -> Result<Self> {
+    /// Like [`GpuContext::new`], but with `policy` deciding whether a software adapter will do.
+    pub fn open(policy: AdapterPolicy) -> Result<Self> {
+        pollster::block_on(Self::new_async(policy))
+    }
+
+    async fn new_async(policy: AdapterPolicy) -> Result<Self> {
         // Primary backends (Vulkan, Metal, DX12) unless WGPU_BACKEND says otherwise: probing
         // GL on a headless machine only prints EGL/Wayland noise, and GL compute is a fallback.
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
         let desc_backends = desc.backends;
         let instance = wgpu::Instance::new(desc);
-        let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
-            Ok(want) if !want.trim().is_empty() => {
+        let named = std::env::var("WGPU_ADAPTER_NAME")
+            .ok()
+            .filter(|want| !want.trim().is_empty());
+        let adapter = match named.clone() {
+            Some(want) => {
                 // wgpu's initialize_adapter_from_env panics when nothing matches; we report it.
                 let want_l = want.to_lowercase();
                 let adapters = instance.enumerate_adapters(desc_backends).await;
@@ -130,6 +149,17 @@ impl GpuContext {
                 .map_err(TacflowError::RequestAdapter)?,
         };
         let adapter_info = adapter.get_info();
+        if policy == AdapterPolicy::HardwareUnlessNamed
+            && named.is_none()
+            && adapter_info.device_type == wgpu::DeviceType::Cpu
+        {
+            return Err(TacflowError::NoAdapter(format!(
+                "the only adapter is {} ({:?}), a software rasteriser (device type Cpu) that is \
+                 slower than the CPU backend; ask for it with --backend gpu or \
+                 WGPU_ADAPTER_NAME",
+                adapter_info.name, adapter_info.backend
+            )));
+        }
         let have = adapter.limits().max_storage_buffers_per_shader_stage;
         if have < REQUIRED_STORAGE_BUFFERS_PER_STAGE {
             return Err(TacflowError::NoAdapter(format!(

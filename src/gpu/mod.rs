@@ -21,5 +21,5 @@ pub(crate) mod shaders;
 #[cfg(test)]
 mod tests;
 
-pub use context::{GpuContext, GpuCounters};
+pub use context::{AdapterPolicy, GpuContext, GpuCounters};
 pub use pipeline::{GpuPipeline, GpuStage, InFlight, FRAMES_IN_FLIGHT};
