@@ -23,7 +23,10 @@ fn auto_takes_a_software_adapter_only_when_named() {
     }
     let info = GpuContext::new().expect("adapter").adapter_info().clone();
     let software = info.device_type == wgpu::DeviceType::Cpu;
-    eprintln!("{test}: default adapter {} ({:?})", info.name, info.device_type);
+    eprintln!(
+        "{test}: default adapter {} ({:?})",
+        info.name, info.device_type
+    );
 
     let auto = tracker(BackendChoice::Auto);
     if software {
@@ -33,9 +36,17 @@ fn auto_takes_a_software_adapter_only_when_named() {
             notice.contains("software") && notice.contains(&info.name),
             "notice names the skipped software adapter: {notice}"
         );
-        assert!(notice.contains("--backend gpu"), "notice says how to ask: {notice}");
+        assert!(
+            notice.contains("--backend gpu"),
+            "notice says how to ask: {notice}"
+        );
     } else {
-        assert_eq!(auto.backend(), BackendKind::Gpu, "auto on hardware {}", info.name);
+        assert_eq!(
+            auto.backend(),
+            BackendKind::Gpu,
+            "auto on hardware {}",
+            info.name
+        );
         assert_eq!(auto.backend_notice(), None);
     }
 
@@ -49,7 +60,12 @@ fn auto_takes_a_software_adapter_only_when_named() {
     std::env::set_var("WGPU_ADAPTER_NAME", &info.name);
     let named = tracker(BackendChoice::Auto);
     std::env::remove_var("WGPU_ADAPTER_NAME");
-    assert_eq!(named.backend(), BackendKind::Gpu, "auto with WGPU_ADAPTER_NAME={}", info.name);
+    assert_eq!(
+        named.backend(),
+        BackendKind::Gpu,
+        "auto with WGPU_ADAPTER_NAME={}",
+        info.name
+    );
     assert_eq!(named.backend_notice(), None);
 
     // The CPU choice never opens a GPU and never has a notice.

@@ -70,13 +70,20 @@ fn beats_window(
 ) -> bool {
     let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
     let (y0, y1) = (y.saturating_sub(r), (y + r).min(h - 1));
+    // Branch-free folds over each row's span vectorise; a row that beats `v` stops the scan.
+    let any_ge = |span: &[f32]| span.iter().fold(false, |a, &q| a | (q >= v));
+    let any_gt = |span: &[f32]| span.iter().fold(false, |a, &q| a | (q > v));
     for yy in y0..=y1 {
-        let row = &s[yy * w..yy * w + w];
-        for (xx, &q) in row.iter().enumerate().take(x1 + 1).skip(x0) {
-            let qi = yy * w + xx;
-            if q > v || (q == v && qi < idx) {
-                return false;
+        let span = &s[yy * w + x0..=yy * w + x1];
+        let beaten = match yy.cmp(&y) {
+            std::cmp::Ordering::Less => any_ge(span),
+            std::cmp::Ordering::Greater => any_gt(span),
+            std::cmp::Ordering::Equal => {
+                any_ge(&s[yy * w + x0..idx]) | any_gt(&s[idx + 1..=yy * w + x1])
             }
+        };
+        if beaten {
+            return false;
         }
     }
     true

@@ -171,6 +171,11 @@ pub fn background_cols_darkness(
     let f2 = (p.downscale * p.downscale) as f32;
     let bg_scale = 1.0 / (3.0 * f2 * n * n);
     let i_scale = 1.0 / (3.0 * f2);
+    // Box sums below 2^31 convert to f32 through i32, which vectorises (SSE2 has no u32 -> f32
+    // conversion); both conversions round the same integer to the same f32, so the result equals
+    // the shader's `f32(u32)` bit for bit.
+    let max_box_sum = MAX_CHANNEL_SUM * u64::from(p.downscale).pow(2) * (2 * r as u64 + 1).pow(2);
+    let box_fits_i32 = max_box_sum <= i32::MAX as u64;
     col_acc.fill(0);
     for k in -r..=r {
         let row = &row_sum[k.clamp(0, last) as usize * w..][..w];
@@ -189,11 +194,20 @@ pub fn background_cols_darkness(
         let yu = y as usize;
         let i_row = &intensity_sum[yu * w..(yu + 1) * w];
         let d_row = &mut darkness[yu * w..(yu + 1) * w];
-        for ((d, &a), &i) in d_row.iter_mut().zip(col_acc.iter()).zip(i_row) {
-            *d = darkness_of(a, i, bg_scale, i_scale);
+        if box_fits_i32 {
+            for ((d, &a), &i) in d_row.iter_mut().zip(col_acc.iter()).zip(i_row) {
+                *d = (a as i32 as f32 * bg_scale - i as i32 as f32 * i_scale).max(0.0);
+            }
+        } else {
+            for ((d, &a), &i) in d_row.iter_mut().zip(col_acc.iter()).zip(i_row) {
+                *d = darkness_of(a, i, bg_scale, i_scale);
+            }
         }
     }
 }
+
+/// Largest R+G+B of one input pixel: the bound that decides whether box sums fit an i32.
+const MAX_CHANNEL_SUM: u64 = 3 * 255;
 
 /// Darkness of one pixel from its box sum and its own intensity sum (shared with the shader).
 #[inline]
