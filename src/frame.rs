@@ -1,25 +1,211 @@
 //! Reading frames from disk with errors that name the file.
+//!
+//! Every loader here checks the file before it trusts the decoder: a JPEG must reach its
+//! end-of-image marker and a PNG its `IEND` chunk (some decoders fill a cut-off image with grey
+//! and report success), and the image's size is read from its header and bounded before any
+//! pixel is decoded, so a decompression bomb or a frame of the wrong size costs no memory.
 
+use std::io::Cursor;
 use std::path::{Path, PathBuf};
+
+use image::ImageDecoder;
 
 use crate::error::{Result, TacflowError};
 
-/// Loads an image file (PNG, JPEG, GIF) as RGB8.
+/// Largest width or height of a frame file the loaders decode, px. Four times a 4K camera's
+/// width: no tactile camera comes near it, and it bounds what a forged header can ask for.
+pub const MAX_FRAME_SIDE: u32 = 16_384;
+
+/// Most memory a decoder may hold for one frame, bytes. An 8K RGBA frame (133 MB) fits; a
+/// 13000 x 13000 decompression bomb (507 MB as RGB) does not.
+pub const MAX_DECODE_BYTES: u64 = 256 << 20;
+
+/// Loads an image file (PNG or JPEG) as RGB8.
+///
+/// Errors name the file: unreadable ([`TacflowError::Io`]), cut off or missing its end
+/// ([`TacflowError::TruncatedImage`]), undecodable or larger than [`MAX_FRAME_SIDE`] /
+/// [`MAX_DECODE_BYTES`] ([`TacflowError::ImageDecode`]).
 pub fn load_rgb(path: &Path) -> Result<image::RgbImage> {
-    let io = |source| TacflowError::Io {
+    load(path, None)
+}
+
+/// Loads an image file as RGB8 after checking, from its header alone, that it is
+/// `width` x `height` px; a frame of another size is [`TacflowError::ImageSize`] and is never
+/// decoded. Use it for every frame once the reference's size is known.
+pub fn load_rgb_expecting(path: &Path, width: u32, height: u32) -> Result<image::RgbImage> {
+    load(path, Some((width, height)))
+}
+
+/// The width and height of an image file in px, read from its header (no pixel is decoded).
+pub fn image_dimensions(path: &Path) -> Result<(u32, u32)> {
+    let decode = |source| TacflowError::ImageDecode {
         path: path.to_path_buf(),
         source,
     };
-    let img = image::ImageReader::open(path)
-        .map_err(io)?
+    let reader = image::ImageReader::open(path)
+        .map_err(|source| io_error(path, source))?
         .with_guessed_format()
-        .map_err(io)?
-        .decode()
-        .map_err(|source| TacflowError::ImageDecode {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        .map_err(|source| io_error(path, source))?;
+    reader.into_dimensions().map_err(decode)
+}
+
+fn io_error(path: &Path, source: std::io::Error) -> TacflowError {
+    TacflowError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn load(path: &Path, expect: Option<(u32, u32)>) -> Result<image::RgbImage> {
+    let decode = |source| TacflowError::ImageDecode {
+        path: path.to_path_buf(),
+        source,
+    };
+    // A compressed frame is never larger than the decoder may allocate for its pixels.
+    let len = std::fs::metadata(path)
+        .map_err(|source| io_error(path, source))?
+        .len();
+    if len > MAX_DECODE_BYTES {
+        return Err(decode(limit_error()));
+    }
+    let bytes = std::fs::read(path).map_err(|source| io_error(path, source))?;
+    let format = image::guess_format(&bytes).map_err(decode)?;
+    let truncated = |reason: String| TacflowError::TruncatedImage {
+        path: path.to_path_buf(),
+        reason,
+    };
+    match format {
+        image::ImageFormat::Jpeg => jpeg_complete(&bytes).map_err(truncated)?,
+        image::ImageFormat::Png => png_complete(&bytes).map_err(truncated)?,
+        _ => {}
+    }
+    let mut reader = image::ImageReader::with_format(Cursor::new(&bytes[..]), format);
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_FRAME_SIDE);
+    limits.max_image_height = Some(MAX_FRAME_SIDE);
+    limits.max_alloc = Some(MAX_DECODE_BYTES);
+    reader.limits(limits);
+    let decoder = reader.into_decoder().map_err(decode)?;
+    let (w, h) = decoder.dimensions();
+    if let Some((want_width, want_height)) = expect {
+        if (w, h) != (want_width, want_height) {
+            return Err(TacflowError::ImageSize {
+                path: path.to_path_buf(),
+                got_width: w,
+                got_height: h,
+                want_width,
+                want_height,
+            });
+        }
+    }
+    let img = image::DynamicImage::from_decoder(decoder).map_err(decode)?;
     Ok(img.to_rgb8())
+}
+
+fn limit_error() -> image::ImageError {
+    image::ImageError::Limits(image::error::LimitError::from_kind(
+        image::error::LimitErrorKind::InsufficientMemory,
+    ))
+}
+
+/// Checks that JPEG data runs from its start-of-image to its end-of-image marker: every
+/// segment whole, and the entropy-coded data after each start-of-scan followed by a marker.
+pub fn jpeg_complete(b: &[u8]) -> std::result::Result<(), String> {
+    if b.len() < 4 || b[0] != 0xFF || b[1] != 0xD8 {
+        return Err("no JPEG start-of-image marker".into());
+    }
+    let mut i = 2;
+    loop {
+        if i >= b.len() {
+            return Err(format!(
+                "the data ends at byte {} before the end-of-image marker",
+                b.len()
+            ));
+        }
+        if b[i] != 0xFF {
+            return Err(format!("no JPEG marker at byte {i}"));
+        }
+        // 0xFF fill bytes may precede a marker.
+        while i < b.len() && b[i] == 0xFF {
+            i += 1;
+        }
+        let Some(&marker) = b.get(i) else {
+            return Err("the data ends inside a marker".into());
+        };
+        i += 1;
+        match marker {
+            // End of image.
+            0xD9 => return Ok(()),
+            // Markers without a length: restart markers and TEM.
+            0xD0..=0xD7 | 0x01 => continue,
+            _ => {}
+        }
+        if i + 2 > b.len() {
+            return Err(format!("the segment {marker:02X} at byte {i} is cut off"));
+        }
+        let seg = u16::from_be_bytes([b[i], b[i + 1]]) as usize;
+        if seg < 2 || i + seg > b.len() {
+            return Err(format!(
+                "the segment {marker:02X} at byte {i} is cut off ({seg} bytes, {} left)",
+                b.len() - i
+            ));
+        }
+        i += seg;
+        if marker == 0xDA {
+            // Entropy-coded data: runs to the next 0xFF not followed by a stuffed 0x00 or a
+            // restart marker.
+            loop {
+                match b[i..].iter().position(|&v| v == 0xFF) {
+                    None => {
+                        return Err(
+                            "the entropy-coded data ends without an end-of-image marker".into()
+                        )
+                    }
+                    Some(k) => i += k,
+                }
+                match b.get(i + 1) {
+                    None => {
+                        return Err(
+                            "the entropy-coded data ends without an end-of-image marker".into()
+                        )
+                    }
+                    Some(0x00) | Some(0xD0..=0xD7) => i += 2,
+                    Some(_) => break,
+                }
+            }
+        }
+    }
+}
+
+/// Checks that PNG data holds whole chunks up to its `IEND` chunk.
+pub fn png_complete(b: &[u8]) -> std::result::Result<(), String> {
+    const SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
+    if b.len() < 8 || b[..8] != SIGNATURE {
+        return Err("no PNG signature".into());
+    }
+    let mut i = 8usize;
+    loop {
+        if i + 8 > b.len() {
+            return Err(format!(
+                "the data ends at byte {} before the IEND chunk",
+                b.len()
+            ));
+        }
+        let len = u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]) as usize;
+        let kind = &b[i + 4..i + 8];
+        let end = i.saturating_add(12).saturating_add(len);
+        if end > b.len() {
+            return Err(format!(
+                "the chunk {} at byte {i} is cut off ({len} bytes of data, {} left)",
+                String::from_utf8_lossy(kind),
+                b.len() - i - 8
+            ));
+        }
+        if kind == b"IEND" {
+            return Ok(());
+        }
+        i = end;
+    }
 }
 
 /// Expands arguments into frame paths: a folder gives its PNG/JPEG files sorted by name, a

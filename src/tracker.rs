@@ -15,7 +15,7 @@ use std::time::Instant;
 use crate::backend::{Backend, CpuPipeline};
 use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
 use crate::error::{Result, TacflowError};
-use crate::params::{state, MarkerOut};
+use crate::params::{state, FrameSums, MarkerOut, NONE};
 use crate::timing::StageTimings;
 
 /// Which backend runs the per-frame stages.
@@ -132,12 +132,26 @@ pub struct FrameFlags {
     pub no_field: bool,
     /// More dot candidates than the dot list holds; some were not considered.
     pub dot_overflow: bool,
+    /// The marker assignment failed the slip checks: matched lattice neighbours disagree by
+    /// half a lattice step or more, or (sequence tracking) the markers jumped half a lattice
+    /// step since the last trusted frame. A sequence tracker keeps predicting from its last
+    /// trusted (clear) frame and sets this on every frame until one passes again.
+    pub tracking_lost: bool,
+    /// The dots do not form the reference's lattice (another sensor's frame, a resized or
+    /// foreign image): most matched neighbour pairs are broken, or most accepted dots match no
+    /// marker although most markers found none.
+    pub foreign_pattern: bool,
 }
 
 impl FrameFlags {
     /// True when no flag is set.
     pub fn is_clear(&self) -> bool {
-        !(self.no_markers || self.low_match || self.no_field || self.dot_overflow)
+        !(self.no_markers
+            || self.low_match
+            || self.no_field
+            || self.dot_overflow
+            || self.tracking_lost
+            || self.foreign_pattern)
     }
 
     /// The names of the set flags.
@@ -148,6 +162,8 @@ impl FrameFlags {
             (self.low_match, "low_match"),
             (self.no_field, "no_field"),
             (self.dot_overflow, "dot_overflow"),
+            (self.tracking_lost, "tracking_lost"),
+            (self.foreign_pattern, "foreign_pattern"),
         ] {
             if on {
                 v.push(name);
@@ -209,10 +225,171 @@ pub struct MarkerTracker {
     /// Why `Auto` fell back to the CPU, if it did.
     notice: Option<String>,
     track_sequence: bool,
-    /// Per-marker prediction for the next frame, working px.
+    /// Per-marker prediction for the next frame, working px: the positions of the last trusted
+    /// (clear) frame, or the reference.
     pred: Vec<[f32; 2]>,
     out: Vec<MarkerOut>,
+    /// The result of the second, reference-anchored match of a frame that failed the checks.
+    anchored: Vec<MarkerOut>,
+    /// Working space of the checks.
+    scratch: CheckScratch,
     next_index: u64,
+}
+
+/// Half a lattice step, in lattice spacings: where a marker's assignment is as close to a
+/// neighbour's dot as to its own. A slip of the assignment moves a marker by a whole lattice
+/// step, so relative displacements (or jumps) past this are the lattice's ambiguity, not motion
+/// the matcher can tell apart from a slip.
+pub const HALF_LATTICE_STEP: f32 = 0.5;
+
+/// A sequence frame whose matched markers moved this many lattice spacings (median) from the
+/// last trusted frame is not trusted: half of [`HALF_LATTICE_STEP`]. A gel moves far less
+/// between camera frames (the GelSight Mini press and slide at most 0.05 spacings); a bad frame
+/// that the matcher snaps onto nearby dots moves up to the match radius (0.4 spacings), and
+/// trusting a few of those in a row walks the assignment a whole step away.
+pub const JUMP_SPACINGS: f32 = 0.5 * HALF_LATTICE_STEP;
+
+/// A frame whose median matched neighbour pair moved apart by this many lattice spacings is a
+/// foreign pattern: a quarter of [`HALF_LATTICE_STEP`]. A gel's field is smooth, neighbours
+/// move together and the typical pair disagrees by the strain times the spacing (at most 0.07
+/// spacings in the GelSight Mini press and slide, 0.01 in the GelSlim ball presses); another
+/// pattern's dots lie at independent offsets within the match radius, 0.17-0.33 spacings apart
+/// for GelSlim frames resized into a GelSight Mini tracker.
+pub const FOREIGN_PAIR_SPACINGS: f32 = 0.25 * HALF_LATTICE_STEP;
+
+/// How well one frame's marker assignment agrees with the reference lattice and with the
+/// prediction it was matched from.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Agreement {
+    /// Lattice-neighbour pairs with both markers matched.
+    pairs: u32,
+    /// Of those, pairs whose relative displacement, less what the local displacement gradient
+    /// explains, is half a lattice step or more.
+    broken: u32,
+    /// Median of the pairs' relative displacement, working px.
+    median_pair_error: f32,
+    /// Median distance of the matched markers from their prediction, working px.
+    median_jump: f32,
+}
+
+impl Agreement {
+    /// Some neighbours disagree by half a lattice step: part of the assignment slipped.
+    fn slipped(&self) -> bool {
+        self.broken > 0
+    }
+
+    /// The typical matched neighbour pair disagrees by [`FOREIGN_PAIR_SPACINGS`].
+    fn foreign(&self, spacing: f32) -> bool {
+        self.pairs > 0 && self.median_pair_error >= FOREIGN_PAIR_SPACINGS * spacing
+    }
+
+    /// The matched markers moved [`JUMP_SPACINGS`] from their prediction (median).
+    fn jumped(&self, spacing: f32) -> bool {
+        self.median_jump >= JUMP_SPACINGS * spacing
+    }
+}
+
+/// The flags of one result: `check` is its agreement with the lattice and its prediction,
+/// `judge_jump` whether a jump from the prediction counts (a prediction from a trusted frame).
+fn frame_flags(
+    sums: &FrameSums,
+    check: &Agreement,
+    markers: usize,
+    spacing: f32,
+    judge_jump: bool,
+) -> FrameFlags {
+    FrameFlags {
+        no_markers: sums.matched == 0,
+        low_match: (sums.matched as usize) * 2 < markers,
+        no_field: sums.field_valid == 0,
+        dot_overflow: sums.dot_overflow > 0,
+        tracking_lost: check.slipped() || (judge_jump && check.jumped(spacing)),
+        foreign_pattern: check.foreign(spacing) || foreign_dots(sums, markers),
+    }
+}
+
+/// Most accepted dots of the frame match no marker while most markers found no dot: the
+/// frame's dots are not where the reference's lattice puts them.
+fn foreign_dots(sums: &FrameSums, markers: usize) -> bool {
+    let unclaimed = sums.dots_valid.saturating_sub(sums.matched) as usize;
+    2 * (sums.matched as usize) < markers && 2 * unclaimed > sums.dots_valid as usize
+}
+
+/// Checks a frame's assignment `out` against the reference lattice and the prediction `pred`.
+/// `scratch` holds one value per marker (no allocation).
+fn agreement(
+    cal: &Calibration,
+    out: &[MarkerOut],
+    pred: &[[f32; 2]],
+    scratch: &mut CheckScratch,
+) -> Agreement {
+    let stride = cal.params.neighbor_stride as usize;
+    let limit2 = (HALF_LATTICE_STEP * cal.params.spacing).powi(2);
+    let mut a = Agreement::default();
+    scratch.jumps.clear();
+    scratch.pair_err.clear();
+    for (i, m) in out.iter().enumerate() {
+        if m.state != state::MATCHED {
+            continue;
+        }
+        let r = cal.reference[i];
+        scratch
+            .jumps
+            .push(((m.x - pred[i][0]).powi(2) + (m.y - pred[i][1]).powi(2)).sqrt());
+        for &j in &cal.neighbors[i * stride..(i + 1) * stride] {
+            // Each pair once; the table is symmetric up to its stride, so count from either end.
+            if j == NONE || (j as usize) < i {
+                continue;
+            }
+            let n = &out[j as usize];
+            if n.state != state::MATCHED {
+                continue;
+            }
+            let q = cal.reference[j as usize];
+            let dx = [q[0] - r[0], q[1] - r[1]];
+            let du = [(n.x - m.x) - dx[0], (n.y - m.y) - dx[1]];
+            // What the local displacement gradient explains of the pair's relative
+            // displacement (a smooth shear or press), from the markers that have one.
+            let g = match (m.field_valid != 0, n.field_valid != 0) {
+                (true, true) => std::array::from_fn(|k| 0.5 * (m.grad[k] + n.grad[k])),
+                (true, false) => m.grad,
+                (false, true) => n.grad,
+                (false, false) => [0.0; 4],
+            };
+            let e = [
+                du[0] - (g[0] * dx[0] + g[1] * dx[1]),
+                du[1] - (g[2] * dx[0] + g[3] * dx[1]),
+            ];
+            a.pairs += 1;
+            let e2 = e[0] * e[0] + e[1] * e[1];
+            scratch
+                .pair_err
+                .push((du[0] * du[0] + du[1] * du[1]).sqrt());
+            if e2 >= limit2 {
+                a.broken += 1;
+            }
+        }
+    }
+    a.median_jump = median(&mut scratch.jumps);
+    a.median_pair_error = median(&mut scratch.pair_err);
+    a
+}
+
+/// The median of `v` (0 when empty); reorders `v`.
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let k = v.len() / 2;
+    *v.select_nth_unstable_by(k, |x, y| x.total_cmp(y)).1
+}
+
+/// Working space of the checks, sized once per tracker.
+struct CheckScratch {
+    /// One distance per matched marker.
+    jumps: Vec<f32>,
+    /// One residual per matched neighbour pair.
+    pair_err: Vec<f32>,
 }
 
 impl MarkerTracker {
@@ -227,6 +404,11 @@ impl MarkerTracker {
         let (engine, notice) = open_backend(config.backend, &cal)?;
         let pred = cal.reference.clone();
         let out = vec![MarkerOut::default(); cal.reference.len()];
+        let anchored = out.clone();
+        let scratch = CheckScratch {
+            jumps: Vec::with_capacity(cal.reference.len()),
+            pair_err: Vec::with_capacity(cal.neighbors.len()),
+        };
         Ok(Self {
             cal,
             engine,
@@ -234,6 +416,8 @@ impl MarkerTracker {
             track_sequence: config.track_sequence,
             pred,
             out,
+            anchored,
+            scratch,
             next_index: 0,
         })
     }
@@ -318,13 +502,40 @@ impl MarkerTracker {
             self.pred.copy_from_slice(&self.cal.reference);
         }
         // On error nothing was written: the markers, the prediction and `out` are untouched.
-        let sums = self
+        let mut sums = self
             .engine
             .run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings)?;
+        let spacing = self.cal.params.spacing;
+        let n = self.out.len();
+        let check = agreement(&self.cal, &self.out, &self.pred, &mut self.scratch);
+        let mut flags = frame_flags(&sums, &check, n, spacing, self.track_sequence);
+        if self.track_sequence && !flags.is_clear() {
+            // Matched from the last trusted frame, the result is not good: match again anchored
+            // on the reference, as a fresh tracker would, and keep that when it is clear (or
+            // unslipped with more markers). The anchored match is not judged by its distance
+            // from the reference: that is the gel's displacement.
+            let reference = &self.cal.reference;
+            let mut t2 = StageTimings::default();
+            let sums2 = self
+                .engine
+                .run(&self.cal, rgb, reference, &mut self.anchored, &mut t2)?;
+            let check2 = agreement(&self.cal, &self.anchored, reference, &mut self.scratch);
+            let flags2 = frame_flags(&sums2, &check2, n, spacing, false);
+            timings.preprocess_ms += t2.preprocess_ms;
+            timings.detect_ms += t2.detect_ms;
+            timings.match_ms += t2.match_ms;
+            timings.field_ms += t2.field_ms;
+            if flags2.is_clear() || (!flags2.tracking_lost && sums2.matched > sums.matched) {
+                std::mem::swap(&mut self.out, &mut self.anchored);
+                sums = sums2;
+                flags = flags2;
+            }
+        }
         timings.total_ms = crate::timing::ms(t0.elapsed());
 
-        // Next prediction: where each marker is now (a prediction itself when missing).
-        if self.track_sequence {
+        // Next prediction: where each marker is now, when every check passed; otherwise the last
+        // trusted frame stays the prediction, so a bad frame cannot drag the assignment away.
+        if self.track_sequence && flags.is_clear() {
             for (p, m) in self.pred.iter_mut().zip(&self.out) {
                 *p = [m.x, m.y];
             }
@@ -351,7 +562,6 @@ impl MarkerTracker {
                     divergence: field.then_some(m.divergence),
                 }
             }));
-        let n = self.out.len();
         out.index = self.next_index;
         out.markers_reference = n;
         out.markers_detected = sums.dots_valid as usize;
@@ -365,12 +575,7 @@ impl MarkerTracker {
             (sums.matched > 0).then_some([sums.mean_ux * f, -sums.mean_uy * f]);
         out.curl = (sums.field_valid > 0).then_some(sums.mean_curl);
         out.divergence = (sums.field_valid > 0).then_some(sums.mean_divergence);
-        out.flags = FrameFlags {
-            no_markers: sums.matched == 0,
-            low_match: (sums.matched as usize) * 2 < n,
-            no_field: sums.field_valid == 0,
-            dot_overflow: sums.dot_overflow > 0,
-        };
+        out.flags = flags;
         out.timings = timings;
         out.backend = Some(self.backend());
         match self.engine.adapter_name() {

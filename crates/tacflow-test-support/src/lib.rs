@@ -294,3 +294,5 @@ pub fn check_frame_both(
 pub fn failure_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/tacflow-test-failures")
 }
+
+pub mod fuzz;
