@@ -98,6 +98,11 @@ fn load(path: &Path, expect: Option<(u32, u32)>) -> Result<image::RgbImage> {
             });
         }
     }
+    // The decoders treat `max_alloc` as a hint (the PNG decoder ignores it): bound the pixels
+    // the header asks for here, before any is decoded.
+    if decoder.total_bytes() > MAX_DECODE_BYTES {
+        return Err(decode(limit_error()));
+    }
     let img = image::DynamicImage::from_decoder(decoder).map_err(decode)?;
     Ok(img.to_rgb8())
 }

@@ -59,5 +59,5 @@ pub use pair::{pair_features, PairFeatures};
 pub use timing::StageTimings;
 pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, TactileFrame,
-    TrackerConfig,
+    TrackerConfig, FOREIGN_PAIR_SPACINGS, HALF_LATTICE_STEP, JUMP_SPACINGS,
 };

@@ -132,14 +132,17 @@ pub struct FrameFlags {
     pub no_field: bool,
     /// More dot candidates than the dot list holds; some were not considered.
     pub dot_overflow: bool,
-    /// The marker assignment failed the slip checks: matched lattice neighbours disagree by
-    /// half a lattice step or more, or (sequence tracking) the markers jumped half a lattice
-    /// step since the last trusted frame. A sequence tracker keeps predicting from its last
-    /// trusted (clear) frame and sets this on every frame until one passes again.
+    /// The marker assignment failed the slip checks: two matched lattice neighbours disagree
+    /// by half a lattice step ([`HALF_LATTICE_STEP`]) beyond what the local displacement
+    /// gradient explains, or (sequence tracking) the markers jumped [`JUMP_SPACINGS`] from the
+    /// last trusted frame. A sequence tracker predicts only from clear frames: after a bad frame
+    /// it matches from the last clear one and, when that is not clear either, once more
+    /// anchored on the reference; every frame stays flagged until one passes.
     pub tracking_lost: bool,
     /// The dots do not form the reference's lattice (another sensor's frame, a resized or
-    /// foreign image): most matched neighbour pairs are broken, or most accepted dots match no
-    /// marker although most markers found none.
+    /// foreign image): the median matched neighbour pair moved apart by
+    /// [`FOREIGN_PAIR_SPACINGS`], or most accepted dots match no marker while most markers
+    /// found none.
     pub foreign_pattern: bool,
 }
 
@@ -244,7 +247,8 @@ pub const HALF_LATTICE_STEP: f32 = 0.5;
 
 /// A sequence frame whose matched markers moved this many lattice spacings (median) from the
 /// last trusted frame is not trusted: half of [`HALF_LATTICE_STEP`]. A gel moves far less
-/// between camera frames (the GelSight Mini press and slide at most 0.05 spacings); a bad frame
+/// between camera frames (see `tests/foreign_frames.rs` for the GelSight Mini press and
+/// slide's largest frame-to-frame median motion); a bad frame
 /// that the matcher snaps onto nearby dots moves up to the match radius (0.4 spacings), and
 /// trusting a few of those in a row walks the assignment a whole step away.
 pub const JUMP_SPACINGS: f32 = 0.5 * HALF_LATTICE_STEP;
@@ -457,6 +461,13 @@ impl MarkerTracker {
     #[cfg(feature = "gpu")]
     pub fn gpu_counters(&self) -> Option<crate::gpu::GpuCounters> {
         self.engine.gpu_counters()
+    }
+
+    /// The width and height every frame must have (the reference's), px. Load frames with
+    /// [`crate::frame::load_rgb_expecting`] and this size, so a wrong-sized file is refused
+    /// from its header.
+    pub fn frame_size(&self) -> (u32, u32) {
+        (self.cal.params.input_width, self.cal.params.input_height)
     }
 
     /// Number of reference markers.

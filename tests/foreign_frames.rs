@@ -3,7 +3,7 @@
 //! sensor is taken for a foreign pattern.
 
 use image::{imageops, RgbImage};
-use tacflow::{MarkerTracker, TactileFrame};
+use tacflow::{MarkerState, MarkerTracker, TactileFrame};
 use tacflow_test_support as common;
 
 fn resized(frames: &[RgbImage], w: u32, h: u32) -> Vec<RgbImage> {
@@ -100,8 +100,37 @@ fn real_frames_are_not_foreign_and_do_not_lose_tracking() {
         .sum::<usize>();
     println!("real frames: {frames} results, {foreign} with foreign_pattern");
     assert_eq!(foreign, 0, "real frames taken for a foreign pattern");
-    // The sequence tracker keeps every real frame clear.
+    // The sequence tracker keeps every real frame clear, and no frame comes near the jump
+    // that makes a frame untrusted: the largest frame-to-frame median motion of the markers.
     assert_eq!(count(&seq, |f| !f.flags.is_clear()), 0);
+    let spacing = MarkerTracker::from_image(&mini[0], &tacflow::TrackerConfig::default())
+        .unwrap()
+        .calibration()
+        .spacing_px;
+    let worst = seq
+        .windows(2)
+        .map(|w| {
+            let mut d: Vec<f32> = w[0]
+                .markers
+                .iter()
+                .zip(&w[1].markers)
+                .filter(|(a, b)| a.state == MarkerState::Matched && b.state == MarkerState::Matched)
+                .map(|(a, b)| {
+                    ((a.position_px[0] - b.position_px[0]).powi(2)
+                        + (a.position_px[1] - b.position_px[1]).powi(2))
+                    .sqrt()
+                })
+                .collect();
+            d.sort_by(|a, b| a.total_cmp(b));
+            d[d.len() / 2]
+        })
+        .fold(0.0f32, f32::max);
+    println!(
+        "GelSight Mini: largest frame-to-frame median motion {worst:.2} px = {:.3} spacings (untrusted from {})",
+        worst / spacing,
+        tacflow::JUMP_SPACINGS
+    );
+    assert!(worst < 0.5 * tacflow::JUMP_SPACINGS * spacing);
     assert_eq!(count(&slim_lone, |f| f.flags.tracking_lost), 0);
     assert_eq!(count(&slim_seq, |f| f.flags.tracking_lost), 0);
     // A lone-frame tracker loses markers near the slide's contact, where they moved beyond its

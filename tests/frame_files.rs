@@ -119,7 +119,10 @@ fn a_huge_png_is_refused_from_its_header() {
     // Without one: its pixels need more than the decoder may allocate, so the limit refuses it
     // before decoding (the image crate's own default, 512 MiB, would let it through).
     assert!(13_000u64 * 13_000 * 3 > MAX_DECODE_BYTES);
-    let e = load_rgb(&path).unwrap_err();
+    let e = match load_rgb(&path) {
+        Ok(img) => panic!("decoded a {}x{} image", img.width(), img.height()),
+        Err(e) => e,
+    };
     match &e {
         TacflowError::ImageDecode { source, .. } => assert!(
             matches!(source, image::ImageError::Limits(_)),

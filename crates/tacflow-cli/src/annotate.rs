@@ -541,7 +541,8 @@ fn track(
     read_ms: &mut f64,
 ) -> Result<RgbImage> {
     let t = Instant::now();
-    let img = frame::load_rgb(path)?;
+    let (width, height) = tracker.frame_size();
+    let img = frame::load_rgb_expecting(path, width, height)?;
     *read_ms += t.elapsed().as_secs_f64() * 1e3;
     tracker
         .process_into(img.width(), img.height(), img.as_raw(), out)

@@ -113,8 +113,9 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let mut result = TactileFrame::default();
+    let (width, height) = tracker.frame_size();
     for path in &frames {
-        let img = frame::load_rgb(path)?;
+        let img = frame::load_rgb_expecting(path, width, height)?;
         tracker
             .process_into(img.width(), img.height(), img.as_raw(), &mut result)
             .with_context(|| format!("processing {}", path.display()))?;
