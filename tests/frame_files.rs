@@ -118,7 +118,7 @@ fn a_huge_png_is_refused_from_its_header() {
     assert!(e.to_string().contains("huge.png"), "{e}");
     // Without one: its pixels need more than the decoder may allocate, so the limit refuses it
     // before decoding (the image crate's own default, 512 MiB, would let it through).
-    assert!(13_000u64 * 13_000 * 3 > MAX_DECODE_BYTES);
+    const _: () = assert!(13_000u64 * 13_000 * 3 > MAX_DECODE_BYTES);
     let e = match load_rgb(&path) {
         Ok(img) => panic!("decoded a {}x{} image", img.width(), img.height()),
         Err(e) => e,

@@ -56,17 +56,27 @@ struct Outcome {
     failures: Vec<String>,
 }
 
+/// The real sequence, its results without glitches, and another sensor's frames.
+struct Scene {
+    frames: Vec<RgbImage>,
+    baseline: Vec<TactileFrame>,
+    other: Vec<RgbImage>,
+}
+
 /// Runs the sequence with bursts of `burst` glitch frames of `kind` every `period` frames.
 fn run(
     backend: BackendChoice,
     kind: Glitch,
     burst: usize,
     period: usize,
-    frames: &[RgbImage],
-    baseline: &[TactileFrame],
-    other: &[RgbImage],
+    scene: &Scene,
     seed: u64,
 ) -> Outcome {
+    let Scene {
+        frames,
+        baseline,
+        other,
+    } = scene;
     let mut t = MarkerTracker::from_image(&frames[0], &common::config(backend, true)).unwrap();
     let spacing = t.calibration().spacing_px as f64;
     let mut rng = SplitMix64(seed);
@@ -127,6 +137,11 @@ fn glitch_suite(backend: BackendChoice, stride: usize) {
     let mut base = MarkerTracker::from_image(&frames[0], &common::config(backend, true)).unwrap();
     let baseline: Vec<TactileFrame> = frames.iter().map(|f| base.process(f).unwrap()).collect();
     assert!(baseline.iter().all(|f| f.flags.is_clear()));
+    let scene = Scene {
+        frames,
+        baseline,
+        other,
+    };
     let mut failures = Vec::new();
     let (mut glitches, mut after, mut flagged) = (0, 0, 0);
     for (k, &kind) in GLITCHES.iter().enumerate() {
@@ -136,9 +151,7 @@ fn glitch_suite(backend: BackendChoice, stride: usize) {
                 kind,
                 burst,
                 period,
-                &frames,
-                &baseline,
-                &other,
+                &scene,
                 1 + k as u64 * 31 + burst as u64,
             );
             println!(

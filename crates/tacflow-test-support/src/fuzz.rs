@@ -199,7 +199,7 @@ impl FrameFuzzer {
                 FrameClass::Glitch(*g)
             }
             65..=89 => {
-                let src = if self.rng.next_u64() % 2 == 0 {
+                let src = if self.rng.next_u64().is_multiple_of(2) {
                     &self.frames[self.next_clean]
                 } else {
                     &self.pool[(self.rng.next_u64() % self.pool.len() as u64) as usize].1
@@ -223,10 +223,10 @@ impl FrameFuzzer {
                     _ => {
                         let period = 2 + (self.rng.next_u64() % 40) as u32;
                         let (a, b) = (self.rng.next_u64() as u8, self.rng.next_u64() as u8);
-                        let vertical = self.rng.next_u64() % 2 == 0;
+                        let vertical = self.rng.next_u64().is_multiple_of(2);
                         for (x, y, p) in out.enumerate_pixels_mut() {
                             let k = if vertical { x } else { y };
-                            let v = if (k / period) % 2 == 0 { a } else { b };
+                            let v = if (k / period).is_multiple_of(2) { a } else { b };
                             *p = Rgb([v, v, v]);
                         }
                     }
