@@ -7,6 +7,10 @@ use std::path::PathBuf;
 /// Errors that concern one file or device name it; I/O errors keep their source.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
+    /// An image file the core's loader refused (unreadable, truncated, too large, undecodable).
+    #[error(transparent)]
+    Frame(#[from] tacflow::TacflowError),
+
     /// A file or folder could not be opened or read.
     #[error("cannot read {path}: {source}")]
     Read {

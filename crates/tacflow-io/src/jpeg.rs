@@ -332,6 +332,14 @@ impl JpegDecoder {
         let (w, h) = self
             .scale
             .apply(u32::from(info.width), u32::from(info.height));
+        // The decoder allocates the whole scaled image: refuse decompression bombs before it
+        // does, with the same limit as the core's file loader.
+        if u64::from(w) * u64::from(h) * 3 > tacflow::frame::MAX_DECODE_BYTES {
+            return Err(IoError::Jpeg(format!(
+                "a {w}x{h} px frame is larger than the {} MiB decode limit",
+                tacflow::frame::MAX_DECODE_BYTES >> 20
+            )));
+        }
         let (ow, oh) = dec
             .scale(w as u16, h as u16)
             .map_err(|e| IoError::Jpeg(e.to_string()))?;

@@ -72,11 +72,9 @@ pub fn read_image_file(path: &Path) -> Result<Payload> {
     if bytes.starts_with(&[0xFF, 0xD8]) {
         return Ok(Payload::Jpeg(bytes));
     }
-    let img = image::load_from_memory(&bytes).map_err(|e| IoError::Image {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
-    Ok(Payload::Rgb(img.to_rgb8()))
+    // Other formats through the core's loader: truncated files and decompression bombs are
+    // refused there, before any pixel is decoded.
+    Ok(Payload::Rgb(tacflow::frame::load_rgb(path)?))
 }
 
 impl RawSource for ImageFiles {
