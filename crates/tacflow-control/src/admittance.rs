@@ -41,6 +41,7 @@ impl Default for AdmittanceGains {
 pub struct AdmittanceConfig {
     /// F_tz, N: the pushing force held during placing (paper: 5 N).
     pub target_force_n: f64,
+    /// The diagonal gains `k`.
     pub gains: AdmittanceGains,
     /// Dead band on each force error component, N.
     pub force_dead_band_n: f64,
@@ -84,7 +85,9 @@ fn dead_band_v<F: super::frames::Frame>(v: &V3<F>, band: f64) -> V3<F> {
 /// application point in the EE frame (N m).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct WrenchError {
+    /// Force error, base frame, N.
     pub force_base: V3<Base>,
+    /// Torque error about the force application point, EE frame, N m.
     pub torque_ee: V3<Ee>,
 }
 

@@ -71,6 +71,7 @@ impl Frame for FtSensor {
 /// A 3-vector expressed in frame `F`. The unit is that of the quantity it holds.
 #[derive(Clone, Copy, PartialEq)]
 pub struct V3<F> {
+    /// The components, in `F`'s axes.
     pub v: Vector3<f64>,
     frame: PhantomData<fn() -> F>,
 }
@@ -95,30 +96,38 @@ impl<F: Frame> Default for V3<F> {
 }
 
 impl<F: Frame> V3<F> {
+    /// From components along `F`'s x, y, z axes.
     pub fn new(x: f64, y: f64, z: f64) -> Self {
         Self::from_vector(Vector3::new(x, y, z))
     }
+    /// From an nalgebra vector of components in `F`.
     pub fn from_vector(v: Vector3<f64>) -> Self {
         Self {
             v,
             frame: PhantomData,
         }
     }
+    /// The zero vector.
     pub fn zeros() -> Self {
         Self::from_vector(Vector3::zeros())
     }
+    /// Component along `F`'s x axis.
     pub fn x(&self) -> f64 {
         self.v.x
     }
+    /// Component along `F`'s y axis.
     pub fn y(&self) -> f64 {
         self.v.y
     }
+    /// Component along `F`'s z axis.
     pub fn z(&self) -> f64 {
         self.v.z
     }
+    /// Euclidean norm (the unit of the quantity).
     pub fn norm(&self) -> f64 {
         self.v.norm()
     }
+    /// Dot product; both vectors must be in the same frame.
     pub fn dot(&self, other: &Self) -> f64 {
         self.v.dot(&other.v)
     }
@@ -174,6 +183,9 @@ impl<F: Frame> Mul<f64> for V3<F> {
 /// `To` (the orientation of `From` seen from `To`). Its columns are `From`'s axes in `To`.
 #[derive(Clone, Copy, PartialEq)]
 pub struct Rot<To, From> {
+    /// The rotation as a quaternion. Meant to be unit: [`crate::PlacingController::step`]
+    /// refuses a `ee_in_base` whose norm is off by more than
+    /// [`crate::placing::UNIT_QUATERNION_TOLERANCE`] (nalgebra's `new_unchecked` can build one).
     pub q: UnitQuaternion<f64>,
     frames: PhantomData<fn() -> (To, From)>,
 }
@@ -197,12 +209,14 @@ impl<To: Frame, From: Frame> Default for Rot<To, From> {
 }
 
 impl<To: Frame, From: Frame> Rot<To, From> {
+    /// From a unit quaternion mapping `From` components to `To` components.
     pub fn from_quaternion(q: UnitQuaternion<f64>) -> Self {
         Self {
             q,
             frames: PhantomData,
         }
     }
+    /// No rotation (the frames' axes coincide).
     pub fn identity() -> Self {
         Self::from_quaternion(UnitQuaternion::identity())
     }
@@ -221,6 +235,7 @@ impl<To: Frame, From: Frame> Rot<To, From> {
             _ => Self::identity(),
         }
     }
+    /// The rotation the other way, `To` to `From`.
     pub fn inverse(&self) -> Rot<From, To> {
         Rot::from_quaternion(self.q.inverse())
     }
@@ -228,13 +243,15 @@ impl<To: Frame, From: Frame> Rot<To, From> {
     pub fn angle(&self) -> f64 {
         self.q.angle()
     }
-    /// `From`'s x, y, z axes expressed in `To`.
+    /// `From`'s x axis expressed in `To` (a unit vector).
     pub fn axis_x(&self) -> V3<To> {
         V3::from_vector(self.q * Vector3::x())
     }
+    /// `From`'s y axis expressed in `To` (a unit vector).
     pub fn axis_y(&self) -> V3<To> {
         V3::from_vector(self.q * Vector3::y())
     }
+    /// `From`'s z axis expressed in `To` (a unit vector).
     pub fn axis_z(&self) -> V3<To> {
         V3::from_vector(self.q * Vector3::z())
     }
@@ -269,12 +286,15 @@ pub struct Wrench<F: Frame> {
 }
 
 impl<F: Frame> Wrench<F> {
+    /// From a force (N) and a torque (N m) about `F`'s origin.
     pub fn new(force: V3<F>, torque: V3<F>) -> Self {
         Self { force, torque }
     }
+    /// No force, no torque.
     pub fn zeros() -> Self {
         Self::default()
     }
+    /// True when all six components are finite.
     pub fn is_finite(&self) -> bool {
         self.force.is_finite() && self.torque.is_finite()
     }
@@ -309,15 +329,19 @@ pub struct Twist<F: Frame> {
 }
 
 impl<F: Frame> Twist<F> {
+    /// From a linear (m/s) and an angular (rad/s) velocity.
     pub fn new(linear: V3<F>, angular: V3<F>) -> Self {
         Self { linear, angular }
     }
+    /// Standing still.
     pub fn zeros() -> Self {
         Self::default()
     }
+    /// True when all six components are exactly zero.
     pub fn is_zero(&self) -> bool {
         self.linear.v == Vector3::zeros() && self.angular.v == Vector3::zeros()
     }
+    /// True when all six components are finite.
     pub fn is_finite(&self) -> bool {
         self.linear.is_finite() && self.angular.is_finite()
     }

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Stable-placing control (paper sections III-B and IV): turn the tactile Curl and Diff, or a
 //! wrist F/T sensor's wrench for the baseline, into end-effector velocity commands that set a
 //! grasped, tilted object down flat.
@@ -12,6 +13,17 @@
 //!   low-pass) and the tactile source ([`TactileWrenchSource`], eqs. 3-4).
 //! - [`admittance`]: `v_ee = k (w_current - w_target)` (eq. 1) with dead band and clamps.
 //! - [`placing`]: the Hold / Descend / Place / Release / Done / Fault state machine.
+//! - [`validate`]: configuration errors ([`ConfigError`]) and refused input samples
+//!   ([`SampleRefusal`]).
+//!
+//! # Inputs are checked, time-stamped and never trusted
+//! Every [`StepInputs`] carries the step's time, and the F/T reading and each tactile sample
+//! carry their own stamps, all in seconds from one monotonic clock. The controller refuses
+//! non-finite numbers, non-unit rotations, stamps from the future, stale and out-of-order
+//! samples, frozen sensors (bit-identical readings with advancing stamps) and implausible
+//! Curl or Diff; every configuration is validated when the controller is built
+//! ([`PlacingController::new`] returns `Result`), and every command passes a finiteness and
+//! speed guard before it leaves [`PlacingController::step`].
 //!
 //! # Sign conventions
 //! All torques are about the force application point P (EE origin), right-hand rule.
@@ -48,19 +60,22 @@
 //!     FtWrenchSource, PlacingConfig, PlacingController, PlacingState, StepInputs,
 //! };
 //!
-//! let config = PlacingConfig::default();
-//! let dt = config.nominal_dt_s(); // 200 Hz
-//! let mut controller = PlacingController::new(config, FtWrenchSource::default());
-//! // Each control step: read the robot and sensors, step, send the twist.
-//! let inputs = StepInputs::default(); // EE orientation, raw F/T reading, new tactile sample
-//! let command = controller.step(&inputs, dt);
+//! let config = PlacingConfig::default(); // 200 Hz nominal
+//! // The configuration is validated here: a NaN gain or limit is an error, not a NaN command.
+//! let mut controller = PlacingController::new(config, FtWrenchSource::default())?;
+//! // Each control step: read the monotonic clock, the robot and the sensors, step, send the
+//! // twist. time_s and every sample's stamp are seconds on that one clock.
+//! let inputs = StepInputs::default(); // time 0 s, EE upright, F/T reading stamped 0 s
+//! let command = controller.step(&inputs);
 //! assert_eq!(command.state, PlacingState::Hold);
 //! assert!(command.twist_ee.is_zero()); // Hold: taking the references
+//! # Ok::<(), tacflow_control::ConfigError>(())
 //! ```
 
 pub mod admittance;
 pub mod frames;
 pub mod placing;
+pub mod validate;
 pub mod wrench;
 
 pub use admittance::{dead_band, AdmittanceConfig, AdmittanceGains, WrenchError};
@@ -71,6 +86,7 @@ pub use frames::{
 pub use placing::{
     Command, PlacingConfig, PlacingController, PlacingState, Transition, TransitionCause,
 };
+pub use validate::{ConfigError, SampleRefusal};
 pub use wrench::{
     FtConfig, FtMount, FtOutput, FtProcessor, FtWrenchSource, LowPass, StepInputs, TactileConfig,
     TactileGains, TactileSample, TactileWrenchSource, WrenchEstimate, WrenchSource,
@@ -78,32 +94,126 @@ pub use wrench::{
 
 /// Why the controller commands zero velocity.
 ///
-/// [`StopReason::is_fault`] reasons latch the Fault state; the others (tactile watchdog) stop
-/// motion only while they last.
+/// [`StopReason::is_fault`] reasons latch the Fault state; the others (tactile watchdog,
+/// degenerate pose) stop motion only while they last.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum StopReason {
     /// A non-finite number in an input (`what` names it).
-    InvalidInput { what: &'static str },
-    /// The step `dt` (s) is not finite, not positive, or above `max_dt_s`.
-    InvalidDt { dt_s: f64 },
+    InvalidInput {
+        /// The input's name.
+        what: &'static str,
+    },
+    /// `ee_in_base` is not a unit quaternion (a non-unit one scales every rotated vector, so
+    /// the speed limits would not hold).
+    NonUnitRotation {
+        /// The quaternion's norm (1 for a rotation).
+        norm: f64,
+    },
+    /// The step from the previous [`StepInputs::time_s`] is not positive or above `max_dt_s`, s.
+    InvalidDt {
+        /// Seconds since the previous step (NaN when a clock reading is not finite).
+        dt_s: f64,
+    },
+    /// An input is stamped later than the step's time (`what` names it), s.
+    StampInFuture {
+        /// The input's name.
+        what: &'static str,
+        /// Its stamp, s on the controller's monotonic clock.
+        stamp_s: f64,
+        /// The step's time, s.
+        now_s: f64,
+    },
+    /// An F/T reading older than one already used (out of order), s.
+    OutOfOrderFt {
+        /// Its stamp, s.
+        stamp_s: f64,
+        /// The newest stamp already used, s.
+        newest_s: f64,
+    },
+    /// The F/T reading is older than `max_ft_age_s` (the sensor stopped delivering), s.
+    StaleFt {
+        /// Age of the reading, s.
+        age_s: f64,
+        /// The limit, s.
+        max_age_s: f64,
+    },
+    /// The F/T sensor delivered a bit-identical wrench for longer than `ft_frozen_after_s` with
+    /// advancing stamps (a live sensor's noise never repeats that long), s.
+    FrozenFt {
+        /// How long the reading has not changed, s.
+        unchanged_s: f64,
+    },
     /// The offset-removed force norm passed the limit, N.
-    ForceLimit { force_n: f64, max_n: f64 },
+    ForceLimit {
+        /// The force norm, N.
+        force_n: f64,
+        /// The limit, N.
+        max_n: f64,
+    },
     /// The offset-removed sensor torque norm passed the limit, N m.
-    TorqueLimit { torque_nm: f64, max_nm: f64 },
+    TorqueLimit {
+        /// The torque norm, N m.
+        torque_nm: f64,
+        /// The limit, N m.
+        max_nm: f64,
+    },
     /// The EE z axis is (or would be after this command) tilted beyond the limit, rad.
-    TiltLimit { tilt_rad: f64, max_rad: f64 },
+    TiltLimit {
+        /// The tilt, rad.
+        tilt_rad: f64,
+        /// The limit, rad.
+        max_rad: f64,
+    },
     /// The command would turn the EE beyond the limit from its hold orientation, rad.
-    RotationLimit { rotation_rad: f64, max_rad: f64 },
+    RotationLimit {
+        /// The angle from the hold orientation, rad.
+        rotation_rad: f64,
+        /// The limit, rad.
+        max_rad: f64,
+    },
     /// The hold ended without a reference (`what` names it).
-    ReferenceMissing { what: &'static str },
+    ReferenceMissing {
+        /// The missing reference.
+        what: &'static str,
+    },
     /// No contact within the descend timeout, s.
-    DescendTimeout { elapsed_s: f64 },
+    DescendTimeout {
+        /// Time spent descending, s.
+        elapsed_s: f64,
+    },
+    /// No contact within the descend distance limit, m (a blind F/T sensor must not push the
+    /// object through the desk until the timeout).
+    DescendDistance {
+        /// Distance commanded downwards, m.
+        distance_m: f64,
+        /// The limit, m.
+        max_m: f64,
+    },
+    /// Place lasted `place_timeout_s` while the wrench source had no usable data (stale or
+    /// frozen tactile samples): nothing says the object is placed, so the gripper stays closed.
+    PlaceTimeoutWithoutData {
+        /// Age of the newest usable tactile sample, s (None: none ever).
+        tactile_age_s: Option<f64>,
+    },
+    /// A computed command broke the finiteness or speed guard (a bug or an unvalidated input
+    /// upstream); replaced by zero velocity.
+    CommandGuard {
+        /// The linear speed of the refused command, m/s.
+        linear_m_s: f64,
+        /// The angular speed of the refused command, rad/s.
+        angular_rad_s: f64,
+    },
     /// The EE x axis is vertical, so the tactile frame is undefined.
     DegeneratePose,
     /// No usable tactile sample has arrived yet (watchdog, not latched).
     NoTactile,
     /// The newest usable tactile sample is older than the limit, s (watchdog, not latched).
-    StaleTactile { age_s: f64, max_age_s: f64 },
+    StaleTactile {
+        /// Age of the newest usable sample, s.
+        age_s: f64,
+        /// The limit, s.
+        max_age_s: f64,
+    },
 }
 
 impl StopReason {
@@ -120,7 +230,30 @@ impl std::fmt::Display for StopReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             StopReason::InvalidInput { what } => write!(f, "non-finite input: {what}"),
+            StopReason::NonUnitRotation { norm } => {
+                write!(f, "ee_in_base is not a unit quaternion (norm {norm})")
+            }
             StopReason::InvalidDt { dt_s } => write!(f, "invalid step dt = {dt_s} s"),
+            StopReason::StampInFuture {
+                what,
+                stamp_s,
+                now_s,
+            } => write!(
+                f,
+                "{what} stamped {stamp_s:.6} s, after the step time {now_s:.6} s"
+            ),
+            StopReason::OutOfOrderFt { stamp_s, newest_s } => write!(
+                f,
+                "F/T reading stamped {stamp_s:.6} s, older than one already used ({newest_s:.6} s)"
+            ),
+            StopReason::StaleFt { age_s, max_age_s } => write!(
+                f,
+                "F/T reading {age_s:.3} s old, older than {max_age_s:.3} s"
+            ),
+            StopReason::FrozenFt { unchanged_s } => write!(
+                f,
+                "F/T reading bit-identical for {unchanged_s:.3} s: sensor frozen"
+            ),
             StopReason::ForceLimit { force_n, max_n } => {
                 write!(f, "force {force_n:.2} N beyond the limit {max_n:.2} N")
             }
@@ -141,6 +274,24 @@ impl std::fmt::Display for StopReason {
             StopReason::DescendTimeout { elapsed_s } => {
                 write!(f, "no contact after descending {elapsed_s:.1} s")
             }
+            StopReason::DescendDistance { distance_m, max_m } => write!(
+                f,
+                "no contact after descending {distance_m:.3} m (limit {max_m:.3} m)"
+            ),
+            StopReason::PlaceTimeoutWithoutData { tactile_age_s } => match tactile_age_s {
+                Some(age) => write!(
+                    f,
+                    "place timeout with no usable tactile data (newest {age:.3} s old)"
+                ),
+                None => write!(f, "place timeout with no usable tactile data"),
+            },
+            StopReason::CommandGuard {
+                linear_m_s,
+                angular_rad_s,
+            } => write!(
+                f,
+                "command refused by the guard ({linear_m_s} m/s, {angular_rad_s} rad/s)"
+            ),
             StopReason::DegeneratePose => write!(f, "EE x axis vertical: tactile frame undefined"),
             StopReason::NoTactile => write!(f, "no usable tactile sample yet"),
             StopReason::StaleTactile { age_s, max_age_s } => write!(

@@ -18,25 +18,47 @@
 //!
 //! Each transition is reported in [`Command::transitions`]. A stale tactile sample in Place is
 //! not a fault: it gives zero velocity and [`StopReason::StaleTactile`] until a fresh sample
-//! arrives (the watchdog).
+//! arrives (the watchdog). A place timeout while the data is stale is a fault
+//! ([`StopReason::PlaceTimeoutWithoutData`]): the gripper opens only on a placing it saw.
+//!
+//! Time: [`StepInputs::time_s`] is the caller's monotonic clock, s; the step length `dt` is
+//! the difference from the previous step's time (the first step has none), and every state
+//! duration is measured on that clock.
 
 use super::admittance::AdmittanceConfig;
 use super::frames::{integrate_rotation, tilt_from_vertical, Base, Ee, Rot, Twist, V3};
+use super::validate::{non_negative, positive, ConfigError, SampleRefusal};
 use super::wrench::{StepInputs, WrenchEstimate, WrenchSource};
 use super::StopReason;
+
+/// `| |q| - 1 |` above this is not a rotation: refused. 1e-6 admits quaternions renormalised
+/// in f32 by a robot driver (rounding about 1e-7) and refuses a scale that would change speeds
+/// by more than a millionth.
+pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
+
+/// Relative slack of the command guard over the configured speed limits (rounding of the clamp
+/// and of the frame rotation, about 1e-16, never a real excess).
+const GUARD_SLACK: f64 = 1e-9;
 
 /// Where the placing sequence is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PlacingState {
+    /// Zero velocity, taking the references.
     Hold,
+    /// Moving down along base -z until contact.
     Descend,
+    /// The admittance law on the source's wrench.
     Place,
+    /// Zero velocity, gripper opening.
     Release,
+    /// Finished, gripper open.
     Done,
+    /// Latched safety stop.
     Fault,
 }
 
 impl PlacingState {
+    /// Lower-case name ("hold", "descend", ...).
     pub fn as_str(self) -> &'static str {
         match self {
             PlacingState::Hold => "hold",
@@ -55,7 +77,10 @@ pub enum TransitionCause {
     /// The hold ended with the references fixed.
     ReferencesTaken,
     /// The base-frame F_z passed the contact threshold, N.
-    Contact { force_z_n: f64 },
+    Contact {
+        /// The base-frame F_z at contact, N.
+        force_z_n: f64,
+    },
     /// The residuals stayed inside tolerance for the settle time.
     Settled,
     /// Place lasted `place_timeout_s` without settling (the paper stops after "sufficient time").
@@ -66,12 +91,16 @@ pub enum TransitionCause {
     Fault(StopReason),
 }
 
-/// One state change, at controller time `time_s` (s since construction or reset).
+/// One state change.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Transition {
+    /// The state left.
     pub from: PlacingState,
+    /// The state entered.
     pub to: PlacingState,
+    /// The step's time, s on the caller's monotonic clock ([`StepInputs::time_s`]).
     pub time_s: f64,
+    /// Why.
     pub cause: TransitionCause,
 }
 
@@ -79,6 +108,7 @@ pub struct Transition {
 /// value (200 Hz, 0.005 m/s, 1 N, 5 N).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlacingConfig {
+    /// The admittance law of Place (eq. 1).
     pub admittance: AdmittanceConfig,
     /// Nominal control rate, Hz (the paper's 200 Hz). `step` takes the real `dt`; this only sets
     /// [`PlacingConfig::nominal_dt_s`].
@@ -95,6 +125,10 @@ pub struct PlacingConfig {
     pub contact_force_n: f64,
     /// Descend longer than this without contact is a fault, s.
     pub descend_timeout_s: f64,
+    /// Descending further than this without contact is a fault, m. 0.05 m (10 s at 5 mm/s):
+    /// the hold pose is millimetres above the desk; a blind F/T sensor must not push the
+    /// object 0.3 m down until the timeout.
+    pub max_descend_distance_m: f64,
     /// Residuals inside tolerance this long end placing, s.
     pub settle_time_s: f64,
     /// Settling also needs the base F_z within this band of F_tz, N (placed means pressed with
@@ -125,6 +159,7 @@ impl Default for PlacingConfig {
             descend_speed_m_s: 0.005,
             contact_force_n: 1.0,
             descend_timeout_s: 60.0,
+            max_descend_distance_m: 0.05,
             settle_time_s: 1.0,
             settle_force_band_n: 1.0,
             place_timeout_s: 20.0,
@@ -141,6 +176,75 @@ impl PlacingConfig {
     /// `1 / control_rate_hz`, s.
     pub fn nominal_dt_s(&self) -> f64 {
         1.0 / self.control_rate_hz
+    }
+
+    /// `Ok` when every value is usable: finite, positive where it is a rate, a limit or a
+    /// speed, non-negative where it is a duration or a band, the descend speed within the
+    /// linear speed limit, the contact and target forces below the force limit, the rotation
+    /// limits at most pi. The first offending field is named.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        use crate::validate::check;
+        let a = &self.admittance;
+        non_negative("admittance.target_force_n", a.target_force_n)?;
+        for v in a.gains.force_m_s_per_n.iter() {
+            non_negative("admittance.gains.force_m_s_per_n", *v)?;
+        }
+        for v in a.gains.torque_rad_s_per_nm.iter() {
+            non_negative("admittance.gains.torque_rad_s_per_nm", *v)?;
+        }
+        non_negative("admittance.force_dead_band_n", a.force_dead_band_n)?;
+        non_negative("admittance.torque_dead_band_nm", a.torque_dead_band_nm)?;
+        positive("admittance.max_linear_m_s", a.max_linear_m_s)?;
+        positive("admittance.max_angular_rad_s", a.max_angular_rad_s)?;
+        positive("control_rate_hz", self.control_rate_hz)?;
+        positive("max_dt_s", self.max_dt_s)?;
+        non_negative("hold_duration_s", self.hold_duration_s)?;
+        check(
+            "hold_timeout_s",
+            self.hold_timeout_s,
+            self.hold_timeout_s >= self.hold_duration_s,
+            "finite and >= hold_duration_s",
+        )?;
+        check(
+            "descend_speed_m_s",
+            self.descend_speed_m_s,
+            self.descend_speed_m_s > 0.0 && self.descend_speed_m_s <= a.max_linear_m_s,
+            "finite, > 0 and <= admittance.max_linear_m_s",
+        )?;
+        positive("max_force_n", self.max_force_n)?;
+        check(
+            "contact_force_n",
+            self.contact_force_n,
+            self.contact_force_n > 0.0 && self.contact_force_n < self.max_force_n,
+            "finite, > 0 and < max_force_n",
+        )?;
+        check(
+            "admittance.target_force_n",
+            a.target_force_n,
+            a.target_force_n < self.max_force_n,
+            "< max_force_n",
+        )?;
+        positive("descend_timeout_s", self.descend_timeout_s)?;
+        positive("max_descend_distance_m", self.max_descend_distance_m)?;
+        non_negative("settle_time_s", self.settle_time_s)?;
+        non_negative("settle_force_band_n", self.settle_force_band_n)?;
+        positive("place_timeout_s", self.place_timeout_s)?;
+        non_negative("release_duration_s", self.release_duration_s)?;
+        positive("max_torque_nm", self.max_torque_nm)?;
+        let pi = std::f64::consts::PI;
+        for (field, v) in [
+            (
+                "max_rotation_from_hold_rad",
+                self.max_rotation_from_hold_rad,
+            ),
+            (
+                "max_tilt_from_vertical_rad",
+                self.max_tilt_from_vertical_rad,
+            ),
+        ] {
+            check(field, v, v > 0.0 && v <= pi, "finite, > 0 and <= pi")?;
+        }
+        Ok(())
     }
 }
 
@@ -161,8 +265,10 @@ pub struct Command {
     pub stop: Option<StopReason>,
     /// The source's estimate, when one was made this step.
     pub estimate: Option<WrenchEstimate>,
-    /// Controller time after this step, s.
+    /// The step's time, s on the caller's monotonic clock.
     pub time_s: f64,
+    /// Why this step's tactile sample was not used, when it was refused.
+    pub refused: Option<SampleRefusal>,
 }
 
 /// The stable-placing controller: the state machine, a [`WrenchSource`] and the admittance law.
@@ -171,9 +277,11 @@ pub struct Command {
 /// the EE orientation, the raw F/T reading and any new tactile sample each control step.
 #[derive(Clone, Debug)]
 pub struct PlacingController<S: WrenchSource> {
-    pub config: PlacingConfig,
+    config: PlacingConfig,
     source: S,
     state: PlacingState,
+    /// The last step's time, s (None before the first step).
+    last_time_s: Option<f64>,
     time_s: f64,
     entered_s: f64,
     settled_since_s: Option<f64>,
@@ -182,24 +290,33 @@ pub struct PlacingController<S: WrenchSource> {
 }
 
 impl<S: WrenchSource> PlacingController<S> {
-    /// Starts in Hold at time 0.
-    pub fn new(config: PlacingConfig, source: S) -> Self {
-        Self {
+    /// Starts in Hold; the hold begins at the first step's time. Refuses a configuration
+    /// (its own or the source's) with a non-finite or out-of-range value.
+    pub fn new(config: PlacingConfig, source: S) -> Result<Self, ConfigError> {
+        config.validate()?;
+        source.validate()?;
+        Ok(Self {
             config,
             source,
             state: PlacingState::Hold,
+            last_time_s: None,
             time_s: 0.0,
             entered_s: 0.0,
             settled_since_s: None,
             hold_orientation: None,
             fault: None,
-        }
+        })
     }
 
+    /// The validated configuration.
+    pub fn config(&self) -> &PlacingConfig {
+        &self.config
+    }
+    /// The current state.
     pub fn state(&self) -> PlacingState {
         self.state
     }
-    /// Controller time, s since construction or reset.
+    /// The last step's time, s on the caller's clock (0 before the first step).
     pub fn time_s(&self) -> f64 {
         self.time_s
     }
@@ -207,6 +324,7 @@ impl<S: WrenchSource> PlacingController<S> {
     pub fn fault(&self) -> Option<StopReason> {
         self.fault
     }
+    /// The wrench source.
     pub fn source(&self) -> &S {
         &self.source
     }
@@ -215,9 +333,11 @@ impl<S: WrenchSource> PlacingController<S> {
         self.hold_orientation
     }
 
-    /// Back to Hold at time 0 with a fresh source (references are taken again).
-    pub fn reset(&mut self, source: S) {
-        *self = Self::new(self.config, source);
+    /// Back to Hold with a fresh source (references are taken again; the hold begins at the
+    /// next step). Refuses a source with an invalid configuration and keeps the old state then.
+    pub fn reset(&mut self, source: S) -> Result<(), ConfigError> {
+        *self = Self::new(self.config, source)?;
+        Ok(())
     }
 
     fn go(&mut self, to: PlacingState, cause: TransitionCause, log: &mut Vec<Transition>) {
@@ -258,6 +378,7 @@ impl<S: WrenchSource> PlacingController<S> {
             stop,
             estimate,
             time_s: self.time_s,
+            refused: None,
         }
     }
 
@@ -277,18 +398,55 @@ impl<S: WrenchSource> PlacingController<S> {
         self.finish(Twist::zeros(), ee, log, Some(reason), estimate)
     }
 
-    /// One control step: `inputs` of this instant, `dt` s since the previous step (nominally
-    /// [`PlacingConfig::nominal_dt_s`]). Never panics; bad input gives a zero twist and a reason.
-    pub fn step(&mut self, inputs: &StepInputs, dt: f64) -> Command {
+    /// One control step with the `inputs` of this instant; `dt` is the time since the
+    /// previous step's [`StepInputs::time_s`]. Never panics; bad input gives a zero twist and a
+    /// reason, and the returned twist is always finite and within the configured speed limits.
+    pub fn step(&mut self, inputs: &StepInputs) -> Command {
+        let mut c = self.step_unguarded(inputs);
+        c.refused = self.source.take_refusal();
+        let lim = &self.config.admittance;
+        let (lin, ang) = (c.twist_ee.linear.norm(), c.twist_ee.angular.norm());
+        let (lin_b, ang_b) = (c.twist_base.linear.norm(), c.twist_base.angular.norm());
+        let within = |v: f64, max: f64| v.is_finite() && v <= max * (1.0 + GUARD_SLACK);
+        if !(within(lin, lim.max_linear_m_s)
+            && within(lin_b, lim.max_linear_m_s)
+            && within(ang, lim.max_angular_rad_s)
+            && within(ang_b, lim.max_angular_rad_s))
+        {
+            let reason = StopReason::CommandGuard {
+                linear_m_s: lin,
+                angular_rad_s: ang,
+            };
+            let refused = c.refused;
+            let mut f = self.faulted(reason, &inputs.ee_in_base, c.transitions, c.estimate);
+            f.refused = refused;
+            return f;
+        }
+        c
+    }
+
+    fn step_unguarded(&mut self, inputs: &StepInputs) -> Command {
         let ee = inputs.ee_in_base;
         let log = Vec::new();
         if self.state == PlacingState::Fault {
             return self.finish(Twist::zeros(), &ee, log, self.fault, None);
         }
-        if !(dt.is_finite() && dt > 0.0 && dt <= self.config.max_dt_s) {
-            return self.faulted(StopReason::InvalidDt { dt_s: dt }, &ee, log, None);
+        let now = inputs.time_s;
+        if !now.is_finite() {
+            return self.faulted(StopReason::InvalidInput { what: "time_s" }, &ee, log, None);
         }
-        self.time_s += dt;
+        match self.last_time_s {
+            None => self.entered_s = now,
+            Some(previous) => {
+                let dt = now - previous;
+                if !(dt > 0.0 && dt <= self.config.max_dt_s) {
+                    return self.faulted(StopReason::InvalidDt { dt_s: dt }, &ee, log, None);
+                }
+            }
+        }
+        let dt = self.last_time_s.map_or(0.0, |p| now - p);
+        self.last_time_s = Some(now);
+        self.time_s = now;
         if self.state == PlacingState::Done {
             return self.finish(Twist::zeros(), &ee, log, None, None);
         }
@@ -300,11 +458,30 @@ impl<S: WrenchSource> PlacingController<S> {
                 None,
             );
         }
+        let norm = ee.q.coords.norm();
+        if (norm - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+            return self.faulted(StopReason::NonUnitRotation { norm }, &ee, log, None);
+        }
         if !inputs.ft_raw.is_finite() {
             return self.faulted(StopReason::InvalidInput { what: "ft_raw" }, &ee, log, None);
         }
+        if !inputs.ft_stamp_s.is_finite() {
+            return self.faulted(
+                StopReason::InvalidInput { what: "ft_stamp_s" },
+                &ee,
+                log,
+                None,
+            );
+        }
         if inputs.tactile.is_some_and(|t| !t.is_finite()) {
             return self.faulted(StopReason::InvalidInput { what: "tactile" }, &ee, log, None);
+        }
+        if let Err(reason) =
+            self.source
+                .ft_processor_mut()
+                .check_reading(&inputs.ft_raw, inputs.ft_stamp_s, now)
+        {
+            return self.faulted(reason, &ee, log, None);
         }
         let tilt = tilt_from_vertical(&ee);
         if tilt > self.config.max_tilt_from_vertical_rad {
@@ -389,6 +566,13 @@ impl<S: WrenchSource> PlacingController<S> {
                     elapsed_s: self.elapsed(),
                 };
                 return self.faulted(reason, &ee, log, Some(est));
+            } else if cfg.descend_speed_m_s * (self.elapsed() + dt) > cfg.max_descend_distance_m {
+                // The distance after this command (one more step of `dt`) would pass the limit.
+                let reason = StopReason::DescendDistance {
+                    distance_m: cfg.descend_speed_m_s * self.elapsed(),
+                    max_m: cfg.max_descend_distance_m,
+                };
+                return self.faulted(reason, &ee, log, Some(est));
             } else {
                 let twist = self.descend_twist(&ee);
                 return self.finish(twist, &ee, log, None, Some(est));
@@ -396,6 +580,12 @@ impl<S: WrenchSource> PlacingController<S> {
         }
         if self.state == PlacingState::Place {
             if self.elapsed() >= cfg.place_timeout_s {
+                if est.unavailable.is_some() {
+                    let reason = StopReason::PlaceTimeoutWithoutData {
+                        tactile_age_s: est.tactile_age_s,
+                    };
+                    return self.faulted(reason, &ee, log, Some(est));
+                }
                 self.go(
                     PlacingState::Release,
                     TransitionCause::PlaceTimeout,

@@ -13,6 +13,9 @@
 use nalgebra::Vector3;
 
 use super::frames::{tactile_to_ee, Base, Ee, FtSensor, Rot, Tactile, Wrench, V3};
+use super::validate::{
+    finite, non_negative, positive, robust_mean, ConfigError, SampleRefusal, MAX_REFERENCE_SAMPLES,
+};
 use super::StopReason;
 use tacflow::pair::{pair_features, PairFeatures};
 use tacflow::TactileFrame;
@@ -60,6 +63,22 @@ impl FtMount {
         }
     }
 
+    /// `Ok` when the rotation is a finite unit quaternion and `d` is finite.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let q = self.ee_from_ft.q.coords;
+        let norm = q.norm();
+        crate::validate::check(
+            "ft.mount.ee_from_ft",
+            norm,
+            (norm - 1.0).abs() <= crate::placing::UNIT_QUATERNION_TOLERANCE,
+            "a finite unit quaternion",
+        )?;
+        for c in self.sensor_origin_in_ee_m.v.iter() {
+            finite("ft.mount.sensor_origin_in_ee_m", *c)?;
+        }
+        Ok(())
+    }
+
     /// Paper eq. 2: the wrench at the force application point, EE frame, from a reading in the
     /// sensor frame (N, N m).
     pub fn wrench_at_ee(&self, reading: &Wrench<FtSensor>) -> Wrench<Ee> {
@@ -88,6 +107,7 @@ pub struct LowPass {
 }
 
 impl LowPass {
+    /// A filter with cut-off `cutoff_hz` (Hz), no sample seen yet.
     pub fn new(cutoff_hz: f64) -> Self {
         Self {
             cutoff_hz,
@@ -102,6 +122,7 @@ impl LowPass {
             1.0
         }
     }
+    /// Forgets the state: the next sample initialises the output again.
     pub fn reset(&mut self) {
         self.state = None;
     }
@@ -134,10 +155,21 @@ fn from6<F: super::frames::Frame>(a: [f64; 6]) -> Wrench<F> {
 /// Settings of the F/T processing shared by both sources.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FtConfig {
+    /// Where the sensor sits (eq. 2's `R` and `d`).
     pub mount: FtMount,
     /// Cut-off of the first-order low-pass on the offset-removed reading, Hz. 5 Hz: well above
     /// the placing motion (about 0.1-1 Hz), well below the 200 Hz sample rate and its noise.
+    /// 0: no filtering.
     pub cutoff_hz: f64,
+    /// A reading whose stamp is older than this at the step is a fault, s. 0.05 s: ten control
+    /// periods at 200 Hz; F/T sensors deliver at 0.5-7 kHz, so a reading that old means the
+    /// sensor or its driver stopped.
+    pub max_age_s: f64,
+    /// Bit-identical readings (all six components) with advancing stamps for longer than this
+    /// are a frozen sensor, a fault, s. 2 s is 400 readings at 200 Hz: a live sensor's noise
+    /// (about one resolution step) never repeats that long. `None` turns the check off, for a
+    /// noiseless simulated sensor only.
+    pub frozen_after_s: Option<f64>,
 }
 
 impl Default for FtConfig {
@@ -145,9 +177,31 @@ impl Default for FtConfig {
         Self {
             mount: FtMount::default(),
             cutoff_hz: 5.0,
+            max_age_s: 0.05,
+            frozen_after_s: Some(2.0),
         }
     }
 }
+
+impl FtConfig {
+    /// `Ok` when every value is usable (see each field).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.mount.validate()?;
+        non_negative("ft.cutoff_hz", self.cutoff_hz)?;
+        positive("ft.max_age_s", self.max_age_s)?;
+        if let Some(f) = self.frozen_after_s {
+            positive("ft.frozen_after_s", f)?;
+        }
+        Ok(())
+    }
+}
+
+/// Force floor of the offset's outlier band, N: eight resolution steps of a typical 500 N
+/// sensor, so a quantised or slowly settling hold keeps every sample; only readings that are
+/// wrong by far more (a spike, a dropped packet) are left out.
+const OFFSET_FORCE_FLOOR_N: f64 = 2.0;
+/// Torque floor of the offset's outlier band, N m (as the force floor, for a 4 N m sensor).
+const OFFSET_TORQUE_FLOOR_NM: f64 = 0.05;
 
 /// F/T processing: offset taken in the tilted pose before contact, subtracted, low-passed, then
 /// moved to the force application point by eq. 2.
@@ -156,11 +210,14 @@ impl Default for FtConfig {
 /// preload); like the paper we keep it fixed while the controller turns the EE by a few degrees.
 #[derive(Clone, Debug)]
 pub struct FtProcessor {
+    /// The settings it was built with.
     pub config: FtConfig,
     filter: LowPass,
-    offset_sum: [f64; 6],
-    offset_samples: u32,
+    offset_readings: Vec<[f64; 6]>,
+    offset_dropped: usize,
     offset: Option<Wrench<FtSensor>>,
+    newest_stamp_s: Option<f64>,
+    unchanged: Option<(Wrench<FtSensor>, f64)>,
 }
 
 /// One processed F/T step.
@@ -173,41 +230,114 @@ pub struct FtOutput {
 }
 
 impl FtProcessor {
+    /// A processor with no offset yet.
     pub fn new(config: FtConfig) -> Self {
         Self {
             config,
             filter: LowPass::new(config.cutoff_hz),
-            offset_sum: [0.0; 6],
-            offset_samples: 0,
+            offset_readings: Vec::new(),
+            offset_dropped: 0,
             offset: None,
+            newest_stamp_s: None,
+            unchanged: None,
         }
     }
 
-    /// Adds one reading to the offset average (hold phase).
+    /// Checks one reading's stamp (s, the step's monotonic clock) against the step time
+    /// `now_s`: not from the future, not older than a reading already used, not older than
+    /// [`FtConfig::max_age_s`], not frozen ([`FtConfig::frozen_after_s`]). Numbers must be
+    /// finite already (the controller checks that first).
+    pub fn check_reading(
+        &mut self,
+        raw: &Wrench<FtSensor>,
+        stamp_s: f64,
+        now_s: f64,
+    ) -> Result<(), StopReason> {
+        if stamp_s > now_s {
+            return Err(StopReason::StampInFuture {
+                what: "ft_stamp_s",
+                stamp_s,
+                now_s,
+            });
+        }
+        if let Some(newest) = self.newest_stamp_s {
+            if stamp_s < newest {
+                return Err(StopReason::OutOfOrderFt {
+                    stamp_s,
+                    newest_s: newest,
+                });
+            }
+        }
+        let age = now_s - stamp_s;
+        if age > self.config.max_age_s {
+            return Err(StopReason::StaleFt {
+                age_s: age,
+                max_age_s: self.config.max_age_s,
+            });
+        }
+        let is_new = self.newest_stamp_s.is_none_or(|n| stamp_s > n);
+        self.newest_stamp_s = Some(stamp_s);
+        if is_new {
+            match self.unchanged {
+                Some((w, since)) if w == *raw => {
+                    let unchanged_s = stamp_s - since;
+                    if self.config.frozen_after_s.is_some_and(|f| unchanged_s > f) {
+                        return Err(StopReason::FrozenFt { unchanged_s });
+                    }
+                }
+                _ => self.unchanged = Some((*raw, stamp_s)),
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds one reading to the offset (hold phase); at most [`MAX_REFERENCE_SAMPLES`] are kept.
     pub fn observe_offset(&mut self, raw: &Wrench<FtSensor>) {
-        for (s, x) in self.offset_sum.iter_mut().zip(to6(raw)) {
-            *s += x;
+        if self.offset_readings.len() < MAX_REFERENCE_SAMPLES {
+            self.offset_readings.push(to6(raw));
         }
-        self.offset_samples += 1;
     }
 
-    /// Fixes the offset as the mean of the readings observed; false when there were none.
+    /// Fixes the offset as the outlier-robust mean of the readings observed (per component,
+    /// readings beyond six robust sigmas of the median dropped: one wild reading cannot shift
+    /// it); false when there were none.
     pub fn take_offset(&mut self) -> bool {
-        if self.offset_samples == 0 {
+        if self.offset_readings.is_empty() {
             return false;
         }
-        let n = self.offset_samples as f64;
-        self.offset = Some(from6(self.offset_sum.map(|s| s / n)));
+        let mut offset = [0.0; 6];
+        let mut dropped = 0;
+        for (i, o) in offset.iter_mut().enumerate() {
+            let column: Vec<f64> = self.offset_readings.iter().map(|r| r[i]).collect();
+            let floor = if i < 3 {
+                OFFSET_FORCE_FLOOR_N
+            } else {
+                OFFSET_TORQUE_FLOOR_NM
+            };
+            if let Some((m, d)) = robust_mean(&column, floor) {
+                *o = m;
+                dropped = dropped.max(d);
+            }
+        }
+        self.offset = Some(from6(offset));
+        self.offset_dropped = dropped;
         self.filter.reset();
         true
     }
 
+    /// The offset fixed by [`FtProcessor::take_offset`], sensor frame, N and N m.
     pub fn offset(&self) -> Option<Wrench<FtSensor>> {
         self.offset
     }
 
+    /// Readings observed for the offset so far.
     pub fn offset_samples(&self) -> u32 {
-        self.offset_samples
+        self.offset_readings.len() as u32
+    }
+
+    /// The most readings dropped as outliers from one component of the offset.
+    pub fn offset_outliers(&self) -> usize {
+        self.offset_dropped
     }
 
     /// Processes one raw reading (N, N m, sensor frame) taken `dt` s after the previous one.
@@ -229,23 +359,26 @@ pub struct TactileSample {
     pub pair: PairFeatures,
     /// Both frames had clear flags (a flagged frame is not acted on).
     pub frames_clear: bool,
-    /// Time from capture to delivery to the controller, s (0 if unknown).
-    pub latency_s: f64,
+    /// When the frames were captured, s on the controller's monotonic clock (the clock of
+    /// [`StepInputs::time_s`]); for two cameras, the older of the two captures.
+    pub captured_s: f64,
 }
 
 impl TactileSample {
     /// From the two trackers' frames of the same instant; sensor 2 faces sensor 1, so its curl
     /// is mirrored (`pair_features(.., true)`).
-    pub fn from_frames(first: &TactileFrame, second: &TactileFrame, latency_s: f64) -> Self {
+    /// `captured_s`: capture time, s on the controller's clock.
+    pub fn from_frames(first: &TactileFrame, second: &TactileFrame, captured_s: f64) -> Self {
         Self {
             pair: pair_features(first, second, true),
             frames_clear: first.flags.is_clear() && second.flags.is_clear(),
-            latency_s,
+            captured_s,
         }
     }
 
-    /// From already computed Curl (dimensionless) and Diff (px).
-    pub fn from_features(curl: f32, diff_px: f32, latency_s: f64) -> Self {
+    /// From already computed Curl (dimensionless) and Diff (px), captured at `captured_s` (s on
+    /// the controller's clock).
+    pub fn from_features(curl: f32, diff_px: f32, captured_s: f64) -> Self {
         Self {
             pair: PairFeatures {
                 diff_px: Some(diff_px),
@@ -254,7 +387,7 @@ impl TactileSample {
                 curl_second: None,
             },
             frames_clear: true,
-            latency_s,
+            captured_s,
         }
     }
 
@@ -266,25 +399,30 @@ impl TactileSample {
         Some((self.pair.curl? as f64, self.pair.diff_px? as f64))
     }
 
-    /// True when every number present is finite and the latency is finite and not negative.
+    /// True when every number present is finite, the capture stamp included.
     pub fn is_finite(&self) -> bool {
         let p = &self.pair;
         [p.curl, p.diff_px, p.curl_first, p.curl_second]
             .iter()
             .flatten()
             .all(|v| v.is_finite())
-            && self.latency_s.is_finite()
-            && self.latency_s >= 0.0
+            && self.captured_s.is_finite()
     }
 }
 
-/// One control step's raw inputs.
+/// One control step's raw inputs, each time-stamped on one monotonic clock (s, any origin:
+/// `std::time::Instant` since start, ROS steady time, a simulator's clock).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct StepInputs {
-    /// EE orientation from the robot's forward kinematics.
+    /// The step's time, s on the monotonic clock. Must increase from step to step, by at most
+    /// [`PlacingConfig::max_dt_s`](crate::PlacingConfig::max_dt_s).
+    pub time_s: f64,
+    /// EE orientation from the robot's forward kinematics (a unit quaternion).
     pub ee_in_base: Rot<Base, Ee>,
     /// Raw F/T reading, sensor frame, N and N m (offset not removed).
     pub ft_raw: Wrench<FtSensor>,
+    /// When `ft_raw` was measured, s on the same clock.
+    pub ft_stamp_s: f64,
     /// A tactile sample that arrived since the last step, if any (10-25 Hz against 200 Hz
     /// steps: most steps carry none, the source holds the newest one).
     pub tactile: Option<TactileSample>,
@@ -315,6 +453,15 @@ pub struct WrenchEstimate {
 pub trait WrenchSource {
     /// Short name for reports ("ft", "tactile").
     fn name(&self) -> &'static str;
+    /// `Ok` when the source's settings are usable (called by the controller's constructor).
+    fn validate(&self) -> Result<(), ConfigError>;
+    /// The F/T processing (both sources take the force from the F/T sensor).
+    fn ft_processor_mut(&mut self) -> &mut FtProcessor;
+    /// Why the sample of the last `observe_reference` or `update` was refused, if it was
+    /// (cleared by the call).
+    fn take_refusal(&mut self) -> Option<SampleRefusal> {
+        None
+    }
     /// Hold phase: one step of reference taking (offsets, tactile reference).
     fn observe_reference(&mut self, inputs: &StepInputs, time_s: f64);
     /// True once enough reference samples were seen to fix the references.
@@ -332,6 +479,7 @@ fn force_in_base(ee_in_base: &Rot<Base, Ee>, w: &Wrench<Ee>) -> V3<Base> {
 /// The baseline: the whole wrench from the wrist F/T sensor (paper section III-B, eq. 2).
 #[derive(Clone, Debug)]
 pub struct FtWrenchSource {
+    /// The F/T processing.
     pub ft: FtProcessor,
     /// Roll and pitch torque tolerance for "placed", N m. 0.004 N m: twice the admittance
     /// torque dead band (0.002 N m), so "placed" means the command has all but stopped, not
@@ -340,6 +488,7 @@ pub struct FtWrenchSource {
 }
 
 impl FtWrenchSource {
+    /// The F/T source with the default tolerance.
     pub fn new(config: FtConfig) -> Self {
         Self {
             ft: FtProcessor::new(config),
@@ -357,6 +506,13 @@ impl Default for FtWrenchSource {
 impl WrenchSource for FtWrenchSource {
     fn name(&self) -> &'static str {
         "ft"
+    }
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.ft.config.validate()?;
+        finite("ft_source.torque_tolerance_nm", self.torque_tolerance_nm)
+    }
+    fn ft_processor_mut(&mut self) -> &mut FtProcessor {
+        &mut self.ft
     }
     fn observe_reference(&mut self, inputs: &StepInputs, _time_s: f64) {
         self.ft.observe_offset(&inputs.ft_raw);
@@ -420,7 +576,9 @@ impl Default for TactileGains {
 /// Settings of [`TactileWrenchSource`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TactileConfig {
+    /// The F/T processing (force and yaw torque).
     pub ft: FtConfig,
+    /// Curl and Diff to torque.
     pub gains: TactileGains,
     /// A held sample older than this stops motion, s. 0.25 s: two and a half frame periods at
     /// 10 Hz.
@@ -431,7 +589,22 @@ pub struct TactileConfig {
     /// while the EE still turns.
     pub curl_tolerance: f64,
     /// |Diff - Diff_ref| tolerance for "placed", px. Default 0.2 px (0.004 N m, as Curl's).
+    /// A negative tolerance never counts as placed (as for `curl_tolerance`).
     pub diff_tolerance_px: f64,
+    /// |Curl| beyond this is refused as implausible, dimensionless. 0.5 is a pattern turned by
+    /// 0.25 rad (curl ~ 2 theta): its edge markers would have moved by more than a lattice
+    /// step, which the tracker cannot follow, and a grasped object turned that far in the grasp
+    /// has slipped.
+    pub max_plausible_curl: f64,
+    /// |Diff| beyond this is refused as implausible, px. 60 px is a quarter of a 240 px-high
+    /// GelSight Mini frame: mean z displacements that far apart mean gels sheared by
+    /// millimetres, beyond where they slip, or a lost track.
+    pub max_plausible_diff_px: f64,
+    /// Bit-identical features (Curl, Diff, both sensors' curls) with advancing stamps for
+    /// longer than this are a frozen camera: refused, s. 0.5 s (5 frames at 10 Hz): camera noise
+    /// never reproduces a tracked field exactly; together with `max_age_s` it stops motion
+    /// after 0.75 s, before the 1 s settle time can read frozen frames as placed.
+    pub frozen_after_s: f64,
     /// Subtract the Curl and Diff averaged over the hold (the tilted pose before contact), the
     /// tactile counterpart of the F/T offset. Near zero when the trackers were calibrated in the
     /// hold pose, as in the paper; it removes the grasp's own field when they were not.
@@ -447,9 +620,39 @@ impl Default for TactileConfig {
             curl_tolerance: 0.002,
             diff_tolerance_px: 0.2,
             subtract_hold_reference: true,
+            max_plausible_curl: 0.5,
+            max_plausible_diff_px: 60.0,
+            frozen_after_s: 0.5,
         }
     }
 }
+
+impl TactileConfig {
+    /// `Ok` when every value is usable (see each field).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.ft.validate()?;
+        finite(
+            "tactile.gains.curl_to_torque_nm",
+            self.gains.curl_to_torque_nm,
+        )?;
+        finite(
+            "tactile.gains.diff_to_torque_nm_per_px",
+            self.gains.diff_to_torque_nm_per_px,
+        )?;
+        positive("tactile.max_age_s", self.max_age_s)?;
+        finite("tactile.curl_tolerance", self.curl_tolerance)?;
+        finite("tactile.diff_tolerance_px", self.diff_tolerance_px)?;
+        positive("tactile.max_plausible_curl", self.max_plausible_curl)?;
+        positive("tactile.max_plausible_diff_px", self.max_plausible_diff_px)?;
+        positive("tactile.frozen_after_s", self.frozen_after_s)
+    }
+}
+
+/// Curl floor of the tactile reference's outlier band: ten "placed" tolerances, so tracker
+/// noise never drops a sample; a wild one (a mis-tracked frame) is left out.
+const REFERENCE_CURL_FLOOR: f64 = 0.02;
+/// Diff floor of the tactile reference's outlier band, px (ten "placed" tolerances).
+const REFERENCE_DIFF_FLOOR_PX: f64 = 2.0;
 
 /// The paper's method: roll and pitch torques from Diff and Curl, the force (and yaw torque)
 /// from the F/T sensor.
@@ -460,23 +663,32 @@ impl Default for TactileConfig {
 /// tactile features do not see yaw, which stays the F/T value.
 #[derive(Clone, Debug)]
 pub struct TactileWrenchSource {
+    /// The settings it was built with.
     pub config: TactileConfig,
+    /// The F/T processing (force and yaw torque).
     pub ft: FtProcessor,
     /// Newest usable (curl, diff px) and its capture time on the controller's clock, s.
     held: Option<((f64, f64), f64)>,
-    reference_sum: (f64, f64),
-    reference_samples: u32,
+    /// Newest capture stamp seen (accepted or not), s.
+    newest_stamp_s: Option<f64>,
+    /// The features of the newest sample and since when (s) they have not changed.
+    unchanged: Option<(PairFeatures, f64)>,
+    refusal: Option<SampleRefusal>,
+    reference_samples: Vec<(f64, f64)>,
     reference: (f64, f64),
 }
 
 impl TactileWrenchSource {
+    /// A source with no sample and no reference yet.
     pub fn new(config: TactileConfig) -> Self {
         Self {
             config,
             ft: FtProcessor::new(config.ft),
             held: None,
-            reference_sum: (0.0, 0.0),
-            reference_samples: 0,
+            newest_stamp_s: None,
+            unchanged: None,
+            refusal: None,
+            reference_samples: Vec::new(),
             reference: (0.0, 0.0),
         }
     }
@@ -486,14 +698,67 @@ impl TactileWrenchSource {
         self.reference
     }
 
+    /// Accepts a new sample into the hold, or records why not: from the future, stale,
+    /// not newer than one already seen, flagged, implausible, frozen.
     fn hold(&mut self, sample: &Option<TactileSample>, time_s: f64) -> Option<(f64, f64)> {
-        if let Some(s) = sample {
-            if let Some(v) = s.usable() {
-                self.held = Some((v, time_s - s.latency_s.max(0.0)));
-                return Some(v);
+        let s = sample.as_ref()?;
+        match self.accept(s, time_s) {
+            Ok(v) => {
+                self.held = Some((v, s.captured_s));
+                Some(v)
+            }
+            Err(r) => {
+                self.refusal = Some(r);
+                None
             }
         }
-        None
+    }
+
+    fn accept(&mut self, s: &TactileSample, now_s: f64) -> Result<(f64, f64), SampleRefusal> {
+        let stamp = s.captured_s;
+        if stamp > now_s {
+            return Err(SampleRefusal::FromTheFuture {
+                stamp_s: stamp,
+                now_s,
+            });
+        }
+        if let Some(newest) = self.newest_stamp_s {
+            if stamp <= newest {
+                return Err(SampleRefusal::OutOfOrder {
+                    stamp_s: stamp,
+                    newest_s: newest,
+                });
+            }
+        }
+        self.newest_stamp_s = Some(stamp);
+        let age = now_s - stamp;
+        if age > self.config.max_age_s {
+            return Err(SampleRefusal::Stale {
+                age_s: age,
+                max_age_s: self.config.max_age_s,
+            });
+        }
+        let unchanged_s = match self.unchanged {
+            Some((p, since)) if p == s.pair => stamp - since,
+            _ => {
+                self.unchanged = Some((s.pair, stamp));
+                0.0
+            }
+        };
+        let (curl, diff) = s.usable().ok_or(SampleRefusal::NotUsable)?;
+        let c = &self.config;
+        for (what, value, limit) in [
+            ("curl", curl, c.max_plausible_curl),
+            ("diff_px", diff, c.max_plausible_diff_px),
+        ] {
+            if value.abs() > limit {
+                return Err(SampleRefusal::Implausible { what, value, limit });
+            }
+        }
+        if unchanged_s > c.frozen_after_s {
+            return Err(SampleRefusal::Frozen { unchanged_s });
+        }
+        Ok((curl, diff))
     }
 
     /// Equivalent torques (tactile roll about tactile x, pitch about EE y), N m, for
@@ -517,19 +782,28 @@ impl WrenchSource for TactileWrenchSource {
     fn name(&self) -> &'static str {
         "tactile"
     }
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.config.validate()
+    }
+    fn ft_processor_mut(&mut self) -> &mut FtProcessor {
+        &mut self.ft
+    }
+    fn take_refusal(&mut self) -> Option<SampleRefusal> {
+        self.refusal.take()
+    }
     fn observe_reference(&mut self, inputs: &StepInputs, time_s: f64) {
         self.ft.observe_offset(&inputs.ft_raw);
-        if let Some((c, d)) = self.hold(&inputs.tactile, time_s) {
-            self.reference_sum.0 += c;
-            self.reference_sum.1 += d;
-            self.reference_samples += 1;
+        if let Some(v) = self.hold(&inputs.tactile, time_s) {
+            if self.reference_samples.len() < MAX_REFERENCE_SAMPLES {
+                self.reference_samples.push(v);
+            }
         }
     }
     fn reference_ready(&self) -> bool {
-        self.ft.offset_samples() > 0 && self.reference_samples > 0
+        self.ft.offset_samples() > 0 && !self.reference_samples.is_empty()
     }
     fn take_reference(&mut self) -> Result<(), StopReason> {
-        if self.reference_samples == 0 {
+        if self.reference_samples.is_empty() {
             return Err(StopReason::ReferenceMissing {
                 what: "tactile reference",
             });
@@ -538,8 +812,14 @@ impl WrenchSource for TactileWrenchSource {
             return Err(StopReason::ReferenceMissing { what: "ft offset" });
         }
         if self.config.subtract_hold_reference {
-            let n = self.reference_samples as f64;
-            self.reference = (self.reference_sum.0 / n, self.reference_sum.1 / n);
+            let curls: Vec<f64> = self.reference_samples.iter().map(|r| r.0).collect();
+            let diffs: Vec<f64> = self.reference_samples.iter().map(|r| r.1).collect();
+            if let (Some((c, _)), Some((d, _))) = (
+                robust_mean(&curls, REFERENCE_CURL_FLOOR),
+                robust_mean(&diffs, REFERENCE_DIFF_FLOOR_PX),
+            ) {
+                self.reference = (c, d);
+            }
         }
         Ok(())
     }
@@ -694,7 +974,7 @@ mod tests {
         src.observe_reference(&hold, 0.0);
         src.take_reference().unwrap();
         // Diff = 5 px, no curl: tau_x (tactile) = -0.02 * 5 = -0.1 N m.
-        let sample = Some(TactileSample::from_features(0.0, 5.0, 0.0));
+        let sample = Some(TactileSample::from_features(0.0, 5.0, 0.01));
         // EE pitched by 0.3 rad about base y: tactile x = base x; in the EE frame base x is
         // (cos 0.3, 0, sin 0.3).
         let pitched = StepInputs {
@@ -710,7 +990,7 @@ mod tests {
         // Rolled only: tactile x = EE x, the roll torque maps unchanged; curl adds tau_y.
         let rolled = StepInputs {
             ee_in_base: Rot::from_euler_angles(0.2, 0.0, 0.4),
-            tactile: Some(TactileSample::from_features(-0.125, 5.0, 0.0)),
+            tactile: Some(TactileSample::from_features(-0.125, 5.0, 0.02)),
             ..StepInputs::default()
         };
         let e = src.update(&rolled, 0.02, 0.005);

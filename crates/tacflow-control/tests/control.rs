@@ -175,17 +175,29 @@ impl Sim {
         (frame(dz1, curl1), frame(dz2, curl2))
     }
 
+    /// The clock of the step about to be taken, s (the first step is at `DT`).
+    fn time_s(&self) -> f64 {
+        (self.steps + 1) as f64 * DT
+    }
+
     fn inputs(&mut self) -> StepInputs {
+        let now = self.time_s();
         let tactile = if self.steps.is_multiple_of(self.tactile_period_steps) {
             let (f1, f2) = self.tactile_frames();
-            Some(TactileSample::from_frames(&f1, &f2, self.tactile_latency_s))
+            Some(TactileSample::from_frames(
+                &f1,
+                &f2,
+                now - self.tactile_latency_s,
+            ))
         } else {
             None
         };
         self.steps += 1;
         StepInputs {
+            time_s: now,
             ee_in_base: self.ee,
             ft_raw: self.ft_reading(),
+            ft_stamp_s: now,
             tactile,
         }
     }
@@ -220,11 +232,11 @@ fn run<S: WrenchSource>(
     config: PlacingConfig,
     max_s: f64,
 ) -> Run {
-    let mut ctl = PlacingController::new(config, source(&sim));
+    let mut ctl = PlacingController::new(config, source(&sim)).unwrap();
     let mut commands = Vec::new();
     for _ in 0..(max_s / DT) as usize {
         let inputs = sim.inputs();
-        let c = ctl.step(&inputs, DT);
+        let c = ctl.step(&inputs);
         sim.apply(&c);
         let done = matches!(c.state, PlacingState::Done | PlacingState::Fault);
         commands.push(c);
@@ -449,10 +461,10 @@ fn into_place<S: WrenchSource>(
     sim: &mut Sim,
     source: impl FnOnce(&Sim) -> S,
 ) -> PlacingController<S> {
-    let mut ctl = PlacingController::new(PlacingConfig::default(), source(sim));
+    let mut ctl = PlacingController::new(PlacingConfig::default(), source(sim)).unwrap();
     for _ in 0..2000 {
         let inputs = sim.inputs();
-        let c = ctl.step(&inputs, DT);
+        let c = ctl.step(&inputs);
         sim.apply(&c);
         if c.state == PlacingState::Place {
             return ctl;
@@ -468,10 +480,10 @@ fn stale_tactile_frame_stops_motion_until_a_fresh_one_arrives() {
     // Run a little with tactile frames: moving.
     for _ in 0..20 {
         let i = sim.inputs();
-        let c = ctl.step(&i, DT);
+        let c = ctl.step(&i);
         sim.apply(&c);
     }
-    let moving = ctl.step(&sim.inputs(), DT);
+    let moving = ctl.step(&sim.inputs());
     assert!(!moving.twist_ee.is_zero() && moving.stop.is_none());
     // The tactile stream stops: the held sample ages; past 0.25 s, zero velocity and a reason.
     let max_age = TactileConfig::default().max_age_s;
@@ -479,7 +491,7 @@ fn stale_tactile_frame_stops_motion_until_a_fresh_one_arrives() {
     for k in 0..200 {
         let mut i = sim.inputs();
         i.tactile = None;
-        let c = ctl.step(&i, DT);
+        let c = ctl.step(&i);
         sim.apply(&c);
         let age = c.estimate.unwrap().tactile_age_s.unwrap();
         if age > max_age {
@@ -501,16 +513,16 @@ fn stale_tactile_frame_stops_motion_until_a_fresh_one_arrives() {
     let mut i = sim.inputs();
     let (mut f1, f2) = sim.tactile_frames();
     f1.flags.low_match = true;
-    i.tactile = Some(TactileSample::from_frames(&f1, &f2, 0.0));
+    i.tactile = Some(TactileSample::from_frames(&f1, &f2, i.time_s));
     assert!(matches!(
-        ctl.step(&i, DT).stop,
+        ctl.step(&i).stop,
         Some(StopReason::StaleTactile { .. })
     ));
     // A fresh clear frame: motion resumes.
     let mut i = sim.inputs();
     let (f1, f2) = sim.tactile_frames();
-    i.tactile = Some(TactileSample::from_frames(&f1, &f2, 0.0));
-    let c = ctl.step(&i, DT);
+    i.tactile = Some(TactileSample::from_frames(&f1, &f2, i.time_s));
+    let c = ctl.step(&i);
     assert!(c.stop.is_none() && !c.twist_ee.is_zero(), "{c:?}");
     assert!(c.estimate.unwrap().tactile_age_s.unwrap() < 1e-12);
 }
@@ -548,18 +560,18 @@ fn non_finite_inputs_stop_and_latch() {
             }
             _ => i.tactile = Some(TactileSample::from_features(f32::NAN, 0.0, 0.0)),
         }
-        let c = ctl.step(&i, DT);
+        let c = ctl.step(&i);
         assert_fault(&c, |r| matches!(r, StopReason::InvalidInput { .. }), what);
         assert_eq!(c.transitions.len(), 1);
         // Latched: good inputs afterwards still give zero velocity and the same reason.
         for _ in 0..10 {
-            let c2 = ctl.step(&sim.inputs(), DT);
+            let c2 = ctl.step(&sim.inputs());
             assert_eq!(c2.state, PlacingState::Fault);
             assert!(c2.twist_ee.is_zero() && c2.transitions.is_empty());
             assert_eq!(c2.stop, c.stop);
         }
         // Reset starts over.
-        ctl.reset(tactile_source(&sim));
+        ctl.reset(tactile_source(&sim)).unwrap();
         assert_eq!(ctl.state(), PlacingState::Hold);
         assert_eq!(ctl.fault(), None);
     }
@@ -567,11 +579,30 @@ fn non_finite_inputs_stop_and_latch() {
 
 #[test]
 fn bad_dt_is_a_fault() {
-    for dt in [f64::NAN, 0.0, -DT, 1.0, f64::INFINITY] {
+    // The second step's clock: the same time, earlier, a 1 s gap (max_dt_s is 0.05 s).
+    for dt in [0.0, -DT, 1.0] {
         let mut sim = Sim::new(0.0, TILT, 0.002, 9);
-        let mut ctl = PlacingController::new(PlacingConfig::default(), ft_source(&sim));
-        let c = ctl.step(&sim.inputs(), dt);
+        let mut ctl = PlacingController::new(PlacingConfig::default(), ft_source(&sim)).unwrap();
+        let first = sim.inputs();
+        assert_eq!(ctl.step(&first).state, PlacingState::Hold);
+        let mut second = sim.inputs();
+        second.time_s = first.time_s + dt;
+        second.ft_stamp_s = second.time_s.min(first.time_s);
+        let c = ctl.step(&second);
         assert_fault(&c, |r| matches!(r, StopReason::InvalidDt { .. }), "dt");
+    }
+    // A non-finite clock, on the first step or later.
+    for t in [f64::NAN, f64::INFINITY] {
+        let mut sim = Sim::new(0.0, TILT, 0.002, 9);
+        let mut ctl = PlacingController::new(PlacingConfig::default(), ft_source(&sim)).unwrap();
+        let mut i = sim.inputs();
+        i.time_s = t;
+        let c = ctl.step(&i);
+        assert_fault(
+            &c,
+            |r| matches!(r, StopReason::InvalidInput { what: "time_s" }),
+            "time",
+        );
     }
 }
 
@@ -582,14 +613,14 @@ fn force_beyond_the_limit_stops() {
     let mut i = sim.inputs();
     // 50 N more along sensor z than the offset.
     i.ft_raw.force.v.z += 50.0;
-    let c = ctl.step(&i, DT);
+    let c = ctl.step(&i);
     assert_fault(&c, |r| matches!(r, StopReason::ForceLimit { .. }), "force");
     // The torque limit likewise.
     let mut sim = Sim::new(0.0, TILT, 0.002, 10);
     let mut ctl = into_place(&mut sim, ft_source);
     let mut i = sim.inputs();
     i.ft_raw.torque.v.x += 5.0;
-    let c = ctl.step(&i, DT);
+    let c = ctl.step(&i);
     assert_fault(
         &c,
         |r| matches!(r, StopReason::TorqueLimit { .. }),
@@ -601,8 +632,8 @@ fn force_beyond_the_limit_stops() {
 fn tilt_beyond_the_range_stops() {
     // Starting tilted beyond max_tilt_from_vertical_rad (1 rad).
     let mut sim = Sim::new(1.1, 0.0, 0.002, 12);
-    let mut ctl = PlacingController::new(PlacingConfig::default(), ft_source(&sim));
-    let c = ctl.step(&sim.inputs(), DT);
+    let mut ctl = PlacingController::new(PlacingConfig::default(), ft_source(&sim)).unwrap();
+    let c = ctl.step(&sim.inputs());
     assert_fault(&c, |r| matches!(r, StopReason::TiltLimit { .. }), "tilt");
     // A command that would turn the EE beyond max_rotation_from_hold_rad from the hold pose.
     let mut sim = Sim::new(0.0, TILT, 0.002, 12);
@@ -610,10 +641,10 @@ fn tilt_beyond_the_range_stops() {
         max_rotation_from_hold_rad: 0.02,
         ..PlacingConfig::default()
     };
-    let mut ctl = PlacingController::new(config, ft_source(&sim));
+    let mut ctl = PlacingController::new(config, ft_source(&sim)).unwrap();
     let mut last = None;
     for _ in 0..4000 {
-        let c = ctl.step(&sim.inputs(), DT);
+        let c = ctl.step(&sim.inputs());
         sim.apply(&c);
         if c.state == PlacingState::Fault {
             last = Some(c);
@@ -634,12 +665,12 @@ fn tilt_beyond_the_range_stops() {
 fn missing_tactile_reference_and_no_contact_are_faults() {
     // No tactile frame during the hold: ReferenceMissing after the hold timeout.
     let mut sim = Sim::new(0.0, TILT, 0.002, 13);
-    let mut ctl = PlacingController::new(PlacingConfig::default(), tactile_source(&sim));
+    let mut ctl = PlacingController::new(PlacingConfig::default(), tactile_source(&sim)).unwrap();
     let mut last = None;
     for _ in 0..1000 {
         let mut i = sim.inputs();
         i.tactile = None;
-        let c = ctl.step(&i, DT);
+        let c = ctl.step(&i);
         if c.state != PlacingState::Hold {
             last = Some(c);
             break;
@@ -725,20 +756,25 @@ fn property_zero_wrench_error_gives_zero_command() {
             ee_in_base: ee,
             ft_raw: offset,
             tactile: Some(sample),
+            ..StepInputs::default()
         };
         let inputs_place = StepInputs {
             ee_in_base: ee,
             ft_raw: at_target,
             tactile: Some(sample),
+            ..StepInputs::default()
         };
         let commands: Vec<Command> = if use_tactile {
             let mut tc = TactileConfig::default();
             tc.ft.mount = mount;
             tc.curl_tolerance = -1.0;
-            let mut ctl = PlacingController::new(config, TactileWrenchSource::new(tc));
+            // The same sample every step is what a frozen camera sends: this test is about
+            // the admittance law, so the frozen-camera check is pushed past its 0.75 s.
+            tc.frozen_after_s = 100.0;
+            let mut ctl = PlacingController::new(config, TactileWrenchSource::new(tc)).unwrap();
             drive(&mut ctl, &inputs_hold, &inputs_place)
         } else {
-            let mut ctl = PlacingController::new(config, source(mount));
+            let mut ctl = PlacingController::new(config, source(mount)).unwrap();
             drive(&mut ctl, &inputs_hold, &inputs_place)
         };
         assert!(!commands.is_empty(), "case {case}: never reached Place");
@@ -753,20 +789,27 @@ fn property_zero_wrench_error_gives_zero_command() {
     }
 }
 
-/// Hold with `hold`, then `place` inputs; returns the Place-state commands (50 steps).
+/// Hold with `hold`, then `place` inputs (stamped now, every step); returns the Place-state
+/// commands (50 steps).
 fn drive<S: WrenchSource>(
     ctl: &mut PlacingController<S>,
     hold: &StepInputs,
     place: &StepInputs,
 ) -> Vec<Command> {
     let mut out = Vec::new();
-    for _ in 0..2000 {
-        let inputs = if ctl.state() == PlacingState::Hold {
-            hold
+    for k in 1..2000 {
+        let mut inputs = if ctl.state() == PlacingState::Hold {
+            *hold
         } else {
-            place
+            *place
         };
-        let c = ctl.step(inputs, DT);
+        let now = k as f64 * DT;
+        inputs.time_s = now;
+        inputs.ft_stamp_s = now;
+        if let Some(t) = inputs.tactile.as_mut() {
+            t.captured_s = now;
+        }
+        let c = ctl.step(&inputs);
         if c.state == PlacingState::Place {
             out.push(c);
             if out.len() == 50 {
@@ -822,20 +865,26 @@ fn readme_example() {
         TactileWrenchSource, Wrench, V3,
     };
 
+    // Validated here: a NaN gain or limit is an error, never a NaN command.
     let config = PlacingConfig::default();
-    let dt = config.nominal_dt_s(); // 1 / 200 Hz
-    let mut controller = PlacingController::new(config, TactileWrenchSource::default());
+    let mut controller = PlacingController::new(config, TactileWrenchSource::default())
+        .expect("the default configuration is valid");
 
-    // One control step: the robot's EE orientation, the raw F/T reading and, when the trackers
-    // produced one since the last step, the newest pair of tactile frames.
+    // One control step: the monotonic clock, the robot's EE orientation, the raw F/T reading
+    // and, when the trackers produced one since the last step, the newest pair of tactile
+    // frames, each stamped (s) on that clock.
+    let clock = std::time::Instant::now();
+    let now_s = clock.elapsed().as_secs_f64();
     let first = tacflow::TactileFrame::default(); // from MarkerTracker::process (sensor 1)
     let second = tacflow::TactileFrame::default(); // sensor 2, facing sensor 1
     let inputs = StepInputs {
+        time_s: now_s,
         ee_in_base: Rot::identity(),
         ft_raw: Wrench::<FtSensor>::new(V3::new(0.0, 0.0, -7.5), V3::zeros()),
-        tactile: Some(TactileSample::from_frames(&first, &second, 0.0)),
+        ft_stamp_s: now_s,
+        tactile: Some(TactileSample::from_frames(&first, &second, now_s)),
     };
-    let command = controller.step(&inputs, dt);
+    let command = controller.step(&inputs);
     // Send command.twist_ee (or command.twist_base) to the robot's velocity interface, open
     // the gripper when command.open_gripper, log command.transitions and command.stop.
     assert_eq!(command.state, PlacingState::Hold);
