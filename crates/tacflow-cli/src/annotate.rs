@@ -122,17 +122,29 @@ fn resolved(path: &Path) -> Result<PathBuf> {
     if let Ok(p) = path.canonicalize() {
         return Ok(p);
     }
-    let name = path
-        .file_name()
+    path.file_name()
         .with_context(|| format!("{} is not a file name", path.display()))?;
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let parent = parent
-        .canonicalize()
-        .with_context(|| format!("the folder of {} does not exist", path.display()))?;
-    Ok(parent.join(name))
+    // The nearest existing ancestor, resolved, plus the rest (the output folder may not exist
+    // yet: it is created only once every check has passed).
+    let mut rest = Vec::new();
+    let mut at = path;
+    loop {
+        match at.parent() {
+            Some(p) => {
+                rest.push(at.file_name().unwrap_or_default().to_os_string());
+                at = p;
+                let base = if at.as_os_str().is_empty() {
+                    Path::new(".")
+                } else {
+                    at
+                };
+                if let Ok(b) = base.canonicalize() {
+                    return Ok(rest.iter().rev().fold(b, |acc, c| acc.join(c)));
+                }
+            }
+            None => bail!("no folder of {} exists", path.display()),
+        }
+    }
 }
 
 fn feature_format(path: &Path) -> Result<FeatureFormat> {
@@ -150,11 +162,15 @@ fn feature_format(path: &Path) -> Result<FeatureFormat> {
     }
 }
 
+/// The largest `--arrow-scale`: 100x draws a 1 px displacement as a 100 px arrow, already
+/// longer than a GelSight Mini frame is high; beyond it every arrow leaves the frame.
+const MAX_ARROW_SCALE: f32 = 100.0;
+
 impl AnnotateConfig {
     fn from_args(a: AnnotateArgs) -> Result<Self> {
         ensure!(
-            a.arrow_scale.is_finite() && a.arrow_scale > 0.0,
-            "--arrow-scale must be a positive number, got {}",
+            a.arrow_scale.is_finite() && a.arrow_scale > 0.0 && a.arrow_scale <= MAX_ARROW_SCALE,
+            "--arrow-scale must be a number in (0, {MAX_ARROW_SCALE}], got {}",
             a.arrow_scale
         );
         ensure!(
@@ -183,8 +199,8 @@ impl AnnotateConfig {
             vec![l, r]
         };
 
-        // The output folder: created when missing, refused when it holds anything (unless
-        // --force).
+        // The output folder: created when missing (after every other check, so that a refused
+        // run leaves nothing behind), refused when it holds anything (unless --force).
         let out_dir = a.out;
         if out_dir.exists() {
             ensure!(
@@ -200,9 +216,6 @@ impl AnnotateConfig {
                 "the output folder {} is not empty ({entries} entries); use --force to write into it",
                 out_dir.display()
             );
-        } else {
-            std::fs::create_dir_all(&out_dir)
-                .with_context(|| format!("creating {}", out_dir.display()))?;
         }
 
         // One PNG per step, named after the (left) input file.
@@ -254,6 +267,26 @@ impl AnnotateConfig {
                 "{} is named for two outputs",
                 p.display()
             );
+        }
+        // The GIF and the features file may lie outside the folder: never overwritten silently.
+        let out_resolved = resolved(&out_dir.join("x"))?;
+        for p in a.gif.iter().chain(features.as_ref().map(|(p, _)| p)) {
+            ensure!(
+                !p.exists() || a.force,
+                "{} exists; use --force to overwrite it",
+                p.display()
+            );
+            let parent = p.parent().filter(|q| !q.as_os_str().is_empty());
+            let parent = parent.unwrap_or(Path::new("."));
+            ensure!(
+                parent.is_dir() || resolved(&p.with_file_name("x"))? == out_resolved,
+                "the folder of {} does not exist",
+                p.display()
+            );
+        }
+        if !out_dir.exists() {
+            std::fs::create_dir_all(&out_dir)
+                .with_context(|| format!("creating {}", out_dir.display()))?;
         }
         Ok(Self {
             mirror_right: a.mirror_right,

@@ -1,5 +1,6 @@
 //! `tacflow bench`: headless throughput and latency of the whole pipeline and of each stage.
 
+use std::fmt::Write as _;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -15,10 +16,11 @@ pub struct BenchArgs {
     /// Backends to measure.
     #[arg(long, value_enum, default_value = "cpu")]
     backend: BenchBackend,
-    /// Frame size, WxH (320x240 GelSight Mini SDK, 3280x2464 native).
+    /// Frame size, WxH (320x240 GelSight Mini SDK, 3280x2464 native); at most
+    /// 3280x2464 = 8.1 Mpx in all.
     #[arg(long, default_value = "320x240")]
     size: String,
-    /// Timed frames per backend (after a warm-up of 10).
+    /// Timed frames per backend (after a warm-up of 10), 1 to 100000.
     #[arg(long, default_value_t = 300)]
     frames: usize,
     /// Print one JSON object instead of a table.
@@ -46,13 +48,38 @@ struct BenchConfig {
     markdown: bool,
 }
 
+/// Frame side limits, px: 8 px is the smallest frame the tracker calibrates on; 8192 px covers
+/// the native GelSight Mini (3280x2464) with room to spare.
+const SIDE_PX: std::ops::RangeInclusive<u32> = 8..=8192;
+/// The most pixels per frame: the native GelSight Mini frame (3280x2464, 8.1 Mpx). The bench
+/// keeps 16 such frames in memory (390 MB); a 16384x16384 frame would need 13 GB.
+const MAX_PIXELS: u64 = 3280 * 2464;
+/// The most timed frames: 100000 is minutes at the native size and keeps the latency series
+/// (8 bytes a frame and stage) small; larger counts only add time.
+const MAX_FRAMES: usize = 100_000;
+
 fn parse_size(s: &str) -> Result<(u32, u32)> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .with_context(|| format!("--size {s}: expected WxH, e.g. 320x240"))?;
-    let (w, h): (u32, u32) = (w.trim().parse()?, h.trim().parse()?);
-    if !(8..=16384).contains(&w) || !(8..=16384).contains(&h) {
-        bail!("--size {s}: each side must be 8 to 16384 px");
+    let side = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .with_context(|| format!("--size {s}: {v:?} is not a whole number of px"))
+    };
+    let (w, h) = (side(w)?, side(h)?);
+    if !SIDE_PX.contains(&w) || !SIDE_PX.contains(&h) {
+        bail!(
+            "--size {s}: each side must be {} to {} px",
+            SIDE_PX.start(),
+            SIDE_PX.end()
+        );
+    }
+    if w as u64 * h as u64 > MAX_PIXELS {
+        bail!(
+            "--size {s}: {} px per frame, more than the {MAX_PIXELS} px (3280x2464, the native GelSight Mini) the bench allows",
+            w as u64 * h as u64
+        );
     }
     Ok((w, h))
 }
@@ -61,8 +88,8 @@ impl TryFrom<BenchArgs> for BenchConfig {
     type Error = anyhow::Error;
     fn try_from(a: BenchArgs) -> Result<Self> {
         let (width, height) = parse_size(&a.size)?;
-        if a.frames == 0 {
-            bail!("--frames must be at least 1");
+        if a.frames == 0 || a.frames > MAX_FRAMES {
+            bail!("--frames {}: must be 1 to {MAX_FRAMES}", a.frames);
         }
         let backends = match a.backend {
             BenchBackend::Cpu => vec![BackendChoice::Cpu],
@@ -160,13 +187,16 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         "cpu": cpu_name(),
         "results": results,
     });
-    if cfg.json {
-        println!("{report}");
+    let text = if cfg.json {
+        format!("{report}\n")
     } else if cfg.markdown {
-        print_markdown(&report);
+        markdown_text(&report)?
     } else {
-        print_table(&report);
-    }
+        table_text(&report)?
+    };
+    let mut out = crate::output::Printer::new();
+    out.write(format_args!("{text}"))?;
+    out.finish()?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -237,17 +267,20 @@ fn stage_prefixes(
     Ok(serde_json::Value::Object(v))
 }
 
-fn print_table(r: &serde_json::Value) {
-    println!(
+fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
+    let mut s = String::new();
+    writeln!(
+        s,
         "tacflow bench: {}x{} frames, {}",
         r["size"][0],
         r["size"][1],
         r["source"].as_str().unwrap_or("")
-    );
-    println!("cpu: {}", r["cpu"].as_str().unwrap_or(""));
+    )?;
+    writeln!(s, "cpu: {}", r["cpu"].as_str().unwrap_or(""))?;
     for b in r["results"].as_array().into_iter().flatten() {
         let l = &b["latency"];
-        println!(
+        writeln!(
+            s,
             "\n{} on {} ({} markers, downscale {} to {}x{}): {:.1} frames/s",
             b["backend"].as_str().unwrap_or(""),
             b["device"].as_str().unwrap_or(""),
@@ -256,56 +289,65 @@ fn print_table(r: &serde_json::Value) {
             b["working_size"][0],
             b["working_size"][1],
             b["frames_per_s"].as_f64().unwrap_or(0.0)
-        );
-        println!(
+        )?;
+        writeln!(
+            s,
             "  {:<12} {:>9} {:>9} {:>9}",
             "stage", "median", "p99", "max"
-        );
-        let row = |name: &str, s: &serde_json::Value| {
-            if s.is_null() {
-                println!("  {name:<12} (not timed separately: one GPU submission per frame)");
-                return;
+        )?;
+        let row = |s: &mut String, name: &str, st: &serde_json::Value| {
+            if st.is_null() {
+                return writeln!(
+                    s,
+                    "  {name:<12} (not timed separately: one GPU submission per frame)"
+                );
             }
-            println!(
+            writeln!(
+                s,
                 "  {:<12} {:>7.3}ms {:>7.3}ms {:>7.3}ms",
                 name,
-                s["median_ms"].as_f64().unwrap_or(0.0),
-                s["p99_ms"].as_f64().unwrap_or(0.0),
-                s["max_ms"].as_f64().unwrap_or(0.0)
+                st["median_ms"].as_f64().unwrap_or(0.0),
+                st["p99_ms"].as_f64().unwrap_or(0.0),
+                st["max_ms"].as_f64().unwrap_or(0.0)
             )
         };
         for st in ["preprocess", "detect", "match", "field"] {
-            row(st, &b["stages"][st]);
+            row(&mut s, st, &b["stages"][st])?;
         }
-        row("whole frame", l);
+        row(&mut s, "whole frame", l)?;
         if let Some(pre) = b["gpu_stage_prefixes"].as_object() {
             let parts: Vec<String> = pre
                 .iter()
                 .map(|(k, v)| format!("{k} {:.3} ms", v.as_f64().unwrap_or(0.0)))
                 .collect();
-            println!(
+            writeln!(
+                s,
                 "  GPU pipeline prefixes (median, cumulative): {}",
                 parts.join(", ")
-            );
+            )?;
         }
         let p = &b["pipelined"];
         if !p.is_null() {
-            println!(
+            writeln!(
+                s,
                 "  pipelined, {} frames in flight: {:.1} frames/s, submit-to-result median {:.3} ms",
                 p["frames_in_flight"],
                 p["frames_per_s"].as_f64().unwrap_or(0.0),
                 p["latency"]["median_ms"].as_f64().unwrap_or(0.0)
-            );
+            )?;
         }
     }
+    Ok(s)
 }
 
 /// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows.
-fn print_markdown(r: &serde_json::Value) {
+fn markdown_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
+    let mut s = String::new();
     for b in r["results"].as_array().into_iter().flatten() {
         let l = &b["latency"];
         let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
-        println!(
+        writeln!(
+            s,
             "| {}x{} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.1} | {} |",
             r["size"][0],
             r["size"][1],
@@ -318,6 +360,7 @@ fn print_markdown(r: &serde_json::Value) {
             b["pipelined"]["frames_per_s"]
                 .as_f64()
                 .map_or("-".to_string(), |v| format!("{v:.1}"))
-        );
+        )?;
     }
+    Ok(s)
 }

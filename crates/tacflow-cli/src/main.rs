@@ -10,6 +10,7 @@ mod annotate;
 mod bench;
 mod bench_frames;
 mod features;
+mod output;
 mod place;
 mod reproduce;
 mod samples;

@@ -8,6 +8,8 @@ use clap::{Args, ValueEnum};
 use serde_json::json;
 use tacflow_sim::{self as sim, Method, TrialConfig};
 
+use crate::output::Printer;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
     Tactile,
@@ -49,13 +51,16 @@ pub struct PlaceArgs {
     /// Tactile frame rate, Hz.
     #[arg(long, default_value_t = 10.0)]
     tactile_hz: f64,
-    /// Draw tilt, Curl, Diff and F_z over time to this PNG.
+    /// Draw tilt, Curl, Diff and F_z over time to this PNG (its folder must exist).
     #[arg(long)]
     plot: Option<PathBuf>,
     /// Write the time series (200 Hz: tilt, Curl, Diff, F_z, the controller's torques, the gels'
-    /// twist and shear, the state) to this CSV.
+    /// twist and shear, the state) to this CSV (its folder must exist).
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// Overwrite existing --plot and --trace files.
+    #[arg(long)]
+    force: bool,
     /// Print the result as one JSON object.
     #[arg(long)]
     json: bool,
@@ -93,6 +98,18 @@ pub fn config(a: &PlaceArgs) -> Result<TrialConfig> {
     if !(a.tactile_hz.is_finite() && (1.0..=100.0).contains(&a.tactile_hz)) {
         bail!("--tactile-hz must be within 1..100");
     }
+    // Output paths are checked before the simulation, not after it.
+    if let Some(p) = &a.plot {
+        crate::output::check_output_file("--plot", p, &["png"], a.force)?;
+    }
+    if let Some(p) = &a.trace {
+        crate::output::check_output_file("--trace", p, &[], a.force)?;
+    }
+    if let (Some(p), Some(t)) = (&a.plot, &a.trace) {
+        if p == t {
+            bail!("--plot and --trace name the same file {}", p.display());
+        }
+    }
     let mut c = TrialConfig::new(
         object,
         a.method.method(),
@@ -107,18 +124,18 @@ pub fn config(a: &PlaceArgs) -> Result<TrialConfig> {
     Ok(c)
 }
 
-fn list() {
-    println!(
+fn list(out: &mut Printer) -> std::io::Result<()> {
+    out.line(format_args!(
         "{:<22} {:<20} {:>7} {:>7} {:>7} {:>7}  {:<44} note",
         "slug", "category", "mass_g", "com_mm", "grasp", "margin", "support polygon"
-    );
+    ))?;
     let mut all = vec![
         sim::objects::small_rectangular(0.01),
         sim::objects::large_rectangular(0.01),
     ];
     all.extend(sim::table2_objects().into_iter().skip(2));
     for o in all {
-        println!(
+        out.line(format_args!(
             "{:<22} {:<20} {:>7.0} {:>7.1} {:>5.1}cm {:>5.1}mm  {:<44} {}",
             o.slug,
             o.category,
@@ -128,13 +145,16 @@ fn list() {
             o.support_margin_m * 1000.0,
             o.support,
             o.note
-        );
+        ))?;
     }
+    Ok(())
 }
 
 pub fn run(a: PlaceArgs) -> Result<ExitCode> {
+    let mut out = Printer::new();
     if a.list {
-        list();
+        list(&mut out)?;
+        out.finish()?;
         return Ok(ExitCode::SUCCESS);
     }
     let cfg = config(&a)?;
@@ -143,13 +163,13 @@ pub fn run(a: PlaceArgs) -> Result<ExitCode> {
         sim::plot::plot_trial(&r, p).with_context(|| format!("plotting to {}", p.display()))?;
     }
     if let Some(p) = &a.trace {
-        std::fs::write(p, sim::trace_csv(&r.trace))
-            .with_context(|| format!("writing the trace to {}", p.display()))?;
+        crate::output::write_file(p, sim::trace_csv(&r.trace).as_bytes())
+            .context("writing the trace")?;
     }
     if a.json {
-        println!("{}", serde_json::to_string(&json!(r))?);
+        out.line(format_args!("{}", serde_json::to_string(&json!(r))?))?;
     } else {
-        println!(
+        out.line(format_args!(
             "{} / {}: roll error {:.2} deg, pitch error {:.2} deg, toppled {}, {} ({:.1} s simulated in {:.1} s)",
             r.object,
             r.method.as_str(),
@@ -159,7 +179,8 @@ pub fn run(a: PlaceArgs) -> Result<ExitCode> {
             r.end,
             r.simulated_s,
             r.wall_s
-        );
+        ))?;
     }
+    out.finish()?;
     Ok(ExitCode::SUCCESS)
 }

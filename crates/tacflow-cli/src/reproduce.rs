@@ -8,6 +8,8 @@ use clap::Args;
 use tacflow_sim::table::{self, Job};
 use tacflow_sim::{FtNoise, Method};
 
+use crate::output::Printer;
+
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
     /// Which table: 1 (grasp height and support polygon) or 2 (18 objects).
@@ -19,9 +21,12 @@ pub struct ReproduceArgs {
     /// First seed; trial i uses seed + i.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Write every trial to this CSV file.
+    /// Write every trial to this CSV file (its folder must exist).
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Overwrite an existing --csv file.
+    #[arg(long)]
+    force: bool,
     /// Also run the F/T baseline with the stated noise and cable bias scaled by each factor
     /// (comma-separated, e.g. 0,1,2,4) and print success per factor.
     #[arg(long, value_delimiter = ',')]
@@ -50,7 +55,16 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     {
         bail!("--ft-noise-sweep factors must be non-negative numbers");
     }
+    if a.threads == 0 || a.threads > 256 {
+        bail!("--threads must be within 1..256");
+    }
+    // Checked before hours of trials, not after them.
+    if let Some(p) = &a.csv {
+        crate::output::check_output_file("--csv", p, &[], a.force)?;
+    }
     let reference = crate::samples::sim_reference(a.samples.as_deref())?;
+    // A closed stdout (`| head`) stops the printing, not the run: the CSV is still written.
+    let mut out = Printer::new();
     let t0 = std::time::Instant::now();
     let jobs = table::jobs(
         a.table,
@@ -72,11 +86,14 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         n.torque_sigma_nm,
         n.cable_nm_per_rad
     );
-    print!("{}", table::format_table(&title, &rows, &jobs, &results));
+    out.write(format_args!(
+        "{}",
+        table::format_table(&title, &rows, &jobs, &results)
+    ))?;
     let mut all_jobs: Vec<Job> = jobs;
     let mut all_results = results;
     if !a.ft_noise_sweep.is_empty() {
-        println!("\nF/T noise sweep (F/T baseline; factor x stated noise and cable bias): <1 deg, <2 deg, toppled, mean error");
+        out.line(format_args!("\nF/T noise sweep (F/T baseline; factor x stated noise and cable bias): <1 deg, <2 deg, toppled, mean error"))?;
         for &f in &a.ft_noise_sweep {
             let noise = FtNoise::STATED.scaled(f);
             let jobs: Vec<Job> = table::jobs(a.table, &rows, a.trials, a.seed, noise, &reference)
@@ -92,23 +109,23 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
                     .map(|(_, r)| r)
                     .collect();
                 let c = table::cell(&rs);
-                println!(
+                out.line(format_args!(
                     "  x{f:<4} {:<38} {:>2}/{} {:>2}/{} {:>2} {:>6.2} deg",
                     row.label, c.below1, c.n, c.below2, c.n, c.toppled, c.mean_error_deg
-                );
+                ))?;
             }
             all_jobs.extend(jobs);
             all_results.extend(results);
         }
     }
     if let Some(p) = &a.csv {
-        std::fs::write(p, table::csv(&rows, &all_jobs, &all_results))
-            .with_context(|| format!("writing {}", p.display()))?;
+        crate::output::write_file(p, table::csv(&rows, &all_jobs, &all_results).as_bytes())?;
     }
     eprintln!(
         "{} trials in {:.1} s",
         all_results.len(),
         t0.elapsed().as_secs_f64()
     );
+    out.finish()?;
     Ok(ExitCode::SUCCESS)
 }

@@ -19,8 +19,8 @@ use serde::Serialize;
 
 use tacflow::synth::SplitMix64;
 use tacflow_control::{
-    Base, Ee, FtWrenchSource, PlacingConfig, PlacingController, PlacingState, StepInputs,
-    TactileSample, TactileWrenchSource, Wrench, V3,
+    Base, Ee, FtConfig, FtWrenchSource, PlacingConfig, PlacingController, PlacingState, StepInputs,
+    TactileConfig, TactileSample, TactileWrenchSource, Wrench, V3,
 };
 
 use super::ft::{FtNoise, FtSensorModel};
@@ -202,15 +202,16 @@ fn lean_deg(obj: &Rotation, stable: &Rotation) -> f64 {
 }
 
 enum Ctl {
-    Ft(PlacingController<FtWrenchSource>),
-    Tactile(PlacingController<TactileWrenchSource>),
+    // Boxed: the controllers, with their input checks, are several hundred bytes each.
+    Ft(Box<PlacingController<FtWrenchSource>>),
+    Tactile(Box<PlacingController<TactileWrenchSource>>),
 }
 
 impl Ctl {
-    fn step(&mut self, inputs: &StepInputs, dt: f64) -> tacflow_control::Command {
+    fn step(&mut self, inputs: &StepInputs) -> tacflow_control::Command {
         match self {
-            Ctl::Ft(c) => c.step(inputs, dt),
-            Ctl::Tactile(c) => c.step(inputs, dt),
+            Ctl::Ft(c) => c.step(inputs),
+            Ctl::Tactile(c) => c.step(inputs),
         }
     }
     fn reference(&self) -> Option<(f64, f64)> {
@@ -302,14 +303,28 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
     } else {
         None
     };
+    // A noiseless simulated sensor repeats its quantised reading exactly, which a live one
+    // never does: the frozen-sensor check is for real sensors.
+    let mut ft_config = FtConfig::default();
+    if cfg.ft_noise.force_sigma_n == 0.0 && cfg.ft_noise.torque_sigma_nm == 0.0 {
+        ft_config.frozen_after_s = None;
+    }
+    let refused =
+        |e: tacflow_control::ConfigError| tacflow::TacflowError::Config(format!("controller: {e}"));
     let mut ctl = match cfg.method {
-        Method::Ft => Ctl::Ft(PlacingController::new(
-            cfg.controller,
-            FtWrenchSource::default(),
+        Method::Ft => Ctl::Ft(Box::new(
+            PlacingController::new(cfg.controller, FtWrenchSource::new(ft_config))
+                .map_err(refused)?,
         )),
-        Method::Tactile => Ctl::Tactile(PlacingController::new(
-            cfg.controller,
-            TactileWrenchSource::default(),
+        Method::Tactile => Ctl::Tactile(Box::new(
+            PlacingController::new(
+                cfg.controller,
+                TactileWrenchSource::new(TactileConfig {
+                    ft: ft_config,
+                    ..TactileConfig::default()
+                }),
+            )
+            .map_err(refused)?,
         )),
     };
     let tactile_every = ((1.0 / cfg.tactile_rate_hz) / dt_ctl).round().max(1.0) as u64;
@@ -329,6 +344,9 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
         / dt_ctl) as u64;
     let mut final_rp = None;
     for k in 0..max_steps {
+        // The controller's clock, s: every input below is stamped with it (the simulated
+        // sensors have no latency).
+        let now_s = (k + 1) as f64 * dt_ctl;
         // Sensors.
         let (f_w, t_w) = world.wrench_on_gripper();
         let r = ee_rot(&world);
@@ -346,7 +364,7 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
                     .sample(&reference.image, &g0, &patch, &mut img_rng)?
                     .clone();
                 let f1 = s[1].sample(&reference.image, &g1, &patch, &mut img_rng)?;
-                let sample = TactileSample::from_frames(&f0, f1, 0.0);
+                let sample = TactileSample::from_frames(&f0, f1, now_s);
                 frames += 1;
                 if let (Some(c), Some(d)) = (sample.pair.curl, sample.pair.diff_px) {
                     last_pair = Some((c as f64, d as f64));
@@ -355,11 +373,13 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
             }
         }
         let inputs = StepInputs {
+            time_s: now_s,
             ee_in_base: r,
             ft_raw,
+            ft_stamp_s: now_s,
             tactile,
         };
-        let cmd = ctl.step(&inputs, dt_ctl);
+        let cmd = ctl.step(&inputs);
         for tr in &cmd.transitions {
             use tacflow_control::TransitionCause as C;
             match tr.to {
