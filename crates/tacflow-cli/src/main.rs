@@ -12,6 +12,7 @@ mod bench;
 mod bench_frames;
 mod features;
 mod live;
+mod output;
 mod place;
 mod record;
 mod reproduce;
