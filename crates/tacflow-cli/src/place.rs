@@ -10,15 +10,27 @@ use tacflow_sim::{self as sim, Method, TrialConfig};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
+    /// Curl and Diff (the paper's method).
     Tactile,
+    /// The wrist F/T sensor (the paper's baseline).
     Ft,
+    /// Ablation: force control only, no rotation.
+    None,
+    /// Ablation: the tactile method without Curl.
+    TactileNoCurl,
+    /// Ablation: the tactile method without Diff.
+    TactileNoDiff,
 }
 
 impl MethodArg {
+    /// The simulator's method.
     pub fn method(self) -> Method {
         match self {
             MethodArg::Tactile => Method::Tactile,
             MethodArg::Ft => Method::Ft,
+            MethodArg::None => Method::None,
+            MethodArg::TactileNoCurl => Method::TactileNoCurl,
+            MethodArg::TactileNoDiff => Method::TactileNoDiff,
         }
     }
 }
@@ -46,6 +58,10 @@ pub struct PlaceArgs {
     /// Scale the stated F/T noise and cable bias (0: an ideal, quantised sensor).
     #[arg(long, default_value_t = 1.0)]
     ft_noise_scale: f64,
+    /// End placing early once settled (tolerances above the method's noise floor) instead of
+    /// the paper's fixed placing time.
+    #[arg(long)]
+    early_stop: bool,
     /// Tactile frame rate, Hz.
     #[arg(long, default_value_t = 10.0)]
     tactile_hz: f64,
@@ -103,6 +119,9 @@ pub fn config(a: &PlaceArgs) -> Result<TrialConfig> {
     );
     c.ft_noise = sim::FtNoise::STATED.scaled(a.ft_noise_scale);
     c.tactile_rate_hz = a.tactile_hz;
+    if a.early_stop {
+        c.stop = sim::StopRule::Settled;
+    }
     c.record = a.plot.is_some() || a.trace.is_some();
     Ok(c)
 }
@@ -150,13 +169,15 @@ pub fn run(a: PlaceArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string(&json!(r))?);
     } else {
         println!(
-            "{} / {}: roll error {:.2} deg, pitch error {:.2} deg, toppled {}, {} ({:.1} s simulated in {:.1} s)",
+            "{} / {}: roll error {:.2} deg, pitch error {:.2} deg, toppled {}, ended: {}, gel slip: {} ({:.1} s simulated in {:.1} s)",
             r.object,
             r.method.as_str(),
             r.final_roll_error_deg,
             r.final_pitch_error_deg,
             r.toppled,
             r.end,
+            r.slip_time_s
+                .map_or("none".to_string(), |t| format!("first at {t:.2} s")),
             r.simulated_s,
             r.wall_s
         );

@@ -6,13 +6,21 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use tacflow_sim::table::{self, Job};
-use tacflow_sim::{FtNoise, Method};
+use tacflow_sim::{FtNoise, Method, StopRule};
 
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
     /// Which table: 1 (grasp height and support polygon) or 2 (18 objects).
     #[arg(long)]
     table: u32,
+    /// Methods to run, comma-separated: tactile, ft (the paper's two) and the ablations none
+    /// (force control only, no rotation), tactile-no-curl, tactile-no-diff.
+    #[arg(long, value_delimiter = ',', default_value = "tactile,ft")]
+    methods: Vec<String>,
+    /// End placing early once settled (tolerances above each method's noise floor) instead of
+    /// the paper's fixed placing time.
+    #[arg(long)]
+    early_stop: bool,
     /// Trials per object and method (the paper: 10).
     #[arg(long, default_value_t = 10)]
     trials: usize,
@@ -50,27 +58,54 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     {
         bail!("--ft-noise-sweep factors must be non-negative numbers");
     }
+    let mut methods = Vec::new();
+    for name in &a.methods {
+        let Some(m) = Method::from_name(name.trim()) else {
+            bail!(
+                "--methods: unknown method {name:?}; known: {}",
+                Method::ALL.map(Method::as_str).join(", ")
+            );
+        };
+        if !methods.contains(&m) {
+            methods.push(m);
+        }
+    }
+    if methods.is_empty() {
+        bail!("--methods: name at least one method");
+    }
+    let stop = if a.early_stop {
+        StopRule::Settled
+    } else {
+        StopRule::FixedTime
+    };
     let reference = crate::samples::sim_reference(a.samples.as_deref())?;
     let t0 = std::time::Instant::now();
     let jobs = table::jobs(
         a.table,
         &rows,
+        &methods,
         a.trials,
         a.seed,
         FtNoise::STATED,
+        stop,
         &reference,
     );
     let results = table::run_jobs(&jobs, a.threads).context("running the trials")?;
     let n = FtNoise::STATED;
     let title = format!(
-        "Table {} (simulated, {} trials per row and method, seeds {}..{}; F/T noise {} N / {} N m, cable {} N m/rad)",
+        "Table {} (simulated, {} trials per row and method, seeds {}..{}; {}; F/T noise {} N / {} N m, cable {} N m/rad; reference frame {})",
         if a.table == 1 { "I" } else { "II" },
         a.trials,
         a.seed,
         a.seed + a.trials as u64 - 1,
+        match stop {
+            StopRule::FixedTime => "fixed placing time",
+            StopRule::Settled => "early stop when settled",
+        },
         n.force_sigma_n,
         n.torque_sigma_nm,
-        n.cable_nm_per_rad
+        n.cable_nm_per_rad,
+        reference.source,
     );
     print!("{}", table::format_table(&title, &rows, &jobs, &results));
     let mut all_jobs: Vec<Job> = jobs;
@@ -79,10 +114,16 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         println!("\nF/T noise sweep (F/T baseline; factor x stated noise and cable bias): <1 deg, <2 deg, toppled, mean error");
         for &f in &a.ft_noise_sweep {
             let noise = FtNoise::STATED.scaled(f);
-            let jobs: Vec<Job> = table::jobs(a.table, &rows, a.trials, a.seed, noise, &reference)
-                .into_iter()
-                .filter(|j| j.config.method == Method::Ft)
-                .collect();
+            let jobs: Vec<Job> = table::jobs(
+                a.table,
+                &rows,
+                &[Method::Ft],
+                a.trials,
+                a.seed,
+                noise,
+                stop,
+                &reference,
+            );
             let results = table::run_jobs(&jobs, a.threads).context("running the sweep")?;
             for (ri, row) in rows.iter().enumerate() {
                 let rs: Vec<_> = jobs

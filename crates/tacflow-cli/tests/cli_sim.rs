@@ -94,18 +94,71 @@ fn cli_place_plot_writes_a_png() {
     let text = std::fs::read_to_string(&csv).expect("a trace CSV");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 13, "{header:?}");
+    assert_eq!(header.len(), 15, "{header:?}");
+    assert_eq!(header[12], "slipping");
     assert_eq!(header[0], "t_s");
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(rows.len() > 400, "{} rows", rows.len());
-    assert!(rows.iter().all(|r| r.len() == 13));
+    assert!(rows.iter().all(|r| r.len() == 15));
     let t: Vec<f64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
     assert!(t.windows(2).all(|w| (w[1] - w[0] - 0.005).abs() < 1e-3));
-    let states: Vec<&str> = rows.iter().map(|r| r[12]).collect();
+    let states: Vec<&str> = rows.iter().map(|r| r[14]).collect();
     let first = |s: &str| states.iter().position(|x| *x == s).unwrap_or(usize::MAX);
     assert!(first("hold") < first("descend") && first("descend") < first("place"));
     // Where the block is pressed, F_z is near the 5 N target.
     let fz_last: f64 = rows.last().unwrap()[5].parse().unwrap();
     assert!((fz_last - 5.0).abs() < 1.5, "F_z {fz_last}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `reproduce --methods`: one block per method in the table, a `method` and an `end` column in
+/// the CSV, the reference frame named; unknown methods are refused.
+#[test]
+fn cli_reproduce_runs_the_ablations_and_names_them() {
+    let dir = std::env::temp_dir().join(format!("tacflow-sim-repro-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("t1.csv");
+    let out = tacflow(&[
+        "reproduce",
+        "--table",
+        "1",
+        "--trials",
+        "1",
+        "--methods",
+        "none,ft",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("reference frame"), "{stderr}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("method: none") && text.contains("method: ft"),
+        "{text}"
+    );
+    assert!(!text.contains("method: tactile"), "{text}");
+    let table = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (m, e) = (col("method"), col("end"));
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| {
+            // The first column is a quoted label without commas.
+            l.split(',').map(str::to_string).collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), 4 * 2);
+    for r in &rows {
+        assert!(["none", "ft"].contains(&r[m].as_str()), "{r:?}");
+        assert!(
+            ["\"time\"", "\"toppled\""].contains(&r[e].as_str()) || r[e].starts_with("\"fault"),
+            "{r:?}"
+        );
+    }
+    let bad = tacflow(&["reproduce", "--table", "1", "--methods", "tactile,magic"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown method"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -66,7 +66,9 @@ fn quantise(v: f64, step: f64, rated: f64) -> f64 {
 /// The sensor model.
 #[derive(Clone, Debug)]
 pub struct FtSensorModel {
+    /// Where the sensor sits relative to the EE.
     pub mount: FtMount,
+    /// Its noise and cable model.
     pub noise: FtNoise,
     /// The wrist orientation where the offset is taken (the hold pose).
     pub offset_pose: Rot<tacflow_control::Base, Ee>,
@@ -74,6 +76,7 @@ pub struct FtSensorModel {
 }
 
 impl FtSensorModel {
+    /// A sensor whose offset is taken in `offset_pose`; `seed` seeds its noise.
     pub fn new(
         mount: FtMount,
         noise: FtNoise,

@@ -11,7 +11,14 @@
 //! - [`ft`]: the wrist F/T sensor: physics wrench, quantised, white noise, cable bias.
 //! - [`trial`]: one trial of the protocol; [`table`]: the paper's tables and the noise sweep.
 //!
+//! # Methods
+//! [`Method`]: the paper's tactile method and F/T baseline, and three ablations that change
+//! one gain each: `none` (force control only, no rotation), `tactile-no-curl`,
+//! `tactile-no-diff`.
+//!
 //! Everything is seeded: the same configuration and seed give the same result.
+
+#![warn(missing_docs)]
 
 pub mod ft;
 pub mod objects;
@@ -24,4 +31,5 @@ pub mod world;
 pub use ft::{FtNoise, FtSensorModel};
 pub use objects::{object_by_slug, table2_objects, ObjectSpec};
 pub use tactile::ReferenceFrame;
-pub use trial::{run_trial, trace_csv, Method, TracePoint, TrialConfig, TrialResult};
+pub use trial::{run_trial, trace_csv, Method, StopRule, TracePoint, TrialConfig, TrialResult};
+pub use world::{GelParams, GelStiffness};

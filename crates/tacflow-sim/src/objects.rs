@@ -28,21 +28,37 @@
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Part {
     /// A box: centre, half extents.
-    Cuboid { center: [f64; 3], half: [f64; 3] },
+    Cuboid {
+        /// Centre, body frame, m.
+        center: [f64; 3],
+        /// Half extents along body x, y, z, m.
+        half: [f64; 3],
+    },
     /// A cylinder with its axis along body z: centre, radius, half height.
     Cylinder {
+        /// Centre, body frame, m.
         center: [f64; 3],
+        /// Radius, m.
         radius: f64,
+        /// Half height along body z, m.
         half_height: f64,
     },
     /// A box turned by `angle_rad` about body x (the V shapes' arms).
     TiltedCuboid {
+        /// Centre, body frame, m.
         center: [f64; 3],
+        /// Half extents in the box's own axes, m.
         half: [f64; 3],
+        /// Turn about body x, rad.
         angle_rad: f64,
     },
     /// A sphere: centre, radius.
-    Ball { center: [f64; 3], radius: f64 },
+    Ball {
+        /// Centre, body frame, m.
+        center: [f64; 3],
+        /// Radius, m.
+        radius: f64,
+    },
 }
 
 /// A liquid inside a container: its mass rides on a point that moves towards the low side when
@@ -64,9 +80,13 @@ pub struct Liquid {
 /// standard deviation is 1 degree for all (the paper's variance 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TiltSpec {
+    /// Mean roll, degrees.
     pub roll_mean_deg: f64,
+    /// Whether the roll's sign is drawn.
     pub roll_random_sign: bool,
+    /// Mean pitch, degrees.
     pub pitch_mean_deg: f64,
+    /// Whether the pitch's sign is drawn.
     pub pitch_random_sign: bool,
 }
 
@@ -80,6 +100,54 @@ impl TiltSpec {
     };
 }
 
+/// What an object's gripped surface is made of: sets the friction of the gel's silicone on it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Material {
+    /// 3D-printed PLA (the paper's blocks and V block).
+    Pla,
+    /// Planed, unfinished wood.
+    Wood,
+    /// Glass (beaker, flask).
+    Glass,
+    /// Machined aluminium or steel.
+    Metal,
+    /// Moulded ABS (LEGO).
+    Abs,
+    /// Soft or smooth polyolefin/PVC plastic (tubes, bottle, pipe fittings).
+    Plastic,
+}
+
+impl Material {
+    /// Coulomb friction coefficient of the gel's silicone on this material (dimensionless).
+    ///
+    /// Estimates, not measurements: engineering tables give 0.5-1.0 for soft rubber on dry,
+    /// hard surfaces, higher on rough or matte ones (printed PLA, wood) and lower on smooth,
+    /// hard ones (glass, polished metal) and on waxy plastics. The GelSight Mini's gel carries
+    /// a pigmented silicone coating whose friction is not published.
+    pub fn silicone_friction(self) -> f64 {
+        match self {
+            Material::Pla => 0.8,
+            Material::Wood => 0.7,
+            Material::Glass => 0.5,
+            Material::Metal => 0.6,
+            Material::Abs => 0.7,
+            Material::Plastic => 0.5,
+        }
+    }
+
+    /// Lower-case name for tables and `--list`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Material::Pla => "pla",
+            Material::Wood => "wood",
+            Material::Glass => "glass",
+            Material::Metal => "metal",
+            Material::Abs => "abs",
+            Material::Plastic => "plastic",
+        }
+    }
+}
+
 /// One object: geometry, mass, grasp, and how it is tilted.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObjectSpec {
@@ -89,6 +157,7 @@ pub struct ObjectSpec {
     pub name: &'static str,
     /// The paper's category (Table II's "Object type").
     pub category: &'static str,
+    /// Convex parts, body frame.
     pub parts: Vec<Part>,
     /// Mass of the rigid body, kg (a liquid's mass is extra).
     pub mass_kg: f64,
@@ -107,16 +176,24 @@ pub struct ObjectSpec {
     /// The part of each pad the object covers, relative to the pad centre: half width along x,
     /// and the z range [below, above] (negative below), m.
     pub patch_half_x_m: f64,
+    /// See `patch_half_x_m`.
     pub patch_z_m: [f64; 2],
-    /// Coulomb friction with the desk.
+    /// Coulomb friction of the object on the desk.
     pub friction: f64,
+    /// What the gripped surface is made of (the gel's friction on it).
+    pub material: Material,
     /// Multiplies the gel's shear and twist stiffness: below 1 for soft objects whose own
     /// compliance adds in series with the gel.
     pub compliance_scale: f64,
+    /// A liquid inside, if any.
     pub liquid: Option<Liquid>,
+    /// How the pre-placing tilt is drawn (Table II).
     pub tilt: TiltSpec,
     /// What the stand-in approximates, in words.
     pub note: &'static str,
+    /// Where the stand-in must differ from the object the paper describes, why (tables mark
+    /// such rows); `None` when it follows the paper's description.
+    pub changed: Option<&'static str>,
 }
 
 fn block(slug: &'static str, name: &'static str, side: f64, grasp_h: f64) -> ObjectSpec {
@@ -138,10 +215,12 @@ fn block(slug: &'static str, name: &'static str, side: f64, grasp_h: f64) -> Obj
         patch_half_x_m: side / 2.0,
         patch_z_m: [-grasp_h, h - grasp_h],
         friction: 0.5,
+        material: Material::Pla,
         compliance_scale: 1.0,
         liquid: None,
         tilt: TiltSpec::DEFAULT,
         note: "the paper's 3D-printed block: size and mass as published",
+        changed: None,
     }
 }
 
@@ -200,10 +279,12 @@ fn spec(
         patch_half_x_m,
         patch_z_m: [-0.007, 0.007],
         friction: 0.5,
+        material: Material::Pla,
         compliance_scale: 1.0,
         liquid: None,
         tilt: TiltSpec::DEFAULT,
         note,
+        changed: None,
     }
 }
 
@@ -312,6 +393,9 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
         0.008,
         "assumed pipe elbow: 24 mm foot, 16 x 12 mm arm leaning 23 degrees, grasped low on the arm (20 mm up), above the foot",
     );
+    joint.changed = Some(
+        "grasped low on its arm above the foot, not at the tip of its V as the paper grasps it: with the tip's vertical outside this stand-in's support, a pressing placer levers it over",
+    );
     joint.tilt = TiltSpec {
         roll_mean_deg: 10.0,
         roll_random_sign: false,
@@ -399,6 +483,9 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
         0.024,
         0.005,
         "assumed adapter body on a foot whose face is cut 10 degrees to its axis: it stands tilted; its stable pose is where it settles",
+    );
+    conn.changed = Some(
+        "a body on a foot cut 10 degrees: the paper's connector stands tilted on its own shape, which the photo does not give",
     );
     conn.tilt = TiltSpec {
         roll_mean_deg: 10.0,
@@ -513,6 +600,11 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
         0.004,
         "assumed 100 ml flask, 70 mm sphere standing on a 30 mm flat (as a flask in a cork ring stands), 50 mm neck, grasped at the sphere's equator; centre of mass 5 mm below the sphere's centre. A bare sphere passes the desk's force through its centre: no torque, tactile or F/T, would tell its tilt",
     ));
+    if let Some(flask) = v.iter_mut().find(|o| o.slug == "round-bottom-flask") {
+        flask.changed = Some(
+            "stands on a 30 mm flat (as in a cork ring), not on its round bottom: on a bare sphere the desk's force passes through the centre and no torque tells the tilt",
+        );
+    }
     let mut bottle = spec(
         "bottle-with-liquid",
         "Bottle with liquid",
@@ -534,7 +626,27 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
         time_constant_s: 0.3,
     });
     v.push(bottle);
+    for o in &mut v {
+        o.material = material_of(o.slug);
+    }
     v
+}
+
+/// The gripped material of each stand-in (our reading of the paper's photo and names).
+fn material_of(slug: &str) -> Material {
+    match slug {
+        "wooden-rectangular" | "wooden-cylinder" => Material::Wood,
+        "beaker" | "round-bottom-flask" => Material::Glass,
+        "metal-rectangular" | "metal-object" | "metal-pedestal" | "metal-part"
+        | "test-tube-stand" => Material::Metal,
+        "lego-blocks" => Material::Abs,
+        "joint"
+        | "conversion-connector"
+        | "wood-bond-tube"
+        | "hand-cream-tube"
+        | "bottle-with-liquid" => Material::Plastic,
+        _ => Material::Pla,
+    }
 }
 
 /// Looks an object up by slug. The blocks take `grasp_h` (m) when given; the others use their

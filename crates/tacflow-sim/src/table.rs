@@ -13,16 +13,21 @@ use tacflow::synth::SplitMix64;
 use super::ft::FtNoise;
 use super::objects::{large_rectangular, small_rectangular, table2_objects, ObjectSpec};
 use super::tactile::ReferenceFrame;
-use super::trial::{run_trial, Method, TrialConfig, TrialResult};
+use super::trial::{run_trial, Method, StopRule, TrialConfig, TrialResult};
 
 /// The paper's figures for one row and method: roll, pitch, all ("-" where the paper has none),
 /// counts < 1 and < 2 degrees out of 10.
 #[derive(Clone, Copy, Debug)]
 pub struct PaperCell {
+    /// Roll error, mean±std degrees, or "-".
     pub roll: &'static str,
+    /// Pitch error, mean±std degrees, or "-".
     pub pitch: &'static str,
+    /// Pooled error, mean±std degrees, or "-".
     pub all: &'static str,
+    /// Trials below 1 degree, of 10.
     pub below1: u32,
+    /// Trials below 2 degrees, of 10.
     pub below2: u32,
 }
 
@@ -47,9 +52,13 @@ const NONE: fn(u32, u32) -> PaperCell = |b1, b2| c("-", "-", "-", b1, b2);
 /// One row of a table: the object setup and the paper's tactile and F/T figures.
 #[derive(Clone, Debug)]
 pub struct Row {
+    /// The paper's row label.
     pub label: String,
+    /// The simulated object.
     pub object: ObjectSpec,
+    /// The paper's tactile figures.
     pub paper_tactile: PaperCell,
+    /// The paper's F/T figures.
     pub paper_ft: PaperCell,
 }
 
@@ -164,23 +173,29 @@ pub fn table2_tilt(o: &ObjectSpec, seed: u64) -> (f64, f64) {
 /// One job of a table run.
 #[derive(Clone, Debug)]
 pub struct Job {
+    /// Index into the table's rows.
     pub row: usize,
+    /// Trial number within its row and method.
     pub trial: usize,
+    /// The trial.
     pub config: TrialConfig,
 }
 
-/// The trials of a table: `trials` per row and method, seeds `seed0 + trial`.
+/// The trials of a table: `trials` per row and method, seeds `seed0 + trial` (the same seeds,
+/// so the same tilts, for every method).
 pub fn jobs(
     table: u32,
     rows: &[Row],
+    methods: &[Method],
     trials: usize,
     seed0: u64,
     ft_noise: FtNoise,
+    stop: StopRule,
     reference: &std::sync::Arc<ReferenceFrame>,
 ) -> Vec<Job> {
     let mut v = Vec::new();
     for (ri, row) in rows.iter().enumerate() {
-        for method in [Method::Tactile, Method::Ft] {
+        for &method in methods {
             for t in 0..trials {
                 let seed = seed0 + t as u64;
                 let (roll, pitch) = if table == 1 {
@@ -197,6 +212,7 @@ pub fn jobs(
                     reference.clone(),
                 );
                 config.ft_noise = ft_noise;
+                config.stop = stop;
                 v.push(Job {
                     row: ri,
                     trial: t,
@@ -245,17 +261,27 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 /// Our figures for one row and method.
 #[derive(Clone, Debug)]
 pub struct Cell {
+    /// Roll error mean±std, degrees ("-" unless every trial is below 2 degrees, upright).
     pub roll: String,
+    /// Pitch error, as `roll`.
     pub pitch: String,
+    /// Pooled error, as `roll`.
     pub all: String,
+    /// Trials below 1 degree on both axes, upright.
     pub below1: usize,
+    /// Trials below 2 degrees on both axes, upright.
     pub below2: usize,
+    /// Trials that toppled.
     pub toppled: usize,
+    /// Trials.
     pub n: usize,
+    /// Trials in which a gel slipped (reached its friction limit) at least once.
+    pub slipped: usize,
     /// Mean of the pooled roll and pitch errors over every trial, degrees (toppled included).
     pub mean_error_deg: f64,
 }
 
+/// Our figures over some trials.
 pub fn cell(results: &[&TrialResult]) -> Cell {
     let roll: Vec<f64> = results.iter().map(|r| r.final_roll_error_deg).collect();
     let pitch: Vec<f64> = results.iter().map(|r| r.final_pitch_error_deg).collect();
@@ -276,78 +302,120 @@ pub fn cell(results: &[&TrialResult]) -> Cell {
         below1: results.iter().filter(|r| r.success_1deg).count(),
         below2: results.iter().filter(|r| r.success_2deg).count(),
         toppled: results.iter().filter(|r| r.toppled).count(),
+        slipped: results.iter().filter(|r| r.slip_time_s.is_some()).count(),
         n: results.len(),
         mean_error_deg: mean_std(&all).0,
     }
 }
 
-/// The table as text: per row, our tactile and F/T figures and the paper's.
+/// The methods present in `jobs`, in [`Method::ALL`]'s order.
+pub fn methods_in(jobs: &[Job]) -> Vec<Method> {
+    Method::ALL
+        .into_iter()
+        .filter(|m| jobs.iter().any(|j| j.config.method == *m))
+        .collect()
+}
+
+/// The results of one row and method.
+pub fn results_of<'a>(
+    jobs: &[Job],
+    results: &'a [TrialResult],
+    row: usize,
+    method: Method,
+) -> Vec<&'a TrialResult> {
+    jobs.iter()
+        .zip(results)
+        .filter(|(j, _)| j.row == row && j.config.method == method)
+        .map(|(_, r)| r)
+        .collect()
+}
+
+/// The table as text: one block per method present in `jobs` (the paper's methods first, then
+/// the ablations), each row with our figures and the paper's (the paper has none for the
+/// ablations: "n/a"). Rows whose stand-in differs from the paper's object are marked `*`, the
+/// reason listed under the table.
 pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{title}");
-    let _ = writeln!(
-        s,
-        "{:<38} {:<6} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
-        "object",
-        "method",
-        "roll",
-        "pitch",
-        "all",
-        "<1",
-        "<2",
-        "topl",
-        "roll",
-        "pitch",
-        "all",
-        "<1",
-        "<2"
-    );
-    for (ri, row) in rows.iter().enumerate() {
-        for (method, paper) in [
-            (Method::Tactile, &row.paper_tactile),
-            (Method::Ft, &row.paper_ft),
-        ] {
-            let rs: Vec<&TrialResult> = jobs
-                .iter()
-                .zip(results)
-                .filter(|(j, _)| j.row == ri && j.config.method == method)
-                .map(|(_, r)| r)
-                .collect();
+    for method in methods_in(jobs) {
+        let _ = writeln!(s, "\nmethod: {method}");
+        let _ = writeln!(
+            s,
+            "{:<38} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
+            "object", "roll", "pitch", "all", "<1", "<2", "topl", "slip", "roll", "pitch", "all", "<1",
+            "<2"
+        );
+        for (ri, row) in rows.iter().enumerate() {
+            let rs = results_of(jobs, results, ri, method);
+            if rs.is_empty() {
+                continue;
+            }
             let c = cell(&rs);
+            let paper = match method {
+                Method::Tactile => Some(&row.paper_tactile),
+                Method::Ft => Some(&row.paper_ft),
+                _ => None,
+            };
+            let (pr, pp, pa, p1, p2) = match paper {
+                Some(p) => (
+                    p.roll,
+                    p.pitch,
+                    p.all,
+                    format!("{}/10", p.below1),
+                    format!("{}/10", p.below2),
+                ),
+                None => ("n/a", "n/a", "n/a", "n/a".into(), "n/a".into()),
+            };
+            let label = match row.object.changed {
+                Some(_) => format!("{} *", row.label),
+                None => row.label.clone(),
+            };
             let _ = writeln!(
                 s,
-                "{:<38} {:<6} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
-                row.label,
-                method.as_str(),
+                "{:<38} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
+                label,
                 c.roll,
                 c.pitch,
                 c.all,
                 format!("{}/{}", c.below1, c.n),
                 format!("{}/{}", c.below2, c.n),
                 c.toppled,
-                paper.roll,
-                paper.pitch,
-                paper.all,
-                format!("{}/10", paper.below1),
-                format!("{}/10", paper.below2),
+                c.slipped,
+                pr,
+                pp,
+                pa,
+                p1,
+                p2,
             );
+        }
+    }
+    let changed: Vec<&Row> = rows.iter().filter(|r| r.object.changed.is_some()).collect();
+    if !changed.is_empty() {
+        let _ = writeln!(s, "\n* stand-in differs from the paper's object:");
+        for r in changed {
+            let _ = writeln!(s, "  {}: {}", r.label, r.object.changed.unwrap_or_default());
         }
     }
     s
 }
 
-/// Every trial as CSV (header + one line per trial).
+/// Every trial as CSV (header + one line per trial). `method` is one of [`Method::as_str`];
+/// `end` is "time", "settled", "toppled" or "fault: ..."; `slip_time_s` is empty when no gel
+/// reached its friction limit after the hold.
 pub fn csv(rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
     let mut s = String::from(
-        "row,object,grasp_height_m,method,trial,seed,initial_roll_deg,initial_pitch_deg,final_roll_error_deg,final_pitch_error_deg,released_lean_deg,toppled,success_1deg,success_2deg,end,contact_time_s,place_duration_s,simulated_s,wall_s,tactile_frames,ft_force_sigma_n,ft_torque_sigma_nm,ft_cable_nm_per_rad\n",
+        "row,object,changed,grasp_height_m,method,trial,seed,initial_roll_deg,initial_pitch_deg,final_roll_error_deg,final_pitch_error_deg,released_lean_deg,max_grasped_lean_deg,toppled,success_1deg,success_2deg,end,stop_rule,contact_time_s,place_duration_s,slip_time_s,slipped_before_hold,max_friction_use,noise_floor_0,noise_floor_1,stop_tolerance_0,stop_tolerance_1,simulated_s,wall_s,tactile_frames,ft_force_sigma_n,ft_torque_sigma_nm,ft_cable_nm_per_rad,gel_modulus_pa,gel_thickness_m,grip_force_n\n",
     );
     for (j, r) in jobs.iter().zip(results) {
         let n = j.config.ft_noise;
+        let g = j.config.gel;
+        let opt = |v: Option<f64>| v.map_or(String::new(), |t| format!("{t:.3}"));
         let _ = writeln!(
             s,
-            "\"{}\",{},{},{},{},{},{:.3},{:.3},{:.4},{:.4},{:.3},{},{},{},\"{}\",{},{:.3},{:.3},{:.3},{},{},{},{}",
+            "\"{}\",{},{},{},{},{},{},{:.3},{:.3},{:.4},{:.4},{:.3},{:.3},{},{},{},\"{}\",{},{},{:.3},{},{},{:.3},{:.6},{:.6},{:.6},{:.6},{:.3},{:.3},{},{},{},{},{},{},{}",
             rows[j.row].label,
             r.object,
+            j.config.object.changed.is_some(),
             j.config.object.grasp_m[2],
             r.method.as_str(),
             j.trial,
@@ -357,18 +425,33 @@ pub fn csv(rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
             r.final_roll_error_deg,
             r.final_pitch_error_deg,
             r.released_lean_deg,
+            r.max_grasped_lean_deg,
             r.toppled,
             r.success_1deg,
             r.success_2deg,
             r.end.replace('"', "'"),
-            r.contact_time_s.map_or(String::new(), |t| format!("{t:.3}")),
+            match r.stop {
+                StopRule::FixedTime => "fixed-time",
+                StopRule::Settled => "settled",
+            },
+            opt(r.contact_time_s),
             r.place_duration_s,
+            opt(r.slip_time_s),
+            r.slipped_before_hold,
+            r.max_friction_use,
+            r.noise_floor[0],
+            r.noise_floor[1],
+            r.stop_tolerance[0],
+            r.stop_tolerance[1],
             r.simulated_s,
             r.wall_s,
             r.tactile_frames,
             n.force_sigma_n,
             n.torque_sigma_nm,
             n.cable_nm_per_rad,
+            g.youngs_modulus_pa,
+            g.thickness_m,
+            g.grip_force_n,
         );
     }
     s

@@ -72,7 +72,9 @@ impl ReferenceFrame {
 /// The contact patch on one pad, pad frame, m.
 #[derive(Clone, Copy, Debug)]
 pub struct Patch {
+    /// Half width along pad x, m.
     pub half_x: f64,
+    /// Range along pad z (below, above the pad centre), m.
     pub z: [f64; 2],
 }
 
@@ -127,6 +129,7 @@ pub fn image_displacement(
 
 /// One simulated sensor: its tracker and the gel state its reference was rendered at.
 pub struct TactileSensor {
+    /// The real tracker, calibrated on the hold pose's render.
     pub tracker: MarkerTracker,
     sensor: usize,
     frame: TactileFrame,

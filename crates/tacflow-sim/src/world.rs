@@ -9,13 +9,19 @@
 //! # The gel
 //! Each fingertip holds the object through a gel modelled as a 6-DoF linear spring-damper
 //! between a pad frame on the finger and an anchor frame on the object, written in the pad frame
-//! (x along the pad = EE x, y = the pad's inward normal for finger 1 (EE +y), z = EE z):
-//! stiffness `K = diag(k_shear, k_normal, k_shear)` N/m on the anchor's offset and
-//! `diag(k_tilt, k_twist, k_tilt)` N m/rad on the relative rotation vector, plus damping. The
-//! force and torque are applied to the object by us (rapier integrates them); the opposite
-//! wrench acts on the finger, where the F/T sensor sees it. Shear beyond `mu * grip force` (and
-//! twist beyond `mu * grip force * r_eff`) slides: the anchor moves so the spring stays at the
-//! friction limit (Coulomb slip in the grasp).
+//! (x along the pad = EE x, y = the pad's normal, z = EE z): stiffness
+//! `diag(k_shear, k_normal, k_shear)` N/m on the anchor's offset and
+//! `diag(k_tilt_x, k_twist, k_tilt_z)` N m/rad on the relative rotation vector, plus damping.
+//! Every stiffness is derived from the elastomer's modulus and thickness and the contact patch
+//! ([`GelParams::stiffness`], sources in [`GelParams`]). The force and torque are applied to the
+//! object by us (rapier integrates them); the opposite wrench acts on the finger, where the F/T
+//! sensor sees it.
+//!
+//! The grasp holds the object as a parallel gripper does: the object moves against the finger
+//! only by the gel's deformation (which is what the tactile images show) until a friction limit
+//! is reached: shear beyond `mu N`, or twist beyond `mu N r_mean` (N the grip force, `r_mean`
+//! the patch's mean radius), slides; the anchor then moves so the spring stays at the limit
+//! (Coulomb slip in the grasp), and the step is flagged ([`Gel::slipping`]).
 
 use rapier3d_f64::dynamics::{
     IntegrationParameters, RigidBodyBuilder, RigidBodyHandle, RigidBodyType, SpringCoefficients,
@@ -27,46 +33,114 @@ use rapier3d_f64::pipeline::PhysicsWorld;
 
 use super::objects::{ObjectSpec, Part};
 
-/// Gel and grasp constants, stated assumptions (not fitted to the paper).
+/// The gel and the grasp from physical quantities: each stiffness below is derived from the
+/// elastomer's modulus and thickness and the contact patch (see [`GelParams::stiffness`]); none
+/// is fitted to the paper's results.
+///
+/// | quantity | value | source |
+/// |---|---|---|
+/// | pad (sensing area) | 18.6 x 14.3 mm | GelSight Mini datasheet (field of view) |
+/// | elastomer thickness | 3 mm | assumption: GelSight does not publish it; GelSight-type gels are 2-4 mm thick |
+/// | Young's modulus | 0.3 MPa | assumption: soft silicone of Shore 00-50 to A-10 (the range quoted for GelSight elastomers), E ~ 0.1-0.5 MPa |
+/// | Poisson's ratio | 0.5 | silicone rubber is incompressible: G = E / 3 |
+/// | grip force | 10 N per finger | stated: holds the heaviest object (0.32 kg) with a 2x margin at friction 0.8 (2 mu N > 2 m g) |
+/// | friction | per object | [`crate::objects::Material::silicone_friction`] |
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GelParams {
-    /// Shear stiffness of one gel pad, N/m. 4000 N/m: 1 N of shear moves the surface 0.25 mm,
-    /// the order of a GelSight Mini's elastomer (a few px of marker motion per newton).
-    pub k_shear_n_per_m: f64,
-    /// Normal stiffness, N/m.
-    pub k_normal_n_per_m: f64,
-    /// Twist stiffness about the pad normal, N m/rad. 0.18 N m/rad is what the shear stiffness
-    /// implies for one uniform elastomer layer under the whole 18.6 x 14 mm pad:
-    /// `k_twist = k_shear * J / A = k_shear * (a^2 + b^2) / 12`.
-    pub k_twist_nm_per_rad: f64,
-    /// Tilt stiffness about the pad's in-plane axes, N m/rad. 0.15 N m/rad: the same layer's
-    /// `k_normal * I / A`, between `k_normal * b^2 / 12` (0.13, about x) and `k_normal * a^2 / 12`
-    /// (0.23, about z).
-    pub k_tilt_nm_per_rad: f64,
-    /// Linear damping, N s/m.
-    pub c_lin_n_s_per_m: f64,
-    /// Angular damping, N m s/rad.
-    pub c_ang_nm_s_per_rad: f64,
-    /// Grip force of each finger, N.
+    /// Young's modulus of the elastomer, Pa.
+    pub youngs_modulus_pa: f64,
+    /// Thickness of the elastomer layer (bonded to the rigid window behind it), m.
+    pub thickness_m: f64,
+    /// Width of the pad along EE x, m (the image's 320 px).
+    pub pad_width_m: f64,
+    /// Height of the pad along EE z, m (the image's 240 px).
+    pub pad_height_m: f64,
+    /// Grip force of each finger, N (the normal force on each pad).
     pub grip_force_n: f64,
-    /// Gel-object friction coefficient.
-    pub mu: f64,
-    /// Effective radius of the torsional friction, m.
-    pub twist_radius_m: f64,
+    /// Damping ratio of each gel mode against the object's mass and inertia (dimensionless);
+    /// silicone's loss factor is of the order of 0.1-0.3.
+    pub damping_ratio: f64,
 }
 
 impl Default for GelParams {
     fn default() -> Self {
         Self {
-            k_shear_n_per_m: 4000.0,
-            k_normal_n_per_m: 8000.0,
-            k_twist_nm_per_rad: 0.18,
-            k_tilt_nm_per_rad: 0.15,
-            c_lin_n_s_per_m: 8.0,
-            c_ang_nm_s_per_rad: 0.004,
+            youngs_modulus_pa: 0.3e6,
+            thickness_m: 0.003,
+            pad_width_m: 0.0186,
+            pad_height_m: 0.0143,
             grip_force_n: 10.0,
-            mu: 1.0,
-            twist_radius_m: 0.006,
+            damping_ratio: 0.3,
+        }
+    }
+}
+
+/// One pad's stiffness and friction limits for a contact patch, derived by
+/// [`GelParams::stiffness`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GelStiffness {
+    /// Contact area, m^2 (the object's face inside the pad).
+    pub area_m2: f64,
+    /// Shear stiffness (pad x and z), N/m: `G A / t`.
+    pub shear_n_per_m: f64,
+    /// Normal stiffness, N/m: `E_c A / t`, `E_c = E (1 + 2 S^2)` the compression modulus of a
+    /// bonded layer (Gent and Lindley 1959), `S = A / (perimeter t)` its shape factor.
+    pub normal_n_per_m: f64,
+    /// Twist stiffness about the pad normal, N m/rad: `G J / t`, `J` the patch's polar moment.
+    pub twist_nm_per_rad: f64,
+    /// Tilt stiffness about pad x (compression varying along z) and about pad z, N m/rad:
+    /// `E_b I / t` with the bending modulus `E_b = E (1 + 2 S^2 / 3)` (Gent and Lindley).
+    pub tilt_x_nm_per_rad: f64,
+    /// See `tilt_x_nm_per_rad`.
+    pub tilt_z_nm_per_rad: f64,
+    /// Largest shear force before the pad slides, N: `mu N`.
+    pub shear_limit_n: f64,
+    /// Largest twist torque before the pad turns on the object, N m: `mu N r_mean`, `r_mean` the
+    /// mean distance of the (uniformly pressed) patch from its centre.
+    pub twist_limit_nm: f64,
+}
+
+impl GelParams {
+    /// The stiffness and friction limits of one pad on a contact patch `half_x` (m, half width
+    /// along pad x, centred) by `z` (m, range along pad z about the pad centre), both clipped
+    /// to the pad, with friction `mu` between the gel and the object.
+    pub fn stiffness(&self, half_x: f64, z: [f64; 2], mu: f64) -> GelStiffness {
+        let hx = half_x.min(self.pad_width_m / 2.0).max(1e-4);
+        let z0 = z[0].max(-self.pad_height_m / 2.0);
+        let z1 = z[1].min(self.pad_height_m / 2.0).max(z0 + 2e-4);
+        let a = 2.0 * hx; // along x
+        let b = z1 - z0; // along z
+        let area = a * b;
+        let t = self.thickness_m;
+        let e = self.youngs_modulus_pa;
+        let g = e / 3.0;
+        let shape = area / (2.0 * (a + b) * t);
+        let e_c = e * (1.0 + 2.0 * shape * shape);
+        let e_b = e * (1.0 + 2.0 * shape * shape / 3.0);
+        // Moments about the patch centre (its z centre is where the gel's rotation acts).
+        let ix = a * b.powi(3) / 12.0; // compression varying along z (tilt about pad x)
+        let iz = b * a.powi(3) / 12.0; // along x (tilt about pad z)
+        let j = ix + iz;
+        // Mean distance of the patch's points from its centre (uniform pressure), by a grid.
+        const N: usize = 24;
+        let mut r_sum = 0.0;
+        for i in 0..N {
+            for k in 0..N {
+                let x = (i as f64 + 0.5) / N as f64 * a - a / 2.0;
+                let zz = (k as f64 + 0.5) / N as f64 * b - b / 2.0;
+                r_sum += x.hypot(zz);
+            }
+        }
+        let r_mean = r_sum / (N * N) as f64;
+        GelStiffness {
+            area_m2: area,
+            shear_n_per_m: g * area / t,
+            normal_n_per_m: e_c * area / t,
+            twist_nm_per_rad: g * j / t,
+            tilt_x_nm_per_rad: e_b * ix / t,
+            tilt_z_nm_per_rad: e_b * iz / t,
+            shear_limit_n: mu * self.grip_force_n,
+            twist_limit_nm: mu * self.grip_force_n * r_mean,
         }
     }
 }
@@ -92,30 +166,50 @@ pub struct Gel {
     pub offset_m: Vector,
     /// Relative rotation vector, pad frame, rad (twist about pad y, tilts about x and z).
     pub rotation_rad: Vector,
-    /// Force the gel applies to the object, world frame, N, and where.
+    /// Force the gel applies to the object, world frame, N.
     pub force_on_object: Vector,
+    /// Torque the gel applies to the object (besides the force's moment), world frame, N m.
     pub torque_on_object: Vector,
+    /// Where the force acts (the anchor), world frame, m.
     pub point_world: Vector,
+    /// Whether the pad slid (shear at its friction limit) or turned on the object (twist at its
+    /// limit) in the last physics step.
+    pub slipping: bool,
+    /// The larger of shear / shear limit and twist / twist limit in the last step
+    /// (dimensionless; 1 = slipping).
+    pub friction_use: f64,
 }
 
 /// The simulated scene.
 pub struct World {
+    /// rapier's bodies, colliders and pipeline.
     pub phys: PhysicsWorld,
+    /// The object's body.
     pub object: RigidBodyHandle,
+    /// The two kinematic fingertips (finger 1 on EE -y, finger 2 on EE +y).
     pub fingers: [RigidBodyHandle; 2],
+    /// The two gels' state.
     pub gels: [Gel; 2],
+    /// The gel's physical parameters.
     pub gel: GelParams,
+    /// One pad's stiffness and friction limits on this object's contact patch.
+    pub stiffness: GelStiffness,
+    /// The object.
     pub spec: ObjectSpec,
     /// Whether the gels hold the object (false after release).
     pub grasping: bool,
     /// EE pose (force application point), world frame.
     pub ee: Pose,
-    /// EE twist being executed, world frame (m/s of the EE origin, rad/s).
+    /// EE linear velocity being executed, world frame, m/s of the EE origin.
     pub ee_lin: Vector,
+    /// EE angular velocity being executed, world frame, rad/s.
     pub ee_ang: Vector,
     /// The liquid's current centre, body frame, m.
     pub liquid_center: Vector,
+    /// Simulated time since the world was made, s.
     pub time_s: f64,
+    /// Set by every physics step in which a gel slipped; cleared by whoever reads it.
+    pub slip_latch: bool,
 }
 
 fn v3(a: [f64; 3]) -> Vector {
@@ -239,7 +333,14 @@ impl World {
             force_on_object: Vector::ZERO,
             torque_on_object: Vector::ZERO,
             point_world: v3(spec.grasp_m) + pad,
+            slipping: false,
+            friction_use: 0.0,
         };
+        let stiffness = gel.stiffness(
+            spec.patch_half_x_m,
+            spec.patch_z_m,
+            spec.material.silicone_friction(),
+        );
         let liquid_center = spec.liquid.map_or(Vector::ZERO, |l| v3(l.rest_center_m));
         Self {
             phys,
@@ -247,6 +348,7 @@ impl World {
             fingers,
             gels: [gel_state(pads[0]), gel_state(pads[1])],
             gel,
+            stiffness,
             spec: spec.clone(),
             grasping: false,
             ee,
@@ -254,6 +356,7 @@ impl World {
             ee_ang: Vector::ZERO,
             liquid_center,
             time_s: 0.0,
+            slip_latch: false,
         }
     }
 
@@ -282,6 +385,43 @@ impl World {
         }
     }
 
+    /// Linear (N s/m) and angular (N m s/rad) damping of each gel: the damping ratio against
+    /// the object's mass (half of it per pad) and its smallest principal inertia, per mode
+    /// (`c = 2 zeta sqrt(k m)`), from the shear and the twist stiffness.
+    fn damping(&self) -> (Vector, Vector) {
+        let st = &self.stiffness;
+        let m = 0.5 * super::objects::total_mass(&self.spec);
+        let i = inertia(&self.spec);
+        let i_min = 0.5 * i.x.min(i.y).min(i.z);
+        let z = self.gel.damping_ratio;
+        let c = |k: f64, m: f64| 2.0 * z * (k * m).sqrt();
+        (
+            Vector::new(
+                c(st.shear_n_per_m, m),
+                c(st.normal_n_per_m, m),
+                c(st.shear_n_per_m, m),
+            ),
+            Vector::new(
+                c(st.tilt_x_nm_per_rad, i_min),
+                c(st.twist_nm_per_rad, i_min),
+                c(st.tilt_z_nm_per_rad, i_min),
+            ),
+        )
+    }
+
+    /// Whether either gel slid or turned on the object in the last physics step.
+    pub fn slipping(&self) -> bool {
+        self.grasping && self.gels.iter().any(|g| g.slipping)
+    }
+
+    /// The larger friction use of the two gels in the last step (1 = at the limit).
+    pub fn friction_use(&self) -> f64 {
+        if !self.grasping {
+            return 0.0;
+        }
+        self.gels.iter().map(|g| g.friction_use).fold(0.0, f64::max)
+    }
+
     fn pad_pose(&self, i: usize) -> Pose {
         self.ee * Pose::from_translation(self.gels[i].pad_in_ee)
     }
@@ -294,9 +434,10 @@ impl World {
             (*b.position(), b.linvel(), b.angvel())
         };
         let com_world = obj.transform_point(v3(self.spec.com_m));
+        let (c_lin, c_ang) = self.damping();
         for i in 0..2 {
             let pad = self.pad_pose(i);
-            let p = &self.gel;
+            let st = self.stiffness;
             let g = &mut self.gels[i];
             let r_pad = pad.rotation;
             let anchor_w = obj.transform_point(g.anchor_body);
@@ -305,31 +446,35 @@ impl World {
             let mut phi = rel.to_scaled_axis();
             let scale = self.spec.compliance_scale;
             let k_lin = Vector::new(
-                p.k_shear_n_per_m * scale,
-                p.k_normal_n_per_m,
-                p.k_shear_n_per_m * scale,
+                st.shear_n_per_m * scale,
+                st.normal_n_per_m,
+                st.shear_n_per_m * scale,
             );
             let k_ang = Vector::new(
-                p.k_tilt_nm_per_rad,
-                p.k_twist_nm_per_rad * scale,
-                p.k_tilt_nm_per_rad,
+                st.tilt_x_nm_per_rad,
+                st.twist_nm_per_rad * scale,
+                st.tilt_z_nm_per_rad,
             );
-            // Coulomb slip: shear (pad x, z) and twist (pad y) at most the friction limit.
-            let shear_max = p.mu * p.grip_force_n;
+            // Coulomb slip: shear (pad x, z) and twist (pad y) at most their friction limits;
+            // beyond, the contact slides and the spring stays at the limit.
             let shear = (k_lin.x * u.x).hypot(k_lin.z * u.z);
-            if shear > shear_max {
-                let s = shear_max / shear;
+            let twist = (k_ang.y * phi.y).abs();
+            g.friction_use = (shear / st.shear_limit_n).max(twist / st.twist_limit_nm);
+            g.slipping = false;
+            if shear > st.shear_limit_n {
+                let s = st.shear_limit_n / shear;
                 u.x *= s;
                 u.z *= s;
                 let anchor_new = pad.translation + r_pad * u;
                 g.anchor_body = obj.inverse_transform_point(anchor_new);
+                g.slipping = true;
             }
-            let twist_max = p.mu * p.grip_force_n * p.twist_radius_m;
-            if (k_ang.y * phi.y).abs() > twist_max {
-                phi.y = phi.y.signum() * twist_max / k_ang.y;
+            if twist > st.twist_limit_nm {
+                phi.y = phi.y.signum() * st.twist_limit_nm / k_ang.y;
                 let rel_new = Rotation::from_scaled_axis(phi);
                 // rel = pad^-1 obj rest^-1  =>  rest = (pad rel)^-1 obj
                 g.rest_rel = (r_pad * rel_new).inverse() * obj.rotation;
+                g.slipping = true;
             }
             let anchor_w = obj.transform_point(g.anchor_body);
             // Relative velocity of the anchor against the pad, pad frame.
@@ -337,8 +482,8 @@ impl World {
             let v_pad = self.ee_lin + self.ee_ang.cross(pad.translation - self.ee.translation);
             let du = r_pad.inverse() * (v_obj - v_pad);
             let dphi = r_pad.inverse() * (angvel - self.ee_ang);
-            let f_pad = -(k_lin * u) - du * p.c_lin_n_s_per_m;
-            let t_pad = -(k_ang * phi) - dphi * p.c_ang_nm_s_per_rad;
+            let f_pad = -(k_lin * u) - du * c_lin;
+            let t_pad = -(k_ang * phi) - dphi * c_ang;
             g.offset_m = u;
             g.rotation_rad = phi;
             g.force_on_object = r_pad * f_pad;
@@ -390,6 +535,7 @@ impl World {
         }
         self.phys.step();
         self.time_s += dt;
+        self.slip_latch |= self.slipping();
     }
 
     /// The wrench the object exerts on the gripper through the gels, about the EE origin, world

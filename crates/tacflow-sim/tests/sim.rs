@@ -184,6 +184,7 @@ fn a_toppled_object_is_reported_as_a_failure() {
     cfg.ft_noise = FtNoise::STATED.scaled(15.0);
     let r = trial(&cfg);
     assert!(r.toppled, "{r:?}");
+    assert_eq!(r.end, "toppled");
     assert!(!r.success_1deg && !r.success_2deg);
     assert!(r.released_lean_deg > 20.0);
 }
@@ -230,4 +231,119 @@ fn tactile_places_every_table2_stand_in() {
         failures.is_empty(),
         "not placed within 1 degree: {failures:?}"
     );
+}
+
+/// The ablations (issue 15): with `none` (force control only), nothing but the physics of the
+/// press and the grasp can level the object. The grasp holds the object's orientation: it turns
+/// only by the gel's deformation (the markers see it) or by slipping past the gel's friction
+/// limit, which the trial must then report. So a 10 degree roll or pitch tilt of each block
+/// (grasped at 1.0 cm) either stays above 5 degrees, or the trial reports the slip that
+/// levelled it. The small block, the paper's hard case, must stay tilted in both axes with no
+/// slip; a roll tilt of either block must too (two pads' shear across the grasp width hold it).
+///
+/// What the physics gives (see the README): the large block's pitch tilt levers 5 N at 25 mm
+/// (0.125 N m) against the two pads' torsional friction `2 mu N r_mean` (about 0.1 N m at a
+/// 10 N grip on PLA): it slips in the grasp and ends level.
+#[test]
+fn none_leaves_each_block_tilted_unless_the_grasp_slips() {
+    let mut kept = Vec::new();
+    for block in [small_rectangular(0.01), large_rectangular(0.01)] {
+        for (roll, pitch) in [(10.0, 0.0), (0.0, 10.0)] {
+            let r = trial(&config(block.clone(), Method::None, roll, pitch, 4));
+            let err = if roll != 0.0 {
+                r.final_roll_error_deg
+            } else {
+                r.final_pitch_error_deg
+            };
+            eprintln!(
+                "none {} tilt {roll}/{pitch}: error {:.2}/{:.2} deg, {}, slip {:?}, friction use {:.2}",
+                block.slug, r.final_roll_error_deg, r.final_pitch_error_deg, r.end, r.slip_time_s,
+                r.max_friction_use
+            );
+            assert!(r.contact_time_s.is_some(), "{r:?}");
+            kept.push((
+                block.slug,
+                roll,
+                pitch,
+                err,
+                r.slip_time_s,
+                r.max_friction_use,
+            ));
+        }
+    }
+    for &(slug, roll, pitch, err, slip, use_) in &kept {
+        match slip {
+            None => {
+                assert!(
+                    err > 5.0,
+                    "{slug} {roll}/{pitch}: levelled to {err:.2} deg in the grasp without a slip: {kept:?}"
+                );
+                assert!(
+                    use_ < 1.0,
+                    "{slug}: at the friction limit, unreported: {kept:?}"
+                );
+            }
+            Some(_) => assert!(use_ >= 1.0, "{slug}: slip reported below the limit"),
+        }
+        if slug == "small-rectangular" || roll != 0.0 {
+            assert!(
+                slip.is_none() && err > 5.0,
+                "{slug} {roll}/{pitch}: {err:.2} deg, slip {slip:?}"
+            );
+        }
+    }
+}
+
+/// Each tactile feature does its own half: without Curl a pitch tilt stays, without Diff a
+/// roll tilt stays, and the full method corrects both (small block at 1.0 cm).
+#[test]
+fn curl_corrects_pitch_and_diff_corrects_roll() {
+    let b = small_rectangular(0.01);
+    let no_curl = trial(&config(b.clone(), Method::TactileNoCurl, 0.0, 10.0, 5));
+    let no_diff = trial(&config(b.clone(), Method::TactileNoDiff, 10.0, 0.0, 5));
+    let full = trial(&config(b, Method::Tactile, 10.0, 10.0, 5));
+    for (name, r) in [
+        ("no-curl", &no_curl),
+        ("no-diff", &no_diff),
+        ("full", &full),
+    ] {
+        eprintln!(
+            "{name}: error roll {:.2} pitch {:.2} deg, {}, frames {}",
+            r.final_roll_error_deg, r.final_pitch_error_deg, r.end, r.tactile_frames
+        );
+        assert!(r.tactile_frames > 20, "{name}: {r:?}");
+    }
+    assert!(no_curl.final_pitch_error_deg > 5.0, "{no_curl:?}");
+    assert!(no_diff.final_roll_error_deg > 5.0, "{no_diff:?}");
+    assert!(
+        full.final_roll_error_deg < 1.0 && full.final_pitch_error_deg < 1.0,
+        "{full:?}"
+    );
+}
+
+/// The trial says how it ended: under the paper's fixed time, "time"; with the early stop on,
+/// "settled" for a placing that settles; the early stop's tolerances are never below three
+/// times the method's own noise floor.
+#[test]
+fn every_trial_says_how_it_ended_and_early_stop_respects_the_noise_floor() {
+    let b = large_rectangular(0.01);
+    let fixed = trial(&config(b.clone(), Method::Ft, 10.0, 10.0, 6));
+    assert_eq!(fixed.end, "time", "{fixed:?}");
+    for method in [Method::Ft, Method::Tactile] {
+        let mut cfg = config(b.clone(), method, 10.0, 10.0, 6);
+        cfg.stop = tacflow_sim::StopRule::Settled;
+        let r = trial(&cfg);
+        eprintln!(
+            "{method}: end {}, floor {:?}, tolerance {:?}, placed for {:.1} s",
+            r.end, r.noise_floor, r.stop_tolerance, r.place_duration_s
+        );
+        for a in 0..2 {
+            assert!(r.noise_floor[a] > 0.0, "{method}: no noise measured: {r:?}");
+            assert!(
+                r.stop_tolerance[a] >= 3.0 * r.noise_floor[a],
+                "{method}: tolerance below the noise floor: {r:?}"
+            );
+        }
+        assert!(["settled", "time"].contains(&r.end.as_str()), "{r:?}");
+    }
 }
