@@ -5,7 +5,7 @@ use std::sync::{Arc, OnceLock};
 
 use tacflow_sim::objects::{large_rectangular, object_by_slug, small_rectangular};
 use tacflow_sim::{
-    run_trial, FtNoise, Method, ObjectSpec, ReferenceFrame, TrialConfig, TrialResult,
+    run_trial, FtNoise, Method, ObjectSpec, ReferenceFrame, StopRule, TrialConfig, TrialResult,
 };
 
 /// The real GelSight Mini reference frame: `TACFLOW_SAMPLES`, else `../shared/samples` beside
@@ -34,7 +34,10 @@ fn trial(cfg: &TrialConfig) -> TrialResult {
 #[test]
 fn tactile_lands_a_tilted_small_block_flat_from_all_four_directions() {
     for (roll, pitch) in [(10.0, 10.0), (-10.0, 10.0), (10.0, -10.0), (-10.0, -10.0)] {
-        let cfg = config(small_rectangular(0.01), Method::Tactile, roll, pitch, 1);
+        let mut cfg = config(small_rectangular(0.01), Method::Tactile, roll, pitch, 1);
+        // The early stop (tolerances above the noise floor) keeps the test short; the tables
+        // use the paper's fixed time.
+        cfg.stop = StopRule::Settled;
         let r = trial(&cfg);
         assert!(r.tactile_frames > 20, "tactile pipeline ran: {r:?}");
         assert!(r.contact_time_s.is_some(), "contact detected: {r:?}");
@@ -213,7 +216,8 @@ fn tactile_places_every_table2_stand_in() {
     let mut failures = Vec::new();
     for o in tacflow_sim::table2_objects() {
         let (roll, pitch) = tacflow_sim::table::table2_tilt(&o, 0);
-        let cfg = config(o.clone(), Method::Tactile, roll, pitch, 0);
+        let mut cfg = config(o.clone(), Method::Tactile, roll, pitch, 0);
+        cfg.stop = StopRule::Settled;
         let r = trial(&cfg);
         eprintln!(
             "{:<22} tilt {roll:+.1}/{pitch:+.1}: error {:.2}/{:.2} deg, {} ({:.1} s wall)",
