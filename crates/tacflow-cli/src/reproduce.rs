@@ -80,16 +80,15 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     };
     let reference = crate::samples::sim_reference(a.samples.as_deref())?;
     let t0 = std::time::Instant::now();
-    let jobs = table::jobs(
-        a.table,
-        &rows,
-        &methods,
-        a.trials,
-        a.seed,
-        FtNoise::STATED,
+    let plan = table::Plan {
+        table: a.table,
+        methods,
+        trials: a.trials,
+        seed0: a.seed,
+        ft_noise: FtNoise::STATED,
         stop,
-        &reference,
-    );
+    };
+    let jobs = table::jobs(&plan, &rows, &reference);
     let results = table::run_jobs(&jobs, a.threads).context("running the trials")?;
     let n = FtNoise::STATED;
     let title = format!(
@@ -114,16 +113,12 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         println!("\nF/T noise sweep (F/T baseline; factor x stated noise and cable bias): <1 deg, <2 deg, toppled, mean error");
         for &f in &a.ft_noise_sweep {
             let noise = FtNoise::STATED.scaled(f);
-            let jobs: Vec<Job> = table::jobs(
-                a.table,
-                &rows,
-                &[Method::Ft],
-                a.trials,
-                a.seed,
-                noise,
-                stop,
-                &reference,
-            );
+            let sweep = table::Plan {
+                methods: vec![Method::Ft],
+                ft_noise: noise,
+                ..plan.clone()
+            };
+            let jobs: Vec<Job> = table::jobs(&sweep, &rows, &reference);
             let results = table::run_jobs(&jobs, a.threads).context("running the sweep")?;
             for (ri, row) in rows.iter().enumerate() {
                 let rs: Vec<_> = jobs

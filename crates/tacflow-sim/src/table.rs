@@ -181,21 +181,37 @@ pub struct Job {
     pub config: TrialConfig,
 }
 
+/// What a table run is: which table, methods, trials, seeds, F/T noise and stop rule.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// 1 or 2.
+    pub table: u32,
+    /// The methods, in the order given.
+    pub methods: Vec<Method>,
+    /// Trials per row and method.
+    pub trials: usize,
+    /// Trial `i` uses seed `seed0 + i`.
+    pub seed0: u64,
+    /// The F/T model's noise and cable levels.
+    pub ft_noise: FtNoise,
+    /// When placing ends.
+    pub stop: StopRule,
+}
+
 /// The trials of a table: `trials` per row and method, seeds `seed0 + trial` (the same seeds,
 /// so the same tilts, for every method).
-pub fn jobs(
-    table: u32,
-    rows: &[Row],
-    methods: &[Method],
-    trials: usize,
-    seed0: u64,
-    ft_noise: FtNoise,
-    stop: StopRule,
-    reference: &std::sync::Arc<ReferenceFrame>,
-) -> Vec<Job> {
+pub fn jobs(plan: &Plan, rows: &[Row], reference: &std::sync::Arc<ReferenceFrame>) -> Vec<Job> {
+    let Plan {
+        table,
+        ref methods,
+        trials,
+        seed0,
+        ft_noise,
+        stop,
+    } = *plan;
     let mut v = Vec::new();
     for (ri, row) in rows.iter().enumerate() {
-        for &method in methods {
+        for &method in methods.iter() {
             for t in 0..trials {
                 let seed = seed0 + t as u64;
                 let (roll, pitch) = if table == 1 {
