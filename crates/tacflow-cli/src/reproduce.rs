@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use tacflow_sim::table::{self, Job};
-use tacflow_sim::{FtNoise, Method};
+use tacflow_sim::{FtNoise, Method, StopRule};
 
 use crate::output::Printer;
 
@@ -15,6 +15,14 @@ pub struct ReproduceArgs {
     /// Which table: 1 (grasp height and support polygon) or 2 (18 objects).
     #[arg(long)]
     table: u32,
+    /// Methods to run, comma-separated: tactile, ft (the paper's two) and the ablations none
+    /// (force control only, no rotation), tactile-no-curl, tactile-no-diff.
+    #[arg(long, value_delimiter = ',', default_value = "tactile,ft")]
+    methods: Vec<String>,
+    /// End placing early once settled (tolerances above each method's noise floor) instead of
+    /// the paper's fixed placing time.
+    #[arg(long)]
+    early_stop: bool,
     /// Trials per object and method (the paper: 10).
     #[arg(long, default_value_t = 10)]
     trials: usize,
@@ -62,29 +70,55 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     if let Some(p) = &a.csv {
         crate::output::check_output_file("--csv", p, &[], a.force)?;
     }
+    let mut methods = Vec::new();
+    for name in &a.methods {
+        let Some(m) = Method::from_name(name.trim()) else {
+            bail!(
+                "--methods: unknown method {name:?}; known: {}",
+                Method::ALL.map(Method::as_str).join(", ")
+            );
+        };
+        if !methods.contains(&m) {
+            methods.push(m);
+        }
+    }
+    if methods.is_empty() {
+        bail!("--methods: name at least one method");
+    }
+    let stop = if a.early_stop {
+        StopRule::Settled
+    } else {
+        StopRule::FixedTime
+    };
     let reference = crate::samples::sim_reference(a.samples.as_deref())?;
     // A closed stdout (`| head`) stops the printing, not the run: the CSV is still written.
     let mut out = Printer::new();
     let t0 = std::time::Instant::now();
-    let jobs = table::jobs(
-        a.table,
-        &rows,
-        a.trials,
-        a.seed,
-        FtNoise::STATED,
-        &reference,
-    );
+    let plan = table::Plan {
+        table: a.table,
+        methods,
+        trials: a.trials,
+        seed0: a.seed,
+        ft_noise: FtNoise::STATED,
+        stop,
+    };
+    let jobs = table::jobs(&plan, &rows, &reference);
     let results = table::run_jobs(&jobs, a.threads).context("running the trials")?;
     let n = FtNoise::STATED;
     let title = format!(
-        "Table {} (simulated, {} trials per row and method, seeds {}..{}; F/T noise {} N / {} N m, cable {} N m/rad)",
+        "Table {} (simulated, {} trials per row and method, seeds {}..{}; {}; F/T noise {} N / {} N m, cable {} N m/rad; reference frame {})",
         if a.table == 1 { "I" } else { "II" },
         a.trials,
         a.seed,
         a.seed + a.trials as u64 - 1,
+        match stop {
+            StopRule::FixedTime => "fixed placing time",
+            StopRule::Settled => "early stop when settled",
+        },
         n.force_sigma_n,
         n.torque_sigma_nm,
-        n.cable_nm_per_rad
+        n.cable_nm_per_rad,
+        reference.source,
     );
     out.write(format_args!(
         "{}",
@@ -96,10 +130,12 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         out.line(format_args!("\nF/T noise sweep (F/T baseline; factor x stated noise and cable bias): <1 deg, <2 deg, toppled, mean error"))?;
         for &f in &a.ft_noise_sweep {
             let noise = FtNoise::STATED.scaled(f);
-            let jobs: Vec<Job> = table::jobs(a.table, &rows, a.trials, a.seed, noise, &reference)
-                .into_iter()
-                .filter(|j| j.config.method == Method::Ft)
-                .collect();
+            let sweep = table::Plan {
+                methods: vec![Method::Ft],
+                ft_noise: noise,
+                ..plan.clone()
+            };
+            let jobs: Vec<Job> = table::jobs(&sweep, &rows, &reference);
             let results = table::run_jobs(&jobs, a.threads).context("running the sweep")?;
             for (ri, row) in rows.iter().enumerate() {
                 let rs: Vec<_> = jobs
