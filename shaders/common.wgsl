@@ -5,7 +5,7 @@
 // order, types and size (size asserts live on the Rust side). Rust `[u32; 2]` pads are spelled
 // as scalar pads here so that the uniform layout rules do not add array strides.
 
-// Keep in sync with `StageParams` in src/params.rs (96 bytes).
+// Keep in sync with `StageParams` in src/params.rs (112 bytes).
 struct Params {
     input_width: u32,
     input_height: u32,
@@ -27,10 +27,14 @@ struct Params {
     max_area: f32,
     match_radius: f32,
     spacing: f32,
-    ring_radius: f32,
+    ring_offset: f32,
     ring_level: f32,
+    window_offset: f32,
+    max_elongation: f32,
+    dip_fraction: f32,
+    min_lobe_px: f32,
+    min_pair_length: f32,
     _pad0: u32,
-    _pad1: u32,
 }
 
 // Keep in sync with `Dot` in src/params.rs (16 bytes). Working px; contrast 0 = rejected.

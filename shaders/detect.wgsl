@@ -12,11 +12,20 @@
 // 4. scatter_candidates (per row): each row writes its candidates, left to right, to its slots;
 //    slots at or beyond dot_capacity are dropped. The list is in raster order and, on overflow,
 //    holds the first dot_capacity candidates in raster order, as in the twin.
-// 5. measure_dots (per kept candidate, indirect dispatch): darkness-weighted moments over the
-//    disc of radius `centroid_radius` (weight max(darkness - centroid_floor, 0)) give the centroid;
-//    area = disc pixels with darkness >= area_level; the ring (disc pixels at radius >=
-//    ring_radius) must have mean darkness <= ring_level; rejected dots get contrast 0.
-//    The disc is walked in the twin's order (dy outer, dx inner).
+// 5. measure_dots (per kept candidate, indirect dispatch), three passes over the candidate's
+//    neighbourhood. Pass 1: binary moments of the dark pixels (darkness >= area_level) of the
+//    disc of radius `centroid_radius` give a moment ellipse (semi-axes 2 sqrt(eigenvalues of the
+//    covariance + 1/12 px^2)); the window is that ellipse grown by `window_offset` on each
+//    semi-axis. Pass 2: the moments of the dark pixels of that window give the refined ellipse
+//    and window. Pass 3, over the refined window: darkness-weighted moments (weight
+//    max(darkness - centroid_floor, 0)) give the centroid; area = dark pixels; the ring (window
+//    pixels beyond the ellipse grown by `ring_offset`) must have mean darkness <= ring_level;
+//    the dark pixels' width profile along the major axis (1 px tent bins) must have no waist (a bin
+//    below dip_fraction of the widest bins on both sides, each >= min_lobe_px, in a blob at
+//    least min_pair_length long: two touching dots); the squared axis ratio must be <= max_elongation; no pixel inside the ring may beat
+//    the candidate's smoothed darkness (ties to the lower raster index: one dot, one
+//    measurement). Rejected dots get contrast 0 (and area 0 when a pass finds no dark pixel).
+//    Windows are walked in the twin's order (dy outer, dx inner).
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> smoothed: array<f32>;
@@ -143,43 +152,199 @@ fn scatter_candidates(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
+const PROFILE_BINS: i32 = 64;
+// Pixel quantisation variance, px^2 (PIXEL_VARIANCE in the twin).
+const PIXEL_VARIANCE: f32 = 0.083333336;
+
+// Binary moments of dark pixels relative to the candidate pixel (exact integer sums).
+struct Moments {
+    n: f32,
+    sx: f32,
+    sy: f32,
+    sxx: f32,
+    sxy: f32,
+    syy: f32,
+}
+
+struct DotWindow {
+    valid: bool,
+    centre: vec2<f32>,
+    window: vec3<f32>,
+    inner: vec3<f32>,
+    axis: vec2<f32>,
+    half: vec2<i32>,
+    elongation: f32,
+    length: f32,
+}
+
+fn add_moment(m: ptr<function, Moments>, dx: i32, dy: i32) {
+    let fx = f32(dx);
+    let fy = f32(dy);
+    (*m).n += 1.0;
+    (*m).sx += fx;
+    (*m).sy += fy;
+    (*m).sxx += fx * fx;
+    (*m).sxy += fx * fy;
+    (*m).syy += fy * fy;
+}
+
+fn ellipse_form(e: vec2<f32>, a: f32, b: f32) -> vec3<f32> {
+    let k1 = 1.0 / (a * a);
+    let k2 = 1.0 / (b * b);
+    let k = k1 - k2;
+    return vec3<f32>(k2 + k * e.x * e.x, k * e.x * e.y, k2 + k * e.y * e.y);
+}
+
+fn form(m: vec3<f32>, vx: f32, vy: f32) -> f32 {
+    return vx * (m.x * vx + m.y * vy) + vy * (m.y * vx + m.z * vy);
+}
+
+fn dot_window(m: Moments) -> DotWindow {
+    var win: DotWindow;
+    win.valid = m.n > 0.0;
+    if (!win.valid) {
+        return win;
+    }
+    let mx = m.sx / m.n;
+    let my = m.sy / m.n;
+    let cxx = m.sxx / m.n - mx * mx + PIXEL_VARIANCE;
+    let cxy = m.sxy / m.n - mx * my;
+    let cyy = m.syy / m.n - my * my + PIXEL_VARIANCE;
+    let half_trace = 0.5 * (cxx + cyy);
+    let half_diff = 0.5 * (cxx - cyy);
+    let root = sqrt(half_diff * half_diff + cxy * cxy);
+    let l1 = max(half_trace + root, PIXEL_VARIANCE);
+    let l2 = max(half_trace - root, PIXEL_VARIANCE);
+    let ex = half_diff + root;
+    let len = sqrt(ex * ex + cxy * cxy);
+    var axis = vec2<f32>(0.0, 1.0);
+    if (len > 0.0) {
+        axis = vec2<f32>(ex / len, cxy / len);
+    }
+    let a = 2.0 * sqrt(l1);
+    let b = 2.0 * sqrt(l2);
+    let wa = a + params.window_offset;
+    let wb = b + params.window_offset;
+    let ra = a + params.ring_offset;
+    let rb = b + params.ring_offset;
+    let hx = sqrt(wa * wa * axis.x * axis.x + wb * wb * axis.y * axis.y);
+    let hy = sqrt(wa * wa * axis.y * axis.y + wb * wb * axis.x * axis.x);
+    let cap = f32(params.centroid_radius) + params.window_offset + 1.0;
+    win.centre = vec2<f32>(mx, my);
+    win.window = ellipse_form(axis, wa, wb);
+    win.inner = ellipse_form(axis, ra, rb);
+    win.axis = axis;
+    win.half = vec2<i32>(i32(min(ceil(hx) + 1.0, cap)), i32(min(ceil(hy) + 1.0, cap)));
+    win.elongation = l1 / l2;
+    win.length = 2.0 * a;
+    return win;
+}
+
+fn search_moments(cx: i32, cy: i32) -> Moments {
+    let w = i32(params.width);
+    let h = i32(params.height);
+    let r = i32(params.centroid_radius);
+    var m = Moments(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for (var dy = max(-r, -cy); dy <= min(r, h - 1 - cy); dy++) {
+        for (var dx = max(-r, -cx); dx <= min(r, w - 1 - cx); dx++) {
+            if (dx * dx + dy * dy <= r * r && darkness[u32((cy + dy) * w + cx + dx)] >= params.area_level) {
+                add_moment(&m, dx, dy);
+            }
+        }
+    }
+    return m;
+}
+
+fn window_moments(cx: i32, cy: i32, win: DotWindow) -> Moments {
+    let w = i32(params.width);
+    let h = i32(params.height);
+    var m = Moments(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for (var dy = max(-win.half.y, -cy); dy <= min(win.half.y, h - 1 - cy); dy++) {
+        let vy = f32(dy) - win.centre.y;
+        for (var dx = max(-win.half.x, -cx); dx <= min(win.half.x, w - 1 - cx); dx++) {
+            let vx = f32(dx) - win.centre.x;
+            if (form(win.window, vx, vy) <= 1.0 && darkness[u32((cy + dy) * w + cx + dx)] >= params.area_level) {
+                add_moment(&m, dx, dy);
+            }
+        }
+    }
+    return m;
+}
+
+fn has_waist(profile: ptr<function, array<f32, 64>>) -> bool {
+    var right: array<f32, 64>;
+    var widest = 0.0;
+    for (var k = PROFILE_BINS - 1; k >= 0; k--) {
+        widest = max(widest, (*profile)[k]);
+        right[k] = widest;
+    }
+    var left = 0.0;
+    for (var k = 1; k < PROFILE_BINS - 1; k++) {
+        left = max(left, (*profile)[k - 1]);
+        let lobe = min(left, right[k + 1]);
+        if (lobe >= params.min_lobe_px && (*profile)[k] < params.dip_fraction * lobe) {
+            return true;
+        }
+    }
+    return false;
+}
+
 fn measure_dot(pixel: u32) -> Dot {
     let w = i32(params.width);
     let h = i32(params.height);
     let cx = i32(pixel % params.width);
     let cy = i32(pixel / params.width);
-    let r = i32(params.centroid_radius);
-    let r2 = r * r;
-    let ring2 = params.ring_radius * params.ring_radius;
+    let rejected = Dot(f32(cx), f32(cy), 0.0, 0.0);
+    let w1 = dot_window(search_moments(cx, cy));
+    if (!w1.valid) {
+        return rejected;
+    }
+    let win = dot_window(window_moments(cx, cy, w1));
+    if (!win.valid) {
+        return rejected;
+    }
+    let peak = smoothed[pixel];
     var sw = 0.0;
     var sx = 0.0;
     var sy = 0.0;
     var area = 0.0;
     var ring_sum = 0.0;
     var ring_n = 0.0;
-    for (var dy = -r; dy <= r; dy++) {
-        let y = cy + dy;
-        if (y < 0 || y >= h) {
-            continue;
-        }
+    var owner = true;
+    var profile: array<f32, 64>;
+    let mid = f32(PROFILE_BINS / 2);
+    for (var dy = max(-win.half.y, -cy); dy <= min(win.half.y, h - 1 - cy); dy++) {
+        let vy = f32(dy) - win.centre.y;
         // Row sums first, then into the totals: the CPU twin's order of additions.
         var row_w = 0.0;
         var row_a = 0u;
-        for (var dx = -r; dx <= r; dx++) {
-            let x = cx + dx;
-            if (x < 0 || x >= w || dx * dx + dy * dy > r2) {
+        for (var dx = max(-win.half.x, -cx); dx <= min(win.half.x, w - 1 - cx); dx++) {
+            let vx = f32(dx) - win.centre.x;
+            if (form(win.window, vx, vy) > 1.0) {
                 continue;
             }
-            let d = darkness[u32(y * w + x)];
+            let i = u32((cy + dy) * w + cx + dx);
+            let d = darkness[i];
             let wgt = max(d - params.centroid_floor, 0.0);
             row_w += wgt;
             sx += wgt * f32(dx);
             if (d >= params.area_level) {
                 row_a += 1u;
+                // Tent binning into the two nearest bins (the twin's comment says why).
+                let u = clamp(vx * win.axis.x + vy * win.axis.y + mid, 0.0, f32(PROFILE_BINS - 2));
+                let b0 = floor(u);
+                let f = u - b0;
+                profile[u32(b0)] += 1.0 - f;
+                profile[u32(b0) + 1u] += f;
             }
-            if (f32(dx * dx + dy * dy) >= ring2) {
+            if (form(win.inner, vx, vy) > 1.0) {
                 ring_sum += d;
                 ring_n += 1.0;
+            } else {
+                let q = smoothed[i];
+                if (q > peak || (q == peak && i < pixel)) {
+                    owner = false;
+                }
             }
         }
         sw += row_w;
@@ -187,7 +352,8 @@ fn measure_dot(pixel: u32) -> Dot {
         area += f32(row_a);
     }
     let ring_ok = ring_n == 0.0 || ring_sum <= params.ring_level * ring_n;
-    let accepted = sw > 0.0 && area >= params.min_area && area <= params.max_area && ring_ok;
+    let accepted = sw > 0.0 && area >= params.min_area && area <= params.max_area && ring_ok
+        && owner && win.elongation <= params.max_elongation && !(win.length >= params.min_pair_length && has_waist(&profile));
     var ox = 0.0;
     var oy = 0.0;
     if (sw > 0.0) {
@@ -196,7 +362,7 @@ fn measure_dot(pixel: u32) -> Dot {
     }
     var contrast = 0.0;
     if (accepted) {
-        contrast = smoothed[pixel];
+        contrast = peak;
     }
     return Dot(f32(cx) + ox, f32(cy) + oy, area, contrast);
 }

@@ -20,6 +20,42 @@ pub const NEIGHBOR_RADIUS_SPACINGS: f32 = 1.6;
 /// Working images smaller than this on either side are refused.
 pub const MIN_WORKING_SIDE: u32 = 8;
 
+/// Smallest accepted dot area as a fraction of the median: a dot of a third of the median area
+/// (hand-made gels) passes, while dust and noise specks, a few px, stay out.
+pub const MIN_AREA_FRACTION: f32 = 0.3;
+/// Largest accepted dot area in median areas: a dot of four times the median area measures up
+/// to about 4.5 at the area level (its blurred rim), and 5 leaves room for that.
+pub const MAX_AREA_FACTOR: f32 = 5.0;
+/// Largest accepted axis ratio of a dot (smeared dots of worn gels run to 3:1; pixel
+/// quantisation of small dots adds about 0.5).
+pub const MAX_AXIS_RATIO: f32 = 3.5;
+/// A width-profile bin below this fraction of the widest bins on both sides is a waist between
+/// two touching dots; a convex dot's profile rises then falls, pixel noise moves a bin by 1 px.
+pub const WAIST_FRACTION: f32 = 0.6;
+/// A waist needs both lobes at least this wide, working px (3 px: a dot of a third of the median
+/// area at the smallest working dot size; narrower tips are pixel noise).
+pub const MIN_LOBE_PX: f32 = 3.0;
+/// A waist splits a blob only when the blob is at least this many median diameters long: two
+/// touching dots of a third of the median area or more, one of them at least the median, are
+/// longer, while a single printed dot with a waist (GelSlim's dots have two lobes about 0.6
+/// diameters apart, 1.3 diameters long in all) is shorter.
+pub const MIN_PAIR_LENGTH_DIAMETERS: f32 = 1.5;
+/// Dots are sought within this many median dot diameters of their peak: a round dot of four
+/// times the median area has a radius of one diameter, a 3:1 smear of twice the median area a
+/// semi-major axis of 1.22 diameters.
+pub const SEARCH_RADIUS_DIAMETERS: f32 = 1.25;
+/// Upper bound of the search radius, working px: keeps the moment sums exact integers in f32.
+pub const MAX_SEARCH_RADIUS_PX: u32 = 40;
+
+/// The search radius for a median dot diameter `d` and spacing `s` (working px): large enough
+/// for the largest accepted dot, and short of the nearest neighbour's median dot.
+fn search_radius(d: f32, s: f32) -> u32 {
+    (SEARCH_RADIUS_DIAMETERS * d)
+        .min(s - 0.5 * d - 1.0)
+        .round()
+        .clamp(2.0, MAX_SEARCH_RADIUS_PX as f32) as u32
+}
+
 /// Tunable fractions of the calibration. The defaults suit GelSight Mini and GelSlim gels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CalibrationConfig {
@@ -123,7 +159,7 @@ impl Calibration {
             // 1.5 sigma keeps 87 % of the Gaussian: enough to pick peaks, 2 taps cheaper.
             smooth_radius: (1.5 * sigma).ceil() as u32,
             nms_radius: (0.35 * s).round().max(1.0) as u32,
-            centroid_radius: d.min(0.5 * s).round().max(2.0) as u32,
+            centroid_radius: search_radius(d, s),
             dot_capacity: ((4.0 * expected) as u32 + 64)
                 .next_power_of_two()
                 .min(1 << 16),
@@ -137,9 +173,16 @@ impl Calibration {
             max_area: f32::MAX,
             match_radius: cfg.match_radius_spacings * s,
             spacing: s,
-            ring_radius: 0.75 * d,
+            // A median dot (radius d/2) is measured over a disc of radius d, its ring starting
+            // at 0.75 d: the surround a quarter diameter clear of the dot's edge.
+            window_offset: 0.5 * d,
+            ring_offset: 0.25 * d,
             ring_level: f32::MAX,
-            _pad: [0; 2],
+            max_elongation: MAX_AXIS_RATIO * MAX_AXIS_RATIO,
+            dip_fraction: WAIST_FRACTION,
+            min_lobe_px: MIN_LOBE_PX,
+            min_pair_length: MIN_PAIR_LENGTH_DIAMETERS * d,
+            _pad: 0,
         };
         let weights = preprocess::gaussian_weights(p.smooth_sigma, p.smooth_radius);
         let mut bufs = preprocess::PreprocessBuffers::new(&p);
@@ -183,8 +226,8 @@ impl Calibration {
             return Err(TacflowError::NoMarkers("fewer than 4 isolated dots".into()));
         }
         let a = median(&mut areas);
-        p.min_area = (0.3 * a).max(1.0);
-        p.max_area = 3.0 * a;
+        p.min_area = (MIN_AREA_FRACTION * a).max(1.0);
+        p.max_area = MAX_AREA_FACTOR * a;
         detect::find_candidates(&p, &bufs.smooth, &mut cand);
         detect::measure_dots(&p, &bufs.darkness, &bufs.smooth, &cand, &mut dots);
         dots.retain(|d| d.contrast > 0.0);
@@ -200,10 +243,11 @@ impl Calibration {
         // Dots that touch the border are cut: their centroids are biased, so they are tracked
         // but give no curl or divergence of their own (an empty neighbour row), which keeps them
         // out of the frame means.
-        let margin = 0.5 * d + 1.0;
+        // A large dot reaches further than the median one: its own radius from its area.
         let edge = dots
             .iter()
             .map(|dt| {
+                let margin = (0.5 * d).max((dt.area / std::f32::consts::PI).sqrt()) + 1.0;
                 dt.x < margin
                     || dt.y < margin
                     || dt.x > w as f32 - 1.0 - margin
@@ -330,7 +374,7 @@ fn estimate_scales(width: u32, height: u32, rgb: &[u8], f0: u32) -> Result<Scale
     }
     let mut areas: Vec<f32> = comps.iter().map(|c| c.0).collect();
     let a = median(&mut areas);
-    comps.retain(|c| c.0 >= 0.25 * a && c.0 <= 4.0 * a);
+    comps.retain(|c| c.0 >= MIN_AREA_FRACTION * a && c.0 <= MAX_AREA_FACTOR * a);
     let mut peaks: Vec<f32> = comps.iter().map(|c| c.3).collect();
     let pk = median(&mut peaks);
     if pk < 4.0 * noise {

@@ -27,7 +27,8 @@ pub struct StageParams {
     pub smooth_radius: u32,
     /// Half-width of the square non-maximum-suppression window, working px.
     pub nms_radius: u32,
-    /// Radius of the circular window of the sub-pixel centroid, working px.
+    /// Radius of the disc in which a candidate's dot is first sought (the largest accepted dot
+    /// fits in it), working px.
     pub centroid_radius: u32,
     /// Capacity of the dot list; candidates beyond it are counted as overflow.
     pub dot_capacity: u32,
@@ -50,11 +51,22 @@ pub struct StageParams {
     pub match_radius: f32,
     /// Marker lattice spacing estimated from the reference, working px.
     pub spacing: f32,
-    /// Pixels of the centroid disc at or beyond this radius form the dot's surround ring, working px.
-    pub ring_radius: f32,
+    /// Window pixels more than this beyond the dot's moment ellipse form its surround ring, working px.
+    pub ring_offset: f32,
     /// A candidate whose ring has a mean darkness above this is not an isolated dot (intensity levels).
     pub ring_level: f32,
-    pub _pad: [u32; 2],
+    /// A dot is measured over its moment ellipse grown by this on each semi-axis, working px.
+    pub window_offset: f32,
+    /// Largest accepted ratio of the moment ellipse's axes, squared (dimensionless).
+    pub max_elongation: f32,
+    /// A width-profile bin narrower than this fraction of the widest bins on both sides is the
+    /// waist between two touching dots (dimensionless).
+    pub dip_fraction: f32,
+    /// Both sides of a waist must be at least this wide to count, working px.
+    pub min_lobe_px: f32,
+    /// A waist only splits a blob whose moment ellipse is at least this long, working px.
+    pub min_pair_length: f32,
+    pub _pad: u32,
 }
 
 /// One detected dot, in working pixels. Keep in sync with `struct Dot` in `shaders/common.wgsl`.
@@ -156,7 +168,7 @@ impl Affine {
 /// No dot / no neighbour.
 pub const NONE: u32 = u32::MAX;
 
-const _: () = assert!(std::mem::size_of::<StageParams>() == 96);
+const _: () = assert!(std::mem::size_of::<StageParams>() == 112);
 const _: () = assert!(std::mem::size_of::<Dot>() == 16);
 const _: () = assert!(std::mem::size_of::<MarkerOut>() == 48);
 const _: () = assert!(std::mem::size_of::<FrameSums>() == 48);

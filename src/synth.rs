@@ -137,6 +137,36 @@ impl SplitMix64 {
     }
 }
 
+/// How the marker dots of a [`SyntheticGel`] are laid out.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Layout {
+    /// `rows` x `cols` on a square lattice of pitch `spacing`.
+    #[default]
+    Square,
+    /// A hexagonal lattice of pitch `spacing` (rows `spacing * sqrt(3) / 2` apart, every other
+    /// row shifted by half a pitch) over the square layout's extent.
+    Hex,
+    /// As many dots as the square layout, placed at random over its extent, no two closer than
+    /// [`RANDOM_MIN_DISTANCE_SPACINGS`] `spacing` (hand-made gels).
+    Random,
+}
+
+/// Smallest distance between two dots of the random layout, in `spacing`s: as dense as random
+/// placement reaches without many retries (about 0.4 of the plane covered by the exclusion
+/// discs, below the 0.55 at which random sequential placement jams).
+pub const RANDOM_MIN_DISTANCE_SPACINGS: f64 = 0.7;
+
+/// One dot of a synthetic gel in the reference state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GelDot {
+    /// Centre, image px.
+    pub position: [f64; 2],
+    /// Radius, px.
+    pub radius: f64,
+    /// False for a dot that wore off: it is not drawn.
+    pub drawn: bool,
+}
+
 /// A synthetic GelSight-like gel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SyntheticGel {
@@ -146,7 +176,8 @@ pub struct SyntheticGel {
     pub height: u32,
     /// Lattice spacing, px.
     pub spacing: f64,
-    /// Dot radius, px (the dot edge is blurred over about 1.5 px).
+    /// Dot radius, px (the dot edge is blurred over about 1.5 px); the median radius when the
+    /// sizes vary.
     pub dot_radius: f64,
     /// Top-left lattice point, px.
     pub origin: [f64; 2],
@@ -156,8 +187,17 @@ pub struct SyntheticGel {
     pub cols: u32,
     /// Standard deviation of the sensor noise, intensity levels.
     pub noise: f64,
-    /// Seed of the noise and texture.
+    /// Seed of the noise and texture (and of the dot layout, sizes and wear).
     pub seed: u64,
+    /// Where the dots sit.
+    pub layout: Layout,
+    /// Uneven dots: each dot's area is `dot_radius`'s times a factor uniform in
+    /// [1 - spread, 1 + spread] (0 = all alike; below 1).
+    pub dot_area_spread: f64,
+    /// Fraction of dots whose area is instead 2 to 4 times `dot_radius`'s (uniform factor).
+    pub large_dot_fraction: f64,
+    /// Worn gel: the fraction of dots that are not drawn, chosen at random.
+    pub missing_fraction: f64,
 }
 
 impl Default for SyntheticGel {
@@ -173,42 +213,129 @@ impl Default for SyntheticGel {
             cols: 9,
             noise: 2.0,
             seed: 7,
+            layout: Layout::Square,
+            dot_area_spread: 0.0,
+            large_dot_fraction: 0.0,
+            missing_fraction: 0.0,
         }
     }
 }
 
 impl SyntheticGel {
-    /// Reference positions of the markers, image px, row-major.
-    pub fn lattice(&self) -> Vec<[f64; 2]> {
-        let mut v = Vec::new();
-        for r in 0..self.rows {
-            for c in 0..self.cols {
-                v.push([
-                    self.origin[0] + c as f64 * self.spacing,
-                    self.origin[1] + r as f64 * self.spacing,
-                ]);
+    /// Every dot of the gel (drawn or worn off), reference state, row-major for the lattices.
+    /// Deterministic for a seed; the layout, sizes and wear use their own random streams, so
+    /// changing one leaves the others alone.
+    pub fn dots(&self) -> Vec<GelDot> {
+        let (x0, y0) = (self.origin[0], self.origin[1]);
+        let (x1, y1) = (
+            x0 + (self.cols.max(1) - 1) as f64 * self.spacing,
+            y0 + (self.rows.max(1) - 1) as f64 * self.spacing,
+        );
+        let mut pos: Vec<[f64; 2]> = Vec::new();
+        match self.layout {
+            Layout::Square => {
+                for r in 0..self.rows {
+                    for c in 0..self.cols {
+                        pos.push([x0 + c as f64 * self.spacing, y0 + r as f64 * self.spacing]);
+                    }
+                }
+            }
+            Layout::Hex => {
+                let pitch_y = self.spacing * 3f64.sqrt() / 2.0;
+                let rows = ((y1 - y0) / pitch_y + 1e-9).floor() as u32 + 1;
+                for r in 0..rows {
+                    let shift = if r % 2 == 1 { 0.5 * self.spacing } else { 0.0 };
+                    let mut x = x0 + shift;
+                    while x <= x1 + 1e-9 {
+                        pos.push([x, y0 + r as f64 * pitch_y]);
+                        x += self.spacing;
+                    }
+                }
+            }
+            Layout::Random => {
+                let want = (self.rows * self.cols) as usize;
+                let min_d2 = (RANDOM_MIN_DISTANCE_SPACINGS * self.spacing).powi(2);
+                let mut rng = SplitMix64(self.seed ^ 0x6c61_796f_7574);
+                let mut tries = 0;
+                while pos.len() < want && tries < 1000 * want {
+                    tries += 1;
+                    let p = [
+                        x0 + rng.uniform() * (x1 - x0),
+                        y0 + rng.uniform() * (y1 - y0),
+                    ];
+                    if pos
+                        .iter()
+                        .all(|q| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) >= min_d2)
+                    {
+                        pos.push(p);
+                    }
+                }
             }
         }
-        v
+        let mut size_rng = SplitMix64(self.seed ^ 0x7369_7a65);
+        let mut wear_rng = SplitMix64(self.seed ^ 0x7765_6172);
+        let n = pos.len();
+        // Exactly round(missing_fraction * n) dots wear off: the first ones of a seeded shuffle.
+        let mut order: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            let j = (wear_rng.next_u64() % (i as u64 + 1)) as usize;
+            order.swap(i, j);
+        }
+        let missing = ((self.missing_fraction.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
+        let mut drawn = vec![true; n];
+        for &i in &order[..missing] {
+            drawn[i] = false;
+        }
+        pos.into_iter()
+            .zip(drawn)
+            .map(|(position, drawn)| {
+                let large = size_rng.uniform() < self.large_dot_fraction;
+                let u = size_rng.uniform();
+                let area_factor = if large {
+                    2.0 + 2.0 * u
+                } else {
+                    1.0 + self.dot_area_spread * (2.0 * u - 1.0)
+                };
+                GelDot {
+                    position,
+                    radius: self.dot_radius * area_factor.max(0.01).sqrt(),
+                    drawn,
+                }
+            })
+            .collect()
     }
 
-    /// Renders the gel with each marker at `lattice + displacement(lattice)` (image px).
+    /// Reference positions of the drawn markers, image px (row-major for the lattices).
+    pub fn lattice(&self) -> Vec<[f64; 2]> {
+        self.dots()
+            .into_iter()
+            .filter(|d| d.drawn)
+            .map(|d| d.position)
+            .collect()
+    }
+
+    /// Renders the gel with each drawn marker at `position + displacement(position)` (image px).
     /// `frame` varies the noise from frame to frame.
     pub fn render(&self, frame: u64, displacement: impl Fn(f64, f64) -> (f64, f64)) -> RgbImage {
         let (w, h) = (self.width as f64, self.height as f64);
-        let dots: Vec<[f64; 2]> = self
-            .lattice()
+        let dots: Vec<([f64; 2], f64)> = self
+            .dots()
             .into_iter()
-            .map(|p| {
+            .filter(|d| d.drawn)
+            .map(|d| {
+                let p = d.position;
                 let (dx, dy) = displacement(p[0], p[1]);
-                [p[0] + dx, p[1] + dy]
+                ([p[0] + dx, p[1] + dy], d.radius)
             })
             .collect();
-        let cell = self.spacing;
+        // Grid cells at least as large as a dot's reach, so the 3 x 3 cells around a pixel hold
+        // every dot that can cover it.
+        let reach = dots.iter().map(|d| d.1 + 1.5).fold(0.0f64, f64::max);
+        let cell = self.spacing.max(reach).max(1.0);
         let gx = (w / cell).ceil() as usize + 1;
         let gy = (h / cell).ceil() as usize + 1;
         let mut grid: Vec<Vec<usize>> = vec![Vec::new(); gx * gy];
-        for (i, d) in dots.iter().enumerate() {
+        for (i, (d, _)) in dots.iter().enumerate() {
             let cx = (d[0] / cell).floor().clamp(0.0, (gx - 1) as f64) as usize;
             let cy = (d[1] / cell).floor().clamp(0.0, (gy - 1) as f64) as usize;
             grid[cy * gx + cx].push(i);
@@ -234,8 +361,9 @@ impl SyntheticGel {
             for gyi in (cy - 1).max(0)..=(cy + 1).min(gy as isize - 1) {
                 for gxi in (cx - 1).max(0)..=(cx + 1).min(gx as isize - 1) {
                     for &i in &grid[gyi as usize * gx + gxi as usize] {
-                        let d = ((xf - dots[i][0]).powi(2) + (yf - dots[i][1]).powi(2)).sqrt();
-                        let t = ((self.dot_radius + 0.75 - d) / 1.5).clamp(0.0, 1.0);
+                        let (c, radius) = dots[i];
+                        let d = ((xf - c[0]).powi(2) + (yf - c[1]).powi(2)).sqrt();
+                        let t = ((radius + 0.75 - d) / 1.5).clamp(0.0, 1.0);
                         cover = cover.max(t * t * (3.0 - 2.0 * t));
                     }
                 }

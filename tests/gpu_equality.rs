@@ -263,3 +263,27 @@ fn a_tiny_8x8_frame_works_and_smaller_is_a_clean_error() {
         }
     }
 }
+
+/// Uneven dots (some of 2 to 4 times the median area) on a worn hexagonal gel: the three-pass
+/// dot measurement gives the same dots on both backends.
+#[test]
+fn uneven_dots_on_a_worn_hex_gel_equal_cpu() {
+    let test = "uneven_worn_hex";
+    if !gpu_available(test) {
+        return;
+    }
+    let gel = SyntheticGel {
+        layout: tacflow::synth::Layout::Hex,
+        dot_area_spread: 0.4,
+        large_dot_fraction: 0.15,
+        missing_fraction: 0.1,
+        ..SyntheticGel::default()
+    };
+    let gpu = check_gel(test, &gel);
+    assert!(
+        gpu.marker_count() >= gel.lattice().len() * 98 / 100,
+        "{} markers of {} dots",
+        gpu.marker_count(),
+        gel.lattice().len()
+    );
+}

@@ -6,12 +6,25 @@
 //!    `nms_radius` (clipped at the image edge). Ties between equal values go to the pixel with the
 //!    smaller raster index, so exactly one pixel of a plateau survives. Candidates are listed in
 //!    raster order; those beyond `dot_capacity` are counted as overflow, never silently dropped.
-//! 2. `measure_dots`: for each candidate, darkness-weighted moments over the disc of radius
-//!    `centroid_radius` give the sub-pixel centroid (weight = max(darkness - centroid_floor, 0));
-//!    the area is the number of pixels in the disc with darkness >= `area_level`. A candidate
-//!    whose area lies outside [min_area, max_area], or whose surround ring (disc pixels at radius
-//!    at least `ring_radius`) has a mean darkness above `ring_level`, is not an isolated dot
-//!    (noise, texture, merged blobs) and is rejected: its `contrast` is set to 0.
+//! 2. `measure_dots`, three passes over the candidate's neighbourhood, so that dots of any size
+//!    up to the search disc, and elongated ones, are measured over their own extent.
+//!    Pass 1: binary moments of the dark pixels (darkness >= `area_level`) of the disc of radius
+//!    `centroid_radius` give a moment ellipse (semi-axes 2 sqrt(eigenvalues of the covariance +
+//!    1/12 px^2)); the window is that ellipse grown by `window_offset` on each semi-axis.
+//!    Pass 2: the moments of the dark pixels of that window give the refined ellipse and window
+//!    (a cut-off first guess grows to the whole dot; a stray pixel of the disc drops out).
+//!    Pass 3, over the refined window: darkness-weighted moments (weight
+//!    max(darkness - centroid_floor, 0)) give the sub-pixel centroid; the area is the number of
+//!    dark pixels. The candidate is rejected (`contrast` 0) when the area lies outside
+//!    [min_area, max_area]; when the ring (window pixels beyond the ellipse grown by
+//!    `ring_offset`) has a mean darkness above `ring_level` (noise, texture: not an isolated
+//!    dot); when the dark pixels' width profile along the major axis (1 px tent bins) has a waist,
+//!    a bin below `dip_fraction` of the widest bins on both of its sides, each at least
+//!    `min_lobe_px`, in a blob at least `min_pair_length` long (two touching dots: rejected
+//!    rather than given one centroid between them; a shorter blob with a waist is one dot);
+//!    when the squared axis ratio exceeds `max_elongation`; or when a pixel inside the ring has
+//!    a higher smoothed darkness than the candidate (ties to the lower raster index: another
+//!    candidate of the same dot measures it, so one dot gives one centroid).
 
 use crate::params::{Dot, StageParams};
 
@@ -117,57 +130,263 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
     }
 }
 
+/// Bins of the width profile along a dot's major axis, 1 working px apart, centred on the dot
+/// (the touching-pair test). Longer windows pile their ends into the first and last bins.
+pub const PROFILE_BINS: usize = 64;
+
+/// Binary moments of the dark pixels (darkness >= `area_level`) of a window, relative to the
+/// candidate pixel. Offsets are integers, so every sum is an exact integer in f32 (windows stay
+/// below 2^24 in these sums: `centroid_radius` is capped by calibration) and both backends agree
+/// bit for bit whatever the order of additions.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Moments {
+    /// Dark pixels.
+    pub n: f32,
+    /// Sums of dx, dy, dx^2, dx dy, dy^2 over them, px, px^2.
+    pub sx: f32,
+    pub sy: f32,
+    pub sxx: f32,
+    pub sxy: f32,
+    pub syy: f32,
+}
+
+impl Moments {
+    #[inline]
+    fn add(&mut self, dx: i32, dy: i32) {
+        let (fx, fy) = (dx as f32, dy as f32);
+        self.n += 1.0;
+        self.sx += fx;
+        self.sy += fy;
+        self.sxx += fx * fx;
+        self.sxy += fx * fy;
+        self.syy += fy * fy;
+    }
+}
+
+/// A dot's measuring window: the ellipse of the dot's moments grown by `window_offset`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DotWindow {
+    /// Centre relative to the candidate pixel, working px.
+    pub centre: [f32; 2],
+    /// Quadratic form (xx, xy, yy) of the window: offset v is inside when v' M v <= 1.
+    pub window: [f32; 3],
+    /// Quadratic form of the ring's inner edge (the ellipse grown by `ring_offset`): window pixels
+    /// outside it form the surround ring; pixels inside it belong to the dot.
+    pub inner: [f32; 3],
+    /// Unit major axis.
+    pub axis: [f32; 2],
+    /// Loop half extents (x, y), working px.
+    pub half: [i32; 2],
+    /// Ratio of the moment ellipse's axes, squared (1 for a round dot, 9 for 3:1).
+    pub elongation: f32,
+    /// Length of the moment ellipse's major axis, working px.
+    pub length: f32,
+}
+
+/// Pixel quantisation adds 1/12 px^2 of variance on each axis; adding it also keeps a one-pixel
+/// blob's covariance invertible.
+const PIXEL_VARIANCE: f32 = 1.0 / 12.0;
+
+/// Quadratic form of the ellipse with semi-axes `a` along `e` and `b` across it.
+#[inline]
+fn ellipse_form(e: [f32; 2], a: f32, b: f32) -> [f32; 3] {
+    let k1 = 1.0 / (a * a);
+    let k2 = 1.0 / (b * b);
+    let k = k1 - k2;
+    [k2 + k * e[0] * e[0], k * e[0] * e[1], k2 + k * e[1] * e[1]]
+}
+
+/// v' M v for the form `m`, in a fixed order of operations (the shader's).
+#[inline]
+pub fn form(m: [f32; 3], vx: f32, vy: f32) -> f32 {
+    vx * (m[0] * vx + m[1] * vy) + vy * (m[1] * vx + m[2] * vy)
+}
+
+/// The measuring window of a dot whose dark pixels have moments `m`; None without dark pixels.
+/// The uniform ellipse with the moments' covariance C has semi-axes 2 sqrt(eigenvalues of C).
+pub fn dot_window(p: &StageParams, m: &Moments) -> Option<DotWindow> {
+    if m.n <= 0.0 {
+        return None;
+    }
+    let mx = m.sx / m.n;
+    let my = m.sy / m.n;
+    let cxx = m.sxx / m.n - mx * mx + PIXEL_VARIANCE;
+    let cxy = m.sxy / m.n - mx * my;
+    let cyy = m.syy / m.n - my * my + PIXEL_VARIANCE;
+    let half_trace = 0.5 * (cxx + cyy);
+    let half_diff = 0.5 * (cxx - cyy);
+    let root = (half_diff * half_diff + cxy * cxy).sqrt();
+    let l1 = (half_trace + root).max(PIXEL_VARIANCE);
+    let l2 = (half_trace - root).max(PIXEL_VARIANCE);
+    // Eigenvector of l1: (l1 - cyy, cxy) = (half_diff + root, cxy); zero when the major axis is y.
+    let ex = half_diff + root;
+    let len = (ex * ex + cxy * cxy).sqrt();
+    let axis = if len > 0.0 {
+        [ex / len, cxy / len]
+    } else {
+        [0.0, 1.0]
+    };
+    let a = 2.0 * l1.sqrt();
+    let b = 2.0 * l2.sqrt();
+    let (wa, wb) = (a + p.window_offset, b + p.window_offset);
+    let (ra, rb) = (a + p.ring_offset, b + p.ring_offset);
+    let hx = (wa * wa * axis[0] * axis[0] + wb * wb * axis[1] * axis[1]).sqrt();
+    let hy = (wa * wa * axis[1] * axis[1] + wb * wb * axis[0] * axis[0]).sqrt();
+    // One pixel beyond the ellipse's extent, so rounding never cuts a window pixel off; never
+    // more than the search radius plus the offset (the largest dot calibration accepts).
+    let cap = p.centroid_radius as f32 + p.window_offset + 1.0;
+    Some(DotWindow {
+        centre: [mx, my],
+        window: ellipse_form(axis, wa, wb),
+        inner: ellipse_form(axis, ra, rb),
+        axis,
+        half: [
+            (hx.ceil() + 1.0).min(cap) as i32,
+            (hy.ceil() + 1.0).min(cap) as i32,
+        ],
+        elongation: l1 / l2,
+        length: 2.0 * a,
+    })
+}
+
+/// Pass 1: moments of the dark pixels of the search disc (radius `centroid_radius`).
+pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Moments {
+    let (w, h) = (p.width as i32, p.height as i32);
+    let r = p.centroid_radius as i32;
+    let mut m = Moments::default();
+    for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
+        for dx in (-r).max(-cx)..=r.min(w - 1 - cx) {
+            if dx * dx + dy * dy <= r * r
+                && darkness[((cy + dy) * w + cx + dx) as usize] >= p.area_level
+            {
+                m.add(dx, dy);
+            }
+        }
+    }
+    m
+}
+
+/// Pass 2: moments of the dark pixels inside a window.
+pub fn window_moments(
+    p: &StageParams,
+    darkness: &[f32],
+    cx: i32,
+    cy: i32,
+    win: &DotWindow,
+) -> Moments {
+    let (w, h) = (p.width as i32, p.height as i32);
+    let mut m = Moments::default();
+    for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
+        let vy = dy as f32 - win.centre[1];
+        for dx in (-win.half[0]).max(-cx)..=win.half[0].min(w - 1 - cx) {
+            let vx = dx as f32 - win.centre[0];
+            if form(win.window, vx, vy) <= 1.0
+                && darkness[((cy + dy) * w + cx + dx) as usize] >= p.area_level
+            {
+                m.add(dx, dy);
+            }
+        }
+    }
+    m
+}
+
+/// True when the width profile has a waist: a bin narrower than `dip_fraction` of the widest
+/// bins on both of its sides, each at least `min_lobe_px` wide. A convex dot (round, elliptic,
+/// a smear) has a profile that rises then falls; two touching dots have a waist between them.
+pub fn has_waist(p: &StageParams, profile: &[f32; PROFILE_BINS]) -> bool {
+    // right[k]: the widest bin at k or beyond.
+    let mut right = [0.0f32; PROFILE_BINS];
+    let mut widest = 0.0f32;
+    for k in (0..PROFILE_BINS).rev() {
+        widest = widest.max(profile[k]);
+        right[k] = widest;
+    }
+    let mut left = 0.0f32;
+    for k in 1..PROFILE_BINS - 1 {
+        left = left.max(profile[k - 1]);
+        let lobe = left.min(right[k + 1]);
+        if lobe >= p.min_lobe_px && profile[k] < p.dip_fraction * lobe {
+            return true;
+        }
+    }
+    false
+}
+
 /// Measures one candidate: sub-pixel centroid, area and contrast (0 when rejected).
+/// Pass 1 finds the dot's moment ellipse in the search disc, pass 2 refines it in that
+/// ellipse's window, pass 3 measures in the refined window.
 pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32) -> Dot {
     let (w, h) = (p.width as i32, p.height as i32);
     let cx = (pixel % p.width) as i32;
     let cy = (pixel / p.width) as i32;
-    let r = p.centroid_radius as i32;
-    let r2 = r * r;
-    let ring2 = p.ring_radius * p.ring_radius;
+    let rejected = Dot {
+        x: cx as f32,
+        y: cy as f32,
+        area: 0.0,
+        contrast: 0.0,
+    };
+    let Some(w1) = dot_window(p, &search_moments(p, darkness, cx, cy)) else {
+        return rejected;
+    };
+    let Some(win) = dot_window(p, &window_moments(p, darkness, cx, cy, &w1)) else {
+        return rejected;
+    };
+    let peak = smooth[pixel as usize];
     let (mut sw, mut sx, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut ring_sum, mut ring_n) = (0.0f32, 0.0f32);
-    for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
-        // The disc's span on this row, clipped to the frame, and the span inside the ring
-        // radius: the same pixels, in the same order, as a per-pixel disc test.
-        let (mut half, mut inner) = (0i32, -1i32);
-        while (half + 1) * (half + 1) + dy * dy <= r2 {
-            half += 1;
-        }
-        while (((inner + 1) * (inner + 1) + dy * dy) as f32) < ring2 && inner < half {
-            inner += 1;
-        }
-        let (lo, hi) = ((-half).max(-cx), half.min(w - 1 - cx));
-        if lo > hi {
-            continue;
-        }
-        let row = ((cy + dy) * w + cx) as isize;
-        let span = &darkness[(row + lo as isize) as usize..=(row + hi as isize) as usize];
-        let mut fx = lo as f32;
+    let mut owner = true;
+    let mut profile = [0.0f32; PROFILE_BINS];
+    let mid = (PROFILE_BINS / 2) as f32;
+    for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
+        let vy = dy as f32 - win.centre[1];
+        // Row sums first, then into the totals (the shader's order of additions).
         let (mut row_w, mut row_a) = (0.0f32, 0u32);
-        for &d in span {
+        for dx in (-win.half[0]).max(-cx)..=win.half[0].min(w - 1 - cx) {
+            let vx = dx as f32 - win.centre[0];
+            if form(win.window, vx, vy) > 1.0 {
+                continue;
+            }
+            let i = ((cy + dy) * w + cx + dx) as usize;
+            let d = darkness[i];
             let wgt = (d - p.centroid_floor).max(0.0);
             row_w += wgt;
-            sx += wgt * fx;
-            fx += 1.0;
-            row_a += (d >= p.area_level) as u32;
+            sx += wgt * dx as f32;
+            if d >= p.area_level {
+                row_a += 1;
+                // Linear (tent) binning: pixel centres projected on an oblique axis fall
+                // unevenly into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared
+                // between the two nearest bins they give an even profile.
+                let u = (vx * win.axis[0] + vy * win.axis[1] + mid)
+                    .clamp(0.0, (PROFILE_BINS - 2) as f32);
+                let b0 = u.floor();
+                let f = u - b0;
+                profile[b0 as usize] += 1.0 - f;
+                profile[b0 as usize + 1] += f;
+            }
+            if form(win.inner, vx, vy) > 1.0 {
+                ring_sum += d;
+                ring_n += 1.0;
+            } else {
+                // Another candidate on the same dot with a higher peak measures it instead
+                // (ties to the lower raster index, as in the peak search).
+                let q = smooth[i];
+                if q > peak || (q == peak && i < pixel as usize) {
+                    owner = false;
+                }
+            }
         }
         sw += row_w;
         sy += row_w * dy as f32;
         area += row_a as f32;
-        // Ring pixels: |dx| > inner, the left part then the right part (raster order).
-        let left = ((-inner).min(hi + 1) - lo).max(0) as usize;
-        let right_start = ((inner + 1).max(lo) - lo) as usize;
-        for &d in span[..left]
-            .iter()
-            .chain(&span[right_start.max(left).min(span.len())..])
-        {
-            ring_sum += d;
-            ring_n += 1.0;
-        }
     }
     let ring_ok = ring_n == 0.0 || ring_sum <= p.ring_level * ring_n;
-    let accepted = sw > 0.0 && area >= p.min_area && area <= p.max_area && ring_ok;
+    let accepted = sw > 0.0
+        && area >= p.min_area
+        && area <= p.max_area
+        && ring_ok
+        && owner
+        && win.elongation <= p.max_elongation
+        && !(win.length >= p.min_pair_length && has_waist(p, &profile));
     let (ox, oy) = if sw > 0.0 {
         (sx / sw, sy / sw)
     } else {
@@ -177,11 +396,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         x: cx as f32 + ox,
         y: cy as f32 + oy,
         area,
-        contrast: if accepted {
-            smooth[pixel as usize]
-        } else {
-            0.0
-        },
+        contrast: if accepted { peak } else { 0.0 },
     }
 }
 

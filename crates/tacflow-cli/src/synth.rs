@@ -6,7 +6,28 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
-use tacflow::synth::{press_twist_slide, SyntheticGel};
+use tacflow::synth::{press_twist_slide, Layout, SyntheticGel};
+
+/// `--layout`: where the dots sit.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum LayoutArg {
+    /// A square lattice.
+    Square,
+    /// A hexagonal lattice.
+    Hex,
+    /// Random positions with a minimum distance (hand-made gels).
+    Random,
+}
+
+impl From<LayoutArg> for Layout {
+    fn from(l: LayoutArg) -> Self {
+        match l {
+            LayoutArg::Square => Layout::Square,
+            LayoutArg::Hex => Layout::Hex,
+            LayoutArg::Random => Layout::Random,
+        }
+    }
+}
 
 #[derive(Debug, Args)]
 pub struct SynthArgs {
@@ -16,20 +37,63 @@ pub struct SynthArgs {
     /// Frames after the reference.
     #[arg(long, default_value_t = 12)]
     frames: u32,
-    /// Noise seed.
+    /// Noise seed (also of the random layout, dot sizes and wear).
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// Dot layout.
+    #[arg(long, value_enum, default_value_t = LayoutArg::Square)]
+    layout: LayoutArg,
+    /// Uneven dots: each dot's area is the median's times a factor uniform in
+    /// [1 - S, 1 + S] (0 <= S < 1).
+    #[arg(long, default_value_t = 0.0)]
+    dot_size_spread: f64,
+    /// Fraction of dots drawn two to four times the median area instead (0 to 1).
+    #[arg(long, default_value_t = 0.0)]
+    large_dot_fraction: f64,
+    /// Worn gel: fraction of the dots left out (0 to 1).
+    #[arg(long, default_value_t = 0.0)]
+    missing_fraction: f64,
 }
 
 pub fn run(a: SynthArgs) -> Result<ExitCode> {
     anyhow::ensure!(a.frames >= 2, "--frames must be at least 2");
+    anyhow::ensure!(
+        (0.0..1.0).contains(&a.dot_size_spread),
+        "--dot-size-spread must be at least 0 and below 1, got {}",
+        a.dot_size_spread
+    );
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&a.large_dot_fraction),
+        "--large-dot-fraction must be between 0 and 1, got {}",
+        a.large_dot_fraction
+    );
+    anyhow::ensure!(
+        (0.0..1.0).contains(&a.missing_fraction),
+        "--missing-fraction must be at least 0 and below 1, got {}",
+        a.missing_fraction
+    );
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let gel = SyntheticGel {
         seed: a.seed,
+        layout: a.layout.into(),
+        dot_area_spread: a.dot_size_spread,
+        large_dot_fraction: a.large_dot_fraction,
+        missing_fraction: a.missing_fraction,
         ..SyntheticGel::default()
     };
     let (w, h) = (gel.width as f64, gel.height as f64);
+    let all_dots = gel.dots();
     let lattice = gel.lattice();
+    let radii: Vec<f64> = all_dots
+        .iter()
+        .filter(|d| d.drawn)
+        .map(|d| d.radius)
+        .collect();
+    let worn: Vec<[f64; 2]> = all_dots
+        .iter()
+        .filter(|d| !d.drawn)
+        .map(|d| d.position)
+        .collect();
     let reference = gel.render(0, |_, _| (0.0, 0.0));
     let path = a.out.join("ref.png");
     reference
@@ -57,7 +121,12 @@ pub fn run(a: SynthArgs) -> Result<ExitCode> {
         "description": "tacflow synthetic gel: press, counter-clockwise twist and slide to the right, then release",
         "width": gel.width, "height": gel.height, "spacing_px": gel.spacing,
         "dot_radius_px": gel.dot_radius, "noise_levels": gel.noise, "seed": gel.seed,
+        "layout": format!("{:?}", a.layout).to_lowercase(),
+        "dot_size_spread": gel.dot_area_spread, "large_dot_fraction": gel.large_dot_fraction,
+        "missing_fraction": gel.missing_fraction,
         "reference_px": lattice,
+        "dot_radii_px": radii,
+        "worn_off_px": worn,
         "frames": truth,
     });
     let path = a.out.join("ground_truth.json");

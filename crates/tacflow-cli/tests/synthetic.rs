@@ -80,3 +80,81 @@ fn synthetic_sequence_matches_its_ground_truth() {
     }
     println!("synthetic: worst per-frame mean displacement error {worst:.4} px");
 }
+
+#[test]
+fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
+    for layout in ["hex", "random", "square"] {
+        let out =
+            std::env::temp_dir().join(format!("tacflow-synth-{layout}-{}", std::process::id()));
+        let status = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+            .args(["synth", "--frames", "2", "--layout", layout])
+            .args(["--dot-size-spread", "0.3", "--large-dot-fraction", "0.1"])
+            .args(["--missing-fraction", "0.2", "--out"])
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(status.success(), "{layout}: synth failed");
+        let gt: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("ground_truth.json")).unwrap())
+                .unwrap();
+        assert_eq!(gt["layout"], layout);
+        let drawn: Vec<[f64; 2]> = serde_json::from_value(gt["reference_px"].clone()).unwrap();
+        let radii: Vec<f64> = serde_json::from_value(gt["dot_radii_px"].clone()).unwrap();
+        let worn: Vec<[f64; 2]> = serde_json::from_value(gt["worn_off_px"].clone()).unwrap();
+        assert_eq!(
+            drawn.len(),
+            radii.len(),
+            "{layout}: one radius per drawn dot"
+        );
+        let all = drawn.len() + worn.len();
+        assert_eq!(
+            worn.len(),
+            (0.2 * all as f64).round() as usize,
+            "{layout}: 20 % worn off"
+        );
+        let r0 = gt["dot_radius_px"].as_f64().unwrap();
+        assert!(
+            radii.iter().any(|r| r * r >= 2.0 * r0 * r0),
+            "{layout}: no dot of twice the median area"
+        );
+        for fr in gt["frames"].as_array().unwrap() {
+            let disp = fr["displacement_px"].as_array().unwrap();
+            assert_eq!(
+                disp.len(),
+                drawn.len(),
+                "{layout}: one displacement per drawn dot"
+            );
+        }
+        // The drawn reference is what the tracker finds.
+        let reference = tacflow::frame::load_rgb(&out.join("ref.png")).unwrap();
+        let t = MarkerTracker::from_image(&reference, &TrackerConfig::default()).unwrap();
+        assert!(
+            t.marker_count() as f64 >= 0.98 * drawn.len() as f64 && t.marker_count() <= drawn.len(),
+            "{layout}: {} markers for {} drawn dots",
+            t.marker_count(),
+            drawn.len()
+        );
+        std::fs::remove_dir_all(&out).ok();
+    }
+    // Out-of-range fractions are refused.
+    for (bad, flag) in [
+        ("--missing-fraction=1.5", "--missing-fraction"),
+        ("--dot-size-spread=-0.1", "--dot-size-spread"),
+        ("--large-dot-fraction=2", "--large-dot-fraction"),
+    ] {
+        let out = std::env::temp_dir().join(format!("tacflow-synth-bad-{}", std::process::id()));
+        let o = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+            .args(["synth", "--out"])
+            .arg(&out)
+            .arg(bad)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{bad} accepted");
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(flag),
+            "{bad}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        std::fs::remove_dir_all(&out).ok();
+    }
+}
