@@ -4,8 +4,8 @@
 //! - [`warp`] resamples a real frame through a known map (translation, rotation, dilation,
 //!   any field) with bilinear interpolation, giving frames whose true displacement is known.
 //! - [`SyntheticGel`] renders a gel from scratch: coloured, uneven illumination, blurred dark
-//!   dots on a lattice moved by a displacement field, gel texture and sensor noise. It is
-//!   deterministic for a seed.
+//!   dots (square, hexagonal or random [`Layout`]; even or uneven sizes; some worn off) moved by
+//!   a displacement field, gel texture and sensor noise. It is deterministic for a seed.
 
 use std::path::Path;
 

@@ -79,11 +79,13 @@ fn lattice_with(replaced: &[((u32, u32), Vec<Blob>)]) -> (Vec<Blob>, Vec<Blob>) 
     (blobs, special)
 }
 
-fn markers(img: &RgbImage, backend: BackendChoice) -> Vec<[f32; 2]> {
+/// The reference markers calibration finds (input px). Calibration runs on the CPU for either
+/// backend; `tests/gpu_equality.rs` checks that the GPU measures the same dots per frame.
+fn markers(img: &RgbImage) -> Vec<[f32; 2]> {
     let t = MarkerTracker::from_image(
         img,
         &TrackerConfig {
-            backend,
+            backend: BackendChoice::Cpu,
             track_sequence: false,
             ..TrackerConfig::default()
         },
@@ -141,7 +143,7 @@ fn small_large_and_smeared_dots_are_all_found_at_their_centres() {
         cases.iter().map(|(c, b, _)| (*c, b.clone())).collect();
     let (blobs, _) = lattice_with(&replaced);
     let img = render(&blobs, 3);
-    let found = markers(&img, BackendChoice::Cpu);
+    let found = markers(&img);
     println!("{} markers of {} dots", found.len(), blobs.len());
     for (cell, bs, what) in &cases {
         let b = bs[0];
@@ -185,31 +187,22 @@ fn touching_pairs_are_never_one_marker_between_two_dots() {
     ];
     let (blobs, pairs) = lattice_with(&replaced);
     let img = render(&blobs, 5);
-    for backend in [BackendChoice::Cpu] {
-        let found = markers(&img, backend);
-        println!(
-            "{backend:?}: {} markers of {} dots",
-            found.len(),
-            blobs.len()
-        );
-        // Every marker sits on one dot's centre: a centroid between two dots would be several
-        // px from both.
-        for m in &found {
-            let d = blobs
-                .iter()
-                .map(|b| distance(*m, b.centre))
-                .fold(f64::MAX, f64::min);
-            assert!(d < 0.3, "marker {m:?} is {d} px from every dot centre");
-        }
-        // Everything else is still found.
-        let plain = blobs.len() - pairs.len();
-        let on_plain = found
+    let found = markers(&img);
+    println!("{} markers of {} dots", found.len(), blobs.len());
+    // Every marker sits on one dot's centre: a centroid between two dots would be several
+    // px from both.
+    for m in &found {
+        let d = blobs
             .iter()
-            .filter(|m| pairs.iter().all(|b| distance(**m, b.centre) > 2.0))
-            .count();
-        assert_eq!(
-            on_plain, plain,
-            "{backend:?}: markers on the untouched dots"
-        );
+            .map(|b| distance(*m, b.centre))
+            .fold(f64::MAX, f64::min);
+        assert!(d < 0.3, "marker {m:?} is {d} px from every dot centre");
     }
+    // Everything else is still found.
+    let plain = blobs.len() - pairs.len();
+    let on_plain = found
+        .iter()
+        .filter(|m| pairs.iter().all(|b| distance(**m, b.centre) > 2.0))
+        .count();
+    assert_eq!(on_plain, plain, "markers on the untouched dots");
 }
