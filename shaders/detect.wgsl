@@ -14,18 +14,19 @@
 //    holds the first dot_capacity candidates in raster order, as in the twin.
 // 5. measure_dots (per kept candidate, indirect dispatch), three passes over the candidate's
 //    neighbourhood. Pass 1: binary moments of the dark pixels (darkness >= area_level) of the
-//    disc of radius `centroid_radius` give a moment ellipse (semi-axes 2 sqrt(eigenvalues of the
-//    covariance + 1/12 px^2)); the window is that ellipse grown by `window_offset` on each
+//    disc of radius `centroid_radius` give a moment ellipse (semi-axes 2 sqrt(eigenvalues of
+//    the covariance + 1/12 px^2)); the window is that ellipse grown by `window_offset` on each
 //    semi-axis. Pass 2: the moments of the dark pixels of that window give the refined ellipse
 //    and window. Pass 3, over the refined window: darkness-weighted moments (weight
-//    max(darkness - centroid_floor, 0)) give the centroid; area = dark pixels; the ring (window
-//    pixels beyond the ellipse grown by `ring_offset`) must have mean darkness <= ring_level;
-//    the dark pixels' width profile along the major axis (1 px tent bins) must have no waist (a bin
-//    below dip_fraction of the widest bins on both sides, each >= min_lobe_px, in a blob at
-//    least min_pair_length long: two touching dots); the squared axis ratio must be <= max_elongation; no pixel inside the ring may beat
-//    the candidate's smoothed darkness (ties to the lower raster index: one dot, one
-//    measurement). Rejected dots get contrast 0 (and area 0 when a pass finds no dark pixel).
-//    Windows are walked in the twin's order (dy outer, dx inner).
+//    max(darkness - centroid_floor, 0)) give the centroid; area = dark pixels; the ring
+//    (window pixels beyond the ellipse grown by `ring_offset`) must have mean darkness <=
+//    ring_level; the dark pixels' width profile along the major axis (1 px tent bins) must
+//    have no waist (a bin below dip_fraction of the widest bins on both sides, each >=
+//    min_lobe_px, in a blob at least min_pair_length long: two touching dots); the squared
+//    axis ratio must be <= max_elongation; no pixel inside the ring and outside the
+//    candidate's nms window may beat the candidate's smoothed darkness (ties to the lower
+//    raster index: one dot, one measurement). Rejected dots get contrast 0 (and area 0 when a
+//    pass finds no dark pixel). Windows are walked in the twin's order (dy outer, dx inner).
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> smoothed: array<f32>;
@@ -304,6 +305,7 @@ fn measure_dot(pixel: u32) -> Dot {
         return rejected;
     }
     let peak = smoothed[pixel];
+    let nms = i32(params.nms_radius);
     var sw = 0.0;
     var sx = 0.0;
     var sy = 0.0;
@@ -340,7 +342,7 @@ fn measure_dot(pixel: u32) -> Dot {
             if (form(win.inner, vx, vy) > 1.0) {
                 ring_sum += d;
                 ring_n += 1.0;
-            } else {
+            } else if (max(abs(dx), abs(dy)) > nms) {
                 let q = smoothed[i];
                 if (q > peak || (q == peak && i < pixel)) {
                     owner = false;

@@ -22,9 +22,10 @@
 //!    a bin below `dip_fraction` of the widest bins on both of its sides, each at least
 //!    `min_lobe_px`, in a blob at least `min_pair_length` long (two touching dots: rejected
 //!    rather than given one centroid between them; a shorter blob with a waist is one dot);
-//!    when the squared axis ratio exceeds `max_elongation`; or when a pixel inside the ring has
-//!    a higher smoothed darkness than the candidate (ties to the lower raster index: another
-//!    candidate of the same dot measures it, so one dot gives one centroid).
+//!    when the squared axis ratio exceeds `max_elongation`; or when a pixel inside the ring and
+//!    outside the candidate's non-maximum-suppression window has a higher smoothed darkness
+//!    than the candidate (ties to the lower raster index: another candidate of the same large
+//!    dot measures it, so one dot gives one centroid).
 
 use crate::params::{Dot, StageParams};
 
@@ -332,6 +333,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         return rejected;
     };
     let peak = smooth[pixel as usize];
+    let nms = p.nms_radius as i32;
     let (mut sw, mut sx, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut ring_sum, mut ring_n) = (0.0f32, 0.0f32);
     let mut owner = true;
@@ -366,9 +368,10 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
             if form(win.inner, vx, vy) > 1.0 {
                 ring_sum += d;
                 ring_n += 1.0;
-            } else {
+            } else if dx.abs().max(dy.abs()) > nms {
                 // Another candidate on the same dot with a higher peak measures it instead
-                // (ties to the lower raster index, as in the peak search).
+                // (ties to the lower raster index, as in the peak search, which has already
+                // compared the candidate with its window).
                 let q = smooth[i];
                 if q > peak || (q == peak && i < pixel as usize) {
                     owner = false;
@@ -418,4 +421,288 @@ pub fn measure_dots(
         dots.push(d);
     }
     valid
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(w: u32, h: u32) -> StageParams {
+        StageParams {
+            input_width: w,
+            input_height: h,
+            width: w,
+            height: h,
+            downscale: 1,
+            nms_radius: 2,
+            centroid_radius: 2,
+            dot_capacity: 64,
+            peak_threshold: 1.0,
+            centroid_floor: 0.0,
+            area_level: 1.0,
+            min_area: 1.0,
+            max_area: 100.0,
+            // A dot of radius 1.5 is measured over a disc of radius about 3.2, its ring
+            // beyond about 2.5.
+            window_offset: 1.5,
+            ring_offset: 0.75,
+            ring_level: f32::MAX,
+            max_elongation: 12.25,
+            dip_fraction: 0.6,
+            min_lobe_px: 1.0,
+            min_pair_length: 0.0,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+
+    fn candidates(p: &StageParams, s: &[f32]) -> (Vec<u32>, CandidateCounts) {
+        let mut out = Vec::new();
+        let counts = find_candidates(p, s, &mut out);
+        (out, counts)
+    }
+
+    #[test]
+    fn a_plateau_keeps_only_its_first_pixel_in_raster_order() {
+        let p = params(9, 7);
+        let mut s = vec![0.0f32; 63];
+        // A 2 x 2 plateau at (3..5, 2..4) and a single peak of the same height elsewhere.
+        for (x, y) in [(3, 2), (4, 2), (3, 3), (4, 3)] {
+            s[y * 9 + x] = 5.0;
+        }
+        s[5 * 9 + 8] = 5.0;
+        let (c, n) = candidates(&p, &s);
+        assert_eq!(c, vec![2 * 9 + 3, 5 * 9 + 8]);
+        assert_eq!((n.found, n.overflow), (2, 0));
+    }
+
+    #[test]
+    fn peaks_at_the_corners_and_edges_are_found_in_the_clipped_window() {
+        let p = params(8, 6);
+        let mut s = vec![0.0f32; 48];
+        for (x, y, v) in [
+            (0, 0, 3.0),
+            (7, 0, 4.0),
+            (0, 5, 2.0),
+            (7, 5, 6.0),
+            (4, 0, 2.5),
+        ] {
+            s[y * 8 + x] = v;
+        }
+        let (c, _) = candidates(&p, &s);
+        assert_eq!(c, vec![0, 4, 7, 40, 47]);
+        // The window test itself, at each corner.
+        assert!(is_window_max(&p, &s, 0, 0) && is_window_max(&p, &s, 7, 5));
+    }
+
+    #[test]
+    fn a_weaker_peak_inside_the_window_is_suppressed_and_below_threshold_is_ignored() {
+        let mut p = params(12, 5);
+        let mut s = vec![0.0f32; 60];
+        s[2 * 12 + 3] = 5.0;
+        s[2 * 12 + 5] = 4.0; // 2 px away: inside the nms window of the first
+        s[2 * 12 + 9] = 0.5; // a local maximum below the threshold
+        let (c, _) = candidates(&p, &s);
+        assert_eq!(c, vec![2 * 12 + 3]);
+        p.nms_radius = 1;
+        let (c, _) = candidates(&p, &s);
+        assert_eq!(c, vec![2 * 12 + 3, 2 * 12 + 5]);
+    }
+
+    #[test]
+    fn overflow_keeps_the_first_candidates_and_counts_the_rest() {
+        let mut p = params(20, 20);
+        let mut s = vec![0.0f32; 400];
+        let peaks: Vec<u32> = (0..4)
+            .flat_map(|y| (0..4).map(move |x| (y * 5 + 2) * 20 + x * 5 + 2))
+            .collect();
+        for &i in &peaks {
+            s[i as usize] = 3.0;
+        }
+        p.dot_capacity = 5;
+        let (c, n) = candidates(&p, &s);
+        assert_eq!(c, peaks[..5].to_vec());
+        assert_eq!((n.found, n.overflow), (16, 11));
+    }
+
+    /// A darkness image with a symmetric dot of radius 1.5 centred at (cx, cy), depth 10.
+    fn dot_image(w: usize, h: usize, cx: f32, cy: f32) -> Vec<f32> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                let r2 = (x - cx).powi(2) + (y - cy).powi(2);
+                if r2 <= 2.25 {
+                    10.0
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_symmetric_dot_has_its_centre_as_centroid_and_its_disc_as_area() {
+        let p = params(11, 11);
+        let d = dot_image(11, 11, 5.0, 5.0);
+        let dot = measure_dot(&p, &d, &d, 5 * 11 + 5);
+        assert_eq!((dot.x, dot.y), (5.0, 5.0));
+        assert_eq!(dot.area, 9.0);
+        assert_eq!(dot.contrast, 10.0);
+        // Weight on one side pulls the centroid there, in image axes.
+        let mut d2 = d.clone();
+        d2[5 * 11 + 6] = 20.0;
+        let dot = measure_dot(&p, &d2, &d2, 5 * 11 + 5);
+        assert!(dot.x > 5.0 && dot.y == 5.0, "{dot:?}");
+    }
+
+    #[test]
+    fn a_dot_cut_by_the_frame_edge_is_measured_inside_the_frame() {
+        let p = params(10, 8);
+        let d = dot_image(10, 8, 0.0, 7.0);
+        let dot = measure_dot(&p, &d, &d, 7 * 10);
+        assert!(dot.contrast > 0.0, "{dot:?}");
+        // Only the quarter disc inside the frame weighs in: the centroid moves inwards.
+        assert!(
+            dot.x > 0.0 && dot.x < 1.0 && dot.y < 7.0 && dot.y > 6.0,
+            "{dot:?}"
+        );
+        assert_eq!(dot.area, 4.0);
+    }
+
+    #[test]
+    fn a_dark_surround_or_a_wrong_area_rejects_a_candidate() {
+        let mut p = params(11, 11);
+        let mut d = dot_image(11, 11, 5.0, 5.0);
+        p.ring_level = 1.0;
+        assert!(
+            measure_dot(&p, &d, &d, 60).contrast > 0.0,
+            "bright surround"
+        );
+        // Texture: the surround is dark too (below the area level, so not part of the dot).
+        for v in d.iter_mut().filter(|v| **v == 0.0) {
+            *v = 0.8;
+        }
+        p.ring_level = 0.5;
+        assert_eq!(measure_dot(&p, &d, &d, 60).contrast, 0.0, "dark ring");
+        let d = dot_image(11, 11, 5.0, 5.0);
+        p.ring_level = f32::MAX;
+        p.min_area = 10.0;
+        assert_eq!(measure_dot(&p, &d, &d, 60).contrast, 0.0, "too small");
+        p.min_area = 1.0;
+        p.max_area = 8.0;
+        assert_eq!(measure_dot(&p, &d, &d, 60).contrast, 0.0, "too large");
+        // Nothing above the centroid floor: no weight, rejected, centroid at the pixel.
+        p.max_area = 100.0;
+        p.centroid_floor = 20.0;
+        let dot = measure_dot(&p, &d, &d, 60);
+        assert_eq!((dot.x, dot.y, dot.contrast), (5.0, 5.0, 0.0));
+    }
+
+    #[test]
+    fn measure_dots_keeps_rejected_dots_in_order_and_counts_the_accepted() {
+        let p = params(11, 11);
+        let d = dot_image(11, 11, 5.0, 5.0);
+        let mut dots = Vec::new();
+        let valid = measure_dots(&p, &d, &d, &[60, 0], &mut dots);
+        assert_eq!(valid, 1);
+        assert_eq!(dots.len(), 2);
+        assert!(dots[0].contrast > 0.0 && dots[1].contrast == 0.0);
+    }
+
+    /// Darkness 10 inside the ellipse with semi-axes (a, b) along x and y around (cx, cy).
+    fn ellipse_image(w: usize, h: usize, c: [f32; 2], a: f32, b: f32) -> Vec<f32> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32 - c[0], (i / w) as f32 - c[1]);
+                if (x / a).powi(2) + (y / b).powi(2) <= 1.0 {
+                    10.0
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// The smoothed image of a flat dot with its peak at `pixel` (as the smoothing gives a real
+    /// dot a maximum).
+    fn peaked(d: &[f32], pixel: usize) -> Vec<f32> {
+        let mut s = d.to_vec();
+        s[pixel] += 1.0;
+        s
+    }
+
+    fn wide_params(w: u32, h: u32) -> StageParams {
+        StageParams {
+            centroid_radius: 12,
+            window_offset: 3.0,
+            ring_offset: 1.5,
+            min_lobe_px: 3.0,
+            min_pair_length: 12.0,
+            max_area: 1000.0,
+            ..params(w, h)
+        }
+    }
+
+    #[test]
+    fn a_large_dot_is_measured_whole_and_its_window_is_its_ellipse() {
+        // Radius 7: far larger than a small dot's disc; the window follows the dot.
+        let p = wide_params(31, 31);
+        let d = ellipse_image(31, 31, [15.3, 14.6], 7.0, 7.0);
+        let dot = measure_dot(&p, &d, &peaked(&d, 15 * 31 + 15), 15 * 31 + 15);
+        assert!(dot.contrast > 0.0, "{dot:?}");
+        let want: f32 = d.iter().filter(|v| **v > 0.0).count() as f32;
+        assert_eq!(dot.area, want);
+        assert!(
+            (dot.x - 15.3).abs() < 0.05 && (dot.y - 14.6).abs() < 0.05,
+            "{dot:?}"
+        );
+        let m = search_moments(&p, &d, 15, 15);
+        let win = dot_window(&p, &m).unwrap();
+        assert!((win.length - 14.0).abs() < 0.5, "{win:?}");
+        assert!(win.elongation < 1.05, "{win:?}");
+    }
+
+    #[test]
+    fn a_3_to_1_smear_is_accepted_and_a_longer_one_rejected() {
+        let p = wide_params(41, 31);
+        let d = ellipse_image(41, 31, [20.0, 15.0], 9.0, 3.0);
+        let dot = measure_dot(&p, &d, &peaked(&d, 15 * 41 + 20), 15 * 41 + 20);
+        assert!(dot.contrast > 0.0, "3:1: {dot:?}");
+        assert!((dot.x - 20.0).abs() < 0.01 && (dot.y - 15.0).abs() < 0.01);
+        let d = ellipse_image(41, 31, [20.0, 15.0], 11.0, 2.0);
+        let smooth = peaked(&d, 15 * 41 + 20);
+        assert_eq!(
+            measure_dot(&p, &d, &smooth, 15 * 41 + 20).contrast,
+            0.0,
+            "5.5:1"
+        );
+    }
+
+    #[test]
+    fn touching_dots_have_a_waist_and_are_rejected() {
+        let p = wide_params(41, 21);
+        let a = ellipse_image(41, 21, [15.0, 10.0], 4.5, 4.5);
+        let b = ellipse_image(41, 21, [24.0, 10.0], 4.5, 4.5);
+        let d: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.max(*y)).collect();
+        // Either dot's candidate sees the pair, and neither gives a centroid.
+        for c in [10 * 41 + 15, 10 * 41 + 24usize] {
+            assert_eq!(measure_dot(&p, &d, &peaked(&d, c), c as u32).contrast, 0.0);
+        }
+        // The profile test alone: two lobes of 9 px with a 1 px waist, and a convex profile.
+        let mut profile = [0.0f32; PROFILE_BINS];
+        profile[20..29].copy_from_slice(&[3.0, 7.0, 8.0, 9.0, 1.0, 9.0, 8.0, 7.0, 3.0]);
+        assert!(has_waist(&p, &profile));
+        profile[24] = 8.5;
+        assert!(!has_waist(&p, &profile));
+    }
+
+    #[test]
+    fn a_candidate_on_the_flank_of_a_darker_peak_leaves_the_dot_to_it() {
+        let p = wide_params(21, 21);
+        let d = ellipse_image(21, 21, [10.0, 10.0], 4.0, 4.0);
+        let mut smooth = d.clone();
+        smooth[10 * 21 + 10] = 12.0;
+        assert!(measure_dot(&p, &d, &smooth, 10 * 21 + 10).contrast > 0.0);
+        // The same dot seen from another candidate pixel: the brighter peak owns it.
+        assert_eq!(measure_dot(&p, &d, &smooth, 10 * 21 + 12).contrast, 0.0);
+    }
 }
