@@ -120,7 +120,8 @@ fn json_lines(text: &str) -> Vec<Value> {
         .collect()
 }
 
-/// Drops the timing fields, which differ from run to run.
+/// Drops the timing fields, which differ from run to run (for image files the capture time
+/// is the read time).
 fn without_timing(mut v: Value) -> Value {
     if let Some(o) = v.as_object_mut() {
         o.remove("elapsed_ms");
