@@ -47,8 +47,8 @@ const MIN_NOISE_LEVELS: f32 = 0.5;
 /// Blobs of fewer coarse pixels are noise, not dots.
 const MIN_BLOB_AREA_PX: f32 = 3.0;
 /// Blobs outside this band around the median blob area (merged dots, specks) are left out of
-/// the scale estimate.
-const BLOB_AREA_BAND: (f32, f32) = (0.25, 4.0);
+/// the scale estimate; it holds the dots of four times the median area of hand-made gels.
+const BLOB_AREA_BAND: (f32, f32) = (0.25, 5.0);
 /// Dots must stand this many noise levels out of the bare gel (median blob peak).
 const MIN_BLOB_SNR: f32 = 4.0;
 /// A blob's nearest-neighbour distance within this band around the median counts as lattice
@@ -75,11 +75,18 @@ const BACKGROUND_RADIUS_DIAMETERS: f32 = 1.5;
 /// Half-width of the non-maximum-suppression window per spacing: well below half a spacing, so
 /// a neighbouring dot never suppresses a dot.
 const NMS_RADIUS_SPACINGS: f32 = 0.35;
-/// The centroid disc's radius is the dot diameter (the dot and its blurred rim), at most this
-/// many spacings (short of the neighbours) and at least [`MIN_CENTROID_RADIUS_PX`].
-const CENTROID_RADIUS_SPACINGS: f32 = 0.5;
-/// Smallest centroid disc radius, working px: a sub-pixel centroid needs a few pixels a side.
-const MIN_CENTROID_RADIUS_PX: f32 = 2.0;
+/// Dots are sought within this many median dot diameters of their peak (the search disc of
+/// the detect stage's first pass): a round dot of four times the median area has a radius of
+/// one diameter, a 3:1 smear of twice the median area a semi-major axis of 1.22 diameters.
+const SEARCH_RADIUS_DIAMETERS: f32 = 1.25;
+/// The search disc stops this many working px short of a neighbour's median dot (at the
+/// spacing, half a diameter wide), so a neighbour never joins a dot's first moments.
+const SEARCH_CLEARANCE_PX: f32 = 1.0;
+/// Smallest search radius, working px: a sub-pixel centroid needs a few pixels a side.
+const MIN_SEARCH_RADIUS_PX: f32 = 2.0;
+/// Largest search radius, working px: keeps the moment sums exact integers in f32 (the dot
+/// size downscale keeps real gels far below it).
+const MAX_SEARCH_RADIUS_PX: f32 = 40.0;
 /// The dot list holds this many candidates per expected lattice dot (noise candidates, a
 /// sensor with denser markers than the reference shows)...
 const DOT_CAPACITY_PER_MARKER: f32 = 4.0;
@@ -88,9 +95,26 @@ const DOT_CAPACITY_SLACK: u32 = 64;
 /// ...rounded up to a power of two, and at most this many (a 3280 x 2464 frame at its finest
 /// lattice needs a few thousand).
 const MAX_DOT_CAPACITY: u32 = 1 << 16;
-/// The surround ring starts at this many dot diameters from the centre: beyond the dot's
-/// radius (0.5) with a margin for blur.
-const RING_RADIUS_DIAMETERS: f32 = 0.75;
+/// A dot is measured over its moment ellipse grown by this many median diameters: a median dot
+/// (radius d/2) over a disc of radius d, its blurred rim well inside.
+const WINDOW_OFFSET_DIAMETERS: f32 = 0.5;
+/// The surround ring starts this many median diameters beyond the dot's ellipse: a median dot's
+/// ring runs from 0.75 d to d, a quarter diameter clear of the dot's edge and its blur.
+const RING_OFFSET_DIAMETERS: f32 = 0.25;
+/// Largest accepted axis ratio of a dot: smeared dots of worn gels run to 3:1, pixel
+/// quantisation of small dots adds about 0.5.
+const MAX_AXIS_RATIO: f32 = 3.5;
+/// A width-profile bin below this fraction of the widest bins on both sides is a waist between
+/// two touching dots (their waist is under a third of the lobes' width); a convex dot's
+/// profile rises then falls, and pixel noise moves a bin by about one px.
+const WAIST_FRACTION: f32 = 0.6;
+/// A waist needs both lobes at least this wide, working px: narrower tips are pixel noise.
+const MIN_LOBE_PX: f32 = 3.0;
+/// A waist splits a blob only when the blob's moment ellipse is at least this many median
+/// diameters long: two touching dots, one of at least the median area and the other of at
+/// least a third, are longer; a single printed dot with a waist (GelSlim's dots have two lobes
+/// about 0.6 diameters apart, 1.3 diameters long in all) is shorter.
+const MIN_PAIR_LENGTH_DIAMETERS: f32 = 1.5;
 
 // Contrast levels and area bounds, from the provisional detection passes.
 
@@ -108,12 +132,23 @@ const CENTROID_FLOOR_CONTRASTS: f32 = 0.15;
 /// Ring level per median contrast: noise and texture leave a dark surround; a real dot sits on
 /// bright gel.
 const RING_LEVEL_CONTRASTS: f32 = 0.15;
-/// Accepted dot areas per median area: a dot cut by the frame edge keeps 30 %, two merged dots
-/// reach 2 and more; 3 leaves room for a pressed, flattened dot.
-const AREA_BAND_MEDIANS: (f32, f32) = (0.3, 3.0);
+/// Accepted dot areas per median area: hand-made gels have dots of a third of the median area
+/// (and a dot cut by the frame edge keeps 30 %); a dot of four times the median area measures
+/// up to about 4.5 at the area level (its blurred rim), and 5 leaves room for that. Merged dots
+/// are caught by the waist test, not by area; dust and noise specks, a few px, stay out.
+const AREA_BAND_MEDIANS: (f32, f32) = (0.3, 5.0);
 /// Markers whose centroid lies within half a dot diameter plus this many working px of the
 /// border are cut dots (see [`Calibration::edge`]).
 const EDGE_MARGIN_PX: f32 = 1.0;
+
+/// The search radius for a median dot diameter `d` and spacing `s` (working px): large enough
+/// for the largest accepted dot, and short of the nearest neighbour's median dot.
+fn search_radius(d: f32, s: f32) -> u32 {
+    (SEARCH_RADIUS_DIAMETERS * d)
+        .min(s - 0.5 * d - SEARCH_CLEARANCE_PX)
+        .round()
+        .clamp(MIN_SEARCH_RADIUS_PX, MAX_SEARCH_RADIUS_PX) as u32
+}
 
 /// Tunable fractions of the calibration. The defaults suit GelSight Mini and GelSlim gels.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -216,10 +251,7 @@ impl Calibration {
                 .max(MIN_BACKGROUND_RADIUS_PX as f32) as u32,
             smooth_radius: (SMOOTH_RADIUS_SIGMAS * sigma).ceil() as u32,
             nms_radius: (NMS_RADIUS_SPACINGS * s).round().max(1.0) as u32,
-            centroid_radius: d
-                .min(CENTROID_RADIUS_SPACINGS * s)
-                .round()
-                .max(MIN_CENTROID_RADIUS_PX) as u32,
+            centroid_radius: search_radius(d, s),
             dot_capacity: ((DOT_CAPACITY_PER_MARKER * expected) as u32 + DOT_CAPACITY_SLACK)
                 .next_power_of_two()
                 .min(MAX_DOT_CAPACITY),
@@ -233,9 +265,14 @@ impl Calibration {
             max_area: f32::MAX,
             match_radius: cfg.match_radius_spacings * s,
             spacing: s,
-            ring_radius: RING_RADIUS_DIAMETERS * d,
+            window_offset: WINDOW_OFFSET_DIAMETERS * d,
+            ring_offset: RING_OFFSET_DIAMETERS * d,
             ring_level: f32::MAX,
-            _pad: [0; 2],
+            max_elongation: MAX_AXIS_RATIO * MAX_AXIS_RATIO,
+            dip_fraction: WAIST_FRACTION,
+            min_lobe_px: MIN_LOBE_PX,
+            min_pair_length: MIN_PAIR_LENGTH_DIAMETERS * d,
+            _pad: 0,
         };
         let weights = preprocess::gaussian_weights(p.smooth_sigma, p.smooth_radius);
         let mut bufs = preprocess::PreprocessBuffers::new(&p);
@@ -281,10 +318,12 @@ impl Calibration {
         // Dots that touch the border are cut: their centroids are biased, so they are tracked
         // but give no curl or divergence of their own (an empty neighbour row), which keeps them
         // out of the frame means.
-        let margin = 0.5 * d + EDGE_MARGIN_PX;
+        // A large dot reaches further than the median one: its own radius from its area.
         let edge = dots
             .iter()
             .map(|dt| {
+                let margin =
+                    (0.5 * d).max((dt.area / std::f32::consts::PI).sqrt()) + EDGE_MARGIN_PX;
                 dt.x < margin
                     || dt.y < margin
                     || dt.x > w as f32 - 1.0 - margin

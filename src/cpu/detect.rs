@@ -6,12 +6,26 @@
 //!    `nms_radius` (clipped at the image edge). Ties between equal values go to the pixel with the
 //!    smaller raster index, so exactly one pixel of a plateau survives. Candidates are listed in
 //!    raster order; those beyond `dot_capacity` are counted as overflow, never silently dropped.
-//! 2. `measure_dots`: for each candidate, darkness-weighted moments over the disc of radius
-//!    `centroid_radius` give the sub-pixel centroid (weight = max(darkness - centroid_floor, 0));
-//!    the area is the number of pixels in the disc with darkness >= `area_level`. A candidate
-//!    whose area lies outside [min_area, max_area], or whose surround ring (disc pixels at radius
-//!    at least `ring_radius`) has a mean darkness above `ring_level`, is not an isolated dot
-//!    (noise, texture, merged blobs) and is rejected: its `contrast` is set to 0.
+//! 2. `measure_dots`, three passes over the candidate's neighbourhood, so that dots of any size
+//!    up to the search disc, and elongated ones, are measured over their own extent.
+//!    Pass 1: binary moments of the dark pixels (darkness >= `area_level`) of the disc of radius
+//!    `centroid_radius` give a moment ellipse (semi-axes 2 sqrt(eigenvalues of the covariance +
+//!    1/12 px^2)); the window is that ellipse grown by `window_offset` on each semi-axis.
+//!    Pass 2: the moments of the dark pixels of that window give the refined ellipse and window
+//!    (a cut-off first guess grows to the whole dot; a stray pixel of the disc drops out).
+//!    Pass 3, over the refined window: darkness-weighted moments (weight
+//!    max(darkness - centroid_floor, 0)) give the sub-pixel centroid; the area is the number of
+//!    dark pixels. The candidate is rejected (`contrast` 0) when the area lies outside
+//!    [min_area, max_area]; when the ring (window pixels beyond the ellipse grown by
+//!    `ring_offset`) has a mean darkness above `ring_level` (noise, texture: not an isolated
+//!    dot); when the dark pixels' width profile along the major axis (1 px tent bins) has a waist,
+//!    a bin below `dip_fraction` of the widest bins on both of its sides, each at least
+//!    `min_lobe_px`, in a blob at least `min_pair_length` long (two touching dots: rejected
+//!    rather than given one centroid between them; a shorter blob with a waist is one dot);
+//!    when the squared axis ratio exceeds `max_elongation`; or when a pixel inside the ring and
+//!    outside the candidate's non-maximum-suppression window has a higher smoothed darkness
+//!    than the candidate (ties to the lower raster index: another candidate of the same large
+//!    dot measures it, so one dot gives one centroid).
 
 use crate::params::{Dot, StageParams};
 
@@ -124,57 +138,265 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
     }
 }
 
+/// Bins of the width profile along a dot's major axis, 1 working px apart, centred on the dot
+/// (the touching-pair test). Longer windows pile their ends into the first and last bins.
+pub const PROFILE_BINS: usize = 64;
+
+/// Binary moments of the dark pixels (darkness >= `area_level`) of a window, relative to the
+/// candidate pixel. Offsets are integers, so every sum is an exact integer in f32 (windows stay
+/// below 2^24 in these sums: `centroid_radius` is capped by calibration) and both backends agree
+/// bit for bit whatever the order of additions.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Moments {
+    /// Dark pixels.
+    pub n: f32,
+    /// Sums of dx, dy, dx^2, dx dy, dy^2 over them, px, px^2.
+    pub sx: f32,
+    pub sy: f32,
+    pub sxx: f32,
+    pub sxy: f32,
+    pub syy: f32,
+}
+
+impl Moments {
+    #[inline]
+    fn add(&mut self, dx: i32, dy: i32) {
+        let (fx, fy) = (dx as f32, dy as f32);
+        self.n += 1.0;
+        self.sx += fx;
+        self.sy += fy;
+        self.sxx += fx * fx;
+        self.sxy += fx * fy;
+        self.syy += fy * fy;
+    }
+}
+
+/// A dot's measuring window: the ellipse of the dot's moments grown by `window_offset`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DotWindow {
+    /// Centre relative to the candidate pixel, working px.
+    pub centre: [f32; 2],
+    /// Quadratic form (xx, xy, yy) of the window: offset v is inside when v' M v <= 1.
+    pub window: [f32; 3],
+    /// Quadratic form of the ring's inner edge (the ellipse grown by `ring_offset`): window pixels
+    /// outside it form the surround ring; pixels inside it belong to the dot.
+    pub inner: [f32; 3],
+    /// Unit major axis.
+    pub axis: [f32; 2],
+    /// Loop half extents (x, y), working px.
+    pub half: [i32; 2],
+    /// Ratio of the moment ellipse's axes, squared (1 for a round dot, 9 for 3:1).
+    pub elongation: f32,
+    /// Length of the moment ellipse's major axis, working px.
+    pub length: f32,
+}
+
+/// Pixel quantisation adds 1/12 px^2 of variance on each axis; adding it also keeps a one-pixel
+/// blob's covariance invertible.
+const PIXEL_VARIANCE: f32 = 1.0 / 12.0;
+
+/// Quadratic form of the ellipse with semi-axes `a` along `e` and `b` across it.
+#[inline]
+fn ellipse_form(e: [f32; 2], a: f32, b: f32) -> [f32; 3] {
+    let k1 = 1.0 / (a * a);
+    let k2 = 1.0 / (b * b);
+    let k = k1 - k2;
+    [k2 + k * e[0] * e[0], k * e[0] * e[1], k2 + k * e[1] * e[1]]
+}
+
+/// v' M v for the form `m`, in a fixed order of operations (the shader's).
+#[inline]
+pub fn form(m: [f32; 3], vx: f32, vy: f32) -> f32 {
+    vx * (m[0] * vx + m[1] * vy) + vy * (m[1] * vx + m[2] * vy)
+}
+
+/// The measuring window of a dot whose dark pixels have moments `m`; None without dark pixels.
+/// The uniform ellipse with the moments' covariance C has semi-axes 2 sqrt(eigenvalues of C).
+pub fn dot_window(p: &StageParams, m: &Moments) -> Option<DotWindow> {
+    if m.n <= 0.0 {
+        return None;
+    }
+    let mx = m.sx / m.n;
+    let my = m.sy / m.n;
+    let cxx = m.sxx / m.n - mx * mx + PIXEL_VARIANCE;
+    let cxy = m.sxy / m.n - mx * my;
+    let cyy = m.syy / m.n - my * my + PIXEL_VARIANCE;
+    let half_trace = 0.5 * (cxx + cyy);
+    let half_diff = 0.5 * (cxx - cyy);
+    let root = (half_diff * half_diff + cxy * cxy).sqrt();
+    let l1 = (half_trace + root).max(PIXEL_VARIANCE);
+    let l2 = (half_trace - root).max(PIXEL_VARIANCE);
+    // Eigenvector of l1: (l1 - cyy, cxy) = (half_diff + root, cxy); zero when the major axis is y.
+    let ex = half_diff + root;
+    let len = (ex * ex + cxy * cxy).sqrt();
+    let axis = if len > 0.0 {
+        [ex / len, cxy / len]
+    } else {
+        [0.0, 1.0]
+    };
+    let a = 2.0 * l1.sqrt();
+    let b = 2.0 * l2.sqrt();
+    let (wa, wb) = (a + p.window_offset, b + p.window_offset);
+    let (ra, rb) = (a + p.ring_offset, b + p.ring_offset);
+    let hx = (wa * wa * axis[0] * axis[0] + wb * wb * axis[1] * axis[1]).sqrt();
+    let hy = (wa * wa * axis[1] * axis[1] + wb * wb * axis[0] * axis[0]).sqrt();
+    // One pixel beyond the ellipse's extent, so rounding never cuts a window pixel off; never
+    // more than the search radius plus the offset (the largest dot calibration accepts).
+    let cap = p.centroid_radius as f32 + p.window_offset + 1.0;
+    Some(DotWindow {
+        centre: [mx, my],
+        window: ellipse_form(axis, wa, wb),
+        inner: ellipse_form(axis, ra, rb),
+        axis,
+        half: [
+            (hx.ceil() + 1.0).min(cap) as i32,
+            (hy.ceil() + 1.0).min(cap) as i32,
+        ],
+        elongation: l1 / l2,
+        length: 2.0 * a,
+    })
+}
+
+/// Pass 1: moments of the dark pixels of the search disc (radius `centroid_radius`).
+pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Moments {
+    let (w, h) = (p.width as i32, p.height as i32);
+    let r = p.centroid_radius as i32;
+    let mut m = Moments::default();
+    for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
+        for dx in (-r).max(-cx)..=r.min(w - 1 - cx) {
+            if dx * dx + dy * dy <= r * r
+                && darkness[((cy + dy) * w + cx + dx) as usize] >= p.area_level
+            {
+                m.add(dx, dy);
+            }
+        }
+    }
+    m
+}
+
+/// Pass 2: moments of the dark pixels inside a window.
+pub fn window_moments(
+    p: &StageParams,
+    darkness: &[f32],
+    cx: i32,
+    cy: i32,
+    win: &DotWindow,
+) -> Moments {
+    let (w, h) = (p.width as i32, p.height as i32);
+    let mut m = Moments::default();
+    for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
+        let vy = dy as f32 - win.centre[1];
+        for dx in (-win.half[0]).max(-cx)..=win.half[0].min(w - 1 - cx) {
+            let vx = dx as f32 - win.centre[0];
+            if form(win.window, vx, vy) <= 1.0
+                && darkness[((cy + dy) * w + cx + dx) as usize] >= p.area_level
+            {
+                m.add(dx, dy);
+            }
+        }
+    }
+    m
+}
+
+/// True when the width profile has a waist: a bin narrower than `dip_fraction` of the widest
+/// bins on both of its sides, each at least `min_lobe_px` wide. A convex dot (round, elliptic,
+/// a smear) has a profile that rises then falls; two touching dots have a waist between them.
+pub fn has_waist(p: &StageParams, profile: &[f32; PROFILE_BINS]) -> bool {
+    // right[k]: the widest bin at k or beyond.
+    let mut right = [0.0f32; PROFILE_BINS];
+    let mut widest = 0.0f32;
+    for k in (0..PROFILE_BINS).rev() {
+        widest = widest.max(profile[k]);
+        right[k] = widest;
+    }
+    let mut left = 0.0f32;
+    for k in 1..PROFILE_BINS - 1 {
+        left = left.max(profile[k - 1]);
+        let lobe = left.min(right[k + 1]);
+        if lobe >= p.min_lobe_px && profile[k] < p.dip_fraction * lobe {
+            return true;
+        }
+    }
+    false
+}
+
 /// Measures one candidate: sub-pixel centroid, area and contrast (0 when rejected).
+/// Pass 1 finds the dot's moment ellipse in the search disc, pass 2 refines it in that
+/// ellipse's window, pass 3 measures in the refined window.
 pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32) -> Dot {
     let (w, h) = (p.width as i32, p.height as i32);
     let cx = (pixel % p.width) as i32;
     let cy = (pixel / p.width) as i32;
-    let r = p.centroid_radius as i32;
-    let r2 = r * r;
-    let ring2 = p.ring_radius * p.ring_radius;
+    let rejected = Dot {
+        x: cx as f32,
+        y: cy as f32,
+        area: 0.0,
+        contrast: 0.0,
+    };
+    let Some(w1) = dot_window(p, &search_moments(p, darkness, cx, cy)) else {
+        return rejected;
+    };
+    let Some(win) = dot_window(p, &window_moments(p, darkness, cx, cy, &w1)) else {
+        return rejected;
+    };
+    let peak = smooth[pixel as usize];
+    let nms = p.nms_radius as i32;
     let (mut sw, mut sx, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut ring_sum, mut ring_n) = (0.0f32, 0.0f32);
-    for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
-        // The disc's span on this row, clipped to the frame, and the span inside the ring
-        // radius: the same pixels, in the same order, as a per-pixel disc test.
-        let (mut half, mut inner) = (0i32, -1i32);
-        while (half + 1) * (half + 1) + dy * dy <= r2 {
-            half += 1;
-        }
-        while (((inner + 1) * (inner + 1) + dy * dy) as f32) < ring2 && inner < half {
-            inner += 1;
-        }
-        let (lo, hi) = ((-half).max(-cx), half.min(w - 1 - cx));
-        if lo > hi {
-            continue;
-        }
-        let row = ((cy + dy) * w + cx) as isize;
-        let span = &darkness[(row + lo as isize) as usize..=(row + hi as isize) as usize];
-        let mut fx = lo as f32;
+    let mut owner = true;
+    let mut profile = [0.0f32; PROFILE_BINS];
+    let mid = (PROFILE_BINS / 2) as f32;
+    for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
+        let vy = dy as f32 - win.centre[1];
+        // Row sums first, then into the totals (the shader's order of additions).
         let (mut row_w, mut row_a) = (0.0f32, 0u32);
-        for &d in span {
+        for dx in (-win.half[0]).max(-cx)..=win.half[0].min(w - 1 - cx) {
+            let vx = dx as f32 - win.centre[0];
+            if form(win.window, vx, vy) > 1.0 {
+                continue;
+            }
+            let i = ((cy + dy) * w + cx + dx) as usize;
+            let d = darkness[i];
             let wgt = (d - p.centroid_floor).max(0.0);
             row_w += wgt;
-            sx += wgt * fx;
-            fx += 1.0;
-            row_a += (d >= p.area_level) as u32;
+            sx += wgt * dx as f32;
+            if d >= p.area_level {
+                row_a += 1;
+                // Linear (tent) binning: pixel centres projected on an oblique axis fall
+                // unevenly into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared
+                // between the two nearest bins they give an even profile.
+                let u = (vx * win.axis[0] + vy * win.axis[1] + mid)
+                    .clamp(0.0, (PROFILE_BINS - 2) as f32);
+                let b0 = u.floor();
+                let f = u - b0;
+                profile[b0 as usize] += 1.0 - f;
+                profile[b0 as usize + 1] += f;
+            }
+            if form(win.inner, vx, vy) > 1.0 {
+                ring_sum += d;
+                ring_n += 1.0;
+            } else if dx.abs().max(dy.abs()) > nms {
+                // Another candidate on the same dot with a higher peak measures it instead
+                // (ties to the lower raster index, as in the peak search, which has already
+                // compared the candidate with its window).
+                let q = smooth[i];
+                if q > peak || (q == peak && i < pixel as usize) {
+                    owner = false;
+                }
+            }
         }
         sw += row_w;
         sy += row_w * dy as f32;
         area += row_a as f32;
-        // Ring pixels: |dx| > inner, the left part then the right part (raster order).
-        let left = ((-inner).min(hi + 1) - lo).max(0) as usize;
-        let right_start = ((inner + 1).max(lo) - lo) as usize;
-        for &d in span[..left]
-            .iter()
-            .chain(&span[right_start.max(left).min(span.len())..])
-        {
-            ring_sum += d;
-            ring_n += 1.0;
-        }
     }
     let ring_ok = ring_n == 0.0 || ring_sum <= p.ring_level * ring_n;
-    let accepted = sw > 0.0 && area >= p.min_area && area <= p.max_area && ring_ok;
+    let accepted = sw > 0.0
+        && area >= p.min_area
+        && area <= p.max_area
+        && ring_ok
+        && owner
+        && win.elongation <= p.max_elongation
+        && !(win.length >= p.min_pair_length && has_waist(p, &profile));
     let (ox, oy) = if sw > 0.0 {
         (sx / sw, sy / sw)
     } else {
@@ -184,11 +406,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         x: cx as f32 + ox,
         y: cy as f32 + oy,
         area,
-        contrast: if accepted {
-            smooth[pixel as usize]
-        } else {
-            0.0
-        },
+        contrast: if accepted { peak } else { 0.0 },
     }
 }
 
@@ -231,8 +449,15 @@ mod tests {
             area_level: 1.0,
             min_area: 1.0,
             max_area: 100.0,
-            ring_radius: 2.0,
+            // A dot of radius 1.5 is measured over a disc of radius about 3.2, its ring
+            // beyond about 2.5.
+            window_offset: 1.5,
+            ring_offset: 0.75,
             ring_level: f32::MAX,
+            max_elongation: 12.25,
+            dip_fraction: 0.6,
+            min_lobe_px: 1.0,
+            min_pair_length: 0.0,
             ..bytemuck::Zeroable::zeroed()
         }
     }
@@ -359,10 +584,11 @@ mod tests {
             measure_dot(&p, &d, &d, 60).contrast > 0.0,
             "bright surround"
         );
-        // Texture: the ring pixels (radius >= 2) are dark too.
-        for (x, y) in [(3, 5), (7, 5), (5, 3), (5, 7)] {
-            d[y * 11 + x] = 10.0;
+        // Texture: the surround is dark too (below the area level, so not part of the dot).
+        for v in d.iter_mut().filter(|v| **v == 0.0) {
+            *v = 0.8;
         }
+        p.ring_level = 0.5;
         assert_eq!(measure_dot(&p, &d, &d, 60).contrast, 0.0, "dark ring");
         let d = dot_image(11, 11, 5.0, 5.0);
         p.ring_level = f32::MAX;
@@ -387,5 +613,103 @@ mod tests {
         assert_eq!(valid, 1);
         assert_eq!(dots.len(), 2);
         assert!(dots[0].contrast > 0.0 && dots[1].contrast == 0.0);
+    }
+
+    /// Darkness 10 inside the ellipse with semi-axes (a, b) along x and y around (cx, cy).
+    fn ellipse_image(w: usize, h: usize, c: [f32; 2], a: f32, b: f32) -> Vec<f32> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32 - c[0], (i / w) as f32 - c[1]);
+                if (x / a).powi(2) + (y / b).powi(2) <= 1.0 {
+                    10.0
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// The smoothed image of a flat dot with its peak at `pixel` (as the smoothing gives a real
+    /// dot a maximum).
+    fn peaked(d: &[f32], pixel: usize) -> Vec<f32> {
+        let mut s = d.to_vec();
+        s[pixel] += 1.0;
+        s
+    }
+
+    fn wide_params(w: u32, h: u32) -> StageParams {
+        StageParams {
+            centroid_radius: 12,
+            window_offset: 3.0,
+            ring_offset: 1.5,
+            min_lobe_px: 3.0,
+            min_pair_length: 12.0,
+            max_area: 1000.0,
+            ..params(w, h)
+        }
+    }
+
+    #[test]
+    fn a_large_dot_is_measured_whole_and_its_window_is_its_ellipse() {
+        // Radius 7: far larger than a small dot's disc; the window follows the dot.
+        let p = wide_params(31, 31);
+        let d = ellipse_image(31, 31, [15.3, 14.6], 7.0, 7.0);
+        let dot = measure_dot(&p, &d, &peaked(&d, 15 * 31 + 15), 15 * 31 + 15);
+        assert!(dot.contrast > 0.0, "{dot:?}");
+        let want: f32 = d.iter().filter(|v| **v > 0.0).count() as f32;
+        assert_eq!(dot.area, want);
+        assert!(
+            (dot.x - 15.3).abs() < 0.05 && (dot.y - 14.6).abs() < 0.05,
+            "{dot:?}"
+        );
+        let m = search_moments(&p, &d, 15, 15);
+        let win = dot_window(&p, &m).unwrap();
+        assert!((win.length - 14.0).abs() < 0.5, "{win:?}");
+        assert!(win.elongation < 1.05, "{win:?}");
+    }
+
+    #[test]
+    fn a_3_to_1_smear_is_accepted_and_a_longer_one_rejected() {
+        let p = wide_params(41, 31);
+        let d = ellipse_image(41, 31, [20.0, 15.0], 9.0, 3.0);
+        let dot = measure_dot(&p, &d, &peaked(&d, 15 * 41 + 20), 15 * 41 + 20);
+        assert!(dot.contrast > 0.0, "3:1: {dot:?}");
+        assert!((dot.x - 20.0).abs() < 0.01 && (dot.y - 15.0).abs() < 0.01);
+        let d = ellipse_image(41, 31, [20.0, 15.0], 11.0, 2.0);
+        let smooth = peaked(&d, 15 * 41 + 20);
+        assert_eq!(
+            measure_dot(&p, &d, &smooth, 15 * 41 + 20).contrast,
+            0.0,
+            "5.5:1"
+        );
+    }
+
+    #[test]
+    fn touching_dots_have_a_waist_and_are_rejected() {
+        let p = wide_params(41, 21);
+        let a = ellipse_image(41, 21, [15.0, 10.0], 4.5, 4.5);
+        let b = ellipse_image(41, 21, [24.0, 10.0], 4.5, 4.5);
+        let d: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.max(*y)).collect();
+        // Either dot's candidate sees the pair, and neither gives a centroid.
+        for c in [10 * 41 + 15, 10 * 41 + 24usize] {
+            assert_eq!(measure_dot(&p, &d, &peaked(&d, c), c as u32).contrast, 0.0);
+        }
+        // The profile test alone: two lobes of 9 px with a 1 px waist, and a convex profile.
+        let mut profile = [0.0f32; PROFILE_BINS];
+        profile[20..29].copy_from_slice(&[3.0, 7.0, 8.0, 9.0, 1.0, 9.0, 8.0, 7.0, 3.0]);
+        assert!(has_waist(&p, &profile));
+        profile[24] = 8.5;
+        assert!(!has_waist(&p, &profile));
+    }
+
+    #[test]
+    fn a_candidate_on_the_flank_of_a_darker_peak_leaves_the_dot_to_it() {
+        let p = wide_params(21, 21);
+        let d = ellipse_image(21, 21, [10.0, 10.0], 4.0, 4.0);
+        let mut smooth = d.clone();
+        smooth[10 * 21 + 10] = 12.0;
+        assert!(measure_dot(&p, &d, &smooth, 10 * 21 + 10).contrast > 0.0);
+        // The same dot seen from another candidate pixel: the brighter peak owns it.
+        assert_eq!(measure_dot(&p, &d, &smooth, 10 * 21 + 12).contrast, 0.0);
     }
 }
