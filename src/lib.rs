@@ -45,6 +45,8 @@ pub mod gpu;
 pub mod pair;
 #[doc(hidden)]
 pub mod params;
+#[cfg(feature = "serde")]
+pub mod record;
 pub mod synth;
 pub mod timing;
 pub mod tracker;
@@ -56,6 +58,8 @@ pub use gpu::{GpuContext, GpuCounters, GpuPipeline};
 /// The image types that appear in tacflow's signatures.
 pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};
+#[cfg(feature = "serde")]
+pub use record::FeatureRecord;
 pub use timing::StageTimings;
 pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, TactileFrame,

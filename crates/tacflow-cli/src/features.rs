@@ -6,8 +6,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use serde_json::{json, Value};
-use tacflow::{frame, TactileFrame, TrackerConfig};
+use serde_json::Value;
+use tacflow::{frame, FeatureRecord, TactileFrame, TrackerConfig};
 
 use super::BackendArg;
 
@@ -31,27 +31,13 @@ pub struct FeaturesArgs {
 
 /// The JSON object of one frame, shared with `annotate --features`.
 pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) -> Value {
-    let mut v = json!({
-        "frame": path.display().to_string(),
-        "index": f.index,
-        "markers_reference": f.markers_reference,
-        "markers_detected": f.markers_detected,
-        "matched": f.matched,
-        "inferred": f.inferred,
-        "missing": f.missing,
-        "mean_displacement_px": f.mean_displacement_px,
-        "curl": f.curl,
-        "divergence": f.divergence,
-        "flags": f.flags.names(),
-        "backend": f.backend.map(|b| b.as_str()),
-        "adapter": f.adapter,
-        "elapsed_ms": f.timings.total_ms,
-        "stage_ms": f.timings,
-    });
-    if with_markers {
-        v["markers"] = serde_json::to_value(&f.markers).unwrap_or(Value::Null);
-    }
-    v
+    // The fields are the core's `FeatureRecord` (shared with the Python package's `to_dict`).
+    serde_json::to_value(FeatureRecord::new(
+        path.display().to_string(),
+        f,
+        with_markers,
+    ))
+    .unwrap_or(Value::Null)
 }
 
 /// CSV columns of a [`frame_json`] object: the column name and the JSON pointer of its value.

@@ -1,0 +1,28 @@
+from __future__ import annotations
+
+import os
+from typing import Iterable, Union
+
+from ._errors import InvalidInputError as InvalidInputError
+from ._errors import SourceError as SourceError
+from ._errors import TacflowError as TacflowError
+from ._tacflow import INFERRED as INFERRED
+from ._tacflow import MATCHED as MATCHED
+from ._tacflow import MISSING as MISSING
+from ._tacflow import Command as Command
+from ._tacflow import FrameSource as FrameSource
+from ._tacflow import MarkerTracker as MarkerTracker
+from ._tacflow import PairFeatures as PairFeatures
+from ._tacflow import PlacingController as PlacingController
+from ._tacflow import TactileFrame as TactileFrame
+from ._tacflow import __version__ as __version__
+from ._tacflow import annotate as annotate
+from ._tacflow import annotate_pair as annotate_pair
+from ._tacflow import monotonic_s as monotonic_s
+from ._tacflow import pair_features as pair_features
+
+IMAGE_SUFFIXES: tuple[str, ...]
+PathLike = Union[str, os.PathLike[str]]
+
+def open(source: Union[PathLike, Iterable[PathLike]], *, bgr: bool = False) -> FrameSource:
+    """Frames of image files, a folder or a ``*`` pattern: ``for frame, meta in open(...)``."""

@@ -1,0 +1,250 @@
+"""Type stubs of the Rust extension module ``tacflow._tacflow`` (re-exported by ``tacflow``)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Iterator, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+#: ``TactileFrame.state`` codes.
+MATCHED: int
+INFERRED: int
+MISSING: int
+
+ImageArray = npt.NDArray[np.uint8]
+"""An (H, W, 3) uint8 frame, RGB (or BGR where ``bgr=True``)."""
+
+FloatArray = npt.NDArray[np.float64]
+
+class MarkerTracker:
+    """Tracks the markers of one tactile sensor against its reference (no-contact) frame.
+
+    ``reference``: (H, W, 3) uint8, RGB or (``bgr=True``) BGR, contiguous or a strided view.
+    ``backend``: "cpu", "gpu" or "auto". ``track``: follow each frame from the previous one.
+    Raises InvalidInputError (a ValueError) for a wrong array or a frame without a marker
+    lattice, TacflowError for a GPU that cannot be opened.
+    """
+
+    def __init__(
+        self,
+        reference: ImageArray,
+        backend: str = "cpu",
+        track: bool = True,
+        bgr: bool = False,
+    ) -> None: ...
+    def process(
+        self, frame: ImageArray, meta: Optional[Mapping[str, Any]] = None
+    ) -> TactileFrame:
+        """One frame of the reference's size and channel order; releases the GIL."""
+    def reset(self) -> None:
+        """Forget the sequence; the next frame is index 0, matched against the reference."""
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    @property
+    def bgr(self) -> bool: ...
+    @property
+    def marker_count(self) -> int:
+        """Reference markers found by calibration."""
+    @property
+    def dot_diameter_px(self) -> float:
+        """Marker dot diameter, input px."""
+    @property
+    def spacing_px(self) -> float:
+        """Marker lattice spacing (nearest-neighbour distance), input px."""
+    @property
+    def downscale(self) -> int: ...
+    @property
+    def backend(self) -> str:
+        """"cpu" or "gpu"."""
+    @property
+    def backend_notice(self) -> Optional[str]: ...
+    @property
+    def adapter(self) -> Optional[str]: ...
+    @property
+    def reference_px(self) -> FloatArray:
+        """(N, 2) reference marker positions, px, image axes (x right, y down)."""
+
+class TactileFrame:
+    """The features of one frame. Displacements px, sensor frame (x right, z up); positions px,
+    image axes; curl and divergence dimensionless."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def curl(self) -> Optional[float]:
+        """Mean curl (the paper's Curl), None without a valid field."""
+    @property
+    def divergence(self) -> Optional[float]: ...
+    @property
+    def mean_displacement_px(self) -> Optional[FloatArray]:
+        """(2,) [dx, dz] px, None when no marker matched."""
+    @property
+    def matched(self) -> int: ...
+    @property
+    def inferred(self) -> int: ...
+    @property
+    def missing(self) -> int: ...
+    @property
+    def markers_reference(self) -> int: ...
+    @property
+    def markers_detected(self) -> int: ...
+    @property
+    def field_markers(self) -> int: ...
+    @property
+    def flags(self) -> list[str]:
+        """Subset of "no_markers", "low_match", "no_field", "dot_overflow"."""
+    @property
+    def is_clear(self) -> bool: ...
+    @property
+    def timestamp_s(self) -> Optional[float]:
+        """Capture time (s, monotonic) when the frame came from a source."""
+    @property
+    def name(self) -> Optional[str]: ...
+    @property
+    def backend(self) -> Optional[str]: ...
+    @property
+    def elapsed_ms(self) -> float: ...
+    @property
+    def reference_px(self) -> FloatArray:
+        """(N, 2) px, image axes."""
+    @property
+    def position_px(self) -> FloatArray:
+        """(N, 2) px, image axes."""
+    @property
+    def displacement_px(self) -> FloatArray:
+        """(N, 2) [dx, dz] px, sensor frame."""
+    @property
+    def state(self) -> npt.NDArray[np.uint8]:
+        """(N,) MATCHED, INFERRED or MISSING."""
+    @property
+    def edge(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def marker_curl(self) -> FloatArray:
+        """(N,) local curl, NaN where none."""
+    @property
+    def marker_divergence(self) -> FloatArray:
+        """(N,) local divergence, NaN where none."""
+    def to_dict(self, frame: Optional[str] = None, markers: bool = True) -> dict[str, Any]:
+        """One line of ``tacflow features --markers`` as a dict."""
+    def __len__(self) -> int: ...
+
+class PairFeatures:
+    """Two sensors' features in sensor 1's tactile frame."""
+
+    @property
+    def diff_px(self) -> Optional[float]:
+        """Mean z-displacement of sensor 1 minus sensor 2, px (paper eq. 4)."""
+    @property
+    def curl(self) -> Optional[float]: ...
+    @property
+    def curl_first(self) -> Optional[float]: ...
+    @property
+    def curl_second(self) -> Optional[float]: ...
+    @property
+    def frames_clear(self) -> bool: ...
+    def to_dict(self) -> dict[str, Optional[float]]: ...
+
+def pair_features(
+    first: TactileFrame, second: TactileFrame, mirror_second: bool = True
+) -> PairFeatures: ...
+def annotate(
+    frame: ImageArray,
+    features: TactileFrame,
+    *,
+    arrow_scale: float = 8.0,
+    bgr: bool = False,
+) -> ImageArray:
+    """The CLI's drawing (arrows and panel) as a new (H, W, 3) uint8 array."""
+def annotate_pair(
+    left: ImageArray,
+    left_features: TactileFrame,
+    right: ImageArray,
+    right_features: TactileFrame,
+    pair: PairFeatures,
+    *,
+    mirror_right: bool = True,
+    arrow_scale: float = 8.0,
+    bgr: bool = False,
+) -> ImageArray: ...
+
+Vector = Union[Sequence[float], FloatArray]
+
+class Command:
+    """What one controller step commands."""
+
+    @property
+    def twist_ee(self) -> FloatArray:
+        """(6,) vx, vy, vz m/s, wx, wy, wz rad/s, EE frame."""
+    @property
+    def twist_base(self) -> FloatArray: ...
+    @property
+    def open_gripper(self) -> bool: ...
+    @property
+    def gripper(self) -> str:
+        """"open" or "closed"."""
+    @property
+    def state(self) -> str: ...
+    @property
+    def stop_reason(self) -> Optional[str]: ...
+    @property
+    def is_fault(self) -> bool: ...
+    @property
+    def transitions(self) -> list[Tuple[str, str, float, str]]: ...
+    @property
+    def time_s(self) -> float: ...
+    @property
+    def residual(self) -> Optional[Tuple[float, float]]: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+class PlacingController:
+    """The stable-placing controller; ``source`` "tactile" (Curl/Diff) or "ft" (baseline)."""
+
+    def __init__(
+        self,
+        source: str = "tactile",
+        *,
+        control_rate_hz: Optional[float] = None,
+        hold_duration_s: Optional[float] = None,
+        descend_speed_m_s: Optional[float] = None,
+        contact_force_n: Optional[float] = None,
+        target_force_n: Optional[float] = None,
+        place_timeout_s: Optional[float] = None,
+        curl_to_torque_nm: Optional[float] = None,
+        diff_to_torque_nm_per_px: Optional[float] = None,
+        max_tactile_age_s: Optional[float] = None,
+    ) -> None: ...
+    def step(
+        self,
+        ee_in_base: Union[Vector, Sequence[Sequence[float]], npt.NDArray[np.float64]],
+        ft_raw: Vector,
+        tactile: Union[None, PairFeatures, Tuple[float, float], Tuple[float, float, float]] = None,
+        dt: Optional[float] = None,
+    ) -> Command:
+        """``ee_in_base`` quaternion (x, y, z, w) or 3x3 matrix; ``ft_raw`` (fx, fy, fz, tx, ty,
+        tz) N, N m; ``dt`` s."""
+    def reset(self) -> None: ...
+    @property
+    def state(self) -> str: ...
+    @property
+    def time_s(self) -> float: ...
+    @property
+    def nominal_dt_s(self) -> float: ...
+    @property
+    def source(self) -> str: ...
+
+class FrameSource:
+    """Iterator of (frame, meta)."""
+
+    def __iter__(self) -> Iterator[Tuple[ImageArray, dict[str, Any]]]: ...
+    def __next__(self) -> Tuple[ImageArray, dict[str, Any]]: ...
+    def __len__(self) -> int: ...
+
+def open_images(paths: Sequence[Union[str, os.PathLike[str]]], bgr: bool = False) -> FrameSource: ...
+def monotonic_s() -> float:
+    """Seconds on tacflow's monotonic clock."""

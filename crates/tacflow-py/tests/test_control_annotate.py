@@ -1,0 +1,80 @@
+"""The placing controller from Python (numpy arrays or tuples in, the command out) and the
+CLI's drawing as an array."""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+
+import tacflow
+from conftest import cli_path, gsmini, load
+
+IDENTITY_Q = (0.0, 0.0, 0.0, 1.0)  # x, y, z, w
+
+
+def test_hold_then_descend_at_the_configured_speed():
+    c = tacflow.PlacingController("tactile", hold_duration_s=0.1, descend_speed_m_s=0.004)
+    dt = c.nominal_dt_s
+    assert abs(dt - 1 / 200) < 1e-12 and c.state == "hold" and c.source == "tactile"
+    cmd = c.step(IDENTITY_Q, np.zeros(6), tactile=(0.0, 0.0), dt=dt)
+    assert cmd.state == "hold" and not cmd.twist_ee.any() and cmd.gripper == "closed"
+    seen = [cmd]
+    for _ in range(40):
+        seen.append(c.step(np.eye(3), (0, 0, 0, 0, 0, 0), tactile=(0.0, 0.0, 0.01)))
+        if seen[-1].state == "descend":
+            break
+    cmd = seen[-1]
+    assert cmd.state == "descend", [s.state for s in seen]
+    (from_, to, time_s, cause), = [t for s in seen for t in s.transitions]
+    assert (from_, to) == ("hold", "descend") and "ReferencesTaken" in cause
+    # Descend: straight down along base -z at the configured speed, no rotation.
+    np.testing.assert_allclose(cmd.twist_base, [0, 0, -0.004, 0, 0, 0], atol=1e-12)
+    assert cmd.stop_reason is None and cmd.to_dict()["state"] == "descend"
+    c.reset()
+    assert c.state == "hold" and c.time_s == 0.0
+
+
+def test_pair_features_feed_the_controller(gsmini_ref, gsmini_press):
+    a = tacflow.MarkerTracker(gsmini_ref).process(gsmini_press)
+    b = tacflow.MarkerTracker(gsmini_ref).process(gsmini_ref)
+    pair = tacflow.pair_features(a, b)
+    c = tacflow.PlacingController("tactile")
+    cmd = c.step(IDENTITY_Q, np.zeros(6), tactile=pair)
+    assert cmd.state == "hold" and not cmd.is_fault
+
+
+def test_ft_baseline_and_bad_dt():
+    c = tacflow.PlacingController("ft")
+    cmd = c.step(IDENTITY_Q, np.zeros(6), dt=-1.0)
+    assert cmd.state == "fault" and "dt" in cmd.stop_reason and cmd.is_fault
+    # Latched until reset.
+    assert c.step(IDENTITY_Q, np.zeros(6)).state == "fault"
+
+
+def test_annotate_is_the_cli_drawing(tmp_path, gsmini_ref):
+    out = tmp_path / "out"
+    subprocess.run(
+        [str(cli_path()), "annotate", "-q", "-r", str(gsmini(0)), str(gsmini(100)), "-o", str(out)],
+        check=True,
+        capture_output=True,
+    )
+    (png,) = sorted(out.glob("*.png"))
+    cli = load(png)
+    frame = load(gsmini(100))
+    f = tacflow.MarkerTracker(gsmini_ref).process(frame)
+    drawn = tacflow.annotate(frame, f)
+    assert drawn.shape == frame.shape and drawn.dtype == np.uint8
+    assert (drawn != frame).any(axis=2).sum() > 500  # arrows and panel are drawn
+    # The panel prints the tracking time, which differs run to run; everything below the panel
+    # (the lower half of the frame) is pixel for pixel the CLI's.
+    h = frame.shape[0] // 2
+    np.testing.assert_array_equal(drawn[h:], cli[h:])
+    assert (cli != drawn).any(axis=2).sum() < 0.05 * frame.shape[0] * frame.shape[1]
+
+
+def test_annotate_pair_side_by_side(gsmini_ref, gsmini_press):
+    a = tacflow.MarkerTracker(gsmini_ref).process(gsmini_press)
+    b = tacflow.MarkerTracker(gsmini_ref).process(gsmini_ref)
+    img = tacflow.annotate_pair(gsmini_press, a, gsmini_ref, b, tacflow.pair_features(a, b))
+    assert img.shape == (240, 640, 3)

@@ -1,0 +1,71 @@
+//! [`FeatureRecord`]: one line of `tacflow features` (the `serde` feature), shared by the CLI and
+//! the Python package so that both write the same fields under the same names.
+
+use serde::Serialize;
+
+use crate::timing::StageTimings;
+use crate::tracker::{Marker, TactileFrame};
+
+/// One frame's features as `tacflow features` writes them (one JSON object a line). Units as on
+/// [`TactileFrame`]: px in the sensor frame (x right, z up) for displacements, curl and
+/// divergence dimensionless, times in ms.
+#[derive(Clone, Debug, Serialize)]
+pub struct FeatureRecord<'a> {
+    /// Where the frame came from (a file path, or a source's frame name).
+    pub frame: String,
+    /// 0-based index since the tracker was made or reset.
+    pub index: u64,
+    /// Markers found in the reference frame.
+    pub markers_reference: usize,
+    /// Dots accepted by detection in this frame.
+    pub markers_detected: usize,
+    /// Markers matched to a dot of this frame.
+    pub matched: usize,
+    /// Markers placed by their matched neighbours' motion.
+    pub inferred: usize,
+    /// Markers neither matched nor inferred.
+    pub missing: usize,
+    /// Mean displacement of matched markers, `[dx, dz]`, px, sensor frame.
+    pub mean_displacement_px: Option<[f32; 2]>,
+    /// Mean curl over markers with a valid field, dimensionless.
+    pub curl: Option<f32>,
+    /// Mean divergence over markers with a valid field, dimensionless.
+    pub divergence: Option<f32>,
+    /// Names of the set [`crate::FrameFlags`].
+    pub flags: Vec<&'static str>,
+    /// `"cpu"` or `"gpu"`.
+    pub backend: Option<&'static str>,
+    /// The GPU adapter's name (GPU backend only).
+    pub adapter: Option<&'a str>,
+    /// Wall time of the whole frame, ms.
+    pub elapsed_ms: f64,
+    /// Wall time per stage, ms.
+    pub stage_ms: &'a StageTimings,
+    /// The per-marker list, when asked for (`--markers`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub markers: Option<&'a [Marker]>,
+}
+
+impl<'a> FeatureRecord<'a> {
+    /// The record of `f`, named `frame`, with or without its marker list.
+    pub fn new(frame: String, f: &'a TactileFrame, with_markers: bool) -> Self {
+        Self {
+            frame,
+            index: f.index,
+            markers_reference: f.markers_reference,
+            markers_detected: f.markers_detected,
+            matched: f.matched,
+            inferred: f.inferred,
+            missing: f.missing,
+            mean_displacement_px: f.mean_displacement_px,
+            curl: f.curl,
+            divergence: f.divergence,
+            flags: f.flags.names(),
+            backend: f.backend.map(|b| b.as_str()),
+            adapter: f.adapter.as_deref(),
+            elapsed_ms: f.timings.total_ms,
+            stage_ms: &f.timings,
+            markers: with_markers.then_some(f.markers.as_slice()),
+        }
+    }
+}
