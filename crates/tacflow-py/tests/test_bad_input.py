@@ -95,7 +95,8 @@ def test_strided_and_fortran_views_give_the_contiguous_result(gsmini_ref, gsmini
     for ref, frame in [
         (big_ref[::2, ::2], big[::2, ::2]),
         (np.asfortranarray(gsmini_ref), np.asfortranarray(gsmini_press)),
-        (gsmini_ref[:, :, ::-1][:, :, ::-1], gsmini_press[:, :, ::-1][:, :, ::-1]),
+        # Negative channel stride: a BGR copy viewed back as RGB.
+        (gsmini_ref[:, :, ::-1].copy()[:, :, ::-1], gsmini_press[:, :, ::-1].copy()[:, :, ::-1]),
     ]:
         assert not frame.flags["C_CONTIGUOUS"]
         got = tacflow.MarkerTracker(ref).process(frame).to_dict(markers=True)
