@@ -137,9 +137,14 @@ def main() -> None:
     per_call = [p - r for p, r in zip(py_ms, rust_ms)]
     over = statistics.median(per_call)
     print(f"frames: {len(frames)} real GelSight Mini frames, {w}x{h} px, {a.rounds} rounds, CPU backend")
-    print(f"Rust call (tracker's own time):   median {rust:.3f} ms")
-    print(f"Python call (tracker.process):    median {py:.3f} ms")
-    print(f"Python overhead per frame:        median {over * 1e3:.1f} us = {100 * over / rust:.2f} % of the Rust call")
+    q10 = lambda v: statistics.quantiles(v, n=10)[0]
+    print(f"Rust call (tracker's own time):   median {rust:.3f} ms, fastest tenth {q10(rust_ms):.3f} ms")
+    print(f"Python call (tracker.process):    median {py:.3f} ms, fastest tenth {q10(py_ms):.3f} ms")
+    print(
+        f"Python overhead per frame:        median {over * 1e3:.1f} us = {100 * over / rust:.2f} % "
+        f"of the Rust call (fastest tenth: {q10(per_call) * 1e3:.1f} us)"
+    )
+    print(f"load average while measuring:     {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     try:
         import cv2  # noqa: F401
     except ImportError:
