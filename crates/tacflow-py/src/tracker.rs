@@ -508,7 +508,7 @@ impl PyTactileFrame {
 
 /// Two sensors' features of the same instant, in sensor 1's tactile frame.
 #[pyclass(module = "tacflow", name = "PairFeatures", frozen)]
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub struct PyPairFeatures {
     pub(crate) inner: tacflow::PairFeatures,
     /// Both frames had no flags set.

@@ -40,7 +40,7 @@ def run(trackers_frames, threads: bool):
 
 def overlap_s(a, b):
     """Total time during which a call of `a` and a call of `b` were both running, s."""
-    total, j = 0.0, 0
+    total = 0.0
     for s0, e0 in a:
         for s1, e1 in b:
             total += max(0.0, min(e0, e1) - max(s0, s1))
