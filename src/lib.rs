@@ -42,6 +42,8 @@ pub mod frame;
 pub mod gpu;
 pub mod pair;
 pub mod params;
+#[cfg(feature = "serde")]
+pub mod record;
 pub mod synth;
 pub mod timing;
 pub mod tracker;
@@ -53,6 +55,8 @@ pub use gpu::{AdapterPolicy, GpuContext, GpuCounters, GpuPipeline};
 /// The image types that appear in tacflow's signatures.
 pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};
+#[cfg(feature = "serde")]
+pub use record::FeatureRecord;
 pub use timing::StageTimings;
 pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, TactileFrame,

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{json, Value};
-use tacflow::{TactileFrame, TrackerConfig};
+use tacflow::{FeatureRecord, TactileFrame, TrackerConfig};
 use tacflow_io::{DctScale, DecodeOptions, OpenOptions, Pace, SourceArg, StdinFormat};
 
 use super::BackendArg;
@@ -133,29 +133,16 @@ pub fn set_fields(v: &mut Value, sequence: u64, timestamp_s: f64, dropped: u64, 
 
 /// The JSON object of one frame, shared with `annotate --features`.
 pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) -> Value {
-    let mut v = json!({
-        "frame": path.display().to_string(),
-        "index": f.index,
-        "markers_reference": f.markers_reference,
-        "markers_detected": f.markers_detected,
-        "matched": f.matched,
-        "inferred": f.inferred,
-        "missing": f.missing,
-        "mean_displacement_px": f.mean_displacement_px,
-        "curl": f.curl,
-        "divergence": f.divergence,
-        "flags": f.flags.names(),
-        "backend": f.backend.map(|b| b.as_str()),
-        "adapter": f.adapter,
-        "elapsed_ms": f.timings.total_ms,
-        "stage_ms": f.timings,
-        "sequence": Value::Null,
-        "timestamp_s": Value::Null,
-        "dropped_before": Value::Null,
-        "latency_ms": Value::Null,
-    });
-    if with_markers {
-        v["markers"] = serde_json::to_value(&f.markers).unwrap_or(Value::Null);
+    // The fields are the core's `FeatureRecord` (shared with the Python package's `to_dict`),
+    // then the source's, null until a source sets them (`set_fields`).
+    let mut v = serde_json::to_value(FeatureRecord::new(
+        path.display().to_string(),
+        f,
+        with_markers,
+    ))
+    .unwrap_or(Value::Null);
+    for key in ["sequence", "timestamp_s", "dropped_before", "latency_ms"] {
+        v[key] = Value::Null;
     }
     v
 }
