@@ -18,6 +18,23 @@
 //!   and the combined Curl ([`tacflow::pair`]).
 //!
 //! Annotated images have the size of the input (two sensors: the two inputs side by side).
+//!
+//! ```
+//! use tacflow::{synth::SyntheticGel, MarkerTracker, TrackerConfig};
+//! use tacflow_annotate::{AnnotateStyle, Annotator};
+//!
+//! // A synthetic gel and the same gel shifted 2 px to the right.
+//! let gel = SyntheticGel::default();
+//! let reference = gel.render(0, |_, _| (0.0, 0.0));
+//! let frame = gel.render(1, |_, _| (2.0, 0.0));
+//! let features = MarkerTracker::from_image(&reference, &TrackerConfig::default())?.process(&frame)?;
+//!
+//! let picture = Annotator::new(AnnotateStyle::default())?.annotate(&frame, &features);
+//! assert_eq!(picture.dimensions(), frame.dimensions());
+//! assert_ne!(picture, frame); // arrows and the panel were drawn
+//! # Ok::<(), tacflow::TacflowError>(())
+//! ```
+#![warn(missing_docs)]
 
 mod raster;
 mod text;
@@ -34,9 +51,13 @@ use tacflow::{MarkerState, TactileFrame};
 /// A rectangle of pixels: `x..x + width`, `y..y + height`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Rect {
+    /// Left column, px.
     pub x: u32,
+    /// Top row, px.
     pub y: u32,
+    /// Width, px.
     pub width: u32,
+    /// Height, px.
     pub height: u32,
 }
 
@@ -50,7 +71,9 @@ impl Rect {
 /// Which corner of its region a panel sits in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Corner {
+    /// The top left corner.
     TopLeft,
+    /// The bottom left corner.
     BottomLeft,
 }
 
@@ -61,13 +84,19 @@ pub struct AnnotateStyle {
     pub arrow_scale: f32,
     /// Arrows shorter than this after scaling are not drawn, px.
     pub min_arrow_px: f32,
+    /// Colour of matched markers' arrows.
     pub matched: Rgb<u8>,
+    /// Colour of inferred markers.
     pub inferred: Rgb<u8>,
+    /// Colour of the crosses of missing markers.
     pub missing: Rgb<u8>,
+    /// Panel text colour.
     pub text: Rgb<u8>,
+    /// Colour of flags and warnings in the panel.
     pub warning: Rgb<u8>,
     /// Panel background and its opacity (0..=1).
     pub panel: Rgb<u8>,
+    /// Opacity of the panel background, 0 to 1.
     pub panel_alpha: f32,
 }
 
@@ -90,10 +119,12 @@ impl Default for AnnotateStyle {
 /// One line of a panel: pieces of text, each with its colour.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PanelLine {
+    /// The pieces, left to right, each with its colour.
     pub pieces: Vec<(String, Rgb<u8>)>,
 }
 
 impl PanelLine {
+    /// An empty line.
     pub fn new() -> Self {
         Self::default()
     }
@@ -113,8 +144,11 @@ impl PanelLine {
 /// Where a panel goes and how its text is sized, px.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PanelLayout {
+    /// The panel's rectangle, px.
     pub rect: Rect,
+    /// The font size and line spacing of its text.
     pub metrics: TextMetrics,
+    /// Space between the rectangle's edge and the text, px.
     pub padding: f32,
 }
 
@@ -139,6 +173,7 @@ fn signed(v: Option<f32>, decimals: usize) -> String {
 }
 
 impl Annotator {
+    /// An annotator with this style; an error for a non-positive or non-finite arrow scale.
     pub fn new(style: AnnotateStyle) -> Result<Self> {
         if !(style.arrow_scale.is_finite() && style.arrow_scale > 0.0) {
             return Err(tacflow::TacflowError::Config(format!(
@@ -152,6 +187,7 @@ impl Annotator {
         })
     }
 
+    /// The style in use.
     pub fn style(&self) -> &AnnotateStyle {
         &self.style
     }

@@ -15,8 +15,9 @@ use crate::tracker::PyPairFeatures;
 
 /// The controller with either wrench source.
 enum Controller {
-    Ft(PlacingController<FtWrenchSource>),
-    Tactile(PlacingController<TactileWrenchSource>),
+    // Boxed: the controllers, with their input checks, are several hundred bytes each.
+    Ft(Box<PlacingController<FtWrenchSource>>),
+    Tactile(Box<PlacingController<TactileWrenchSource>>),
 }
 
 /// The stable-placing controller (paper sections III-B and IV): Hold, Descend, Place, Release,
@@ -192,17 +193,17 @@ impl PyPlacingController {
         let ft = FtConfig::default();
         let (inner, source_name) = match source {
             "tactile" => (
-                Controller::Tactile(
+                Controller::Tactile(Box::new(
                     PlacingController::new(cfg, TactileWrenchSource::new(tactile))
                         .map_err(|e| invalid(e.to_string()))?,
-                ),
+                )),
                 "tactile",
             ),
             "ft" => (
-                Controller::Ft(
+                Controller::Ft(Box::new(
                     PlacingController::new(cfg, FtWrenchSource::new(ft))
                         .map_err(|e| invalid(e.to_string()))?,
-                ),
+                )),
                 "ft",
             ),
             other => {

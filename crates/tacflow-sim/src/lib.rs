@@ -17,7 +17,19 @@
 //! `tactile-no-diff`.
 //!
 //! Everything is seeded: the same configuration and seed give the same result.
-
+//!
+//! ```no_run
+//! use std::sync::Arc;
+//! use tacflow_sim::{objects::small_rectangular, run_trial, Method, ReferenceFrame, TrialConfig};
+//!
+//! // One tactile placing of the small block from a 10 degree roll and pitch, on the real
+//! // GelSight Mini reference frame (the samples folder is an argument, never looked up).
+//! let reference = Arc::new(ReferenceFrame::from_samples("../shared/samples".as_ref())?);
+//! let config = TrialConfig::new(small_rectangular(0.01), Method::Tactile, 10.0, 10.0, 0, reference);
+//! let result = run_trial(&config)?;
+//! println!("roll error {:.2} deg, pitch error {:.2} deg", result.final_roll_error_deg, result.final_pitch_error_deg);
+//! # Ok::<(), tacflow::TacflowError>(())
+//! ```
 #![warn(missing_docs)]
 
 pub mod ft;
