@@ -340,6 +340,14 @@ impl JpegDecoder {
                 tacflow::frame::MAX_DECODE_BYTES >> 20
             )));
         }
+        if self.scale == DctScale::Full {
+            // Full size: the core's decoder (the image crate's), so that a JPEG file gives the
+            // same pixels, and the same features, here as through `tacflow::frame::load_rgb`
+            // and the Python package.
+            return image::load_from_memory_with_format(bytes, image::ImageFormat::Jpeg)
+                .map(|img| img.to_rgb8())
+                .map_err(|e| IoError::Jpeg(e.to_string()));
+        }
         let (ow, oh) = dec
             .scale(w as u16, h as u16)
             .map_err(|e| IoError::Jpeg(e.to_string()))?;

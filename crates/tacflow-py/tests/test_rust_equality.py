@@ -14,10 +14,13 @@ import tacflow
 from conftest import gsmini, run_features, samples_dir
 
 TIMING_KEYS = {"elapsed_ms", "stage_ms"}
+# What the CLI's frame source adds to a line (sequence number, capture time, drops, latency):
+# facts about how the CLI read the file, not tracker output, so to_dict() does not carry them.
+SOURCE_KEYS = {"sequence", "timestamp_s", "dropped_before", "latency_ms"}
 
 
 def strip_timing(d: dict) -> dict:
-    return {k: v for k, v in d.items() if k not in TIMING_KEYS}
+    return {k: v for k, v in d.items() if k not in TIMING_KEYS | SOURCE_KEYS}
 
 
 def python_features(reference, frames, **tracker_args) -> list[tacflow.TactileFrame]:
@@ -30,11 +33,9 @@ def check_equal(rust: list[dict], py: list[tacflow.TactileFrame]) -> None:
     assert len(rust) == len(py) > 0
     for r, p in zip(rust, py):
         d = p.to_dict(frame=r["frame"])
-        # Source fields are the Python side's extra; everything else must match exactly.
-        for k in ("timestamp_s", "sequence", "dropped_before"):
-            d.pop(k)
+        # Everything but the timings and the source fields (how each side read the file) must
+        # match exactly, keys and values.
         assert strip_timing(d) == strip_timing(r), r["frame"]
-        assert set(d) == set(r)
         # The numpy views carry the same numbers as the dict.
         ms = r["markers"]
         assert p.curl == r["curl"] and p.divergence == r["divergence"]

@@ -24,7 +24,7 @@
 //! (Coulomb slip in the grasp), and the step is flagged ([`Gel::slipping`]).
 
 use rapier3d_f64::dynamics::{
-    IntegrationParameters, RigidBodyBuilder, RigidBodyHandle, RigidBodyType, SpringCoefficients,
+    IntegrationParameters, RigidBodyBuilder, RigidBodyHandle, SpringCoefficients,
 };
 use rapier3d_f64::geometry::{ColliderBuilder, SharedShape};
 use rapier3d_f64::math::{Pose, Rotation, Vector};
@@ -563,11 +563,6 @@ impl World {
             .iter()
             .map(|(p, s)| s.compute_aabb(&(obj * *p)).mins.z)
             .fold(f64::MAX, f64::min)
-    }
-
-    /// Whether the object body is dynamic (for sanity checks).
-    pub fn object_is_dynamic(&self) -> bool {
-        self.phys.bodies[self.object].body_type() == RigidBodyType::Dynamic
     }
 }
 
