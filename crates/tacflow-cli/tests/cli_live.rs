@@ -1,7 +1,12 @@
 //! `tacflow live` as the real binary, with recordings made at test time from the shared real
 //! frames standing in for cameras (replayed at their recorded rate with --realtime).
 
+use common::{assert_success as ok, gsmini_jpeg as jpeg, json_lines as lines};
 use tacflow_test_support as common;
+
+fn tmp(name: &str) -> PathBuf {
+    common::fresh_dir("tacflow-cli-live", name)
+}
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -12,37 +17,6 @@ use serde_json::Value;
 
 fn tacflow() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tacflow"))
-}
-
-fn lines(out: &[u8]) -> Vec<Value> {
-    String::from_utf8_lossy(out)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
-        .collect()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tacflow-cli-live-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn jpeg(i: usize) -> Vec<u8> {
-    let img = common::load(&common::gsmini(i));
-    let mut buf = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, 90)
-        .encode_image(&img)
-        .unwrap();
-    buf
 }
 
 /// A tacflow recording (`NAME.avi` plus `NAME.timestamps.csv`) of the shared frames `picks`,

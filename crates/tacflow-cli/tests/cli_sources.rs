@@ -1,7 +1,12 @@
 //! `tacflow features` and `tacflow record` on videos, streams and stdin, as the real binary.
 //! The recordings are made at test time from the shared real frames.
 
+use common::{assert_success as ok, gsmini_jpeg as jpeg, json_lines as lines};
 use tacflow_test_support as common;
+
+fn tmp(name: &str) -> PathBuf {
+    common::fresh_dir("tacflow-cli-src", name)
+}
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -9,29 +14,6 @@ use std::process::{Command, Stdio};
 
 fn tacflow() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tacflow"))
-}
-
-fn lines(out: &[u8]) -> Vec<serde_json::Value> {
-    String::from_utf8_lossy(out)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
-        .collect()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tacflow-cli-src-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn jpeg(i: usize) -> Vec<u8> {
-    let img = common::load(&common::gsmini(i));
-    let mut buf = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, 90)
-        .encode_image(&img)
-        .unwrap();
-    buf
 }
 
 const PICKS: [usize; 6] = [0, 60, 100, 101, 150, 200];
@@ -44,14 +26,6 @@ fn make_avi(dir: &std::path::Path) -> PathBuf {
     }
     w.finish().unwrap();
     p
-}
-
-fn ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 #[test]

@@ -296,3 +296,38 @@ pub fn failure_dir() -> PathBuf {
 }
 
 pub mod fuzz;
+
+/// Parses every line of a program's output as JSON, panicking with the line that is not.
+pub fn json_lines(out: &[u8]) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(out)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect()
+}
+
+/// A fresh, empty folder under the temp dir, named for the test file, the case and this process.
+pub fn fresh_dir(prefix: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("{prefix}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("create a temp folder");
+    d
+}
+
+/// Panics with the program's stderr unless it succeeded.
+pub fn assert_success(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// GelSight Mini frame `i` encoded as a JPEG (quality 90), for stream and recording tests.
+pub fn gsmini_jpeg(i: usize) -> Vec<u8> {
+    let img = load(&gsmini(i));
+    let mut buf = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, 90)
+        .encode_image(&img)
+        .expect("encode a JPEG");
+    buf
+}
