@@ -9,7 +9,7 @@
 //! `reduce` (frame means). Each stage is a WGSL compute shader (`shaders/<stage>.wgsl`, the
 //! `gpu` feature, on by default) with a CPU twin of the same name; the CPU backend needs no GPU.
 //! Units and sign conventions are stated in [`tracker`]; two sensors give Diff through
-//! [`pair_features`].
+//! [`pair_features`]; [`SensorScale`] turns px into mm on the gel.
 //!
 //! ```
 //! use tacflow::{synth::SyntheticGel, MarkerTracker, TrackerConfig};
@@ -45,6 +45,7 @@ pub mod gpu;
 pub mod pair;
 #[doc(hidden)]
 pub mod params;
+pub mod scale;
 pub mod synth;
 pub mod timing;
 pub mod tracker;
@@ -56,6 +57,7 @@ pub use gpu::{GpuContext, GpuCounters, GpuPipeline};
 /// The image types that appear in tacflow's signatures.
 pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};
+pub use scale::SensorScale;
 pub use timing::StageTimings;
 pub use tracker::{
     BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, TactileFrame,

@@ -9,6 +9,26 @@
 //!   sensor frame, dimensionless (px per px). A counter-clockwise rotation of the marker pattern
 //!   as displayed by a small angle theta (rad) gives curl about +2 theta and divergence about 0;
 //!   a uniform dilation by s gives divergence about 2 s.
+//!
+//! # Sequences and lone frames
+//! With [`TrackerConfig::track_sequence`] (the default) each frame is matched around the
+//! markers' positions in the *previous* frame; without it (`--no-tracking`), around their
+//! reference positions, every frame on its own. Both find the same result while a marker's
+//! displacement from its prediction stays well inside the match radius (0.4 lattice spacings,
+//! [`crate::CalibrationConfig::match_radius_spacings`]):
+//! - **Track a sequence** when you feed *every* frame of a camera stream in order: markers are
+//!   followed through slides of several spacings, which a lone frame cannot match. On the
+//!   GelSight Mini sample (219 frames, 30.6 px spacing) both modes agree on frames 0-192; on
+//!   frames 193-203, a slide at its largest, lone frames match one marker fewer and their Curl
+//!   differs by up to 0.014 (frame 196: -0.0219 lone, -0.0076 tracked).
+//! - **Use lone frames** for frames that are not consecutive: a sampled subset, a camera that
+//!   drops frames under load, images from different presses. Skipping frames in sequence mode
+//!   makes the prediction stale: frame 100 tracked after frames 0, 60 and 80 only has 68 matched
+//!   markers and 2 inferred, Curl -0.0155, where the full sequence (and frame 100 alone) has 70
+//!   matched, Curl -0.0141: between frames 80 and 100 the mean displacement changed by 8.6 px
+//!   (0.28 spacings), single markers' by more, so frame 80's positions are a worse prediction
+//!   for frame 100 than the reference.
+//!   [`MarkerTracker::reset_tracking`] starts a sequence afresh after a gap.
 
 use std::time::Instant;
 
@@ -216,7 +236,31 @@ pub struct MarkerTracker {
 }
 
 impl MarkerTracker {
-    /// Calibrates from an RGB8 reference frame (row-major, 3 bytes a pixel).
+    /// Calibrates from an RGB8 reference frame: `width * height * 3` bytes, row-major, 3 bytes a
+    /// pixel (R, G, B), rows packed without padding, as most camera APIs deliver a frame (copy
+    /// the rows out first when a buffer has a stride). A buffer of another length is a
+    /// [`TacflowError::BufferLength`] error; frames go through [`MarkerTracker::process_into`]
+    /// the same way.
+    ///
+    /// ```
+    /// use tacflow::{synth::SyntheticGel, MarkerTracker, TactileFrame, TrackerConfig};
+    ///
+    /// // Stand-ins for a camera's buffers: a synthetic gel, then the same gel moved 1.5 px right.
+    /// let gel = SyntheticGel::default();
+    /// let (width, height) = gel.render(0, |_, _| (0.0, 0.0)).dimensions();
+    /// let reference: Vec<u8> = gel.render(0, |_, _| (0.0, 0.0)).into_raw();
+    /// let frame: Vec<u8> = gel.render(1, |_, _| (1.5, 0.0)).into_raw();
+    ///
+    /// let mut tracker = MarkerTracker::new(width, height, &reference, &TrackerConfig::default())?;
+    /// // One output reused for every frame: no allocation per frame on the CPU backend.
+    /// let mut features = TactileFrame::default();
+    /// tracker.process_into(width, height, &frame, &mut features)?;
+    /// let [dx, _dz] = features.mean_displacement_px.expect("markers matched");
+    /// assert!((dx - 1.5).abs() < 0.1, "dx {dx} px");
+    /// // A truncated buffer is an error, not a panic.
+    /// assert!(tracker.process_into(width, height, &frame[..100], &mut features).is_err());
+    /// # Ok::<(), tacflow::TacflowError>(())
+    /// ```
     pub fn new(
         width: u32,
         height: u32,
