@@ -73,7 +73,7 @@ pub use placing::{
 };
 pub use wrench::{
     FtConfig, FtMount, FtOutput, FtProcessor, FtWrenchSource, LowPass, StepInputs, TactileConfig,
-    TactileGains, TactileSample, TactileWrenchSource, WrenchEstimate, WrenchSource,
+    TactileGains, TactileGainsMm, TactileSample, TactileWrenchSource, WrenchEstimate, WrenchSource,
 };
 
 /// Why the controller commands zero velocity.

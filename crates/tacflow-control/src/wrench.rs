@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use super::frames::{tactile_to_ee, Base, Ee, FtSensor, Rot, Tactile, Wrench, V3};
 use super::StopReason;
 use tacflow::pair::{pair_features, PairFeatures};
-use tacflow::TactileFrame;
+use tacflow::{SensorScale, TactileFrame};
 
 /// How the wrist F/T sensor sits relative to the EE frame: the constants `R` and `d` of paper
 /// eq. 2, fixed by the gripper's mechanics.
@@ -417,6 +417,66 @@ impl Default for TactileGains {
     }
 }
 
+impl TactileGains {
+    /// These gains per mm of gel for a sensor seen at `scale` (mm per px): the Diff gain in
+    /// N m per mm, `diff_to_torque_nm_per_px / mm_per_px`; Curl's needs no scale.
+    pub fn to_mm(&self, scale: &SensorScale) -> TactileGainsMm {
+        TactileGainsMm {
+            curl_to_torque_nm: self.curl_to_torque_nm,
+            diff_to_torque_nm_per_mm: self.diff_to_torque_nm_per_px / scale.mm_per_px(),
+        }
+    }
+}
+
+/// The tactile gains stated per mm of gel instead of per camera px: the same gains serve a
+/// sensor decoded at any resolution, and [`TactileGainsMm::to_px`] derives the px gains the
+/// controller runs on. Signs and axes as [`TactileGains`].
+///
+/// ```
+/// use tacflow::SensorScale;
+/// use tacflow_control::{TactileGains, TactileGainsMm};
+///
+/// let mm = TactileGainsMm::default();
+/// // At a 320 px-wide GelSight Mini frame they are the px defaults.
+/// let px = mm.to_px(&SensorScale::gelsight_mini(320)?);
+/// assert!((px.diff_to_torque_nm_per_px - TactileGains::default().diff_to_torque_nm_per_px).abs() < 1e-12);
+/// // At 640 px a px is half as long: half the torque per px of Diff.
+/// let hi = mm.to_px(&SensorScale::gelsight_mini(640)?);
+/// assert!((hi.diff_to_torque_nm_per_px - 0.5 * px.diff_to_torque_nm_per_px).abs() < 1e-12);
+/// # Ok::<(), tacflow::TacflowError>(())
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TactileGainsMm {
+    /// N m per unit Curl (Curl is dimensionless).
+    pub curl_to_torque_nm: f64,
+    /// N m per mm of Diff on the gel.
+    pub diff_to_torque_nm_per_mm: f64,
+}
+
+impl TactileGainsMm {
+    /// The px gains for a sensor seen at `scale` (mm per px):
+    /// `diff_to_torque_nm_per_px = diff_to_torque_nm_per_mm * mm_per_px`.
+    pub fn to_px(&self, scale: &SensorScale) -> TactileGains {
+        TactileGains {
+            curl_to_torque_nm: self.curl_to_torque_nm,
+            diff_to_torque_nm_per_px: self.diff_to_torque_nm_per_mm * scale.mm_per_px(),
+        }
+    }
+}
+
+impl Default for TactileGainsMm {
+    /// [`TactileGains::default`] at a 320 px-wide GelSight Mini frame (18.6 mm over 320 px):
+    /// 2 N m per unit Curl and 0.344 N m per mm of Diff.
+    fn default() -> Self {
+        let px = TactileGains::default();
+        TactileGainsMm {
+            curl_to_torque_nm: px.curl_to_torque_nm,
+            diff_to_torque_nm_per_mm: px.diff_to_torque_nm_per_px * 320.0
+                / tacflow::scale::GELSIGHT_MINI_WIDTH_MM,
+        }
+    }
+}
+
 /// Settings of [`TactileWrenchSource`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TactileConfig {
@@ -590,6 +650,33 @@ impl WrenchSource for TactileWrenchSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mm_gains_round_trip_through_a_scale() {
+        let scale = SensorScale::new(0.05).unwrap();
+        let mm = TactileGainsMm {
+            curl_to_torque_nm: 1.5,
+            diff_to_torque_nm_per_mm: 0.4,
+        };
+        let px = mm.to_px(&scale);
+        assert!((px.diff_to_torque_nm_per_px - 0.02).abs() < 1e-12);
+        assert_eq!(px.curl_to_torque_nm, 1.5);
+        let back = px.to_mm(&scale);
+        assert!((back.diff_to_torque_nm_per_mm - 0.4).abs() < 1e-12);
+        // The same Diff in mm gives the same torque at any resolution.
+        let source = |g: TactileGains| {
+            TactileWrenchSource::new(TactileConfig {
+                gains: g,
+                ..TactileConfig::default()
+            })
+        };
+        let fine = SensorScale::new(0.025).unwrap();
+        let (tx_coarse, _) = source(mm.to_px(&scale)).torques(0.0, 1.0 / 0.05);
+        let (tx_fine, _) = source(mm.to_px(&fine)).torques(0.0, 1.0 / 0.025);
+        assert!((tx_coarse - tx_fine).abs() < 1e-12 && (tx_coarse + 0.4).abs() < 1e-12);
+        let d = TactileGainsMm::default();
+        assert!((d.diff_to_torque_nm_per_mm - 0.344).abs() < 1e-3, "{d:?}");
+    }
 
     fn close(a: &V3<Ee>, b: [f64; 3]) -> bool {
         (a.v - Vector3::from(b)).norm() < 1e-12
