@@ -1,23 +1,53 @@
-//! Drawing tactile results onto frames: displacement arrows coloured by marker state and a
-//! text panel with the frame's features (the `tacflow annotate` command is built on this).
+//! Drawing tactile results onto frames: displacement arrows coloured by marker state, and a
+//! band of text under the frame with its features (the `tacflow annotate` command is built on
+//! this).
+//!
+//! ```
+//! use tacflow::{synth::SyntheticGel, MarkerTracker, TrackerConfig};
+//! use tacflow_annotate::{lattice_arrow_scale, longest_displacement_px, AnnotateStyle, Annotator};
+//!
+//! let gel = SyntheticGel::default();
+//! let reference = gel.render(0, |_, _| (0.0, 0.0));
+//! let frame = gel.render(1, |_, _| (3.0, -2.0));
+//! let mut tracker = MarkerTracker::from_image(&reference, &TrackerConfig::default())?;
+//! let features = tracker.process(&frame)?;
+//!
+//! // Arrows scaled so that the longest is about one lattice spacing.
+//! let spacing = tracker.calibration().spacing_px;
+//! let longest = longest_displacement_px(&features).expect("markers matched");
+//! let style = AnnotateStyle {
+//!     arrow_scale: lattice_arrow_scale(spacing, longest),
+//!     ..AnnotateStyle::default()
+//! };
+//! let annotator = Annotator::new(style)?;
+//! let picture = annotator.annotate(&frame, &features, "frame_0001.png");
+//! // The frame keeps its size; the text band is added below it.
+//! assert_eq!(picture.width(), frame.width());
+//! assert_eq!(picture.height(), frame.height() + annotator.frame_band_height(frame.dimensions()));
+//! # Ok::<(), tacflow::TacflowError>(())
+//! ```
 //!
 //! # What is drawn
 //! - For every marker an arrow from its reference position to its current position, lengthened
-//!   `arrow_scale` times (8 by default, as in the paper's figures): the tip is at
-//!   `reference + arrow_scale * displacement`, with the displacement turned back from the sensor
-//!   frame (x right, z up) into image axes (image dy = -dz). Arrows shorter than
-//!   [`AnnotateStyle::min_arrow_px`] after scaling are not drawn, so a still frame stays clean.
-//! - Colours: [`MarkerState::Matched`] yellow, [`MarkerState::Inferred`] cyan,
+//!   [`AnnotateStyle::arrow_scale`] times: the tip is at `reference + arrow_scale *
+//!   displacement`, with the displacement turned back from the sensor frame (x right, z up) into
+//!   image axes (image dy = -dz). [`lattice_arrow_scale`] picks the scale that draws the longest
+//!   displacement of a sequence as one lattice spacing, so that arrows do not cross each other.
+//!   Arrows shorter than [`AnnotateStyle::min_arrow_px`] after scaling are not drawn, so a
+//!   still frame stays clean.
+//! - Colours: [`MarkerState::Matched`] yellow, [`MarkerState::Inferred`] white,
 //!   [`MarkerState::Missing`] red (missing markers also get a small cross at their predicted
-//!   position, since their arrow is a guess). Every stroke has a dark outline so that it reads on
-//!   bright and dark gel alike.
-//! - A panel in the top-left corner: frame index, backend and tracking time (ms), mean Curl,
-//!   mean Divergence (dimensionless), mean displacement `[dx, dz]` (px, sensor frame), markers
-//!   matched / reference, inferred and missing counts, and the frame's flags if any are set.
-//!   For two sensors each image gets its panel and a second panel (bottom left) shows Diff (px)
-//!   and the combined Curl ([`tacflow::pair`]).
-//!
-//! Annotated images have the size of the input (two sensors: the two inputs side by side).
+//!   position, kept inside the frame). Every stroke has an opaque black outline, so it reads on
+//!   bright, dark and coloured (cyan, purple, green) gels alike.
+//! - A band under the frame (nothing of the frame is covered): the file name, backend and
+//!   tracking time (ms), mean Curl, mean Divergence (dimensionless), mean displacement
+//!   `[dx, dz]` (px, or mm with [`AnnotateStyle::scale`]; sensor frame, x right, z up), markers
+//!   matched / reference, inferred and missing counts, the arrow scale, and the frame's flags if
+//!   any are set. For two sensors each image gets its part of the band, and a last line shows
+//!   Diff (px, and mm with a scale) and the combined Curl, the mean of the two sensors' curls
+//!   ([`tacflow::pair`]).
+
+#![warn(missing_docs)]
 
 mod raster;
 mod text;
@@ -27,16 +57,20 @@ use image::{Rgb, RgbImage};
 pub use raster::{draw_arrow, draw_cross, shade_rect, ArrowPen};
 pub use text::{MonoFont, TextMetrics};
 
-use tacflow::PairFeatures;
 use tacflow::Result;
 use tacflow::{MarkerState, TactileFrame};
+use tacflow::{PairFeatures, SensorScale};
 
 /// A rectangle of pixels: `x..x + width`, `y..y + height`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Rect {
+    /// Left column, px.
     pub x: u32,
+    /// Top row, px.
     pub y: u32,
+    /// Width, px.
     pub width: u32,
+    /// Height, px.
     pub height: u32,
 }
 
@@ -47,53 +81,91 @@ impl Rect {
     }
 }
 
-/// Which corner of its region a panel sits in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Corner {
-    TopLeft,
-    BottomLeft,
+/// The arrow scale of the paper's figures (8x), the largest [`lattice_arrow_scale`] picks: a
+/// nearly still sequence keeps its noise-sized arrows short.
+pub const MAX_LATTICE_ARROW_SCALE: f32 = 8.0;
+/// Width of the opaque outline around arrows and crosses, px: wide enough to separate a stroke
+/// from a gel of its own colour, narrow enough not to hide the dots.
+pub const OUTLINE_PX: f32 = 1.25;
+/// The smallest scale [`lattice_arrow_scale`] picks: even a slide of several spacings keeps
+/// visible arrows.
+pub const MIN_LATTICE_ARROW_SCALE: f32 = 0.25;
+
+/// The arrow scale that draws a displacement of `longest_px` as one lattice spacing
+/// (`spacing_px`, both input px), clamped to [`MIN_LATTICE_ARROW_SCALE`] ..=
+/// [`MAX_LATTICE_ARROW_SCALE`]; `MAX_LATTICE_ARROW_SCALE` when nothing moved or a figure is not
+/// a positive number.
+pub fn lattice_arrow_scale(spacing_px: f32, longest_px: f32) -> f32 {
+    if !(spacing_px.is_finite() && spacing_px > 0.0 && longest_px.is_finite() && longest_px > 0.0) {
+        return MAX_LATTICE_ARROW_SCALE;
+    }
+    (spacing_px / longest_px).clamp(MIN_LATTICE_ARROW_SCALE, MAX_LATTICE_ARROW_SCALE)
+}
+
+/// The longest displacement of a matched marker in `frame`, px; `None` when none matched.
+/// Inferred and missing markers are left out: their positions are estimates.
+pub fn longest_displacement_px(frame: &TactileFrame) -> Option<f32> {
+    frame
+        .markers
+        .iter()
+        .filter(|m| m.state == MarkerState::Matched)
+        .map(|m| m.displacement_px[0].hypot(m.displacement_px[1]))
+        .filter(|d| d.is_finite())
+        .reduce(f32::max)
 }
 
 /// Colours and sizes of the drawing.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AnnotateStyle {
-    /// Arrow length per px of displacement (dimensionless). Default 8.
+    /// Arrow length per px of displacement (dimensionless). Default
+    /// [`MAX_LATTICE_ARROW_SCALE`] (8); see [`lattice_arrow_scale`].
     pub arrow_scale: f32,
     /// Arrows shorter than this after scaling are not drawn, px.
     pub min_arrow_px: f32,
+    /// Colour of matched markers' arrows (yellow).
     pub matched: Rgb<u8>,
+    /// Colour of inferred markers' arrows (white).
     pub inferred: Rgb<u8>,
+    /// Colour of missing markers' arrows and crosses (red).
     pub missing: Rgb<u8>,
+    /// Outline around every arrow and cross (black, opaque).
+    pub outline: Rgb<u8>,
+    /// Text colour of the band.
     pub text: Rgb<u8>,
+    /// Colour of the flags line.
     pub warning: Rgb<u8>,
-    /// Panel background and its opacity (0..=1).
-    pub panel: Rgb<u8>,
-    pub panel_alpha: f32,
+    /// Background of the band under the frame.
+    pub band: Rgb<u8>,
+    /// Gel mm per frame px: when set, displacements and Diff are shown in mm as well.
+    pub scale: Option<SensorScale>,
 }
 
 impl Default for AnnotateStyle {
     fn default() -> Self {
         Self {
-            arrow_scale: 8.0,
+            arrow_scale: MAX_LATTICE_ARROW_SCALE,
             min_arrow_px: 1.0,
             matched: Rgb([255, 221, 0]),
-            inferred: Rgb([0, 229, 255]),
-            missing: Rgb([255, 59, 48]),
-            text: Rgb([245, 245, 245]),
-            warning: Rgb([255, 110, 90]),
-            panel: Rgb([12, 12, 16]),
-            panel_alpha: 0.62,
+            inferred: Rgb([255, 255, 255]),
+            missing: Rgb([255, 48, 48]),
+            outline: Rgb([0, 0, 0]),
+            text: Rgb([235, 235, 235]),
+            warning: Rgb([255, 120, 100]),
+            band: Rgb([16, 16, 20]),
+            scale: None,
         }
     }
 }
 
-/// One line of a panel: pieces of text, each with its colour.
+/// One line of text in the band: pieces of text, each with its colour.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PanelLine {
+    /// The pieces, left to right.
     pub pieces: Vec<(String, Rgb<u8>)>,
 }
 
 impl PanelLine {
+    /// An empty line.
     pub fn new() -> Self {
         Self::default()
     }
@@ -110,18 +182,41 @@ impl PanelLine {
     }
 }
 
-/// Where a panel goes and how its text is sized, px.
+/// How lines are set in a band: columns of [`PANEL_CHARS`] characters, filled top to bottom,
+/// then left to right. Sizes in px.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PanelLayout {
-    pub rect: Rect,
+pub struct BandLayout {
+    /// The font's metrics at the band's size.
     pub metrics: TextMetrics,
+    /// Margin around the text, px.
     pub padding: f32,
+    /// Width of one column including the gap after it, px.
+    pub column_px: f32,
+    /// Columns side by side.
+    pub columns: usize,
+    /// Lines per column.
+    pub rows: usize,
+    /// Height of the band, px.
+    pub height: u32,
 }
 
-/// The widest panel line, in characters; longer lines are clipped at the panel's edge.
+/// The widest line, in characters; longer lines are clipped at their column's edge.
 pub const PANEL_CHARS: usize = 20;
-/// Most lines a sensor's panel has (the last one only when flags are set).
-pub const FRAME_PANEL_MAX_LINES: usize = 7;
+/// Most lines one sensor's part of the band has (the last one only when flags are set); the
+/// band is always sized for this many, so every frame of a sequence has the same size.
+pub const FRAME_PANEL_MAX_LINES: usize = 9;
+
+/// One sensor's input to [`Annotator::annotate_pair`]: its frame, its features and the name
+/// shown for it.
+#[derive(Clone, Copy, Debug)]
+pub struct SensorView<'a> {
+    /// The camera frame.
+    pub image: &'a RgbImage,
+    /// Its features.
+    pub frame: &'a TactileFrame,
+    /// The name shown in the band (the file name).
+    pub name: &'a str,
+}
 
 /// Draws annotations with one style and the bundled font.
 #[derive(Clone, Debug)]
@@ -138,7 +233,18 @@ fn signed(v: Option<f32>, decimals: usize) -> String {
     }
 }
 
+/// `name` cut to `chars` characters, keeping its end (the frame number) behind an ellipsis.
+fn fit_name(name: &str, chars: usize) -> String {
+    let n = name.chars().count();
+    if n <= chars {
+        return name.to_string();
+    }
+    let tail: String = name.chars().skip(n - (chars - 1)).collect();
+    format!("\u{2026}{tail}")
+}
+
 impl Annotator {
+    /// An annotator; the arrow scale must be a positive number.
     pub fn new(style: AnnotateStyle) -> Result<Self> {
         if !(style.arrow_scale.is_finite() && style.arrow_scale > 0.0) {
             return Err(tacflow::TacflowError::Config(format!(
@@ -152,18 +258,19 @@ impl Annotator {
         })
     }
 
+    /// The style it draws with.
     pub fn style(&self) -> &AnnotateStyle {
         &self.style
     }
 
-    /// Stroke width for a region of this height, px (1.5 px at 240 px, growing with the image).
-    fn stroke_px(region_height: u32) -> f32 {
-        (region_height as f32 / 160.0).clamp(1.2, 4.0)
+    /// Stroke width for a frame of this height, px (1.5 px at 240 px, growing with the image).
+    fn stroke_px(frame_height: u32) -> f32 {
+        (frame_height as f32 / 160.0).clamp(1.2, 4.0)
     }
 
-    /// Font size for a region of this height, px (11 px at 240 px).
-    fn font_px(region_height: u32) -> f32 {
-        (region_height as f32 / 22.0).clamp(10.0, 28.0).round()
+    /// Font size for a frame of this height, px (11 px at 240 px).
+    fn font_px(frame_height: u32) -> f32 {
+        (frame_height as f32 / 22.0).clamp(10.0, 28.0).round()
     }
 
     /// The colour of a marker state.
@@ -184,11 +291,10 @@ impl Annotator {
         (r, [r[0] + s * d[0], r[1] - s * d[1]])
     }
 
-    /// Draws the arrows of `frame` onto `img`, whose region `origin` (top-left, px) holds the
-    /// sensor's image.
-    pub fn draw_markers(&self, img: &mut RgbImage, origin: [u32; 2], frame: &TactileFrame) {
+    /// Draws the arrows (and the crosses of missing markers) of `frame` onto `img`, the
+    /// sensor's frame itself; strokes are clipped to it.
+    pub fn draw_markers(&self, img: &mut RgbImage, frame: &TactileFrame) {
         let width = Self::stroke_px(img.height());
-        let o = [origin[0] as f32, origin[1] as f32];
         // Missing first, then inferred, then matched: the trusted arrows end on top.
         for pass in [
             MarkerState::Missing,
@@ -198,45 +304,55 @@ impl Annotator {
             let pen = ArrowPen {
                 color: self.state_color(pass),
                 width,
-                outline_color: Rgb([0, 0, 0]),
-                outline: 1.0,
-                outline_alpha: 0.55,
+                outline_color: self.style.outline,
+                outline: OUTLINE_PX,
+                outline_alpha: 1.0,
             };
             for m in frame.markers.iter().filter(|m| m.state == pass) {
                 let (from, to) = self.arrow_ends(m);
-                let (from, to) = (
-                    [from[0] + o[0], from[1] + o[1]],
-                    [to[0] + o[0], to[1] + o[1]],
-                );
                 let len = (to[0] - from[0]).hypot(to[1] - from[1]);
                 if len >= self.style.min_arrow_px {
                     draw_arrow(img, from, to, &pen);
                 }
                 if pass == MarkerState::Missing {
-                    let p = m.position_px;
-                    draw_cross(img, [p[0] + o[0], p[1] + o[1]], 1.5 * width + 1.0, &pen);
+                    let r = 1.5 * width + 1.0;
+                    let c = Self::inside(img, m.position_px, r + 0.5 * width + pen.outline);
+                    draw_cross(img, c, r, &pen);
                 }
             }
         }
     }
 
-    /// The panel lines of one sensor's frame.
-    pub fn frame_panel_lines(&self, frame: &TactileFrame) -> Vec<PanelLine> {
+    /// `p` moved into `img` so that a shape reaching `reach` px around it is not cut by the
+    /// frame's edge (a missing marker's prediction is often at or beyond the edge).
+    fn inside(img: &RgbImage, p: [f32; 2], reach: f32) -> [f32; 2] {
+        let clamp = |v: f32, size: u32| {
+            let hi = size as f32 - 1.0 - reach;
+            if hi < reach {
+                v
+            } else {
+                v.clamp(reach, hi)
+            }
+        };
+        [clamp(p[0], img.width()), clamp(p[1], img.height())]
+    }
+
+    /// The band lines of one sensor's frame, `name` (the file name) first.
+    pub fn frame_panel_lines(&self, frame: &TactileFrame, name: &str) -> Vec<PanelLine> {
         let st = &self.style;
         let t = st.text;
         let backend = frame.backend.map(|b| b.as_str()).unwrap_or("-");
-        let disp = match frame.mean_displacement_px {
-            Some([dx, dz]) => format!("{dx:+.2},{dz:+.2}px"),
-            None => "n/a".into(),
+        let disp = match (frame.mean_displacement_px, &st.scale) {
+            (Some(d), Some(s)) => {
+                let [dx, dz] = s.vec_to_mm(d);
+                format!("{dx:+.3},{dz:+.3}mm")
+            }
+            (Some([dx, dz]), None) => format!("{dx:+.2},{dz:+.2}px"),
+            (None, _) => "n/a".into(),
         };
         let mut lines = vec![
-            PanelLine::new().push(
-                format!(
-                    "#{:<5} {backend} {:.1}ms",
-                    frame.index, frame.timings.total_ms
-                ),
-                t,
-            ),
+            PanelLine::new().push(fit_name(name, PANEL_CHARS), t),
+            PanelLine::new().push(format!("{backend} {:.1} ms", frame.timings.total_ms), t),
             PanelLine::new()
                 .push("Curl ", t)
                 .push(signed(frame.curl, 4), t),
@@ -252,6 +368,7 @@ impl Annotator {
                 .push(format!("{:<3}", frame.inferred), t)
                 .push("miss ", st.missing)
                 .push(frame.missing.to_string(), t),
+            PanelLine::new().push(format!("arrows x{:.2}", st.arrow_scale), t),
         ];
         let flags = frame.flags.names();
         if !flags.is_empty() {
@@ -260,98 +377,112 @@ impl Annotator {
         lines
     }
 
-    /// The panel lines of a sensor pair.
-    pub fn pair_panel_lines(&self, pair: &PairFeatures, mirror_right: bool) -> Vec<PanelLine> {
+    /// The one line of a sensor pair: Diff (px, and mm with a scale) and the combined Curl,
+    /// the mean of the two sensors' curls (the right one mirrored when `mirror_right`).
+    pub fn pair_panel_line(&self, pair: &PairFeatures, mirror_right: bool) -> PanelLine {
         let t = self.style.text;
-        vec![
-            PanelLine::new()
-                .push("Diff ", t)
-                .push(format!("{} px", signed(pair.diff_px, 3)), t),
-            PanelLine::new()
-                .push("Curl ", t)
-                .push(signed(pair.curl, 4), t)
-                .push(if mirror_right { " L+Rm" } else { " L+R" }, t),
-        ]
+        let mut diff = format!("{} px", signed(pair.diff_px, 3));
+        if let Some(s) = &self.style.scale {
+            diff.push_str(&format!(" ({} mm)", signed(s.diff_mm(pair), 4)));
+        }
+        PanelLine::new()
+            .push("Diff ", t)
+            .push(diff, t)
+            .push("  Curl ", t)
+            .push(signed(pair.curl, 4), t)
+            .push(
+                if mirror_right {
+                    " mean(L, R mirrored)"
+                } else {
+                    " mean(L, R)"
+                },
+                t,
+            )
     }
 
-    /// Where a panel of `lines` lines sits in `region`.
-    pub fn panel_layout(&self, region: Rect, corner: Corner, lines: usize) -> PanelLayout {
-        let metrics = self.font.metrics(Self::font_px(region.height));
+    /// How `lines` lines are set in a band `width` px wide under a frame `frame_height` px high
+    /// (the font grows with the frame).
+    pub fn band_layout(&self, width: u32, frame_height: u32, lines: usize) -> BandLayout {
+        let metrics = self.font.metrics(Self::font_px(frame_height));
         let padding = (metrics.px * 0.4).round();
-        let width = (PANEL_CHARS as f32 * metrics.advance + 2.0 * padding).ceil() as u32;
-        let height = (lines as f32 * metrics.line_height + 2.0 * padding).ceil() as u32;
-        let width = width.min(region.width);
-        let height = height.min(region.height);
-        let margin = 2u32.min(region.width - width).min(region.height - height);
-        let y = match corner {
-            Corner::TopLeft => region.y + margin,
-            Corner::BottomLeft => region.y + region.height - height - margin,
-        };
-        PanelLayout {
-            rect: Rect {
-                x: region.x + margin,
-                y,
-                width,
-                height,
-            },
+        let gap = 2.0 * metrics.advance;
+        let column_px = PANEL_CHARS as f32 * metrics.advance + gap;
+        let usable = width as f32 - 2.0 * padding + gap;
+        let columns = ((usable / column_px).floor() as usize).max(1);
+        let rows = lines.div_ceil(columns).max(1);
+        let height = (rows as f32 * metrics.line_height + 2.0 * padding).ceil() as u32;
+        BandLayout {
             metrics,
             padding,
+            column_px,
+            columns,
+            rows,
+            height,
         }
     }
 
-    /// The largest area a sensor's panel can cover in `region` (tests and tools that compare
-    /// annotated frames with their input leave it out).
-    pub fn frame_panel_bounds(&self, region: Rect) -> Rect {
-        self.panel_layout(region, Corner::TopLeft, FRAME_PANEL_MAX_LINES)
-            .rect
+    /// Height of the band [`Annotator::annotate`] adds under a frame of `(width, height)` px.
+    pub fn frame_band_height(&self, frame: (u32, u32)) -> u32 {
+        self.band_layout(frame.0, frame.1, FRAME_PANEL_MAX_LINES)
+            .height
     }
 
-    /// Draws a panel of `lines` in a corner of `region` and returns its rectangle.
-    pub fn draw_panel(
+    /// Fills `region` with the band colour and sets `lines` in it as `layout` says.
+    fn draw_band(
         &self,
         img: &mut RgbImage,
         region: Rect,
-        corner: Corner,
+        layout: &BandLayout,
         lines: &[PanelLine],
-    ) -> Rect {
-        let layout = self.panel_layout(region, corner, lines.len());
-        let r = layout.rect;
-        shade_rect(img, r, self.style.panel, self.style.panel_alpha);
+    ) {
+        shade_rect(img, region, self.style.band, 1.0);
         let m = layout.metrics;
-        let right = (r.x + r.width) as f32 - layout.padding * 0.5;
+        let col_text = PANEL_CHARS as f32 * m.advance;
         for (i, line) in lines.iter().enumerate() {
-            let baseline = r.y as f32 + layout.padding + m.ascent + i as f32 * m.line_height;
-            let mut x = r.x as f32 + layout.padding;
-            for (text, color) in &line.pieces {
-                x = self
-                    .font
-                    .draw(img, text, [x, baseline.round()], m.px, *color, right);
+            let (col, row) = (i / layout.rows, i % layout.rows);
+            if col >= layout.columns {
+                break;
             }
+            let x0 = region.x as f32 + layout.padding + col as f32 * layout.column_px;
+            let right = (x0 + col_text).min((region.x + region.width) as f32);
+            let baseline = region.y as f32 + layout.padding + m.ascent + row as f32 * m.line_height;
+            self.draw_line(img, line, [x0, baseline.round()], m.px, right);
         }
-        r
     }
 
-    /// One sensor: a copy of `input` with arrows and panel.
-    pub fn annotate(&self, input: &RgbImage, frame: &TactileFrame) -> RgbImage {
-        let mut img = input.clone();
-        self.annotate_in_place(&mut img, frame);
+    fn draw_line(&self, img: &mut RgbImage, line: &PanelLine, at: [f32; 2], px: f32, right: f32) {
+        let mut x = at[0];
+        for (text, color) in &line.pieces {
+            x = self.font.draw(img, text, [x, at[1]], px, *color, right);
+        }
+    }
+
+    /// One sensor: the frame with its arrows, and the band of its features (named `name`)
+    /// under it. The result is `input.width()` wide and `input.height() +
+    /// frame_band_height(input.dimensions())` high.
+    pub fn annotate(&self, input: &RgbImage, frame: &TactileFrame, name: &str) -> RgbImage {
+        let (w, h) = input.dimensions();
+        let layout = self.band_layout(w, h, FRAME_PANEL_MAX_LINES);
+        let mut img = RgbImage::new(w, h + layout.height);
+        let mut drawn = input.clone();
+        self.draw_markers(&mut drawn, frame);
+        image::imageops::replace(&mut img, &drawn, 0, 0);
+        let band = Rect {
+            x: 0,
+            y: h,
+            width: w,
+            height: layout.height,
+        };
+        self.draw_band(
+            &mut img,
+            band,
+            &layout,
+            &self.frame_panel_lines(frame, name),
+        );
         img
     }
 
-    /// One sensor, drawn onto `img` itself.
-    pub fn annotate_in_place(&self, img: &mut RgbImage, frame: &TactileFrame) {
-        let region = Rect {
-            x: 0,
-            y: 0,
-            width: img.width(),
-            height: img.height(),
-        };
-        self.draw_markers(img, [0, 0], frame);
-        let lines = self.frame_panel_lines(frame);
-        self.draw_panel(img, region, Corner::TopLeft, &lines);
-    }
-
-    /// The regions of the left and right images in a side-by-side canvas.
+    /// The regions of the left and right frames in a side-by-side canvas.
     pub fn pair_regions(left: (u32, u32), right: (u32, u32)) -> (Rect, Rect) {
         (
             Rect {
@@ -369,38 +500,58 @@ impl Annotator {
         )
     }
 
-    /// Two sensors side by side (left image, then right image; the canvas is as tall as the
-    /// taller one, black below the shorter), each with its arrows and panel, and the pair
-    /// panel (Diff, combined Curl) in the bottom-left corner of the left image.
+    /// Two sensors side by side (left frame, then right frame; black below the shorter one),
+    /// each with its arrows and its part of the band under the frames, and a last band line
+    /// with Diff and the combined Curl across the whole width.
     pub fn annotate_pair(
         &self,
-        left_img: &RgbImage,
-        left: &TactileFrame,
-        right_img: &RgbImage,
-        right: &TactileFrame,
+        left: SensorView<'_>,
+        right: SensorView<'_>,
         pair: &PairFeatures,
         mirror_right: bool,
     ) -> RgbImage {
-        let (lr, rr) = Self::pair_regions(left_img.dimensions(), right_img.dimensions());
-        let mut img = RgbImage::new(lr.width + rr.width, lr.height.max(rr.height));
-        image::imageops::replace(&mut img, left_img, 0, 0);
-        image::imageops::replace(&mut img, right_img, rr.x as i64, 0);
-        // Arrows are clipped to their own half: draw each into its own image first.
-        let mut l = left_img.clone();
-        self.draw_markers(&mut l, [0, 0], left);
-        let mut r = right_img.clone();
-        self.draw_markers(&mut r, [0, 0], right);
-        image::imageops::replace(&mut img, &l, 0, 0);
-        image::imageops::replace(&mut img, &r, rr.x as i64, 0);
-        self.draw_panel(&mut img, lr, Corner::TopLeft, &self.frame_panel_lines(left));
-        self.draw_panel(
+        let (lr, rr) = Self::pair_regions(left.image.dimensions(), right.image.dimensions());
+        let frames_h = lr.height.max(rr.height);
+        let ll = self.band_layout(lr.width, frames_h, FRAME_PANEL_MAX_LINES);
+        let rl = self.band_layout(rr.width, frames_h, FRAME_PANEL_MAX_LINES);
+        let sensors_h = ll.height.max(rl.height);
+        let width = lr.width + rr.width;
+        let pl = self.band_layout(width, frames_h, 1);
+        let mut img = RgbImage::new(width, frames_h + sensors_h + pl.height);
+        // Arrows are clipped to their own frame: draw each into its own image first.
+        for (view, region) in [(&left, lr), (&right, rr)] {
+            let mut drawn = view.image.clone();
+            self.draw_markers(&mut drawn, view.frame);
+            image::imageops::replace(&mut img, &drawn, region.x as i64, 0);
+        }
+        for (view, region, layout) in [(&left, lr, ll), (&right, rr, rl)] {
+            let band = Rect {
+                x: region.x,
+                y: frames_h,
+                width: region.width,
+                height: sensors_h,
+            };
+            let lines = self.frame_panel_lines(view.frame, view.name);
+            self.draw_band(&mut img, band, &layout, &lines);
+        }
+        let pair_band = Rect {
+            x: 0,
+            y: frames_h + sensors_h,
+            width,
+            height: pl.height,
+        };
+        shade_rect(&mut img, pair_band, self.style.band, 1.0);
+        let m = pl.metrics;
+        self.draw_line(
             &mut img,
-            rr,
-            Corner::TopLeft,
-            &self.frame_panel_lines(right),
+            &self.pair_panel_line(pair, mirror_right),
+            [
+                pl.padding,
+                (pair_band.y as f32 + pl.padding + m.ascent).round(),
+            ],
+            m.px,
+            width as f32 - pl.padding,
         );
-        let pair_lines = self.pair_panel_lines(pair, mirror_right);
-        self.draw_panel(&mut img, lr, Corner::BottomLeft, &pair_lines);
         img
     }
 }
@@ -411,10 +562,14 @@ mod tests {
     use tacflow::Marker;
 
     fn frame_with(d: [f32; 2], state: MarkerState) -> TactileFrame {
+        frame_at([150.0, 150.0], d, state)
+    }
+
+    fn frame_at(r: [f32; 2], d: [f32; 2], state: MarkerState) -> TactileFrame {
         TactileFrame {
             markers: vec![Marker {
-                reference_px: [150.0, 150.0],
-                position_px: [150.0 + d[0], 150.0 - d[1]],
+                reference_px: r,
+                position_px: [r[0] + d[0], r[1] - d[1]],
                 displacement_px: d,
                 state,
                 edge: false,
@@ -435,88 +590,180 @@ mod tests {
         assert_eq!(from, [150.0, 150.0]);
         assert_eq!(to, [166.0, 126.0]);
         let input = RgbImage::from_pixel(240, 200, Rgb([90, 60, 120]));
-        let out = a.annotate(&input, &f);
-        // Along the arrow, away from the panel: the matched colour.
+        let out = a.annotate(&input, &f, "x.png");
+        // Along the arrow: the matched colour.
         assert_eq!(*out.get_pixel(158, 138), a.style().matched);
         // Below the reference position (where z-down would have pointed): untouched.
         assert_eq!(out.get_pixel(158, 162), input.get_pixel(158, 162));
     }
 
     #[test]
-    fn tiny_displacements_draw_no_arrow_and_the_panel_stays_in_its_bounds() {
+    fn the_band_is_under_the_frame_and_covers_none_of_it() {
         let a = Annotator::new(AnnotateStyle::default()).unwrap();
-        let f = frame_with([0.05, -0.04], MarkerState::Matched);
+        // A still marker in the top-left corner, where the old panel sat.
+        let f = frame_at([12.0, 12.0], [0.05, -0.04], MarkerState::Matched);
         let input = RgbImage::from_pixel(320, 240, Rgb([90, 60, 120]));
-        let out = a.annotate(&input, &f);
-        let bounds = a.frame_panel_bounds(Rect {
-            x: 0,
-            y: 0,
-            width: 320,
-            height: 240,
-        });
-        let mut inside = 0;
+        let out = a.annotate(&input, &f, "frame_0000.png");
+        let band = a.frame_band_height((320, 240));
+        assert_eq!(out.dimensions(), (320, 240 + band));
+        // 9 lines in two columns of 20 characters at 11 px: 5 rows.
+        let layout = a.band_layout(320, 240, FRAME_PANEL_MAX_LINES);
+        assert_eq!((layout.columns, layout.rows), (2, 5), "{layout:?}");
+        assert!(band < 90, "band {band} px");
         for (x, y, p) in out.enumerate_pixels() {
-            if bounds.contains(x, y) {
-                inside += (p != input.get_pixel(x, y)) as usize;
-            } else {
-                assert_eq!(p, input.get_pixel(x, y), "pixel {x},{y} changed");
+            if y < 240 {
+                assert_eq!(p, input.get_pixel(x, y), "frame pixel {x},{y} changed");
             }
         }
-        assert!(inside > 1000, "the panel was not drawn ({inside} px)");
+        let lit = (240..240 + band)
+            .flat_map(|y| (0..320).map(move |x| (x, y)))
+            .filter(|&(x, y)| out.get_pixel(x, y).0[0] > 150)
+            .count();
+        assert!(lit > 400, "the band holds no text ({lit} px)");
     }
 
     #[test]
-    fn missing_markers_get_a_cross_and_their_colour() {
+    fn missing_markers_get_a_whole_cross_inside_the_frame() {
         let a = Annotator::new(AnnotateStyle::default()).unwrap();
         let mut f = frame_with([0.0, 0.0], MarkerState::Missing);
         f.matched = 0;
         f.missing = 1;
         let input = RgbImage::from_pixel(320, 240, Rgb([90, 60, 120]));
-        let out = a.annotate(&input, &f);
+        let out = a.annotate(&input, &f, "x.png");
         assert_eq!(*out.get_pixel(150, 150), a.style().missing);
+        // A prediction on the top edge: the cross is moved down, whole, not cut in half.
+        let mut g = frame_at([100.0, 0.0], [0.0, 0.0], MarkerState::Missing);
+        g.matched = 0;
+        let out = a.annotate(&input, &g, "x.png");
+        let red: Vec<(u32, u32)> = (0..240)
+            .flat_map(|y| (0..320).map(move |x| (x, y)))
+            .filter(|&(x, y)| *out.get_pixel(x, y) == a.style().missing)
+            .collect();
+        assert!(!red.is_empty());
+        let top = red.iter().map(|p| p.1).min().unwrap();
+        let bottom = red.iter().map(|p| p.1).max().unwrap();
+        assert!(top >= 1, "the cross touches the edge at row {top}");
+        // Symmetric about its centre: as far above the centre as below.
+        let centre = (top + bottom) as f32 / 2.0;
+        assert!(centre > 3.0, "centre row {centre}");
     }
 
     #[test]
-    fn panel_shows_the_numbers_and_flags() {
+    fn outlines_are_opaque_so_arrows_read_on_a_gel_of_their_own_colour() {
         let a = Annotator::new(AnnotateStyle::default()).unwrap();
+        for state in [
+            MarkerState::Matched,
+            MarkerState::Inferred,
+            MarkerState::Missing,
+        ] {
+            let colour = a.state_color(state);
+            let input = RgbImage::from_pixel(320, 240, colour);
+            let f = frame_with([3.0, 0.0], state);
+            let out = a.annotate(&input, &f, "x.png");
+            // Beside the shaft (y 150 +- 2): the outline, black, on a gel of the arrow's colour.
+            let dark = (145..156)
+                .filter(|&y| out.get_pixel(160, y).0.iter().all(|&c| c < 80))
+                .count();
+            assert!(dark >= 2, "{state:?}: {dark} outline px");
+        }
+    }
+
+    #[test]
+    fn panel_shows_the_name_numbers_scale_and_flags() {
+        let style = AnnotateStyle {
+            arrow_scale: 2.5,
+            ..AnnotateStyle::default()
+        };
+        let a = Annotator::new(style).unwrap();
         let mut f = frame_with([1.0, 2.0], MarkerState::Matched);
         f.index = 12;
         f.curl = Some(-0.0125);
         f.divergence = None;
         f.mean_displacement_px = Some([1.0, 2.0]);
         f.flags.low_match = true;
-        let text: Vec<String> = a.frame_panel_lines(&f).iter().map(|l| l.text()).collect();
-        assert!(text[0].starts_with("#12 "), "{text:?}");
-        assert_eq!(text[1], "Curl -0.0125");
-        assert_eq!(text[2], "Div  n/a");
-        assert_eq!(text[3], "disp +1.00,+2.00px");
-        assert_eq!(text[4], "matched 1/1");
+        let text: Vec<String> = a
+            .frame_panel_lines(&f, "frame_0012.png")
+            .iter()
+            .map(|l| l.text())
+            .collect();
+        assert_eq!(text[0], "frame_0012.png");
+        assert_eq!(text[2], "Curl -0.0125");
+        assert_eq!(text[3], "Div  n/a");
+        assert_eq!(text[4], "disp +1.00,+2.00px");
+        assert_eq!(text[5], "matched 1/1");
+        assert_eq!(text[7], "arrows x2.50");
         assert_eq!(text.last().unwrap(), "! low_match");
         assert!(text.len() <= FRAME_PANEL_MAX_LINES);
+        assert!(
+            text.iter().all(|l| l.chars().count() <= PANEL_CHARS),
+            "{text:?}"
+        );
+        let long = a.frame_panel_lines(&f, "a_very_long_recording_name_0012.png");
+        assert_eq!(long[0].text(), "\u{2026}rding_name_0012.png");
+
+        let mm = Annotator::new(AnnotateStyle {
+            scale: Some(SensorScale::new(0.05).unwrap()),
+            ..AnnotateStyle::default()
+        })
+        .unwrap();
+        assert_eq!(
+            mm.frame_panel_lines(&f, "x")[4].text(),
+            "disp +0.050,+0.100mm"
+        );
         let p = PairFeatures {
             diff_px: Some(1.5),
             curl: Some(0.01),
             ..PairFeatures::default()
         };
-        let pt: Vec<String> = a
-            .pair_panel_lines(&p, true)
-            .iter()
-            .map(|l| l.text())
-            .collect();
-        assert_eq!(pt[0], "Diff +1.500 px");
-        assert!(pt.iter().all(|l| l.chars().count() <= PANEL_CHARS));
+        assert_eq!(
+            a.pair_panel_line(&p, true).text(),
+            "Diff +1.500 px  Curl +0.0100 mean(L, R mirrored)"
+        );
+        assert_eq!(
+            mm.pair_panel_line(&p, false).text(),
+            "Diff +1.500 px (+0.0750 mm)  Curl +0.0100 mean(L, R)"
+        );
     }
 
     #[test]
-    fn pair_canvas_is_side_by_side() {
+    fn lattice_scale_draws_the_longest_arrow_one_spacing_long() {
+        assert!((lattice_arrow_scale(30.6, 15.3) - 2.0).abs() < 1e-6);
+        assert_eq!(lattice_arrow_scale(30.6, 0.01), MAX_LATTICE_ARROW_SCALE);
+        assert_eq!(lattice_arrow_scale(30.6, 1000.0), MIN_LATTICE_ARROW_SCALE);
+        assert_eq!(lattice_arrow_scale(30.6, f32::NAN), MAX_LATTICE_ARROW_SCALE);
+        assert_eq!(lattice_arrow_scale(0.0, 3.0), MAX_LATTICE_ARROW_SCALE);
+        let mut f = frame_with([3.0, 4.0], MarkerState::Matched);
+        let mut other = f.markers[0];
+        other.displacement_px = [30.0, 0.0];
+        other.state = MarkerState::Inferred;
+        f.markers.push(other);
+        assert_eq!(longest_displacement_px(&f), Some(5.0));
+        assert_eq!(longest_displacement_px(&TactileFrame::default()), None);
+    }
+
+    #[test]
+    fn pair_canvas_is_side_by_side_with_a_band_under_both() {
         let a = Annotator::new(AnnotateStyle::default()).unwrap();
         let l = RgbImage::from_pixel(200, 150, Rgb([10, 10, 10]));
         let r = RgbImage::from_pixel(180, 160, Rgb([200, 200, 200]));
         let f = TactileFrame::default();
-        let out = a.annotate_pair(&l, &f, &r, &f, &PairFeatures::default(), false);
-        assert_eq!(out.dimensions(), (380, 160));
+        let view = |image, name| SensorView {
+            image,
+            frame: &f,
+            name,
+        };
+        let out = a.annotate_pair(
+            view(&l, "l.png"),
+            view(&r, "r.png"),
+            &PairFeatures::default(),
+            false,
+        );
+        assert_eq!(out.width(), 380);
+        assert!(out.height() > 160 + 30, "{}", out.height());
         assert_eq!(out.get_pixel(379, 100).0, [200, 200, 200]);
         assert_eq!(out.get_pixel(199, 100).0, [10, 10, 10]);
+        // Below the shorter left frame and above the band: black.
+        assert_eq!(out.get_pixel(100, 155).0, [0, 0, 0]);
     }
 
     #[test]

@@ -62,12 +62,15 @@ fn triangle_signed_distance(p: [f32; 2], t: &[[f32; 2]; 3]) -> f32 {
 /// How an arrow looks.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArrowPen {
+    /// Fill colour.
     pub color: Rgb<u8>,
     /// Shaft width, px.
     pub width: f32,
-    /// Outline colour drawn `outline` px around the arrow, and its opacity.
+    /// Outline colour, drawn `outline` px around the shape.
     pub outline_color: Rgb<u8>,
+    /// Outline width, px.
     pub outline: f32,
+    /// Outline opacity, 0..=1.
     pub outline_alpha: f32,
 }
 

@@ -19,9 +19,11 @@ pub struct MonoFont {
 /// Metrics of the font at one size, px.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TextMetrics {
+    /// Font size, px.
     pub px: f32,
     /// Advance of one character (the font is monospace).
     pub advance: f32,
+    /// Height above the baseline.
     pub ascent: f32,
     /// Distance between baselines.
     pub line_height: f32,
@@ -35,6 +37,7 @@ impl MonoFont {
         Ok(Self { font })
     }
 
+    /// The metrics at a size of `px` px.
     pub fn metrics(&self, px: f32) -> TextMetrics {
         let s = self.font.as_scaled(PxScale::from(px));
         TextMetrics {

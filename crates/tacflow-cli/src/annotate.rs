@@ -17,15 +17,19 @@ use std::time::Instant;
 
 use anyhow::{bail, ensure, Context, Result};
 use clap::Args;
-use image::codecs::gif::{GifEncoder, Repeat};
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-use image::{Delay, RgbImage};
+use image::{Rgb, RgbImage};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{json, Value};
-use tacflow::{frame, pair_features, MarkerTracker, PairFeatures, TactileFrame, TrackerConfig};
-use tacflow_annotate::{AnnotateStyle, Annotator};
+use tacflow::{
+    frame, pair_features, MarkerTracker, PairFeatures, SensorScale, TactileFrame, TrackerConfig,
+};
+use tacflow_annotate::{
+    lattice_arrow_scale, longest_displacement_px, AnnotateStyle, Annotator, SensorView,
+};
 
 use super::features::{csv_cell, frame_json, CSV_COLUMNS};
+use super::units::ScaleArgs;
 use super::BackendArg;
 
 #[derive(Debug, Args)]
@@ -54,12 +58,14 @@ pub struct AnnotateArgs {
     /// frame for the pair features. The picture is drawn as its camera saw it.
     #[arg(long, requires = "left")]
     mirror_right: bool,
-    /// Output folder for the annotated PNGs (one per frame, named after the input file).
+    /// Output folder for the annotated PNGs: one per frame, named after the input file with
+    /// `.png` (frame_0001.jpg gives frame_0001.png).
     #[arg(long, short)]
     out: PathBuf,
-    /// Arrow length per px of displacement.
-    #[arg(long, default_value_t = 8.0)]
-    arrow_scale: f32,
+    /// Arrow length per px of displacement. Default: the longest matched displacement of the
+    /// run is drawn one lattice spacing long (at most 8x), so arrows do not cross.
+    #[arg(long)]
+    arrow_scale: Option<f32>,
     /// Also write an animated GIF of the annotated sequence (loops forever).
     #[arg(long, value_name = "FILE")]
     gif: Option<PathBuf>,
@@ -76,6 +82,8 @@ pub struct AnnotateArgs {
     no_tracking: bool,
     #[arg(long, value_enum, default_value_t)]
     backend: BackendArg,
+    #[command(flatten)]
+    scale: ScaleArgs,
     /// Write into a non-empty output folder (inputs are still never overwritten).
     #[arg(long)]
     force: bool,
@@ -112,7 +120,9 @@ struct AnnotateConfig {
     gif: Option<(PathBuf, u32)>,
     features: Option<(PathBuf, FeatureFormat)>,
     tracker: TrackerConfig,
-    style: AnnotateStyle,
+    /// `--arrow-scale`, when given (else the lattice scale is chosen after tracking).
+    arrow_scale: Option<f32>,
+    scale_args: ScaleArgs,
     keep_going: bool,
     quiet: bool,
 }
@@ -152,11 +162,13 @@ fn feature_format(path: &Path) -> Result<FeatureFormat> {
 
 impl AnnotateConfig {
     fn from_args(a: AnnotateArgs) -> Result<Self> {
-        ensure!(
-            a.arrow_scale.is_finite() && a.arrow_scale > 0.0,
-            "--arrow-scale must be a positive number, got {}",
-            a.arrow_scale
-        );
+        if let Some(s) = a.arrow_scale {
+            ensure!(
+                s.is_finite() && s > 0.0,
+                "--arrow-scale must be a positive number, got {s}"
+            );
+        }
+        a.scale.validate()?;
         ensure!(
             (1..=100).contains(&a.fps),
             "--fps must be 1 to 100, got {}",
@@ -266,10 +278,8 @@ impl AnnotateConfig {
                 track_sequence: !a.no_tracking,
                 ..TrackerConfig::default()
             },
-            style: AnnotateStyle {
-                arrow_scale: a.arrow_scale,
-                ..AnnotateStyle::default()
-            },
+            arrow_scale: a.arrow_scale,
+            scale_args: a.scale,
             keep_going: a.keep_going,
             quiet: a.quiet,
             sensors,
@@ -369,46 +379,205 @@ impl Drop for RecordingWriter {
     }
 }
 
-/// NeuQuant speed of the GIF palettes (1 best .. 30 fastest). On 320x240 frames 30 saves only
-/// about a fifth of the GIF time (mapping pixels to the palette and LZW dominate), so the
-/// better palette of 10 is kept.
-const GIF_SPEED: i32 = 10;
+/// NeuQuant sampling factor of the GIF palette (1 best .. 30 fastest); it is learnt once, so
+/// the best quality costs little.
+const GIF_PALETTE_SAMPLING: i32 = 1;
+/// The palette index left transparent: "same as the previous frame".
+const GIF_TRANSPARENT: u8 = 255;
+/// A pixel within this RGB distance (levels, 0-255 scale) of the colour shown for it in the
+/// previous GIF frame keeps that colour: about the camera noise of a still gel, and below what
+/// a 256-colour palette resolves anyway.
+const GIF_KEEP_DISTANCE: u32 = 12;
 
-/// The animated GIF, written to a temporary file while the run goes on.
+/// One palette for the whole GIF: colours learnt from the first frame plus the annotation's
+/// fixed colours, and a lookup table from 15-bit RGB to the nearest entry.
+struct GifPalette {
+    /// `[r, g, b]` per entry; entry 255 is the transparent one.
+    rgb: Vec<[u8; 3]>,
+    /// Nearest entry per 5-5-5 bit colour, `GIF_TRANSPARENT` until first looked up.
+    lut: Vec<u8>,
+}
+
+impl GifPalette {
+    fn learn(first: &RgbImage, fixed: &[Rgb<u8>]) -> Self {
+        let learnt = 255 - fixed.len();
+        let rgba: Vec<u8> = first
+            .pixels()
+            .flat_map(|p| [p.0[0], p.0[1], p.0[2], 255])
+            .collect();
+        let nq = color_quant::NeuQuant::new(GIF_PALETTE_SAMPLING, learnt, &rgba);
+        let mut rgb: Vec<[u8; 3]> = nq
+            .color_map_rgb()
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+        rgb.extend(fixed.iter().map(|c| c.0));
+        rgb.resize(256, [0, 0, 0]);
+        Self {
+            rgb,
+            lut: vec![GIF_TRANSPARENT; 1 << 15],
+        }
+    }
+
+    fn index(&mut self, p: [u8; 3]) -> u8 {
+        let key =
+            (usize::from(p[0] >> 3) << 10) | (usize::from(p[1] >> 3) << 5) | usize::from(p[2] >> 3);
+        let cached = self.lut[key];
+        if cached != GIF_TRANSPARENT {
+            return cached;
+        }
+        // The nearest entry to the bin's centre (entries 0..255; 255 is transparent).
+        let c = [(p[0] & !7) | 4, (p[1] & !7) | 4, (p[2] & !7) | 4];
+        let d2 = |e: &[u8; 3]| -> u32 {
+            (0..3)
+                .map(|i| (i32::from(e[i]) - i32::from(c[i])).pow(2) as u32)
+                .sum()
+        };
+        let best = (0..255u8)
+            .min_by_key(|&i| d2(&self.rgb[usize::from(i)]))
+            .unwrap_or(0);
+        self.lut[key] = best;
+        best
+    }
+
+    fn flat(&self) -> Vec<u8> {
+        self.rgb.iter().flatten().copied().collect()
+    }
+}
+
+/// The animated GIF, written to a temporary file while the run goes on. One palette serves
+/// every frame, and each frame after the first holds only the pixels whose palette entry
+/// changed (the rest transparent, cropped to the changed box): a still gel costs almost
+/// nothing, where a palette per frame re-encoded every pixel.
 struct GifOutput {
     file: AtomicFile,
-    encoder: Option<GifEncoder<RecordingWriter>>,
+    /// Made with the first frame, whose size and colours it needs.
+    encoder: Option<gif::Encoder<RecordingWriter>>,
+    writer: Option<RecordingWriter>,
+    palette: Option<GifPalette>,
+    /// The annotation's own colours, always in the palette.
+    fixed: Vec<Rgb<u8>>,
+    /// Palette indices of the picture shown so far.
+    shown: Vec<u8>,
     /// The first write error of the encoder's writer.
     error: Rc<RefCell<Option<std::io::Error>>>,
-    delay: Delay,
+    delay_cs: u16,
     frames: usize,
 }
 
 impl GifOutput {
-    fn open(path: &Path, fps: u32) -> Result<Self> {
+    fn open(path: &Path, fps: u32, style: &AnnotateStyle) -> Result<Self> {
         let file = AtomicFile::new(path);
         let error = Rc::new(RefCell::new(None));
-        let w = RecordingWriter {
+        let writer = RecordingWriter {
             inner: BufWriter::new(file.create()?),
             error: Rc::clone(&error),
         };
-        let mut encoder = GifEncoder::new_with_speed(w, GIF_SPEED);
-        encoder.set_repeat(Repeat::Infinite)?;
+        let fixed = vec![
+            style.matched,
+            style.inferred,
+            style.missing,
+            style.outline,
+            style.text,
+            style.warning,
+            style.band,
+            Rgb([0, 0, 0]),
+            Rgb([255, 255, 255]),
+        ];
         Ok(Self {
             file,
-            encoder: Some(encoder),
+            encoder: None,
+            writer: Some(writer),
+            palette: None,
+            fixed,
+            shown: Vec::new(),
             error,
-            delay: Delay::from_numer_denom_ms(100_000 / fps, 100),
+            // GIF delays are in 1/100 s.
+            delay_cs: ((100.0 / fps as f64).round() as u16).max(1),
             frames: 0,
         })
     }
 
     fn push(&mut self, img: &RgbImage) -> Result<()> {
-        let rgba = image::DynamicImage::ImageRgb8(img.clone()).into_rgba8();
-        if let Some(enc) = self.encoder.as_mut() {
-            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, self.delay))
+        let (w, h) = img.dimensions();
+        let (gw, gh) = (
+            u16::try_from(w).context("the GIF is wider than 65535 px")?,
+            u16::try_from(h).context("the GIF is taller than 65535 px")?,
+        );
+        if self.palette.is_none() {
+            let palette = GifPalette::learn(img, &self.fixed);
+            let writer = self.writer.take().context("the GIF writer is gone")?;
+            let mut enc = gif::Encoder::new(writer, gw, gh, &palette.flat())
                 .with_context(|| format!("encoding {}", self.file.dest.display()))?;
+            enc.set_repeat(gif::Repeat::Infinite)?;
+            self.encoder = Some(enc);
+            self.palette = Some(palette);
+        }
+        let palette = self.palette.as_mut().context("no GIF palette")?;
+        let mut frame = gif::Frame {
+            delay: self.delay_cs,
+            dispose: gif::DisposalMethod::Keep,
+            ..gif::Frame::default()
+        };
+        if self.shown.is_empty() {
+            let indices: Vec<u8> = img.pixels().map(|p| palette.index(p.0)).collect();
+            frame.width = gw;
+            frame.height = gh;
+            frame.buffer = std::borrow::Cow::Borrowed(&indices);
+            self.write(&frame)?;
+            self.shown = indices;
             self.frames += 1;
+            return Ok(());
+        }
+        ensure!(
+            self.shown.len() == (w * h) as usize,
+            "GIF frames must all have one size"
+        );
+        // A pixel whose shown colour is still within GIF_KEEP_DISTANCE of it stays as shown
+        // (transparent in this frame): camera noise does not re-encode the gel every frame.
+        let mut changed: Vec<u8> = vec![GIF_TRANSPARENT; self.shown.len()];
+        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+        for (i, p) in img.pixels().enumerate() {
+            let shown = palette.rgb[usize::from(self.shown[i])];
+            let d2: u32 = (0..3)
+                .map(|c| (i32::from(p.0[c]) - i32::from(shown[c])).pow(2) as u32)
+                .sum();
+            if d2 <= GIF_KEEP_DISTANCE * GIF_KEEP_DISTANCE {
+                continue;
+            }
+            let idx = palette.index(p.0);
+            if idx == self.shown[i] {
+                continue;
+            }
+            changed[i] = idx;
+            self.shown[i] = idx;
+            let (x, y) = ((i as u32) % w, (i as u32) / w);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+        if x0 > x1 {
+            (x0, y0, x1, y1) = (0, 0, 0, 0);
+        }
+        // Only the box around what changed; the rest shows the previous frame.
+        let mut buf = Vec::with_capacity(((x1 - x0 + 1) * (y1 - y0 + 1)) as usize);
+        for y in y0..=y1 {
+            let row = (y * w) as usize;
+            buf.extend_from_slice(&changed[row + x0 as usize..=row + x1 as usize]);
+        }
+        frame.left = x0 as u16;
+        frame.top = y0 as u16;
+        frame.width = (x1 - x0 + 1) as u16;
+        frame.height = (y1 - y0 + 1) as u16;
+        frame.transparent = Some(GIF_TRANSPARENT);
+        frame.buffer = std::borrow::Cow::Owned(buf);
+        self.write(&frame)?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    fn write(&mut self, frame: &gif::Frame<'_>) -> Result<()> {
+        if let Some(enc) = self.encoder.as_mut() {
+            enc.write_frame(frame)
+                .with_context(|| format!("encoding {}", self.file.dest.display()))?;
         }
         if let Some(e) = self.error.borrow().as_ref() {
             bail!("writing {}: {e}", self.file.tmp.display());
@@ -419,8 +588,11 @@ impl GifOutput {
     /// Completes the GIF (trailer, flush) and renames it into place. A GIF needs a frame:
     /// without one nothing is written.
     fn finish(mut self) -> Result<Option<PathBuf>> {
-        // Dropping the encoder writes the trailer and flushes the file.
-        drop(self.encoder.take());
+        if let Some(enc) = self.encoder.take() {
+            // Writes the trailer; the writer flushes when dropped.
+            let _ = enc.into_inner();
+        }
+        drop(self.writer.take());
         if self.frames == 0 {
             self.file.discard();
             return Ok(None);
@@ -506,20 +678,22 @@ fn feature_row(
     frames: &[TactileFrame],
     pair: Option<&PairFeatures>,
     mirror_right: bool,
+    scale: Option<&SensorScale>,
 ) -> (Value, Vec<(String, String)>) {
     let mut csv = Vec::new();
     if let [path] = paths {
-        let v = frame_json(path, &frames[0], false);
+        let v = frame_json(path, &frames[0], false, scale);
         csv_cells(&v, "", &mut csv);
         return (v, csv);
     }
-    let left = frame_json(paths[0], &frames[0], false);
-    let right = frame_json(paths[1], &frames[1], false);
+    let left = frame_json(paths[0], &frames[0], false, scale);
+    let right = frame_json(paths[1], &frames[1], false, scale);
     csv_cells(&left, "left_", &mut csv);
     csv_cells(&right, "right_", &mut csv);
     let p = pair.copied().unwrap_or_default();
-    let pv = serde_json::to_value(p).unwrap_or(Value::Null);
-    for key in ["diff_px", "curl", "curl_first", "curl_second"] {
+    let mut pv = serde_json::to_value(p).unwrap_or(Value::Null);
+    pv["diff_mm"] = json!(scale.and_then(|s| s.diff_mm(&p)));
+    for key in ["diff_px", "diff_mm", "curl", "curl_first", "curl_second"] {
         csv.push((format!("pair_{key}"), csv_cell(pv.get(key))));
     }
     csv.push(("mirror_right".into(), mirror_right.to_string()));
@@ -532,21 +706,25 @@ fn feature_row(
     (v, csv)
 }
 
-/// Reads and tracks one sensor's frame; errors name the frame. Adds the reading time to
-/// `read_ms`.
+/// Reads one frame; adds the reading time to `read_ms`.
+fn read(path: &Path, read_ms: &mut f64) -> Result<RgbImage> {
+    let t = Instant::now();
+    let img = frame::load_rgb(path)?;
+    *read_ms += t.elapsed().as_secs_f64() * 1e3;
+    Ok(img)
+}
+
+/// Reads and tracks one sensor's frame; errors name the frame.
 fn track(
     tracker: &mut MarkerTracker,
     path: &Path,
     out: &mut TactileFrame,
     read_ms: &mut f64,
-) -> Result<RgbImage> {
-    let t = Instant::now();
-    let img = frame::load_rgb(path)?;
-    *read_ms += t.elapsed().as_secs_f64() * 1e3;
+) -> Result<()> {
+    let img = read(path, read_ms)?;
     tracker
         .process_into(img.width(), img.height(), img.as_raw(), out)
-        .with_context(|| format!("processing {}", path.display()))?;
-    Ok(img)
+        .with_context(|| format!("processing {}", path.display()))
 }
 
 /// Per-step totals for the summary, ms.
@@ -560,24 +738,129 @@ struct Totals {
     matched: usize,
 }
 
+/// The file name shown in a frame's band.
+fn display_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+/// How the arrows are scaled, for the summary line.
+enum ArrowScaleChoice {
+    Given(f32),
+    /// Scale, longest displacement px, lattice spacing px.
+    Lattice(f32, f32, f32),
+}
+
+impl ArrowScaleChoice {
+    fn scale(&self) -> f32 {
+        match *self {
+            ArrowScaleChoice::Given(s) | ArrowScaleChoice::Lattice(s, _, _) => s,
+        }
+    }
+
+    fn describe(&self) -> String {
+        match *self {
+            ArrowScaleChoice::Given(s) => format!("arrows x{s:.2} (--arrow-scale)"),
+            ArrowScaleChoice::Lattice(s, longest, spacing) => format!(
+                "arrows x{s:.2}: the longest displacement, {longest:.1} px, drawn {:.1} px long, lattice spacing {spacing:.1} px",
+                s * longest
+            ),
+        }
+    }
+}
+
 pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
     let cfg = AnnotateConfig::from_args(a)?;
-    let annotator = Annotator::new(cfg.style.clone())?;
     let mut trackers = Vec::new();
-    for s in &cfg.sensors {
+    let mut scale = None;
+    for (i, s) in cfg.sensors.iter().enumerate() {
         let reference = frame::load_rgb(&s.reference)?;
-        trackers.push(
-            crate::open_tracker(&reference, &cfg.tracker)
-                .with_context(|| format!("calibrating from {}", s.reference.display()))?,
-        );
+        if i == 0 {
+            scale = cfg.scale_args.scale(reference.width())?;
+        }
+        trackers.push(crate::open_tracker(
+            &reference,
+            &s.reference.display().to_string(),
+            &cfg.tracker,
+        )?);
     }
     let markers: Vec<usize> = trackers.iter().map(|t| t.marker_count()).collect();
     let steps = cfg.png_paths.len();
 
+    let bar = if cfg.quiet || steps <= 3 {
+        ProgressBar::hidden()
+    } else {
+        // indicatif draws nothing when stderr is not a terminal.
+        let b = ProgressBar::with_draw_target(Some(2 * steps as u64), ProgressDrawTarget::stderr());
+        if let Ok(style) = ProgressStyle::with_template(
+            "{bar:32.cyan/blue} {pos}/{len} steps (tracking, then drawing)  eta {eta}  {wide_msg}",
+        ) {
+            b.set_style(style);
+        }
+        b
+    };
+
+    // Pass 1: track every frame (the arrow scale depends on the whole run).
+    let t_run = Instant::now();
+    let mut tracked: Vec<Option<Vec<TactileFrame>>> = Vec::with_capacity(steps);
+    let mut skipped: Vec<(PathBuf, String)> = Vec::new();
+    let mut totals = Totals::default();
+    let mut failure: Option<anyhow::Error> = None;
+    'track: for k in 0..steps {
+        let paths: Vec<&Path> = cfg.sensors.iter().map(|s| s.frames[k].as_path()).collect();
+        bar.set_message(display_name(paths[0]));
+        let mut results = vec![TactileFrame::default(); trackers.len()];
+        for (i, path) in paths.iter().enumerate() {
+            match track(&mut trackers[i], path, &mut results[i], &mut totals.read_ms) {
+                Ok(()) => {}
+                Err(e) if cfg.keep_going => {
+                    let reason = format!("{e:#}");
+                    bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", path.display()));
+                    skipped.push((path.to_path_buf(), reason));
+                    tracked.push(None);
+                    bar.inc(1);
+                    continue 'track;
+                }
+                Err(e) => {
+                    failure = Some(e);
+                    break 'track;
+                }
+            }
+        }
+        totals.track_ms += results.iter().map(|r| r.timings.total_ms).sum::<f64>();
+        totals.matched += results.iter().map(|r| r.matched).sum::<usize>();
+        tracked.push(Some(results));
+        bar.inc(1);
+    }
+
+    let arrows = match cfg.arrow_scale {
+        Some(s) => ArrowScaleChoice::Given(s),
+        None => {
+            let spacing = trackers
+                .iter()
+                .map(|t| t.calibration().spacing_px)
+                .fold(f32::INFINITY, f32::min);
+            let longest = tracked
+                .iter()
+                .flatten()
+                .flatten()
+                .filter_map(longest_displacement_px)
+                .fold(0.0f32, f32::max);
+            ArrowScaleChoice::Lattice(lattice_arrow_scale(spacing, longest), longest, spacing)
+        }
+    };
+    let style = AnnotateStyle {
+        arrow_scale: arrows.scale(),
+        scale,
+        ..AnnotateStyle::default()
+    };
+    let annotator = Annotator::new(style.clone())?;
+
     let mut gif = cfg
         .gif
         .as_ref()
-        .map(|(p, fps)| GifOutput::open(p, *fps))
+        .map(|(p, fps)| GifOutput::open(p, *fps, &style))
         .transpose()?;
     let mut features = match cfg.features.as_ref() {
         Some((p, f)) => match FeaturesOutput::open(p, *f) {
@@ -592,84 +875,58 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         None => None,
     };
 
-    let bar = if cfg.quiet || steps <= 3 {
-        ProgressBar::hidden()
-    } else {
-        // indicatif draws nothing when stderr is not a terminal.
-        let b = ProgressBar::with_draw_target(Some(steps as u64), ProgressDrawTarget::stderr());
-        if let Ok(style) = ProgressStyle::with_template(
-            "{bar:32.cyan/blue} {pos}/{len} frames  {per_sec}  eta {eta}  {wide_msg}",
-        ) {
-            b.set_style(style);
-        }
-        b
-    };
-
-    let t_run = Instant::now();
-    let mut results: Vec<TactileFrame> = vec![TactileFrame::default(); trackers.len()];
-    let mut skipped: Vec<(PathBuf, String)> = Vec::new();
-    let mut totals = Totals::default();
-    let mut failure: Option<anyhow::Error> = None;
+    // Pass 2: draw and write what was tracked, in order.
     let mut written = 0usize;
-
-    'steps: for (k, png) in cfg.png_paths.iter().enumerate() {
+    for (k, results) in tracked.iter().enumerate() {
+        let Some(results) = results else { continue };
+        let png = &cfg.png_paths[k];
         let paths: Vec<&Path> = cfg.sensors.iter().map(|s| s.frames[k].as_path()).collect();
-        bar.set_message(
-            paths[0]
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-        );
-        // Read and track every sensor's frame; an unreadable one skips the step or stops.
-        let mut images = Vec::with_capacity(paths.len());
-        for (i, path) in paths.iter().enumerate() {
-            match track(&mut trackers[i], path, &mut results[i], &mut totals.read_ms) {
-                Ok(img) => images.push(img),
-                Err(e) if cfg.keep_going => {
-                    let reason = format!("{e:#}");
-                    bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", path.display()));
-                    skipped.push((path.to_path_buf(), reason));
-                    bar.inc(1);
-                    continue 'steps;
-                }
-                Err(e) => {
-                    failure = Some(e);
-                    break 'steps;
-                }
-            }
-        }
-        totals.track_ms += results.iter().map(|r| r.timings.total_ms).sum::<f64>();
-        totals.matched += results.iter().map(|r| r.matched).sum::<usize>();
-
-        let t_draw = Instant::now();
-        let pair =
-            (results.len() == 2).then(|| pair_features(&results[0], &results[1], cfg.mirror_right));
-        let annotated = match &pair {
-            None => annotator.annotate(&images[0], &results[0]),
-            Some(p) => annotator.annotate_pair(
-                &images[0],
-                &results[0],
-                &images[1],
-                &results[1],
-                p,
-                cfg.mirror_right,
-            ),
-        };
-        totals.draw_ms += t_draw.elapsed().as_secs_f64() * 1e3;
-
-        let t_write = Instant::now();
+        bar.set_message(display_name(paths[0]));
         let step = (|| -> Result<()> {
+            let mut images = Vec::with_capacity(paths.len());
+            for path in &paths {
+                images.push(read(path, &mut totals.read_ms)?);
+            }
+            let t_draw = Instant::now();
+            let names: Vec<String> = paths.iter().map(|p| display_name(p)).collect();
+            let pair = (results.len() == 2)
+                .then(|| pair_features(&results[0], &results[1], cfg.mirror_right));
+            let annotated = match &pair {
+                None => annotator.annotate(&images[0], &results[0], &names[0]),
+                Some(p) => annotator.annotate_pair(
+                    SensorView {
+                        image: &images[0],
+                        frame: &results[0],
+                        name: &names[0],
+                    },
+                    SensorView {
+                        image: &images[1],
+                        frame: &results[1],
+                        name: &names[1],
+                    },
+                    p,
+                    cfg.mirror_right,
+                ),
+            };
+            totals.draw_ms += t_draw.elapsed().as_secs_f64() * 1e3;
+            let t_write = Instant::now();
             write_png_atomic(&annotated, png)?;
             if let Some(g) = gif.as_mut() {
                 g.push(&annotated)?;
             }
             if let Some(f) = features.as_mut() {
-                let (row, csv) = feature_row(&paths, &results, pair.as_ref(), cfg.mirror_right);
+                let (row, csv) = feature_row(
+                    &paths,
+                    results,
+                    pair.as_ref(),
+                    cfg.mirror_right,
+                    scale.as_ref(),
+                );
                 f.push(&row, &csv)?;
             }
+            totals.write_ms += t_write.elapsed().as_secs_f64() * 1e3;
             Ok(())
         })();
-        totals.write_ms += t_write.elapsed().as_secs_f64() * 1e3;
         if let Err(e) = step {
             failure = Some(e);
             break;
@@ -744,12 +1001,13 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
             extra.push_str(&format!(", features {}", f.display()));
         }
         eprintln!(
-            "annotated {} frame{} ({marker_text}, {:.1} matched per frame): {:.1} ms per frame \
+            "annotated {} frame{} ({marker_text}, {:.1} matched per frame; {}): {:.1} ms per frame \
              (reading {:.1}, tracking {:.1}, drawing {:.1}, writing {:.1}), {wall_s:.2} s in all; \
              PNGs in {}{extra}",
             totals.steps,
             if totals.steps == 1 { "" } else { "s" },
             totals.matched as f64 / n,
+            arrows.describe(),
             (totals.read_ms + totals.track_ms + totals.draw_ms + totals.write_ms) / n,
             totals.read_ms / n,
             totals.track_ms / n,

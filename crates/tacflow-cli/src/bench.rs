@@ -90,7 +90,8 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             backend,
             ..TrackerConfig::default()
         };
-        let mut tracker = crate::open_tracker(&src.reference, &config)?;
+        let mut tracker =
+            crate::open_tracker(&src.reference, "the benchmark's reference frame", &config)?;
         let mut out = TactileFrame::default();
         let (w, h) = (cfg.width, cfg.height);
         for f in src.frames.iter().cycle().take(10) {

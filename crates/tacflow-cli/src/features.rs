@@ -7,15 +7,17 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{json, Value};
-use tacflow::{frame, TactileFrame, TrackerConfig};
+use tacflow::{frame, SensorScale, TactileFrame, TrackerConfig};
 
+use super::units::ScaleArgs;
 use super::BackendArg;
 
 #[derive(Debug, Args)]
 pub struct FeaturesArgs {
-    /// Reference (no-contact) frame.
+    /// Reference (no-contact) frame. Without it the first frame is the reference (and is
+    /// processed too, as frame 0), as in `tacflow annotate`.
     #[arg(long, short)]
-    reference: PathBuf,
+    reference: Option<PathBuf>,
     /// Frames, in order: files, folders (their PNG/JPEG files by name) or `*` patterns.
     #[arg(required = true)]
     frames: Vec<PathBuf>,
@@ -27,10 +29,18 @@ pub struct FeaturesArgs {
     no_tracking: bool,
     #[arg(long, value_enum, default_value_t)]
     backend: BackendArg,
+    #[command(flatten)]
+    scale: ScaleArgs,
 }
 
-/// The JSON object of one frame, shared with `annotate --features`.
-pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) -> Value {
+/// The JSON object of one frame, shared with `annotate --features`. The mm fields are `null`
+/// without a scale.
+pub fn frame_json(
+    path: &std::path::Path,
+    f: &TactileFrame,
+    with_markers: bool,
+    scale: Option<&SensorScale>,
+) -> Value {
     let mut v = json!({
         "frame": path.display().to_string(),
         "index": f.index,
@@ -40,6 +50,8 @@ pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) 
         "inferred": f.inferred,
         "missing": f.missing,
         "mean_displacement_px": f.mean_displacement_px,
+        "mean_displacement_mm": scale.and_then(|s| s.mean_displacement_mm(f)),
+        "mm_per_px": scale.map(|s| s.mm_per_px()),
         "curl": f.curl,
         "divergence": f.divergence,
         "flags": f.flags.names(),
@@ -49,7 +61,13 @@ pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) 
         "stage_ms": f.timings,
     });
     if with_markers {
-        v["markers"] = serde_json::to_value(&f.markers).unwrap_or(Value::Null);
+        let mut markers = serde_json::to_value(&f.markers).unwrap_or(Value::Null);
+        if let (Some(s), Value::Array(list)) = (scale, &mut markers) {
+            for (m, marker) in list.iter_mut().zip(&f.markers) {
+                m["displacement_mm"] = json!(s.vec_to_mm(marker.displacement_px));
+            }
+        }
+        v["markers"] = markers;
     }
     v
 }
@@ -67,6 +85,9 @@ pub const CSV_COLUMNS: &[(&str, &str)] = &[
     ("missing", "/missing"),
     ("mean_displacement_dx_px", "/mean_displacement_px/0"),
     ("mean_displacement_dz_px", "/mean_displacement_px/1"),
+    ("mean_displacement_dx_mm", "/mean_displacement_mm/0"),
+    ("mean_displacement_dz_mm", "/mean_displacement_mm/1"),
+    ("mm_per_px", "/mm_per_px"),
     ("curl", "/curl"),
     ("divergence", "/divergence"),
     ("flags", "/flags"),
@@ -101,15 +122,23 @@ pub fn csv_cell(v: Option<&Value>) -> String {
 }
 
 pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
+    a.scale.validate()?;
     let frames = frame::expand_frame_args(&a.frames)?;
+    anyhow::ensure!(!frames.is_empty(), "no frames given");
     let config = TrackerConfig {
         backend: a.backend.choice(),
         track_sequence: !a.no_tracking,
         ..TrackerConfig::default()
     };
-    let reference = frame::load_rgb(&a.reference)?;
-    let mut tracker = crate::open_tracker(&reference, &config)
-        .with_context(|| format!("calibrating from {}", a.reference.display()))?;
+    // Without --reference the first frame is the reference, and frame 0 of the output.
+    let reference_path = a.reference.as_ref().unwrap_or(&frames[0]);
+    let reference = frame::load_rgb(reference_path)?;
+    let reference_name = match &a.reference {
+        Some(p) => p.display().to_string(),
+        None => format!("the first frame, {}", reference_path.display()),
+    };
+    let scale = a.scale.scale(reference.width())?;
+    let mut tracker = crate::open_tracker(&reference, &reference_name, &config)?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let mut result = TactileFrame::default();
@@ -118,7 +147,11 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
         tracker
             .process_into(img.width(), img.height(), img.as_raw(), &mut result)
             .with_context(|| format!("processing {}", path.display()))?;
-        writeln!(out, "{}", frame_json(path, &result, a.markers))?;
+        writeln!(
+            out,
+            "{}",
+            frame_json(path, &result, a.markers, scale.as_ref())
+        )?;
     }
     out.flush()?;
     Ok(ExitCode::SUCCESS)
@@ -135,7 +168,8 @@ mod tests {
             curl: Some(0.25),
             ..TactileFrame::default()
         };
-        let v = frame_json(std::path::Path::new("a,b.png"), &f, false);
+        let scale = SensorScale::new(0.1).unwrap();
+        let v = frame_json(std::path::Path::new("a,b.png"), &f, false, Some(&scale));
         let obj = v.as_object().unwrap();
         for key in obj.keys() {
             assert!(
@@ -154,5 +188,8 @@ mod tests {
         assert_eq!(csv_cell(v.pointer("/frame")), "\"a,b.png\"");
         assert_eq!(csv_cell(v.pointer("/mean_displacement_px/1")), "-2.0");
         assert_eq!(csv_cell(v.pointer("/divergence")), "");
+        assert!((v["mean_displacement_mm"][1].as_f64().unwrap() + 0.2).abs() < 1e-6);
+        let unscaled = frame_json(std::path::Path::new("a.png"), &f, false, None);
+        assert!(unscaled["mean_displacement_mm"].is_null() && unscaled["mm_per_px"].is_null());
     }
 }

@@ -8,7 +8,7 @@ use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde_json::Value;
-use tacflow_annotate::{AnnotateStyle, Annotator, Rect};
+use tacflow_annotate::{AnnotateStyle, Annotator};
 
 const STILL: &[&str] = &["frame_0001", "frame_0002", "frame_0003"];
 const MOVING: &[&str] = &[
@@ -129,15 +129,23 @@ fn without_timing(mut v: Value) -> Value {
     v
 }
 
-fn panel_bounds(w: u32, h: u32) -> Rect {
+/// Height of the text band `annotate` adds under a frame of this size.
+fn band_height(w: u32, h: u32) -> u32 {
     Annotator::new(AnnotateStyle::default())
         .unwrap()
-        .frame_panel_bounds(Rect {
-            x: 0,
-            y: 0,
-            width: w,
-            height: h,
-        })
+        .frame_band_height((w, h))
+}
+
+/// The arrow scale the summary line reports (`arrows x1.51`).
+fn reported_arrow_scale(err: &str) -> f32 {
+    let at = err
+        .find("arrows x")
+        .unwrap_or_else(|| panic!("no arrow scale in {err}"));
+    let rest = &err[at + "arrows x".len()..];
+    let end = rest
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap();
+    rest[..end].parse().unwrap()
 }
 
 fn pixel_differs(a: &image::RgbImage, b: &image::RgbImage, x: u32, y: u32) -> bool {
@@ -184,19 +192,38 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
     let features = json_lines(&String::from_utf8_lossy(&f.stdout));
     assert_eq!(features.len(), frames.len());
 
-    let scale = AnnotateStyle::default().arrow_scale;
+    // The default scale draws the longest matched displacement of the run one lattice spacing
+    // (30.6 px on this gel) long.
+    let scale = reported_arrow_scale(&err);
+    let longest = features
+        .iter()
+        .flat_map(|f| f["markers"].as_array().unwrap())
+        .filter(|m| m["state"] == "matched")
+        .map(|m| {
+            let d = &m["displacement_px"];
+            d[0].as_f64().unwrap().hypot(d[1].as_f64().unwrap()) as f32
+        })
+        .fold(0.0f32, f32::max);
+    assert!(
+        (scale * longest - 30.6).abs() < 1.0,
+        "scale {scale} x longest {longest} px is not one spacing"
+    );
     for (path, feat) in frames.iter().zip(&features) {
         let name = path.file_name().unwrap();
         let input = load(path);
         let annotated = load(&out.path().join(name));
-        assert_eq!(annotated.dimensions(), input.dimensions(), "{name:?}");
-        let panel = panel_bounds(input.width(), input.height());
+        let (w, h) = input.dimensions();
+        assert_eq!(
+            annotated.dimensions(),
+            (w, h + band_height(w, h)),
+            "{name:?}"
+        );
         let stem = path.file_stem().unwrap().to_str().unwrap();
         if STILL.contains(&stem) {
-            // No contact: every pixel outside the panel is the input's.
+            // No contact: every pixel of the frame is the input's (the text is in the band).
             let changed = annotated
                 .enumerate_pixels()
-                .filter(|(x, y, p)| !panel.contains(*x, *y) && *p != input.get_pixel(*x, *y))
+                .filter(|(x, y, p)| *y < h && *p != input.get_pixel(*x, *y))
                 .count();
             assert_eq!(
                 changed, 0,
@@ -219,7 +246,7 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
                 m["displacement_px"][1].as_f64().unwrap() as f32,
             ];
             let tip = [r[0] + scale * d[0], r[1] - scale * d[1]];
-            if (tip[0] - r[0]).hypot(tip[1] - r[1]) < 16.0 {
+            if (tip[0] - r[0]).hypot(tip[1] - r[1]) < 8.0 {
                 continue;
             }
             for t in [0.25f32, 0.4, 0.55, 0.7] {
@@ -229,9 +256,6 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
                     continue;
                 }
                 let (x, y) = (x as u32, y as u32);
-                if panel.contains(x, y) {
-                    continue;
-                }
                 assert!(
                     pixel_differs(&annotated, &input, x, y),
                     "{name:?}: no arrow at ({x}, {y}) on the way from {r:?} to {tip:?}"
@@ -246,7 +270,7 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
         // Arrows are drawn only near the markers: a good part of the picture is untouched.
         let same = annotated
             .enumerate_pixels()
-            .filter(|(x, y, p)| *p == input.get_pixel(*x, *y))
+            .filter(|(x, y, p)| *y < h && *p == input.get_pixel(*x, *y))
             .count();
         assert!(
             same > (input.width() * input.height() / 3) as usize,
@@ -314,6 +338,8 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
         match col {
             "mean_displacement_dx_px" => "/mean_displacement_px/0".into(),
             "mean_displacement_dz_px" => "/mean_displacement_px/1".into(),
+            "mean_displacement_dx_mm" => "/mean_displacement_mm/0".into(),
+            "mean_displacement_dz_mm" => "/mean_displacement_mm/1".into(),
             c => format!("/{c}"),
         }
     };
@@ -321,7 +347,16 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
     for (row, w) in rows.iter().zip(&want) {
         assert_eq!(row.len(), header.len());
         for (col, cell) in header.iter().zip(row) {
-            let Some(v) = w.pointer(&ptr(col)) else {
+            // Without a scale the mm pair is null as a whole: its columns are empty.
+            let p = match ptr(col) {
+                p if p.starts_with("/mean_displacement_mm/")
+                    && w["mean_displacement_mm"].is_null() =>
+                {
+                    "/mean_displacement_mm".to_string()
+                }
+                p => p,
+            };
+            let Some(v) = w.pointer(&p) else {
                 assert!(
                     col.ends_with("_ms"),
                     "CSV column {col} is not a features field"
@@ -416,9 +451,22 @@ fn gif_decodes_with_one_frame_per_input_and_loops() {
     let decoder = image::codecs::gif::GifDecoder::new(std::io::Cursor::new(bytes)).unwrap();
     let decoded = decoder.into_frames().collect_frames().unwrap();
     assert_eq!(decoded.len(), frames.len());
-    for f in &decoded {
-        assert_eq!(f.buffer().dimensions(), (320, 240));
+    let size = (320, 240 + band_height(320, 240));
+    for (f, path) in decoded.iter().zip(&frames) {
+        assert_eq!(f.buffer().dimensions(), size);
         assert_eq!(f.delay().numer_denom_ms(), (40, 1), "25 fps");
+        // Every frame, composed from the shared palette and the changed pixels, is the
+        // annotated PNG up to the palette's and the still-pixel tolerance's error.
+        let png = load(&out.path().join(path.file_name().unwrap()));
+        let (mut sum, mut worst) = (0u64, 0u32);
+        for (p, q) in f.buffer().pixels().zip(png.pixels()) {
+            let d: u32 = (0..3).map(|c| p.0[c].abs_diff(q.0[c]) as u32).sum();
+            sum += d as u64;
+            worst = worst.max(d);
+        }
+        let mean = sum as f64 / (3 * size.0 * size.1) as f64;
+        assert!(mean < 6.0, "{path:?}: mean error {mean:.2} levels");
+        assert!(worst < 3 * 64, "{path:?}: worst pixel error {worst}");
     }
     // Nothing but the GIF in its folder: the temporary file was renamed.
     assert_eq!(std::fs::read_dir(files.path()).unwrap().count(), 1);
@@ -578,7 +626,10 @@ fn a_corrupt_frame_stops_the_run_by_name_and_what_was_written_stays_valid() {
         "no temporary files either"
     );
     for w in &written {
-        assert_eq!(load(&out.path().join(w)).dimensions(), (320, 240));
+        assert_eq!(
+            load(&out.path().join(w)).dimensions(),
+            (320, 240 + band_height(320, 240))
+        );
     }
     use image::AnimationDecoder;
     let g = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
@@ -686,7 +737,12 @@ fn two_sensors_side_by_side_with_diff() {
     }
     assert!(lines[2]["pair"]["diff_px"].as_f64().unwrap().abs() > 0.1);
     let png = load(&out.path().join("frame_0102.png"));
-    assert_eq!(png.dimensions(), (640, 240));
+    assert_eq!(png.width(), 640);
+    assert!(
+        png.height() > 240 + band_height(320, 240),
+        "{}",
+        png.height()
+    );
     // The right half is the right sensor's frame (0104), not the left's.
     let r = load(&frame(MOVING[4]));
     let same_right = (0..240)
@@ -748,4 +804,93 @@ fn bad_arguments_are_clear_errors() {
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--right has 1"), "{}", stderr(&o));
+}
+
+#[test]
+fn jpeg_inputs_give_pngs_named_after_the_input_with_the_file_name_in_the_band() {
+    let dir = tacflow_test_support::samples_dir().join("gelslim-ball-press");
+    let out = TempDir::new("jpeg");
+    let frames = vec![dir.join("sample_10.jpg"), dir.join("sample_20.jpg")];
+    let o = run(&args![
+        "annotate",
+        "-r",
+        &dir.join("ref.jpg"),
+        &frames,
+        "--out",
+        out.path(),
+        "-q"
+    ]);
+    assert_ok(&o);
+    let mut names: Vec<String> = std::fs::read_dir(out.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["sample_10.png", "sample_20.png"]);
+    let input = load(&frames[0]);
+    let png = load(&out.path().join("sample_10.png"));
+    let (w, h) = input.dimensions();
+    assert_eq!(png.dimensions(), (w, h + band_height(w, h)));
+}
+
+#[test]
+fn a_scale_adds_mm_fields_and_an_explicit_arrow_scale_is_reported() {
+    let files = TempDir::new("mm-files");
+    let out = TempDir::new("mm");
+    let jsonl = files.path().join("f.jsonl");
+    let left: Vec<PathBuf> = ["frame_0000", MOVING[2]].iter().map(|n| frame(n)).collect();
+    let right: Vec<PathBuf> = ["frame_0000", STILL[0]].iter().map(|n| frame(n)).collect();
+    let o = run(&args![
+        "annotate",
+        "--left",
+        &left,
+        "--right",
+        &right,
+        "--sensor",
+        "gelsight-mini",
+        "--arrow-scale",
+        "3",
+        "--out",
+        out.path(),
+        "--features",
+        &jsonl
+    ]);
+    assert_ok(&o);
+    assert!(
+        stderr(&o).contains("arrows x3.00 (--arrow-scale)"),
+        "{}",
+        stderr(&o)
+    );
+    let lines = json_lines(&std::fs::read_to_string(&jsonl).unwrap());
+    let mm_per_px = 18.6 / 320.0;
+    let line = &lines[1];
+    for side in ["left", "right"] {
+        let v = &line[side];
+        assert!((v["mm_per_px"].as_f64().unwrap() - mm_per_px).abs() < 1e-9);
+        for i in 0..2 {
+            let px = v["mean_displacement_px"][i].as_f64().unwrap();
+            let mm = v["mean_displacement_mm"][i].as_f64().unwrap();
+            assert!(
+                (mm - px * mm_per_px).abs() < 1e-5,
+                "{side}: {mm} mm vs {px} px"
+            );
+        }
+    }
+    let diff_px = line["pair"]["diff_px"].as_f64().unwrap();
+    let diff_mm = line["pair"]["diff_mm"].as_f64().unwrap();
+    assert!(diff_px.abs() > 0.5, "{diff_px}");
+    assert!((diff_mm - diff_px * mm_per_px).abs() < 1e-5, "{diff_mm}");
+    // Bad scales are refused before anything is written.
+    let out2 = TempDir::new("mm-bad");
+    for bad in [
+        vec!["--mm-per-px", "0"],
+        vec!["--mm-per-px=-1"],
+        vec!["--mm-per-px", "0.05", "--sensor", "gelsight-mini"],
+    ] {
+        let mut a = args!["annotate", &left, "--out", out2.path()];
+        a.extend(bad.iter().map(std::ffi::OsString::from));
+        let o = run(&a);
+        assert!(!o.status.success(), "{bad:?} accepted");
+        assert!(stderr(&o).contains("mm-per-px"), "{bad:?}: {}", stderr(&o));
+    }
 }

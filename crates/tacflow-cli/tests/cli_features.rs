@@ -114,3 +114,104 @@ fn a_folder_argument_expands_to_its_frames_in_name_order() {
     assert!(v[0]["frame"].as_str().unwrap().ends_with("frame_0000.png"));
     assert!(v[12]["frame"].as_str().unwrap().ends_with("ref.png"));
 }
+
+#[test]
+fn without_reference_the_first_frame_is_the_reference_and_frame_zero() {
+    let frames: Vec<_> = [0usize, 100, 150]
+        .iter()
+        .map(|&i| common::gsmini(i))
+        .collect();
+    let run = |with_reference: bool| {
+        let mut c = tacflow();
+        c.arg("features");
+        if with_reference {
+            c.arg("--reference").arg(&frames[0]);
+        }
+        let out = c.args(&frames).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        lines(&out.stdout)
+            .into_iter()
+            .map(|mut v| {
+                v.as_object_mut().unwrap().remove("elapsed_ms");
+                v.as_object_mut().unwrap().remove("stage_ms");
+                v
+            })
+            .collect::<Vec<_>>()
+    };
+    let implicit = run(false);
+    assert_eq!(implicit, run(true));
+    assert_eq!(implicit.len(), 3);
+    assert_eq!(implicit[0]["index"], 0);
+    let d0 = &implicit[0]["mean_displacement_px"];
+    assert!(d0[0].as_f64().unwrap().abs() < 1e-3 && d0[1].as_f64().unwrap().abs() < 1e-3);
+}
+
+#[test]
+fn a_scale_adds_mm_fields_and_bad_scales_are_refused() {
+    let frames = [common::gsmini(0), common::gsmini(100)];
+    let run = |extra: &[&str]| {
+        tacflow()
+            .arg("features")
+            .args(&frames)
+            .arg("--markers")
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    for (extra, mm_per_px) in [
+        (vec!["--sensor", "gelsight-mini"], 18.6 / 320.0),
+        (vec!["--mm-per-px", "0.05"], 0.05),
+    ] {
+        let out = run(&extra);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v = &lines(&out.stdout)[1];
+        assert!((v["mm_per_px"].as_f64().unwrap() - mm_per_px).abs() < 1e-12);
+        let mut moved = 0.0f64;
+        for i in 0..2 {
+            let px = v["mean_displacement_px"][i].as_f64().unwrap();
+            let mm = v["mean_displacement_mm"][i].as_f64().unwrap();
+            assert!(
+                (mm - px * mm_per_px).abs() < 1e-5,
+                "{extra:?}: {mm} mm, {px} px"
+            );
+            moved = moved.max(px.abs());
+        }
+        assert!(moved > 1.0, "frame 100 moved {moved} px");
+        let m = &v["markers"][40];
+        let (mpx, mmm) = (
+            m["displacement_px"][1].as_f64().unwrap(),
+            m["displacement_mm"][1].as_f64().unwrap(),
+        );
+        assert!(
+            (mmm - mpx * mm_per_px).abs() < 1e-5,
+            "marker: {mmm} mm, {mpx} px"
+        );
+    }
+    // Without a scale the mm fields are null, not made up.
+    let out = run(&[]);
+    let v = &lines(&out.stdout)[1];
+    assert!(v["mean_displacement_mm"].is_null() && v["mm_per_px"].is_null());
+    assert!(v["markers"][0].get("displacement_mm").is_none());
+    for bad in [
+        &["--mm-per-px", "0"][..],
+        &["--mm-per-px", "nan"],
+        &["--sensor", "gelslim"],
+    ] {
+        let out = run(bad);
+        assert!(!out.status.success(), "{bad:?} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(bad[0]) || err.contains("invalid value"),
+            "{bad:?}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "{bad:?} printed lines");
+    }
+}

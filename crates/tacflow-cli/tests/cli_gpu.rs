@@ -80,4 +80,38 @@ fn cli_auto_falls_back_to_cpu_with_a_notice_and_gpu_fails_cleanly() {
     assert!(stderr.contains("no GPU adapter"), "{stderr}");
     assert!(stderr.contains("no-such-adapter-tacflow-test"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
+    // A backend problem, not one of the reference file.
+    assert!(stderr.contains("opening the GPU backend"), "{stderr}");
+    assert!(!stderr.contains("calibrating from"), "{stderr}");
+}
+
+#[test]
+fn cli_without_xdg_runtime_dir_mesa_prints_no_warning() {
+    // Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" when it is unset;
+    // the CLI names a private folder under the temp folder (here a fresh one) first.
+    let tmp = std::env::temp_dir().join(format!("tacflow-xdg-test-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let dir = samples_dir().join("gsmini-press-slide");
+    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(["features", "--backend", "auto"])
+        .arg(dir.join("frame_0000.png"))
+        .arg(dir.join("frame_0100.png"))
+        .env_remove("XDG_RUNTIME_DIR")
+        .env("TMPDIR", &tmp)
+        .output()
+        .expect("running tacflow");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
+    assert_eq!(json_lines(&out).len(), 2);
+    // The folder it named is private to this user.
+    use std::os::unix::fs::PermissionsExt;
+    let runtime: Vec<_> = std::fs::read_dir(&tmp)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(runtime.len(), 1, "{runtime:?}");
+    let mode = std::fs::metadata(&runtime[0]).unwrap().permissions().mode();
+    assert_eq!(mode & 0o777, 0o700, "{:o}", mode);
+    let _ = std::fs::remove_dir_all(&tmp);
 }
