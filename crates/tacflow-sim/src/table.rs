@@ -281,27 +281,16 @@ pub fn cell(results: &[&TrialResult]) -> Cell {
     }
 }
 
-/// The table as text: per row, our tactile and F/T figures and the paper's.
+/// The table as text: per row, our tactile and F/T figures and the paper's. Every column is as
+/// wide as its widest cell, so long object names keep the columns aligned.
 pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "{title}");
-    let _ = writeln!(
-        s,
-        "{:<38} {:<6} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
-        "object",
-        "method",
-        "roll",
-        "pitch",
-        "all",
-        "<1",
-        "<2",
-        "topl",
-        "roll",
-        "pitch",
-        "all",
-        "<1",
-        "<2"
-    );
+    let mut cells: Vec<Vec<String>> = vec![[
+        "object", "method", "|", "roll", "pitch", "all", "<1", "<2", "topl", "|", "paper:", "roll",
+        "pitch", "all", "<1", "<2",
+    ]
+    .iter()
+    .map(|c| c.to_string())
+    .collect()];
     for (ri, row) in rows.iter().enumerate() {
         for (method, paper) in [
             (Method::Tactile, &row.paper_tactile),
@@ -314,26 +303,66 @@ pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialRes
                 .map(|(_, r)| r)
                 .collect();
             let c = cell(&rs);
-            let _ = writeln!(
-                s,
-                "{:<38} {:<6} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
-                row.label,
-                method.as_str(),
+            cells.push(vec![
+                row.label.clone(),
+                method.as_str().to_string(),
+                "|".into(),
                 c.roll,
                 c.pitch,
                 c.all,
                 format!("{}/{}", c.below1, c.n),
                 format!("{}/{}", c.below2, c.n),
-                c.toppled,
-                paper.roll,
-                paper.pitch,
-                paper.all,
+                c.toppled.to_string(),
+                "|".into(),
+                "paper:".into(),
+                paper.roll.to_string(),
+                paper.pitch.to_string(),
+                paper.all.to_string(),
                 format!("{}/10", paper.below1),
                 format!("{}/10", paper.below2),
-            );
+            ]);
         }
     }
+    // Object and method read left-aligned, the figures right-aligned.
+    let left = |col: usize| col < 3 || col == 9 || col == 10;
+    let mut s = String::new();
+    let _ = writeln!(s, "{title}");
+    for line in align_columns(&cells, left) {
+        let _ = writeln!(s, "{line}");
+    }
     s
+}
+
+/// Pads every column to its widest cell (counted in characters: "±" is one) and joins the
+/// cells with one space; `left(col)` says which columns are left-aligned.
+pub fn align_columns(rows: &[Vec<String>], left: impl Fn(usize) -> bool) -> Vec<String> {
+    let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..columns)
+        .map(|c| {
+            rows.iter()
+                .filter_map(|r| r.get(c))
+                .map(|cell| cell.chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    rows.iter()
+        .map(|r| {
+            let padded: Vec<String> = r
+                .iter()
+                .enumerate()
+                .map(|(c, cell)| {
+                    let w = widths[c];
+                    if left(c) {
+                        format!("{cell:<w$}")
+                    } else {
+                        format!("{cell:>w$}")
+                    }
+                })
+                .collect();
+            padded.join(" ").trim_end().to_string()
+        })
+        .collect()
 }
 
 /// Every trial as CSV (header + one line per trial).
@@ -372,4 +401,44 @@ pub fn csv(rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_line_up_whatever_the_label_length() {
+        let rows: Vec<Vec<String>> = [
+            vec!["object", "method", "|", "roll", "<1"],
+            vec![
+                "Large rectangular 1.0 cm",
+                "tactile",
+                "|",
+                "0.0±0.0",
+                "10/10",
+            ],
+            vec![
+                "Non-surface contact / Conversion connector",
+                "ft",
+                "|",
+                "-",
+                "2/10",
+            ],
+        ]
+        .iter()
+        .map(|r| r.iter().map(|c| c.to_string()).collect())
+        .collect();
+        let lines = align_columns(&rows, |c| c < 3);
+        // The separator and the last column end at the same character on every line.
+        let bar: Vec<usize> = lines
+            .iter()
+            .map(|l| l.chars().position(|c| c == '|').unwrap())
+            .collect();
+        assert!(bar.iter().all(|&b| b == bar[0]), "{lines:#?}");
+        let len: Vec<usize> = lines.iter().map(|l| l.chars().count()).collect();
+        assert!(len.iter().all(|&n| n == len[0]), "{lines:#?}");
+        assert!(lines[1].contains("tactile |"), "{lines:#?}");
+        assert!(lines[2].ends_with(" 2/10"));
+    }
 }
