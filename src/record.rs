@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::scale::SensorScale;
 use crate::timing::StageTimings;
 use crate::tracker::{Marker, TactileFrame};
 
@@ -27,6 +28,10 @@ pub struct FeatureRecord<'a> {
     pub missing: usize,
     /// Mean displacement of matched markers, `[dx, dz]`, px, sensor frame.
     pub mean_displacement_px: Option<[f32; 2]>,
+    /// `mean_displacement_px` in mm of gel; `None` without a scale ([`Self::with_scale`]).
+    pub mean_displacement_mm: Option<[f32; 2]>,
+    /// The scale used for the mm figures, mm of gel per frame px; `None` without one.
+    pub mm_per_px: Option<f64>,
     /// Mean curl over markers with a valid field, dimensionless.
     pub curl: Option<f32>,
     /// Mean divergence over markers with a valid field, dimensionless.
@@ -43,7 +48,19 @@ pub struct FeatureRecord<'a> {
     pub stage_ms: &'a StageTimings,
     /// The per-marker list, when asked for (`--markers`).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub markers: Option<&'a [Marker]>,
+    pub markers: Option<Vec<MarkerRecord<'a>>>,
+}
+
+/// One marker of a [`FeatureRecord`]: the [`Marker`]'s fields, and its displacement in mm when
+/// the record has a scale.
+#[derive(Clone, Debug, Serialize)]
+pub struct MarkerRecord<'a> {
+    /// The marker (reference and current position, displacement in px, state, field).
+    #[serde(flatten)]
+    pub marker: &'a Marker,
+    /// `displacement_px` in mm of gel, sensor frame; left out without a scale.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub displacement_mm: Option<[f32; 2]>,
 }
 
 impl<'a> FeatureRecord<'a> {
@@ -58,6 +75,8 @@ impl<'a> FeatureRecord<'a> {
             inferred: f.inferred,
             missing: f.missing,
             mean_displacement_px: f.mean_displacement_px,
+            mean_displacement_mm: None,
+            mm_per_px: None,
             curl: f.curl,
             divergence: f.divergence,
             flags: f.flags.names(),
@@ -65,7 +84,30 @@ impl<'a> FeatureRecord<'a> {
             adapter: f.adapter.as_deref(),
             elapsed_ms: f.timings.total_ms,
             stage_ms: &f.timings,
-            markers: with_markers.then_some(f.markers.as_slice()),
+            markers: with_markers.then(|| {
+                f.markers
+                    .iter()
+                    .map(|marker| MarkerRecord {
+                        marker,
+                        displacement_mm: None,
+                    })
+                    .collect()
+            }),
         }
+    }
+
+    /// Adds the mm figures of `scale` (`mean_displacement_mm`, `mm_per_px`, each marker's
+    /// `displacement_mm`), computed from `frame`, the frame this record was made from; no
+    /// change with `None`.
+    pub fn with_scale(mut self, frame: &TactileFrame, scale: Option<&SensorScale>) -> Self {
+        let Some(scale) = scale else { return self };
+        self.mean_displacement_mm = scale.mean_displacement_mm(frame);
+        self.mm_per_px = Some(scale.mm_per_px());
+        if let Some(markers) = &mut self.markers {
+            for m in markers {
+                m.displacement_mm = Some(scale.vec_to_mm(m.marker.displacement_px));
+            }
+        }
+        self
     }
 }

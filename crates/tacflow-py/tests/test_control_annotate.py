@@ -58,7 +58,10 @@ def test_ft_baseline_and_bad_dt():
 def test_annotate_is_the_cli_drawing(tmp_path, gsmini_ref):
     out = tmp_path / "out"
     subprocess.run(
-        [str(cli_path()), "annotate", "-q", "-r", str(gsmini(0)), str(gsmini(100)), "-o", str(out)],
+        [
+            str(cli_path()), "annotate", "-q", "--arrow-scale", "8",
+            "-r", str(gsmini(0)), str(gsmini(100)), "-o", str(out),
+        ],
         check=True,
         capture_output=True,
     )
@@ -66,18 +69,19 @@ def test_annotate_is_the_cli_drawing(tmp_path, gsmini_ref):
     cli = load(png)
     frame = load(gsmini(100))
     f = tacflow.MarkerTracker(gsmini_ref).process(frame)
-    drawn = tacflow.annotate(frame, f)
-    assert drawn.shape == frame.shape and drawn.dtype == np.uint8
-    assert (drawn != frame).any(axis=2).sum() > 500  # arrows and panel are drawn
-    # The panel prints the tracking time, which differs run to run; everything below the panel
-    # (the lower half of the frame) is pixel for pixel the CLI's.
-    h = frame.shape[0] // 2
-    np.testing.assert_array_equal(drawn[h:], cli[h:])
-    assert (cli != drawn).any(axis=2).sum() < 0.05 * frame.shape[0] * frame.shape[1]
+    drawn = tacflow.annotate(frame, f, name=gsmini(100).name, arrow_scale=8.0)
+    h, w = frame.shape[:2]
+    # The band under the frame holds the text; the frame keeps its width.
+    assert drawn.shape == cli.shape and drawn.shape[0] > h and drawn.shape[1] == w
+    assert drawn.dtype == np.uint8
+    assert (drawn[:h] != frame).any(axis=2).sum() > 500  # arrows are drawn
+    # Nothing but arrows is drawn over the frame: it is pixel for pixel the CLI's. The band
+    # prints the tracking time, which differs run to run.
+    np.testing.assert_array_equal(drawn[:h], cli[:h])
 
 
 def test_annotate_pair_side_by_side(gsmini_ref, gsmini_press):
     a = tacflow.MarkerTracker(gsmini_ref).process(gsmini_press)
     b = tacflow.MarkerTracker(gsmini_ref).process(gsmini_ref)
     img = tacflow.annotate_pair(gsmini_press, a, gsmini_ref, b, tacflow.pair_features(a, b))
-    assert img.shape == (240, 640, 3)
+    assert img.shape[1] == 640 and img.shape[0] > 240  # side by side, band below
