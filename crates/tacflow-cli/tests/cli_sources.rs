@@ -79,7 +79,12 @@ fn features_of_an_avi_with_the_first_frame_as_reference_and_timestamps() {
         "{}",
         rows[0]
     );
-    assert!(rows[3].split(',').nth(20) == Some("2"), "{}", rows[3]);
+    let sequence = rows[0].split(',').position(|c| c == "sequence").unwrap();
+    assert!(
+        rows[3].split(',').nth(sequence) == Some("2"),
+        "{}",
+        rows[3]
+    );
 }
 
 #[test]
@@ -222,7 +227,9 @@ fn annotate_reads_videos_as_features_does_one_and_two_sensors() {
     for k in 0..PICKS.len() {
         let png = d.join(format!("one/in_{k:06}.png"));
         let img = image::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
-        assert_eq!(image::GenericImageView::dimensions(&img), (320, 240));
+        // The frame's width, and the text band below its 240 rows.
+        let (w, h) = image::GenericImageView::dimensions(&img);
+        assert!(w == 320 && h > 240, "{w}x{h}");
     }
     let text = std::fs::read_to_string(d.join("one.jsonl")).unwrap();
     let a = lines(text.as_bytes());
