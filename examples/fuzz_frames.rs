@@ -3,12 +3,15 @@
 //! frame class (frames, clear, flags, broken invariants, errors, panics).
 //!
 //! ```text
-//! cargo run --release --example fuzz_frames -- --seconds 600 [--threads 2] [--seed 1] [--gpu]
+//! cargo run --release --example fuzz_frames -- --seconds 600 [--frames N] [--threads 2] [--seed 1] [--gpu]
 //! ```
+//! The run ends after `--seconds`, or once all threads together have checked `--frames` frames
+//! (whichever comes first; the count may pass `--frames` by under 64 frames a thread).
 //! Exits with status 1 when any result broke an invariant or any frame panicked. Needs the real
 //! samples (`TACFLOW_SAMPLES` or `../shared/samples`).
 
 use std::panic::AssertUnwindSafe;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use image::RgbImage;
@@ -20,6 +23,8 @@ struct Args {
     seconds: f64,
     threads: usize,
     seed: u64,
+    /// Stop once this many frames were checked, all threads together.
+    frames: Option<u64>,
     backend: BackendChoice,
 }
 
@@ -28,6 +33,7 @@ fn parse() -> Result<Args, String> {
         seconds: 10.0,
         threads: 1,
         seed: 1,
+        frames: None,
         backend: BackendChoice::Cpu,
     };
     let mut it = std::env::args().skip(1);
@@ -49,6 +55,13 @@ fn parse() -> Result<Args, String> {
                     .parse()
                     .map_err(|e| format!("--seed: {e}"))?
             }
+            "--frames" => {
+                a.frames = Some(
+                    value("--frames")?
+                        .parse()
+                        .map_err(|e| format!("--frames: {e}"))?,
+                )
+            }
             "--gpu" => a.backend = BackendChoice::Gpu,
             other => return Err(format!("unknown argument {other}")),
         }
@@ -62,7 +75,13 @@ fn parse() -> Result<Args, String> {
     Ok(a)
 }
 
-fn worker(args: &Args, seed: u64, frames: Vec<RgbImage>, other: &[RgbImage]) -> Tally {
+fn worker(
+    args: &Args,
+    seed: u64,
+    frames: Vec<RgbImage>,
+    other: &[RgbImage],
+    checked: &AtomicU64,
+) -> Tally {
     let reference = frames[0].clone();
     let make = |sequence: bool| {
         MarkerTracker::from_image(&reference, &common::config(args.backend, sequence))
@@ -78,7 +97,9 @@ fn worker(args: &Args, seed: u64, frames: Vec<RgbImage>, other: &[RgbImage]) -> 
     let mut out = TactileFrame::default();
     let deadline = Instant::now() + Duration::from_secs_f64(args.seconds);
     let mut k = 0u64;
-    while Instant::now() < deadline {
+    let limit = args.frames.unwrap_or(u64::MAX);
+    while Instant::now() < deadline && checked.load(Ordering::Relaxed) < limit {
+        checked.fetch_add(64, Ordering::Relaxed);
         for _ in 0..64 {
             let class: FrameClass = fuzzer.next_into(&mut img);
             let (w, h) = img.dimensions();
@@ -112,12 +133,13 @@ fn main() {
         .map(|p| common::load(p))
         .collect();
     let t0 = Instant::now();
+    let checked = AtomicU64::new(0);
     let tally = std::thread::scope(|s| {
         let handles: Vec<_> = (0..args.threads)
             .map(|i| {
                 let frames = frames.clone();
-                let (args, other) = (&args, &other);
-                s.spawn(move || worker(args, args.seed + 1000 * i as u64, frames, other))
+                let (args, other, checked) = (&args, &other, &checked);
+                s.spawn(move || worker(args, args.seed + 1000 * i as u64, frames, other, checked))
             })
             .collect();
         let mut all = Tally::default();
