@@ -287,6 +287,69 @@ pub fn strip_huffman_tables(data: &[u8]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// Refuses a `w` x `h` px frame before the decoder allocates it (a decompression bomb), with
+/// the core file loader's limits.
+fn check_decode_limit(w: u32, h: u32) -> Result<()> {
+    if w > tacflow::frame::MAX_FRAME_SIDE
+        || h > tacflow::frame::MAX_FRAME_SIDE
+        || u64::from(w) * u64::from(h) * 3 > tacflow::frame::MAX_DECODE_BYTES
+    {
+        return Err(IoError::Jpeg(format!(
+            "a {w}x{h} px frame is larger than the decode limits ({} px a side, {} MiB)",
+            tacflow::frame::MAX_FRAME_SIDE,
+            tacflow::frame::MAX_DECODE_BYTES >> 20
+        )));
+    }
+    Ok(())
+}
+
+/// Options of the image crate's zune-jpeg decoder as `tacflow::frame::load_rgb` sets them
+/// (image 0.25's `new_zune_decoder`: lenient mode, the loader's side limit), with RGB output.
+fn zune_options() -> zune_jpeg::zune_core::options::DecoderOptions {
+    zune_jpeg::zune_core::options::DecoderOptions::default()
+        .set_strict_mode(false)
+        .set_max_width(tacflow::frame::MAX_FRAME_SIDE as usize)
+        .set_max_height(tacflow::frame::MAX_FRAME_SIDE as usize)
+        .jpeg_set_out_colorspace(zune_jpeg::zune_core::colorspace::ColorSpace::RGB)
+}
+
+/// A full-size decode giving the pixels of `tacflow::frame::load_rgb` (the image crate's
+/// zune-jpeg decoder), so a JPEG gives the same features from a recording as from its file.
+///
+/// The image crate parses the headers three times, zeroes and copies the pixels once more
+/// each, and converts to RGB8 by copying; here colour images (YCbCr, RGB, CMYK: what image
+/// also decodes to RGB8) take one header parse and one decode into the frame's buffer. Grey
+/// and alpha images, which image decodes to another colour type first, go through image itself.
+fn decode_full(bytes: &[u8]) -> Result<RgbImage> {
+    use zune_jpeg::zune_core::bytestream::ZCursor;
+    use zune_jpeg::zune_core::colorspace::ColorSpace;
+    let jpeg_error = |e: zune_jpeg::errors::DecodeErrors| IoError::Jpeg(e.to_string());
+    let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), zune_options());
+    dec.decode_headers().map_err(jpeg_error)?;
+    let (w, h) = dec
+        .dimensions()
+        .ok_or_else(|| IoError::Jpeg("no frame header".into()))?;
+    let (w, h) = (w as u32, h as u32);
+    check_decode_limit(w, h)?;
+    let input = dec
+        .input_colorspace()
+        .ok_or_else(|| IoError::Jpeg("no frame header".into()))?;
+    if matches!(
+        input,
+        ColorSpace::Luma | ColorSpace::LumaA | ColorSpace::RGBA
+    ) {
+        // image keeps these colour types and converts to RGB8 afterwards.
+        let d = image::codecs::jpeg::JpegDecoder::new(std::io::Cursor::new(bytes))
+            .map_err(|e| IoError::Jpeg(e.to_string()))?;
+        return image::DynamicImage::from_decoder(d)
+            .map(|img| img.into_rgb8())
+            .map_err(|e| IoError::Jpeg(e.to_string()));
+    }
+    let mut px = vec![0u8; w as usize * h as usize * 3];
+    dec.decode_into(&mut px).map_err(jpeg_error)?;
+    RgbImage::from_raw(w, h, px).ok_or_else(|| IoError::Jpeg("bad buffer size".into()))
+}
+
 /// A JPEG decoder that checks frames first and decodes them at a DCT scale.
 #[derive(Clone, Debug, Default)]
 pub struct JpegDecoder {
@@ -324,6 +387,9 @@ impl JpegDecoder {
             self.scratch.extend_from_slice(&data[first_scan..end]);
             &self.scratch
         };
+        if self.scale == DctScale::Full {
+            return decode_full(bytes);
+        }
         let mut dec = jpeg_decoder::Decoder::new(bytes);
         dec.read_info().map_err(|e| IoError::Jpeg(e.to_string()))?;
         let info = dec
@@ -332,22 +398,7 @@ impl JpegDecoder {
         let (w, h) = self
             .scale
             .apply(u32::from(info.width), u32::from(info.height));
-        // The decoder allocates the whole scaled image: refuse decompression bombs before it
-        // does, with the same limit as the core's file loader.
-        if u64::from(w) * u64::from(h) * 3 > tacflow::frame::MAX_DECODE_BYTES {
-            return Err(IoError::Jpeg(format!(
-                "a {w}x{h} px frame is larger than the {} MiB decode limit",
-                tacflow::frame::MAX_DECODE_BYTES >> 20
-            )));
-        }
-        if self.scale == DctScale::Full {
-            // Full size: the core's decoder (the image crate's), so that a JPEG file gives the
-            // same pixels, and the same features, here as through `tacflow::frame::load_rgb`
-            // and the Python package.
-            return image::load_from_memory_with_format(bytes, image::ImageFormat::Jpeg)
-                .map(|img| img.to_rgb8())
-                .map_err(|e| IoError::Jpeg(e.to_string()));
-        }
+        check_decode_limit(w, h)?;
         let (ow, oh) = dec
             .scale(w as u16, h as u16)
             .map_err(|e| IoError::Jpeg(e.to_string()))?;

@@ -682,3 +682,45 @@ fn mp4_through_ffmpeg() {
         assert!(mad < 6.0, "{codec}: mean abs difference {mad}");
     }
 }
+
+/// Full-size JPEG decoding gives exactly the core loader's pixels (`tacflow::frame::load_rgb`),
+/// so a recording gives the same features as its frames saved as files: encoder output at
+/// several qualities, the shared GelSlim camera JPEGs, a grey JPEG and a UVC-style frame
+/// without Huffman tables.
+#[test]
+fn full_size_decoding_equals_the_core_loader_pixel_for_pixel() {
+    let d = tmp("equal");
+    let mut cases: Vec<(String, Vec<u8>)> = Vec::new();
+    for (i, q) in [(0, 90), (100, 75), (150, 40), (200, 100)] {
+        let mut buf = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, q)
+            .encode_image(&real_frame(i))
+            .unwrap();
+        cases.push((format!("gsmini_{i}_q{q}.jpg"), buf));
+    }
+    let gelslim = samples().join("../gelslim-ball-press");
+    for name in ["ref.jpg", "sample_3.jpg", "sample_29.jpg"] {
+        let p = gelslim.join(name);
+        cases.push((
+            format!("gelslim_{name}"),
+            std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+        ));
+    }
+    let grey = image::DynamicImage::ImageRgb8(real_frame(60)).to_luma8();
+    let mut buf = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new(&mut buf)
+        .encode_image(&grey)
+        .unwrap();
+    cases.push(("grey.jpg".into(), buf));
+    let mut dec = JpegDecoder::default();
+    for (name, bytes) in &cases {
+        let path = d.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let want = tacflow::frame::load_rgb(&path).unwrap();
+        assert_eq!(dec.decode(bytes).unwrap(), want, "{name}");
+        if name.starts_with("gsmini_0") {
+            let uvc = strip_huffman_tables(bytes).unwrap();
+            assert_eq!(dec.decode(&uvc).unwrap(), want, "{name} without tables");
+        }
+    }
+}
