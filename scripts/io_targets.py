@@ -1,8 +1,11 @@
 #!/usr/bin/env python3
 """Measures the frame-source targets of README "Use a real sensor": prints, per case, the
-median over RUNS runs pinned to core 0 (taskset -c 0), with the load average at each start.
+median over RUNS runs pinned to the cores CPUS (taskset -c CPUS; default 0, one core), with the
+load average at each start.
 
-usage: scripts/io_targets.py TACFLOW_BINARY SMALL_AVI BIG_AVI [RUNS]
+usage: scripts/io_targets.py TACFLOW_BINARY SMALL_AVI BIG_AVI [RUNS] [CPUS]
+
+CPUS: a taskset core list: 0 for one core, 0,1 for two.
 
 SMALL_AVI: a 320x240 MJPEG AVI; BIG_AVI: a 3280x2464 MJPEG AVI at 25 frames/s (README gives
 the ffmpeg commands that make both from the shared samples)."""
@@ -11,6 +14,7 @@ import json, os, resource, statistics, subprocess, sys, time
 BIN = sys.argv[1]
 SMALL, BIG = sys.argv[2], sys.argv[3]
 RUNS = int(sys.argv[4]) if len(sys.argv) > 4 else 3
+CPUS = sys.argv[5] if len(sys.argv) > 5 else '0'
 
 def load():
     return open('/proc/loadavg').read().split()[0]
@@ -25,7 +29,7 @@ def pct(v, q):
 
 def run(args, stream=False):
     c0, t0, l0 = cpu(), time.monotonic(), load()
-    p = subprocess.Popen(['taskset', '-c', '0', BIN] + args, stdout=subprocess.PIPE,
+    p = subprocess.Popen(['taskset', '-c', CPUS, BIN] + args, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     rows = []
     for line in p.stdout:
@@ -65,11 +69,14 @@ def throughput(args):
 def med(rs, k):
     return statistics.median(r[k] for r in rs)
 
-out = {}
+out = {'cpus': CPUS}
 out['small'] = throughput(['features', SMALL])
 out['big_fast'] = throughput(['features', '--preset', 'gelsight-mini', BIG])
 out['big_rt'] = latency(BIG)
 print(json.dumps(out, indent=1))
 for k, rs in out.items():
+    if k == 'cpus':
+        print('cores', rs)
+        continue
     keys = [x for x in rs[0] if x != 'frames']
     print(k, 'frames', rs[0]['frames'], ' '.join(f'{x}={med(rs, x) if x != "load" else [r["load"] for r in rs]}' for x in keys))

@@ -190,10 +190,21 @@ impl DecodeStage {
 
     /// Decodes one raw item. A frame that cannot be decoded becomes [`Item::Skipped`].
     pub fn decode(&mut self, raw: RawItem) -> Item {
+        match self.decode_pixels(raw) {
+            Step::Done(item) => item,
+            Step::Decoded(d) => self.finish(d),
+        }
+    }
+
+    /// The pixel work of [`Self::decode`], which frames need not do in order: decoding, DCT
+    /// scaling, colour conversion and crop.
+    fn decode_pixels(&mut self, raw: RawItem) -> Step {
         let f = match raw {
             RawItem::Frame(f) => f,
-            RawItem::Skipped { sequence, reason } => return Item::Skipped { sequence, reason },
-            RawItem::Gap { gap_s, reason } => return Item::Gap { gap_s, reason },
+            RawItem::Skipped { sequence, reason } => {
+                return Step::Done(Item::Skipped { sequence, reason })
+            }
+            RawItem::Gap { gap_s, reason } => return Step::Done(Item::Gap { gap_s, reason }),
         };
         let received_s = if self.live {
             f.timestamp_s
@@ -205,10 +216,10 @@ impl DecodeStage {
             Payload::Jpeg(bytes) => match self.jpeg.decode(&bytes) {
                 Ok(img) => (img, self.opts.keep_jpeg.then_some(bytes)),
                 Err(e) => {
-                    return Item::Skipped {
+                    return Step::Done(Item::Skipped {
                         sequence: f.sequence,
                         reason: format!("{name}: {e}"),
-                    }
+                    })
                 }
             },
             Payload::Rgb(img) => (box_shrink(img, self.opts.scale.divisor()), None),
@@ -219,26 +230,40 @@ impl DecodeStage {
             } => match yuyv_to_rgb(width, height, &data) {
                 Some(img) => (box_shrink(img, self.opts.scale.divisor()), None),
                 None => {
-                    return Item::Skipped {
+                    return Step::Done(Item::Skipped {
                         sequence: f.sequence,
                         reason: format!(
                             "YUYV frame of {} bytes, {width}x{height} needs {}",
                             data.len(),
                             width as usize * height as usize * 2
                         ),
-                    }
+                    })
                 }
             },
         };
-        let image = self.opts.crop.apply(image);
-        let dims = image.dimensions();
+        Step::Decoded(Frame {
+            sequence: f.sequence,
+            timestamp_s: f.timestamp_s,
+            received_s,
+            dropped_before: 0,
+            name,
+            image: self.opts.crop.apply(image),
+            jpeg,
+        })
+    }
+
+    /// The part of [`Self::decode`] that needs the frames in stream order: the size check
+    /// against the first frame and the count of frames lost before this one.
+    fn finish(&mut self, mut f: Frame) -> Item {
+        let dims = f.image.dimensions();
         match self.size {
             None => self.size = Some(dims),
             Some(want) if want != dims => {
                 return Item::Skipped {
                     sequence: f.sequence,
                     reason: format!(
-                        "{name}: {}",
+                        "{}: {}",
+                        f.name,
                         IoError::FrameSize {
                             sequence: f.sequence,
                             got_width: dims.0,
@@ -251,20 +276,20 @@ impl DecodeStage {
             }
             Some(_) => {}
         }
-        let dropped_before = self
+        f.dropped_before = self
             .next_sequence
             .map_or(0, |n| f.sequence.saturating_sub(n));
         self.next_sequence = Some(f.sequence + 1);
-        Item::Frame(Frame {
-            sequence: f.sequence,
-            timestamp_s: f.timestamp_s,
-            received_s,
-            dropped_before,
-            name,
-            image,
-            jpeg,
-        })
+        Item::Frame(f)
     }
+}
+
+/// A raw item after [`DecodeStage::decode_pixels`].
+enum Step {
+    /// Nothing left to do in order (a skipped frame or a gap).
+    Done(Item),
+    /// Pixels ready; [`DecodeStage::finish`] still has to see it in stream order.
+    Decoded(Frame),
 }
 
 /// BT.601 limited-range YUYV to RGB8; `None` when `data` is too short.
@@ -375,18 +400,219 @@ impl Queue {
 /// frame overlap tracking of this one; more would only add latency for a live source.
 pub const QUEUE_FRAMES: usize = 2;
 
-/// A frame source decoded on a worker thread. Iterate it to get [`Item`]s in order.
+/// Most decode workers a recording or file source starts by default. Decoding scales with
+/// workers until it outruns the tracker, which takes frames one at a time; four full-size
+/// 3280 x 2464 decoders (about 20 ms each at 1/8) keep up with 100+ frames/s.
+pub const MAX_DECODE_WORKERS: usize = 4;
+
+/// The decode workers [`Source::spawn`] starts for a file or recording: one per core, at most
+/// [`MAX_DECODE_WORKERS`]. A live source always has one (newest-frame policy).
+pub fn default_decode_workers() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, MAX_DECODE_WORKERS)
+}
+
+/// A frame source decoded on worker threads. Iterate it to get [`Item`]s in order.
+///
+/// A live source (a camera) has one worker and a queue of [`QUEUE_FRAMES`] that drops the
+/// oldest frame for the newest. Files, videos and recordings may have several workers that
+/// decode frames ahead of the consumer in parallel, every frame kept and delivered in stream
+/// order, at most [`QUEUE_FRAMES`] plus one per worker decoded ahead.
 pub struct Source {
-    queue: Arc<Queue>,
-    worker: Option<JoinHandle<()>>,
+    inner: Inner,
     description: String,
     live: bool,
     fps: Option<f64>,
 }
 
+enum Inner {
+    Single {
+        queue: Arc<Queue>,
+        worker: Option<JoinHandle<()>>,
+    },
+    Parallel {
+        shared: Arc<Parallel>,
+        /// The in-order half of decoding (size check, frames lost before each).
+        stage: DecodeStage,
+        strict: bool,
+        /// An error was delivered: the stream has ended.
+        ended: bool,
+    },
+}
+
+/// What the parallel workers share.
+struct Parallel {
+    /// The raw reader, taken by one worker at a time (reading is cheap; decoding is not).
+    reader: Mutex<ReaderState>,
+    out: Mutex<Reorder>,
+    changed: Condvar,
+    /// How many items may be read ahead of the consumer.
+    window: u64,
+}
+
+struct ReaderState {
+    raw: Box<dyn RawSource>,
+    /// Stream position of the next item read.
+    next_index: u64,
+    finished: bool,
+}
+
+/// Items decoded out of order, waiting for their turn.
+struct Reorder {
+    /// `slots[k]` is item `base + k`, `None` while a worker decodes it.
+    slots: VecDeque<Option<Result<Step>>>,
+    /// Stream position of `slots[0]`: the next item the consumer takes.
+    base: u64,
+    /// Stream length, known once the reader has finished.
+    total: Option<u64>,
+    /// Workers still running (a panicking one counts down too).
+    running: usize,
+    stop: bool,
+}
+
+/// Counts a worker out when it ends, however it ends.
+struct WorkerGuard(Arc<Parallel>);
+
+impl Drop for WorkerGuard {
+    fn drop(&mut self) {
+        if let Ok(mut o) = self.0.out.lock() {
+            o.running -= 1;
+        }
+        self.0.changed.notify_all();
+    }
+}
+
+impl Parallel {
+    /// One worker: take the next raw item (once the window has room), decode its pixels,
+    /// file the result at its stream position.
+    fn work(self: &Arc<Self>, opts: DecodeOptions) {
+        let _guard = WorkerGuard(Arc::clone(self));
+        let mut stage = DecodeStage::new(opts);
+        loop {
+            let (index, raw) = {
+                let Ok(mut r) = self.reader.lock() else {
+                    return;
+                };
+                if r.finished {
+                    return;
+                }
+                // Wait for room (the consumer never takes the reader lock: no deadlock).
+                {
+                    let Ok(mut o) = self.out.lock() else {
+                        return;
+                    };
+                    while !o.stop && r.next_index >= o.base + self.window {
+                        o = match self.changed.wait(o) {
+                            Ok(o) => o,
+                            Err(_) => return,
+                        };
+                    }
+                    if o.stop {
+                        return;
+                    }
+                }
+                let index = r.next_index;
+                let next = r.raw.next_raw();
+                // The end, or a read error (which ends the stream after it).
+                if !matches!(next, Some(Ok(_))) {
+                    r.finished = true;
+                }
+                let total = match next {
+                    None => Some(index),
+                    Some(Err(_)) => Some(index + 1),
+                    Some(Ok(_)) => None,
+                };
+                let Ok(mut o) = self.out.lock() else {
+                    return;
+                };
+                if let Some(t) = total {
+                    o.total = Some(t);
+                }
+                let Some(next) = next else {
+                    self.changed.notify_all();
+                    return;
+                };
+                r.next_index += 1;
+                // Reserve the slot so that the consumer waits for it.
+                o.slots.push_back(None);
+                (index, next)
+            };
+            let step = raw.map(|it| stage.decode_pixels(it));
+            let Ok(mut o) = self.out.lock() else {
+                return;
+            };
+            let k = (index - o.base) as usize;
+            o.slots[k] = Some(step);
+            self.changed.notify_all();
+        }
+    }
+}
+
 impl Source {
-    /// Starts a worker that reads `raw` and decodes with `opts`.
+    /// Starts decoding `raw` with `opts`: one worker for a live source, else
+    /// [`default_decode_workers`].
     pub fn spawn(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Self {
+        Self::spawn_with_workers(raw, opts, description, default_decode_workers())
+    }
+
+    /// Starts decoding `raw` with `opts` on `workers` threads (at least one; a live source
+    /// always gets one, so that it can drop the oldest frame for the newest).
+    pub fn spawn_with_workers(
+        raw: Box<dyn RawSource>,
+        opts: DecodeOptions,
+        description: String,
+        workers: usize,
+    ) -> Self {
+        let live = raw.is_live();
+        let fps = raw.fps();
+        if live || workers <= 1 {
+            return Self::spawn_single(raw, opts, description);
+        }
+        let strict = raw.skip_is_error();
+        let shared = Arc::new(Parallel {
+            reader: Mutex::new(ReaderState {
+                raw,
+                next_index: 0,
+                finished: false,
+            }),
+            out: Mutex::new(Reorder {
+                slots: VecDeque::new(),
+                base: 0,
+                total: None,
+                running: workers,
+                stop: false,
+            }),
+            changed: Condvar::new(),
+            window: (QUEUE_FRAMES + workers) as u64,
+        });
+        for k in 0..workers {
+            let sh = Arc::clone(&shared);
+            let started = std::thread::Builder::new()
+                .name(format!("tacflow-io decode {k}"))
+                .spawn(move || sh.work(opts));
+            if started.is_err() {
+                // Fewer workers than asked; the ones running finish the stream. The closure
+                // (and its share) is dropped, so count it out here.
+                if let Ok(mut o) = shared.out.lock() {
+                    o.running -= 1;
+                }
+            }
+        }
+        Self {
+            inner: Inner::Parallel {
+                shared,
+                stage: DecodeStage::new(opts),
+                strict,
+                ended: false,
+            },
+            description,
+            live,
+            fps,
+        }
+    }
+
+    fn spawn_single(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Self {
         let live = raw.is_live();
         let fps = raw.fps();
         let strict = raw.skip_is_error();
@@ -430,8 +656,7 @@ impl Source {
             }
         };
         Self {
-            queue,
-            worker,
+            inner: Inner::Single { queue, worker },
             description,
             live,
             fps,
@@ -458,33 +683,93 @@ impl Iterator for Source {
     type Item = Result<Item>;
 
     fn next(&mut self) -> Option<Result<Item>> {
-        let mut s = self.queue.state.lock().ok()?;
-        loop {
-            if let Some(mut it) = s.items.pop_front() {
-                if let Ok(Item::Frame(f)) = &mut it {
-                    f.dropped_before += std::mem::take(&mut s.dropped);
+        match &mut self.inner {
+            Inner::Single { queue, .. } => {
+                let mut s = queue.state.lock().ok()?;
+                loop {
+                    if let Some(mut it) = s.items.pop_front() {
+                        if let Ok(Item::Frame(f)) = &mut it {
+                            f.dropped_before += std::mem::take(&mut s.dropped);
+                        }
+                        queue.changed.notify_all();
+                        return Some(it);
+                    }
+                    if s.done {
+                        return None;
+                    }
+                    s = queue.changed.wait(s).ok()?;
                 }
-                self.queue.changed.notify_all();
-                return Some(it);
             }
-            if s.done {
-                return None;
+            Inner::Parallel {
+                shared,
+                stage,
+                strict,
+                ended,
+            } => {
+                if *ended {
+                    return None;
+                }
+                let step = {
+                    let mut o = shared.out.lock().ok()?;
+                    loop {
+                        if matches!(o.slots.front(), Some(Some(_))) {
+                            let step = o.slots.pop_front().flatten();
+                            o.base += 1;
+                            shared.changed.notify_all();
+                            break step?;
+                        }
+                        if o.total == Some(o.base) {
+                            return None;
+                        }
+                        if o.running == 0 {
+                            *ended = true;
+                            return Some(Err(IoError::Worker(
+                                "the decode workers stopped before the end of the stream".into(),
+                            )));
+                        }
+                        o = shared.changed.wait(o).ok()?;
+                    }
+                };
+                let item = step.map(|s| match s {
+                    Step::Done(item) => item,
+                    Step::Decoded(f) => stage.finish(f),
+                });
+                let item = match item {
+                    Ok(Item::Skipped { reason, .. }) if *strict => Err(IoError::Spec(reason)),
+                    other => other,
+                };
+                if item.is_err() {
+                    *ended = true;
+                }
+                Some(item)
             }
-            s = self.queue.changed.wait(s).ok()?;
         }
     }
 }
 
 impl Drop for Source {
     fn drop(&mut self) {
-        if let Ok(mut s) = self.queue.state.lock() {
-            s.stop = true;
-        }
-        self.queue.changed.notify_all();
-        // A worker blocked on a camera or pipe read ends when that read returns; do not wait.
-        if let Some(h) = self.worker.take() {
-            if h.is_finished() {
-                let _ = h.join();
+        match &mut self.inner {
+            Inner::Single { queue, worker } => {
+                if let Ok(mut s) = queue.state.lock() {
+                    s.stop = true;
+                }
+                queue.changed.notify_all();
+                // A worker blocked on a camera or pipe read ends when that read returns; do
+                // not wait.
+                if let Some(h) = worker.take() {
+                    if h.is_finished() {
+                        let _ = h.join();
+                    }
+                }
+            }
+            Inner::Parallel { shared, .. } => {
+                if let Ok(mut o) = shared.out.lock() {
+                    o.stop = true;
+                }
+                // The workers end at their next look at the window; a pipe read may hold one
+                // until it returns, as above.
+                shared.changed.notify_all();
             }
         }
     }

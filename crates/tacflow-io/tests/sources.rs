@@ -724,3 +724,148 @@ fn full_size_decoding_equals_the_core_loader_pixel_for_pixel() {
         }
     }
 }
+
+/// A recording-like stream with everything a decoder meets: good frames, a truncated JPEG,
+/// a hole in the sequence numbers, a gap, a frame of another size and a read error at the end.
+struct Mixed {
+    items: std::vec::IntoIter<tacflow_io::Result<RawItem>>,
+}
+
+fn mixed_stream() -> Mixed {
+    let jpegs: Vec<Vec<u8>> = (0..12).map(|i| jpeg_of(&real_frame(i * 17))).collect();
+    let small = jpeg_of(&image::imageops::thumbnail(&real_frame(3), 160, 120));
+    let frame = |sequence: u64, payload: Vec<u8>| {
+        Ok(RawItem::Frame(RawFrame {
+            sequence,
+            timestamp_s: sequence as f64 * 0.04,
+            name: format!("mixed#{sequence}"),
+            payload: Payload::Jpeg(payload),
+        }))
+    };
+    let mut items = Vec::new();
+    for (k, j) in jpegs.iter().enumerate() {
+        let seq = k as u64 + if k >= 6 { 3 } else { 0 };
+        match k {
+            4 => items.push(frame(seq, j[..j.len() / 2].to_vec())),
+            8 => items.push(frame(seq, small.clone())),
+            _ => items.push(frame(seq, j.clone())),
+        }
+        if k == 9 {
+            items.push(Ok(RawItem::Gap {
+                gap_s: 0.5,
+                reason: "test gap".into(),
+            }));
+        }
+    }
+    items.push(Err(tacflow_io::IoError::Spec(
+        "read error at the end".into(),
+    )));
+    Mixed {
+        items: items.into_iter(),
+    }
+}
+
+impl RawSource for Mixed {
+    fn next_raw(&mut self) -> Option<tacflow_io::Result<RawItem>> {
+        self.items.next()
+    }
+}
+
+/// One line per item: what a consumer can see of it.
+fn describe(src: tacflow_io::Source, slow_consumer: bool) -> Vec<String> {
+    src.map(|it| {
+        if slow_consumer {
+            std::thread::sleep(Duration::from_millis(3));
+        }
+        match it {
+            Ok(Item::Frame(f)) => format!(
+                "frame {} t={} dropped={} {} {:?} {:x}",
+                f.sequence,
+                f.timestamp_s,
+                f.dropped_before,
+                f.name,
+                f.image.dimensions(),
+                f.image
+                    .as_raw()
+                    .iter()
+                    .fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(u64::from(b)))
+            ),
+            Ok(Item::Skipped { sequence, reason }) => format!("skipped {sequence}: {reason}"),
+            Ok(Item::Gap { gap_s, reason }) => format!("gap {gap_s}: {reason}"),
+            Err(e) => format!("error: {e}"),
+        }
+    })
+    .collect()
+}
+
+/// Several decode workers give exactly what one gives, in stream order, nothing dropped:
+/// the same frames and pixels, skipped frames in place, the hole counted in `dropped_before`,
+/// the wrong-size frame skipped, the gap, and the final error (after which the stream ends).
+#[test]
+fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
+    let one = describe(
+        tacflow_io::Source::spawn_with_workers(
+            Box::new(mixed_stream()),
+            DecodeOptions::default(),
+            "mixed".into(),
+            1,
+        ),
+        false,
+    );
+    assert_eq!(one.len(), 14, "{one:#?}");
+    assert!(
+        one[4].starts_with("skipped 4: mixed#4: ") && one[4].contains("truncated frame"),
+        "{}",
+        one[4]
+    );
+    assert!(one[5].starts_with("frame 5 t=0.2 dropped=1 "), "{}", one[5]);
+    assert!(
+        one[6].starts_with("frame 9 t=0.36 dropped=3 "),
+        "{}",
+        one[6]
+    );
+    assert!(
+        one[8].starts_with("skipped 11: mixed#11: ") && one[8].contains("160"),
+        "{}",
+        one[8]
+    );
+    assert!(
+        one[9].starts_with("frame 12 t=0.48 dropped=1 "),
+        "{}",
+        one[9]
+    );
+    assert!(one[10].starts_with("gap 0.5"), "{}", one[10]);
+    assert!(
+        one[11].starts_with("frame 13 t=0.52 dropped=0 "),
+        "{}",
+        one[11]
+    );
+    assert_eq!(one[13], "error: read error at the end");
+    for workers in [2, 4] {
+        for slow in [false, true] {
+            let many = describe(
+                tacflow_io::Source::spawn_with_workers(
+                    Box::new(mixed_stream()),
+                    DecodeOptions::default(),
+                    "mixed".into(),
+                    workers,
+                ),
+                slow,
+            );
+            assert_eq!(many, one, "{workers} workers, slow consumer {slow}");
+        }
+    }
+}
+
+/// A consumer that stops early does not hang on the workers.
+#[test]
+fn dropping_a_parallel_source_mid_stream_returns() {
+    let mut src = tacflow_io::Source::spawn_with_workers(
+        Box::new(mixed_stream()),
+        DecodeOptions::default(),
+        "mixed".into(),
+        3,
+    );
+    assert!(matches!(src.next(), Some(Ok(Item::Frame(_)))));
+    drop(src);
+}
