@@ -66,7 +66,7 @@ pub struct ArrowPen {
     pub color: Rgb<u8>,
     /// Shaft width, px.
     pub width: f32,
-    /// Outline colour drawn `outline` px around the arrow, and its opacity.
+    /// Outline colour, drawn `outline` px around the shape.
     pub outline_color: Rgb<u8>,
     /// Outline width, px.
     pub outline: f32,

@@ -17,7 +17,7 @@ use clap::Args;
 use image::RgbImage;
 use serde_json::{json, Value};
 use tacflow::{pair_features, TactileFrame, TrackerConfig};
-use tacflow_annotate::{AnnotateStyle, Annotator};
+use tacflow_annotate::{AnnotateStyle, Annotator, SensorView};
 use tacflow_io::{avi::AviWriter, DctScale, Item, OpenOptions, Pace, Preset};
 
 use super::features::{
@@ -228,7 +228,7 @@ fn sensor_loop(
     tx: &SyncSender<Msg>,
 ) -> Result<()> {
     let mut tracker = reference
-        .map(|r| crate::open_tracker(&r, config).context("calibrating from the reference"))
+        .map(|r| crate::open_tracker(&r, "the reference", config))
         .transpose()?;
     let mut pending: VecDeque<tacflow_io::Frame> = VecDeque::new();
     loop {
@@ -270,11 +270,8 @@ fn sensor_loop(
             pending.push_back(frame);
             if pending.len() >= reference_frames {
                 let imgs: Vec<&RgbImage> = pending.iter().map(|f| &f.image).collect();
-                tracker = Some(
-                    crate::open_tracker(&mean_image(&imgs), config).with_context(|| {
-                        format!("calibrating from the first {} frame(s)", pending.len())
-                    })?,
-                );
+                let from = format!("the first {} frame(s)", pending.len());
+                tracker = Some(crate::open_tracker(&mean_image(&imgs), &from, config)?);
             }
             continue;
         };
@@ -401,8 +398,17 @@ impl AnnotatedOut {
 }
 
 /// One sensor's JSON object: the fields of `tacflow features`.
+/// One sensor's part of an annotated pair picture.
+fn view(t: &Tracked) -> SensorView<'_> {
+    SensorView {
+        image: &t.frame.image,
+        frame: &t.result,
+        name: &t.frame.name,
+    }
+}
+
 fn sensor_json(t: &Tracked, markers: bool) -> Value {
-    let mut v = frame_json(Path::new(&t.frame.name), &t.result, markers);
+    let mut v = frame_json(Path::new(&t.frame.name), &t.result, markers, None);
     set_source_fields(&mut v, &t.frame, t.latency_ms);
     v
 }
@@ -477,27 +483,22 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
                 });
                 if annotated.is_some() {
                     picture = Some(match (partner, &pair) {
-                        (Some(t2), Some(p)) => annotator.annotate_pair(
-                            &t1.frame.image,
-                            &t1.result,
-                            &t2.frame.image,
-                            &t2.result,
-                            p,
-                            mirror,
-                        ),
+                        (Some(t2), Some(p)) => {
+                            annotator.annotate_pair(view(&t1), view(t2), p, mirror)
+                        }
                         (Some(t2), None) => annotator.annotate_pair(
-                            &t1.frame.image,
-                            &t1.result,
-                            &t2.frame.image,
-                            &t2.result,
+                            view(&t1),
+                            view(t2),
                             &Default::default(),
                             mirror,
                         ),
-                        (None, _) => annotator.annotate(&t1.frame.image, &t1.result),
+                        (None, _) => {
+                            annotator.annotate(&t1.frame.image, &t1.result, &t1.frame.name)
+                        }
                     });
                 }
             } else if annotated.is_some() {
-                picture = Some(annotator.annotate(&t1.frame.image, &t1.result));
+                picture = Some(annotator.annotate(&t1.frame.image, &t1.result, &t1.frame.name));
             }
             writeln!(out, "{row}")?;
             out.flush()?;
