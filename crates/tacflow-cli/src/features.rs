@@ -24,10 +24,25 @@ pub struct FeaturesArgs {
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     reference_frames: u32,
     /// Frames, in order: image files, folders (their PNG/JPEG files in natural order), `*`
-    /// patterns, one video (.avi MJPEG natively; .mp4 and others through ffmpeg), a raw MJPEG
-    /// stream (.mjpeg), a tacflow recording, or `-` for stdin.
+    /// patterns, videos (.avi MJPEG natively; .mp4 and others through ffmpeg), raw MJPEG
+    /// streams (.mjpeg), tacflow recordings, or `-` for stdin. Image arguments together form
+    /// one sequence; each video, stream or recording is a sequence of its own (and with
+    /// --per-source, each argument is), tracked from its own reference. Rows come sequence by
+    /// sequence in argument order.
     #[arg(required_unless_present = "camera", conflicts_with = "camera")]
     frames: Vec<PathBuf>,
+    /// Each SOURCE argument (a folder, a pattern, a video) is a sequence of its own, with its
+    /// own reference (its first frame(s), or --reference) and its own tracking.
+    #[arg(long)]
+    per_source: bool,
+    /// Parallel jobs (default: one per core). Several sequences are tracked N at a time; the
+    /// frames of one sequence with --no-tracking are matched N at a time (a tracked sequence
+    /// is one job: each frame starts from the last; its decoding runs ahead on other cores
+    /// anyway). The output is the same as with --jobs 1, in the same order; only the timing
+    /// fields (elapsed_ms, stage_ms, latency_ms) differ, as they do from run to run. Each job
+    /// has its own tracker (with --backend gpu, its own GPU context).
+    #[arg(long, short = 'j', value_parser = clap::value_parser!(u32).range(1..=1024))]
+    jobs: Option<u32>,
     /// A V4L2 camera: /dev/videoN, videoN, a /dev/v4l/by-id name (or a unique part of one), or
     /// the preset `gelsight-mini` (`gelsight-mini=DEVICE` to name its device).
     #[arg(long)]
@@ -217,9 +232,11 @@ pub fn source_arg(spec: &str) -> SourceArg {
     }
 }
 
-/// Opens the source of `features`/`annotate`-style arguments. `decode` comes from
-/// [`decode_options`]; a preset's capture format applies to a camera.
-pub fn open_source(
+/// Opens the source of `features`-style arguments, with `decode_workers` decode threads for a
+/// file source. `decode` comes from [`decode_options`]; a preset's capture format applies to a
+/// camera.
+#[allow(clippy::too_many_arguments)]
+fn open_source(
     frames: &[PathBuf],
     camera: Option<&str>,
     exclude: Option<&std::path::Path>,
@@ -227,6 +244,7 @@ pub fn open_source(
     preset: Option<&tacflow_io::Preset>,
     stdin_rgb: Option<(u32, u32)>,
     realtime: bool,
+    decode_workers: usize,
 ) -> Result<tacflow_io::Source> {
     let args: Vec<SourceArg> = match camera {
         Some(c) => vec![SourceArg::Camera(c.to_string())],
@@ -246,7 +264,13 @@ pub fn open_source(
             None => StdinFormat::Jpeg,
         },
     };
-    Ok(tacflow_io::open(&args, &opts)?)
+    let (raw, decode, description) = tacflow_io::open_raw(&args, &opts)?;
+    Ok(tacflow_io::Source::spawn_with_workers(
+        raw,
+        decode,
+        description,
+        decode_workers,
+    ))
 }
 
 /// Reads a reference image file decoded as the frames are (DCT scale and crop), so it has
@@ -268,6 +292,381 @@ pub fn load_reference(path: &std::path::Path, decode: DecodeOptions) -> Result<i
     }
 }
 
+/// What a run writes, in order: rows to stdout, notes to stderr.
+enum Out {
+    /// A JSON line or CSV row, without its newline.
+    Row(String),
+    /// A message for stderr.
+    Note(String),
+}
+
+/// Writes one [`Out`].
+fn write_out(out: &mut impl Write, o: Out) -> Result<()> {
+    match o {
+        Out::Row(r) => writeln!(out, "{r}")?,
+        Out::Note(n) => eprintln!("{n}"),
+    }
+    Ok(())
+}
+
+/// What every sequence of a run shares.
+struct Run<'a> {
+    a: &'a FeaturesArgs,
+    config: TrackerConfig,
+    decode: DecodeOptions,
+    /// The `--reference` image, decoded as the frames are.
+    reference: Option<image::RgbImage>,
+}
+
+/// A sequence's tracker and mm scale, once the reference is known.
+struct Calibrated {
+    tracker: tacflow::MarkerTracker,
+    scale: Option<SensorScale>,
+    /// The reference image the tracker was calibrated from.
+    reference: image::RgbImage,
+}
+
+impl Run<'_> {
+    fn open(&self, frames: &[PathBuf], decode_workers: usize) -> Result<tacflow_io::Source> {
+        let a = self.a;
+        open_source(
+            frames,
+            a.camera.as_deref(),
+            a.reference.as_deref(),
+            self.decode,
+            a.preset.as_ref(),
+            a.stdin_rgb,
+            a.realtime,
+            decode_workers,
+        )
+    }
+
+    /// The next frame of `source`, with skipped frames and gaps reported through `emit` and
+    /// counted in `lost` (skipped, gaps).
+    fn next_frame(
+        source: &mut tacflow_io::Source,
+        lost: &mut (u64, u64),
+        emit: &mut dyn FnMut(Out) -> Result<()>,
+    ) -> Result<Option<tacflow_io::Frame>> {
+        loop {
+            match source.next() {
+                None => return Ok(None),
+                Some(Err(e)) => return Err(e.into()),
+                Some(Ok(tacflow_io::Item::Skipped { sequence, reason })) => {
+                    lost.0 += 1;
+                    emit(Out::Note(format!(
+                        "tacflow: frame {sequence} skipped: {reason}"
+                    )))?;
+                }
+                Some(Ok(tacflow_io::Item::Gap { gap_s, reason })) => {
+                    lost.1 += 1;
+                    emit(Out::Note(format!(
+                        "tacflow: no frames for {gap_s:.2} s: {reason}"
+                    )))?;
+                }
+                Some(Ok(tacflow_io::Item::Frame(f))) => return Ok(Some(f)),
+            }
+        }
+    }
+
+    /// The tracker of a sequence: from `--reference`, else from the mean of its first
+    /// `--reference-frames` frames, which are read into `pending` (they are frames too).
+    fn calibrate(
+        &self,
+        source: &mut tacflow_io::Source,
+        pending: &mut std::collections::VecDeque<tacflow_io::Frame>,
+        lost: &mut (u64, u64),
+        emit: &mut dyn FnMut(Out) -> Result<()>,
+    ) -> Result<Calibrated> {
+        let a = self.a;
+        if let (Some(img), Some(path)) = (&self.reference, &a.reference) {
+            return Ok(Calibrated {
+                scale: a.scale.scale(img.width())?,
+                tracker: crate::open_tracker(img, &path.display().to_string(), &self.config)?,
+                reference: img.clone(),
+            });
+        }
+        while pending.len() < a.reference_frames as usize {
+            match Self::next_frame(source, lost, emit)? {
+                Some(f) => pending.push_back(f),
+                None => anyhow::bail!(
+                    "{} gave {} frame(s), fewer than the {} reference frame(s) needed",
+                    source.description(),
+                    pending.len(),
+                    a.reference_frames
+                ),
+            }
+        }
+        let imgs: Vec<&image::RgbImage> = pending.iter().map(|f| &f.image).collect();
+        let reference = mean_image(&imgs);
+        let reference_name = format!(
+            "the first {} frame(s) of {}",
+            pending.len(),
+            source.description()
+        );
+        Ok(Calibrated {
+            scale: a.scale.scale(reference.width())?,
+            tracker: crate::open_tracker(&reference, &reference_name, &self.config)?,
+            reference,
+        })
+    }
+
+    /// The row of one processed frame.
+    fn row(
+        &self,
+        frame: &tacflow_io::Frame,
+        result: &TactileFrame,
+        scale: Option<&SensorScale>,
+    ) -> String {
+        let latency_ms = (tacflow_io::monotonic_s() - frame.received_s) * 1e3;
+        let mut v = frame_json(
+            std::path::Path::new(&frame.name),
+            result,
+            self.a.markers,
+            scale,
+        );
+        set_source_fields(&mut v, frame, latency_ms);
+        match self.a.format {
+            OutputFormat::Json => v.to_string(),
+            OutputFormat::Csv => CSV_COLUMNS
+                .iter()
+                .map(|(_, p)| csv_cell(v.pointer(p)))
+                .collect::<Vec<_>>()
+                .join(","),
+        }
+    }
+
+    /// The closing note of a sequence that lost frames.
+    fn lost_note(lost: (u64, u64), source: &tacflow_io::Source) -> Option<Out> {
+        (lost.0 > 0 || lost.1 > 0).then(|| {
+            Out::Note(format!(
+                "tacflow: {} frame(s) skipped, {} gap(s) in {}",
+                lost.0,
+                lost.1,
+                source.description()
+            ))
+        })
+    }
+
+    /// One sequence, frame after frame, on this thread.
+    fn sequence(
+        &self,
+        frames: &[PathBuf],
+        decode_workers: usize,
+        emit: &mut dyn FnMut(Out) -> Result<()>,
+    ) -> Result<()> {
+        let mut source = self.open(frames, decode_workers)?;
+        let mut pending = std::collections::VecDeque::new();
+        let mut lost = (0, 0);
+        let Calibrated {
+            mut tracker, scale, ..
+        } = self.calibrate(&mut source, &mut pending, &mut lost, emit)?;
+        let mut result = TactileFrame::default();
+        loop {
+            let frame = match pending.pop_front() {
+                Some(f) => f,
+                None => match Self::next_frame(&mut source, &mut lost, emit)? {
+                    Some(f) => f,
+                    None => break,
+                },
+            };
+            tracker
+                .process_into(
+                    frame.image.width(),
+                    frame.image.height(),
+                    frame.image.as_raw(),
+                    &mut result,
+                )
+                .with_context(|| format!("processing {}", frame.name))?;
+            emit(Out::Row(self.row(&frame, &result, scale.as_ref())))?;
+        }
+        if let Some(note) = Self::lost_note(lost, &source) {
+            emit(note)?;
+        }
+        Ok(())
+    }
+
+    /// One sequence with --no-tracking: every frame is matched against the reference alone,
+    /// so `jobs` trackers take frames in turn; rows are written in stream order.
+    fn untracked_frames(
+        &self,
+        frames: &[PathBuf],
+        jobs: usize,
+        out: &mut impl Write,
+    ) -> Result<()> {
+        use std::sync::mpsc;
+        let mut source = self.open(frames, tacflow_io::source::default_decode_workers())?;
+        let mut pending = std::collections::VecDeque::new();
+        let mut lost = (0, 0);
+        // Before any row: notes are written as they come.
+        let Calibrated {
+            tracker,
+            scale,
+            reference,
+        } = self.calibrate(&mut source, &mut pending, &mut lost, &mut |o| {
+            write_out(&mut *out, o)
+        })?;
+        let mut trackers = vec![tracker];
+        for _ in 1..jobs {
+            trackers.push(crate::open_tracker_quiet(
+                &reference,
+                "the reference",
+                &self.config,
+            )?);
+        }
+        // Output events by stream position (`at`): a frame's row or a note.
+        let (done_tx, done_rx) = mpsc::channel::<(u64, Result<Out>)>();
+        let (work_tx, work_rx) = mpsc::sync_channel::<(u64, u64, tacflow_io::Frame)>(2 * jobs);
+        // Shared by the trackers only: when they have all stopped, the reader's sends fail.
+        let work_rx = std::sync::Arc::new(std::sync::Mutex::new(work_rx));
+        std::thread::scope(|s| -> Result<()> {
+            for mut tracker in trackers {
+                let (done_tx, work_rx) = (done_tx.clone(), std::sync::Arc::clone(&work_rx));
+                let scale = scale.as_ref();
+                s.spawn(move || {
+                    let mut result = TactileFrame::default();
+                    loop {
+                        let job = match work_rx.lock() {
+                            Ok(rx) => rx.recv(),
+                            Err(_) => return,
+                        };
+                        let Ok((at, index, frame)) = job else {
+                            return;
+                        };
+                        let r = tracker
+                            .process_into(
+                                frame.image.width(),
+                                frame.image.height(),
+                                frame.image.as_raw(),
+                                &mut result,
+                            )
+                            .with_context(|| format!("processing {}", frame.name))
+                            .map(|()| {
+                                // The frame's place in the sequence, as one tracker counts.
+                                result.index = index;
+                                Out::Row(self.row(&frame, &result, scale))
+                            });
+                        if done_tx.send((at, r)).is_err() {
+                            return;
+                        }
+                    }
+                });
+            }
+            drop(work_rx);
+            // The reader: frames to the trackers, notes straight to the writer.
+            s.spawn(move || {
+                let (mut at, mut index) = (0u64, 0u64);
+                let mut first = pending.into_iter();
+                loop {
+                    let frame = match first.next() {
+                        Some(f) => f,
+                        None => {
+                            let mut notes = Vec::new();
+                            let next = Self::next_frame(&mut source, &mut lost, &mut |o| {
+                                notes.push(o);
+                                Ok(())
+                            });
+                            for n in notes {
+                                if done_tx.send((at, Ok(n))).is_err() {
+                                    return;
+                                }
+                                at += 1;
+                            }
+                            match next {
+                                Ok(Some(f)) => f,
+                                Ok(None) => break,
+                                Err(e) => {
+                                    let _ = done_tx.send((at, Err(e)));
+                                    return;
+                                }
+                            }
+                        }
+                    };
+                    if work_tx.send((at, index, frame)).is_err() {
+                        return;
+                    }
+                    at += 1;
+                    index += 1;
+                }
+                if let Some(n) = Self::lost_note(lost, &source) {
+                    let _ = done_tx.send((at, Ok(n)));
+                }
+            });
+            // The writer: events in stream order.
+            let mut waiting = std::collections::BTreeMap::new();
+            let mut next = 0u64;
+            for (at, item) in done_rx {
+                waiting.insert(at, item);
+                while let Some(item) = waiting.remove(&next) {
+                    write_out(out, item?)?;
+                    next += 1;
+                }
+            }
+            Ok(())
+        })
+    }
+
+    /// Several sequences, `jobs` at a time; rows sequence by sequence in argument order.
+    fn sequences(&self, seqs: &[Vec<PathBuf>], jobs: usize, out: &mut impl Write) -> Result<()> {
+        use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+        use std::sync::mpsc;
+        let (txs, rxs): (Vec<_>, Vec<_>) =
+            seqs.iter().map(|_| mpsc::channel::<Result<Out>>()).unzip();
+        let txs: Vec<std::sync::Mutex<Option<mpsc::Sender<Result<Out>>>>> = txs
+            .into_iter()
+            .map(|t| std::sync::Mutex::new(Some(t)))
+            .collect();
+        let next = AtomicUsize::new(0);
+        let abort = AtomicBool::new(false);
+        std::thread::scope(|s| -> Result<()> {
+            for _ in 0..jobs.min(seqs.len()) {
+                s.spawn(|| loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= seqs.len() || abort.load(Ordering::SeqCst) {
+                        return;
+                    }
+                    let Some(tx) = txs[i].lock().ok().and_then(|mut t| t.take()) else {
+                        return;
+                    };
+                    // One decode worker each: the jobs already fill the cores.
+                    let r = self.sequence(&seqs[i], 1, &mut |o| {
+                        tx.send(Ok(o)).map_err(|_| anyhow::anyhow!("output closed"))
+                    });
+                    if let Err(e) = r {
+                        let _ = tx.send(Err(e));
+                    }
+                });
+            }
+            let result = (|| -> Result<()> {
+                for rx in rxs {
+                    for item in rx {
+                        write_out(out, item?)?;
+                    }
+                }
+                Ok(())
+            })();
+            if result.is_err() {
+                abort.store(true, Ordering::SeqCst);
+            }
+            result
+        })
+    }
+}
+
+/// The sequences of a run: image arguments together are one (unless --per-source); each
+/// video, stream or recording is one.
+fn split_sequences(a: &FeaturesArgs) -> Vec<Vec<PathBuf>> {
+    let all_images = a
+        .frames
+        .iter()
+        .all(|p| tacflow_io::path_kind(p) == tacflow_io::PathKind::Images);
+    if a.camera.is_some() || (all_images && !a.per_source) {
+        vec![a.frames.clone()]
+    } else {
+        a.frames.iter().map(|p| vec![p.clone()]).collect()
+    }
+}
+
 pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
     a.scale.validate()?;
     let config = TrackerConfig {
@@ -276,124 +675,50 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
         ..TrackerConfig::default()
     };
     let decode = decode_options(a.dct_scale, a.preset.as_ref());
-    let mut source = open_source(
-        &a.frames,
-        a.camera.as_deref(),
-        a.reference.as_deref(),
+    let jobs = match a.jobs {
+        Some(n) => n as usize,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let reference = match &a.reference {
+        Some(path) => Some(load_reference(path, decode)?),
+        None => None,
+    };
+    let seqs = split_sequences(&a);
+    let live = a.camera.is_some() || a.frames.iter().any(|p| p.as_os_str() == "-");
+    let run = Run {
+        a: &a,
+        config,
         decode,
-        a.preset.as_ref(),
-        a.stdin_rgb,
-        a.realtime,
-    )?;
+        reference,
+    };
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if a.format == OutputFormat::Csv {
         let names: Vec<&str> = CSV_COLUMNS.iter().map(|(n, _)| *n).collect();
         writeln!(out, "{}", names.join(","))?;
     }
-    // Frames read before the tracker exists (the reference frames) wait here.
-    let mut pending: std::collections::VecDeque<tacflow_io::Frame> = Default::default();
-    // The mm scale follows the reference's width (a preset gives mm per px at its width).
-    let mut scale: Option<SensorScale> = None;
-    let mut tracker = match &a.reference {
-        Some(path) => {
-            let img = load_reference(path, decode)?;
-            scale = a.scale.scale(img.width())?;
-            Some(crate::open_tracker(
-                &img,
-                &path.display().to_string(),
-                &config,
-            )?)
-        }
-        None => None,
-    };
-    let (mut skipped, mut gaps) = (0u64, 0u64);
-    let mut result = TactileFrame::default();
-    loop {
-        let next = if tracker.is_some() {
-            pending.pop_front()
-        } else {
-            None
-        };
-        let frame = match next {
-            Some(f) => f,
-            None => match source.next() {
-                None => break,
-                Some(Err(e)) => return Err(e.into()),
-                Some(Ok(tacflow_io::Item::Skipped { sequence, reason })) => {
-                    skipped += 1;
-                    eprintln!("tacflow: frame {sequence} skipped: {reason}");
-                    continue;
-                }
-                Some(Ok(tacflow_io::Item::Gap { gap_s, reason })) => {
-                    gaps += 1;
-                    eprintln!("tacflow: no frames for {gap_s:.2} s: {reason}");
-                    continue;
-                }
-                Some(Ok(tacflow_io::Item::Frame(f))) => f,
-            },
-        };
-        if tracker.is_none() {
-            pending.push_back(frame);
-            if pending.len() < a.reference_frames as usize {
-                continue;
-            }
-            let imgs: Vec<&image::RgbImage> = pending.iter().map(|f| &f.image).collect();
-            let reference = mean_image(&imgs);
-            scale = a.scale.scale(reference.width())?;
-            let reference_name = format!(
-                "the first {} frame(s) of {}",
-                pending.len(),
-                source.description()
-            );
-            tracker = Some(crate::open_tracker(&reference, &reference_name, &config)?);
-            continue;
-        }
-        let t = tracker.as_mut().expect("set above");
-        t.process_into(
-            frame.image.width(),
-            frame.image.height(),
-            frame.image.as_raw(),
-            &mut result,
-        )
-        .with_context(|| format!("processing {}", frame.name))?;
-        let latency_ms = (tacflow_io::monotonic_s() - frame.received_s) * 1e3;
-        let mut v = frame_json(
-            std::path::Path::new(&frame.name),
-            &result,
-            a.markers,
-            scale.as_ref(),
-        );
-        set_source_fields(&mut v, &frame, latency_ms);
-        match a.format {
-            OutputFormat::Json => writeln!(out, "{v}")?,
-            OutputFormat::Csv => {
-                let cells: Vec<String> = CSV_COLUMNS
-                    .iter()
-                    .map(|(_, p)| csv_cell(v.pointer(p)))
-                    .collect();
-                writeln!(out, "{}", cells.join(","))?;
-            }
-        }
-        if source.is_live() {
-            out.flush()?;
+    if seqs.len() > 1 && jobs > 1 {
+        run.sequences(&seqs, jobs, &mut out)?;
+    } else if seqs.len() == 1 && a.no_tracking && jobs > 1 && !live {
+        run.untracked_frames(&seqs[0], jobs, &mut out)?;
+    } else {
+        for seq in &seqs {
+            run.sequence(
+                seq,
+                tacflow_io::source::default_decode_workers(),
+                &mut |o| {
+                    let row = matches!(o, Out::Row(_));
+                    write_out(&mut out, o)?;
+                    // A camera's rows go out as they come.
+                    if live && row {
+                        out.flush()?;
+                    }
+                    Ok(())
+                },
+            )?;
         }
     }
     out.flush()?;
-    if tracker.is_none() {
-        anyhow::bail!(
-            "{} gave {} frame(s), fewer than the {} reference frame(s) needed",
-            source.description(),
-            pending.len(),
-            a.reference_frames
-        );
-    }
-    if skipped > 0 || gaps > 0 {
-        eprintln!(
-            "tacflow: {skipped} frame(s) skipped, {gaps} gap(s) in {}",
-            source.description()
-        );
-    }
     Ok(ExitCode::SUCCESS)
 }
 

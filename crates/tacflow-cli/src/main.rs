@@ -96,6 +96,20 @@ pub fn open_tracker(
     reference_name: &str,
     config: &tacflow::TrackerConfig,
 ) -> anyhow::Result<tacflow::MarkerTracker> {
+    let tracker = open_tracker_quiet(reference, reference_name, config)?;
+    if let Some(notice) = tracker.backend_notice() {
+        eprintln!("tacflow: notice: {notice}");
+    }
+    Ok(tracker)
+}
+
+/// [`open_tracker`] without printing the backend notice (for the second and later trackers
+/// of one reference).
+pub fn open_tracker_quiet(
+    reference: &tacflow::RgbImage,
+    reference_name: &str,
+    config: &tacflow::TrackerConfig,
+) -> anyhow::Result<tacflow::MarkerTracker> {
     if config.backend != tacflow::BackendChoice::Cpu {
         prepare_gpu_environment();
     }
@@ -113,9 +127,6 @@ pub fn open_tracker(
         };
         anyhow::Error::new(e).context(context)
     })?;
-    if let Some(notice) = tracker.backend_notice() {
-        eprintln!("tacflow: notice: {notice}");
-    }
     Ok(tracker)
 }
 
