@@ -433,8 +433,9 @@ enum Inner {
     },
     Parallel {
         shared: Arc<Parallel>,
-        /// The in-order half of decoding (size check, frames lost before each).
-        stage: DecodeStage,
+        /// The in-order half of decoding (size check, frames lost before each); boxed to keep
+        /// a `Source` small.
+        stage: Box<DecodeStage>,
         strict: bool,
         /// An error was delivered: the stream has ended.
         ended: bool,
@@ -602,7 +603,7 @@ impl Source {
         Self {
             inner: Inner::Parallel {
                 shared,
-                stage: DecodeStage::new(opts),
+                stage: Box::new(DecodeStage::new(opts)),
                 strict,
                 ended: false,
             },
