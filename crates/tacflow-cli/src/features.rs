@@ -38,9 +38,10 @@ pub struct FeaturesArgs {
     /// Parallel jobs (default: one per core). Several sequences are tracked N at a time; the
     /// frames of one sequence with --no-tracking are matched N at a time (a tracked sequence
     /// is one job: each frame starts from the last; its decoding runs ahead on other cores
-    /// anyway). The output is the same as with --jobs 1, in the same order; only the timing
-    /// fields (elapsed_ms, stage_ms, latency_ms) differ, as they do from run to run. Each job
-    /// has its own tracker (with --backend gpu, its own GPU context).
+    /// anyway; a camera or stdin is one job). The output is the same as with --jobs 1, in the
+    /// same order; only the timing fields (elapsed_ms, stage_ms, latency_ms, and an image
+    /// file's timestamp_s, its read time) differ, as they do from run to run. Each job has its
+    /// own tracker (with --backend gpu, its own GPU context).
     #[arg(long, short = 'j', value_parser = clap::value_parser!(u32).range(1..=1024))]
     jobs: Option<u32>,
     /// A V4L2 camera: /dev/videoN, videoN, a /dev/v4l/by-id name (or a unique part of one), or
