@@ -257,21 +257,138 @@ pub fn dot_window(p: &StageParams, m: &Moments) -> Option<DotWindow> {
     })
 }
 
+/// Window rows are walked in chunks of at most this many pixels, so that a row's per-pixel
+/// tests fill fixed-size arrays on the stack (a vectorisable loop) before the sums in order.
+const ROW_CHUNK: usize = 64;
+
+/// 0, 1, 2, ... and their squares: the offsets within a row chunk.
+const OFFSETS: [i32; ROW_CHUNK] = {
+    let mut t = [0; ROW_CHUNK];
+    let mut k = 0;
+    while k < ROW_CHUNK {
+        t[k] = k as i32;
+        k += 1;
+    }
+    t
+};
+const SQUARES: [i32; ROW_CHUNK] = {
+    let mut t = [0; ROW_CHUNK];
+    let mut k = 0;
+    while k < ROW_CHUNK {
+        t[k] = (k * k) as i32;
+        k += 1;
+    }
+    t
+};
+
+/// Largest partial sum for which f32 sums of integers are exact (2^24): below it the binary
+/// moments may be summed in integers, in any order, and converted once.
+const EXACT_F32_INTEGER: i64 = 1 << 24;
+
+/// Binary moments of dark pixels, summed row span by row span. When every partial sum of the
+/// window stays below 2^24 (`exact`, checked from the window's size), integer sums equal the
+/// f32 sums of [`Moments::add`] in the shader's order bit for bit and vectorise; otherwise the
+/// pixels are added in that order in f32.
+struct MomentSums {
+    exact: bool,
+    /// n, sx, sy, sxx, sxy, syy in integers (the exact case).
+    int: [i64; 6],
+    /// The f32 sums (the other case).
+    m: Moments,
+}
+
+impl MomentSums {
+    /// For windows with offsets |dx| <= `hx`, |dy| <= `hy`.
+    fn new(hx: i32, hy: i32) -> Self {
+        let (hx, hy) = (i64::from(hx.max(0)), i64::from(hy.max(0)));
+        let pixels = (2 * hx + 1) * (2 * hy + 1);
+        Self {
+            exact: pixels * hx.max(hy).max(1).pow(2) < EXACT_F32_INTEGER,
+            int: [0; 6],
+            m: Moments::default(),
+        }
+    }
+
+    /// Adds the pixels of row `dy` with offsets `dx0..dx0 + dark.len()` whose `dark` mask is
+    /// set (-1; 0 when not dark: 32-bit masks keep the loops in one vector width).
+    #[inline]
+    fn add_row(&mut self, dy: i32, dx0: i32, dark: &[i32]) {
+        if !self.exact {
+            for (k, _) in dark.iter().enumerate().filter(|(_, &d)| d != 0) {
+                self.m.add(dx0 + k as i32, dy);
+            }
+            return;
+        }
+        // With dx = dx0 + k: sum dx = n dx0 + sum k, sum dx^2 = n dx0^2 + 2 dx0 sum k + sum k^2,
+        // and the sums over k read k^2 from a table (no vector multiply).
+        let (mut n, mut sk, mut skk) = (0i32, 0i32, 0i32);
+        for ((&mask, &k), &kk) in dark.iter().zip(&OFFSETS).zip(&SQUARES) {
+            n -= mask;
+            sk += k & mask;
+            skk += kk & mask;
+        }
+        let (n, sk, skk) = (i64::from(n), i64::from(sk), i64::from(skk));
+        let (dx0, dy) = (i64::from(dx0), i64::from(dy));
+        let sx = n * dx0 + sk;
+        let sxx = n * dx0 * dx0 + 2 * dx0 * sk + skk;
+        for (t, v) in self
+            .int
+            .iter_mut()
+            .zip([n, sx, n * dy, sxx, sx * dy, n * dy * dy])
+        {
+            *t += v;
+        }
+    }
+
+    fn finish(self) -> Moments {
+        if !self.exact {
+            return self.m;
+        }
+        let [n, sx, sy, sxx, sxy, syy] = self.int.map(|v| v as f32);
+        Moments {
+            n,
+            sx,
+            sy,
+            sxx,
+            sxy,
+            syy,
+        }
+    }
+}
+
+/// Largest integer s with s * s <= n (n >= 0).
+fn isqrt(n: i32) -> i32 {
+    let mut s = (n as f32).sqrt() as i32;
+    while s * s > n {
+        s -= 1;
+    }
+    while (s + 1) * (s + 1) <= n {
+        s += 1;
+    }
+    s
+}
+
 /// Pass 1: moments of the dark pixels of the search disc (radius `centroid_radius`).
+/// Row dy of the disc is the span |dx| <= isqrt(r^2 - dy^2): the pixels with dx^2 + dy^2 <= r^2.
 pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Moments {
     let (w, h) = (p.width as i32, p.height as i32);
     let r = p.centroid_radius as i32;
-    let mut m = Moments::default();
+    let mut sums = MomentSums::new(r, r);
+    let mut dark = [0i32; ROW_CHUNK];
     for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
-        for dx in (-r).max(-cx)..=r.min(w - 1 - cx) {
-            if dx * dx + dy * dy <= r * r
-                && darkness[((cy + dy) * w + cx + dx) as usize] >= p.area_level
-            {
-                m.add(dx, dy);
+        let s = isqrt(r * r - dy * dy);
+        let (dx0, dx1) = ((-s).max(-cx), s.min(w - 1 - cx));
+        let row = ((cy + dy) * w + cx) as usize;
+        for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
+            let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
+            let span = &darkness[(row as i32 + c0) as usize..][..n];
+            for (m, &d) in dark.iter_mut().zip(span) {
+                *m = -((d >= p.area_level) as i32);
             }
+            sums.add_row(dy, c0, &dark[..n]);
         }
     }
-    m
+    sums.finish()
 }
 
 /// Pass 2: moments of the dark pixels inside a window.
@@ -283,19 +400,23 @@ pub fn window_moments(
     win: &DotWindow,
 ) -> Moments {
     let (w, h) = (p.width as i32, p.height as i32);
-    let mut m = Moments::default();
+    let mut sums = MomentSums::new(win.half[0], win.half[1]);
+    let mut dark = [0i32; ROW_CHUNK];
+    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
-        for dx in (-win.half[0]).max(-cx)..=win.half[0].min(w - 1 - cx) {
-            let vx = dx as f32 - win.centre[0];
-            if form(win.window, vx, vy) <= 1.0
-                && darkness[((cy + dy) * w + cx + dx) as usize] >= p.area_level
-            {
-                m.add(dx, dy);
+        let row = ((cy + dy) * w + cx) as usize;
+        for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
+            let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
+            let span = &darkness[(row as i32 + c0) as usize..][..n];
+            for (k, (m, &d)) in dark.iter_mut().zip(span).enumerate() {
+                let vx = (c0 + k as i32) as f32 - win.centre[0];
+                *m = -(((form(win.window, vx, vy) <= 1.0) & (d >= p.area_level)) as i32);
             }
+            sums.add_row(dy, c0, &dark[..n]);
         }
     }
-    m
+    sums.finish()
 }
 
 /// True when the width profile has a waist: a bin narrower than `dip_fraction` of the widest
@@ -342,46 +463,112 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
     let peak = smooth[pixel as usize];
     let nms = p.nms_radius as i32;
     let (mut sw, mut sx, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-    let (mut ring_sum, mut ring_n) = (0.0f32, 0.0f32);
+    let (mut ring_sum, mut ring_pixels) = (0.0f32, 0u32);
     let mut owner = true;
     let mut profile = [0.0f32; PROFILE_BINS];
     let mid = (PROFILE_BINS / 2) as f32;
+    // Each row chunk takes two loops: the per-pixel tests, branch-free (vector code), then the
+    // f32 sums in the shader's order over the pixels whose terms are not zero (adding a zero
+    // leaves these sums, which start at +0, unchanged bit for bit).
+    let mut weight = [0.0f32; ROW_CHUNK];
+    // Bit 0: a dark pixel (area, profile); bit 1: a ring pixel; bit 2: a pixel that beats the
+    // candidate; bit 3: a ring pixel with darkness (ring sum). 32-bit lanes like the floats keep the first loop in one vector width.
+    let mut terms = [0u32; ROW_CHUNK];
+    const DARK: u32 = 1;
+    const RING: u32 = 2;
+    const BEATEN: u32 = 4;
+    const RING_SUM: u32 = 8;
+    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
+        let row = (cy + dy) * w + cx;
+        let row_outside_nms = dy.abs() > nms;
         // Row sums first, then into the totals (the shader's order of additions).
         let (mut row_w, mut row_a) = (0.0f32, 0u32);
-        for dx in (-win.half[0]).max(-cx)..=win.half[0].min(w - 1 - cx) {
-            let vx = dx as f32 - win.centre[0];
-            if form(win.window, vx, vy) > 1.0 {
-                continue;
-            }
-            let i = ((cy + dy) * w + cx + dx) as usize;
-            let d = darkness[i];
-            let wgt = (d - p.centroid_floor).max(0.0);
-            row_w += wgt;
-            sx += wgt * dx as f32;
-            if d >= p.area_level {
-                row_a += 1;
-                // Linear (tent) binning: pixel centres projected on an oblique axis fall
-                // unevenly into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared
-                // between the two nearest bins they give an even profile.
-                let u = (vx * win.axis[0] + vy * win.axis[1] + mid)
-                    .clamp(0.0, (PROFILE_BINS - 2) as f32);
-                let b0 = u.floor();
-                let f = u - b0;
-                profile[b0 as usize] += 1.0 - f;
-                profile[b0 as usize + 1] += f;
-            }
-            if form(win.inner, vx, vy) > 1.0 {
-                ring_sum += d;
-                ring_n += 1.0;
-            } else if dx.abs().max(dy.abs()) > nms {
+        for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
+            let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
+            let d_span = &darkness[(row + c0) as usize..][..n];
+            let s_span = &smooth[(row + c0) as usize..][..n];
+            // The per-pixel tests: a map into `weight` and `terms`, then integer sums of the
+            // bits, both in vector code.
+            for (k, ((wk, tk), (&d, &q))) in weight
+                .iter_mut()
+                .zip(terms.iter_mut())
+                .zip(d_span.iter().zip(s_span))
+                .enumerate()
+            {
+                let dx = c0 + k as i32;
+                let vx = dx as f32 - win.centre[0];
+                let inside = form(win.window, vx, vy) <= 1.0;
+                let is_dark = inside & (d >= p.area_level);
+                let is_ring = inside & (form(win.inner, vx, vy) > 1.0);
                 // Another candidate on the same dot with a higher peak measures it instead
                 // (ties to the lower raster index, as in the peak search, which has already
-                // compared the candidate with its window).
-                let q = smooth[i];
-                if q > peak || (q == peak && i < pixel as usize) {
-                    owner = false;
+                // compared the candidate with its window): a pixel of the dot (inside the
+                // ring) outside the non-maximum-suppression window beats the candidate.
+                let earlier = (dy < 0) | ((dy == 0) & (dx < 0));
+                let beats = (q > peak) | ((q == peak) & earlier);
+                let outside_nms = row_outside_nms | (dx > nms) | (dx < -nms);
+                let beaten = inside & !is_ring & outside_nms & beats;
+                *wk = if inside {
+                    (d - p.centroid_floor).max(0.0)
+                } else {
+                    0.0
+                };
+                let ring_term = is_ring & (d != 0.0);
+                *tk = is_dark as u32 * DARK
+                    + is_ring as u32 * RING
+                    + beaten as u32 * BEATEN
+                    + ring_term as u32 * RING_SUM;
+            }
+            let (mut dark_n, mut ring_n, mut beaten) = (0u32, 0u32, 0u32);
+            for &t in &terms[..n] {
+                dark_n += t & DARK;
+                ring_n += (t & RING) >> 1;
+                beaten |= t & BEATEN;
+            }
+            row_a += dark_n;
+            ring_pixels += ring_n;
+            owner &= beaten == 0;
+            // The f32 sums in order, over the pixels with a term (the dot and the ring pixels
+            // with darkness: a short span of the row).
+            let needed = |(&wgt, &t): (&f32, &u32)| wgt != 0.0 || t & (DARK | RING_SUM) != 0;
+            let mut pixels = weight[..n].iter().zip(&terms[..n]);
+            let Some(first) = pixels.position(needed) else {
+                continue;
+            };
+            let last = weight[..n]
+                .iter()
+                .zip(&terms[..n])
+                .rposition(needed)
+                .unwrap_or(first);
+            for (k, (&wgt, &t)) in weight
+                .iter()
+                .zip(&terms)
+                .enumerate()
+                .take(last + 1)
+                .skip(first)
+            {
+                let dx = c0 + k as i32;
+                if wgt != 0.0 {
+                    row_w += wgt;
+                    sx += wgt * dx as f32;
+                }
+                if t & DARK != 0 {
+                    // Linear (tent) binning: pixel centres projected on an oblique axis fall
+                    // unevenly into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared
+                    // between the two nearest bins they give an even profile. `u` >= 0, so the
+                    // truncation is the shader's floor().
+                    let vx = dx as f32 - win.centre[0];
+                    let u = (vx * win.axis[0] + vy * win.axis[1] + mid)
+                        .clamp(0.0, (PROFILE_BINS - 2) as f32);
+                    let b0 = u as usize;
+                    let f = u - b0 as f32;
+                    profile[b0] += 1.0 - f;
+                    profile[b0 + 1] += f;
+                }
+                if t & RING_SUM != 0 {
+                    ring_sum += d_span[k];
                 }
             }
         }
@@ -389,6 +576,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         sy += row_w * dy as f32;
         area += row_a as f32;
     }
+    let ring_n = ring_pixels as f32;
     let ring_ok = ring_n == 0.0 || ring_sum <= p.ring_level * ring_n;
     let accepted = sw > 0.0
         && area >= p.min_area

@@ -27,6 +27,8 @@ pub struct PreprocessBuffers {
     pub smooth: Vec<f32>,
     /// Column accumulator of the vertical box filter.
     col_acc: Vec<u32>,
+    /// Column sums of one row of downscale blocks.
+    block_cols: BlockColumns,
     /// One edge-replicated row, for the row filters' clamp-free inner loops.
     row_pad_u32: Vec<u32>,
     row_pad_f32: Vec<f32>,
@@ -42,6 +44,7 @@ impl PreprocessBuffers {
             row_smooth: vec![0.0; n],
             smooth: vec![0.0; n],
             col_acc: vec![0; p.width as usize],
+            block_cols: BlockColumns::new(p),
             row_pad_u32: Vec::with_capacity(
                 p.width as usize + 2 * p.background_radius as usize + 2,
             ),
@@ -80,7 +83,7 @@ pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut Prepr
 /// Steps 1 and 2: input RGB8 to `bufs.darkness` (the calibration's coarse scale estimate stops
 /// here).
 pub fn darkness(p: &StageParams, rgb: &[u8], bufs: &mut PreprocessBuffers) {
-    downscale_intensity(p, rgb, &mut bufs.intensity_sum);
+    downscale_intensity(p, rgb, &mut bufs.block_cols, &mut bufs.intensity_sum);
     background_rows(
         p,
         &bufs.intensity_sum,
@@ -97,7 +100,12 @@ pub fn darkness(p: &StageParams, rgb: &[u8], bufs: &mut PreprocessBuffers) {
 }
 
 /// Working pixel (x, y) = sum of R+G+B over the input block [x*f, x*f+f) x [y*f, y*f+f).
-pub fn downscale_intensity(p: &StageParams, rgb: &[u8], out: &mut [u32]) {
+pub fn downscale_intensity(
+    p: &StageParams,
+    rgb: &[u8],
+    block_cols: &mut BlockColumns,
+    out: &mut [u32],
+) {
     let (w, h, f) = (p.width as usize, p.height as usize, p.downscale as usize);
     let iw = p.input_width as usize;
     if f == 1 {
@@ -116,19 +124,63 @@ pub fn downscale_intensity(p: &StageParams, rgb: &[u8], out: &mut [u32]) {
         }
         return;
     }
-    for y in 0..h {
-        let row_out = &mut out[y * w..(y + 1) * w];
-        row_out.fill(0);
+    // f > 1: add the block's f input rows column by column (a plain vector add over the row),
+    // then each block's 3f column sums. Integer sums, so the order does not change the result.
+    let row_bytes = w * f * 3;
+    if f <= MAX_U16_BLOCK_ROWS {
+        block_sums(rgb, iw * 3, row_bytes, f, &mut block_cols.u16, out, w);
+    } else {
+        block_sums(rgb, iw * 3, row_bytes, f, &mut block_cols.u32, out, w);
+    }
+}
+
+/// Column sums of one row of blocks, in the narrowest integer that holds them.
+#[derive(Debug, Default, Clone)]
+pub struct BlockColumns {
+    u16: Vec<u16>,
+    u32: Vec<u32>,
+}
+
+impl BlockColumns {
+    fn new(p: &StageParams) -> Self {
+        let (f, n) = (p.downscale as usize, (p.width * p.downscale * 3) as usize);
+        let mut cols = Self::default();
+        if f > 1 && f <= MAX_U16_BLOCK_ROWS {
+            cols.u16.reserve_exact(n);
+        } else if f > 1 {
+            cols.u32.reserve_exact(n);
+        }
+        cols
+    }
+}
+
+/// Up to this many rows of bytes (255 each) fit a u16 column sum: 257 * 255 = 65535.
+const MAX_U16_BLOCK_ROWS: usize = (u16::MAX / u8::MAX as u16) as usize;
+
+/// `out[y * w + x]` = sum of the bytes of block (x, y): `f` rows of `3 f` bytes, rows
+/// `stride` bytes apart; `cols` is scratch space (its capacity is reused).
+fn block_sums<T>(
+    rgb: &[u8],
+    stride: usize,
+    row_bytes: usize,
+    f: usize,
+    cols: &mut Vec<T>,
+    out: &mut [u32],
+    w: usize,
+) where
+    T: Copy + Default + From<u8> + std::ops::AddAssign + Into<u32>,
+{
+    for (y, row_out) in out.chunks_exact_mut(w).enumerate() {
+        cols.clear();
+        cols.resize(row_bytes, T::default());
         for dy in 0..f {
-            let row_in = &rgb[((y * f + dy) * iw) * 3..((y * f + dy) * iw + w * f) * 3];
-            for (x, o) in row_out.iter_mut().enumerate() {
-                let block = &row_in[x * f * 3..(x * f + f) * 3];
-                let mut s = 0u32;
-                for &v in block {
-                    s += v as u32;
-                }
-                *o += s;
+            let row_in = &rgb[(y * f + dy) * stride..][..row_bytes];
+            for (c, &v) in cols.iter_mut().zip(row_in) {
+                *c += T::from(v);
             }
+        }
+        for (o, block) in row_out.iter_mut().zip(cols.chunks_exact(3 * f)) {
+            *o = block.iter().map(|&c| c.into()).sum();
         }
     }
 }
@@ -294,13 +346,13 @@ mod tests {
     #[test]
     fn downscale_sums_every_block_exactly_including_the_last_partial_chunk() {
         // 7 x 3: 21 pixels, not a multiple of the 4-pixel fast path.
-        for f in [1u32, 2, 3] {
-            let (w, h) = (7u32, 3u32);
+        // 258: past the 257 rows a u16 column sum holds.
+        for (w, h, f) in [(7u32, 3u32, 1u32), (7, 3, 2), (7, 3, 3), (2, 1, 258)] {
             let p = params(w, h, f, 1, 1);
             let (iw, ih) = (w * f, h * f);
             let rgb = pattern(iw, ih);
             let mut out = vec![0u32; (w * h) as usize];
-            downscale_intensity(&p, &rgb, &mut out);
+            downscale_intensity(&p, &rgb, &mut BlockColumns::new(&p), &mut out);
             for y in 0..h as usize {
                 for x in 0..w as usize {
                     let mut want = 0u32;
