@@ -286,15 +286,48 @@ pub fn smooth_rows(
         pad.resize(r, row[0]);
         pad.extend_from_slice(row);
         pad.resize(w + 2 * r, row[w - 1]);
-        o.fill(0.0);
-        // Tap-outer loops vectorise; the per-pixel summation order is unchanged.
-        for (k, &wk) in weights.iter().enumerate() {
-            for (ov, &sv) in o.iter_mut().zip(&pad[k..k + w]) {
-                *ov += wk * sv;
-            }
-        }
+        // Blocks of outputs stay in vector registers over all taps; each pixel's taps are
+        // still summed from 0 in increasing offset.
+        weighted_sums(weights, |x, k, n| &pad[x + k..x + k + n], o);
     }
 }
+
+/// `out[x] = sum over k of weights[k] * tap(x, k, n)[0]` (`tap` gives the `n` inputs from x on),
+/// summed from 0 in increasing k, for blocks
+/// of [`SMOOTH_BLOCK`] outputs at a time that stay in vector registers over all taps.
+#[inline(always)]
+fn weighted_sums<'a>(
+    weights: &[f32],
+    tap: impl Fn(usize, usize, usize) -> &'a [f32],
+    out: &mut [f32],
+) {
+    let full = out.len() / SMOOTH_BLOCK * SMOOTH_BLOCK;
+    for x0 in (0..full).step_by(SMOOTH_BLOCK) {
+        weighted_block::<SMOOTH_BLOCK>(weights, |k| tap(x0, k, SMOOTH_BLOCK), &mut out[x0..]);
+    }
+    for x in full..out.len() {
+        weighted_block::<1>(weights, |k| tap(x, k, 1), &mut out[x..]);
+    }
+}
+
+#[inline(always)]
+fn weighted_block<'a, const N: usize>(
+    weights: &[f32],
+    tap: impl Fn(usize) -> &'a [f32],
+    out: &mut [f32],
+) {
+    let mut acc = [0.0f32; N];
+    for (k, &wk) in weights.iter().enumerate() {
+        let src: &[f32; N] = tap(k).try_into().unwrap_or(&[0.0; N]);
+        for j in 0..N {
+            acc[j] += wk * src[j];
+        }
+    }
+    out[..N].copy_from_slice(&acc);
+}
+
+/// Outputs per block of the smoothing loops: 32 floats are eight of the 16 SSE registers.
+const SMOOTH_BLOCK: usize = 32;
 
 /// Vertical Gaussian, edges clamped.
 pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f32]) {
@@ -303,14 +336,8 @@ pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f
     let last = h as isize - 1;
     for y in 0..h as isize {
         let o = &mut out[y as usize * w..(y as usize + 1) * w];
-        o.fill(0.0);
-        for (k, &wk) in weights.iter().enumerate() {
-            let yi = (y + k as isize - r).clamp(0, last) as usize;
-            let src = &input[yi * w..(yi + 1) * w];
-            for (ov, &sv) in o.iter_mut().zip(src) {
-                *ov += wk * sv;
-            }
-        }
+        let row = |k: usize| (y + k as isize - r).clamp(0, last) as usize * w;
+        weighted_sums(weights, |x, k, n| &input[row(k) + x..][..n], o);
     }
 }
 
