@@ -84,9 +84,10 @@ fn beats_window(
 ) -> bool {
     let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
     let (y0, y1) = (y.saturating_sub(r), (y + r).min(h - 1));
-    // Branch-free folds over each row's span vectorise; a row that beats `v` stops the scan.
-    let any_ge = |span: &[f32]| span.iter().fold(false, |a, &q| a | (q >= v));
-    let any_gt = |span: &[f32]| span.iter().fold(false, |a, &q| a | (q > v));
+    // Branch-free folds over each row's span vectorise (32-bit masks, like the floats); a row
+    // that beats `v` stops the scan.
+    let any_ge = |span: &[f32]| span.iter().fold(0u32, |a, &q| a | (q >= v) as u32) != 0;
+    let any_gt = |span: &[f32]| span.iter().fold(0u32, |a, &q| a | (q > v) as u32) != 0;
     for yy in y0..=y1 {
         let span = &s[yy * w + x0..=yy * w + x1];
         let beaten = match yy.cmp(&y) {
@@ -109,28 +110,52 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
     let cap = p.dot_capacity as usize;
     out.clear();
     let mut found = 0u32;
-    const CHUNK: usize = 16;
+    let mut test = |x: usize, y: usize, out: &mut Vec<u32>| {
+        if smooth[y * w + x] < p.peak_threshold || !is_window_max(p, smooth, x, y) {
+            return;
+        }
+        found += 1;
+        if out.len() < cap {
+            out.push((y * w + x) as u32);
+        }
+    };
+    const CHUNK: usize = 64;
+    let mut passes = [0u32; CHUNK];
     for y in 0..h {
+        if y == 0 || y + 1 == h || w < 3 {
+            for x in 0..w {
+                test(x, y, out);
+            }
+            continue;
+        }
         let row = &smooth[y * w..(y + 1) * w];
-        for (c, chunk) in row.chunks(CHUNK).enumerate() {
-            // Most of a gel is below the threshold: skip whole chunks with one vector compare.
-            if !chunk
-                .iter()
-                .fold(false, |a, &v| a | (v >= p.peak_threshold))
-            {
+        let above = &smooth[(y - 1) * w..y * w];
+        let below = &smooth[(y + 1) * w..(y + 2) * w];
+        test(0, y, out);
+        for c0 in (1..w - 1).step_by(CHUNK) {
+            let n = CHUNK.min(w - 1 - c0);
+            // The threshold and the 3x3 test of `is_window_max` for a chunk of the row at once
+            // (branch-free, 32-bit masks: vector code); most pixels fail it. The negated
+            // comparisons are the exact complements of the per-pixel test's, NaN included.
+            for (k, m) in passes[..n].iter_mut().enumerate() {
+                let x = c0 + k;
+                let v = row[x];
+                let earlier = !(above[x - 1] >= v)
+                    & !(above[x] >= v)
+                    & !(above[x + 1] >= v)
+                    & !(row[x - 1] >= v);
+                let later =
+                    !(row[x + 1] > v) & !(below[x - 1] > v) & !(below[x] > v) & !(below[x + 1] > v);
+                *m = (!(v < p.peak_threshold) & earlier & later) as u32;
+            }
+            if passes[..n].iter().fold(0, |a, &m| a | m) == 0 {
                 continue;
             }
-            for (k, &v) in chunk.iter().enumerate() {
-                let x = c * CHUNK + k;
-                if v < p.peak_threshold || !is_window_max(p, smooth, x, y) {
-                    continue;
-                }
-                found += 1;
-                if out.len() < cap {
-                    out.push((y * w + x) as u32);
-                }
+            for k in (0..n).filter(|&k| passes[k] != 0) {
+                test(c0 + k, y, out);
             }
         }
+        test(w - 1, y, out);
     }
     CandidateCounts {
         found,
