@@ -168,14 +168,20 @@ fn block_sums<T>(
     out: &mut [u32],
     w: usize,
 ) where
-    T: Copy + Default + From<u8> + std::ops::AddAssign + Into<u32>,
+    T: Copy + Default + From<u8> + std::ops::Add<Output = T> + std::ops::AddAssign + Into<u32>,
 {
     for (y, row_out) in out.chunks_exact_mut(w).enumerate() {
         cols.clear();
         cols.resize(row_bytes, T::default());
-        for dy in 0..f {
-            let row_in = &rgb[(y * f + dy) * stride..][..row_bytes];
-            for (c, &v) in cols.iter_mut().zip(row_in) {
+        // Two input rows per pass over the column sums: half the loads and stores of `cols`.
+        let row_in = |dy: usize| &rgb[(y * f + dy) * stride..][..row_bytes];
+        for dy in (0..f - f % 2).step_by(2) {
+            for ((c, &a), &b) in cols.iter_mut().zip(row_in(dy)).zip(row_in(dy + 1)) {
+                *c += T::from(a) + T::from(b);
+            }
+        }
+        if f % 2 == 1 {
+            for (c, &v) in cols.iter_mut().zip(row_in(f - 1)) {
                 *c += T::from(v);
             }
         }
