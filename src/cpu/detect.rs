@@ -105,6 +105,8 @@ fn beats_window(
 }
 
 /// Lists candidate pixels (raster indices, raster order) into `out`, which keeps its capacity.
+// The negated comparisons are on purpose: they are the exact complements of `is_window_max`'s.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> CandidateCounts {
     let (w, h) = (p.width as usize, p.height as usize);
     let cap = p.dot_capacity as usize;
