@@ -59,15 +59,6 @@ pub enum TacflowError {
         want_height: u32,
     },
 
-    /// A folder or pattern named on the command line holds no image.
-    #[error("no image found at {path}: {reason}")]
-    NoImages {
-        /// The folder or pattern.
-        path: PathBuf,
-        /// What was looked for.
-        reason: String,
-    },
-
     /// A file could not be written.
     #[error("cannot write {path}")]
     Write {

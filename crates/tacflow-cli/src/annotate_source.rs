@@ -63,7 +63,7 @@ impl SensorInput {
                 frames: SensorFrames::Stream(SourceArg::Path(args[0].clone())),
             });
         }
-        let frames = frame::expand_frame_args(args)?;
+        let frames = tacflow_io::files::expand_image_args(args, None)?;
         anyhow::ensure!(!frames.is_empty(), "no frames given");
         let reference = Some(reference.unwrap_or_else(|| frames[0].clone()));
         Ok(Self {

@@ -67,11 +67,12 @@ pub fn invalid(msg: impl Into<String>) -> PyErr {
 }
 
 /// The Python class for a core error.
-fn kind_of(e: &TacflowError) -> Kind {
+pub fn kind_of(e: &TacflowError) -> Kind {
     match e {
         TacflowError::Io { .. } | TacflowError::Write { .. } => Kind::Source,
         TacflowError::ImageDecode { .. }
-        | TacflowError::NoImages { .. }
+        | TacflowError::TruncatedImage { .. }
+        | TacflowError::ImageSize { .. }
         | TacflowError::FrameSize { .. }
         | TacflowError::BufferLength { .. }
         | TacflowError::FrameTooSmall { .. }

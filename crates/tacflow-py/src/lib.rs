@@ -33,6 +33,9 @@ fn _tacflow(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MATCHED", tracker::STATE_MATCHED)?;
     m.add("INFERRED", tracker::STATE_INFERRED)?;
     m.add("MISSING", tracker::STATE_MISSING)?;
+    // The camera presets `tacflow.open` knows, by name (tacflow-io's list).
+    let presets: Vec<&str> = tacflow_io::presets().iter().map(|p| p.name).collect();
+    m.add("PRESETS", pyo3::types::PyTuple::new(m.py(), presets)?)?;
     m.add_class::<tracker::PyMarkerTracker>()?;
     m.add_class::<tracker::PyTactileFrame>()?;
     m.add_class::<tracker::PyPairFeatures>()?;
@@ -42,7 +45,7 @@ fn _tacflow(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<control::PyPlacingController>()?;
     m.add_class::<control::PyCommand>()?;
     m.add_class::<source::PyFrameSource>()?;
-    m.add_function(wrap_pyfunction!(source::open_images, m)?)?;
+    m.add_function(wrap_pyfunction!(source::open_source, m)?)?;
     m.add_function(wrap_pyfunction!(source::monotonic_s, m)?)?;
     Ok(())
 }

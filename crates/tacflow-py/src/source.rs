@@ -1,103 +1,97 @@
 //! Frame sources for `tacflow.open`: `for frame, meta in tacflow.open(path)`.
 //!
-//! Every source is a [`FrameSource`]; the Python class wraps a boxed one. Image files, folders
-//! and `*` patterns are read here through the core (`tacflow::frame`). Videos, recordings and
-//! cameras come from the `tacflow-io` crate once it is merged: its `Source` becomes one more
-//! [`FrameSource`] behind the same Python class and meta dict.
+//! Every source is a `tacflow-io` [`Source`] (the CLI's): image files, folders and `*`
+//! patterns in natural order, MJPEG AVI and raw MJPEG files, other videos through the `ffmpeg`
+//! program, tacflow recordings with their timestamps, stdin, and V4L2 cameras (by device path,
+//! `/dev/v4l/by-id` name or preset). Decoding runs on `tacflow-io`'s worker thread; `__next__`
+//! waits for it with the GIL released.
 
-use std::path::PathBuf;
-use std::sync::{Mutex, OnceLock};
-use std::time::Instant;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use tacflow::RgbImage;
+use tacflow_io::{
+    CameraRequest, DctScale, DecodeOptions, IoError, Item, OpenOptions, Pace, PathKind, Source,
+    SourceArg, StdinFormat,
+};
 
 use crate::arrays::image_to_py;
-use crate::errors::{chain, new_err, Kind};
+use crate::errors::{chain, invalid, kind_of, new_err, Kind};
 
-/// Seconds on tacflow's monotonic clock (since its first use in this process). Frame
-/// timestamps are on this clock.
+/// Seconds on tacflow's monotonic clock (`tacflow_io::monotonic_s`: CLOCK_MONOTONIC, counted
+/// from its first use in this process). Frame timestamps of cameras and image files are on this
+/// clock.
 #[pyfunction]
 pub fn monotonic_s() -> f64 {
-    static EPOCH: OnceLock<Instant> = OnceLock::new();
-    EPOCH.get_or_init(Instant::now).elapsed().as_secs_f64()
+    tacflow_io::monotonic_s()
 }
 
-/// One frame from a source and what is known about it (the fields of `tacflow-io`'s `Frame`).
-pub struct SourceFrame {
-    /// The pixels, RGB8.
-    pub image: RgbImage,
-    /// The file, or `SOURCE#SEQUENCE`.
-    pub name: String,
-    /// Position in the source's stream, from 0.
-    pub sequence: u64,
-    /// Capture time, s on [`monotonic_s`]'s clock (the read time for image files).
-    pub timestamp_s: f64,
-    /// Frames lost right before this one.
-    pub dropped_before: u64,
-}
-
-/// Why a source could not give its next frame: the message (with its source chain) and the
-/// Python class it becomes.
-pub struct SourceError {
-    /// Which exception class.
-    pub kind: Kind,
-    /// The whole message.
-    pub message: String,
-}
-
-/// Something that yields frames; `None` at its end.
-pub trait FrameSource: Send {
-    /// The next frame, an error (the source may go on after it), or `None` at the end.
-    fn next_frame(&mut self) -> Option<Result<SourceFrame, SourceError>>;
-    /// How many frames the source will give, when it knows.
-    fn len_hint(&self) -> Option<usize>;
-}
-
-/// Image files in order (a folder's PNG/JPEG files by name, `*` patterns, single files).
-struct ImageFiles {
-    paths: Vec<PathBuf>,
-    next: usize,
-}
-
-impl FrameSource for ImageFiles {
-    fn next_frame(&mut self) -> Option<Result<SourceFrame, SourceError>> {
-        let path = self.paths.get(self.next)?.clone();
-        let sequence = self.next as u64;
-        self.next += 1;
-        Some(
-            tacflow::frame::load_rgb(&path)
-                .map(|image| SourceFrame {
-                    image,
-                    name: path.display().to_string(),
-                    sequence,
-                    timestamp_s: monotonic_s(),
-                    dropped_before: 0,
-                })
-                .map_err(|e| SourceError {
-                    kind: match e {
-                        tacflow::TacflowError::Io { .. } => Kind::Source,
-                        _ => Kind::InvalidInput,
-                    },
-                    message: chain(&e),
-                }),
-        )
-    }
-
-    fn len_hint(&self) -> Option<usize> {
-        Some(self.paths.len() - self.next)
+/// The Python class of a frame-source error.
+fn io_kind(e: &IoError) -> Kind {
+    match e {
+        IoError::Frame(core) => kind_of(core),
+        IoError::Read { .. }
+        | IoError::Write { .. }
+        | IoError::FfmpegMissing { .. }
+        | IoError::Ffmpeg { .. }
+        | IoError::DeviceMissing { .. }
+        | IoError::DeviceBusy { .. }
+        | IoError::NoUsableFormat { .. }
+        | IoError::Device { .. } => Kind::Source,
+        IoError::Image { .. }
+        | IoError::Jpeg(_)
+        | IoError::Avi { .. }
+        | IoError::Spec(_)
+        | IoError::FrameSize { .. } => Kind::InvalidInput,
+        _ => Kind::Runtime,
     }
 }
 
-/// An iterator of `(frame, meta)`: `frame` an (H, W, 3) uint8 array (RGB, or BGR when opened
-/// with `bgr=True`), `meta` a dict with "name" (str), "sequence" (int, from 0), "timestamp_s"
-/// (float, s, monotonic clock) and "dropped_before" (int). Pass `meta` to
-/// `MarkerTracker.process(frame, meta)` to keep them on the result. Decoding releases the GIL.
+/// A frame-source error as a Python exception, with its whole source chain.
+fn io_err(e: &IoError) -> PyErr {
+    new_err(io_kind(e), chain(e))
+}
+
+/// What the iterator holds: the source (dropped by `close`) and what it reported.
+struct State {
+    source: Option<Source>,
+    /// `(sequence, reason)` of every frame skipped so far.
+    skipped: Vec<(u64, String)>,
+    /// `(gap_s, reason)` of every interruption so far.
+    gaps: Vec<(f64, String)>,
+    /// Frames left, when known (image files).
+    left: Option<usize>,
+}
+
+/// An iterator of `(frame, meta)` over a `tacflow-io` source: `frame` an (H, W, 3) uint8 array
+/// (RGB, or BGR when opened with `bgr=True`), `meta` a dict with "name" (str: the file, or
+/// `SOURCE#SEQUENCE`), "sequence" (int, from 0; a skipped or lost frame leaves a hole),
+/// "timestamp_s" (float, s: capture time, see `tacflow.open`), "dropped_before" (int: frames
+/// skipped or lost right before this one) and "skipped_before" (list of `(sequence, reason)`
+/// of the frames skipped right before this one). Pass `meta` to
+/// `MarkerTracker.process(frame, meta)` to keep its fields on the result. Reading and
+/// decoding release the GIL.
 #[pyclass(module = "tacflow", name = "FrameSource", frozen)]
 pub struct PyFrameSource {
-    inner: Mutex<Box<dyn FrameSource>>,
+    state: Mutex<State>,
     bgr: bool,
+    description: String,
+    live: bool,
+    fps: Option<f64>,
+}
+
+impl PyFrameSource {
+    fn lock(&self) -> std::sync::MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// One step of the source, taken without the GIL.
+enum Step {
+    Frame(tacflow_io::Frame, Vec<(u64, String)>),
+    Failed(IoError),
+    End,
 }
 
 #[pymethods]
@@ -107,20 +101,48 @@ impl PyFrameSource {
     }
 
     fn __next__<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyTuple>>> {
-        let next = py.detach(|| {
-            let mut src = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-            src.next_frame()
+        let step = py.detach(|| {
+            let mut st = self.lock();
+            let mut skipped_now = Vec::new();
+            loop {
+                let Some(src) = st.source.as_mut() else {
+                    return Step::End;
+                };
+                match src.next() {
+                    None => {
+                        st.source = None;
+                        return Step::End;
+                    }
+                    Some(Err(e)) => {
+                        // tacflow-io stops a source after an error; so does the iterator.
+                        st.source = None;
+                        return Step::Failed(e);
+                    }
+                    Some(Ok(Item::Skipped { sequence, reason })) => {
+                        st.skipped.push((sequence, reason.clone()));
+                        skipped_now.push((sequence, reason));
+                    }
+                    Some(Ok(Item::Gap { gap_s, reason })) => st.gaps.push((gap_s, reason)),
+                    Some(Ok(Item::Frame(f))) => {
+                        if let Some(n) = st.left.as_mut() {
+                            *n = n.saturating_sub(1);
+                        }
+                        return Step::Frame(f, skipped_now);
+                    }
+                }
+            }
         });
-        let frame = match next {
-            None => return Ok(None),
-            Some(Err(e)) => return Err(new_err(e.kind, e.message)),
-            Some(Ok(f)) => f,
+        let (frame, skipped_before) = match step {
+            Step::End => return Ok(None),
+            Step::Failed(e) => return Err(io_err(&e)),
+            Step::Frame(f, s) => (f, s),
         };
         let meta = PyDict::new(py);
         meta.set_item("name", &frame.name)?;
         meta.set_item("sequence", frame.sequence)?;
         meta.set_item("timestamp_s", frame.timestamp_s)?;
         meta.set_item("dropped_before", frame.dropped_before)?;
+        meta.set_item("skipped_before", skipped_before)?;
         let arr = image_to_py(py, frame.image, self.bgr)?;
         Ok(Some(PyTuple::new(py, [arr.into_any(), meta.into_any()])?))
     }
@@ -128,49 +150,212 @@ impl PyFrameSource {
     /// Frames left, when the source knows (image files do); else TypeError as for any
     /// iterator without a length.
     fn __len__(&self) -> PyResult<usize> {
-        let src = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        src.len_hint().ok_or_else(|| {
+        self.lock().left.ok_or_else(|| {
             pyo3::exceptions::PyTypeError::new_err("this source does not know its length")
         })
     }
+
+    /// Every frame skipped so far (corrupt, truncated or of another size; never half-decoded):
+    /// a list of `(sequence, reason)`.
+    #[getter]
+    fn skipped(&self) -> Vec<(u64, String)> {
+        self.lock().skipped.clone()
+    }
+
+    /// Every interruption so far (a camera that went away and came back): a list of
+    /// `(gap_s, reason)`, gap in s.
+    #[getter]
+    fn gaps(&self) -> Vec<(f64, String)> {
+        self.lock().gaps.clone()
+    }
+
+    /// What the source reads, e.g. "MJPEG AVI clip.avi (40 frames, 320x240)".
+    #[getter]
+    fn description(&self) -> &str {
+        &self.description
+    }
+
+    /// Whether frames come from a live camera (a slow consumer gets the newest frame; older
+    /// ones are dropped and counted in `dropped_before`).
+    #[getter]
+    fn is_live(&self) -> bool {
+        self.live
+    }
+
+    /// Nominal frame rate, frames/s, when the source states one; else None.
+    #[getter]
+    fn fps(&self) -> Option<f64> {
+        self.fps
+    }
+
+    /// Stops the source now (ends an `ffmpeg` process, releases a camera); iteration ends.
+    fn close(&self) {
+        let src = self.lock().source.take();
+        drop(src);
+    }
+
+    fn __enter__(slf: PyRef<'_, Self>) -> PyRef<'_, Self> {
+        slf
+    }
+
+    #[pyo3(signature = (*_args))]
+    fn __exit__(&self, _args: &Bound<'_, PyTuple>) {
+        self.close();
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<tacflow.FrameSource {}>", self.description)
+    }
 }
 
-/// Opens image files: each argument a file, a folder (its PNG/JPEG files sorted by name) or a
-/// pattern with `*` or `?` in its file name. The package's `tacflow.open` calls this.
-#[pyfunction]
-#[pyo3(signature = (paths, bgr = false))]
-pub fn open_images(paths: Vec<PathBuf>, bgr: bool) -> PyResult<PyFrameSource> {
-    if paths.is_empty() {
-        return Err(crate::errors::invalid("no path given"));
+/// Decode options from `scale` (1, 2, 4 or 8: the divisor of width and height).
+fn dct_scale(scale: u32) -> PyResult<DctScale> {
+    match scale {
+        1 => Ok(DctScale::Full),
+        2 => Ok(DctScale::Half),
+        4 => Ok(DctScale::Quarter),
+        8 => Ok(DctScale::Eighth),
+        _ => Err(invalid(format!(
+            "scale must be 1, 2, 4 or 8 (the divisor of width and height), got {scale}"
+        ))),
     }
-    for p in &paths {
-        let has_pattern = p
-            .file_name()
-            .and_then(|n| n.to_str())
-            .is_some_and(|n| n.contains(['*', '?']));
-        if !has_pattern && !p.exists() {
-            return Err(new_err(
-                Kind::Source,
-                format!("cannot read {}: no such file or folder", p.display()),
-            ));
+}
+
+fn has_pattern(p: &Path) -> bool {
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.contains(['*', '?']))
+}
+
+/// Opens frames through `tacflow-io`. `paths`: files, folders, patterns, or `-` (stdin);
+/// `camera`: a camera instead (device path, `videoN`, `/dev/v4l/by-id` name or part of one,
+/// or a preset `gelsight-mini[=DEVICE]`). The package's `tacflow.open` calls this.
+#[pyfunction]
+#[pyo3(signature = (paths, camera = None, bgr = false, scale = 1, preset = None,
+                    realtime = false, exclude = None, stdin_rgb = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn open_source(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    camera: Option<String>,
+    bgr: bool,
+    scale: u32,
+    preset: Option<String>,
+    realtime: bool,
+    exclude: Option<PathBuf>,
+    stdin_rgb: Option<(u32, u32)>,
+) -> PyResult<PyFrameSource> {
+    let preset = match preset {
+        None => None,
+        Some(name) => Some(
+            tacflow_io::presets()
+                .into_iter()
+                .find(|p| p.name == name)
+                .ok_or_else(|| {
+                    let names: Vec<&str> =
+                        tacflow_io::presets().iter().map(|p| p.name).collect();
+                    invalid(format!(
+                        "unknown preset {name:?}; presets: {}",
+                        names.join(", ")
+                    ))
+                })?,
+        ),
+    };
+    let decode = match &preset {
+        Some(p) => {
+            if scale != 1 {
+                return Err(invalid(format!(
+                    "scale and preset exclude each other (the preset {} sets the scale)",
+                    p.name
+                )));
+            }
+            p.decode
+        }
+        None => DecodeOptions {
+            scale: dct_scale(scale)?,
+            ..DecodeOptions::default()
+        },
+    };
+    if let Some((w, h)) = stdin_rgb {
+        if w == 0 || h == 0 {
+            return Err(invalid("stdin_rgb must be (width, height) in px, both > 0"));
         }
     }
-    let files = tacflow::frame::expand_frame_args(&paths).map_err(crate::errors::to_py)?;
-    if files.is_empty() {
-        return Err(crate::errors::invalid(format!(
-            "no PNG or JPEG file in {}",
-            paths
+    let opts = OpenOptions {
+        decode,
+        pace: if realtime {
+            Pace::Recorded
+        } else {
+            Pace::AsFast
+        },
+        stdin: match stdin_rgb {
+            Some((w, h)) => StdinFormat::Rgb24(w, h),
+            None => StdinFormat::Jpeg,
+        },
+        camera: preset
+            .as_ref()
+            .map(|p| p.request.clone())
+            .unwrap_or_else(CameraRequest::default),
+        exclude,
+    };
+    let (args, left) = match camera {
+        Some(c) => {
+            if !paths.is_empty() {
+                return Err(invalid("give either paths or a camera, not both"));
+            }
+            (vec![SourceArg::Camera(c)], None)
+        }
+        None => {
+            if paths.is_empty() {
+                return Err(invalid("no path given"));
+            }
+            for p in &paths {
+                if p.as_os_str() != "-" && !has_pattern(p) && !p.exists() {
+                    return Err(new_err(
+                        Kind::Source,
+                        format!("cannot read {}: no such file or folder", p.display()),
+                    ));
+                }
+            }
+            // Image files are listed here (tacflow-io's lister, natural order) so that the
+            // source knows its length; tacflow-io reads the list as given.
+            let images = paths
                 .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )));
-    }
+                .all(|p| tacflow_io::path_kind(p) == PathKind::Images);
+            if images {
+                let files = tacflow_io::files::expand_image_args(&paths, opts.exclude.as_deref())
+                    .map_err(|e| io_err(&e))?;
+                if files.is_empty() {
+                    return Err(invalid(format!(
+                        "no PNG or JPEG file in {}",
+                        paths
+                            .iter()
+                            .map(|p| p.display().to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )));
+                }
+                let n = files.len();
+                (files.into_iter().map(SourceArg::Path).collect(), Some(n))
+            } else {
+                (paths.into_iter().map(SourceArg::Path).collect(), None)
+            }
+        }
+    };
+    // Opening probes files and devices (ffprobe, V4L2 ioctls): no GIL needed.
+    let source = py
+        .detach(|| tacflow_io::open(&args, &opts))
+        .map_err(|e| io_err(&e))?;
     Ok(PyFrameSource {
-        inner: Mutex::new(Box::new(ImageFiles {
-            paths: files,
-            next: 0,
-        })),
+        description: source.description().to_string(),
+        live: source.is_live(),
+        fps: source.fps(),
+        state: Mutex::new(State {
+            source: Some(source),
+            skipped: Vec::new(),
+            gaps: Vec::new(),
+            left,
+        }),
         bgr,
     })
 }

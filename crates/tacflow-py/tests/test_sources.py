@@ -1,4 +1,7 @@
-"""Frame sources: `for frame, meta in tacflow.open(...)` over files, folders and patterns."""
+"""Frame sources: `for frame, meta in tacflow.open(...)` over files, folders and patterns.
+
+Videos, recordings, streams and cameras: test_io_sources.py.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +14,7 @@ import tacflow
 from conftest import gsmini, samples_dir
 
 
-def test_folder_in_name_order_with_meta(tmp_path):
+def test_folder_in_order_with_meta(tmp_path):
     for i in (5, 3, 4):
         shutil.copy(gsmini(i), tmp_path / f"f_{i}.png")
     (tmp_path / "notes.txt").write_text("not a frame")
@@ -70,10 +73,3 @@ def test_missing_and_unreadable(tmp_path):
     next(it)
     with pytest.raises(tacflow.InvalidInputError, match="b.png"):
         next(it)
-
-
-def test_videos_and_cameras_are_not_guessed(tmp_path):
-    video = tmp_path / "clip.avi"
-    video.write_bytes(b"RIFF....AVI ")
-    with pytest.raises(tacflow.SourceError, match="tacflow-io"):
-        tacflow.open(video)

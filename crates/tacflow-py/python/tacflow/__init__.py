@@ -10,7 +10,7 @@ curl and divergence dimensionless; times in s.
 Example::
 
     import tacflow
-    frames = tacflow.open("recording/")          # a folder of PNG/JPEG frames
+    frames = tacflow.open("recording.avi")       # or a folder of frames, an MP4, a camera
     first, _ = next(frames)
     tracker = tacflow.MarkerTracker(first)       # the first frame as the reference
     for frame, meta in frames:
@@ -20,6 +20,7 @@ Example::
 from __future__ import annotations
 
 import os as _os
+import re as _re
 from typing import Iterable, Union
 
 from ._errors import InvalidInputError, SourceError, TacflowError
@@ -27,6 +28,7 @@ from ._tacflow import (
     INFERRED,
     MATCHED,
     MISSING,
+    PRESETS,
     Command,
     FrameSource,
     MarkerTracker,
@@ -39,7 +41,7 @@ from ._tacflow import (
     monotonic_s,
     pair_features,
 )
-from ._tacflow import open_images as _open_images
+from ._tacflow import open_source as _open_source
 
 __all__ = [
     "Command",
@@ -48,6 +50,7 @@ __all__ = [
     "InvalidInputError",
     "MATCHED",
     "MISSING",
+    "PRESETS",
     "MarkerTracker",
     "PairFeatures",
     "PlacingController",
@@ -62,38 +65,81 @@ __all__ = [
     "pair_features",
 ]
 
-#: File name endings of the image formats `open` reads.
+#: File name endings of the still-image formats `open` reads.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 PathLike = Union[str, "_os.PathLike[str]"]
 
 
-def open(source: PathLike | Iterable[PathLike], *, bgr: bool = False) -> FrameSource:
-    """Opens frames for ``for frame, meta in tacflow.open(source)``.
+def _is_camera_name(p: str) -> bool:
+    """A device path, ``videoN`` or preset name that is not an existing file or folder."""
+    if _os.path.isfile(p) or _os.path.isdir(p):
+        return False
+    if p.startswith("/dev/"):
+        return True
+    base = p.split("=", 1)[0]
+    return base in PRESETS or _re.fullmatch(r"video[0-9]+", p) is not None
 
-    ``source``: an image file, a folder (its PNG/JPEG files sorted by name), a pattern with
-    ``*`` or ``?`` in its file name, or a list of these. Frames are ``(H, W, 3)`` ``uint8``
-    arrays, RGB (BGR with ``bgr=True``); ``meta`` is a dict with ``name``, ``sequence``,
-    ``timestamp_s`` (s, :func:`monotonic_s` clock) and ``dropped_before``.
 
-    Videos, tacflow recordings and cameras come with the ``tacflow-io`` frame sources; this
-    build raises :class:`SourceError` for them rather than guess.
+def open(
+    source: PathLike | Iterable[PathLike] | None = None,
+    *,
+    camera: str | None = None,
+    bgr: bool = False,
+    scale: int = 1,
+    preset: str | None = None,
+    realtime: bool = False,
+    exclude: PathLike | None = None,
+    stdin_rgb: tuple[int, int] | None = None,
+) -> FrameSource:
+    """Opens frames for ``for frame, meta in tacflow.open(source)`` (the CLI's frame sources).
+
+    ``source`` is one of:
+
+    - an image file, a folder (its PNG/JPEG files in natural order: ``f_3`` before ``f_29``),
+      a pattern with ``*`` or ``?`` in its file name, or a list of these;
+    - an MJPEG AVI (read natively; a tacflow recording, i.e. an AVI with
+      ``NAME.timestamps.csv`` beside it, replays its recorded sequence numbers and timestamps),
+      a raw MJPEG stream (``.mjpg``, ``.mjpeg``), or any other video (MP4, ...) through the
+      ``ffmpeg`` program (a :class:`SourceError` says what to install when it is missing);
+    - ``"-"``: JPEG images on stdin (or raw RGB frames of ``stdin_rgb=(width, height)`` px);
+    - a camera: a device path (``/dev/video0``, ``/dev/v4l/by-id/...``), ``videoN``, or a
+      preset (``"gelsight-mini"`` or ``"gelsight-mini=/dev/video2"``: 3280 x 2464 MJPEG at
+      25 frames/s, decoded at 1/8 DCT scale and cropped to the gel). ``camera=`` takes the
+      same and also a part of a ``/dev/v4l/by-id`` name (e.g. ``"GelSight"``).
+
+    Options: ``bgr`` gives BGR arrays (OpenCV); ``scale`` (1, 2, 4, 8) decodes JPEG frames at
+    that fraction of their size in the DCT (other images are box-averaged alike); ``preset``
+    decodes any source as that camera does (its scale and crop; excludes ``scale``);
+    ``realtime`` replays recordings and videos at their recorded rate instead of as fast as
+    they are read; ``exclude`` leaves that file (the reference frame) out of folders and
+    patterns.
+
+    Each item is ``(frame, meta)``: ``frame`` an ``(H, W, 3)`` ``uint8`` array, ``meta`` a dict
+    with ``name`` (the file, or ``SOURCE#SEQUENCE``), ``sequence`` (from 0), ``timestamp_s``
+    (capture time, s: when a camera's buffer was dequeued and the read time for image files,
+    both on the :func:`monotonic_s` clock; the recorded time for a recording; the presentation
+    time from the start for a video file), ``dropped_before`` (frames skipped or lost right
+    before this one) and ``skipped_before`` (``(sequence, reason)`` of the frames skipped
+    right before this one). A corrupt or truncated frame of a stream is skipped (never
+    half-decoded) and reported there and in :attr:`FrameSource.skipped`; an unreadable image
+    file the caller named raises :class:`InvalidInputError`. A missing file or device raises
+    :class:`SourceError` (an ``OSError``).
     """
+    if camera is not None:
+        if source is not None:
+            raise InvalidInputError("give either a source or camera=..., not both")
+        return _open_source([], camera, bgr, scale, preset, realtime, _fs(exclude), stdin_rgb)
+    if source is None:
+        raise InvalidInputError("no source given (a path, a list of paths, or camera=...)")
     if isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
-        paths = [source]
+        paths = [_fs(source)]
     else:
-        paths = list(source)
-    resolved = []
-    for p in paths:
-        p = _os.fsdecode(_os.fspath(p))
-        name = _os.path.basename(p)
-        has_pattern = "*" in name or "?" in name
-        if not has_pattern and not _os.path.isdir(p) and _os.path.exists(p):
-            if not p.lower().endswith(IMAGE_SUFFIXES):
-                raise SourceError(
-                    f"cannot open {p}: only PNG/JPEG image files, folders of them and * patterns "
-                    "are supported by this build (videos, recordings and cameras need the "
-                    "tacflow-io frame sources)"
-                )
-        resolved.append(p)
-    return _open_images(resolved, bgr)
+        paths = [_fs(p) for p in source]
+    if len(paths) == 1 and _is_camera_name(paths[0]):
+        return _open_source([], paths[0], bgr, scale, preset, realtime, _fs(exclude), stdin_rgb)
+    return _open_source(paths, None, bgr, scale, preset, realtime, _fs(exclude), stdin_rgb)
+
+
+def _fs(p):
+    return None if p is None else _os.fsdecode(_os.fspath(p))

@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 import os
-from typing import Iterable, Union
+from typing import Iterable, Optional, Tuple, Union
 
 from ._errors import InvalidInputError as InvalidInputError
 from ._errors import SourceError as SourceError
@@ -9,6 +9,7 @@ from ._errors import TacflowError as TacflowError
 from ._tacflow import INFERRED as INFERRED
 from ._tacflow import MATCHED as MATCHED
 from ._tacflow import MISSING as MISSING
+from ._tacflow import PRESETS as PRESETS
 from ._tacflow import Command as Command
 from ._tacflow import FrameSource as FrameSource
 from ._tacflow import MarkerTracker as MarkerTracker
@@ -24,5 +25,16 @@ from ._tacflow import pair_features as pair_features
 IMAGE_SUFFIXES: tuple[str, ...]
 PathLike = Union[str, os.PathLike[str]]
 
-def open(source: Union[PathLike, Iterable[PathLike]], *, bgr: bool = False) -> FrameSource:
-    """Frames of image files, a folder or a ``*`` pattern: ``for frame, meta in open(...)``."""
+def open(
+    source: Union[PathLike, Iterable[PathLike], None] = None,
+    *,
+    camera: Optional[str] = None,
+    bgr: bool = False,
+    scale: int = 1,
+    preset: Optional[str] = None,
+    realtime: bool = False,
+    exclude: Optional[PathLike] = None,
+    stdin_rgb: Optional[Tuple[int, int]] = None,
+) -> FrameSource:
+    """Frames of image files, folders, patterns, videos (MJPEG AVI, raw MJPEG, MP4 and more
+    through ffmpeg), tacflow recordings, stdin or a camera: ``for frame, meta in open(...)``."""

@@ -243,12 +243,47 @@ class PlacingController:
     def source(self) -> str: ...
 
 class FrameSource:
-    """Iterator of (frame, meta)."""
+    """Iterator of ``(frame, meta)`` over a frame source (see ``tacflow.open``).
 
-    def __iter__(self) -> Iterator[Tuple[ImageArray, dict[str, Any]]]: ...
+    ``meta``: ``name`` (str), ``sequence`` (int), ``timestamp_s`` (float, s),
+    ``dropped_before`` (int), ``skipped_before`` (list of ``(sequence, reason)``)."""
+
+    def __iter__(self) -> FrameSource: ...
     def __next__(self) -> Tuple[ImageArray, dict[str, Any]]: ...
-    def __len__(self) -> int: ...
+    def __len__(self) -> int:
+        """Frames left (image files only; TypeError for other sources)."""
+    @property
+    def skipped(self) -> list[Tuple[int, str]]:
+        """``(sequence, reason)`` of every frame skipped so far (corrupt, truncated, resized)."""
+    @property
+    def gaps(self) -> list[Tuple[float, str]]:
+        """``(gap_s, reason)`` of every interruption so far (a camera that went away), s."""
+    @property
+    def description(self) -> str:
+        """What the source reads."""
+    @property
+    def is_live(self) -> bool:
+        """Whether frames come from a live camera."""
+    @property
+    def fps(self) -> Optional[float]:
+        """Nominal frame rate, frames/s, when the source states one."""
+    def close(self) -> None:
+        """Stops the source (ends ffmpeg, releases a camera); iteration ends."""
+    def __enter__(self) -> FrameSource: ...
+    def __exit__(self, *args: Any) -> None: ...
 
-def open_images(paths: Sequence[Union[str, os.PathLike[str]]], bgr: bool = False) -> FrameSource: ...
+#: Camera preset names (``"gelsight-mini"``).
+PRESETS: Tuple[str, ...]
+
+def open_source(
+    paths: Sequence[Union[str, os.PathLike[str]]],
+    camera: Optional[str] = None,
+    bgr: bool = False,
+    scale: int = 1,
+    preset: Optional[str] = None,
+    realtime: bool = False,
+    exclude: Optional[Union[str, os.PathLike[str]]] = None,
+    stdin_rgb: Optional[Tuple[int, int]] = None,
+) -> FrameSource: ...
 def monotonic_s() -> float:
-    """Seconds on tacflow's monotonic clock."""
+    """Seconds on tacflow's monotonic clock (CLOCK_MONOTONIC since its first use)."""
