@@ -252,8 +252,7 @@ pub fn open_source(
                 .into_iter()
                 .find(|p| p.name == name)
                 .ok_or_else(|| {
-                    let names: Vec<&str> =
-                        tacflow_io::presets().iter().map(|p| p.name).collect();
+                    let names: Vec<&str> = tacflow_io::presets().iter().map(|p| p.name).collect();
                     invalid(format!(
                         "unknown preset {name:?}; presets: {}",
                         names.join(", ")

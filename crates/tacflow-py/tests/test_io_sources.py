@@ -10,6 +10,7 @@ import json
 import math
 import shutil
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -293,3 +294,35 @@ def test_missing_files_devices_and_programs(tmp_path, monkeypatch):
         next(src)
     assert list(src) == []
     assert math.isfinite(tacflow.monotonic_s())
+
+
+def test_the_gil_is_released_while_the_next_frame_is_awaited(tmp_path):
+    video = mjpeg_avi(tmp_path)
+    (tmp_path / "clip.timestamps.csv").write_text(
+        "sequence,timestamp_s,dropped_before\n"
+        + "".join(f"{k},{0.15 * k},0\n" for k in range(len(FRAMES)))
+    )
+    # A Python thread counts while the main thread waits ~0.9 s in __next__ for paced frames:
+    # if the wait held the GIL the thread could not run at all.
+    counts = {"during": 0}
+    waiting = threading.Event()
+    done = threading.Event()
+
+    def count():
+        while not done.is_set():
+            if waiting.is_set():
+                counts["during"] += 1
+
+    t = threading.Thread(target=count)
+    t.start()
+    src = tacflow.open(video, realtime=True)
+    next(src)
+    waiting.set()
+    t0 = time.monotonic()
+    rest = list(src)
+    waited = time.monotonic() - t0
+    waiting.clear()
+    done.set()
+    t.join()
+    assert len(rest) == len(FRAMES) - 1 and waited >= 0.8, waited
+    assert counts["during"] > 10_000, counts
