@@ -7,9 +7,10 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{json, Value};
-use tacflow::{FeatureRecord, TactileFrame, TrackerConfig};
+use tacflow::{FeatureRecord, SensorScale, TactileFrame, TrackerConfig};
 use tacflow_io::{DctScale, DecodeOptions, OpenOptions, Pace, SourceArg, StdinFormat};
 
+use super::units::ScaleArgs;
 use super::BackendArg;
 
 #[derive(Debug, Args)]
@@ -55,6 +56,8 @@ pub struct FeaturesArgs {
     no_tracking: bool,
     #[arg(long, value_enum, default_value_t)]
     backend: BackendArg,
+    #[command(flatten)]
+    scale: ScaleArgs,
 }
 
 /// How `features` writes its rows.
@@ -131,16 +134,19 @@ pub fn set_fields(v: &mut Value, sequence: u64, timestamp_s: f64, dropped: u64, 
     v["latency_ms"] = json!(latency_ms);
 }
 
-/// The JSON object of one frame, shared with `annotate --features`.
-pub fn frame_json(path: &std::path::Path, f: &TactileFrame, with_markers: bool) -> Value {
+/// The JSON object of one frame, shared with `annotate --features`. The mm fields are `null`
+/// without a scale.
+pub fn frame_json(
+    path: &std::path::Path,
+    f: &TactileFrame,
+    with_markers: bool,
+    scale: Option<&SensorScale>,
+) -> Value {
     // The fields are the core's `FeatureRecord` (shared with the Python package's `to_dict`),
     // then the source's, null until a source sets them (`set_fields`).
-    let mut v = serde_json::to_value(FeatureRecord::new(
-        path.display().to_string(),
-        f,
-        with_markers,
-    ))
-    .unwrap_or(Value::Null);
+    let record =
+        FeatureRecord::new(path.display().to_string(), f, with_markers).with_scale(f, scale);
+    let mut v = serde_json::to_value(record).unwrap_or(Value::Null);
     for key in ["sequence", "timestamp_s", "dropped_before", "latency_ms"] {
         v[key] = Value::Null;
     }
@@ -160,6 +166,9 @@ pub const CSV_COLUMNS: &[(&str, &str)] = &[
     ("missing", "/missing"),
     ("mean_displacement_dx_px", "/mean_displacement_px/0"),
     ("mean_displacement_dz_px", "/mean_displacement_px/1"),
+    ("mean_displacement_dx_mm", "/mean_displacement_mm/0"),
+    ("mean_displacement_dz_mm", "/mean_displacement_mm/1"),
+    ("mm_per_px", "/mm_per_px"),
     ("curl", "/curl"),
     ("divergence", "/divergence"),
     ("flags", "/flags"),
@@ -260,6 +269,7 @@ pub fn load_reference(path: &std::path::Path, decode: DecodeOptions) -> Result<i
 }
 
 pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
+    a.scale.validate()?;
     let config = TrackerConfig {
         backend: a.backend.choice(),
         track_sequence: !a.no_tracking,
@@ -283,13 +293,17 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
     }
     // Frames read before the tracker exists (the reference frames) wait here.
     let mut pending: std::collections::VecDeque<tacflow_io::Frame> = Default::default();
+    // The mm scale follows the reference's width (a preset gives mm per px at its width).
+    let mut scale: Option<SensorScale> = None;
     let mut tracker = match &a.reference {
         Some(path) => {
             let img = load_reference(path, decode)?;
-            Some(
-                crate::open_tracker(&img, &config)
-                    .with_context(|| format!("calibrating from {}", path.display()))?,
-            )
+            scale = a.scale.scale(img.width())?;
+            Some(crate::open_tracker(
+                &img,
+                &path.display().to_string(),
+                &config,
+            )?)
         }
         None => None,
     };
@@ -326,13 +340,13 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
             }
             let imgs: Vec<&image::RgbImage> = pending.iter().map(|f| &f.image).collect();
             let reference = mean_image(&imgs);
-            tracker = Some(crate::open_tracker(&reference, &config).with_context(|| {
-                format!(
-                    "calibrating from the first {} frame(s) of {}",
-                    pending.len(),
-                    source.description()
-                )
-            })?);
+            scale = a.scale.scale(reference.width())?;
+            let reference_name = format!(
+                "the first {} frame(s) of {}",
+                pending.len(),
+                source.description()
+            );
+            tracker = Some(crate::open_tracker(&reference, &reference_name, &config)?);
             continue;
         }
         let t = tracker.as_mut().expect("set above");
@@ -344,7 +358,12 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
         )
         .with_context(|| format!("processing {}", frame.name))?;
         let latency_ms = (tacflow_io::monotonic_s() - frame.received_s) * 1e3;
-        let mut v = frame_json(std::path::Path::new(&frame.name), &result, a.markers);
+        let mut v = frame_json(
+            std::path::Path::new(&frame.name),
+            &result,
+            a.markers,
+            scale.as_ref(),
+        );
         set_source_fields(&mut v, &frame, latency_ms);
         match a.format {
             OutputFormat::Json => writeln!(out, "{v}")?,
@@ -389,7 +408,8 @@ mod tests {
             curl: Some(0.25),
             ..TactileFrame::default()
         };
-        let v = frame_json(std::path::Path::new("a,b.png"), &f, false);
+        let scale = SensorScale::new(0.1).unwrap();
+        let v = frame_json(std::path::Path::new("a,b.png"), &f, false, Some(&scale));
         let obj = v.as_object().unwrap();
         for key in obj.keys() {
             assert!(
@@ -408,5 +428,8 @@ mod tests {
         assert_eq!(csv_cell(v.pointer("/frame")), "\"a,b.png\"");
         assert_eq!(csv_cell(v.pointer("/mean_displacement_px/1")), "-2.0");
         assert_eq!(csv_cell(v.pointer("/divergence")), "");
+        assert!((v["mean_displacement_mm"][1].as_f64().unwrap() + 0.2).abs() < 1e-6);
+        let unscaled = frame_json(std::path::Path::new("a.png"), &f, false, None);
+        assert!(unscaled["mean_displacement_mm"].is_null() && unscaled["mm_per_px"].is_null());
     }
 }

@@ -89,7 +89,7 @@ pub use placing::{
 pub use validate::{ConfigError, SampleRefusal};
 pub use wrench::{
     FtConfig, FtMount, FtOutput, FtProcessor, FtWrenchSource, LowPass, StepInputs, TactileConfig,
-    TactileGains, TactileSample, TactileWrenchSource, WrenchEstimate, WrenchSource,
+    TactileGains, TactileGainsMm, TactileSample, TactileWrenchSource, WrenchEstimate, WrenchSource,
 };
 
 /// Why the controller commands zero velocity.

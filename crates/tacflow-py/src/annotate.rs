@@ -2,7 +2,7 @@
 
 use numpy::PyArray3;
 use pyo3::prelude::*;
-use tacflow_annotate::{AnnotateStyle, Annotator};
+use tacflow_annotate::{AnnotateStyle, Annotator, SensorView};
 
 use crate::arrays::{image_to_py, to_rgb_image};
 use crate::errors::{invalid, IntoPyResult};
@@ -33,29 +33,32 @@ fn check_size(img: &image::RgbImage, f: &PyTactileFrame, what: &str) -> PyResult
     Ok(())
 }
 
-/// The frame with displacement arrows (lengthened `arrow_scale` times; yellow matched, cyan
-/// inferred, red missing) and the feature panel, as `tacflow annotate` draws it. Returns a new
-/// (H, W, 3) uint8 array in the channel order of `frame` (`bgr=True` for OpenCV images).
+/// The frame with displacement arrows (lengthened `arrow_scale` times; yellow matched, white
+/// inferred, red missing, all outlined) and, in a band below the frame, its features and
+/// `name`, as `tacflow annotate` draws it. Returns a new (H + band, W, 3) uint8 array in the
+/// channel order of `frame` (`bgr=True` for OpenCV images); the frame's own rows are the top H.
 #[pyfunction]
-#[pyo3(signature = (frame, features, *, arrow_scale = 8.0, bgr = false))]
+#[pyo3(signature = (frame, features, *, name = "", arrow_scale = 8.0, bgr = false))]
 pub fn annotate<'py>(
     py: Python<'py>,
     frame: &Bound<'py, PyAny>,
     features: &PyTactileFrame,
+    name: &str,
     arrow_scale: f32,
     bgr: bool,
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let a = annotator(arrow_scale)?;
     let img = to_rgb_image(frame, "frame", bgr)?;
     check_size(&img, features, "frame")?;
-    let drawn = py.detach(|| a.annotate(&img, &features.inner));
+    let drawn = py.detach(|| a.annotate(&img, &features.inner, name));
     image_to_py(py, drawn, bgr)
 }
 
-/// Two sensors side by side (as `tacflow annotate --left --right`): each image with its arrows
-/// and panel, and a panel with Diff and the combined Curl of `pair`.
+/// Two sensors side by side (as `tacflow annotate --left --right`): each image with its arrows,
+/// and a band below with each sensor's features and name and a line with Diff and the combined
+/// Curl of `pair`.
 #[pyfunction]
-#[pyo3(signature = (left, left_features, right, right_features, pair, *, mirror_right = true, arrow_scale = 8.0, bgr = false))]
+#[pyo3(signature = (left, left_features, right, right_features, pair, *, mirror_right = true, arrow_scale = 8.0, left_name = "", right_name = "", bgr = false))]
 #[allow(clippy::too_many_arguments)]
 pub fn annotate_pair<'py>(
     py: Python<'py>,
@@ -66,6 +69,8 @@ pub fn annotate_pair<'py>(
     pair: &PyPairFeatures,
     mirror_right: bool,
     arrow_scale: f32,
+    left_name: &str,
+    right_name: &str,
     bgr: bool,
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let a = annotator(arrow_scale)?;
@@ -75,10 +80,16 @@ pub fn annotate_pair<'py>(
     check_size(&r, right_features, "right")?;
     let drawn = py.detach(|| {
         a.annotate_pair(
-            &l,
-            &left_features.inner,
-            &r,
-            &right_features.inner,
+            SensorView {
+                image: &l,
+                frame: &left_features.inner,
+                name: left_name,
+            },
+            SensorView {
+                image: &r,
+                frame: &right_features.inner,
+                name: right_name,
+            },
             &pair.inner,
             mirror_right,
         )

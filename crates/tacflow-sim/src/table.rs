@@ -348,19 +348,21 @@ pub fn results_of<'a>(
 
 /// The table as text: one block per method present in `jobs` (the paper's methods first, then
 /// the ablations), each row with our figures and the paper's (the paper has none for the
-/// ablations: "n/a"). Rows whose stand-in differs from the paper's object are marked `*`, the
+/// ablations: "n/a"). Every column is as wide as its widest cell, so long object names keep the
+/// columns aligned. Rows whose stand-in differs from the paper's object are marked `*`, the
 /// reason listed under the table.
 pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{title}");
     for method in methods_in(jobs) {
         let _ = writeln!(s, "\nmethod: {method}");
-        let _ = writeln!(
-            s,
-            "{:<38} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
-            "object", "roll", "pitch", "all", "<1", "<2", "topl", "slip", "roll", "pitch", "all", "<1",
-            "<2"
-        );
+        let mut cells: Vec<Vec<String>> = vec![[
+            "object", "|", "roll", "pitch", "all", "<1", "<2", "topl", "slip", "|", "paper:",
+            "roll", "pitch", "all", "<1", "<2",
+        ]
+        .iter()
+        .map(|c| c.to_string())
+        .collect()];
         for (ri, row) in rows.iter().enumerate() {
             let rs = results_of(jobs, results, ri, method);
             if rs.is_empty() {
@@ -374,35 +376,47 @@ pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialRes
             };
             let (pr, pp, pa, p1, p2) = match paper {
                 Some(p) => (
-                    p.roll,
-                    p.pitch,
-                    p.all,
+                    p.roll.to_string(),
+                    p.pitch.to_string(),
+                    p.all.to_string(),
                     format!("{}/10", p.below1),
                     format!("{}/10", p.below2),
                 ),
-                None => ("n/a", "n/a", "n/a", "n/a".into(), "n/a".into()),
+                None => (
+                    "n/a".into(),
+                    "n/a".into(),
+                    "n/a".into(),
+                    "n/a".into(),
+                    "n/a".into(),
+                ),
             };
             let label = match row.object.changed {
                 Some(_) => format!("{} *", row.label),
                 None => row.label.clone(),
             };
-            let _ = writeln!(
-                s,
-                "{:<38} | {:>8} {:>8} {:>8} {:>5} {:>5} {:>4} {:>4} | paper: {:>8} {:>8} {:>8} {:>5} {:>5}",
+            cells.push(vec![
                 label,
+                "|".into(),
                 c.roll,
                 c.pitch,
                 c.all,
                 format!("{}/{}", c.below1, c.n),
                 format!("{}/{}", c.below2, c.n),
-                c.toppled,
-                c.slipped,
+                c.toppled.to_string(),
+                c.slipped.to_string(),
+                "|".into(),
+                "paper:".into(),
                 pr,
                 pp,
                 pa,
                 p1,
                 p2,
-            );
+            ]);
+        }
+        // The object name and the separators read left-aligned, the figures right-aligned.
+        let left = |col: usize| col < 2 || col == 9 || col == 10;
+        for line in align_columns(&cells, left) {
+            let _ = writeln!(s, "{line}");
         }
     }
     let changed: Vec<&Row> = rows.iter().filter(|r| r.object.changed.is_some()).collect();
@@ -413,6 +427,38 @@ pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialRes
         }
     }
     s
+}
+
+/// Pads every column to its widest cell (counted in characters: "±" is one) and joins the
+/// cells with one space; `left(col)` says which columns are left-aligned.
+pub fn align_columns(rows: &[Vec<String>], left: impl Fn(usize) -> bool) -> Vec<String> {
+    let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..columns)
+        .map(|c| {
+            rows.iter()
+                .filter_map(|r| r.get(c))
+                .map(|cell| cell.chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    rows.iter()
+        .map(|r| {
+            let padded: Vec<String> = r
+                .iter()
+                .enumerate()
+                .map(|(c, cell)| {
+                    let w = widths[c];
+                    if left(c) {
+                        format!("{cell:<w$}")
+                    } else {
+                        format!("{cell:>w$}")
+                    }
+                })
+                .collect();
+            padded.join(" ").trim_end().to_string()
+        })
+        .collect()
 }
 
 /// Every trial as CSV (header + one line per trial). `method` is one of [`Method::as_str`];
@@ -471,4 +517,44 @@ pub fn csv(rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_line_up_whatever_the_label_length() {
+        let rows: Vec<Vec<String>> = [
+            vec!["object", "method", "|", "roll", "<1"],
+            vec![
+                "Large rectangular 1.0 cm",
+                "tactile",
+                "|",
+                "0.0±0.0",
+                "10/10",
+            ],
+            vec![
+                "Non-surface contact / Conversion connector",
+                "ft",
+                "|",
+                "-",
+                "2/10",
+            ],
+        ]
+        .iter()
+        .map(|r| r.iter().map(|c| c.to_string()).collect())
+        .collect();
+        let lines = align_columns(&rows, |c| c < 3);
+        // The separator and the last column end at the same character on every line.
+        let bar: Vec<usize> = lines
+            .iter()
+            .map(|l| l.chars().position(|c| c == '|').unwrap())
+            .collect();
+        assert!(bar.iter().all(|&b| b == bar[0]), "{lines:#?}");
+        let len: Vec<usize> = lines.iter().map(|l| l.chars().count()).collect();
+        assert!(len.iter().all(|&n| n == len[0]), "{lines:#?}");
+        assert!(lines[1].contains("tactile |"), "{lines:#?}");
+        assert!(lines[2].ends_with(" 2/10"));
+    }
 }

@@ -157,10 +157,12 @@ def annotate(
     frame: ImageArray,
     features: TactileFrame,
     *,
+    name: str = "",
     arrow_scale: float = 8.0,
     bgr: bool = False,
 ) -> ImageArray:
-    """The CLI's drawing (arrows and panel) as a new (H, W, 3) uint8 array."""
+    """The CLI's drawing (arrows on the frame, features and name in a band below it) as a new
+    (H + band, W, 3) uint8 array; its top H rows are the frame with the arrows."""
 def annotate_pair(
     left: ImageArray,
     left_features: TactileFrame,
@@ -170,6 +172,8 @@ def annotate_pair(
     *,
     mirror_right: bool = True,
     arrow_scale: float = 8.0,
+    left_name: str = "",
+    right_name: str = "",
     bgr: bool = False,
 ) -> ImageArray: ...
 
