@@ -80,11 +80,7 @@ fn features_of_an_avi_with_the_first_frame_as_reference_and_timestamps() {
         rows[0]
     );
     let sequence = rows[0].split(',').position(|c| c == "sequence").unwrap();
-    assert!(
-        rows[3].split(',').nth(sequence) == Some("2"),
-        "{}",
-        rows[3]
-    );
+    assert!(rows[3].split(',').nth(sequence) == Some("2"), "{}", rows[3]);
 }
 
 #[test]
