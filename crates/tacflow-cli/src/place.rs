@@ -57,9 +57,13 @@ pub struct PlaceArgs {
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Scale the stated F/T noise and cable bias (0: an ideal, quantised sensor).
+    /// Scale the F/T sensor's white noise (stated: one resolution step; 0: none, still
+    /// quantised).
     #[arg(long, default_value_t = 1.0)]
     ft_noise_scale: f64,
+    /// Scale the stiffness and weight of the cable across the F/T sensor (0: no cable).
+    #[arg(long, default_value_t = 1.0)]
+    ft_cable_scale: f64,
     /// End placing early once settled (tolerances above the method's noise floor) instead of
     /// the paper's fixed placing time.
     #[arg(long)]
@@ -108,8 +112,13 @@ pub fn config(a: &PlaceArgs) -> Result<TrialConfig> {
             bail!("{name} {v} degrees is outside -30..30");
         }
     }
-    if !(a.ft_noise_scale.is_finite() && a.ft_noise_scale >= 0.0) {
-        bail!("--ft-noise-scale must be a non-negative number");
+    for (name, v) in [
+        ("--ft-noise-scale", a.ft_noise_scale),
+        ("--ft-cable-scale", a.ft_cable_scale),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            bail!("{name} must be a non-negative number");
+        }
     }
     if !(a.tactile_hz.is_finite() && (1.0..=100.0).contains(&a.tactile_hz)) {
         bail!("--tactile-hz must be within 1..100");
@@ -134,7 +143,9 @@ pub fn config(a: &PlaceArgs) -> Result<TrialConfig> {
         a.seed,
         reference,
     );
-    c.ft_noise = sim::FtNoise::STATED.scaled(a.ft_noise_scale);
+    c.ft_noise = sim::FtNoise::STATED
+        .noise_scaled(a.ft_noise_scale)
+        .cable_scaled(a.ft_cable_scale);
     c.tactile_rate_hz = a.tactile_hz;
     if a.early_stop {
         c.stop = sim::StopRule::Settled;

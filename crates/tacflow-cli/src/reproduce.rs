@@ -35,10 +35,15 @@ pub struct ReproduceArgs {
     /// Overwrite an existing --csv file.
     #[arg(long)]
     force: bool,
-    /// Also run the F/T baseline with the stated noise and cable bias scaled by each factor
-    /// (comma-separated, e.g. 0,1,2,4) and print success per factor.
+    /// Also run the F/T baseline with the sensor's white noise scaled by each factor
+    /// (comma-separated, e.g. 0,1,3; the cable at its stated level) and print success per
+    /// factor.
     #[arg(long, value_delimiter = ',')]
     ft_noise_sweep: Vec<f64>,
+    /// Also run the F/T baseline with the cable's stiffness and weight scaled by each factor
+    /// (comma-separated, e.g. 0,1,3,10; the noise at its stated level).
+    #[arg(long, value_delimiter = ',')]
+    ft_cable_sweep: Vec<f64>,
     /// Worker threads (results do not depend on it).
     #[arg(long, default_value_t = 2)]
     threads: usize,
@@ -57,11 +62,13 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     if a.trials == 0 || a.trials > 1000 {
         bail!("--trials must be within 1..1000");
     }
-    if a.ft_noise_sweep
-        .iter()
-        .any(|s| !(s.is_finite() && *s >= 0.0))
-    {
-        bail!("--ft-noise-sweep factors must be non-negative numbers");
+    for (name, sweep) in [
+        ("--ft-noise-sweep", &a.ft_noise_sweep),
+        ("--ft-cable-sweep", &a.ft_cable_sweep),
+    ] {
+        if sweep.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
+            bail!("{name} factors must be non-negative numbers");
+        }
     }
     if a.threads == 0 || a.threads > 256 {
         bail!("--threads must be within 1..256");
@@ -106,7 +113,7 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     let results = table::run_jobs(&jobs, a.threads).context("running the trials")?;
     let n = FtNoise::STATED;
     let title = format!(
-        "Table {} (simulated, {} trials per row and method, seeds {}..{}; {}; F/T noise {} N / {} N m, cable {} N m/rad; reference frame {})",
+        "Table {} (simulated, {} trials per row and method, seeds {}..{}; {}; F/T noise {} N / {} N m, cable x{}; reference frame {})",
         if a.table == 1 { "I" } else { "II" },
         a.trials,
         a.seed,
@@ -117,7 +124,7 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
         },
         n.force_sigma_n,
         n.torque_sigma_nm,
-        n.cable_nm_per_rad,
+        n.cable_scale,
         reference.source,
     );
     out.write(format_args!(
@@ -126,13 +133,29 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     ))?;
     let mut all_jobs: Vec<Job> = jobs;
     let mut all_results = results;
-    if !a.ft_noise_sweep.is_empty() {
-        out.line(format_args!("\nF/T noise sweep (F/T baseline; factor x stated noise and cable bias): <1 deg, <2 deg, toppled, mean error"))?;
-        for &f in &a.ft_noise_sweep {
-            let noise = FtNoise::STATED.scaled(f);
+    let sweeps: [(&str, &Vec<f64>, fn(f64) -> FtNoise); 2] = [
+        (
+            "F/T noise sweep (F/T baseline; factor x the stated white noise, stated cable)",
+            &a.ft_noise_sweep,
+            |f| FtNoise::STATED.noise_scaled(f),
+        ),
+        (
+            "F/T cable sweep (F/T baseline; factor x the stated cable's stiffness and weight, stated noise)",
+            &a.ft_cable_sweep,
+            |f| FtNoise::STATED.cable_scaled(f),
+        ),
+    ];
+    for (what, factors, noise_of) in sweeps {
+        if factors.is_empty() {
+            continue;
+        }
+        out.line(format_args!(
+            "\n{what}: <1 deg, <2 deg, toppled, mean error"
+        ))?;
+        for &f in factors {
             let sweep = table::Plan {
                 methods: vec![Method::Ft],
-                ft_noise: noise,
+                ft_noise: noise_of(f),
                 ..plan.clone()
             };
             let jobs: Vec<Job> = table::jobs(&sweep, &rows, &reference);

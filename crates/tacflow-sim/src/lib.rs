@@ -8,7 +8,8 @@
 //! - [`objects`]: the blocks of Table I and a documented stand-in for each object of Table II.
 //! - [`tactile`]: gel deformation -> marker displacement field -> warped real GelSight frame +
 //!   noise -> `MarkerTracker`, at 10 Hz. Curl and Diff come out of the images only.
-//! - [`ft`]: the wrist F/T sensor: physics wrench, quantised, white noise, cable bias.
+//! - [`ft`]: the wrist F/T sensor: physics wrench, quantised, white noise from the stated
+//!   resolution, and a cable whose pull changes with the wrist's pose.
 //! - [`trial`]: one trial of the protocol; [`table`]: the paper's tables and the noise sweep.
 //!
 //! # Methods
@@ -40,7 +41,7 @@ pub mod tactile;
 pub mod trial;
 pub mod world;
 
-pub use ft::{FtNoise, FtSensorModel};
+pub use ft::{CableModel, EePose, FtNoise, FtSensorModel};
 pub use objects::{object_by_slug, table2_objects, ObjectSpec};
 pub use tactile::ReferenceFrame;
 pub use trial::{run_trial, trace_csv, Method, StopRule, TracePoint, TrialConfig, TrialResult};

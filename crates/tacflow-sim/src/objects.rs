@@ -52,6 +52,31 @@ pub enum Part {
         /// Turn about body x, rad.
         angle_rad: f64,
     },
+    /// A cylinder whose axis leans from body z by `angle_rad` about body y (positive: its top
+    /// towards +x): the Joint's arms.
+    LeaningCylinder {
+        /// Centre, body frame, m.
+        center: [f64; 3],
+        /// Radius, m.
+        radius: f64,
+        /// Half length along its own axis, m.
+        half_height: f64,
+        /// Lean about body y, rad.
+        angle_rad: f64,
+    },
+    /// A flask's bulb: a sphere (centre, radius) whose bottom, inside `junction_radius` of its
+    /// axis (body z), is a shallower dome of curvature radius `bottom_radius` meeting the sphere
+    /// there. A convex hull of the two surfaces.
+    DomedBulb {
+        /// Centre of the sphere, body frame, m.
+        center: [f64; 3],
+        /// Sphere radius, m.
+        radius: f64,
+        /// Curvature radius of the bottom dome, m (larger than `radius`).
+        bottom_radius: f64,
+        /// Distance from the axis where the dome meets the sphere, m.
+        junction_radius: f64,
+    },
     /// A sphere: centre, radius.
     Ball {
         /// Centre, body frame, m.
@@ -371,30 +396,37 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
     vb.grasp_m = [0.0, 0.0, 0.055];
     vb.patch_z_m = [-0.005, 0.005];
     v.push(vb);
-    // Joint: an L-shaped elbow standing on one short foot, grasped at its tip far from the COM.
+    // Joint: a PVC pipe elbow standing as an inverted V on its two socket ends, grasped at
+    // the tip of the V (the bend), high above and far from its centre of mass (the paper,
+    // VI-B). The V lies in the pad's plane (body x-z): along x it stands on two feet 48 mm
+    // apart, across the grasp (y, the roll axis) only on a socket's 32 mm diameter.
+    let elbow_arm = |s: f64| Part::LeaningCylinder {
+        center: [s * 0.012, 0.0, 0.0288],
+        radius: 0.013,
+        half_height: 0.024,
+        angle_rad: -s * std::f64::consts::FRAC_PI_6,
+    };
+    let elbow_socket = |s: f64| cylinder([s * 0.024, 0.0, 0.004], 0.016, 0.004);
     let mut joint = spec(
         "joint",
         "Joint",
         "V shape",
         vec![
-            cuboid([0.0, 0.0, 0.006], [0.012, 0.012, 0.006]),
-            Part::TiltedCuboid {
-                center: [0.0, 0.012, 0.035],
-                half: [0.008, 0.006, 0.03],
-                angle_rad: -0.4,
-            },
+            elbow_arm(1.0),
+            elbow_arm(-1.0),
+            elbow_socket(1.0),
+            elbow_socket(-1.0),
+            // The bend at the tip, where the pads close on it.
+            cuboid([0.0, 0.0, 0.0496], [0.013, 0.013, 0.01]),
         ],
-        0.05,
-        [0.0, 0.006, 0.025],
-        "24 x 24 mm foot",
-        0.006,
-        [0.0, 0.006, 0.02],
-        0.012,
+        0.045,
+        [0.0, 0.0, 0.03],
+        "two 32 mm socket ends 48 mm apart (along x)",
+        0.016,
+        [0.0, 0.0, 0.0496],
+        0.026,
         0.008,
-        "assumed pipe elbow: 24 mm foot, 16 x 12 mm arm leaning 23 degrees, grasped low on the arm (20 mm up), above the foot",
-    );
-    joint.changed = Some(
-        "grasped low on its arm above the foot, not at the tip of its V as the paper grasps it: with the tip's vertical outside this stand-in's support, a pressing placer levers it over",
+        "assumed PVC elbow for 26 mm pipe, 60 degree V, 48 mm arms standing on their two 32 mm socket ends, 45 g, grasped at the tip of the V (50 mm up, centre of mass 20 mm below the grasp)",
     );
     joint.tilt = TiltSpec {
         roll_mean_deg: 10.0,
@@ -483,9 +515,6 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
         0.024,
         0.005,
         "assumed adapter body on a foot whose face is cut 10 degrees to its axis: it stands tilted; its stable pose is where it settles",
-    );
-    conn.changed = Some(
-        "a body on a foot cut 10 degrees: the paper's connector stands tilted on its own shape, which the photo does not give",
     );
     conn.tilt = TiltSpec {
         roll_mean_deg: 10.0,
@@ -578,33 +607,44 @@ pub fn table2_objects() -> Vec<ObjectSpec> {
         0.02,
         "assumed machined steel part resting on three pads",
     ));
-    v.push(spec(
+    // Round-bottom flask on its round bottom: the desk touches the bulb at one point, and for
+    // small tilts the desk's force passes through the bottom's centre of curvature. A bottom
+    // of the sphere's own 29 mm radius cannot carry it: the neck puts the centre of mass above
+    // that centre (and a liquid inside, whose weight always hangs under the sphere's centre,
+    // passes through the contact and does not help), so such a flask rolls over. The paper's
+    // flask stood: its bottom is taken as a dome of twice the sphere's radius.
+    let bulb_r: f64 = 0.029;
+    let dome_r = 2.0 * bulb_r;
+    let junction: f64 = 0.02;
+    let bulb_z = (bulb_r * bulb_r - junction * junction).sqrt() + dome_r
+        - (dome_r * dome_r - junction * junction).sqrt();
+    let mut flask = spec(
         "round-bottom-flask",
         "Round bottom flask",
         "Round shape",
         vec![
-            Part::Ball {
-                center: [0.0, 0.0, 0.037],
-                radius: 0.035,
+            Part::DomedBulb {
+                center: [0.0, 0.0, bulb_z],
+                radius: bulb_r,
+                bottom_radius: dome_r,
+                junction_radius: junction,
             },
-            // A 30 mm flat under the sphere, 2 mm proud of it.
-            cylinder([0.0, 0.0, 0.0015], 0.015, 0.0015),
-            cylinder([0.0, 0.0, 0.092], 0.01, 0.025),
+            cylinder([0.0, 0.0, 0.0625], 0.013, 0.0175),
         ],
-        0.09,
-        [0.0, 0.0, 0.032],
-        "a 30 mm flat under the sphere",
-        0.015,
-        [0.0, 0.0, 0.037],
-        0.07,
+        0.05,
+        // Bulb 42 g at its centre, neck 8 g at its middle.
+        [0.0, 0.0, (0.042 * bulb_z + 0.008 * 0.0625) / 0.05],
+        "one point of a round bottom (curvature radius 58 mm)",
+        0.0,
+        [0.0, 0.0, bulb_z],
+        2.0 * bulb_r,
         0.004,
-        "assumed 100 ml flask, 70 mm sphere standing on a 30 mm flat (as a flask in a cork ring stands), 50 mm neck, grasped at the sphere's equator; centre of mass 5 mm below the sphere's centre. A bare sphere passes the desk's force through its centre: no torque, tactile or F/T, would tell its tilt",
-    ));
-    if let Some(flask) = v.iter_mut().find(|o| o.slug == "round-bottom-flask") {
-        flask.changed = Some(
-            "stands on a 30 mm flat (as in a cork ring), not on its round bottom: on a bare sphere the desk's force passes through the centre and no torque tells the tilt",
-        );
-    }
+        "assumed 100 ml flask: 58 mm bulb (42 g of glass) and a 26 mm neck (8 g), standing on its round bottom, grasped at the bulb's equator; the round side touches each pad along a 8 mm strip",
+    );
+    flask.changed = Some(
+        "its round bottom is a dome of 58 mm curvature radius, not the bulb's 29 mm: with the neck's glass the centre of mass (31 mm up) lies above a 29 mm bottom's centre of curvature and the flask rolls over; the paper's flask stood",
+    );
+    v.push(flask);
     let mut bottle = spec(
         "bottle-with-liquid",
         "Bottle with liquid",
@@ -694,14 +734,19 @@ mod tests {
     /// See the module docs: every stand-in is grasped above its support, with the support edge
     /// at least `h tan(11 deg)` from the grasp's vertical in both axes. The conversion connector
     /// is left out: it is built to tip into a tilted stable pose, so its nominal-pose footprint
-    /// is not its support.
+    /// is not its support. So is the round-bottom flask: it touches the desk at one point; what
+    /// tells its tilt is the grasp's height above the sphere's centre (the desk's force passes
+    /// through the centre, `h_c sin(tilt)` from the grasp's vertical), not a support edge.
     #[test]
     fn every_stand_in_is_grasped_well_inside_its_support() {
         let need = 11f64.to_radians().tan();
         let mut objs = vec![small_rectangular(0.025), large_rectangular(0.025)];
         objs.extend(table2_objects());
         let mut too_close = Vec::new();
-        for o in objs.iter().filter(|o| o.slug != "conversion-connector") {
+        for o in objs
+            .iter()
+            .filter(|o| !["conversion-connector", "round-bottom-flask"].contains(&o.slug))
+        {
             let (x, y) = footprint(o);
             let g = o.grasp_m;
             let mx = (g[0] - x[0]).min(x[1] - g[0]);
@@ -724,5 +769,58 @@ mod tests {
             too_close.is_empty(),
             "support edge too close: {too_close:?}"
         );
+    }
+
+    /// The paper grasps the Joint at the tip of its V, far from its centre of gravity: the
+    /// grasp is the stand-in's highest part, at least 15 mm above the centre of mass.
+    #[test]
+    fn the_joint_is_grasped_at_the_tip_of_its_v() {
+        let j = object_by_slug("joint", None).unwrap();
+        let top = object_shapes(&j)
+            .iter()
+            .map(|(p, s)| s.compute_aabb(p).maxs.z)
+            .fold(f64::MIN, f64::max);
+        let tip = j.parts.last().unwrap();
+        let Part::Cuboid { center, half } = *tip else {
+            panic!("the tip is the bend: {tip:?}")
+        };
+        assert!((center[2] + half[2] - top).abs() < 1e-9, "tip not on top");
+        assert_eq!(j.grasp_m[2], center[2], "grasped at the bend");
+        assert!(j.grasp_m[2] - j.com_m[2] > 0.015, "{:?}", j.grasp_m);
+        assert_eq!(j.changed, None);
+    }
+
+    /// The flask stands on a round bottom: its lowest point is a single point on its axis
+    /// (the shapes rise on every side of it), and its centre of mass lies below the bottom's
+    /// centre of curvature, so it stands (the stated dome, see `changed`).
+    #[test]
+    fn the_flask_stands_on_a_round_bottom() {
+        let f = object_by_slug("round-bottom-flask", None).unwrap();
+        let shapes = object_shapes(&f);
+        let (pose, bulb) = &shapes[0];
+        let lowest = bulb.compute_aabb(pose).mins.z;
+        assert!(lowest.abs() < 1e-6, "bottom at {lowest}");
+        let Part::DomedBulb { bottom_radius, junction_radius, .. } = f.parts[0] else {
+            panic!("{:?}", f.parts[0])
+        };
+        // 2 mm off the axis the bottom has risen by about d^2 / (2 R): a curve, not a flat.
+        let probe = |x: f64| {
+            use rapier3d_f64::parry::query::PointQuery;
+            let mut z = 0.0;
+            while !bulb.contains_point(pose, rapier3d_f64::math::Vector::new(x, 0.0, z)) {
+                z += 1e-5;
+            }
+            z
+        };
+        let d = 0.01;
+        let rise = probe(d);
+        let expected = d * d / (2.0 * bottom_radius);
+        assert!(
+            (rise - expected).abs() < 0.3 * expected,
+            "rise {rise} vs {expected}"
+        );
+        assert!(junction_radius > d);
+        assert!(f.com_m[2] < bottom_radius, "{:?}", f.com_m);
+        assert!(f.changed.is_some());
     }
 }

@@ -420,7 +420,7 @@ pub fn format_table(title: &str, rows: &[Row], jobs: &[Job], results: &[TrialRes
 /// reached its friction limit after the hold.
 pub fn csv(rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
     let mut s = String::from(
-        "row,object,changed,grasp_height_m,method,trial,seed,initial_roll_deg,initial_pitch_deg,final_roll_error_deg,final_pitch_error_deg,released_lean_deg,max_grasped_lean_deg,toppled,success_1deg,success_2deg,end,stop_rule,contact_time_s,place_duration_s,slip_time_s,slipped_before_hold,max_friction_use,noise_floor_0,noise_floor_1,stop_tolerance_0,stop_tolerance_1,simulated_s,wall_s,tactile_frames,ft_force_sigma_n,ft_torque_sigma_nm,ft_cable_nm_per_rad,gel_modulus_pa,gel_thickness_m,grip_force_n\n",
+        "row,object,changed,grasp_height_m,method,trial,seed,initial_roll_deg,initial_pitch_deg,final_roll_error_deg,final_pitch_error_deg,released_lean_deg,max_grasped_lean_deg,toppled,success_1deg,success_2deg,end,stop_rule,contact_time_s,place_duration_s,slip_time_s,slipped_before_hold,max_friction_use,noise_floor_0,noise_floor_1,stop_tolerance_0,stop_tolerance_1,simulated_s,wall_s,tactile_frames,ft_force_sigma_n,ft_torque_sigma_nm,ft_cable_scale,gel_modulus_pa,gel_thickness_m,grip_force_n\n",
     );
     for (j, r) in jobs.iter().zip(results) {
         let n = j.config.ft_noise;
@@ -464,7 +464,7 @@ pub fn csv(rows: &[Row], jobs: &[Job], results: &[TrialResult]) -> String {
             r.tactile_frames,
             n.force_sigma_n,
             n.torque_sigma_nm,
-            n.cable_nm_per_rad,
+            n.cable_scale,
             g.youngs_modulus_pa,
             g.thickness_m,
             g.grip_force_n,

@@ -29,7 +29,7 @@ use tacflow_control::{
     TactileConfig, TactileSample, TactileWrenchSource, Wrench, V3,
 };
 
-use super::ft::{FtNoise, FtSensorModel};
+use super::ft::{EePose, FtNoise, FtSensorModel};
 use super::objects::ObjectSpec;
 use super::tactile::{Patch, ReferenceFrame, TactileSensor};
 use super::world::{from_na, to_na, to_rot, GelParams, World, PHYSICS_DT_S};
@@ -455,10 +455,14 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
 
     // 3. Sensors and controller.
     let ee_rot = |w: &World| to_rot::<Base, Ee>(&w.ee.rotation);
+    let ee_pose = |w: &World| EePose {
+        rotation: ee_rot(w),
+        position_m: V3::<Base>::from_vector(to_na(w.ee.translation)),
+    };
     let mut ft = FtSensorModel::new(
         cfg.controller_ft_mount(),
         cfg.ft_noise,
-        ee_rot(&world),
+        ee_pose(&world),
         cfg.seed ^ 0xF7F7_0001,
     );
     let reference = &cfg.reference;
@@ -517,7 +521,7 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
             r.inverse() * V3::<Base>::from_vector(to_na(f_w)),
             r.inverse() * V3::<Base>::from_vector(to_na(t_w)),
         );
-        let ft_raw = ft.read(&at_ee, &r);
+        let ft_raw = ft.read(&at_ee, &ee_pose(&world));
         let mut tactile = None;
         if let Some(s) = sensors.as_mut() {
             if k.is_multiple_of(tactile_every) {

@@ -210,6 +210,8 @@ pub struct World {
     pub time_s: f64,
     /// Set by every physics step in which a gel slipped; cleared by whoever reads it.
     pub slip_latch: bool,
+    /// The object's principal inertia, kg m^2 (see `inertia`).
+    inertia: Vector,
 }
 
 fn v3(a: [f64; 3]) -> Vector {
@@ -245,12 +247,70 @@ pub fn object_shapes(spec: &ObjectSpec) -> Vec<(Pose, SharedShape)> {
                 ),
                 SharedShape::cylinder(half_height, radius),
             ),
+            Part::LeaningCylinder {
+                center,
+                radius,
+                half_height,
+                angle_rad,
+            } => (
+                Pose::from_parts(
+                    v3(center),
+                    Rotation::from_axis_angle(Vector::Y, angle_rad)
+                        * Rotation::from_axis_angle(Vector::X, std::f64::consts::FRAC_PI_2),
+                ),
+                SharedShape::cylinder(half_height, radius),
+            ),
+            Part::DomedBulb {
+                center,
+                radius,
+                bottom_radius,
+                junction_radius,
+            } => (
+                Pose::from_translation(v3(center)),
+                domed_bulb(radius, bottom_radius, junction_radius),
+            ),
             Part::Ball { center, radius } => (
                 Pose::from_translation(v3(center)),
                 SharedShape::ball(radius),
             ),
         })
         .collect()
+}
+
+/// Rings and segments of the domed bulb's hull: facets of about 3 degrees on the dome, so
+/// the contact point moves almost continuously as the bulb rocks.
+const BULB_RINGS: usize = 20;
+const BULB_SEGMENTS: usize = 64;
+
+/// The convex hull of a sphere of `radius` (centred at the origin) above the circle where a
+/// dome of curvature `bottom_radius` below it meets it, `junction` from the axis, and that dome.
+fn domed_bulb(radius: f64, bottom_radius: f64, junction: f64) -> SharedShape {
+    let z_junction = -(radius * radius - junction * junction).sqrt();
+    // The dome's centre of curvature, on the axis above the junction circle.
+    let dome_center = z_junction + (bottom_radius * bottom_radius - junction * junction).sqrt();
+    let mut points = vec![Vector::new(0.0, 0.0, dome_center - bottom_radius)];
+    let ring = |points: &mut Vec<Vector>, rho: f64, z: f64| {
+        for k in 0..BULB_SEGMENTS {
+            let a = k as f64 / BULB_SEGMENTS as f64 * std::f64::consts::TAU;
+            points.push(Vector::new(rho * a.cos(), rho * a.sin(), z));
+        }
+    };
+    for i in 1..=BULB_RINGS {
+        let rho = junction * i as f64 / BULB_RINGS as f64;
+        ring(
+            &mut points,
+            rho,
+            dome_center - (bottom_radius * bottom_radius - rho * rho).sqrt(),
+        );
+    }
+    // The sphere from the junction's polar angle to the top.
+    let a0 = (junction / radius).asin();
+    for i in 1..=2 * BULB_RINGS {
+        let polar = a0 + (std::f64::consts::PI - a0) * i as f64 / (2 * BULB_RINGS) as f64;
+        ring(&mut points, radius * polar.sin(), -radius * polar.cos());
+    }
+    points.push(Vector::new(0.0, 0.0, radius));
+    SharedShape::convex_hull(&points).expect("the bulb's points span a volume")
 }
 
 /// Principal inertia of a solid box of the object's bounding size and mass, kg m^2, about the
@@ -357,6 +417,7 @@ impl World {
             liquid_center,
             time_s: 0.0,
             slip_latch: false,
+            inertia: inertia(spec),
         }
     }
 
@@ -391,7 +452,7 @@ impl World {
     fn damping(&self) -> (Vector, Vector) {
         let st = &self.stiffness;
         let m = 0.5 * super::objects::total_mass(&self.spec);
-        let i = inertia(&self.spec);
+        let i = self.inertia;
         let i_min = 0.5 * i.x.min(i.y).min(i.z);
         let z = self.gel.damping_ratio;
         let c = |k: f64, m: f64| 2.0 * z * (k * m).sqrt();

@@ -5,7 +5,9 @@
 use rapier3d_f64::math::{Rotation, Vector};
 use tacflow::synth::SplitMix64;
 use tacflow_control::{Base, Ee, FtConfig, Rot, Wrench, V3};
-use tacflow_sim::ft::{FtNoise, FtSensorModel, RATED_FORCE_N, RATED_TORQUE_NM, RESOLUTION};
+use tacflow_sim::ft::{
+    EePose, FtNoise, FtSensorModel, RATED_FORCE_N, RATED_TORQUE_NM, RESOLUTION,
+};
 use tacflow_sim::tactile::{Patch, ReferenceFrame, TactileSensor, PX_PER_M};
 use tacflow_sim::world::Gel;
 
@@ -126,8 +128,16 @@ fn a_known_shear_gives_the_diff_and_the_mirror_leaves_it() {
     );
 }
 
+/// The EE at the base origin, axes aligned: the offset pose of the tests.
+fn hold() -> EePose {
+    EePose {
+        rotation: Rot::identity(),
+        position_m: V3::zeros(),
+    }
+}
+
 fn ft(noise: FtNoise) -> FtSensorModel {
-    FtSensorModel::new(FtConfig::default().mount, noise, Rot::identity(), 3)
+    FtSensorModel::new(FtConfig::default().mount, noise, hold(), 3)
 }
 
 /// Every reading is a whole number of resolution steps (rated range / 2000) and saturates at
@@ -142,7 +152,7 @@ fn ft_readings_are_quantised_to_the_resolution_and_clipped_at_the_rated_range() 
         V3::new(0.0123, -0.0456, 0.0007),
     );
     for _ in 0..50 {
-        let r = s.read(&w, &Rot::identity());
+        let r = s.read(&w, &hold());
         for v in [r.force.x(), r.force.y(), r.force.z()] {
             assert!(
                 ((v / step_f) - (v / step_f).round()).abs() < 1e-9,
@@ -158,44 +168,119 @@ fn ft_readings_are_quantised_to_the_resolution_and_clipped_at_the_rated_range() 
     }
     // An ideal sensor reads the true wrench to within half a step.
     let mut ideal = ft(FtNoise::NONE);
-    let r = ideal.read(&w, &Rot::identity());
+    let r = ideal.read(&w, &hold());
     let at_sensor = FtConfig::default().mount.wrench_at_sensor(&w);
     assert!((r.force.z() - at_sensor.force.z()).abs() <= step_f / 2.0 + 1e-12);
     assert!((r.torque.y() - at_sensor.torque.y()).abs() <= step_t / 2.0 + 1e-12);
+    // A change below half a step does not show at all.
+    let nudged = Wrench::<Ee>::new(w.force, w.torque + V3::new(0.0, 0.0, 0.4 * step_t));
+    let before = ideal.read(&Wrench::new(w.force, V3::zeros()), &hold());
+    let after = ideal.read(&Wrench::new(w.force, nudged.torque - w.torque), &hold());
+    assert_eq!(before.torque.z(), after.torque.z());
     // Saturation.
     let huge = Wrench::<Ee>::new(V3::new(0.0, 0.0, 900.0), V3::zeros());
-    assert_eq!(
-        ideal.read(&huge, &Rot::identity()).force.z().abs(),
-        RATED_FORCE_N
-    );
+    assert_eq!(ideal.read(&huge, &hold()).force.z().abs(), RATED_FORCE_N);
 }
 
-/// The cable pulls the tool back towards the pose where the offset was taken: turning the wrist
-/// by +theta about an axis reads a torque of sign minus theta about that axis (EE frame), of
-/// size `cable_nm_per_rad * theta`; none in the offset pose.
+/// The stated noise is the one derived from the paper's resolution: one step (0.25 N,
+/// 0.002 N m) standard deviation per component, so the force noise moved to the fingertips
+/// (0.1 m below the sensor) is about 0.025 N m, twelve times the torque noise.
+#[test]
+fn ft_noise_is_one_resolution_step() {
+    assert_eq!(FtNoise::STATED.force_sigma_n, RATED_FORCE_N * RESOLUTION);
+    assert_eq!(FtNoise::STATED.torque_sigma_nm, RATED_TORQUE_NM * RESOLUTION);
+    let mut s = ft(FtNoise::STATED.cable_scaled(0.0));
+    let mount = FtConfig::default().mount;
+    let n = 4000;
+    let (mut f2, mut t2, mut tee2) = (0.0, 0.0, 0.0);
+    for _ in 0..n {
+        let r = s.read(&Wrench::zeros(), &hold());
+        f2 += r.force.x().powi(2);
+        t2 += r.torque.z().powi(2);
+        tee2 += mount.wrench_at_ee(&r).torque.y().powi(2);
+    }
+    let (f, t, tee) = (
+        (f2 / n as f64).sqrt(),
+        (t2 / n as f64).sqrt(),
+        (tee2 / n as f64).sqrt(),
+    );
+    eprintln!("noise: force {f:.4} N, torque {t:.5} N m, torque at the EE {tee:.4} N m");
+    // Quantising adds step^2 / 12 to the variance.
+    let q = |sigma: f64, step: f64| (sigma * sigma + step * step / 12.0).sqrt();
+    let step_f = RATED_FORCE_N * RESOLUTION;
+    let step_t = RATED_TORQUE_NM * RESOLUTION;
+    assert!((f / q(step_f, step_f) - 1.0).abs() < 0.08, "{f}");
+    assert!((t / q(step_t, step_t) - 1.0).abs() < 0.08, "{t}");
+    assert!(tee > 10.0 * t, "{tee} vs {t}");
+}
+
+/// The cable resists every move from the offset pose: turning the wrist by +theta about EE x
+/// or y reads a torque of sign -theta about that axis at the fingertips, growing with theta
+/// (about 0.2 N m/rad for the stated cable); none in the offset pose.
 #[test]
 fn cable_torque_opposes_the_wrist_turn_from_the_offset_pose() {
-    let noise = FtNoise {
-        force_sigma_n: 0.0,
-        torque_sigma_nm: 0.0,
-        ..FtNoise::STATED
-    };
+    let noise = FtNoise::STATED.noise_scaled(0.0);
     let mount = FtConfig::default().mount;
     let mut s = ft(noise);
     let zero = Wrench::<Ee>::zeros();
-    let at_rest = mount.wrench_at_ee(&s.read(&zero, &Rot::identity()));
+    let at_rest = mount.wrench_at_ee(&s.read(&zero, &hold()));
     assert!(at_rest.torque.norm() < 1e-9, "{at_rest:?}");
-    let theta = 0.1;
     for axis in [nalgebra::Vector3::x(), nalgebra::Vector3::y()] {
-        let turned: Rot<Base, Ee> = Rot::from_axis_angle(axis, theta);
-        let w = mount.wrench_at_ee(&s.read(&zero, &turned));
-        let along = w.torque.v.dot(&axis);
-        eprintln!("turn {theta} rad about {axis:?}: cable torque {along:.4} N m");
-        assert!(along < 0.0, "cable torque sign: {along}");
-        let expected = noise.cable_nm_per_rad * theta;
-        assert!(
-            (along.abs() - expected).abs() < 2.0 * RATED_TORQUE_NM * RESOLUTION,
-            "{along} vs {expected}"
-        );
+        let mut last = 0.0;
+        for theta in [0.05, 0.1, 0.2] {
+            let turned = EePose {
+                rotation: Rot::<Base, Ee>::from_axis_angle(axis, theta),
+                position_m: V3::zeros(),
+            };
+            let exact = s.cable_wrench(&turned).torque.v.dot(&axis);
+            let read = mount.wrench_at_ee(&s.read(&zero, &turned)).torque.v.dot(&axis);
+            eprintln!("turn {theta} rad about {axis:?}: cable torque {exact:.4} N m (read {read:.4})");
+            assert!(exact < 0.0, "cable torque sign: {exact}");
+            assert!(exact < last, "not growing with the turn: {exact} after {last}");
+            assert!(
+                (0.1..0.4).contains(&(-exact / theta)),
+                "{} N m/rad",
+                -exact / theta
+            );
+            // The reading is the quantised cable torque (the force's steps are 0.25 N, moved
+            // 0.1 m: 0.025 N m).
+            assert!((read - exact).abs() < 0.03, "{read} vs {exact}");
+            last = exact;
+        }
     }
+    // Turning the other way flips the sign.
+    let back = EePose {
+        rotation: Rot::<Base, Ee>::from_axis_angle(nalgebra::Vector3::x(), -0.1),
+        position_m: V3::zeros(),
+    };
+    assert!(s.cable_wrench(&back).torque.x() > 0.0);
+}
+
+/// The cable's pull depends on the wrist's height too: lowering the wrist by dz (the descent)
+/// pushes the cable's end down, and it pushes back up (F_z > 0, proportional to dz); the cable
+/// leaves the gripper behind the grasp axis (EE -x), so that upward push reads as a pitch
+/// torque of +x_lever F_z at the fingertips. Without a cable (scale 0) none of it.
+#[test]
+fn cable_pull_changes_with_the_wrist_height() {
+    let s = ft(FtNoise::STATED);
+    let lowered = |dz: f64| EePose {
+        rotation: Rot::identity(),
+        position_m: V3::new(0.0, 0.0, -dz),
+    };
+    let w1 = s.cable_wrench(&lowered(0.004));
+    let w2 = s.cable_wrench(&lowered(0.008));
+    let weight = s.cable_wrench(&hold());
+    let fz1 = w1.force.z() - weight.force.z();
+    let fz2 = w2.force.z() - weight.force.z();
+    let ty1 = w1.torque.y() - weight.torque.y();
+    let ty2 = w2.torque.y() - weight.torque.y();
+    eprintln!("lowered 4 mm: F_z {fz1:.4} N, tau_y {ty1:.5} N m; 8 mm: {fz2:.4} N, {ty2:.5} N m");
+    assert!(fz1 > 0.0 && (fz2 / fz1 - 2.0).abs() < 1e-6, "{fz1} {fz2}");
+    assert!(ty1 > 0.0 && (ty2 / ty1 - 2.0).abs() < 1e-6, "{ty1} {ty2}");
+    let lever = -tacflow_sim::CableModel::STATED.attach_in_ee_m[0];
+    assert!((ty1 - lever * fz1).abs() < 1e-9, "{ty1} vs {}", lever * fz1);
+    // The cable's weight is carried at the gripper (a constant base-frame force).
+    assert!(weight.force.z() < 0.0);
+    let none = ft(FtNoise::STATED.cable_scaled(0.0));
+    assert_eq!(none.cable_wrench(&lowered(0.004)), Wrench::zeros());
 }

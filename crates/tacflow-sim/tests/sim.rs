@@ -111,7 +111,9 @@ fn ft_baseline_degrades_as_the_support_shrinks_and_the_grasp_rises() {
 
 /// The same trend at the stated noise and bias, across Table II's objects: ordered by the
 /// support edge's distance from the grasp's vertical along the tilt over the grasp height (large
-/// block 35/20 mm, small block 21/20 mm, wooden cylinder 15/30 mm, flask 15/37 mm), the
+/// block 35/20 mm, small block 21/20 mm, wooden cylinder 15/30 mm; last the flask, on a
+/// point of its round bottom, whose tilt shows only through its 34 mm between the grasp and
+/// the bottom's centre of curvature), the
 /// baseline's success never rises and its error grows; the narrowest, highest grasp fails more
 /// than the large block. Table II's tilts, seeds 0..3.
 #[test]
