@@ -172,11 +172,7 @@ impl CableModel {
         let phi_perp = phi - u * phi_u;
         let f_needed = delta * k_t - s * k_c;
         let m_needed = -u.cross(&delta) * k_c + phi_perp * k_r + u * (phi_u * k_tor);
-        let weight = nalgebra::Vector3::new(
-            0.0,
-            0.0,
-            -0.5 * self.mass_per_m_kg * scale * l * G,
-        );
+        let weight = nalgebra::Vector3::new(0.0, 0.0, -0.5 * self.mass_per_m_kg * scale * l * G);
         let f_base = -f_needed + weight;
         let m_base = -m_needed;
         // About the EE origin, then EE frame.

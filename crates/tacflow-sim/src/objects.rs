@@ -16,7 +16,10 @@
 //! the grasp height: closer, the tilted object's lowest corner touches the desk almost under the
 //! grasp, the torque (so Curl and Diff) is close to zero and nothing tells the tilt. Every
 //! stand-in keeps `margin / h` above tan(11 deg) ~ 0.2 in both axes, as a grasp the paper's
-//! successful placings imply.
+//! successful placings imply; the Joint, grasped at the tip of its V as the paper grasps it,
+//! keeps 16 mm across a 50 mm grasp height (0.32). The exception is the round-bottom flask,
+//! which touches the desk at one point: the desk's force passes through its bottom's centre of
+//! curvature, and what tells its tilt is that centre's height above the grasp.
 //!
 //! # Body frame
 //! Metres. Origin on the desk plane under the object in its nominal stable pose, z up, x along
@@ -800,12 +803,16 @@ mod tests {
         let (pose, bulb) = &shapes[0];
         let lowest = bulb.compute_aabb(pose).mins.z;
         assert!(lowest.abs() < 1e-6, "bottom at {lowest}");
-        let Part::DomedBulb { bottom_radius, junction_radius, .. } = f.parts[0] else {
+        let Part::DomedBulb {
+            bottom_radius,
+            junction_radius,
+            ..
+        } = f.parts[0]
+        else {
             panic!("{:?}", f.parts[0])
         };
         // 2 mm off the axis the bottom has risen by about d^2 / (2 R): a curve, not a flat.
         let probe = |x: f64| {
-            use rapier3d_f64::parry::query::PointQuery;
             let mut z = 0.0;
             while !bulb.contains_point(pose, rapier3d_f64::math::Vector::new(x, 0.0, z)) {
                 z += 1e-5;

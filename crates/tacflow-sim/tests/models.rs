@@ -5,9 +5,7 @@
 use rapier3d_f64::math::{Rotation, Vector};
 use tacflow::synth::SplitMix64;
 use tacflow_control::{Base, Ee, FtConfig, Rot, Wrench, V3};
-use tacflow_sim::ft::{
-    EePose, FtNoise, FtSensorModel, RATED_FORCE_N, RATED_TORQUE_NM, RESOLUTION,
-};
+use tacflow_sim::ft::{EePose, FtNoise, FtSensorModel, RATED_FORCE_N, RATED_TORQUE_NM, RESOLUTION};
 use tacflow_sim::tactile::{Patch, ReferenceFrame, TactileSensor, PX_PER_M};
 use tacflow_sim::world::Gel;
 
@@ -188,7 +186,10 @@ fn ft_readings_are_quantised_to_the_resolution_and_clipped_at_the_rated_range() 
 #[test]
 fn ft_noise_is_one_resolution_step() {
     assert_eq!(FtNoise::STATED.force_sigma_n, RATED_FORCE_N * RESOLUTION);
-    assert_eq!(FtNoise::STATED.torque_sigma_nm, RATED_TORQUE_NM * RESOLUTION);
+    assert_eq!(
+        FtNoise::STATED.torque_sigma_nm,
+        RATED_TORQUE_NM * RESOLUTION
+    );
     let mut s = ft(FtNoise::STATED.cable_scaled(0.0));
     let mount = FtConfig::default().mount;
     let n = 4000;
@@ -233,10 +234,19 @@ fn cable_torque_opposes_the_wrist_turn_from_the_offset_pose() {
                 position_m: V3::zeros(),
             };
             let exact = s.cable_wrench(&turned).torque.v.dot(&axis);
-            let read = mount.wrench_at_ee(&s.read(&zero, &turned)).torque.v.dot(&axis);
-            eprintln!("turn {theta} rad about {axis:?}: cable torque {exact:.4} N m (read {read:.4})");
+            let read = mount
+                .wrench_at_ee(&s.read(&zero, &turned))
+                .torque
+                .v
+                .dot(&axis);
+            eprintln!(
+                "turn {theta} rad about {axis:?}: cable torque {exact:.4} N m (read {read:.4})"
+            );
             assert!(exact < 0.0, "cable torque sign: {exact}");
-            assert!(exact < last, "not growing with the turn: {exact} after {last}");
+            assert!(
+                exact < last,
+                "not growing with the turn: {exact} after {last}"
+            );
             assert!(
                 (0.1..0.4).contains(&(-exact / theta)),
                 "{} N m/rad",
