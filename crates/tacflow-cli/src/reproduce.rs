@@ -53,6 +53,9 @@ pub struct ReproduceArgs {
     samples: Option<PathBuf>,
 }
 
+/// One F/T sweep: its heading, its factors, and the sensor model at a factor.
+type Sweep<'a> = (&'static str, &'a Vec<f64>, fn(f64) -> FtNoise);
+
 pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     let rows = match a.table {
         1 => table::table1_rows(),
@@ -133,7 +136,7 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     ))?;
     let mut all_jobs: Vec<Job> = jobs;
     let mut all_results = results;
-    let sweeps: [(&str, &Vec<f64>, fn(f64) -> FtNoise); 2] = [
+    let sweeps: [Sweep; 2] = [
         (
             "F/T noise sweep (F/T baseline; factor x the stated white noise, stated cable)",
             &a.ft_noise_sweep,
