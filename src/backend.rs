@@ -29,6 +29,34 @@ pub trait Backend: Send {
         timings: &mut StageTimings,
     ) -> Result<FrameSums>;
 
+    /// Runs all stages on every frame of `frames` (each already checked for size), all with the
+    /// same predictions `pred` (one per marker, working px): frame k's [`MarkerOut`]s go to
+    /// `out[k * markers..(k + 1) * markers]`, its sums to `sums[k]`, its stage times to
+    /// `timings[k]`. The results equal [`Backend::run`] on each frame. The CPU backend runs
+    /// the frames one by one; the GPU backend submits them in batches. On error `out`, `sums`
+    /// and `timings` may hold some of the frames.
+    fn run_batch(
+        &mut self,
+        cal: &Calibration,
+        frames: &dyn BatchFrames,
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        sums: &mut [FrameSums],
+        timings: &mut [StageTimings],
+    ) -> Result<()> {
+        let m = pred.len();
+        for (k, ((o, s), t)) in out
+            .chunks_exact_mut(m)
+            .zip(sums.iter_mut())
+            .zip(timings.iter_mut())
+            .enumerate()
+            .take(frames.count())
+        {
+            *s = self.run(cal, frames.frame(k), pred, o, t)?;
+        }
+        Ok(())
+    }
+
     /// Name of the adapter that runs the frames (GPU backends only).
     fn adapter_name(&self) -> Option<&str> {
         None
@@ -38,6 +66,25 @@ pub trait Backend: Send {
     #[cfg(feature = "gpu")]
     fn gpu_counters(&self) -> Option<crate::gpu::GpuCounters> {
         None
+    }
+}
+
+/// The frames of a batch, by index: RGB8 bytes, row-major, 3 bytes a pixel. Object-safe, so
+/// that [`Backend`] stays a trait object; implemented for slices of anything that is bytes
+/// (`Vec<u8>`, `&[u8]`, [`image::RgbImage`]).
+pub trait BatchFrames {
+    /// Number of frames.
+    fn count(&self) -> usize;
+    /// Frame `k` (0 to `count() - 1`).
+    fn frame(&self, k: usize) -> &[u8];
+}
+
+impl<F: std::ops::Deref<Target = [u8]>> BatchFrames for &[F] {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn frame(&self, k: usize) -> &[u8] {
+        &self[k]
     }
 }
 

@@ -238,6 +238,11 @@ pub struct MarkerTracker {
     anchored: Vec<MarkerOut>,
     /// Working space of the checks.
     scratch: CheckScratch,
+    /// The backend's results of the last batch ([`MarkerTracker::process_batch`]): markers
+    /// frame after frame, one sums and timings per frame. Grown to the largest batch, kept.
+    batch_out: Vec<MarkerOut>,
+    batch_sums: Vec<FrameSums>,
+    batch_timings: Vec<StageTimings>,
     next_index: u64,
 }
 
@@ -424,6 +429,9 @@ impl MarkerTracker {
             out,
             anchored,
             scratch,
+            batch_out: Vec::new(),
+            batch_sums: Vec::new(),
+            batch_timings: Vec::new(),
             next_index: 0,
         })
     }
@@ -554,53 +562,173 @@ impl MarkerTracker {
             }
         }
 
-        let cal = &self.cal;
-        let f = cal.params.downscale as f32;
-        out.markers.clear();
-        out.markers
-            .extend(self.out.iter().enumerate().map(|(i, m)| {
-                let r = cal.reference[i];
-                let field = m.field_valid != 0;
-                Marker {
-                    reference_px: [cal.to_input(r[0]), cal.to_input(r[1])],
-                    position_px: [cal.to_input(m.x), cal.to_input(m.y)],
-                    displacement_px: [(m.x - r[0]) * f, -(m.y - r[1]) * f],
-                    state: match m.state {
-                        state::MATCHED => MarkerState::Matched,
-                        state::INFERRED => MarkerState::Inferred,
-                        _ => MarkerState::Missing,
-                    },
-                    edge: cal.edge[i],
-                    curl: field.then_some(m.curl),
-                    divergence: field.then_some(m.divergence),
-                }
-            }));
-        out.index = self.next_index;
-        out.markers_reference = n;
-        out.markers_detected = sums.dots_valid as usize;
-        out.candidates = sums.candidates as usize;
-        out.dot_overflow = sums.dot_overflow as usize;
-        out.matched = sums.matched as usize;
-        out.inferred = sums.inferred as usize;
-        out.missing = n - out.matched - out.inferred;
-        out.field_markers = sums.field_valid as usize;
-        out.mean_displacement_px =
-            (sums.matched > 0).then_some([sums.mean_ux * f, -sums.mean_uy * f]);
-        out.curl = (sums.field_valid > 0).then_some(sums.mean_curl);
-        out.divergence = (sums.field_valid > 0).then_some(sums.mean_divergence);
-        out.flags = flags;
-        out.timings = timings;
-        out.backend = Some(self.backend());
-        match self.engine.adapter_name() {
-            None => out.adapter = None,
-            // Allocates only when the name changes (the first frame of an output).
-            Some(name) if out.adapter.as_deref() != Some(name) => {
-                out.adapter = Some(name.to_owned())
-            }
-            Some(_) => {}
-        }
+        fill_frame(
+            &self.cal,
+            &*self.engine,
+            &self.out,
+            &sums,
+            flags,
+            timings,
+            self.next_index,
+            out,
+        );
         self.next_index += 1;
         Ok(())
+    }
+
+    /// Processes a batch of RGB8 frames (each `width` x `height`, row-major, 3 bytes a pixel;
+    /// `Vec<u8>`, `&[u8]` or [`image::RgbImage`]) into `out`, one [`TactileFrame`] per frame
+    /// in order (`out` is resized to the batch, reusing its frames). Each result equals
+    /// [`MarkerTracker::process_into`] on the same frames in the same order, except for
+    /// `timings`: every frame of a batch gets the batch's wall time divided by its length as
+    /// `total_ms` (the GPU does not time frames of one submission one by one).
+    ///
+    /// What is batched:
+    /// - Lone frames (`track_sequence: false`): every frame is matched against the reference,
+    ///   so no frame needs another's result. The GPU backend runs the whole batch in one
+    ///   submission and one readback per batch capacity (32 frames at 320 x 240, see
+    ///   [`crate::gpu::default_batch_capacity`]); this is where batching pays (see the README's
+    ///   batch table). The CPU backend runs them one by one.
+    /// - Sequences (`track_sequence: true`): frame k is matched from the positions of the last
+    ///   frame that passed every check, and whether frame k - 1 passed is decided on the host
+    ///   after its readback (the slip, jump and foreign-pattern checks, and a second match
+    ///   anchored on the reference when it failed). Frame k's submission cannot be encoded
+    ///   before frame k - 1 is read back, so a sequence batch runs its frames one after the
+    ///   other, one submission each: the same results and the same cost as calling
+    ///   [`MarkerTracker::process_into`] in a loop. Predicting a whole batch from the frame
+    ///   before it would be faster but would track differently (and slip more under fast
+    ///   motion); tacflow does not do it silently.
+    ///
+    /// Errors: a frame of the wrong size fails the batch before anything runs, leaving `out`
+    /// and the tracking state unchanged. A backend error in a lone-frame batch leaves them
+    /// unchanged too; in a sequence batch, the frames before the failing one are processed
+    /// (and `out` holds them, truncated to their number).
+    pub fn process_batch<F: std::ops::Deref<Target = [u8]>>(
+        &mut self,
+        width: u32,
+        height: u32,
+        frames: &[F],
+        out: &mut Vec<TactileFrame>,
+    ) -> Result<()> {
+        let p = &self.cal.params;
+        if width != p.input_width || height != p.input_height {
+            return Err(TacflowError::FrameSize {
+                got_width: width,
+                got_height: height,
+                want_width: p.input_width,
+                want_height: p.input_height,
+            });
+        }
+        for f in frames {
+            check_buffer(width, height, f)?;
+        }
+        let n = frames.len();
+        if n > out.len() {
+            out.resize_with(n, TactileFrame::default);
+        }
+        if self.track_sequence {
+            for (k, f) in frames.iter().enumerate() {
+                if let Err(e) = self.process_into(width, height, f, &mut out[k]) {
+                    out.truncate(k);
+                    return Err(e);
+                }
+            }
+            out.truncate(n);
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        let m = self.cal.reference.len();
+        self.batch_out.resize(n * m, MarkerOut::default());
+        self.batch_sums.resize(n, FrameSums::default());
+        self.batch_timings.resize(n, StageTimings::default());
+        // Lone frames: the prediction is the reference, for every frame.
+        self.engine.run_batch(
+            &self.cal,
+            &frames,
+            &self.cal.reference,
+            &mut self.batch_out[..n * m],
+            &mut self.batch_sums[..n],
+            &mut self.batch_timings[..n],
+        )?;
+        let share_ms = crate::timing::ms(t0.elapsed()) / n.max(1) as f64;
+        let spacing = self.cal.params.spacing;
+        for k in 0..n {
+            let markers = &self.batch_out[k * m..(k + 1) * m];
+            let check = agreement(&self.cal, markers, &self.cal.reference, &mut self.scratch);
+            let sums = self.batch_sums[k];
+            let flags = frame_flags(&sums, &check, m, spacing, false);
+            let mut timings = self.batch_timings[k];
+            timings.total_ms = share_ms;
+            fill_frame(
+                &self.cal,
+                &*self.engine,
+                markers,
+                &sums,
+                flags,
+                timings,
+                self.next_index,
+                &mut out[k],
+            );
+            self.next_index += 1;
+        }
+        out.truncate(n);
+        Ok(())
+    }
+}
+
+/// Writes one frame's result into `out` (reusing its marker list): the backend's markers and
+/// sums (working px) in input px and the sensor frame, with the flags and timings.
+#[allow(clippy::too_many_arguments)]
+fn fill_frame(
+    cal: &Calibration,
+    engine: &dyn Backend,
+    markers: &[MarkerOut],
+    sums: &FrameSums,
+    flags: FrameFlags,
+    timings: StageTimings,
+    index: u64,
+    out: &mut TactileFrame,
+) {
+    let n = markers.len();
+    let f = cal.params.downscale as f32;
+    out.markers.clear();
+    out.markers.extend(markers.iter().enumerate().map(|(i, m)| {
+        let r = cal.reference[i];
+        let field = m.field_valid != 0;
+        Marker {
+            reference_px: [cal.to_input(r[0]), cal.to_input(r[1])],
+            position_px: [cal.to_input(m.x), cal.to_input(m.y)],
+            displacement_px: [(m.x - r[0]) * f, -(m.y - r[1]) * f],
+            state: match m.state {
+                state::MATCHED => MarkerState::Matched,
+                state::INFERRED => MarkerState::Inferred,
+                _ => MarkerState::Missing,
+            },
+            edge: cal.edge[i],
+            curl: field.then_some(m.curl),
+            divergence: field.then_some(m.divergence),
+        }
+    }));
+    out.index = index;
+    out.markers_reference = n;
+    out.markers_detected = sums.dots_valid as usize;
+    out.candidates = sums.candidates as usize;
+    out.dot_overflow = sums.dot_overflow as usize;
+    out.matched = sums.matched as usize;
+    out.inferred = sums.inferred as usize;
+    out.missing = n - out.matched - out.inferred;
+    out.field_markers = sums.field_valid as usize;
+    out.mean_displacement_px = (sums.matched > 0).then_some([sums.mean_ux * f, -sums.mean_uy * f]);
+    out.curl = (sums.field_valid > 0).then_some(sums.mean_curl);
+    out.divergence = (sums.field_valid > 0).then_some(sums.mean_divergence);
+    out.flags = flags;
+    out.timings = timings;
+    out.backend = Some(engine.kind());
+    match engine.adapter_name() {
+        None => out.adapter = None,
+        // Allocates only when the name changes (the first frame of an output).
+        Some(name) if out.adapter.as_deref() != Some(name) => out.adapter = Some(name.to_owned()),
+        Some(_) => {}
     }
 }
 

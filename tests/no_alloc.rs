@@ -1,4 +1,6 @@
-//! A steady-state frame of the CPU backend allocates nothing on the heap.
+//! A steady-state frame of the CPU backend allocates nothing on the heap, and steady-state
+//! frames and batches of the GPU backend create no GPU resource (buffers, bind groups, layouts,
+//! pipelines, shader modules: everything is made once per tracker).
 
 use tacflow_test_support as common;
 
@@ -31,8 +33,13 @@ unsafe impl GlobalAlloc for CountingAllocator {
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
+/// The allocation counter is global to the process: the tests of this file take turns, so
+/// that one test's allocations never land in another's count.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn steady_state_cpu_frames_allocate_nothing() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let reference = common::load(&common::gsmini(0));
     let frames: Vec<_> = [1usize, 80, 100, 120, 150, 180, 210]
         .iter()
@@ -61,4 +68,60 @@ fn steady_state_cpu_frames_allocate_nothing() {
     let n = ALLOCATIONS.load(Ordering::SeqCst);
     assert!(out.matched > 0, "the frames were really processed");
     assert_eq!(n, 0, "{n} heap allocations in 50 steady-state frames");
+}
+
+#[test]
+fn steady_state_gpu_frames_and_batches_create_no_gpu_resource() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    if !common::gpu_available("no_alloc_gpu") {
+        return;
+    }
+    let reference = common::load(&common::gsmini(0));
+    let frames: Vec<_> = [1usize, 80, 100, 120, 150, 180, 210]
+        .iter()
+        .map(|&i| common::load(&common::gsmini(i)))
+        .collect();
+    let lone = tacflow::TrackerConfig {
+        backend: tacflow::BackendChoice::Gpu,
+        track_sequence: false,
+        ..Default::default()
+    };
+    let mut tracker = tacflow::MarkerTracker::from_image(&reference, &lone).unwrap();
+    let made = tracker.gpu_counters().expect("GPU backend");
+    // The instrument works: building the tracker was counted.
+    assert!(
+        made.buffers > 0 && made.bind_groups > 0 && made.pipelines > 0 && made.shader_modules > 0,
+        "construction was counted: {made:?}"
+    );
+    let mut batch = Vec::new();
+    let mut one = tacflow::TactileFrame::default();
+    let mut matched = 0;
+    for round in 0..4 {
+        // Batches of 7 and 2 frames, single frames, and a batch beyond one submission's slots.
+        tracker
+            .process_batch(320, 240, &frames, &mut batch)
+            .unwrap();
+        matched += batch.iter().map(|f| f.matched).sum::<usize>();
+        tracker
+            .process_batch(320, 240, &frames[round..round + 2], &mut batch)
+            .unwrap();
+        tracker
+            .process_into(320, 240, frames[round].as_raw(), &mut one)
+            .unwrap();
+    }
+    let cap = tacflow::gpu::default_batch_capacity(320 * 240 * 3);
+    let long: Vec<&[u8]> = frames
+        .iter()
+        .cycle()
+        .take(cap + 3)
+        .map(|f| f.as_raw().as_slice())
+        .collect();
+    tracker.process_batch(320, 240, &long, &mut batch).unwrap();
+    assert_eq!(batch.len(), cap + 3);
+    let after = tracker.gpu_counters().unwrap();
+    assert!(matched > 0, "the frames were really processed");
+    assert_eq!(
+        after, made,
+        "steady-state frames and batches created GPU resources"
+    );
 }

@@ -12,11 +12,14 @@ use crate::calibrate::Calibration;
 use crate::error::Result;
 use crate::params::MarkerOut;
 
-/// The field stage of one tracker.
+/// The field stage of one tracker: one output buffer and one bind group per batch slot (a
+/// batch's results stay on the device until its one readback).
 pub(crate) struct FieldStage {
     kernels: Kernels,
-    pub(crate) bound: Bound,
-    pub(crate) markers: wgpu::Buffer,
+    /// One bind group per batch slot; they differ only in `markers`.
+    pub(crate) bound: Vec<Bound>,
+    /// One [`MarkerOut`] array per batch slot.
+    pub(crate) markers: Vec<wgpu::Buffer>,
     marker_groups: (u32, u32),
 }
 
@@ -27,26 +30,36 @@ impl FieldStage {
         k: &Constants,
         det: &DetectStage,
         mat: &MatchStage,
+        slots: usize,
     ) -> Result<Self> {
         let kernels = Kernels::new(ctx, &shaders::FIELD)?;
         let m = cal.reference.len() as u64;
-        let markers = ctx.create_buffer(
-            "markers",
-            m * std::mem::size_of::<MarkerOut>() as u64,
-            STORAGE,
-        );
-        let bound = kernels.bind(
-            ctx,
-            &[
-                ("params", &k.params),
-                ("reference", &k.reference),
-                ("neighbors", &k.neighbors),
-                ("dots", &det.dots),
-                ("assign", &mat.assign),
-                ("pred2", &mat.pred2),
-                ("markers", &markers),
-            ],
-        );
+        let markers: Vec<wgpu::Buffer> = (0..slots)
+            .map(|_| {
+                ctx.create_buffer(
+                    "markers",
+                    m * std::mem::size_of::<MarkerOut>() as u64,
+                    STORAGE,
+                )
+            })
+            .collect();
+        let bound = markers
+            .iter()
+            .map(|markers| {
+                kernels.bind(
+                    ctx,
+                    &[
+                        ("params", &k.params),
+                        ("reference", &k.reference),
+                        ("neighbors", &k.neighbors),
+                        ("dots", &det.dots),
+                        ("assign", &mat.assign),
+                        ("pred2", &mat.pred2),
+                        ("markers", markers),
+                    ],
+                )
+            })
+            .collect();
         Ok(Self {
             kernels,
             bound,
@@ -55,9 +68,9 @@ impl FieldStage {
         })
     }
 
-    /// One invocation per marker.
-    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>) {
-        pass.set_bind_group(0, &self.bound.group, &[]);
+    /// One invocation per marker, into batch slot `slot`'s outputs.
+    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>, slot: usize) {
+        pass.set_bind_group(0, &self.bound[slot].group, &[]);
         self.kernels.dispatch(pass, ep::FIELD, self.marker_groups);
     }
 }

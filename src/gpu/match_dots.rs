@@ -11,11 +11,14 @@ use crate::calibrate::Calibration;
 use crate::error::Result;
 use crate::params::Affine;
 
-/// The match stage of one tracker.
+/// The match stage of one tracker: one prediction buffer and one bind group per batch slot,
+/// the rest shared by the slots.
 pub(crate) struct MatchStage {
     kernels: Kernels,
-    pub(crate) bound: Bound,
-    pub(crate) pred: wgpu::Buffer,
+    /// One bind group per batch slot; they differ only in `pred`.
+    pub(crate) bound: Vec<Bound>,
+    /// One prediction buffer per batch slot.
+    pub(crate) pred: Vec<wgpu::Buffer>,
     pub(crate) pred2: wgpu::Buffer,
     pub(crate) assign: wgpu::Buffer,
     marker_groups: (u32, u32),
@@ -27,32 +30,40 @@ impl MatchStage {
         cal: &Calibration,
         k: &Constants,
         det: &DetectStage,
+        slots: usize,
     ) -> Result<Self> {
         let kernels = Kernels::new(ctx, &shaders::MATCH_DOTS)?;
         let m = cal.reference.len() as u64;
         let cap = cal.params.dot_capacity as u64;
-        let pred = ctx.create_buffer("pred", m * 8, STORAGE);
+        let pred: Vec<wgpu::Buffer> = (0..slots)
+            .map(|_| ctx.create_buffer("pred", m * 8, STORAGE))
+            .collect();
         let pred2 = ctx.create_buffer("pred2", m * 8, STORAGE);
         let marker_best = ctx.create_buffer("marker_best", m * 4, STORAGE);
         let dot_best = ctx.create_buffer("dot_best", cap * 4, STORAGE);
         let assign = ctx.create_buffer("assign", m * 4, STORAGE);
         let dot_claimed = ctx.create_buffer("dot_claimed", cap * 4, STORAGE);
         let affine = ctx.create_buffer("affine", std::mem::size_of::<Affine>() as u64, STORAGE);
-        let bound = kernels.bind(
-            ctx,
-            &[
-                ("params", &k.params),
-                ("counts", &det.counts),
-                ("dots", &det.dots),
-                ("pred", &pred),
-                ("pred2", &pred2),
-                ("marker_best", &marker_best),
-                ("dot_best", &dot_best),
-                ("assign", &assign),
-                ("dot_claimed", &dot_claimed),
-                ("affine", &affine),
-            ],
-        );
+        let bound = pred
+            .iter()
+            .map(|pred| {
+                kernels.bind(
+                    ctx,
+                    &[
+                        ("params", &k.params),
+                        ("counts", &det.counts),
+                        ("dots", &det.dots),
+                        ("pred", pred),
+                        ("pred2", &pred2),
+                        ("marker_best", &marker_best),
+                        ("dot_best", &dot_best),
+                        ("assign", &assign),
+                        ("dot_claimed", &dot_claimed),
+                        ("affine", &affine),
+                    ],
+                )
+            })
+            .collect();
         Ok(Self {
             kernels,
             bound,
@@ -63,9 +74,9 @@ impl MatchStage {
         })
     }
 
-    /// Reset, pass 1, the affine fit and prediction, pass 2. Per-dot passes are dispatched
-    /// indirectly from the detect stage's counts.
-    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>, det: &DetectStage) {
+    /// Reset, pass 1, the affine fit and prediction, pass 2, on batch slot `slot`'s
+    /// predictions. Per-dot passes are dispatched indirectly from the detect stage's counts.
+    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>, det: &DetectStage, slot: usize) {
         let k = &self.kernels;
         let markers = self.marker_groups;
         let dots = &det.dot_dispatch;
@@ -76,7 +87,7 @@ impl MatchStage {
             k.dispatch_indirect(pass, ep::NEAREST_MARKER_PER_DOT, dots);
             k.dispatch(pass, ep::RESOLVE_MUTUAL, markers);
         };
-        pass.set_bind_group(0, &self.bound.group, &[]);
+        pass.set_bind_group(0, &self.bound[slot].group, &[]);
         k.dispatch(pass, ep::RESET_MARKERS, markers);
         k.dispatch_indirect(pass, ep::RESET_DOTS, dots);
         mutual_pass(pass);

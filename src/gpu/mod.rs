@@ -5,8 +5,9 @@
 //! `src/gpu/<stage>.rs` (buffers, bind group, dispatches) and its CPU twin `src/cpu/<stage>.rs`.
 //! The shader registry (`src/gpu/shaders.rs`) names every entry point and binding once;
 //! [`context::GpuContext`] holds the device and counts every resource it creates;
-//! [`GpuPipeline`] makes the stages once per tracker and runs a frame in one submission and one
-//! small readback (the frame sums and one [`crate::params::MarkerOut`] per marker).
+//! [`GpuPipeline`] makes the stages once per tracker and runs a frame, or a batch of up to
+//! [`GpuPipeline::batch_capacity`] frames, in one submission and one small readback (per frame
+//! the frame sums and one [`crate::params::MarkerOut`] per marker).
 
 pub mod context;
 mod detect;
@@ -22,4 +23,7 @@ pub(crate) mod shaders;
 mod tests;
 
 pub use context::{AdapterPolicy, GpuContext, GpuCounters};
-pub use pipeline::{GpuPipeline, GpuStage, InFlight, FRAMES_IN_FLIGHT};
+pub use pipeline::{
+    default_batch_capacity, GpuPipeline, GpuStage, InFlight, DEFAULT_BATCH_CAPACITY,
+    DEFAULT_BATCH_UPLOAD_BYTES, FRAMES_IN_FLIGHT,
+};

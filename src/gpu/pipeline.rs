@@ -1,19 +1,28 @@
 //! [`GpuPipeline`]: the orchestration of the stages (each in its own file beside this one,
-//! `src/gpu/<stage>.rs`, made once per tracker) and the per-frame encoding: two uploads, two
-//! compute passes with a 12-byte copy between them, one submission, one readback.
+//! `src/gpu/<stage>.rs`, made once per tracker) and the encoding of a batch of frames: per frame
+//! two uploads and two compute passes with a 12-byte copy between them, and for the whole batch
+//! one submission and one readback.
 //!
 //! ```text
-//!  host: rgb (u32 words) ──write_buffer──► rgb_words     pred ──write_buffer──► pred
-//!  preprocess: rgb_words ► intensity_sum ► row_sum ► darkness ► row_smooth ► smoothed
+//!  host: rgb (u32 words) ──write_buffer──► rgb_words[k]  pred ──write_buffer──► pred[k]
+//!  preprocess: rgb_words[k] ► intensity_sum ► row_sum ► darkness ► row_smooth ► smoothed
 //!  detect:     smoothed ► flags ► row_count ► row_offset ► candidates, counts
 //!  ── end of compute pass 1; copy counts[0..3] ► dot_dispatch (indirect args) ──
 //!  detect:     candidates ► dots   (indirect: one invocation per kept candidate)
-//!  match_dots: pred ► pred2, dots ► marker_best / dot_best ► assign, dot_claimed ► affine
-//!              ► pred2 = affine(pred) ► the same mutual pass again
-//!  field:      reference, neighbors, dots, assign, pred2 ► markers (MarkerOut)
-//!  reduce:     markers, counts, dots ► sums (FrameSums)
-//!  readback:   sums (48 B) + markers (48 B each), one mapped buffer
+//!  match_dots: pred[k] ► pred2, dots ► marker_best / dot_best ► assign, dot_claimed ► affine
+//!              ► pred2 = affine(pred[k]) ► the same mutual pass again
+//!  field:      reference, neighbors, dots, assign, pred2 ► markers[k] (MarkerOut)
+//!  reduce:     markers[k], counts, dots ► sums[k] (FrameSums)
+//!  ── the same for frame k + 1, ... (queue order: frame k + 1 overwrites the shared
+//!     working buffers only after frame k's last dispatch read them) ──
+//!  readback:   sums[k] (48 B) + markers[k] (48 B each) for every k, one mapped buffer
 //! ```
+//!
+//! A batch slot `k` owns what differs between the frames of one submission: the RGB upload,
+//! the predictions and the two outputs (and the bind groups naming them). The working images,
+//! the candidate and dot lists and the match state are shared: the frames of a batch run one
+//! after the other, so sharing costs nothing and keeps the memory of a batch at one upload and
+//! a few kB of results per extra frame.
 
 use std::sync::Arc;
 
@@ -25,6 +34,7 @@ use super::field::FieldStage;
 use super::match_dots::MatchStage;
 use super::preprocess::PreprocessStage;
 use super::reduce::ReduceStage;
+use crate::backend::BatchFrames;
 use crate::calibrate::Calibration;
 use crate::error::{Result, TacflowError};
 use crate::params::{FrameSums, MarkerOut};
@@ -40,8 +50,8 @@ pub(crate) struct Constants {
     pub(crate) neighbors: wgpu::Buffer,
 }
 
-/// The GPU backend of one tracker. Everything is made in [`GpuPipeline::new`]; a frame creates no
-/// GPU resource (see [`GpuContext::counters`]).
+/// The GPU backend of one tracker. Everything is made in [`GpuPipeline::new`]; a frame or a
+/// batch creates no GPU resource (see [`GpuContext::counters`]).
 pub struct GpuPipeline {
     ctx: Arc<GpuContext>,
     _constants: Constants,
@@ -50,8 +60,11 @@ pub struct GpuPipeline {
     pub(super) mat: MatchStage,
     pub(super) fld: FieldStage,
     pub(super) red: ReduceStage,
-    /// One readback buffer per frame in flight (see [`GpuPipeline::submit_frame`]).
+    /// One readback buffer per submission in flight (see [`GpuPipeline::submit_batch`]), each
+    /// with room for a whole batch: segment 2 k holds frame k's sums, 2 k + 1 its markers.
     readbacks: Vec<Readback>,
+    /// Frames one submission holds (batch slots).
+    capacity: usize,
     markers: usize,
     /// Bytes of one RGB8 frame of the calibration's size.
     frame_bytes: usize,
@@ -70,15 +83,40 @@ pub enum GpuStage {
     Reduce,
 }
 
-/// Frames a pipeline can have in flight at once: one readback buffer each.
+/// Submissions a pipeline can have in flight at once: one readback buffer each.
 pub const FRAMES_IN_FLIGHT: usize = 3;
 
-/// A frame submitted with [`GpuPipeline::submit_frame`], to be read with
-/// [`GpuPipeline::read_frame`].
+/// The most frames one submission holds by default ([`GpuPipeline::with_batch_capacity`] asks
+/// for more): past 32 frames at 320 x 240 the fixed cost of a submission is already under a
+/// tenth of a frame's work on lavapipe (see the README's batch table), so more slots would only
+/// hold memory.
+pub const DEFAULT_BATCH_CAPACITY: usize = 32;
+
+/// Bytes of RGB upload buffers a default pipeline holds for its batch slots (64 MiB): 32 slots
+/// at 640 x 480, 2 at the native 3280 x 2464. One slot is always made.
+pub const DEFAULT_BATCH_UPLOAD_BYTES: usize = 64 << 20;
+
+/// The default batch capacity for frames of `frame_bytes` bytes: as many slots as
+/// [`DEFAULT_BATCH_UPLOAD_BYTES`] holds, 1 to [`DEFAULT_BATCH_CAPACITY`].
+pub fn default_batch_capacity(frame_bytes: usize) -> usize {
+    (DEFAULT_BATCH_UPLOAD_BYTES / frame_bytes.max(1)).clamp(1, DEFAULT_BATCH_CAPACITY)
+}
+
+/// A batch submitted with [`GpuPipeline::submit_batch`] (or one frame with
+/// [`GpuPipeline::submit_frame`]), to be read with [`GpuPipeline::read_batch`]
+/// ([`GpuPipeline::read_frame`]).
 #[derive(Debug)]
 pub struct InFlight {
     slot: usize,
+    frames: usize,
     submission: wgpu::SubmissionIndex,
+}
+
+impl InFlight {
+    /// Frames in the submission.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
 }
 
 impl std::fmt::Debug for GpuPipeline {
@@ -86,18 +124,33 @@ impl std::fmt::Debug for GpuPipeline {
         f.debug_struct("GpuPipeline")
             .field("ctx", &self.ctx)
             .field("markers", &self.markers)
+            .field("batch_capacity", &self.capacity)
             .finish_non_exhaustive()
     }
 }
 
 impl GpuPipeline {
-    /// Opens a device (see [`GpuContext::new`]) and builds the pipeline for `cal`.
+    /// Opens a device (see [`GpuContext::new`]) and builds the pipeline for `cal`, with the
+    /// default batch capacity ([`default_batch_capacity`]).
     pub fn new(cal: &Calibration) -> Result<Self> {
         Self::with_context(Arc::new(GpuContext::new()?), cal)
     }
 
-    /// Builds the pipeline on an existing context.
+    /// Builds the pipeline on an existing context, with the default batch capacity.
     pub fn with_context(ctx: Arc<GpuContext>, cal: &Calibration) -> Result<Self> {
+        let p = &cal.params;
+        let frame_bytes = p.input_width as usize * p.input_height as usize * 3;
+        Self::with_batch_capacity(ctx, cal, default_batch_capacity(frame_bytes))
+    }
+
+    /// Builds the pipeline on an existing context with `capacity` batch slots (at least 1):
+    /// one submission holds up to `capacity` frames, each slot holding one RGB upload buffer
+    /// of the frame's size, its predictions and its results.
+    pub fn with_batch_capacity(
+        ctx: Arc<GpuContext>,
+        cal: &Calibration,
+        capacity: usize,
+    ) -> Result<Self> {
         let p = &cal.params;
         if cal.reference.is_empty() || cal.reference.len() != p.marker_count as usize {
             return Err(TacflowError::Config(format!(
@@ -106,30 +159,36 @@ impl GpuPipeline {
                 p.marker_count
             )));
         }
+        if capacity == 0 {
+            return Err(TacflowError::Config(
+                "a GPU pipeline needs at least one batch slot".into(),
+            ));
+        }
         let c = &*ctx;
         let constants = ctx.scoped("uploading the calibration", || Constants {
             params: c.create_buffer_with("params", bytes_of(p), U::UNIFORM),
             reference: c.create_buffer_with("reference", cast_slice(&cal.reference), U::STORAGE),
             neighbors: c.create_buffer_with("neighbors", cast_slice(&cal.neighbors), U::STORAGE),
         })?;
-        let pre = PreprocessStage::new(c, cal, &constants)?;
+        let pre = ctx.scoped("making the preprocess stage", || {
+            PreprocessStage::new(c, cal, &constants, capacity)
+        })??;
         let det = DetectStage::new(c, cal, &constants, &pre)?;
-        let mat = MatchStage::new(c, cal, &constants, &det)?;
-        let fld = FieldStage::new(c, cal, &constants, &det, &mat)?;
+        let mat = MatchStage::new(c, cal, &constants, &det, capacity)?;
+        let fld = FieldStage::new(c, cal, &constants, &det, &mat, capacity)?;
         let red = ReduceStage::new(c, &constants, &det, &fld)?;
         let m = cal.reference.len();
+        let segments: Vec<u64> = (0..capacity)
+            .flat_map(|_| {
+                [
+                    std::mem::size_of::<FrameSums>() as u64,
+                    (m * std::mem::size_of::<MarkerOut>()) as u64,
+                ]
+            })
+            .collect();
         let readbacks = ctx.scoped("making the readback buffers", || {
             (0..FRAMES_IN_FLIGHT)
-                .map(|_| {
-                    Readback::new(
-                        c,
-                        "readback",
-                        &[
-                            std::mem::size_of::<FrameSums>() as u64,
-                            (m * std::mem::size_of::<MarkerOut>()) as u64,
-                        ],
-                    )
-                })
+                .map(|_| Readback::new(c, "readback", &segments))
                 .collect::<Vec<_>>()
         })?;
         Ok(Self {
@@ -141,6 +200,7 @@ impl GpuPipeline {
             fld,
             red,
             readbacks,
+            capacity,
             markers: m,
             frame_bytes: p.input_width as usize * p.input_height as usize * 3,
         })
@@ -149,6 +209,12 @@ impl GpuPipeline {
     /// The context (device, adapter name, resource counters).
     pub fn context(&self) -> &Arc<GpuContext> {
         &self.ctx
+    }
+
+    /// Frames one submission holds: [`GpuPipeline::run_batch`] splits longer batches into
+    /// submissions of this many frames.
+    pub fn batch_capacity(&self) -> usize {
+        self.capacity
     }
 
     /// Runs all stages on one RGB8 frame of the calibration's size and waits for the result:
@@ -161,16 +227,63 @@ impl GpuPipeline {
         pred: &[[f32; 2]],
         out: &mut [MarkerOut],
     ) -> Result<FrameSums> {
-        if pred.len() != self.markers || out.len() != self.markers {
+        let mut sums = [FrameSums::default()];
+        self.run_batch(&[rgb], pred, out, &mut sums)?;
+        Ok(sums[0])
+    }
+
+    /// Runs all stages on every frame of `frames` (RGB8, the calibration's size) and waits for
+    /// the results: frame k's [`MarkerOut`]s go to `out[k * markers..(k + 1) * markers]` and
+    /// its sums to `sums[k]`. `pred` is either one prediction per marker for every frame (lone
+    /// frames, e.g. the reference) or one per marker and frame, frame after frame (working px).
+    /// One submission and one readback per [`GpuPipeline::batch_capacity`] frames. The
+    /// results equal [`GpuPipeline::run`] on each frame with its predictions, bit for bit: the
+    /// same dispatches run in the same order on the same data. On error `out` and `sums` may
+    /// hold the results of the submissions before the failing one.
+    pub fn run_batch<F: std::ops::Deref<Target = [u8]>>(
+        &mut self,
+        frames: &[F],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        sums: &mut [FrameSums],
+    ) -> Result<()> {
+        self.run_frames(&frames, pred, out, sums)
+    }
+
+    /// [`GpuPipeline::run_batch`] on any [`BatchFrames`].
+    pub(crate) fn run_frames(
+        &mut self,
+        frames: &dyn BatchFrames,
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        sums: &mut [FrameSums],
+    ) -> Result<()> {
+        let (n, m) = (frames.count(), self.markers);
+        if out.len() != n * m || sums.len() != n {
             return Err(TacflowError::Config(format!(
-                "{} predictions and {} outputs for {} markers",
-                pred.len(),
+                "{} outputs and {} sums for {n} frames of {m} markers",
                 out.len(),
-                self.markers
+                sums.len()
             )));
         }
-        let frame = self.submit_frame(rgb, pred, 0)?;
-        self.read_frame(frame, out)
+        self.check_predictions(pred, n)?;
+        let mut first = 0;
+        while first < n {
+            let len = self.capacity.min(n - first);
+            let chunk_pred = if pred.len() == m {
+                pred
+            } else {
+                &pred[first * m..(first + len) * m]
+            };
+            let batch = self.submit_range(frames, first, len, chunk_pred, 0)?;
+            self.read_batch(
+                batch,
+                &mut out[first * m..(first + len) * m],
+                &mut sums[first..first + len],
+            )?;
+            first += len;
+        }
+        Ok(())
     }
 
     /// Uploads a frame and submits all its stages without waiting: the GPU works on it while the
@@ -179,17 +292,63 @@ impl GpuPipeline {
     /// GPU, so they share every other buffer safely. Predictions must not depend on a frame still
     /// in flight (lone frames against the reference, as in the throughput benchmark).
     pub fn submit_frame(&mut self, rgb: &[u8], pred: &[[f32; 2]], slot: usize) -> Result<InFlight> {
-        if pred.len() != self.markers || slot >= self.readbacks.len() {
+        self.submit_batch(&[rgb], pred, slot)
+    }
+
+    /// Uploads up to [`GpuPipeline::batch_capacity`] frames and submits all their stages in one
+    /// submission without waiting. `pred` as in [`GpuPipeline::run_batch`]; `slot` (0 to
+    /// [`FRAMES_IN_FLIGHT`] - 1) picks the readback buffer, as in
+    /// [`GpuPipeline::submit_frame`]: submissions in flight at the same time need different
+    /// slots, and their predictions must not depend on a result still in flight.
+    pub fn submit_batch<F: std::ops::Deref<Target = [u8]>>(
+        &mut self,
+        frames: &[F],
+        pred: &[[f32; 2]],
+        slot: usize,
+    ) -> Result<InFlight> {
+        self.submit_range(&frames, 0, frames.len(), pred, slot)
+    }
+
+    /// Submits frames `first..first + len` of `frames` (see [`GpuPipeline::submit_batch`]).
+    fn submit_range(
+        &mut self,
+        frames: &dyn BatchFrames,
+        first: usize,
+        len: usize,
+        pred: &[[f32; 2]],
+        slot: usize,
+    ) -> Result<InFlight> {
+        if len == 0 || len > self.capacity || slot >= self.readbacks.len() {
             return Err(TacflowError::Config(format!(
-                "{} predictions for {} markers, readback slot {slot} of {}",
-                pred.len(),
-                self.markers,
+                "a submission of {len} frames (1 to {}) into readback slot {slot} of {}",
+                self.capacity,
                 self.readbacks.len()
             )));
         }
-        self.check_frame(rgb)?;
-        let submission = self.encode_and_submit(rgb, pred, slot, GpuStage::Reduce)?;
-        Ok(InFlight { slot, submission })
+        self.check_predictions(pred, len)?;
+        for k in first..first + len {
+            self.check_frame(frames.frame(k))?;
+        }
+        let submission =
+            self.encode_and_submit(frames, first, len, pred, slot, GpuStage::Reduce)?;
+        Ok(InFlight {
+            slot,
+            frames: len,
+            submission,
+        })
+    }
+
+    /// `pred` holds one prediction per marker, or one per marker and frame of `frames` frames.
+    fn check_predictions(&self, pred: &[[f32; 2]], frames: usize) -> Result<()> {
+        let m = self.markers;
+        if pred.len() != m && pred.len() != frames * m {
+            return Err(TacflowError::Config(format!(
+                "{} predictions for {frames} frames of {m} markers (want {m} or {})",
+                pred.len(),
+                frames * m
+            )));
+        }
+        Ok(())
     }
 
     /// An RGB8 frame of the calibration's size, or a [`TacflowError::Config`] error.
@@ -204,52 +363,67 @@ impl GpuPipeline {
         Ok(())
     }
 
-    /// Uploads a frame, encodes the stages up to and including `last`, copies the frame sums
-    /// and markers into readback slot `slot`, and submits: one submission.
+    /// Uploads the frames into batch slots 0, 1, ..., encodes the stages up to and including
+    /// `last` for each frame in turn, copies each frame's sums and markers into readback buffer
+    /// `slot`, and submits: one submission.
     fn encode_and_submit(
         &mut self,
-        rgb: &[u8],
+        frames: &dyn BatchFrames,
+        first: usize,
+        len: usize,
         pred: &[[f32; 2]],
         slot: usize,
         last: GpuStage,
     ) -> Result<wgpu::SubmissionIndex> {
         let ctx = &*self.ctx;
         let readback = &self.readbacks[slot];
-        ctx.scoped("running a frame", || {
-            self.pre.upload(ctx, rgb);
-            ctx.queue.write_buffer(&self.mat.pred, 0, cast_slice(pred));
+        let m = self.markers;
+        ctx.scoped("running a batch", || {
+            for k in 0..len {
+                self.pre.upload(ctx, k, frames.frame(first + k));
+                let p = if pred.len() == m {
+                    pred
+                } else {
+                    &pred[k * m..(k + 1) * m]
+                };
+                ctx.queue.write_buffer(&self.mat.pred[k], 0, cast_slice(p));
+            }
             let mut encoder = ctx
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("frame"),
+                    label: Some("batch"),
                 });
-            {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("preprocess+candidates"),
-                    timestamp_writes: None,
-                });
-                self.pre.encode(&mut pass);
+            for k in 0..len {
+                {
+                    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("preprocess+candidates"),
+                        timestamp_writes: None,
+                    });
+                    self.pre.encode(&mut pass, k);
+                    if last >= GpuStage::Detect {
+                        self.det.encode_candidates(&mut pass);
+                    }
+                }
                 if last >= GpuStage::Detect {
-                    self.det.encode_candidates(&mut pass);
+                    self.det.copy_dispatch(&mut encoder);
+                    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("measure+match+field+reduce"),
+                        timestamp_writes: None,
+                    });
+                    self.det.encode_measure(&mut pass);
+                    if last >= GpuStage::Match {
+                        self.mat.encode(&mut pass, &self.det, k);
+                    }
+                    if last >= GpuStage::Reduce {
+                        self.fld.encode(&mut pass, k);
+                        self.red.encode(&mut pass, k);
+                    }
                 }
             }
-            if last >= GpuStage::Detect {
-                self.det.copy_dispatch(&mut encoder);
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("measure+match+field+reduce"),
-                    timestamp_writes: None,
-                });
-                self.det.encode_measure(&mut pass);
-                if last >= GpuStage::Match {
-                    self.mat.encode(&mut pass, &self.det);
-                }
-                if last >= GpuStage::Reduce {
-                    self.fld.encode(&mut pass);
-                    self.red.encode(&mut pass);
-                }
+            for k in 0..len {
+                readback.copy_into(&mut encoder, 2 * k, &self.red.sums[k]);
+                readback.copy_into(&mut encoder, 2 * k + 1, &self.fld.markers[k]);
             }
-            readback.copy_into(&mut encoder, 0, &self.red.sums);
-            readback.copy_into(&mut encoder, 1, &self.fld.markers);
             ctx.queue.submit([encoder.finish()])
         })
     }
@@ -271,29 +445,54 @@ impl GpuPipeline {
             )));
         }
         self.check_frame(rgb)?;
-        let submission = self.encode_and_submit(rgb, pred, 0, last)?;
+        let submission = self.encode_and_submit(&[rgb].as_slice(), 0, 1, pred, 0, last)?;
         self.readbacks[0].read(&self.ctx, submission, |_| ())
     }
 
     /// Waits for a submitted frame and reads its results: one [`MarkerOut`] per marker into
     /// `out`, and the frame sums.
     pub fn read_frame(&mut self, frame: InFlight, out: &mut [MarkerOut]) -> Result<FrameSums> {
-        if out.len() != self.markers {
+        let mut sums = [FrameSums::default()];
+        if frame.frames != 1 {
             return Err(TacflowError::Config(format!(
-                "{} outputs for {} markers",
+                "read_frame on a submission of {} frames (use read_batch)",
+                frame.frames
+            )));
+        }
+        self.read_batch(frame, out, &mut sums)?;
+        Ok(sums[0])
+    }
+
+    /// Waits for a submitted batch and reads its results, as [`GpuPipeline::run_batch`] lays
+    /// them out: `out` holds `frames * markers` [`MarkerOut`]s, `sums` one [`FrameSums`] per
+    /// frame.
+    pub fn read_batch(
+        &mut self,
+        batch: InFlight,
+        out: &mut [MarkerOut],
+        sums: &mut [FrameSums],
+    ) -> Result<()> {
+        let (n, m) = (batch.frames, self.markers);
+        if out.len() != n * m || sums.len() != n {
+            return Err(TacflowError::Config(format!(
+                "{} outputs and {} sums for a submission of {n} frames of {m} markers",
                 out.len(),
-                self.markers
+                sums.len()
             )));
         }
         let ctx = &*self.ctx;
-        self.readbacks[frame.slot].read(ctx, frame.submission, |seg| {
-            bytemuck::cast_slice_mut::<MarkerOut, u8>(out).copy_from_slice(seg.get(1));
-            bytemuck::pod_read_unaligned::<FrameSums>(seg.get(0))
+        self.readbacks[batch.slot].read(ctx, batch.submission, |seg| {
+            for (k, (o, s)) in out.chunks_exact_mut(m).zip(sums.iter_mut()).enumerate() {
+                bytemuck::cast_slice_mut::<MarkerOut, u8>(o).copy_from_slice(seg.get(2 * k + 1));
+                *s = bytemuck::pod_read_unaligned::<FrameSums>(seg.get(2 * k));
+            }
         })
     }
 }
 
-impl crate::backend::Backend for GpuPipeline {
+use crate::backend::Backend;
+
+impl Backend for GpuPipeline {
     fn kind(&self) -> crate::tracker::BackendKind {
         crate::tracker::BackendKind::Gpu
     }
@@ -310,6 +509,21 @@ impl crate::backend::Backend for GpuPipeline {
     ) -> Result<FrameSums> {
         *timings = StageTimings::default();
         GpuPipeline::run(self, rgb, pred, out)
+    }
+
+    /// One submission and one readback per [`GpuPipeline::batch_capacity`] frames; the
+    /// per-stage fields of `timings` are left at 0, as in [`Backend::run`].
+    fn run_batch(
+        &mut self,
+        _cal: &Calibration,
+        frames: &dyn BatchFrames,
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        sums: &mut [FrameSums],
+        timings: &mut [StageTimings],
+    ) -> Result<()> {
+        timings.fill(StageTimings::default());
+        self.run_frames(frames, pred, out, sums)
     }
 
     fn adapter_name(&self) -> Option<&str> {

@@ -10,11 +10,14 @@ use super::shaders::{self, entry::reduce as ep};
 use crate::error::Result;
 use crate::params::FrameSums;
 
-/// The reduce stage of one tracker.
+/// The reduce stage of one tracker: one [`FrameSums`] buffer and one bind group per batch
+/// slot.
 pub(crate) struct ReduceStage {
     kernels: Kernels,
-    pub(crate) bound: Bound,
-    pub(crate) sums: wgpu::Buffer,
+    /// One bind group per batch slot; they differ in `markers` and `sums`.
+    pub(crate) bound: Vec<Bound>,
+    /// One [`FrameSums`] per batch slot.
+    pub(crate) sums: Vec<wgpu::Buffer>,
 }
 
 impl ReduceStage {
@@ -25,22 +28,35 @@ impl ReduceStage {
         fld: &FieldStage,
     ) -> Result<Self> {
         let kernels = Kernels::new(ctx, &shaders::REDUCE)?;
-        let sums = ctx.create_buffer(
-            "frame_sums",
-            std::mem::size_of::<FrameSums>() as u64,
-            STORAGE,
-        );
-        let bound = kernels.bind(
-            ctx,
-            &[
-                ("params", &k.params),
-                ("reference", &k.reference),
-                ("markers", &fld.markers),
-                ("counts", &det.counts),
-                ("dots", &det.dots),
-                ("sums", &sums),
-            ],
-        );
+        let sums: Vec<wgpu::Buffer> = fld
+            .markers
+            .iter()
+            .map(|_| {
+                ctx.create_buffer(
+                    "frame_sums",
+                    std::mem::size_of::<FrameSums>() as u64,
+                    STORAGE,
+                )
+            })
+            .collect();
+        let bound = fld
+            .markers
+            .iter()
+            .zip(&sums)
+            .map(|(markers, sums)| {
+                kernels.bind(
+                    ctx,
+                    &[
+                        ("params", &k.params),
+                        ("reference", &k.reference),
+                        ("markers", markers),
+                        ("counts", &det.counts),
+                        ("dots", &det.dots),
+                        ("sums", sums),
+                    ],
+                )
+            })
+            .collect();
         Ok(Self {
             kernels,
             bound,
@@ -48,9 +64,9 @@ impl ReduceStage {
         })
     }
 
-    /// One workgroup.
-    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>) {
-        pass.set_bind_group(0, &self.bound.group, &[]);
+    /// One workgroup, on batch slot `slot`'s markers.
+    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>, slot: usize) {
+        pass.set_bind_group(0, &self.bound[slot].group, &[]);
         self.kernels.dispatch(pass, ep::REDUCE, (1, 1));
     }
 }

@@ -141,7 +141,7 @@ fn preprocess_images_equal_the_cpu() {
             gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Preprocess)
                 .expect("GPU preprocess");
             crate::cpu::preprocess::preprocess(p, &cal.weights, f.as_raw(), &mut cpu.pre);
-            let b = &gpu.pre.bound;
+            let b = &gpu.pre.bound[0];
             let got = read_back(
                 gpu.context(),
                 &[
@@ -315,7 +315,7 @@ fn match_assignment_and_pass_2_predictions_equal_the_cpu() {
             gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Match)
                 .expect("GPU match");
             cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut out, &mut t);
-            let b = &gpu.mat.bound;
+            let b = &gpu.mat.bound[0];
             let got = read_back(
                 gpu.context(),
                 &[

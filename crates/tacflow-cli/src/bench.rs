@@ -29,6 +29,11 @@ pub struct BenchArgs {
     /// Print the rows of README's benchmark table (size, backend, device, median, p99, frames/s).
     #[arg(long)]
     markdown: bool,
+    /// GPU batch sizes to measure besides single frames, e.g. 1,2,4,8,16,32: lone frames
+    /// against the reference, N frames per submission and readback; reports frames/s per size
+    /// and the fit batch time = fixed + per_frame * N (1 to 256 each).
+    #[arg(long, value_delimiter = ',')]
+    batch: Vec<usize>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -46,7 +51,12 @@ struct BenchConfig {
     backends: Vec<BackendChoice>,
     json: bool,
     markdown: bool,
+    batches: Vec<usize>,
 }
+
+/// The largest batch `--batch` measures: 256 frames at 320 x 240 are 59 MB of uploads; the
+/// fixed cost per submission is long amortised by then.
+const MAX_BATCH: usize = 256;
 
 /// Frame side limits, px: 8 px is the smallest frame the tracker calibrates on; 8192 px covers
 /// the native GelSight Mini (3280x2464) with room to spare.
@@ -96,6 +106,12 @@ impl TryFrom<BenchArgs> for BenchConfig {
             BenchBackend::Gpu => vec![BackendChoice::Gpu],
             BenchBackend::Both => vec![BackendChoice::Cpu, BackendChoice::Gpu],
         };
+        if let Some(&b) = a.batch.iter().find(|&&b| b == 0 || b > MAX_BATCH) {
+            bail!("--batch {b}: each batch size must be 1 to {MAX_BATCH}");
+        }
+        if !a.batch.is_empty() && !backends.contains(&BackendChoice::Gpu) {
+            bail!("--batch measures the GPU backend: add --backend gpu or --backend both");
+        }
         Ok(Self {
             width,
             height,
@@ -103,6 +119,7 @@ impl TryFrom<BenchArgs> for BenchConfig {
             backends,
             json: a.json,
             markdown: a.markdown,
+            batches: a.batch,
         })
     }
 }
@@ -162,11 +179,20 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         } else {
             (None, None)
         };
+        let (batched, batch_fit) = if gpu && !cfg.batches.is_empty() {
+            let rows = batched_throughput(cal, &src.frames, cfg.frames, &cfg.batches)?;
+            let fit = batch_fit(&rows);
+            (Some(rows), fit)
+        } else {
+            (None, None)
+        };
         results.push(json!({
             "backend": tracker.backend().as_str(),
             "device": device,
             "pipelined": pipelined,
             "gpu_stage_prefixes": prefixes,
+            "batched": batched,
+            "batch_fit": batch_fit,
             "frames": cfg.frames,
             "frames_per_s": cfg.frames as f64 / wall,
             "latency": LatencyStats::of(&total),
@@ -237,6 +263,76 @@ fn pipelined_throughput(
         "frames_in_flight": FRAMES_IN_FLIGHT,
         "frames_per_s": count as f64 / wall,
         "latency": LatencyStats::of(&latency),
+    }))
+}
+
+/// Throughput of lone frames in batches of each size of `batches`: N frames uploaded, one
+/// submission, one readback, waited for (no batch in flight while the next is encoded, so that
+/// the batch time is the cost of one submission of N frames). At least `count` frames and 3
+/// batches per size. Returns one row per size: batch size, frames/s, median batch time (ms).
+fn batched_throughput(
+    cal: &tacflow::Calibration,
+    frames: &[image::RgbImage],
+    count: usize,
+    batches: &[usize],
+) -> Result<Vec<serde_json::Value>> {
+    use std::sync::Arc;
+    use tacflow::gpu::GpuPipeline;
+    use tacflow::params::{FrameSums, MarkerOut};
+    let ctx = Arc::new(tacflow::GpuContext::new()?);
+    let m = cal.reference.len();
+    let mut rows = Vec::with_capacity(batches.len());
+    for &n in batches {
+        let mut gpu = GpuPipeline::with_batch_capacity(ctx.clone(), cal, n)?;
+        let batch: Vec<&[u8]> = frames
+            .iter()
+            .cycle()
+            .take(n)
+            .map(|f| f.as_raw().as_slice())
+            .collect();
+        let mut out = vec![MarkerOut::default(); n * m];
+        let mut sums = vec![FrameSums::default(); n];
+        // Warm-up: the first submissions compile and page in.
+        for _ in 0..2 {
+            gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
+        }
+        let runs = count.div_ceil(n).max(3);
+        let mut t = Vec::with_capacity(runs);
+        let t0 = Instant::now();
+        for _ in 0..runs {
+            let t1 = Instant::now();
+            gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
+            t.push(t1.elapsed().as_secs_f64() * 1e3);
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        rows.push(json!({
+            "batch": n,
+            "frames_per_s": (runs * n) as f64 / wall,
+            "batch_ms": LatencyStats::of(&t).median_ms,
+        }));
+    }
+    Ok(rows)
+}
+
+/// Least-squares line through (batch size, median batch time): batch time = fixed_ms +
+/// per_frame_ms * N. `None` with fewer than two distinct sizes.
+fn batch_fit(rows: &[serde_json::Value]) -> Option<serde_json::Value> {
+    let pts: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| Some((r["batch"].as_f64()?, r["batch_ms"].as_f64()?)))
+        .collect();
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    if pts.len() < 2 || sxx <= 0.0 {
+        return None;
+    }
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let per_frame = sxy / sxx;
+    Some(json!({
+        "fixed_ms": my - per_frame * mx,
+        "per_frame_ms": per_frame,
     }))
 }
 
@@ -326,6 +422,24 @@ fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
                 parts.join(", ")
             )?;
         }
+        for r in b["batched"].as_array().into_iter().flatten() {
+            writeln!(
+                s,
+                "  batches of {:>3}: {:>8.1} frames/s, {:.3} ms a batch (median)",
+                r["batch"],
+                r["frames_per_s"].as_f64().unwrap_or(0.0),
+                r["batch_ms"].as_f64().unwrap_or(0.0)
+            )?;
+        }
+        let fit = &b["batch_fit"];
+        if !fit.is_null() {
+            writeln!(
+                s,
+                "  batch time = {:.3} ms fixed + {:.3} ms a frame (least squares)",
+                fit["fixed_ms"].as_f64().unwrap_or(0.0),
+                fit["per_frame_ms"].as_f64().unwrap_or(0.0)
+            )?;
+        }
         let p = &b["pipelined"];
         if !p.is_null() {
             writeln!(
@@ -340,9 +454,42 @@ fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
     Ok(s)
 }
 
-/// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows.
+/// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows; with
+/// `--batch`, then `| size | device | batch | frames/s | batch time |` rows and the fit.
 fn markdown_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
     let mut s = String::new();
+    markdown_rows(&mut s, r)?;
+    for b in r["results"].as_array().into_iter().flatten() {
+        for row in b["batched"].as_array().into_iter().flatten() {
+            writeln!(
+                s,
+                "| {}x{} | {} | batch {} | {:.1} frames/s | {:.3} ms a batch |",
+                r["size"][0],
+                r["size"][1],
+                b["device"].as_str().unwrap_or(""),
+                row["batch"],
+                row["frames_per_s"].as_f64().unwrap_or(f64::NAN),
+                row["batch_ms"].as_f64().unwrap_or(f64::NAN)
+            )?;
+        }
+        let fit = &b["batch_fit"];
+        if !fit.is_null() {
+            writeln!(
+                s,
+                "| {}x{} | {} | fit | {:.3} ms fixed | {:.3} ms a frame |",
+                r["size"][0],
+                r["size"][1],
+                b["device"].as_str().unwrap_or(""),
+                fit["fixed_ms"].as_f64().unwrap_or(f64::NAN),
+                fit["per_frame_ms"].as_f64().unwrap_or(f64::NAN)
+            )?;
+        }
+    }
+    Ok(s)
+}
+
+/// The rows of README's benchmark table, one per backend.
+fn markdown_rows(s: &mut String, r: &serde_json::Value) -> std::fmt::Result {
     for b in r["results"].as_array().into_iter().flatten() {
         let l = &b["latency"];
         let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
@@ -362,5 +509,5 @@ fn markdown_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
                 .map_or("-".to_string(), |v| format!("{v:.1}"))
         )?;
     }
-    Ok(s)
+    Ok(())
 }
