@@ -5,6 +5,9 @@
 //! `tacflow::synth::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
 //! made once per tracker (calibration, buffers, and for the GPU the device) is made outside the
 //! timed loop; GPU timings include upload, submission and readback. CPU and GPU run side by side.
+//! `batches` measures lone frames in batches of 1 to 32 at 320 x 240 (GPU: N frames, one
+//! submission and one readback; CPU: `process_batch`, frame after frame): criterion's
+//! elements/s are frames/s, and time per batch = fixed cost per submission + cost per frame * N.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use tacflow_test_support as common;
@@ -141,5 +144,51 @@ fn whole_pipeline(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages, whole_pipeline);
+/// Batch sizes of the `batches` group.
+const BATCHES: [usize; 6] = [1, 2, 4, 8, 16, 32];
+
+fn batches(c: &mut Criterion) {
+    let (w, h) = (320, 240);
+    let src =
+        tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 8).expect("bench frames");
+    let lone = TrackerConfig {
+        track_sequence: false,
+        ..TrackerConfig::default()
+    };
+    let mut cpu = MarkerTracker::from_image(&src.reference, &lone).unwrap();
+    let cal = cpu.calibration().clone();
+    let m = cal.reference.len();
+    // The device is made here, once, outside the timed loops.
+    let ctx = gpu_pipeline(&cal).map(|g| g.context().clone());
+    let mut g = c.benchmark_group(format!("batches_{w}x{h}"));
+    g.sample_size(10);
+    let mut out = Vec::new();
+    for n in BATCHES {
+        let frames: Vec<&[u8]> = src
+            .frames
+            .iter()
+            .cycle()
+            .take(n)
+            .map(|f| f.as_raw().as_slice())
+            .collect();
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::new("cpu", n), &frames, |b, frames| {
+            b.iter(|| cpu.process_batch(w, h, frames, &mut out).unwrap())
+        });
+        if let Some(ctx) = &ctx {
+            let mut gpu = GpuPipeline::with_batch_capacity(ctx.clone(), &cal, n).unwrap();
+            let mut markers = vec![tacflow::params::MarkerOut::default(); n * m];
+            let mut sums = vec![tacflow::params::FrameSums::default(); n];
+            g.bench_with_input(BenchmarkId::new("gpu", n), &frames, |b, frames| {
+                b.iter(|| {
+                    gpu.run_batch(frames, &cal.reference, &mut markers, &mut sums)
+                        .unwrap()
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, stages, whole_pipeline, batches);
 criterion_main!(benches);

@@ -82,14 +82,10 @@ struct Affine {
     _pad: u32,
 }
 
-// Detection counts, written by detect.wgsl and read by match_dots.wgsl and reduce.wgsl. The first
-// three words are the indirect dispatch arguments of the per-dot passes (64 dots a workgroup);
-// the host copies them into an INDIRECT buffer between two compute passes.
-// Keep in sync with `DetectCounts` in src/gpu/layout.rs (32 bytes).
+// Detection counts, written by detect.wgsl and read by match_dots.wgsl and reduce.wgsl (the
+// per-dot passes cover the dot list's capacity and stop at `kept`).
+// Keep in sync with `DetectCounts` in src/gpu/layout.rs (16 bytes).
 struct DetectCounts {
-    dispatch_x: u32,
-    dispatch_y: u32,
-    dispatch_z: u32,
     // Candidates found in the whole frame (may exceed the capacity).
     found: u32,
     // Candidates kept in the dot list: min(found, dot_capacity).
@@ -97,7 +93,6 @@ struct DetectCounts {
     // Candidates lost to the capacity: found - kept.
     overflow: u32,
     _pad0: u32,
-    _pad1: u32,
 }
 
 // Match states. Keep in sync with `params::state` in src/params.rs.

@@ -8,11 +8,11 @@
 // 2. count_row_candidates (per row): the number of flagged pixels of the row.
 // 3. scan_rows (one workgroup): exclusive prefix sum of the row counts (integers, exact) gives
 //    each row's first slot in the list; the total is `found`, kept = min(found, dot_capacity),
-//    overflow = found - kept, and the indirect dispatch size of the per-dot passes.
+//    overflow = found - kept.
 // 4. scatter_candidates (per row): each row writes its candidates, left to right, to its slots;
 //    slots at or beyond dot_capacity are dropped. The list is in raster order and, on overflow,
 //    holds the first dot_capacity candidates in raster order, as in the twin.
-// 5. measure_dots (per kept candidate, indirect dispatch), three passes over the candidate's
+// 5. measure_dots (per kept candidate; the dispatch covers the capacity), three passes over the candidate's
 //    neighbourhood. Pass 1: binary moments of the dark pixels (darkness >= area_level) of the
 //    disc of radius `centroid_radius` give a moment ellipse (semi-axes 2 sqrt(eigenvalues of
 //    the covariance + 1/12 px^2)); the window is that ellipse grown by `window_offset` on each
@@ -131,9 +131,6 @@ fn scan_rows(@builtin(local_invocation_index) t: u32) {
         counts.found = found;
         counts.kept = kept;
         counts.overflow = found - kept;
-        counts.dispatch_x = (kept + WG_1D - 1u) / WG_1D;
-        counts.dispatch_y = 1u;
-        counts.dispatch_z = 1u;
     }
 }
 

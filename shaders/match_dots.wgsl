@@ -16,7 +16,8 @@
 // 3. predict_affine writes pred2 = A pred + b, and pass 2 is the same mutual pass again: it
 //    matches the unmatched markers to the dots nobody claimed. field.wgsl reads pred2 (the
 //    affine prediction) for the markers that stay unmatched.
-// The number of dots is `counts.kept` from detect; per-dot passes use an indirect dispatch.
+// The number of dots is `counts.kept` from detect; per-dot passes cover the dot list's capacity
+// and stop at `kept`.
 
 // The affine fit needs this many pairs; with fewer it is a translation.
 // Keep in sync with `AFFINE_MIN_PAIRS` in src/cpu/match_dots.rs.

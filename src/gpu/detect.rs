@@ -11,24 +11,20 @@ use crate::calibrate::Calibration;
 use crate::error::Result;
 use crate::params::Dot;
 
-use wgpu::BufferUsages as U;
-
-/// Bytes of the indirect dispatch arguments (x, y, z workgroups) at the start of
-/// [`DetectCounts`].
-const DISPATCH_ARGS_BYTES: u64 = 12;
-
 /// The detect stage of one tracker.
 pub(crate) struct DetectStage {
     kernels: Kernels,
     pub(crate) bound: Bound,
     pub(crate) counts: wgpu::Buffer,
-    /// A copy of the first three words of `counts`: the indirect dispatch of the per-dot passes.
-    /// It is never bound as storage, because a buffer bound writable in the active bind group
-    /// cannot also be the indirect argument of the same dispatch.
-    pub(crate) dot_dispatch: wgpu::Buffer,
     pub(crate) dots: wgpu::Buffer,
     pixel_groups: (u32, u32),
     row_groups: (u32, u32),
+    /// Workgroups of the per-dot passes (here and in match_dots): enough for the dot list's
+    /// capacity. Their invocations past `counts.kept` return at once. Dispatching from
+    /// `counts` instead (indirect) needs a copy of its first words into an INDIRECT buffer
+    /// between two compute passes on every frame; a fixed size keeps a whole batch in one
+    /// compute pass, and idle invocations cost less than a pass boundary and a copy per frame.
+    pub(crate) dot_groups: (u32, u32),
 }
 
 impl DetectStage {
@@ -51,11 +47,6 @@ impl DetectStage {
             std::mem::size_of::<DetectCounts>() as u64,
             STORAGE,
         );
-        let dot_dispatch = ctx.create_buffer(
-            "dot_dispatch",
-            DISPATCH_ARGS_BYTES,
-            U::INDIRECT | U::COPY_DST,
-        );
         let dots = ctx.create_buffer("dots", cap * std::mem::size_of::<Dot>() as u64, STORAGE);
         let bound = kernels.bind(
             ctx,
@@ -75,33 +66,23 @@ impl DetectStage {
             kernels,
             bound,
             counts,
-            dot_dispatch,
             dots,
             pixel_groups: (groups(p.width, WG_2D), groups(p.height, WG_2D)),
             row_groups: (groups(p.height, WG_1D), 1),
+            dot_groups: (groups(p.dot_capacity, WG_1D), 1),
         })
     }
 
-    /// The candidate passes, up to the scan and scatter; then [`Self::copy_dispatch`] between
-    /// compute passes, then [`Self::encode_measure`].
-    pub(crate) fn encode_candidates(&self, pass: &mut wgpu::ComputePass<'_>) {
+    /// Every entry point in the registry's order: the candidate passes, then one
+    /// `measure_dots` invocation per slot of the dot list (those past the kept candidates
+    /// return at once).
+    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>) {
         let k = &self.kernels;
         pass.set_bind_group(0, &self.bound.group, &[]);
         k.dispatch(pass, ep::MARK_CANDIDATES, self.pixel_groups);
         k.dispatch(pass, ep::COUNT_ROW_CANDIDATES, self.row_groups);
         k.dispatch(pass, ep::SCAN_ROWS, (1, 1));
         k.dispatch(pass, ep::SCATTER_CANDIDATES, self.row_groups);
-    }
-
-    /// Copies the dispatch arguments `scan_rows` wrote into the INDIRECT buffer.
-    pub(crate) fn copy_dispatch(&self, encoder: &mut wgpu::CommandEncoder) {
-        encoder.copy_buffer_to_buffer(&self.counts, 0, &self.dot_dispatch, 0, DISPATCH_ARGS_BYTES);
-    }
-
-    /// One invocation per kept candidate.
-    pub(crate) fn encode_measure(&self, pass: &mut wgpu::ComputePass<'_>) {
-        pass.set_bind_group(0, &self.bound.group, &[]);
-        self.kernels
-            .dispatch_indirect(pass, ep::MEASURE_DOTS, &self.dot_dispatch);
+        k.dispatch(pass, ep::MEASURE_DOTS, self.dot_groups);
     }
 }

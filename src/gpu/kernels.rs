@@ -9,7 +9,7 @@ use crate::error::Result;
 use wgpu::BufferUsages as U;
 
 /// Usage of the stages' storage buffers: bound as storage, written by the queue (uploads),
-/// copied from (readback, the indirect dispatch arguments).
+/// copied from (readback).
 pub(crate) const STORAGE: U = U::STORAGE.union(U::COPY_DST).union(U::COPY_SRC);
 
 /// The layouts and one compute pipeline per entry point of one shader stage.
@@ -119,18 +119,6 @@ impl Kernels {
     ) {
         pass.set_pipeline(self.get(name));
         pass.dispatch_workgroups(groups.0, groups.1, 1);
-    }
-
-    /// Sets entry point `name` and dispatches as many workgroups as `args` (an INDIRECT buffer)
-    /// says.
-    pub(crate) fn dispatch_indirect(
-        &self,
-        pass: &mut wgpu::ComputePass<'_>,
-        name: &str,
-        args: &wgpu::Buffer,
-    ) {
-        pass.set_pipeline(self.get(name));
-        pass.dispatch_workgroups_indirect(args, 0);
     }
 
     /// The stage's bind group from `buffers`, one per binding of its table, in binding order

@@ -8,17 +8,11 @@ pub const WG_2D: u32 = 16;
 /// Workgroup size of the per-row, per-marker and per-dot passes. Keep in sync with `WG_1D`.
 pub const WG_1D: u32 = 64;
 
-/// Detection counts written by `scan_rows`; the first three words are the indirect dispatch
-/// arguments of the per-dot passes. Keep in sync with `struct DetectCounts` in `common.wgsl`.
+/// Detection counts written by `scan_rows`. Keep in sync with `struct DetectCounts` in
+/// `common.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
 pub struct DetectCounts {
-    /// Indirect dispatch x: workgroups of the per-dot passes.
-    pub dispatch_x: u32,
-    /// Indirect dispatch y (1).
-    pub dispatch_y: u32,
-    /// Indirect dispatch z (1).
-    pub dispatch_z: u32,
     /// Candidates found in the whole frame.
     pub found: u32,
     /// Candidates kept: min(found, dot_capacity).
@@ -26,10 +20,10 @@ pub struct DetectCounts {
     /// Candidates lost to the capacity.
     pub overflow: u32,
     /// Padding to 16 bytes (WGSL struct alignment).
-    pub _pad: [u32; 2],
+    pub _pad: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<DetectCounts>() == 32);
+const _: () = assert!(std::mem::size_of::<DetectCounts>() == 16);
 
 /// Number of workgroups that cover `n` items in groups of `size`.
 pub fn groups(n: u32, size: u32) -> u32 {

@@ -75,21 +75,21 @@ impl MatchStage {
     }
 
     /// Reset, pass 1, the affine fit and prediction, pass 2, on batch slot `slot`'s
-    /// predictions. Per-dot passes are dispatched indirectly from the detect stage's counts.
+    /// predictions. Per-dot passes cover the dot list's capacity (see `DetectStage::dot_groups`).
     pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>, det: &DetectStage, slot: usize) {
         let k = &self.kernels;
         let markers = self.marker_groups;
-        let dots = &det.dot_dispatch;
+        let dots = det.dot_groups;
         // The mutual pass of both passes: it reads pred2 (pred in pass 1, the affine
         // prediction in pass 2).
         let mutual_pass = |pass: &mut wgpu::ComputePass<'_>| {
             k.dispatch(pass, ep::NEAREST_DOT_PER_MARKER, markers);
-            k.dispatch_indirect(pass, ep::NEAREST_MARKER_PER_DOT, dots);
+            k.dispatch(pass, ep::NEAREST_MARKER_PER_DOT, dots);
             k.dispatch(pass, ep::RESOLVE_MUTUAL, markers);
         };
         pass.set_bind_group(0, &self.bound[slot].group, &[]);
         k.dispatch(pass, ep::RESET_MARKERS, markers);
-        k.dispatch_indirect(pass, ep::RESET_DOTS, dots);
+        k.dispatch(pass, ep::RESET_DOTS, dots);
         mutual_pass(pass);
         k.dispatch(pass, ep::FIT_AFFINE, (1, 1));
         k.dispatch(pass, ep::PREDICT_AFFINE, markers);

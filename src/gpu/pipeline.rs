@@ -1,20 +1,19 @@
 //! [`GpuPipeline`]: the orchestration of the stages (each in its own file beside this one,
 //! `src/gpu/<stage>.rs`, made once per tracker) and the encoding of a batch of frames: per frame
-//! two uploads and two compute passes with a 12-byte copy between them, and for the whole batch
-//! one submission and one readback.
+//! two uploads, and for the whole batch one compute pass, one submission and one readback.
 //!
 //! ```text
 //!  host: rgb (u32 words) ──write_buffer──► rgb_words[k]  pred ──write_buffer──► pred[k]
 //!  preprocess: rgb_words[k] ► intensity_sum ► row_sum ► darkness ► row_smooth ► smoothed
 //!  detect:     smoothed ► flags ► row_count ► row_offset ► candidates, counts
-//!  ── end of compute pass 1; copy counts[0..3] ► dot_dispatch (indirect args) ──
-//!  detect:     candidates ► dots   (indirect: one invocation per kept candidate)
+//!              ► dots (one invocation per slot of the dot list; past counts.kept they return)
 //!  match_dots: pred[k] ► pred2, dots ► marker_best / dot_best ► assign, dot_claimed ► affine
 //!              ► pred2 = affine(pred[k]) ► the same mutual pass again
 //!  field:      reference, neighbors, dots, assign, pred2 ► markers[k] (MarkerOut)
 //!  reduce:     markers[k], counts, dots ► sums[k] (FrameSums)
-//!  ── the same for frame k + 1, ... (queue order: frame k + 1 overwrites the shared
-//!     working buffers only after frame k's last dispatch read them) ──
+//!  ── the same for frame k + 1, ..., in the same compute pass (wgpu orders the dispatches:
+//!     frame k + 1 overwrites the shared working buffers only after frame k read them) ──
+//!  ── end of the compute pass ──
 //!  readback:   sums[k] (48 B) + markers[k] (48 B each) for every k, one mapped buffer
 //! ```
 //!
@@ -393,24 +392,17 @@ impl GpuPipeline {
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                     label: Some("batch"),
                 });
-            for k in 0..len {
-                {
-                    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some("preprocess+candidates"),
-                        timestamp_writes: None,
-                    });
+            {
+                // One compute pass for the whole batch: frame after frame, every stage.
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("batch"),
+                    timestamp_writes: None,
+                });
+                for k in 0..len {
                     self.pre.encode(&mut pass, k);
                     if last >= GpuStage::Detect {
-                        self.det.encode_candidates(&mut pass);
+                        self.det.encode(&mut pass);
                     }
-                }
-                if last >= GpuStage::Detect {
-                    self.det.copy_dispatch(&mut encoder);
-                    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some("measure+match+field+reduce"),
-                        timestamp_writes: None,
-                    });
-                    self.det.encode_measure(&mut pass);
                     if last >= GpuStage::Match {
                         self.mat.encode(&mut pass, &self.det, k);
                     }

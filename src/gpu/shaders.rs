@@ -120,11 +120,11 @@ pub mod entry {
         pub const MARK_CANDIDATES: &str = "mark_candidates";
         /// Candidates per row.
         pub const COUNT_ROW_CANDIDATES: &str = "count_row_candidates";
-        /// Prefix sum of the row counts, detection counts, indirect dispatch size.
+        /// Prefix sum of the row counts, detection counts.
         pub const SCAN_ROWS: &str = "scan_rows";
         /// The candidate list in raster order.
         pub const SCATTER_CANDIDATES: &str = "scatter_candidates";
-        /// Centroid, area and acceptance per kept candidate (indirect).
+        /// Centroid, area and acceptance per kept candidate.
         pub const MEASURE_DOTS: &str = "measure_dots";
     }
 
@@ -132,11 +132,11 @@ pub mod entry {
     pub mod match_dots {
         /// Nothing assigned; pass 1 predicts from `pred`.
         pub const RESET_MARKERS: &str = "reset_markers";
-        /// No dot claimed (indirect).
+        /// No dot claimed.
         pub const RESET_DOTS: &str = "reset_dots";
         /// Mutual pass: each marker's nearest dot.
         pub const NEAREST_DOT_PER_MARKER: &str = "nearest_dot_per_marker";
-        /// Mutual pass: each dot's nearest marker (indirect).
+        /// Mutual pass: each dot's nearest marker.
         pub const NEAREST_MARKER_PER_DOT: &str = "nearest_marker_per_dot";
         /// Mutual pass: keep the mutual choices.
         pub const RESOLVE_MUTUAL: &str = "resolve_mutual";

@@ -233,11 +233,6 @@ fn assert_detect_equal(label: &str, cal: &Calibration, gpu: &GpuPipeline, cpu: &
             "{label}: dot {i} contrast"
         );
     }
-    assert_eq!(
-        counts.dispatch_x,
-        counts.kept.div_ceil(super::layout::WG_1D)
-    );
-    assert_eq!((counts.dispatch_y, counts.dispatch_z), (1, 1), "{label}");
 }
 
 #[test]

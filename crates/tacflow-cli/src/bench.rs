@@ -171,16 +171,30 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                 json!(LatencyStats::of(v))
             }
         };
-        let (pipelined, prefixes) = if gpu {
-            (
-                Some(pipelined_throughput(cal, &src.frames, cfg.frames)?),
-                Some(stage_prefixes(cal, &src.frames, cfg.frames.min(100))?),
-            )
+        // One device for the GPU-only measurements below (made outside every timed loop).
+        let ctx = if gpu {
+            Some(std::sync::Arc::new(tacflow::GpuContext::new()?))
         } else {
-            (None, None)
+            None
         };
-        let (batched, batch_fit) = if gpu && !cfg.batches.is_empty() {
-            let rows = batched_throughput(cal, &src.frames, cfg.frames, &cfg.batches)?;
+        let (pipelined, prefixes) = match &ctx {
+            Some(ctx) => (
+                Some(pipelined_throughput(ctx, cal, &src.frames, cfg.frames)?),
+                Some(stage_prefixes(ctx, cal, &src.frames, cfg.frames.min(100))?),
+            ),
+            None => (None, None),
+        };
+        let adapter = ctx.as_ref().map(|c| {
+            let i = c.adapter_info();
+            json!({
+                "name": i.name,
+                "device_type": format!("{:?}", i.device_type),
+                "backend": format!("{:?}", i.backend),
+                "driver": format!("{} {}", i.driver, i.driver_info),
+            })
+        });
+        let (batched, batch_fit) = if let (Some(ctx), false) = (&ctx, cfg.batches.is_empty()) {
+            let rows = batched_throughput(ctx, cal, &src.frames, cfg.frames, &cfg.batches)?;
             let fit = batch_fit(&rows);
             (Some(rows), fit)
         } else {
@@ -191,6 +205,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             "device": device,
             "pipelined": pipelined,
             "gpu_stage_prefixes": prefixes,
+            "adapter": adapter,
             "batched": batched,
             "batch_fit": batch_fit,
             "frames": cfg.frames,
@@ -230,6 +245,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
 /// no frame waits for the previous one's result. Returns frames/s and the latency from
 /// submission to readback.
 fn pipelined_throughput(
+    ctx: &std::sync::Arc<tacflow::GpuContext>,
     cal: &tacflow::Calibration,
     frames: &[image::RgbImage],
     count: usize,
@@ -237,7 +253,7 @@ fn pipelined_throughput(
     use std::collections::VecDeque;
     use tacflow::gpu::{GpuPipeline, FRAMES_IN_FLIGHT};
     use tacflow::params::MarkerOut;
-    let mut gpu = GpuPipeline::new(cal)?;
+    let mut gpu = GpuPipeline::with_context(ctx.clone(), cal)?;
     let mut out = vec![MarkerOut::default(); cal.reference.len()];
     let mut pending = VecDeque::with_capacity(FRAMES_IN_FLIGHT);
     let mut latency = Vec::with_capacity(count);
@@ -268,18 +284,18 @@ fn pipelined_throughput(
 
 /// Throughput of lone frames in batches of each size of `batches`: N frames uploaded, one
 /// submission, one readback, waited for (no batch in flight while the next is encoded, so that
-/// the batch time is the cost of one submission of N frames). At least `count` frames and 3
-/// batches per size. Returns one row per size: batch size, frames/s, median batch time (ms).
+/// the batch time is the cost of one submission of N frames), after one warm-up batch. At
+/// least `count` frames per size, in whole batches. Returns one row per size: batch size, frames/s, median batch time (ms)
+/// and the batch times' statistics (upload to readback of the whole batch, ms).
 fn batched_throughput(
+    ctx: &std::sync::Arc<tacflow::GpuContext>,
     cal: &tacflow::Calibration,
     frames: &[image::RgbImage],
     count: usize,
     batches: &[usize],
 ) -> Result<Vec<serde_json::Value>> {
-    use std::sync::Arc;
     use tacflow::gpu::GpuPipeline;
     use tacflow::params::{FrameSums, MarkerOut};
-    let ctx = Arc::new(tacflow::GpuContext::new()?);
     let m = cal.reference.len();
     let mut rows = Vec::with_capacity(batches.len());
     for &n in batches {
@@ -292,11 +308,9 @@ fn batched_throughput(
             .collect();
         let mut out = vec![MarkerOut::default(); n * m];
         let mut sums = vec![FrameSums::default(); n];
-        // Warm-up: the first submissions compile and page in.
-        for _ in 0..2 {
-            gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
-        }
-        let runs = count.div_ceil(n).max(3);
+        // Warm-up: the first submission pages the buffers in.
+        gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
+        let runs = count.div_ceil(n);
         let mut t = Vec::with_capacity(runs);
         let t0 = Instant::now();
         for _ in 0..runs {
@@ -305,10 +319,12 @@ fn batched_throughput(
             t.push(t1.elapsed().as_secs_f64() * 1e3);
         }
         let wall = t0.elapsed().as_secs_f64();
+        let latency = LatencyStats::of(&t);
         rows.push(json!({
             "batch": n,
             "frames_per_s": (runs * n) as f64 / wall,
-            "batch_ms": LatencyStats::of(&t).median_ms,
+            "batch_ms": latency.median_ms,
+            "batch_latency": latency,
         }));
     }
     Ok(rows)
@@ -339,12 +355,13 @@ fn batch_fit(rows: &[serde_json::Value]) -> Option<serde_json::Value> {
 /// Median latency of each prefix of the GPU pipeline (upload, the stages up to the named one,
 /// submission, readback), ms: a stage costs the step from the previous prefix.
 fn stage_prefixes(
+    ctx: &std::sync::Arc<tacflow::GpuContext>,
     cal: &tacflow::Calibration,
     frames: &[image::RgbImage],
     count: usize,
 ) -> Result<serde_json::Value> {
     use tacflow::gpu::{GpuPipeline, GpuStage};
-    let mut gpu = GpuPipeline::new(cal)?;
+    let mut gpu = GpuPipeline::with_context(ctx.clone(), cal)?;
     let mut v = serde_json::Map::new();
     for (name, last) in [
         ("preprocess", GpuStage::Preprocess),
@@ -455,33 +472,35 @@ fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
 }
 
 /// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows; with
-/// `--batch`, then `| size | device | batch | frames/s | batch time |` rows and the fit.
+/// `--batch`, one more row per batch size (backend `gpu batch N`: the latency columns are those
+/// of a whole batch, upload to readback) and one for the fit (`gpu batch fit`: the fixed cost
+/// per submission in the median column, the cost per frame in the p99 column).
 fn markdown_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
     let mut s = String::new();
     markdown_rows(&mut s, r)?;
+    let size = format!("{}x{}", r["size"][0], r["size"][1]);
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
     for b in r["results"].as_array().into_iter().flatten() {
+        let device = b["device"].as_str().unwrap_or("");
         for row in b["batched"].as_array().into_iter().flatten() {
+            let l = &row["batch_latency"];
             writeln!(
                 s,
-                "| {}x{} | {} | batch {} | {:.1} frames/s | {:.3} ms a batch |",
-                r["size"][0],
-                r["size"][1],
-                b["device"].as_str().unwrap_or(""),
+                "| {size} | gpu batch {} | {device} | {:.3} ms | {:.3} ms | {:.3} ms | {:.1} | - |",
                 row["batch"],
-                row["frames_per_s"].as_f64().unwrap_or(f64::NAN),
-                row["batch_ms"].as_f64().unwrap_or(f64::NAN)
+                f(&l["median_ms"]),
+                f(&l["p99_ms"]),
+                f(&l["max_ms"]),
+                f(&row["frames_per_s"]),
             )?;
         }
         let fit = &b["batch_fit"];
         if !fit.is_null() {
             writeln!(
                 s,
-                "| {}x{} | {} | fit | {:.3} ms fixed | {:.3} ms a frame |",
-                r["size"][0],
-                r["size"][1],
-                b["device"].as_str().unwrap_or(""),
-                fit["fixed_ms"].as_f64().unwrap_or(f64::NAN),
-                fit["per_frame_ms"].as_f64().unwrap_or(f64::NAN)
+                "| {size} | gpu batch fit | {device} | {:.3} ms fixed | + {:.3} ms a frame | - | - | - |",
+                f(&fit["fixed_ms"]),
+                f(&fit["per_frame_ms"]),
             )?;
         }
     }
