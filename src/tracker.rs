@@ -652,7 +652,7 @@ impl MarkerTracker {
         )?;
         let share_ms = crate::timing::ms(t0.elapsed()) / n.max(1) as f64;
         let spacing = self.cal.params.spacing;
-        for k in 0..n {
+        for (k, frame) in out.iter_mut().enumerate().take(n) {
             let markers = &self.batch_out[k * m..(k + 1) * m];
             let check = agreement(&self.cal, markers, &self.cal.reference, &mut self.scratch);
             let sums = self.batch_sums[k];
@@ -667,7 +667,7 @@ impl MarkerTracker {
                 flags,
                 timings,
                 self.next_index,
-                &mut out[k],
+                frame,
             );
             self.next_index += 1;
         }
