@@ -48,3 +48,50 @@ fn bench_rejects_a_bad_size() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("WxH"));
 }
+
+/// `--batch`: one row per batch size (frames/s, batch time) and the fit fixed + per frame * N,
+/// with the adapter named. Needs a GPU adapter (lavapipe in CI): fails without one, unless
+/// TACFLOW_ALLOW_NO_GPU=1 (loud skip).
+#[test]
+fn bench_batch_reports_rows_per_batch_size_and_the_fixed_cost() {
+    if !tacflow_test_support::gpu_available("bench_batch") {
+        return;
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(["bench", "--backend", "gpu", "--frames", "4", "--json"])
+        .args(["--size", "160x120", "--batch", "1,2,4"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let r = &v["results"][0];
+    assert_eq!(r["backend"], "gpu");
+    assert!(r["adapter"]["name"].as_str().is_some_and(|n| !n.is_empty()));
+    assert!(r["adapter"]["device_type"].is_string());
+    let rows = r["batched"].as_array().unwrap();
+    let sizes: Vec<u64> = rows.iter().map(|b| b["batch"].as_u64().unwrap()).collect();
+    assert_eq!(sizes, [1, 2, 4]);
+    for b in rows {
+        assert!(b["frames_per_s"].as_f64().unwrap() > 0.0, "{b}");
+        assert!(b["batch_ms"].as_f64().unwrap() > 0.0, "{b}");
+    }
+    let fit = &r["batch_fit"];
+    assert!(
+        fit["fixed_ms"].is_f64() && fit["per_frame_ms"].is_f64(),
+        "{fit}"
+    );
+    // The old fields stay.
+    assert!(r["pipelined"]["frames_per_s"].as_f64().unwrap() > 0.0);
+    assert!(r["latency"]["median_ms"].as_f64().unwrap() > 0.0);
+    // --batch without the GPU backend is refused.
+    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        .args(["bench", "--batch", "2"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--backend gpu"));
+}
