@@ -29,6 +29,11 @@ pub struct BenchArgs {
     /// Print the rows of README's benchmark table (size, backend, device, median, p99, frames/s).
     #[arg(long)]
     markdown: bool,
+    /// GPU batch sizes to measure besides single frames, e.g. 1,2,4,8,16,32: lone frames
+    /// against the reference, N frames per submission and readback; reports frames/s per size
+    /// and the fit batch time = fixed + per_frame * N (1 to 256 each).
+    #[arg(long, value_delimiter = ',')]
+    batch: Vec<usize>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -46,7 +51,12 @@ struct BenchConfig {
     backends: Vec<BackendChoice>,
     json: bool,
     markdown: bool,
+    batches: Vec<usize>,
 }
+
+/// The largest batch `--batch` measures: 256 frames at 320 x 240 are 59 MB of uploads; the
+/// fixed cost per submission is long amortised by then.
+const MAX_BATCH: usize = 256;
 
 /// Frame side limits, px: 8 px is the smallest frame the tracker calibrates on; 8192 px covers
 /// the native GelSight Mini (3280x2464) with room to spare.
@@ -96,6 +106,12 @@ impl TryFrom<BenchArgs> for BenchConfig {
             BenchBackend::Gpu => vec![BackendChoice::Gpu],
             BenchBackend::Both => vec![BackendChoice::Cpu, BackendChoice::Gpu],
         };
+        if let Some(&b) = a.batch.iter().find(|&&b| b == 0 || b > MAX_BATCH) {
+            bail!("--batch {b}: each batch size must be 1 to {MAX_BATCH}");
+        }
+        if !a.batch.is_empty() && !backends.contains(&BackendChoice::Gpu) {
+            bail!("--batch measures the GPU backend: add --backend gpu or --backend both");
+        }
         Ok(Self {
             width,
             height,
@@ -103,6 +119,7 @@ impl TryFrom<BenchArgs> for BenchConfig {
             backends,
             json: a.json,
             markdown: a.markdown,
+            batches: a.batch,
         })
     }
 }
@@ -155,11 +172,32 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                 json!(LatencyStats::of(v))
             }
         };
-        let (pipelined, prefixes) = if gpu {
-            (
-                Some(pipelined_throughput(cal, &src.frames, cfg.frames)?),
-                Some(stage_prefixes(cal, &src.frames, cfg.frames.min(100))?),
-            )
+        // One device for the GPU-only measurements below (made outside every timed loop).
+        let ctx = if gpu {
+            Some(std::sync::Arc::new(tacflow::GpuContext::new()?))
+        } else {
+            None
+        };
+        let (pipelined, prefixes) = match &ctx {
+            Some(ctx) => (
+                Some(pipelined_throughput(ctx, cal, &src.frames, cfg.frames)?),
+                Some(stage_prefixes(ctx, cal, &src.frames, cfg.frames.min(100))?),
+            ),
+            None => (None, None),
+        };
+        let adapter = ctx.as_ref().map(|c| {
+            let i = c.adapter_info();
+            json!({
+                "name": i.name,
+                "device_type": format!("{:?}", i.device_type),
+                "backend": format!("{:?}", i.backend),
+                "driver": format!("{} {}", i.driver, i.driver_info),
+            })
+        });
+        let (batched, batch_fit) = if let (Some(ctx), false) = (&ctx, cfg.batches.is_empty()) {
+            let rows = batched_throughput(ctx, cal, &src.frames, cfg.frames, &cfg.batches)?;
+            let fit = batch_fit(&rows);
+            (Some(rows), fit)
         } else {
             (None, None)
         };
@@ -168,6 +206,9 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             "device": device,
             "pipelined": pipelined,
             "gpu_stage_prefixes": prefixes,
+            "adapter": adapter,
+            "batched": batched,
+            "batch_fit": batch_fit,
             "frames": cfg.frames,
             "frames_per_s": cfg.frames as f64 / wall,
             "latency": LatencyStats::of(&total),
@@ -205,6 +246,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
 /// no frame waits for the previous one's result. Returns frames/s and the latency from
 /// submission to readback.
 fn pipelined_throughput(
+    ctx: &std::sync::Arc<tacflow::GpuContext>,
     cal: &tacflow::Calibration,
     frames: &[image::RgbImage],
     count: usize,
@@ -212,7 +254,7 @@ fn pipelined_throughput(
     use std::collections::VecDeque;
     use tacflow::gpu::{GpuPipeline, FRAMES_IN_FLIGHT};
     use tacflow::params::MarkerOut;
-    let mut gpu = GpuPipeline::new(cal)?;
+    let mut gpu = GpuPipeline::with_context(ctx.clone(), cal)?;
     let mut out = vec![MarkerOut::default(); cal.reference.len()];
     let mut pending = VecDeque::with_capacity(FRAMES_IN_FLIGHT);
     let mut latency = Vec::with_capacity(count);
@@ -241,15 +283,86 @@ fn pipelined_throughput(
     }))
 }
 
+/// Throughput of lone frames in batches of each size of `batches`: N frames uploaded, one
+/// submission, one readback, waited for (no batch in flight while the next is encoded, so that
+/// the batch time is the cost of one submission of N frames), after one warm-up batch. At
+/// least `count` frames per size, in whole batches. Returns one row per size: batch size, frames/s, median batch time (ms)
+/// and the batch times' statistics (upload to readback of the whole batch, ms).
+fn batched_throughput(
+    ctx: &std::sync::Arc<tacflow::GpuContext>,
+    cal: &tacflow::Calibration,
+    frames: &[image::RgbImage],
+    count: usize,
+    batches: &[usize],
+) -> Result<Vec<serde_json::Value>> {
+    use tacflow::gpu::GpuPipeline;
+    use tacflow::params::{FrameSums, MarkerOut};
+    let m = cal.reference.len();
+    let mut rows = Vec::with_capacity(batches.len());
+    for &n in batches {
+        let mut gpu = GpuPipeline::with_batch_capacity(ctx.clone(), cal, n)?;
+        let batch: Vec<&[u8]> = frames
+            .iter()
+            .cycle()
+            .take(n)
+            .map(|f| f.as_raw().as_slice())
+            .collect();
+        let mut out = vec![MarkerOut::default(); n * m];
+        let mut sums = vec![FrameSums::default(); n];
+        // Warm-up: the first submission pages the buffers in.
+        gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
+        let runs = count.div_ceil(n);
+        let mut t = Vec::with_capacity(runs);
+        let t0 = Instant::now();
+        for _ in 0..runs {
+            let t1 = Instant::now();
+            gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
+            t.push(t1.elapsed().as_secs_f64() * 1e3);
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let latency = LatencyStats::of(&t);
+        rows.push(json!({
+            "batch": n,
+            "frames_per_s": (runs * n) as f64 / wall,
+            "batch_ms": latency.median_ms,
+            "batch_latency": latency,
+        }));
+    }
+    Ok(rows)
+}
+
+/// Least-squares line through (batch size, median batch time): batch time = fixed_ms +
+/// per_frame_ms * N. `None` with fewer than two distinct sizes.
+fn batch_fit(rows: &[serde_json::Value]) -> Option<serde_json::Value> {
+    let pts: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| Some((r["batch"].as_f64()?, r["batch_ms"].as_f64()?)))
+        .collect();
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    if pts.len() < 2 || sxx <= 0.0 {
+        return None;
+    }
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let per_frame = sxy / sxx;
+    Some(json!({
+        "fixed_ms": my - per_frame * mx,
+        "per_frame_ms": per_frame,
+    }))
+}
+
 /// Median latency of each prefix of the GPU pipeline (upload, the stages up to the named one,
 /// submission, readback), ms: a stage costs the step from the previous prefix.
 fn stage_prefixes(
+    ctx: &std::sync::Arc<tacflow::GpuContext>,
     cal: &tacflow::Calibration,
     frames: &[image::RgbImage],
     count: usize,
 ) -> Result<serde_json::Value> {
     use tacflow::gpu::{GpuPipeline, GpuStage};
-    let mut gpu = GpuPipeline::new(cal)?;
+    let mut gpu = GpuPipeline::with_context(ctx.clone(), cal)?;
     let mut v = serde_json::Map::new();
     for (name, last) in [
         ("preprocess", GpuStage::Preprocess),
@@ -327,6 +440,24 @@ fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
                 parts.join(", ")
             )?;
         }
+        for r in b["batched"].as_array().into_iter().flatten() {
+            writeln!(
+                s,
+                "  batches of {:>3}: {:>8.1} frames/s, {:.3} ms a batch (median)",
+                r["batch"],
+                r["frames_per_s"].as_f64().unwrap_or(0.0),
+                r["batch_ms"].as_f64().unwrap_or(0.0)
+            )?;
+        }
+        let fit = &b["batch_fit"];
+        if !fit.is_null() {
+            writeln!(
+                s,
+                "  batch time = {:.3} ms fixed + {:.3} ms a frame (least squares)",
+                fit["fixed_ms"].as_f64().unwrap_or(0.0),
+                fit["per_frame_ms"].as_f64().unwrap_or(0.0)
+            )?;
+        }
         let p = &b["pipelined"];
         if !p.is_null() {
             writeln!(
@@ -341,9 +472,44 @@ fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
     Ok(s)
 }
 
-/// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows.
+/// `| size | backend | device | median | p99 | max | frames/s | pipelined frames/s |` rows; with
+/// `--batch`, one more row per batch size (backend `gpu batch N`: the latency columns are those
+/// of a whole batch, upload to readback) and one for the fit (`gpu batch fit`: the fixed cost
+/// per submission in the median column, the cost per frame in the p99 column).
 fn markdown_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
     let mut s = String::new();
+    markdown_rows(&mut s, r)?;
+    let size = format!("{}x{}", r["size"][0], r["size"][1]);
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    for b in r["results"].as_array().into_iter().flatten() {
+        let device = b["device"].as_str().unwrap_or("");
+        for row in b["batched"].as_array().into_iter().flatten() {
+            let l = &row["batch_latency"];
+            writeln!(
+                s,
+                "| {size} | gpu batch {} | {device} | {:.3} ms | {:.3} ms | {:.3} ms | {:.1} | - |",
+                row["batch"],
+                f(&l["median_ms"]),
+                f(&l["p99_ms"]),
+                f(&l["max_ms"]),
+                f(&row["frames_per_s"]),
+            )?;
+        }
+        let fit = &b["batch_fit"];
+        if !fit.is_null() {
+            writeln!(
+                s,
+                "| {size} | gpu batch fit | {device} | {:.3} ms fixed | + {:.3} ms a frame | - | - | - |",
+                f(&fit["fixed_ms"]),
+                f(&fit["per_frame_ms"]),
+            )?;
+        }
+    }
+    Ok(s)
+}
+
+/// The rows of README's benchmark table, one per backend.
+fn markdown_rows(s: &mut String, r: &serde_json::Value) -> std::fmt::Result {
     for b in r["results"].as_array().into_iter().flatten() {
         let l = &b["latency"];
         let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
@@ -363,5 +529,5 @@ fn markdown_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
                 .map_or("-".to_string(), |v| format!("{v:.1}"))
         )?;
     }
-    Ok(s)
+    Ok(())
 }
