@@ -551,15 +551,7 @@ impl MarkerTracker {
         rgb: &[u8],
         out: &mut TactileFrame,
     ) -> Result<()> {
-        let p = &self.cal.params;
-        if width != p.input_width || height != p.input_height {
-            return Err(TacflowError::FrameSize {
-                got_width: width,
-                got_height: height,
-                want_width: p.input_width,
-                want_height: p.input_height,
-            });
-        }
+        self.check_frame_size(width, height)?;
         check_buffer(width, height, rgb)?;
         let t0 = Instant::now();
         let mut timings = StageTimings::default();
@@ -620,6 +612,20 @@ impl MarkerTracker {
         Ok(())
     }
 
+    /// `FrameSize` unless a frame of `width` x `height` px has the reference's size.
+    fn check_frame_size(&self, width: u32, height: u32) -> Result<()> {
+        let p = &self.cal.params;
+        if width != p.input_width || height != p.input_height {
+            return Err(TacflowError::FrameSize {
+                got_width: width,
+                got_height: height,
+                want_width: p.input_width,
+                want_height: p.input_height,
+            });
+        }
+        Ok(())
+    }
+
     /// Processes a batch of RGB8 frames (each `width` x `height`, row-major, 3 bytes a pixel;
     /// `Vec<u8>`, `&[u8]` or [`image::RgbImage`]) into `out`, one [`TactileFrame`] per frame
     /// in order (`out` is resized to the batch, reusing its frames). Each result equals
@@ -654,15 +660,7 @@ impl MarkerTracker {
         frames: &[F],
         out: &mut Vec<TactileFrame>,
     ) -> Result<()> {
-        let p = &self.cal.params;
-        if width != p.input_width || height != p.input_height {
-            return Err(TacflowError::FrameSize {
-                got_width: width,
-                got_height: height,
-                want_width: p.input_width,
-                want_height: p.input_height,
-            });
-        }
+        self.check_frame_size(width, height)?;
         for f in frames {
             check_buffer(width, height, f)?;
         }

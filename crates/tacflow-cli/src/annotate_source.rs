@@ -177,11 +177,7 @@ impl Feed {
         let o = OpenOptions {
             decode: opts.decode,
             camera: opts.camera.clone(),
-            pace: if opts.realtime {
-                Pace::Recorded
-            } else {
-                Pace::AsFast
-            },
+            pace: Pace::recorded_if(opts.realtime),
             ..OpenOptions::default()
         };
         let source = tacflow_io::open(std::slice::from_ref(arg), &o)?;

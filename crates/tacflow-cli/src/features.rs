@@ -255,15 +255,8 @@ fn open_source(
         decode,
         camera: preset.map(|p| p.request.clone()).unwrap_or_default(),
         exclude: exclude.map(|p| p.to_path_buf()),
-        pace: if realtime {
-            Pace::Recorded
-        } else {
-            Pace::AsFast
-        },
-        stdin: match stdin_rgb {
-            Some((w, h)) => StdinFormat::Rgb24(w, h),
-            None => StdinFormat::Jpeg,
-        },
+        pace: Pace::recorded_if(realtime),
+        stdin: StdinFormat::rgb_or_jpeg(stdin_rgb),
     };
     let (raw, decode, description) = tacflow_io::open_raw(&args, &opts)?;
     Ok(tacflow_io::Source::spawn_with_workers(

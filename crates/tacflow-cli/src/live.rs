@@ -177,11 +177,7 @@ fn start_sensor(
     let decode = decode_options(a.dct_scale, a.preset.as_ref());
     let opts = OpenOptions {
         decode,
-        pace: if a.realtime {
-            Pace::Recorded
-        } else {
-            Pace::AsFast
-        },
+        pace: Pace::recorded_if(a.realtime),
         camera: a
             .preset
             .as_ref()

@@ -80,6 +80,16 @@ pub enum StdinFormat {
     Rgb24(u32, u32),
 }
 
+impl StdinFormat {
+    /// Raw RGB8 frames of `rgb_size` (width, height, px) when one is given, else JPEGs.
+    pub fn rgb_or_jpeg(rgb_size: Option<(u32, u32)>) -> Self {
+        match rgb_size {
+            Some((w, h)) => StdinFormat::Rgb24(w, h),
+            None => StdinFormat::Jpeg,
+        }
+    }
+}
+
 /// How sources are opened.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OpenOptions {

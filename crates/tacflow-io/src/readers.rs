@@ -23,6 +23,17 @@ pub enum Pace {
     Recorded,
 }
 
+impl Pace {
+    /// [`Pace::Recorded`] when `realtime` (a `--realtime` flag), else [`Pace::AsFast`].
+    pub fn recorded_if(realtime: bool) -> Self {
+        if realtime {
+            Pace::Recorded
+        } else {
+            Pace::AsFast
+        }
+    }
+}
+
 /// Sleeps until `t_s` seconds after `start` on the recording's own clock.
 struct Pacer {
     pace: Pace,

@@ -282,15 +282,8 @@ pub fn open_source(
     }
     let opts = OpenOptions {
         decode,
-        pace: if realtime {
-            Pace::Recorded
-        } else {
-            Pace::AsFast
-        },
-        stdin: match stdin_rgb {
-            Some((w, h)) => StdinFormat::Rgb24(w, h),
-            None => StdinFormat::Jpeg,
-        },
+        pace: Pace::recorded_if(realtime),
+        stdin: StdinFormat::rgb_or_jpeg(stdin_rgb),
         camera: preset
             .as_ref()
             .map(|p| p.request.clone())
