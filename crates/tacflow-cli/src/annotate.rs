@@ -907,7 +907,12 @@ fn scan_longest_displacement(cfg: &AnnotateConfig) -> Result<f32> {
         };
         let mut result = TactileFrame::default();
         while let Some(next) = feed.next() {
-            let Ok(Fed::Frame(f)) = next else { continue };
+            let f = match next {
+                Ok(Fed::Frame(f)) => f,
+                Ok(_) => continue,
+                // The source itself failed: the drawing pass meets the same error and reports it.
+                Err(_) => break,
+            };
             let (w, h) = f.image.dimensions();
             if tracker
                 .process_into(w, h, f.image.as_raw(), &mut result)

@@ -16,6 +16,18 @@ fn tacflow() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tacflow"))
 }
 
+/// Runs `c` with `bytes` on its stdin; its stdout and stderr are captured.
+fn with_stdin(c: &mut Command, bytes: &[u8]) -> std::process::Output {
+    let mut child = c
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(bytes).unwrap();
+    child.wait_with_output().unwrap()
+}
+
 const PICKS: [usize; 6] = [0, 60, 100, 101, 150, 200];
 
 fn make_avi(dir: &std::path::Path) -> PathBuf {
@@ -132,15 +144,7 @@ fn stdin_jpegs_with_a_truncated_one_reported_by_sequence() {
         let j = jpeg(*i);
         bytes.extend_from_slice(if k == 3 { &j[..j.len() / 3] } else { &j });
     }
-    let mut child = tacflow()
-        .args(["features", "-"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&bytes).unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = with_stdin(tacflow().args(["features", "-"]), &bytes);
     ok(&out);
     let v = lines(&out.stdout);
     let seqs: Vec<u64> = v.iter().map(|o| o["sequence"].as_u64().unwrap()).collect();
@@ -156,17 +160,13 @@ fn stdin_raw_rgb_of_a_stated_size() {
     for i in [0, 100] {
         bytes.extend_from_slice(common::load(&common::gsmini(i)).as_raw());
     }
-    let mut child = tacflow()
-        .args(["features", "--stdin-rgb", "320x240", "--reference"])
-        .arg(common::gsmini(0))
-        .arg("-")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&bytes).unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = with_stdin(
+        tacflow()
+            .args(["features", "--stdin-rgb", "320x240", "--reference"])
+            .arg(common::gsmini(0))
+            .arg("-"),
+        &bytes,
+    );
     ok(&out);
     let v = lines(&out.stdout);
     // Same pixels as the PNG files: the same numbers as `features` on the files.
