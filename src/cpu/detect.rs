@@ -237,6 +237,35 @@ pub fn form(m: [f32; 3], vx: f32, vy: f32) -> f32 {
     vx * (m[0] * vx + m[1] * vy) + vy * (m[1] * vx + m[2] * vy)
 }
 
+/// The pixels of row `vy` (relative to the window's centre) that may lie inside the form
+/// `m`: offsets `dx` (relative to the candidate, `cx0` the centre's x offset) of a span that
+/// holds every pixel whose [`form`] is at most 1, clipped to `lo..=hi`; None when no pixel of
+/// the row can be inside. The CPU walks only this span and still tests each pixel with
+/// [`form`], so it selects exactly the pixels the shader's full-window loop selects: the span
+/// is solved in f64 for the form grown by [`SPAN_FORM_SLACK`] and widened by one pixel a side,
+/// far more than the f32 rounding of [`form`] (a relative 1e-6) can move the edge.
+#[inline]
+pub fn form_span(m: [f32; 3], cx0: f32, vy: f32, lo: i32, hi: i32) -> Option<(i32, i32)> {
+    let (a, b, c) = (f64::from(m[0]), f64::from(m[1]), f64::from(m[2]));
+    let vy = f64::from(vy);
+    // a vx^2 + 2 b vy vx + (c vy^2 - limit) = 0.
+    let limit = 1.0 + SPAN_FORM_SLACK;
+    let disc = (b * vy) * (b * vy) - a * (c * vy * vy - limit);
+    if !(a > 0.0) || !(disc >= 0.0) {
+        // Not a positive-definite form (never from `dot_window`): no shortcut, every pixel.
+        return if a > 0.0 { None } else { Some((lo, hi)) };
+    }
+    let root = disc.sqrt();
+    let centre = -b * vy / a + f64::from(cx0);
+    let x0 = ((centre - root / a).floor() as i32 - 1).max(lo);
+    let x1 = ((centre + root / a).ceil() as i32 + 1).min(hi);
+    (x0 <= x1).then_some((x0, x1))
+}
+
+/// How far beyond 1 the span of [`form_span`] reaches in the form's value: a thousand times
+/// the f32 rounding of [`form`], and a sliver of a pixel on the window's scale.
+const SPAN_FORM_SLACK: f64 = 1e-3;
+
 /// The measuring window of a dot whose dark pixels have moments `m`; None without dark pixels.
 /// The uniform ellipse with the moments' covariance C has semi-axes 2 sqrt(eigenvalues of C).
 pub fn dot_window(p: &StageParams, m: &Moments) -> Option<DotWindow> {
@@ -429,10 +458,13 @@ pub fn window_moments(
     let (w, h) = (p.width as i32, p.height as i32);
     let mut sums = MomentSums::new(win.half[0], win.half[1]);
     let mut dark = [0i32; ROW_CHUNK];
-    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
+    let (x_lo, x_hi) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
         let row = ((cy + dy) * w + cx) as usize;
+        let Some((dx0, dx1)) = form_span(win.window, win.centre[0], vy, x_lo, x_hi) else {
+            continue;
+        };
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
             let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
             let span = &darkness[(row as i32 + c0) as usize..][..n];
@@ -505,13 +537,17 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
     const RING: u32 = 2;
     const BEATEN: u32 = 4;
     const RING_SUM: u32 = 8;
-    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
+    // The width profile only decides for a blob long enough to be a pair.
+    let needs_profile = win.length >= p.min_pair_length;
+    let (x_lo, x_hi) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
         let row = (cy + dy) * w + cx;
         let row_outside_nms = dy.abs() > nms;
         // Row sums first, then into the totals (the shader's order of additions).
         let (mut row_w, mut row_a) = (0.0f32, 0u32);
+        // Pixels outside the window add nothing: walk the span that holds the window's.
+        let (dx0, dx1) = form_span(win.window, win.centre[0], vy, x_lo, x_hi).unwrap_or((1, 0));
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
             let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
             let d_span = &darkness[(row + c0) as usize..][..n];
@@ -581,7 +617,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
                     row_w += wgt;
                     sx += wgt * dx as f32;
                 }
-                if t & DARK != 0 {
+                if needs_profile && t & DARK != 0 {
                     // Linear (tent) binning: pixel centres projected on an oblique axis fall
                     // unevenly into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared
                     // between the two nearest bins they give an even profile. `u` >= 0, so the

@@ -12,3 +12,4 @@ pub mod lsq;
 pub mod match_dots;
 pub mod preprocess;
 pub mod reduce;
+mod simd;

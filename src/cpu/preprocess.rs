@@ -10,6 +10,7 @@
 //! 3. `smooth_rows` / `smooth_cols`: a separable Gaussian (sigma `smooth_sigma`, half-width
 //!    `smooth_radius`, edges clamped) smooths the darkness for peak finding.
 
+use super::simd::multiversion;
 use crate::params::StageParams;
 
 /// Working buffers of the preprocess stage, allocated once per tracker.
@@ -67,6 +68,7 @@ pub fn gaussian_weights(sigma: f32, radius: u32) -> Vec<f32> {
     w
 }
 
+multiversion! {
 /// Runs the whole stage: input RGB8 (row-major, `input_width` x `input_height`) to `bufs.smooth`.
 pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut PreprocessBuffers) {
     darkness(p, rgb, bufs);
@@ -79,9 +81,11 @@ pub fn preprocess(p: &StageParams, weights: &[f32], rgb: &[u8], bufs: &mut Prepr
     );
     smooth_cols(p, weights, &bufs.row_smooth, &mut bufs.smooth);
 }
+}
 
 /// Steps 1 and 2: input RGB8 to `bufs.darkness` (the calibration's coarse scale estimate stops
 /// here).
+#[inline(always)]
 pub fn darkness(p: &StageParams, rgb: &[u8], bufs: &mut PreprocessBuffers) {
     downscale_intensity(p, rgb, &mut bufs.block_cols, &mut bufs.intensity_sum);
     background_rows(
@@ -100,6 +104,7 @@ pub fn darkness(p: &StageParams, rgb: &[u8], bufs: &mut PreprocessBuffers) {
 }
 
 /// Working pixel (x, y) = sum of R+G+B over the input block [x*f, x*f+f) x [y*f, y*f+f).
+#[inline(always)]
 pub fn downscale_intensity(
     p: &StageParams,
     rgb: &[u8],
@@ -159,6 +164,7 @@ const MAX_U16_BLOCK_ROWS: usize = (u16::MAX / u8::MAX as u16) as usize;
 
 /// `out[y * w + x]` = sum of the bytes of block (x, y): `f` rows of `3 f` bytes, rows
 /// `stride` bytes apart; `cols` is scratch space (its capacity is reused).
+#[inline(always)]
 fn block_sums<T>(
     rgb: &[u8],
     stride: usize,
@@ -193,6 +199,7 @@ fn block_sums<T>(
 
 /// Horizontal box sum of half-width `background_radius`, edges clamped (replicated).
 /// `pad` is scratch space (its capacity is reused).
+#[inline(always)]
 pub fn background_rows(p: &StageParams, input: &[u32], pad: &mut Vec<u32>, out: &mut [u32]) {
     let (w, h) = (p.width as usize, p.height as usize);
     let r = p.background_radius as usize;
@@ -215,6 +222,7 @@ pub fn background_rows(p: &StageParams, input: &[u32], pad: &mut Vec<u32>, out: 
 }
 
 /// Vertical box sum of `row_sum`, then darkness = max(background - intensity, 0).
+#[inline(always)]
 pub fn background_cols_darkness(
     p: &StageParams,
     intensity_sum: &[u32],
@@ -275,6 +283,7 @@ pub fn darkness_of(box_sum: u32, intensity_sum: u32, bg_scale: f32, i_scale: f32
 
 /// Horizontal Gaussian, edges clamped. Sums taps in increasing offset, as the shader does.
 /// `pad` is scratch space (its capacity is reused).
+#[inline(always)]
 pub fn smooth_rows(
     p: &StageParams,
     weights: &[f32],
@@ -336,6 +345,7 @@ fn weighted_block<'a, const N: usize>(
 const SMOOTH_BLOCK: usize = 32;
 
 /// Vertical Gaussian, edges clamped.
+#[inline(always)]
 pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f32]) {
     let (w, h) = (p.width as usize, p.height as usize);
     let r = p.smooth_radius as isize;
