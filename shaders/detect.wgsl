@@ -312,6 +312,8 @@ fn measure_dot(pixel: u32) -> Dot {
     var owner = true;
     var profile: array<f32, 64>;
     let mid = f32(PROFILE_BINS / 2);
+    // The width profile only decides for a blob long enough to be a pair.
+    let needs_profile = win.length >= params.min_pair_length;
     for (var dy = max(-win.half.y, -cy); dy <= min(win.half.y, h - 1 - cy); dy++) {
         let vy = f32(dy) - win.centre.y;
         // Row sums first, then into the totals: the CPU twin's order of additions.
@@ -329,12 +331,14 @@ fn measure_dot(pixel: u32) -> Dot {
             sx += wgt * f32(dx);
             if (d >= params.area_level) {
                 row_a += 1u;
-                // Tent binning into the two nearest bins (the twin's comment says why).
-                let u = clamp(vx * win.axis.x + vy * win.axis.y + mid, 0.0, f32(PROFILE_BINS - 2));
-                let b0 = floor(u);
-                let f = u - b0;
-                profile[u32(b0)] += 1.0 - f;
-                profile[u32(b0) + 1u] += f;
+                if (needs_profile) {
+                    // Tent binning into the two nearest bins (the twin's comment says why).
+                    let u = clamp(vx * win.axis.x + vy * win.axis.y + mid, 0.0, f32(PROFILE_BINS - 2));
+                    let b0 = floor(u);
+                    let f = u - b0;
+                    profile[u32(b0)] += 1.0 - f;
+                    profile[u32(b0) + 1u] += f;
+                }
             }
             if (form(win.inner, vx, vy) > 1.0) {
                 ring_sum += d;
@@ -352,7 +356,7 @@ fn measure_dot(pixel: u32) -> Dot {
     }
     let ring_ok = ring_n == 0.0 || ring_sum <= params.ring_level * ring_n;
     let accepted = sw > 0.0 && area >= params.min_area && area <= params.max_area && ring_ok
-        && owner && win.elongation <= params.max_elongation && !(win.length >= params.min_pair_length && has_waist(&profile));
+        && owner && win.elongation <= params.max_elongation && !(needs_profile && has_waist(&profile));
     var ox = 0.0;
     var oy = 0.0;
     if (sw > 0.0) {

@@ -29,6 +29,22 @@ pub trait Backend: Send {
         timings: &mut StageTimings,
     ) -> Result<FrameSums>;
 
+    /// Matches the frame of the last [`Backend::run`] (`rgb`, the same frame) again from other
+    /// predictions `pred`, as [`Backend::run`] on it would: the tracker's second try, anchored on
+    /// the reference, after a frame matched from the last one fails its checks. The CPU
+    /// backend keeps the frame's dots and runs only the match and field stages again; the
+    /// default runs every stage.
+    fn rematch(
+        &mut self,
+        cal: &Calibration,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> Result<FrameSums> {
+        self.run(cal, rgb, pred, out, timings)
+    }
+
     /// Runs all stages on every frame of `frames` (each already checked for size), all with the
     /// same predictions `pred` (one per marker, working px): frame k's [`MarkerOut`]s go to
     /// `out[k * markers..(k + 1) * markers]`, its sums to `sums[k]`, its stage times to
@@ -99,6 +115,8 @@ pub struct CpuPipeline {
     pub(crate) dots: Vec<Dot>,
     /// Match state of the last frame (assignment, pass-2 predictions, affine model).
     pub(crate) matching: cpu::match_dots::MatchBuffers,
+    /// Candidate and dot counts of the last frame.
+    detected: DetectCounts,
 }
 
 impl CpuPipeline {
@@ -111,6 +129,7 @@ impl CpuPipeline {
             candidates: Vec::with_capacity(cap),
             dots: Vec::with_capacity(cap),
             matching: cpu::match_dots::MatchBuffers::new(cal.reference.len(), cap),
+            detected: DetectCounts::default(),
         }
     }
 
@@ -138,6 +157,26 @@ impl CpuPipeline {
             &mut self.dots,
         );
         let t2 = Instant::now();
+        self.detected = DetectCounts {
+            candidates: counts.found,
+            dot_overflow: counts.overflow,
+            dots_valid: valid,
+        };
+        timings.preprocess_ms = ms(t1 - t0);
+        timings.detect_ms = ms(t2 - t1);
+        self.match_frame(cal, pred, out, timings)
+    }
+
+    /// The match, field and reduce stages on the dots of the last [`CpuPipeline::run_frame`].
+    fn match_frame(
+        &mut self,
+        cal: &Calibration,
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> FrameSums {
+        let p = &cal.params;
+        let t2 = Instant::now();
         cpu::match_dots::match_dots(p.match_radius, pred, &self.dots, &mut self.matching);
         let t3 = Instant::now();
         cpu::field::field(
@@ -151,15 +190,21 @@ impl CpuPipeline {
         );
         let mut sums = cpu::reduce::reduce(&cal.reference, out);
         let t4 = Instant::now();
-        sums.candidates = counts.found;
-        sums.dot_overflow = counts.overflow;
-        sums.dots_valid = valid;
-        timings.preprocess_ms = ms(t1 - t0);
-        timings.detect_ms = ms(t2 - t1);
+        sums.candidates = self.detected.candidates;
+        sums.dot_overflow = self.detected.dot_overflow;
+        sums.dots_valid = self.detected.dots_valid;
         timings.match_ms = ms(t3 - t2);
         timings.field_ms = ms(t4 - t3);
         sums
     }
+}
+
+/// The detect stage's counts of the last frame, which a second match of it reports again.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct DetectCounts {
+    candidates: u32,
+    dot_overflow: u32,
+    dots_valid: u32,
 }
 
 impl Backend for CpuPipeline {
@@ -176,5 +221,66 @@ impl Backend for CpuPipeline {
         timings: &mut StageTimings,
     ) -> Result<FrameSums> {
         Ok(self.run_frame(cal, rgb, pred, out, timings))
+    }
+
+    fn rematch(
+        &mut self,
+        cal: &Calibration,
+        _rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> Result<FrameSums> {
+        Ok(self.match_frame(cal, pred, out, timings))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibrate::CalibrationConfig;
+    use crate::synth::{press_twist_slide, SyntheticGel};
+
+    /// The tracker's second try matches the same frame from other predictions: the CPU keeps
+    /// the frame's dots, and its result must equal a full run of that frame from them.
+    #[test]
+    fn a_rematch_equals_a_full_run_from_the_same_predictions() {
+        let gel = SyntheticGel::default();
+        let reference = gel.render(0, |_, _| (0.0, 0.0));
+        let cal = Calibration::from_reference(
+            gel.width,
+            gel.height,
+            reference.as_raw(),
+            &CalibrationConfig::default(),
+        )
+        .expect("calibration");
+        let frame = gel.render(
+            3,
+            press_twist_slide(2, 4, gel.width as f64, gel.height as f64),
+        );
+        let n = cal.reference.len();
+        // Predictions a quarter spacing off: the first match, as after a bad frame.
+        let shift = 0.25 * cal.params.spacing;
+        let off: Vec<[f32; 2]> = cal.reference.iter().map(|r| [r[0] + shift, r[1]]).collect();
+        let mut cpu = CpuPipeline::new(&cal);
+        let mut t = StageTimings::default();
+        let mut first = vec![MarkerOut::default(); n];
+        cpu.run_frame(&cal, frame.as_raw(), &off, &mut first, &mut t);
+        let mut again = vec![MarkerOut::default(); n];
+        let mut t = StageTimings::default();
+        let rematched = cpu
+            .rematch(&cal, frame.as_raw(), &cal.reference, &mut again, &mut t)
+            .expect("rematch");
+        assert_eq!(
+            (t.preprocess_ms, t.detect_ms),
+            (0.0, 0.0),
+            "stages run again"
+        );
+        let mut fresh = CpuPipeline::new(&cal);
+        let mut full = vec![MarkerOut::default(); n];
+        let sums = fresh.run_frame(&cal, frame.as_raw(), &cal.reference, &mut full, &mut t);
+        assert_eq!(rematched, sums);
+        assert_eq!(again, full);
+        assert!(sums.matched > 0 && sums.dots_valid > 0, "{sums:?}");
     }
 }

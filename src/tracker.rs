@@ -573,9 +573,9 @@ impl MarkerTracker {
             // from the reference: that is the gel's displacement.
             let reference = &self.cal.reference;
             let mut t2 = StageTimings::default();
-            let sums2 = self
-                .engine
-                .run(&self.cal, rgb, reference, &mut self.anchored, &mut t2)?;
+            let sums2 =
+                self.engine
+                    .rematch(&self.cal, rgb, reference, &mut self.anchored, &mut t2)?;
             let check2 = agreement(&self.cal, &self.anchored, reference, &mut self.scratch);
             let flags2 = frame_flags(&sums2, &check2, n, spacing, false);
             timings.preprocess_ms += t2.preprocess_ms;

@@ -27,6 +27,7 @@
 //!    than the candidate (ties to the lower raster index: another candidate of the same large
 //!    dot measures it, so one dot gives one centroid).
 
+use super::simd::multiversion;
 use crate::params::{Dot, StageParams};
 
 /// Result counts of candidate search.
@@ -39,7 +40,7 @@ pub struct CandidateCounts {
 }
 
 /// True when `s[idx]` beats every other pixel of its window (ties to the lower raster index).
-#[inline]
+#[inline(always)]
 pub fn is_window_max(p: &StageParams, s: &[f32], x: usize, y: usize) -> bool {
     let (w, h) = (p.width as usize, p.height as usize);
     let r = p.nms_radius as usize;
@@ -71,7 +72,7 @@ pub fn is_window_max(p: &StageParams, s: &[f32], x: usize, y: usize) -> bool {
 /// Rows above the centre and the pixels left of it come earlier in raster order, so they beat
 /// `v` when greater or equal; the others only when greater.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn beats_window(
     s: &[f32],
     w: usize,
@@ -104,6 +105,7 @@ fn beats_window(
     true
 }
 
+multiversion! {
 /// Lists candidate pixels (raster indices, raster order) into `out`, which keeps its capacity.
 // The negated comparisons are on purpose: they are the exact complements of `is_window_max`'s.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -163,6 +165,7 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
         found,
         overflow: found.saturating_sub(cap as u32),
     }
+}
 }
 
 /// Bins of the width profile along a dot's major axis, 1 working px apart, centred on the dot
@@ -237,37 +240,9 @@ pub fn form(m: [f32; 3], vx: f32, vy: f32) -> f32 {
     vx * (m[0] * vx + m[1] * vy) + vy * (m[1] * vx + m[2] * vy)
 }
 
-/// The pixels of row `vy` (relative to the window's centre) that may lie inside the form
-/// `m`: offsets `dx` (relative to the candidate, `cx0` the centre's x offset) of a span that
-/// holds every pixel whose [`form`] is at most 1, clipped to `lo..=hi`; None when no pixel of
-/// the row can be inside. The CPU walks only this span and still tests each pixel with
-/// [`form`], so it selects exactly the pixels the shader's full-window loop selects: the span
-/// is solved in f64 for the form grown by [`SPAN_FORM_SLACK`] and widened by one pixel a side,
-/// far more than the f32 rounding of [`form`] (a relative 1e-6) can move the edge.
-#[inline]
-pub fn form_span(m: [f32; 3], cx0: f32, vy: f32, lo: i32, hi: i32) -> Option<(i32, i32)> {
-    let (a, b, c) = (f64::from(m[0]), f64::from(m[1]), f64::from(m[2]));
-    let vy = f64::from(vy);
-    // a vx^2 + 2 b vy vx + (c vy^2 - limit) = 0.
-    let limit = 1.0 + SPAN_FORM_SLACK;
-    let disc = (b * vy) * (b * vy) - a * (c * vy * vy - limit);
-    if !(a > 0.0) || !(disc >= 0.0) {
-        // Not a positive-definite form (never from `dot_window`): no shortcut, every pixel.
-        return if a > 0.0 { None } else { Some((lo, hi)) };
-    }
-    let root = disc.sqrt();
-    let centre = -b * vy / a + f64::from(cx0);
-    let x0 = ((centre - root / a).floor() as i32 - 1).max(lo);
-    let x1 = ((centre + root / a).ceil() as i32 + 1).min(hi);
-    (x0 <= x1).then_some((x0, x1))
-}
-
-/// How far beyond 1 the span of [`form_span`] reaches in the form's value: a thousand times
-/// the f32 rounding of [`form`], and a sliver of a pixel on the window's scale.
-const SPAN_FORM_SLACK: f64 = 1e-3;
-
 /// The measuring window of a dot whose dark pixels have moments `m`; None without dark pixels.
 /// The uniform ellipse with the moments' covariance C has semi-axes 2 sqrt(eigenvalues of C).
+#[inline(always)]
 pub fn dot_window(p: &StageParams, m: &Moments) -> Option<DotWindow> {
     if m.n <= 0.0 {
         return None;
@@ -426,6 +401,7 @@ fn isqrt(n: i32) -> i32 {
 
 /// Pass 1: moments of the dark pixels of the search disc (radius `centroid_radius`).
 /// Row dy of the disc is the span |dx| <= isqrt(r^2 - dy^2): the pixels with dx^2 + dy^2 <= r^2.
+#[inline(always)]
 pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Moments {
     let (w, h) = (p.width as i32, p.height as i32);
     let r = p.centroid_radius as i32;
@@ -448,6 +424,7 @@ pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Mo
 }
 
 /// Pass 2: moments of the dark pixels inside a window.
+#[inline(always)]
 pub fn window_moments(
     p: &StageParams,
     darkness: &[f32],
@@ -458,13 +435,10 @@ pub fn window_moments(
     let (w, h) = (p.width as i32, p.height as i32);
     let mut sums = MomentSums::new(win.half[0], win.half[1]);
     let mut dark = [0i32; ROW_CHUNK];
-    let (x_lo, x_hi) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
+    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
         let row = ((cy + dy) * w + cx) as usize;
-        let Some((dx0, dx1)) = form_span(win.window, win.centre[0], vy, x_lo, x_hi) else {
-            continue;
-        };
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
             let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
             let span = &darkness[(row as i32 + c0) as usize..][..n];
@@ -481,6 +455,7 @@ pub fn window_moments(
 /// True when the width profile has a waist: a bin narrower than `dip_fraction` of the widest
 /// bins on both of its sides, each at least `min_lobe_px` wide. A convex dot (round, elliptic,
 /// a smear) has a profile that rises then falls; two touching dots have a waist between them.
+#[inline(always)]
 pub fn has_waist(p: &StageParams, profile: &[f32; PROFILE_BINS]) -> bool {
     // right[k]: the widest bin at k or beyond.
     let mut right = [0.0f32; PROFILE_BINS];
@@ -503,6 +478,7 @@ pub fn has_waist(p: &StageParams, profile: &[f32; PROFILE_BINS]) -> bool {
 /// Measures one candidate: sub-pixel centroid, area and contrast (0 when rejected).
 /// Pass 1 finds the dot's moment ellipse in the search disc, pass 2 refines it in that
 /// ellipse's window, pass 3 measures in the refined window.
+#[inline(always)]
 pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32) -> Dot {
     let (w, h) = (p.width as i32, p.height as i32);
     let cx = (pixel % p.width) as i32;
@@ -527,35 +503,35 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
     let mut profile = [0.0f32; PROFILE_BINS];
     let mid = (PROFILE_BINS / 2) as f32;
     // Each row chunk takes two loops: the per-pixel tests, branch-free (vector code), then the
-    // f32 sums in the shader's order over the pixels whose terms are not zero (adding a zero
-    // leaves these sums, which start at +0, unchanged bit for bit).
+    // f32 sums in the shader's order.
+    // The centroid weight of each pixel (0 outside the window).
     let mut weight = [0.0f32; ROW_CHUNK];
+    // The ring pixels' darkness (0 elsewhere).
+    let mut ring_d = [0.0f32; ROW_CHUNK];
     // Bit 0: a dark pixel (area, profile); bit 1: a ring pixel; bit 2: a pixel that beats the
-    // candidate; bit 3: a ring pixel with darkness (ring sum). 32-bit lanes like the floats keep the first loop in one vector width.
+    // candidate. 32-bit lanes like the floats keep the first loop in one vector width.
     let mut terms = [0u32; ROW_CHUNK];
     const DARK: u32 = 1;
     const RING: u32 = 2;
     const BEATEN: u32 = 4;
-    const RING_SUM: u32 = 8;
     // The width profile only decides for a blob long enough to be a pair.
     let needs_profile = win.length >= p.min_pair_length;
-    let (x_lo, x_hi) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
+    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
         let row = (cy + dy) * w + cx;
         let row_outside_nms = dy.abs() > nms;
         // Row sums first, then into the totals (the shader's order of additions).
         let (mut row_w, mut row_a) = (0.0f32, 0u32);
-        // Pixels outside the window add nothing: walk the span that holds the window's.
-        let (dx0, dx1) = form_span(win.window, win.centre[0], vy, x_lo, x_hi).unwrap_or((1, 0));
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
             let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
             let d_span = &darkness[(row + c0) as usize..][..n];
             let s_span = &smooth[(row + c0) as usize..][..n];
-            // The per-pixel tests: a map into `weight` and `terms`, then integer sums of the
-            // bits, both in vector code.
-            for (k, ((wk, tk), (&d, &q))) in weight
+            // The per-pixel tests: a map into `weight`, `ring_d` and `terms`, then integer sums
+            // of the bits, both in vector code.
+            for (k, (((wk, rk), tk), (&d, &q))) in weight
                 .iter_mut()
+                .zip(ring_d.iter_mut())
                 .zip(terms.iter_mut())
                 .zip(d_span.iter().zip(s_span))
                 .enumerate()
@@ -578,11 +554,8 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
                 } else {
                     0.0
                 };
-                let ring_term = is_ring & (d != 0.0);
-                *tk = is_dark as u32 * DARK
-                    + is_ring as u32 * RING
-                    + beaten as u32 * BEATEN
-                    + ring_term as u32 * RING_SUM;
+                *rk = if is_ring { d } else { 0.0 };
+                *tk = is_dark as u32 * DARK + is_ring as u32 * RING + beaten as u32 * BEATEN;
             }
             let (mut dark_n, mut ring_n, mut beaten) = (0u32, 0u32, 0u32);
             for &t in &terms[..n] {
@@ -593,45 +566,30 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
             row_a += dark_n;
             ring_pixels += ring_n;
             owner &= beaten == 0;
-            // The f32 sums in order, over the pixels with a term (the dot and the ring pixels
-            // with darkness: a short span of the row).
-            let needed = |(&wgt, &t): (&f32, &u32)| wgt != 0.0 || t & (DARK | RING_SUM) != 0;
-            let mut pixels = weight[..n].iter().zip(&terms[..n]);
-            let Some(first) = pixels.position(needed) else {
-                continue;
-            };
-            let last = weight[..n]
-                .iter()
-                .zip(&terms[..n])
-                .rposition(needed)
-                .unwrap_or(first);
-            for (k, (&wgt, &t)) in weight
-                .iter()
-                .zip(&terms)
-                .enumerate()
-                .take(last + 1)
-                .skip(first)
-            {
-                let dx = c0 + k as i32;
-                if wgt != 0.0 {
-                    row_w += wgt;
-                    sx += wgt * dx as f32;
-                }
-                if needs_profile && t & DARK != 0 {
+            // The f32 sums in the shader's order, over the whole chunk without a branch: a
+            // term that is zero leaves them unchanged bit for bit (their terms are never -0,
+            // so they start at +0 and never become -0; a -0 product adds nothing either).
+            for (k, (&wgt, &r)) in weight[..n].iter().zip(&ring_d[..n]).enumerate() {
+                row_w += wgt;
+                sx += wgt * (c0 + k as i32) as f32;
+                ring_sum += r;
+            }
+            if needs_profile {
+                for (k, &t) in terms[..n].iter().enumerate() {
+                    if t & DARK == 0 {
+                        continue;
+                    }
                     // Linear (tent) binning: pixel centres projected on an oblique axis fall
                     // unevenly into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared
                     // between the two nearest bins they give an even profile. `u` >= 0, so the
                     // truncation is the shader's floor().
-                    let vx = dx as f32 - win.centre[0];
+                    let vx = (c0 + k as i32) as f32 - win.centre[0];
                     let u = (vx * win.axis[0] + vy * win.axis[1] + mid)
                         .clamp(0.0, (PROFILE_BINS - 2) as f32);
                     let b0 = u as usize;
                     let f = u - b0 as f32;
                     profile[b0] += 1.0 - f;
                     profile[b0 + 1] += f;
-                }
-                if t & RING_SUM != 0 {
-                    ring_sum += d_span[k];
                 }
             }
         }
@@ -647,7 +605,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         && ring_ok
         && owner
         && win.elongation <= p.max_elongation
-        && !(win.length >= p.min_pair_length && has_waist(p, &profile));
+        && !(needs_profile && has_waist(p, &profile));
     let (ox, oy) = if sw > 0.0 {
         (sx / sw, sy / sw)
     } else {
@@ -661,6 +619,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
     }
 }
 
+multiversion! {
 /// Measures every candidate into `dots` (same order), returning the number accepted.
 pub fn measure_dots(
     p: &StageParams,
@@ -679,6 +638,7 @@ pub fn measure_dots(
         dots.push(d);
     }
     valid
+}
 }
 
 #[cfg(test)]

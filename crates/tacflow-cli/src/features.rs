@@ -35,13 +35,14 @@ pub struct FeaturesArgs {
     /// own reference (its first frame(s), or --reference) and its own tracking.
     #[arg(long)]
     per_source: bool,
-    /// Parallel jobs (default: one per core). Several sequences are tracked N at a time; the
-    /// frames of one sequence with --no-tracking are matched N at a time (a tracked sequence
-    /// is one job: each frame starts from the last; its decoding runs ahead on other cores
-    /// anyway; a camera or stdin is one job). The output is the same as with --jobs 1, in the
-    /// same order; only the timing fields (elapsed_ms, stage_ms, latency_ms, and an image
-    /// file's timestamp_s, its read time) differ, as they do from run to run. Each job has its
-    /// own tracker (with --backend gpu, its own GPU context).
+    /// Parallel jobs (default: one per core). --jobs 1 does all the work, decoding included,
+    /// on one thread. Several sequences are tracked N at a time, each job decoding its own
+    /// frames; the frames of one sequence with --no-tracking are matched N at a time; one
+    /// tracked sequence (each frame starts from the last) is tracked on one thread while N
+    /// decode workers (at most 4) read ahead; a camera or stdin is one job. The output is the
+    /// same as with --jobs 1, in the same order; only the timing fields (elapsed_ms, stage_ms,
+    /// latency_ms, and an image file's timestamp_s, its read time) differ, as they do from run
+    /// to run. Each job has its own tracker (with --backend gpu, its own GPU context).
     #[arg(long, short = 'j', value_parser = clap::value_parser!(u32).range(1..=1024))]
     jobs: Option<u32>,
     /// A V4L2 camera: /dev/videoN, videoN, a /dev/v4l/by-id name (or a unique part of one), or
@@ -489,7 +490,7 @@ impl Run<'_> {
         out: &mut impl Write,
     ) -> Result<()> {
         use std::sync::mpsc;
-        let mut source = self.open(frames, tacflow_io::source::default_decode_workers())?;
+        let mut source = self.open(frames, jobs.min(tacflow_io::source::MAX_DECODE_WORKERS))?;
         let mut pending = std::collections::VecDeque::new();
         let mut lost = (0, 0);
         // Before any row: notes are written as they come.
@@ -622,8 +623,8 @@ impl Run<'_> {
                     let Some(tx) = txs[i].lock().ok().and_then(|mut t| t.take()) else {
                         return;
                     };
-                    // One decode worker each: the jobs already fill the cores.
-                    let r = self.sequence(&seqs[i], 1, &mut |o| {
+                    // Each job decodes its own frames: the jobs already fill the cores.
+                    let r = self.sequence(&seqs[i], INLINE_DECODE, &mut |o| {
                         tx.send(Ok(o)).map_err(|_| anyhow::anyhow!("output closed"))
                     });
                     if let Err(e) = r {
@@ -646,6 +647,10 @@ impl Run<'_> {
         })
     }
 }
+
+/// Decode workers that mean "decode on the job's own thread" (a camera still gets its worker,
+/// which keeps the newest frame).
+const INLINE_DECODE: usize = 0;
 
 /// The sequences of a run: image arguments together are one (unless --per-source); each
 /// video, stream or recording is one.
@@ -696,20 +701,22 @@ pub fn run(a: FeaturesArgs) -> Result<ExitCode> {
     } else if seqs.len() == 1 && a.no_tracking && jobs > 1 && !live {
         run.untracked_frames(&seqs[0], jobs, &mut out)?;
     } else {
+        // One job: everything on this thread; more: decoding ahead on `jobs` workers.
+        let decode_workers = if jobs == 1 {
+            INLINE_DECODE
+        } else {
+            jobs.min(tacflow_io::source::MAX_DECODE_WORKERS)
+        };
         for seq in &seqs {
-            run.sequence(
-                seq,
-                tacflow_io::source::default_decode_workers(),
-                &mut |o| {
-                    let row = matches!(o, Out::Row(_));
-                    write_out(&mut out, o)?;
-                    // A camera's rows go out as they come.
-                    if live && row {
-                        out.flush()?;
-                    }
-                    Ok(())
-                },
-            )?;
+            run.sequence(seq, decode_workers, &mut |o| {
+                let row = matches!(o, Out::Row(_));
+                write_out(&mut out, o)?;
+                // A camera's rows go out as they come.
+                if live && row {
+                    out.flush()?;
+                }
+                Ok(())
+            })?;
         }
     }
     out.flush()?;

@@ -427,6 +427,15 @@ pub struct Source {
 }
 
 enum Inner {
+    /// Decoded on the consumer's thread, one frame per `next` (no worker).
+    Inline {
+        raw: Box<dyn RawSource>,
+        /// Boxed to keep a `Source` small.
+        stage: Box<DecodeStage>,
+        strict: bool,
+        /// An error was delivered: the stream has ended.
+        ended: bool,
+    },
     Single {
         queue: Arc<Queue>,
         worker: Option<JoinHandle<()>>,
@@ -557,8 +566,10 @@ impl Source {
         Self::spawn_with_workers(raw, opts, description, default_decode_workers())
     }
 
-    /// Starts decoding `raw` with `opts` on `workers` threads (at least one; a live source
-    /// always gets one, so that it can drop the oldest frame for the newest).
+    /// Starts decoding `raw` with `opts` on `workers` threads. With 0 workers a file or
+    /// recording is decoded on the consumer's thread as it asks for each frame (one thread does
+    /// all the work, as `tacflow features --jobs 1` wants); a live source always gets one
+    /// worker, so that it can drop the oldest frame for the newest.
     pub fn spawn_with_workers(
         raw: Box<dyn RawSource>,
         opts: DecodeOptions,
@@ -567,6 +578,19 @@ impl Source {
     ) -> Self {
         let live = raw.is_live();
         let fps = raw.fps();
+        if !live && workers == 0 {
+            return Self {
+                inner: Inner::Inline {
+                    strict: raw.skip_is_error(),
+                    raw,
+                    stage: Box::new(DecodeStage::new(opts)),
+                    ended: false,
+                },
+                description,
+                live,
+                fps,
+            };
+        }
         if live || workers <= 1 {
             return Self::spawn_single(raw, opts, description);
         }
@@ -685,6 +709,25 @@ impl Iterator for Source {
 
     fn next(&mut self) -> Option<Result<Item>> {
         match &mut self.inner {
+            Inner::Inline {
+                raw,
+                stage,
+                strict,
+                ended,
+            } => {
+                if *ended {
+                    return None;
+                }
+                // What the single worker's loop does, one item at a time.
+                let item = match raw.next_raw()?.map(|it| stage.decode(it)) {
+                    Ok(Item::Skipped { reason, .. }) if *strict => Err(IoError::Spec(reason)),
+                    other => other,
+                };
+                if item.is_err() {
+                    *ended = true;
+                }
+                Some(item)
+            }
             Inner::Single { queue, .. } => {
                 let mut s = queue.state.lock().ok()?;
                 loop {
@@ -751,6 +794,7 @@ impl Iterator for Source {
 impl Drop for Source {
     fn drop(&mut self) {
         match &mut self.inner {
+            Inner::Inline { .. } => {}
             Inner::Single { queue, worker } => {
                 if let Ok(mut s) = queue.state.lock() {
                     s.stop = true;

@@ -798,9 +798,10 @@ fn describe(src: tacflow_io::Source, slow_consumer: bool) -> Vec<String> {
     .collect()
 }
 
-/// Several decode workers give exactly what one gives, in stream order, nothing dropped:
-/// the same frames and pixels, skipped frames in place, the hole counted in `dropped_before`,
-/// the wrong-size frame skipped, the gap, and the final error (after which the stream ends).
+/// Several decode workers, and none (decoding on the consumer's thread), give exactly what
+/// one gives, in stream order, nothing dropped: the same frames and pixels, skipped frames in
+/// place, the hole counted in `dropped_before`, the wrong-size frame skipped, the gap, and the
+/// final error (after which the stream ends).
 #[test]
 fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
     let one = describe(
@@ -841,7 +842,7 @@ fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
         one[11]
     );
     assert_eq!(one[13], "error: read error at the end");
-    for workers in [2, 4] {
+    for workers in [0, 2, 4] {
         for slow in [false, true] {
             let many = describe(
                 tacflow_io::Source::spawn_with_workers(
