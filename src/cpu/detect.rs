@@ -312,6 +312,22 @@ const SQUARES: [i32; ROW_CHUNK] = {
     t
 };
 
+/// Rows of at most this many pixels (the rows of most dots' windows) are walked as one block of
+/// this size, the lanes past the row's end masked off: a fixed trip count that the compiler
+/// turns into whole vectors, without the remainder loop of a row of any length.
+const SHORT_ROW: usize = 32;
+
+/// The `n` pixels of `image` from `start` as one [`SHORT_ROW`] block, when they fit one and the
+/// block stays inside the image (the lanes from `n` on are other pixels, for the caller to
+/// mask off).
+#[inline(always)]
+fn short_row(image: &[f32], start: usize, n: usize) -> Option<&[f32; SHORT_ROW]> {
+    if n > SHORT_ROW {
+        return None;
+    }
+    image.get(start..start + SHORT_ROW)?.try_into().ok()
+}
+
 /// Largest partial sum for which f32 sums of integers are exact (2^24): below it the binary
 /// moments may be summed in integers, in any order, and converted once.
 const EXACT_F32_INTEGER: i64 = 1 << 24;
@@ -411,6 +427,15 @@ pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Mo
         let s = isqrt(r * r - dy * dy);
         let (dx0, dx1) = ((-s).max(-cx), s.min(w - 1 - cx));
         let row = ((cy + dy) * w + cx) as usize;
+        let n = (dx1 - dx0 + 1) as usize;
+        if let Some(span) = short_row(darkness, (row as i32 + dx0) as usize, n) {
+            let mut dark = [0i32; SHORT_ROW];
+            for (k, (m, &d)) in dark.iter_mut().zip(span).enumerate() {
+                *m = -(((k < n) & (d >= p.area_level)) as i32);
+            }
+            sums.add_row(dy, dx0, &dark);
+            continue;
+        }
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
             let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
             let span = &darkness[(row as i32 + c0) as usize..][..n];
@@ -439,6 +464,17 @@ pub fn window_moments(
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
         let row = ((cy + dy) * w + cx) as usize;
+        let n = (dx1 - dx0 + 1) as usize;
+        if let Some(span) = short_row(darkness, (row as i32 + dx0) as usize, n) {
+            let mut dark = [0i32; SHORT_ROW];
+            for (k, (m, &d)) in dark.iter_mut().zip(span).enumerate() {
+                let vx = (dx0 + k as i32) as f32 - win.centre[0];
+                let inside = (k < n) & (form(win.window, vx, vy) <= 1.0);
+                *m = -((inside & (d >= p.area_level)) as i32);
+            }
+            sums.add_row(dy, dx0, &dark);
+            continue;
+        }
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
             let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
             let span = &darkness[(row as i32 + c0) as usize..][..n];
