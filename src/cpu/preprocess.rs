@@ -10,7 +10,7 @@
 //! 3. `smooth_rows` / `smooth_cols`: a separable Gaussian (sigma `smooth_sigma`, half-width
 //!    `smooth_radius`, edges clamped) smooths the darkness for peak finding.
 
-use super::simd::multiversion;
+use super::simd::{self, multiversion};
 use crate::params::StageParams;
 
 /// Working buffers of the preprocess stage, allocated once per tracker.
@@ -30,8 +30,9 @@ pub struct PreprocessBuffers {
     col_acc: Vec<u32>,
     /// Column sums of one row of downscale blocks.
     block_cols: BlockColumns,
-    /// One edge-replicated row, for the row filters' clamp-free inner loops.
-    row_pad_u32: Vec<u32>,
+    /// Scratch space of the horizontal box filter.
+    box_scratch: BoxScratch,
+    /// One edge-replicated row, for the row smoothing's clamp-free inner loop.
     row_pad_f32: Vec<f32>,
 }
 
@@ -46,9 +47,7 @@ impl PreprocessBuffers {
             smooth: vec![0.0; n],
             col_acc: vec![0; p.width as usize],
             block_cols: BlockColumns::new(p),
-            row_pad_u32: Vec::with_capacity(
-                p.width as usize + 2 * p.background_radius as usize + 2,
-            ),
+            box_scratch: BoxScratch::new(p),
             row_pad_f32: Vec::with_capacity(p.width as usize + 2 * p.smooth_radius as usize + 1),
         }
     }
@@ -91,7 +90,7 @@ pub fn darkness(p: &StageParams, rgb: &[u8], bufs: &mut PreprocessBuffers) {
     background_rows(
         p,
         &bufs.intensity_sum,
-        &mut bufs.row_pad_u32,
+        &mut bufs.box_scratch,
         &mut bufs.row_sum,
     );
     background_cols_darkness(
@@ -114,19 +113,9 @@ pub fn downscale_intensity(
     let (w, h, f) = (p.width as usize, p.height as usize, p.downscale as usize);
     let iw = p.input_width as usize;
     if f == 1 {
-        // Four pixels (12 bytes) at a time: a shape the compiler turns into vector code.
-        let (out4, rest) = out[..w * h].split_at_mut(w * h / 4 * 4);
-        for (o, px) in out4.chunks_exact_mut(4).zip(rgb.chunks_exact(12)) {
-            let b: &[u8; 12] = px.try_into().unwrap_or(&[0; 12]);
-            o[0] = b[0] as u32 + b[1] as u32 + b[2] as u32;
-            o[1] = b[3] as u32 + b[4] as u32 + b[5] as u32;
-            o[2] = b[6] as u32 + b[7] as u32 + b[8] as u32;
-            o[3] = b[9] as u32 + b[10] as u32 + b[11] as u32;
-        }
-        let done = out4.len();
-        for (o, px) in rest.iter_mut().zip(rgb[done * 3..].chunks_exact(3)) {
-            *o = px[0] as u32 + px[1] as u32 + px[2] as u32;
-        }
+        let (rgb, out) = (&rgb[..w * h * 3], &mut out[..w * h]);
+        let done = simd::pixel_sums(rgb, out);
+        pixel_sums(&rgb[done * 3..], &mut out[done..]);
         return;
     }
     // f > 1: add the block's f input rows column by column (a plain vector add over the row),
@@ -136,6 +125,24 @@ pub fn downscale_intensity(
         block_sums(rgb, iw * 3, row_bytes, f, &mut block_cols.u16, out, w);
     } else {
         block_sums(rgb, iw * 3, row_bytes, f, &mut block_cols.u32, out, w);
+    }
+}
+
+/// `out[i]` = R + G + B of pixel `i` of `rgb`: the portable form of [`simd::pixel_sums`].
+#[inline(always)]
+fn pixel_sums(rgb: &[u8], out: &mut [u32]) {
+    // Four pixels (12 bytes) at a time: a shape the compiler turns into vector code.
+    let (out4, rest) = out.split_at_mut(out.len() / 4 * 4);
+    for (o, px) in out4.chunks_exact_mut(4).zip(rgb.chunks_exact(12)) {
+        let b: &[u8; 12] = px.try_into().unwrap_or(&[0; 12]);
+        o[0] = b[0] as u32 + b[1] as u32 + b[2] as u32;
+        o[1] = b[3] as u32 + b[4] as u32 + b[5] as u32;
+        o[2] = b[6] as u32 + b[7] as u32 + b[8] as u32;
+        o[3] = b[9] as u32 + b[10] as u32 + b[11] as u32;
+    }
+    let done = out4.len();
+    for (o, px) in rest.iter_mut().zip(rgb[done * 3..].chunks_exact(3)) {
+        *o = px[0] as u32 + px[1] as u32 + px[2] as u32;
     }
 }
 
@@ -198,25 +205,85 @@ fn block_sums<T>(
 }
 
 /// Horizontal box sum of half-width `background_radius`, edges clamped (replicated).
-/// `pad` is scratch space (its capacity is reused).
+/// `scratch` is scratch space (its capacity is reused).
+///
+/// A running sum is one serial chain of adds per row, so [`BOX_ROWS`] rows advance together:
+/// their chains are independent and the CPU overlaps them. Each row's steps (the pixel entering
+/// the window minus the one leaving it) are computed first, a plain vector subtraction.
+/// Integer sums, exact in any order, so the result equals the shader's direct sum.
 #[inline(always)]
-pub fn background_rows(p: &StageParams, input: &[u32], pad: &mut Vec<u32>, out: &mut [u32]) {
+pub fn background_rows(p: &StageParams, input: &[u32], scratch: &mut BoxScratch, out: &mut [u32]) {
     let (w, h) = (p.width as usize, p.height as usize);
     let r = p.background_radius as usize;
-    for y in 0..h {
-        let row = &input[y * w..(y + 1) * w];
-        let o = &mut out[y * w..(y + 1) * w];
-        // pad[k] = row[clamp(k - r - 1)], so the window of x is pad[x + 1..=x + 2r + 1].
-        pad.clear();
-        pad.resize(r + 1, row[0]);
-        pad.extend_from_slice(row);
-        pad.resize(w + 2 * r + 1, row[w - 1]);
-        // Running sum: exact in integers, so it equals the shader's direct sum.
-        let mut s: u32 = pad[1..2 * r + 2].iter().sum();
-        o[0] = s;
-        for ((ox, &add), &sub) in o.iter_mut().zip(&pad[2 * r + 1..]).zip(&pad[..]).skip(1) {
-            s = s + add - sub;
-            *ox = s;
+    let BoxScratch { pad, steps } = scratch;
+    steps.clear();
+    steps.resize(BOX_ROWS * w, 0);
+    for (rows, out_rows) in input[..w * h]
+        .chunks(BOX_ROWS * w)
+        .zip(out[..w * h].chunks_mut(BOX_ROWS * w))
+    {
+        let mut sums = [0u32; BOX_ROWS];
+        for ((row, step), sum) in rows.chunks_exact(w).zip(steps.chunks_exact_mut(w)).zip(&mut sums) {
+            // pad[k] = row[clamp(k - r - 1)], so the window of x is pad[x + 1..=x + 2r + 1].
+            pad.clear();
+            pad.resize(r + 1, row[0]);
+            pad.extend_from_slice(row);
+            pad.resize(w + 2 * r + 1, row[w - 1]);
+            *sum = pad[1..2 * r + 2].iter().sum();
+            // step[x] takes the window of x - 1 to that of x (wrapping: the sums stay exact).
+            for ((st, &add), &sub) in step.iter_mut().zip(&pad[2 * r + 1..]).zip(&pad[..]) {
+                *st = add.wrapping_sub(sub);
+            }
+        }
+        if out_rows.len() == BOX_ROWS * w {
+            running_sums::<BOX_ROWS>(sums, steps, out_rows, w);
+        } else {
+            // The last rows of an image whose height is not a multiple of BOX_ROWS.
+            for ((&sum, step), o) in sums.iter().zip(steps.chunks_exact(w)).zip(out_rows.chunks_exact_mut(w)) {
+                running_sums::<1>([sum], step, o, w);
+            }
+        }
+    }
+}
+
+/// `out` row k, x = `sums[k]` + `steps` row k summed over 1..=x: `N` rows of width `w` side by
+/// side, the `N` independent chains advancing together.
+#[inline(always)]
+fn running_sums<const N: usize>(mut sums: [u32; N], steps: &[u32], out: &mut [u32], w: usize) {
+    let steps: [&[u32]; N] = std::array::from_fn(|k| &steps[k * w..][..w]);
+    let mut out_rows = out.chunks_exact_mut(w);
+    let out: [&mut [u32]; N] = std::array::from_fn(|_| out_rows.next().unwrap_or_default());
+    // Every row exactly `w` long, so the loop below needs no bounds checks.
+    let out = out.map(|o| &mut o[..w]);
+    for k in 0..N {
+        out[k][0] = sums[k];
+    }
+    for x in 1..w {
+        for k in 0..N {
+            sums[k] = sums[k].wrapping_add(steps[k][x]);
+            out[k][x] = sums[k];
+        }
+    }
+}
+
+/// Rows of the horizontal box filter whose running sums advance together: 4 chains hide the
+/// add latency, and their 12 pointers and sums still fit the 16 general registers.
+const BOX_ROWS: usize = 4;
+
+/// Scratch space of [`background_rows`].
+#[derive(Debug, Default, Clone)]
+pub struct BoxScratch {
+    /// One edge-replicated row, for the clamp-free window.
+    pad: Vec<u32>,
+    /// Window steps of [`BOX_ROWS`] rows.
+    steps: Vec<u32>,
+}
+
+impl BoxScratch {
+    fn new(p: &StageParams) -> Self {
+        Self {
+            pad: Vec::with_capacity(p.width as usize + 2 * p.background_radius as usize + 1),
+            steps: Vec::with_capacity(BOX_ROWS * p.width as usize),
         }
     }
 }
@@ -301,39 +368,91 @@ pub fn smooth_rows(
         pad.resize(r, row[0]);
         pad.extend_from_slice(row);
         pad.resize(w + 2 * r, row[w - 1]);
-        // Blocks of outputs stay in vector registers over all taps; each pixel's taps are
-        // still summed from 0 in increasing offset.
-        weighted_sums(weights, |x, k, n| &pad[x + k..x + k + n], o);
+        weighted_sums(weights, |k| &pad[k..][..w], o);
     }
 }
 
-/// `out[x] = sum over k of weights[k] * tap(x, k, n)[0]` (`tap` gives the `n` inputs from x on),
-/// summed from 0 in increasing k, for blocks
-/// of [`SMOOTH_BLOCK`] outputs at a time that stay in vector registers over all taps.
+/// Vertical Gaussian, edges clamped.
 #[inline(always)]
-fn weighted_sums<'a>(
-    weights: &[f32],
-    tap: impl Fn(usize, usize, usize) -> &'a [f32],
-    out: &mut [f32],
-) {
-    let full = out.len() / SMOOTH_BLOCK * SMOOTH_BLOCK;
-    for x0 in (0..full).step_by(SMOOTH_BLOCK) {
-        weighted_block::<SMOOTH_BLOCK>(weights, |k| tap(x0, k, SMOOTH_BLOCK), &mut out[x0..]);
-    }
-    for x in full..out.len() {
-        weighted_block::<1>(weights, |k| tap(x, k, 1), &mut out[x..]);
+pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f32]) {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let r = p.smooth_radius as isize;
+    let last = h as isize - 1;
+    for (y, o) in out[..w * h].chunks_exact_mut(w).enumerate() {
+        // Tap k of row y is row clamp(y - r + k).
+        let row = |k: usize| (y as isize + k as isize - r).clamp(0, last) as usize * w;
+        weighted_sums(weights, |k| &input[row(k)..][..w], o);
     }
 }
 
+/// `out[x] = sum over k of weights[k] * tap_row(k)[x]`, summed from 0 in increasing k (the
+/// shader's order), in blocks of [`SMOOTH_BLOCK`] outputs that stay in vector registers over
+/// all taps. The usual tap counts get their tap loop unrolled at compile time, which takes the
+/// loop's bookkeeping and bounds checks out of the innermost loop; the order of the sums is
+/// the same.
 #[inline(always)]
-fn weighted_block<'a, const N: usize>(
+fn weighted_sums<'a>(weights: &[f32], tap_row: impl Fn(usize) -> &'a [f32], out: &mut [f32]) {
+    match weights.len() {
+        5 => unrolled_weighted_sums::<5>(weights, tap_row, out),
+        7 => unrolled_weighted_sums::<7>(weights, tap_row, out),
+        9 => unrolled_weighted_sums::<9>(weights, tap_row, out),
+        11 => unrolled_weighted_sums::<11>(weights, tap_row, out),
+        _ => {
+            let tap_row = &tap_row;
+            weighted_blocks(
+                out.len(),
+                |x, n| weights.iter().enumerate().map(move |(k, &wk)| (wk, &tap_row(k)[x..][..n])),
+                out,
+            )
+        }
+    }
+}
+
+/// [`weighted_sums`] for `TAPS` taps: the tap rows are sliced once per call.
+#[inline(always)]
+fn unrolled_weighted_sums<'a, const TAPS: usize>(
     weights: &[f32],
-    tap: impl Fn(usize) -> &'a [f32],
+    tap_row: impl Fn(usize) -> &'a [f32],
     out: &mut [f32],
 ) {
+    let n = out.len();
+    let rows: [&[f32]; TAPS] = std::array::from_fn(|k| &tap_row(k)[..n]);
+    let weights: [f32; TAPS] = std::array::from_fn(|k| weights[k]);
+    weighted_blocks(
+        n,
+        |x, len| weights.iter().zip(rows).map(move |(&wk, row)| (wk, &row[x..][..len])),
+        out,
+    );
+}
+
+/// Runs [`weighted_block`] over `out` (`n` long): `taps(x, len)` gives each tap's weight and
+/// its `len` inputs from x on.
+#[inline(always)]
+fn weighted_blocks<'a, T>(n: usize, taps: impl Fn(usize, usize) -> T, out: &mut [f32])
+where
+    T: Iterator<Item = (f32, &'a [f32])>,
+{
+    let full = n / SMOOTH_BLOCK * SMOOTH_BLOCK;
+    // Counting blocks (not stepping x) lets the compiler see that every block ends by `n`, so
+    // the taps' slicing needs no bounds checks.
+    for block in 0..n / SMOOTH_BLOCK {
+        let x0 = block * SMOOTH_BLOCK;
+        weighted_block::<SMOOTH_BLOCK, _>(taps(x0, SMOOTH_BLOCK), &mut out[x0..]);
+    }
+    for x in full..n {
+        weighted_block::<1, _>(taps(x, 1), &mut out[x..]);
+    }
+}
+
+/// `out[j] = sum of wk * src[j]` over the taps `(wk, src)` in order, from 0, for `N` outputs.
+#[inline(always)]
+fn weighted_block<'a, const N: usize, T>(taps: T, out: &mut [f32])
+where
+    T: Iterator<Item = (f32, &'a [f32])>,
+{
     let mut acc = [0.0f32; N];
-    for (k, &wk) in weights.iter().enumerate() {
-        let src: &[f32; N] = tap(k).try_into().unwrap_or(&[0.0; N]);
+    for (wk, src) in taps {
+        let src: &[f32; N] = src.try_into().unwrap_or(&[0.0; N]);
         for j in 0..N {
             acc[j] += wk * src[j];
         }
@@ -343,19 +462,6 @@ fn weighted_block<'a, const N: usize>(
 
 /// Outputs per block of the smoothing loops: 32 floats are eight of the 16 SSE registers.
 const SMOOTH_BLOCK: usize = 32;
-
-/// Vertical Gaussian, edges clamped.
-#[inline(always)]
-pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f32]) {
-    let (w, h) = (p.width as usize, p.height as usize);
-    let r = p.smooth_radius as isize;
-    let last = h as isize - 1;
-    for y in 0..h as isize {
-        let o = &mut out[y as usize * w..(y as usize + 1) * w];
-        let row = |k: usize| (y + k as isize - r).clamp(0, last) as usize * w;
-        weighted_sums(weights, |x, k, n| &input[row(k) + x..][..n], o);
-    }
-}
 
 #[cfg(test)]
 mod tests {
@@ -422,7 +528,7 @@ mod tests {
             let p = params(w as u32, h as u32, 1, r, 1);
             let input: Vec<u32> = (0..(w * h) as u32).map(|i| i * 7 % 23).collect();
             let mut rows = vec![0u32; w * h];
-            background_rows(&p, &input, &mut Vec::new(), &mut rows);
+            background_rows(&p, &input, &mut BoxScratch::default(), &mut rows);
             let mut dark = vec![0f32; w * h];
             background_cols_darkness(&p, &input, &rows, &mut vec![0; w], &mut dark);
             let (n, ri) = ((2 * r + 1) as f32, r as i64);

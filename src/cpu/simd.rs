@@ -38,3 +38,68 @@ macro_rules! multiversion {
 }
 
 pub(crate) use multiversion;
+
+/// `out[i]` = R + G + B of pixel `i` of the RGB8 row-major `rgb`, for the leading pixels that
+/// whole 8-pixel AVX2 blocks cover. Returns how many pixels it wrote: 0 where the CPU has no
+/// AVX2; the caller sums the rest. (The compiler's own vector code for this takes 4 pixels
+/// through a dozen shuffles; the byte shuffle and two multiply-adds below take 8.)
+#[inline(always)]
+pub(crate) fn pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: `avx2_pixel_sums` only needs the AVX2 instructions, which this CPU has
+        // (checked just above).
+        return unsafe { x86::avx2_pixel_sums(rgb, out) };
+    }
+    let _ = (rgb, out);
+    0
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::{
+        __m128i, __m256i, _mm_loadu_si128, _mm256_madd_epi16, _mm256_maddubs_epi16,
+        _mm256_set_m128i, _mm256_set1_epi8, _mm256_set1_epi16, _mm256_setr_epi8,
+        _mm256_shuffle_epi8, _mm256_storeu_si256,
+    };
+
+    /// Pixels per block: 4 in each 128-bit lane.
+    const BLOCK_PX: usize = 8;
+    /// Bytes of RGB8 per pixel.
+    const PX_BYTES: usize = 3;
+
+    /// See [`super::pixel_sums`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn avx2_pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
+        // A block's 24 bytes are loaded as bytes 0..16 (pixels 0..4 in bytes 0..12) and bytes
+        // 8..24 (pixels 4..8 in bytes 4..16). The shuffle spreads each lane's 4 pixels to
+        // [R G B 0] per 32-bit lane (index -1 writes a zero byte) ...
+        #[rustfmt::skip]
+        let spread = _mm256_setr_epi8(
+            0, 1, 2, -1, 3, 4, 5, -1, 6, 7, 8, -1, 9, 10, 11, -1,
+            4, 5, 6, -1, 7, 8, 9, -1, 10, 11, 12, -1, 13, 14, 15, -1,
+        );
+        // ... then R+G and B+0 as 16-bit sums (bytes times 1, unsigned), then their 32-bit sum.
+        let (ones_u8, ones_i16) = (_mm256_set1_epi8(1), _mm256_set1_epi16(1));
+        let mut blocks = 0;
+        for (o, px) in out
+            .chunks_exact_mut(BLOCK_PX)
+            .zip(rgb.chunks_exact(BLOCK_PX * PX_BYTES))
+        {
+            let (low, high) = (&px[..16], &px[8..24]);
+            // SAFETY: `low` and `high` are 16 bytes each; the unaligned load needs no alignment.
+            let v = unsafe {
+                _mm256_set_m128i(
+                    _mm_loadu_si128(high.as_ptr().cast::<__m128i>()),
+                    _mm_loadu_si128(low.as_ptr().cast::<__m128i>()),
+                )
+            };
+            let pairs = _mm256_maddubs_epi16(_mm256_shuffle_epi8(v, spread), ones_u8);
+            let sums = _mm256_madd_epi16(pairs, ones_i16);
+            // SAFETY: `o` is 8 u32s, 32 bytes; the unaligned store needs no alignment.
+            unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast::<__m256i>(), sums) };
+            blocks += 1;
+        }
+        blocks * BLOCK_PX
+    }
+}
