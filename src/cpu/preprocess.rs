@@ -223,7 +223,11 @@ pub fn background_rows(p: &StageParams, input: &[u32], scratch: &mut BoxScratch,
         .zip(out[..w * h].chunks_mut(BOX_ROWS * w))
     {
         let mut sums = [0u32; BOX_ROWS];
-        for ((row, step), sum) in rows.chunks_exact(w).zip(steps.chunks_exact_mut(w)).zip(&mut sums) {
+        for ((row, step), sum) in rows
+            .chunks_exact(w)
+            .zip(steps.chunks_exact_mut(w))
+            .zip(&mut sums)
+        {
             // pad[k] = row[clamp(k - r - 1)], so the window of x is pad[x + 1..=x + 2r + 1].
             pad.clear();
             pad.resize(r + 1, row[0]);
@@ -239,7 +243,11 @@ pub fn background_rows(p: &StageParams, input: &[u32], scratch: &mut BoxScratch,
             running_sums::<BOX_ROWS>(sums, steps, out_rows, w);
         } else {
             // The last rows of an image whose height is not a multiple of BOX_ROWS.
-            for ((&sum, step), o) in sums.iter().zip(steps.chunks_exact(w)).zip(out_rows.chunks_exact_mut(w)) {
+            for ((&sum, step), o) in sums
+                .iter()
+                .zip(steps.chunks_exact(w))
+                .zip(out_rows.chunks_exact_mut(w))
+            {
                 running_sums::<1>([sum], step, o, w);
             }
         }
@@ -387,9 +395,9 @@ pub fn smooth_cols(p: &StageParams, weights: &[f32], input: &[f32], out: &mut [f
 
 /// `out[x] = sum over k of weights[k] * tap_row(k)[x]`, summed from 0 in increasing k (the
 /// shader's order), in blocks of [`SMOOTH_BLOCK`] outputs that stay in vector registers over
-/// all taps. The usual tap counts get their tap loop unrolled at compile time, which takes the
-/// loop's bookkeeping and bounds checks out of the innermost loop; the order of the sums is
-/// the same.
+/// all taps. The usual tap counts get their tap loop unrolled at compile time and their tap
+/// rows cut into blocks once per call, which takes the tap bookkeeping and all but one bounds
+/// check per block out of the inner loop; the order of the sums is the same.
 #[inline(always)]
 fn weighted_sums<'a>(weights: &[f32], tap_row: impl Fn(usize) -> &'a [f32], out: &mut [f32]) {
     match weights.len() {
@@ -398,17 +406,23 @@ fn weighted_sums<'a>(weights: &[f32], tap_row: impl Fn(usize) -> &'a [f32], out:
         9 => unrolled_weighted_sums::<9>(weights, tap_row, out),
         11 => unrolled_weighted_sums::<11>(weights, tap_row, out),
         _ => {
-            let tap_row = &tap_row;
+            let taps = |x: usize, len: usize| {
+                let tap_row = &tap_row;
+                weights
+                    .iter()
+                    .enumerate()
+                    .map(move |(k, &wk)| (wk, &tap_row(k)[x..][..len]))
+            };
             weighted_blocks(
-                out.len(),
-                |x, n| weights.iter().enumerate().map(move |(k, &wk)| (wk, &tap_row(k)[x..][..n])),
                 out,
-            )
+                |b| taps(b * SMOOTH_BLOCK, SMOOTH_BLOCK),
+                |x| taps(x, 1),
+            );
         }
     }
 }
 
-/// [`weighted_sums`] for `TAPS` taps: the tap rows are sliced once per call.
+/// [`weighted_sums`] for `TAPS` taps.
 #[inline(always)]
 fn unrolled_weighted_sums<'a, const TAPS: usize>(
     weights: &[f32],
@@ -416,31 +430,47 @@ fn unrolled_weighted_sums<'a, const TAPS: usize>(
     out: &mut [f32],
 ) {
     let n = out.len();
-    let rows: [&[f32]; TAPS] = std::array::from_fn(|k| &tap_row(k)[..n]);
+    let full = n / SMOOTH_BLOCK * SMOOTH_BLOCK;
     let weights: [f32; TAPS] = std::array::from_fn(|k| weights[k]);
+    let rows: [&[f32]; TAPS] = std::array::from_fn(|k| &tap_row(k)[..n]);
+    let blocks: [&[[f32; SMOOTH_BLOCK]]; TAPS] =
+        std::array::from_fn(|k| bytemuck::cast_slice(&rows[k][..full]));
     weighted_blocks(
-        n,
-        |x, len| weights.iter().zip(rows).map(move |(&wk, row)| (wk, &row[x..][..len])),
         out,
+        |b| {
+            weights
+                .iter()
+                .zip(blocks)
+                .map(move |(&wk, row)| (wk, &row[b][..]))
+        },
+        |x| {
+            weights
+                .iter()
+                .zip(rows)
+                .map(move |(&wk, row)| (wk, &row[x..][..1]))
+        },
     );
 }
 
-/// Runs [`weighted_block`] over `out` (`n` long): `taps(x, len)` gives each tap's weight and
-/// its `len` inputs from x on.
+/// Runs [`weighted_block`] over `out`: `block_taps(b)` gives each tap's weight and the
+/// [`SMOOTH_BLOCK`] inputs of block `b`, `pixel_taps(x)` those of the single pixel `x` past
+/// the last whole block.
 #[inline(always)]
-fn weighted_blocks<'a, T>(n: usize, taps: impl Fn(usize, usize) -> T, out: &mut [f32])
-where
-    T: Iterator<Item = (f32, &'a [f32])>,
+fn weighted_blocks<'a, B, P>(
+    out: &mut [f32],
+    block_taps: impl Fn(usize) -> B,
+    pixel_taps: impl Fn(usize) -> P,
+) where
+    B: Iterator<Item = (f32, &'a [f32])>,
+    P: Iterator<Item = (f32, &'a [f32])>,
 {
-    let full = n / SMOOTH_BLOCK * SMOOTH_BLOCK;
-    // Counting blocks (not stepping x) lets the compiler see that every block ends by `n`, so
-    // the taps' slicing needs no bounds checks.
-    for block in 0..n / SMOOTH_BLOCK {
-        let x0 = block * SMOOTH_BLOCK;
-        weighted_block::<SMOOTH_BLOCK, _>(taps(x0, SMOOTH_BLOCK), &mut out[x0..]);
+    let full = out.len() / SMOOTH_BLOCK * SMOOTH_BLOCK;
+    let (blocks, rest) = out.split_at_mut(full);
+    for (b, o) in blocks.chunks_exact_mut(SMOOTH_BLOCK).enumerate() {
+        weighted_block::<SMOOTH_BLOCK, _>(block_taps(b), o);
     }
-    for x in full..n {
-        weighted_block::<1, _>(taps(x, 1), &mut out[x..]);
+    for (i, o) in rest.chunks_exact_mut(1).enumerate() {
+        weighted_block::<1, _>(pixel_taps(full + i), o);
     }
 }
 
@@ -494,9 +524,18 @@ mod tests {
 
     #[test]
     fn downscale_sums_every_block_exactly_including_the_last_partial_chunk() {
-        // 7 x 3: 21 pixels, not a multiple of the 4-pixel fast path.
+        // 7 x 3: 21 pixels, not a multiple of the 4-pixel portable or 8-pixel AVX2 blocks;
+        // 5 x 1: fewer pixels than one AVX2 block; 37 x 5: many blocks and a tail.
         // 258: past the 257 rows a u16 column sum holds.
-        for (w, h, f) in [(7u32, 3u32, 1u32), (7, 3, 2), (7, 3, 3), (2, 1, 258)] {
+        let sizes = [
+            (7u32, 3u32, 1u32),
+            (5, 1, 1),
+            (37, 5, 1),
+            (7, 3, 2),
+            (7, 3, 3),
+            (2, 1, 258),
+        ];
+        for (w, h, f) in sizes {
             let p = params(w, h, f, 1, 1);
             let (iw, ih) = (w * f, h * f);
             let rgb = pattern(iw, ih);
@@ -517,14 +556,28 @@ mod tests {
                     assert_eq!(out[y * w as usize + x], want, "f {f} ({x}, {y})");
                 }
             }
+            if f == 1 {
+                // The portable sums alone (what CPUs without AVX2 run) agree too.
+                let mut portable = vec![0u32; (w * h) as usize];
+                pixel_sums(&rgb, &mut portable);
+                assert_eq!(portable, out, "portable {w} x {h}");
+            }
         }
     }
 
     #[test]
     fn box_sums_clamp_at_the_edges_even_past_the_whole_row() {
-        // A radius wider than the image: every window reaches past both edges.
-        for r in [1u32, 4, 9] {
-            let (w, h) = (6usize, 5usize);
+        // A radius wider than the image: every window reaches past both edges. Heights below,
+        // at and past the 4 rows whose running sums advance together, with leftover rows.
+        let cases = [
+            (1u32, 6usize, 5usize),
+            (4, 6, 5),
+            (9, 6, 5),
+            (2, 7, 3),
+            (3, 5, 8),
+            (16, 40, 9),
+        ];
+        for (r, w, h) in cases {
             let p = params(w as u32, h as u32, 1, r, 1);
             let input: Vec<u32> = (0..(w * h) as u32).map(|i| i * 7 % 23).collect();
             let mut rows = vec![0u32; w * h];
@@ -585,29 +638,40 @@ mod tests {
 
     #[test]
     fn smoothing_equals_the_clamped_convolution_in_tap_order_bit_for_bit() {
-        let (w, h) = (9usize, 7usize);
-        let p = params(w as u32, h as u32, 1, 1, 3);
-        let taps = gaussian_weights(1.4, 3);
-        let input: Vec<f32> = (0..w * h).map(|i| ((i * 13) % 17) as f32 * 0.37).collect();
-        let mut rows = vec![0f32; w * h];
-        smooth_rows(&p, &taps, &input, &mut Vec::new(), &mut rows);
-        let mut cols = vec![0f32; w * h];
-        smooth_cols(&p, &taps, &rows, &mut cols);
-        for y in 0..h {
-            for x in 0..w {
-                let (mut a, mut b) = (0.0f32, 0.0f32);
-                for (k, &t) in taps.iter().enumerate() {
-                    let o = k as i64 - 3;
-                    a += t * input[y * w + clamp(x as i64 + o, w)];
-                    b += t * rows[clamp(y as i64 + o, h) * w + x];
+        // Radii 1 and 6 take the general tap loop, 2..=5 the unrolled ones; width 9 is less
+        // than one block of outputs, 70 two blocks and a tail.
+        let cases = [
+            (3usize, 9usize, 7usize),
+            (1, 70, 5),
+            (2, 70, 9),
+            (3, 70, 6),
+            (4, 33, 12),
+        ];
+        let cases = cases.into_iter().chain([(5, 70, 4), (6, 64, 13)]);
+        for (r, w, h) in cases {
+            let p = params(w as u32, h as u32, 1, 1, r as u32);
+            let taps = gaussian_weights(0.5 * r as f32, r as u32);
+            let input: Vec<f32> = (0..w * h).map(|i| ((i * 13) % 17) as f32 * 0.37).collect();
+            let mut rows = vec![0f32; w * h];
+            smooth_rows(&p, &taps, &input, &mut Vec::new(), &mut rows);
+            let mut cols = vec![0f32; w * h];
+            smooth_cols(&p, &taps, &rows, &mut cols);
+            for y in 0..h {
+                for x in 0..w {
+                    let (mut a, mut b) = (0.0f32, 0.0f32);
+                    for (k, &t) in taps.iter().enumerate() {
+                        let o = k as i64 - r as i64;
+                        a += t * input[y * w + clamp(x as i64 + o, w)];
+                        b += t * rows[clamp(y as i64 + o, h) * w + x];
+                    }
+                    assert_eq!(rows[y * w + x], a, "r {r} rows ({x}, {y})");
+                    assert_eq!(cols[y * w + x], b, "r {r} cols ({x}, {y})");
                 }
-                assert_eq!(rows[y * w + x], a, "rows ({x}, {y})");
-                assert_eq!(cols[y * w + x], b, "cols ({x}, {y})");
             }
+            // A constant image stays constant (up to the taps' rounding), edges included.
+            let flat = vec![10.0f32; w * h];
+            smooth_rows(&p, &taps, &flat, &mut Vec::new(), &mut rows);
+            assert!(rows.iter().all(|&v| (v - 10.0).abs() < 1e-4), "r {r}");
         }
-        // A constant image stays constant (up to the taps' rounding), edges included.
-        let flat = vec![10.0f32; w * h];
-        smooth_rows(&p, &taps, &flat, &mut Vec::new(), &mut rows);
-        assert!(rows.iter().all(|&v| (v - 10.0).abs() < 1e-4));
     }
 }

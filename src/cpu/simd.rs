@@ -58,9 +58,9 @@ pub(crate) fn pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
-        __m128i, __m256i, _mm_loadu_si128, _mm256_madd_epi16, _mm256_maddubs_epi16,
-        _mm256_set_m128i, _mm256_set1_epi8, _mm256_set1_epi16, _mm256_setr_epi8,
-        _mm256_shuffle_epi8, _mm256_storeu_si256,
+        __m128i, __m256i, _mm256_madd_epi16, _mm256_maddubs_epi16, _mm256_set1_epi16,
+        _mm256_set1_epi8, _mm256_set_m128i, _mm256_setr_epi8, _mm256_shuffle_epi8,
+        _mm256_storeu_si256, _mm_loadu_si128,
     };
 
     /// Pixels per block: 4 in each 128-bit lane.
