@@ -207,12 +207,37 @@ fn block_sums<T>(
 /// Horizontal box sum of half-width `background_radius`, edges clamped (replicated).
 /// `scratch` is scratch space (its capacity is reused).
 ///
-/// A running sum is one serial chain of adds per row, so [`BOX_ROWS`] rows advance together:
-/// their chains are independent and the CPU overlaps them. Each row's steps (the pixel entering
-/// the window minus the one leaving it) are computed first, a plain vector subtraction.
-/// Integer sums, exact in any order, so the result equals the shader's direct sum.
+/// A running sum: each window's sum is the last one plus a step (the pixel entering the window
+/// minus the one leaving it). One row's running sum is a serial chain of adds, so with AVX2 the
+/// steps are prefix-summed 8 at a time in vector registers ([`simd::window_sums`]), and without
+/// it several rows' chains advance together ([`grouped_background_rows`]). Integer sums, exact
+/// in any order, so the result equals the shader's direct sum.
 #[inline(always)]
 pub fn background_rows(p: &StageParams, input: &[u32], scratch: &mut BoxScratch, out: &mut [u32]) {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let r = p.background_radius as usize;
+    let pad = &mut scratch.pad;
+    if simd::has_avx2() {
+        // One row at a time: within a row the vector prefix sums already overlap the work.
+        for (row, o) in input[..w * h].chunks_exact(w).zip(out.chunks_exact_mut(w)) {
+            let first = pad_row(row, r, pad);
+            let vectorised = simd::window_sums(pad, 2 * r + 1, first, o);
+            debug_assert!(vectorised, "AVX2 was detected");
+        }
+        return;
+    }
+    grouped_background_rows(p, input, scratch, out);
+}
+
+/// [`background_rows`] without vector prefix sums: [`BOX_ROWS`] rows' running sums advance
+/// together, their chains independent so that the CPU overlaps them.
+#[inline(always)]
+fn grouped_background_rows(
+    p: &StageParams,
+    input: &[u32],
+    scratch: &mut BoxScratch,
+    out: &mut [u32],
+) {
     let (w, h) = (p.width as usize, p.height as usize);
     let r = p.background_radius as usize;
     let BoxScratch { pad, steps } = scratch;
@@ -228,12 +253,7 @@ pub fn background_rows(p: &StageParams, input: &[u32], scratch: &mut BoxScratch,
             .zip(steps.chunks_exact_mut(w))
             .zip(&mut sums)
         {
-            // pad[k] = row[clamp(k - r - 1)], so the window of x is pad[x + 1..=x + 2r + 1].
-            pad.clear();
-            pad.resize(r + 1, row[0]);
-            pad.extend_from_slice(row);
-            pad.resize(w + 2 * r + 1, row[w - 1]);
-            *sum = pad[1..2 * r + 2].iter().sum();
+            *sum = pad_row(row, r, pad);
             // step[x] takes the window of x - 1 to that of x (wrapping: the sums stay exact).
             for ((st, &add), &sub) in step.iter_mut().zip(&pad[2 * r + 1..]).zip(&pad[..]) {
                 *st = add.wrapping_sub(sub);
@@ -252,6 +272,17 @@ pub fn background_rows(p: &StageParams, input: &[u32], scratch: &mut BoxScratch,
             }
         }
     }
+}
+
+/// Fills `pad` with `row` edge-replicated so that the box window of x is
+/// `pad[x + 1..=x + 2r + 1]` (`pad[k] = row[clamp(k - r - 1)]`); returns the window sum of x = 0.
+#[inline(always)]
+fn pad_row(row: &[u32], r: usize, pad: &mut Vec<u32>) -> u32 {
+    pad.clear();
+    pad.resize(r + 1, row[0]);
+    pad.extend_from_slice(row);
+    pad.resize(row.len() + 2 * r + 1, row[row.len() - 1]);
+    pad[1..2 * r + 2].iter().sum()
 }
 
 /// `out` row k, x = `sums[k]` + `steps` row k summed over 1..=x: `N` rows of width `w` side by
@@ -568,7 +599,8 @@ mod tests {
     #[test]
     fn box_sums_clamp_at_the_edges_even_past_the_whole_row() {
         // A radius wider than the image: every window reaches past both edges. Heights below,
-        // at and past the 4 rows whose running sums advance together, with leftover rows.
+        // at and past the 4 rows whose running sums advance together without AVX2, with
+        // leftover rows.
         let cases = [
             (1u32, 6usize, 5usize),
             (4, 6, 5),
@@ -577,11 +609,19 @@ mod tests {
             (3, 5, 8),
             (16, 40, 9),
         ];
+        // Widths 1 and 9 (8-lane vector blocks: none, one and a tail), 17 and 25.
+        let cases = cases
+            .into_iter()
+            .chain([(2, 1, 3), (3, 9, 2), (5, 17, 4), (16, 25, 6)]);
         for (r, w, h) in cases {
             let p = params(w as u32, h as u32, 1, r, 1);
             let input: Vec<u32> = (0..(w * h) as u32).map(|i| i * 7 % 23).collect();
             let mut rows = vec![0u32; w * h];
             background_rows(&p, &input, &mut BoxScratch::default(), &mut rows);
+            // The path of CPUs without AVX2 (the line above takes the AVX2 one where it can).
+            let mut grouped = vec![0u32; w * h];
+            grouped_background_rows(&p, &input, &mut BoxScratch::default(), &mut grouped);
+            assert_eq!(grouped, rows, "r {r} {w} x {h}");
             let mut dark = vec![0f32; w * h];
             background_cols_darkness(&p, &input, &rows, &mut vec![0; w], &mut dark);
             let (n, ri) = ((2 * r + 1) as f32, r as i64);

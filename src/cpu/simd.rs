@@ -55,13 +55,90 @@ pub(crate) fn pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
     0
 }
 
+/// Whether the CPU runs the AVX2 helpers below (x86-64 with AVX2; checked once and cached).
+#[inline(always)]
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// Sliding-window sums of one padded row: `out[0] = first`, then
+/// `out[x] = out[x - 1] + pad[x + win] - pad[x]`, in wrapping u32 arithmetic (exact whenever
+/// the true sums fit a u32). Returns false, writing nothing, where [`has_avx2`] is false.
+/// A scalar running sum is one serial chain of adds; here 8 steps at a time are prefix-summed
+/// inside a vector register and only the carry passes from one vector to the next.
+#[inline(always)]
+pub(crate) fn window_sums(pad: &[u32], win: usize, first: u32, out: &mut [u32]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: `avx2_window_sums` only needs the AVX2 instructions, which this CPU has
+        // (checked just above).
+        unsafe { x86::avx2_window_sums(pad, win, first, out) };
+        return true;
+    }
+    let _ = (pad, win, first, out);
+    false
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
-        __m128i, __m256i, _mm256_madd_epi16, _mm256_maddubs_epi16, _mm256_set1_epi16,
-        _mm256_set1_epi8, _mm256_set_m128i, _mm256_setr_epi8, _mm256_shuffle_epi8,
-        _mm256_storeu_si256, _mm_loadu_si128,
+        __m128i, __m256i, _mm256_add_epi32, _mm256_loadu_si256, _mm256_madd_epi16,
+        _mm256_maddubs_epi16, _mm256_permute2x128_si256, _mm256_permutevar8x32_epi32,
+        _mm256_set1_epi16, _mm256_set1_epi32, _mm256_set1_epi8, _mm256_set_m128i, _mm256_setr_epi8,
+        _mm256_shuffle_epi32, _mm256_shuffle_epi8, _mm256_slli_si256, _mm256_storeu_si256,
+        _mm256_sub_epi32, _mm_loadu_si128,
     };
+
+    /// u32 lanes of a 256-bit vector.
+    const LANES: usize = 8;
+
+    /// See [`super::window_sums`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn avx2_window_sums(pad: &[u32], win: usize, first: u32, out: &mut [u32]) {
+        let Some((o0, rest)) = out.split_first_mut() else {
+            return;
+        };
+        *o0 = first;
+        let (adds, subs) = (&pad[win + 1..][..rest.len()], &pad[1..][..rest.len()]);
+        let last_lane = _mm256_set1_epi32(LANES as i32 - 1);
+        let mut carry = _mm256_set1_epi32(first as i32);
+        let done = rest.len() / LANES * LANES;
+        for ((o, add), sub) in rest[..done]
+            .chunks_exact_mut(LANES)
+            .zip(adds.chunks_exact(LANES))
+            .zip(subs.chunks_exact(LANES))
+        {
+            // SAFETY: `add` and `sub` are 8 u32s (32 bytes); unaligned loads need no alignment.
+            let (a, b) = unsafe {
+                (
+                    _mm256_loadu_si256(add.as_ptr().cast::<__m256i>()),
+                    _mm256_loadu_si256(sub.as_ptr().cast::<__m256i>()),
+                )
+            };
+            // Prefix sum of the 8 steps: within each 128-bit half by two shifted adds, then the
+            // low half's total (its lane 3) added to the high half.
+            let mut v = _mm256_sub_epi32(a, b);
+            v = _mm256_add_epi32(v, _mm256_slli_si256::<4>(v));
+            v = _mm256_add_epi32(v, _mm256_slli_si256::<8>(v));
+            let low_total = _mm256_permute2x128_si256::<0x08>(_mm256_shuffle_epi32::<0xFF>(v), v);
+            v = _mm256_add_epi32(_mm256_add_epi32(v, low_total), carry);
+            // SAFETY: `o` is 8 u32s (32 bytes); the unaligned store needs no alignment.
+            unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast::<__m256i>(), v) };
+            carry = _mm256_permutevar8x32_epi32(v, last_lane);
+        }
+        let mut sum = rest[..done].last().copied().unwrap_or(first);
+        for ((o, &add), &sub) in rest[done..]
+            .iter_mut()
+            .zip(&adds[done..])
+            .zip(&subs[done..])
+        {
+            sum = sum.wrapping_add(add).wrapping_sub(sub);
+            *o = sum;
+        }
+    }
 
     /// Pixels per block: 4 in each 128-bit lane.
     const BLOCK_PX: usize = 8;
