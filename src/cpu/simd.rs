@@ -6,6 +6,12 @@
 //! run time when the CPU has AVX2. FMA is not enabled, and vectorising never reorders a float
 //! sum, so both copies give the same results bit for bit (the GPU equality tests hold either
 //! way).
+//!
+//! Two integer loops have shapes the compiler does not vectorise well, so they are written
+//! with AVX2 intrinsics behind the same run-time check ([`pixel_sums`]: R+G+B of RGB8 pixels;
+//! [`window_sums`]: a row's running box sums). Integer sums are exact in any order, so they
+//! equal the portable loops (which CPUs without AVX2 run, and which the tests compare them
+//! with) and the shader.
 
 /// Defines `fn NAME(ARGS) -> RET` whose body is compiled twice on x86-64, for the baseline and
 /// for AVX2, and runs the AVX2 copy when the CPU has it (checked once and cached by `std`).
