@@ -278,11 +278,20 @@ fn grouped_background_rows(
 /// `pad[x + 1..=x + 2r + 1]` (`pad[k] = row[clamp(k - r - 1)]`); returns the window sum of x = 0.
 #[inline(always)]
 fn pad_row(row: &[u32], r: usize, pad: &mut Vec<u32>) -> u32 {
-    pad.clear();
-    pad.resize(r + 1, row[0]);
-    pad.extend_from_slice(row);
-    pad.resize(row.len() + 2 * r + 1, row[row.len() - 1]);
+    replicate_edges(row, r + 1, r, pad);
     pad[1..2 * r + 2].iter().sum()
+}
+
+/// `pad` = `left` copies of `row`'s first value, `row`, `right` copies of its last value.
+#[inline(always)]
+fn replicate_edges<T: Copy + Default>(row: &[T], left: usize, right: usize, pad: &mut Vec<T>) {
+    // Sized once, then filled in place: `fill` becomes vector stores, `resize` a scalar loop.
+    pad.resize(left + row.len() + right, T::default());
+    let (start, rest) = pad.split_at_mut(left);
+    let (middle, end) = rest.split_at_mut(row.len());
+    start.fill(row[0]);
+    middle.copy_from_slice(row);
+    end.fill(row[row.len() - 1]);
 }
 
 /// `out` row k, x = `sums[k]` + `steps` row k summed over 1..=x: `N` rows of width `w` side by
@@ -403,10 +412,7 @@ pub fn smooth_rows(
         let row = &input[y * w..(y + 1) * w];
         let o = &mut out[y * w..(y + 1) * w];
         // pad[k] = row[clamp(k - r)]: tap k of pixel x is pad[x + k].
-        pad.clear();
-        pad.resize(r, row[0]);
-        pad.extend_from_slice(row);
-        pad.resize(w + 2 * r, row[w - 1]);
+        replicate_edges(row, r, r, pad);
         weighted_sums(weights, |k| &pad[k..][..w], o);
     }
 }
