@@ -314,8 +314,9 @@ fn running_sums<const N: usize>(mut sums: [u32; N], steps: &[u32], out: &mut [u3
     }
 }
 
-/// Rows of the horizontal box filter whose running sums advance together: 4 chains hide the
-/// add latency, and their 12 pointers and sums still fit the 16 general registers.
+/// Rows of the horizontal box filter whose running sums advance together without AVX2: 4
+/// chains hide the add latency (3 took more instructions per pixel under callgrind, and more
+/// rows' pointers and sums would not fit the 16 general registers).
 const BOX_ROWS: usize = 4;
 
 /// Scratch space of [`background_rows`].
