@@ -6,6 +6,12 @@
 //! run time when the CPU has AVX2. FMA is not enabled, and vectorising never reorders a float
 //! sum, so both copies give the same results bit for bit (the GPU equality tests hold either
 //! way).
+//!
+//! Two integer loops have shapes the compiler does not vectorise well, so they are written
+//! with AVX2 intrinsics behind the same run-time check ([`pixel_sums`]: R+G+B of RGB8 pixels;
+//! [`window_sums`]: a row's running box sums). Integer sums are exact in any order, so they
+//! equal the portable loops (which CPUs without AVX2 run, and which the tests compare them
+//! with) and the shader.
 
 /// Defines `fn NAME(ARGS) -> RET` whose body is compiled twice on x86-64, for the baseline and
 /// for AVX2, and runs the AVX2 copy when the CPU has it (checked once and cached by `std`).
@@ -38,3 +44,145 @@ macro_rules! multiversion {
 }
 
 pub(crate) use multiversion;
+
+/// `out[i]` = R + G + B of pixel `i` of the RGB8 row-major `rgb`, for the leading pixels that
+/// whole 8-pixel AVX2 blocks cover. Returns how many pixels it wrote: 0 where the CPU has no
+/// AVX2; the caller sums the rest. (The compiler's own vector code for this takes 4 pixels
+/// through a dozen shuffles; the byte shuffle and two multiply-adds below take 8.)
+#[inline(always)]
+pub(crate) fn pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: `avx2_pixel_sums` only needs the AVX2 instructions, which this CPU has
+        // (checked just above).
+        return unsafe { x86::avx2_pixel_sums(rgb, out) };
+    }
+    let _ = (rgb, out);
+    0
+}
+
+/// Whether the CPU runs the AVX2 helpers below (x86-64 with AVX2; checked once and cached).
+#[inline(always)]
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// Sliding-window sums of one padded row: `out[0] = first`, then
+/// `out[x] = out[x - 1] + pad[x + win] - pad[x]`, in wrapping u32 arithmetic (exact whenever
+/// the true sums fit a u32). Returns false, writing nothing, where [`has_avx2`] is false.
+/// A scalar running sum is one serial chain of adds; here 8 steps at a time are prefix-summed
+/// inside a vector register and only the carry passes from one vector to the next.
+#[inline(always)]
+pub(crate) fn window_sums(pad: &[u32], win: usize, first: u32, out: &mut [u32]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: `avx2_window_sums` only needs the AVX2 instructions, which this CPU has
+        // (checked just above).
+        unsafe { x86::avx2_window_sums(pad, win, first, out) };
+        return true;
+    }
+    let _ = (pad, win, first, out);
+    false
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::{
+        __m128i, __m256i, _mm256_add_epi32, _mm256_loadu_si256, _mm256_madd_epi16,
+        _mm256_maddubs_epi16, _mm256_permute2x128_si256, _mm256_permutevar8x32_epi32,
+        _mm256_set1_epi16, _mm256_set1_epi32, _mm256_set1_epi8, _mm256_set_m128i, _mm256_setr_epi8,
+        _mm256_shuffle_epi32, _mm256_shuffle_epi8, _mm256_slli_si256, _mm256_storeu_si256,
+        _mm256_sub_epi32, _mm_loadu_si128,
+    };
+
+    /// u32 lanes of a 256-bit vector.
+    const LANES: usize = 8;
+
+    /// See [`super::window_sums`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn avx2_window_sums(pad: &[u32], win: usize, first: u32, out: &mut [u32]) {
+        let Some((o0, rest)) = out.split_first_mut() else {
+            return;
+        };
+        *o0 = first;
+        let (adds, subs) = (&pad[win + 1..][..rest.len()], &pad[1..][..rest.len()]);
+        let last_lane = _mm256_set1_epi32(LANES as i32 - 1);
+        let mut carry = _mm256_set1_epi32(first as i32);
+        let done = rest.len() / LANES * LANES;
+        for ((o, add), sub) in rest[..done]
+            .chunks_exact_mut(LANES)
+            .zip(adds.chunks_exact(LANES))
+            .zip(subs.chunks_exact(LANES))
+        {
+            // SAFETY: `add` and `sub` are 8 u32s (32 bytes); unaligned loads need no alignment.
+            let (a, b) = unsafe {
+                (
+                    _mm256_loadu_si256(add.as_ptr().cast::<__m256i>()),
+                    _mm256_loadu_si256(sub.as_ptr().cast::<__m256i>()),
+                )
+            };
+            // Prefix sum of the 8 steps: within each 128-bit half by two shifted adds, then the
+            // low half's total (its lane 3) added to the high half.
+            let mut v = _mm256_sub_epi32(a, b);
+            v = _mm256_add_epi32(v, _mm256_slli_si256::<4>(v));
+            v = _mm256_add_epi32(v, _mm256_slli_si256::<8>(v));
+            let low_total = _mm256_permute2x128_si256::<0x08>(_mm256_shuffle_epi32::<0xFF>(v), v);
+            v = _mm256_add_epi32(_mm256_add_epi32(v, low_total), carry);
+            // SAFETY: `o` is 8 u32s (32 bytes); the unaligned store needs no alignment.
+            unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast::<__m256i>(), v) };
+            carry = _mm256_permutevar8x32_epi32(v, last_lane);
+        }
+        let mut sum = rest[..done].last().copied().unwrap_or(first);
+        for ((o, &add), &sub) in rest[done..]
+            .iter_mut()
+            .zip(&adds[done..])
+            .zip(&subs[done..])
+        {
+            sum = sum.wrapping_add(add).wrapping_sub(sub);
+            *o = sum;
+        }
+    }
+
+    /// Pixels per block: 4 in each 128-bit lane.
+    const BLOCK_PX: usize = 8;
+    /// Bytes of RGB8 per pixel.
+    const PX_BYTES: usize = 3;
+
+    /// See [`super::pixel_sums`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn avx2_pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
+        // A block's 24 bytes are loaded as bytes 0..16 (pixels 0..4 in bytes 0..12) and bytes
+        // 8..24 (pixels 4..8 in bytes 4..16). The shuffle spreads each lane's 4 pixels to
+        // [R G B 0] per 32-bit lane (index -1 writes a zero byte) ...
+        #[rustfmt::skip]
+        let spread = _mm256_setr_epi8(
+            0, 1, 2, -1, 3, 4, 5, -1, 6, 7, 8, -1, 9, 10, 11, -1,
+            4, 5, 6, -1, 7, 8, 9, -1, 10, 11, 12, -1, 13, 14, 15, -1,
+        );
+        // ... then R+G and B+0 as 16-bit sums (bytes times 1, unsigned), then their 32-bit sum.
+        let (ones_u8, ones_i16) = (_mm256_set1_epi8(1), _mm256_set1_epi16(1));
+        let mut blocks = 0;
+        for (o, px) in out
+            .chunks_exact_mut(BLOCK_PX)
+            .zip(rgb.chunks_exact(BLOCK_PX * PX_BYTES))
+        {
+            let (low, high) = (&px[..16], &px[8..24]);
+            // SAFETY: `low` and `high` are 16 bytes each; the unaligned load needs no alignment.
+            let v = unsafe {
+                _mm256_set_m128i(
+                    _mm_loadu_si128(high.as_ptr().cast::<__m128i>()),
+                    _mm_loadu_si128(low.as_ptr().cast::<__m128i>()),
+                )
+            };
+            let pairs = _mm256_maddubs_epi16(_mm256_shuffle_epi8(v, spread), ones_u8);
+            let sums = _mm256_madd_epi16(pairs, ones_i16);
+            // SAFETY: `o` is 8 u32s, 32 bytes; the unaligned store needs no alignment.
+            unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast::<__m256i>(), sums) };
+            blocks += 1;
+        }
+        blocks * BLOCK_PX
+    }
+}
