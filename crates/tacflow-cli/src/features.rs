@@ -482,14 +482,15 @@ impl Run<'_> {
     }
 
     /// One sequence with --no-tracking: every frame is matched against the reference alone,
-    /// so `jobs` trackers take frames in turn; rows are written in stream order.
+    /// so `jobs` trackers take frames in turn, each straight from the source; rows are written
+    /// in stream order.
     fn untracked_frames(
         &self,
         frames: &[PathBuf],
         jobs: usize,
         out: &mut impl Write,
     ) -> Result<()> {
-        use std::sync::mpsc;
+        use std::sync::{mpsc, Mutex};
         let mut source = self.open(frames, jobs.min(tacflow_io::source::MAX_DECODE_WORKERS))?;
         let mut pending = std::collections::VecDeque::new();
         let mut lost = (0, 0);
@@ -511,23 +512,24 @@ impl Run<'_> {
         }
         // Output events by stream position (`at`): a frame's row or a note.
         let (done_tx, done_rx) = mpsc::channel::<(u64, Result<Out>)>();
-        let (work_tx, work_rx) = mpsc::sync_channel::<(u64, u64, tacflow_io::Frame)>(2 * jobs);
-        // Shared by the trackers only: when they have all stopped, the reader's sends fail.
-        let work_rx = std::sync::Arc::new(std::sync::Mutex::new(work_rx));
+        // The source and the stream positions, taken by one tracker at a time: the one that
+        // takes a frame also files the notes before it, and the one that meets the end files
+        // the closing note.
+        let feed = Mutex::new(Feed {
+            source,
+            pending: pending.into_iter(),
+            lost,
+            at: 0,
+            index: 0,
+            ended: false,
+        });
         std::thread::scope(|s| -> Result<()> {
             for mut tracker in trackers {
-                let (done_tx, work_rx) = (done_tx.clone(), std::sync::Arc::clone(&work_rx));
+                let (done_tx, feed) = (done_tx.clone(), &feed);
                 let scale = scale.as_ref();
                 s.spawn(move || {
                     let mut result = TactileFrame::default();
-                    loop {
-                        let job = match work_rx.lock() {
-                            Ok(rx) => rx.recv(),
-                            Err(_) => return,
-                        };
-                        let Ok((at, index, frame)) = job else {
-                            return;
-                        };
+                    while let Some((at, index, frame)) = Self::take_frame(feed, &done_tx) {
                         let r = tracker
                             .process_into(
                                 frame.image.width(),
@@ -547,46 +549,7 @@ impl Run<'_> {
                     }
                 });
             }
-            drop(work_rx);
-            // The reader: frames to the trackers, notes straight to the writer.
-            s.spawn(move || {
-                let (mut at, mut index) = (0u64, 0u64);
-                let mut first = pending.into_iter();
-                loop {
-                    let frame = match first.next() {
-                        Some(f) => f,
-                        None => {
-                            let mut notes = Vec::new();
-                            let next = Self::next_frame(&mut source, &mut lost, &mut |o| {
-                                notes.push(o);
-                                Ok(())
-                            });
-                            for n in notes {
-                                if done_tx.send((at, Ok(n))).is_err() {
-                                    return;
-                                }
-                                at += 1;
-                            }
-                            match next {
-                                Ok(Some(f)) => f,
-                                Ok(None) => break,
-                                Err(e) => {
-                                    let _ = done_tx.send((at, Err(e)));
-                                    return;
-                                }
-                            }
-                        }
-                    };
-                    if work_tx.send((at, index, frame)).is_err() {
-                        return;
-                    }
-                    at += 1;
-                    index += 1;
-                }
-                if let Some(n) = Self::lost_note(lost, &source) {
-                    let _ = done_tx.send((at, Ok(n)));
-                }
-            });
+            drop(done_tx);
             // The writer: events in stream order.
             let mut waiting = std::collections::BTreeMap::new();
             let mut next = 0u64;
@@ -599,6 +562,52 @@ impl Run<'_> {
             }
             Ok(())
         })
+    }
+
+    /// The next frame of `feed` with its stream position and its index in the sequence; the
+    /// notes before it, the closing note or a read error go to `done` at their positions.
+    /// None at the end of the stream (or once the writer has gone).
+    fn take_frame(
+        feed: &std::sync::Mutex<Feed>,
+        done: &std::sync::mpsc::Sender<(u64, Result<Out>)>,
+    ) -> Option<(u64, u64, tacflow_io::Frame)> {
+        let mut f = feed.lock().ok()?;
+        if f.ended {
+            return None;
+        }
+        let frame = match f.pending.next() {
+            Some(frame) => frame,
+            None => {
+                let Feed {
+                    source, lost, at, ..
+                } = &mut *f;
+                let next = Self::next_frame(source, lost, &mut |o| {
+                    done.send((*at, Ok(o)))
+                        .map_err(|_| anyhow::anyhow!("output closed"))?;
+                    *at += 1;
+                    Ok(())
+                });
+                match next {
+                    Ok(Some(frame)) => frame,
+                    Ok(None) => {
+                        f.ended = true;
+                        if let Some(n) = Self::lost_note(f.lost, &f.source) {
+                            let _ = done.send((f.at, Ok(n)));
+                        }
+                        return None;
+                    }
+                    Err(e) => {
+                        f.ended = true;
+                        let _ = done.send((f.at, Err(e)));
+                        return None;
+                    }
+                }
+            }
+        };
+        let taken = (f.at, f.index, frame);
+        f.at += 1;
+        f.index += 1;
+        Some(taken)
     }
 
     /// Several sequences, `jobs` at a time; rows sequence by sequence in argument order.
@@ -646,6 +655,21 @@ impl Run<'_> {
             result
         })
     }
+}
+
+/// What the trackers of an untracked sequence share: its source and the stream positions.
+struct Feed {
+    source: tacflow_io::Source,
+    /// The reference frames read before the trackers started (they are frames too).
+    pending: std::collections::vec_deque::IntoIter<tacflow_io::Frame>,
+    /// Frames skipped and gaps, for the closing note.
+    lost: (u64, u64),
+    /// Stream position of the next event (row or note).
+    at: u64,
+    /// Index in the sequence of the next frame.
+    index: u64,
+    /// The end or an error was met: no more frames.
+    ended: bool,
 }
 
 /// Decode workers that mean "decode on the job's own thread" (a camera still gets its worker,
