@@ -396,6 +396,15 @@ impl Queue {
     }
 }
 
+/// A skipped frame ends a source whose skips are errors ([`RawSource::skip_is_error`]) with
+/// that error; other items pass.
+fn strictly(item: Result<Item>, strict: bool) -> Result<Item> {
+    match item {
+        Ok(Item::Skipped { reason, .. }) if strict => Err(IoError::Spec(reason)),
+        other => other,
+    }
+}
+
 /// Frame queue depth between the worker and the consumer. Two frames let decoding of the next
 /// frame overlap tracking of this one; more would only add latency for a live source.
 pub const QUEUE_FRAMES: usize = 2;
@@ -655,10 +664,7 @@ impl Source {
                 let mut stage = DecodeStage::new(opts);
                 stage.live = live;
                 while let Some(r) = raw.next_raw() {
-                    let r = match r.map(|it| stage.decode(it)) {
-                        Ok(Item::Skipped { reason, .. }) if strict => Err(IoError::Spec(reason)),
-                        other => other,
-                    };
+                    let r = strictly(r.map(|it| stage.decode(it)), strict);
                     let failed = r.is_err();
                     if !q.push(r) || failed {
                         break;
@@ -719,10 +725,7 @@ impl Iterator for Source {
                     return None;
                 }
                 // What the single worker's loop does, one item at a time.
-                let item = match raw.next_raw()?.map(|it| stage.decode(it)) {
-                    Ok(Item::Skipped { reason, .. }) if *strict => Err(IoError::Spec(reason)),
-                    other => other,
-                };
+                let item = strictly(raw.next_raw()?.map(|it| stage.decode(it)), *strict);
                 if item.is_err() {
                     *ended = true;
                 }
@@ -778,10 +781,7 @@ impl Iterator for Source {
                     Step::Done(item) => item,
                     Step::Decoded(f) => stage.finish(f),
                 });
-                let item = match item {
-                    Ok(Item::Skipped { reason, .. }) if *strict => Err(IoError::Spec(reason)),
-                    other => other,
-                };
+                let item = strictly(item, *strict);
                 if item.is_err() {
                     *ended = true;
                 }
