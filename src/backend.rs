@@ -31,8 +31,8 @@ pub trait Backend: Send {
 
     /// Matches the frame of the last [`Backend::run`] (`rgb`, the same frame) again from other
     /// predictions `pred`, as [`Backend::run`] on it would: the tracker's second try, anchored on
-    /// the reference, after a frame matched from the last one fails its checks. The CPU
-    /// backend keeps the frame's dots and runs only the match and field stages again; the
+    /// the reference, after a frame matched from the last one fails its checks. Both backends
+    /// keep the frame's dots and run only the match, field and reduce stages again; the
     /// default runs every stage.
     fn rematch(
         &mut self,
@@ -279,8 +279,10 @@ mod tests {
         let mut fresh = CpuPipeline::new(&cal);
         let mut full = vec![MarkerOut::default(); n];
         let sums = fresh.run_frame(&cal, frame.as_raw(), &cal.reference, &mut full, &mut t);
-        assert_eq!(rematched, sums);
-        assert_eq!(again, full);
+        // Bytes, so that NaN fields (a missing marker's) compare too.
+        assert!(bytemuck::bytes_of(&rematched) == bytemuck::bytes_of(&sums));
+        let bytes = |m: &[MarkerOut]| bytemuck::cast_slice::<MarkerOut, u8>(m).to_vec();
+        assert!(bytes(&again) == bytes(&full));
         assert!(sums.matched > 0 && sums.dots_valid > 0, "{sums:?}");
     }
 }

@@ -328,8 +328,15 @@ impl GpuPipeline {
         for k in first..first + len {
             self.check_frame(frames.frame(k))?;
         }
-        let submission =
-            self.encode_and_submit(frames, first, len, pred, slot, GpuStage::Reduce)?;
+        let submission = self.encode_and_submit(
+            frames,
+            first,
+            len,
+            pred,
+            slot,
+            GpuStage::Preprocess,
+            GpuStage::Reduce,
+        )?;
         Ok(InFlight {
             slot,
             frames: len,
@@ -362,9 +369,11 @@ impl GpuPipeline {
         Ok(())
     }
 
-    /// Uploads the frames into batch slots 0, 1, ..., encodes the stages up to and including
-    /// `last` for each frame in turn, copies each frame's sums and markers into readback buffer
-    /// `slot`, and submits: one submission.
+    /// Uploads the frames into batch slots 0, 1, ..., encodes the stages `from..=last` for each
+    /// frame in turn, copies each frame's sums and markers into readback buffer `slot`, and
+    /// submits: one submission. From [`GpuStage::Match`] on, no frame is uploaded: the match
+    /// runs on the dots the detect stage's buffers hold (the last frame's).
+    #[allow(clippy::too_many_arguments)]
     fn encode_and_submit(
         &mut self,
         frames: &dyn BatchFrames,
@@ -372,14 +381,18 @@ impl GpuPipeline {
         len: usize,
         pred: &[[f32; 2]],
         slot: usize,
+        from: GpuStage,
         last: GpuStage,
     ) -> Result<wgpu::SubmissionIndex> {
         let ctx = &*self.ctx;
         let readback = &self.readbacks[slot];
         let m = self.markers;
+        let stage = |s: GpuStage| from <= s && s <= last;
         ctx.scoped("running a batch", || {
             for k in 0..len {
-                self.pre.upload(ctx, k, frames.frame(first + k));
+                if stage(GpuStage::Preprocess) {
+                    self.pre.upload(ctx, k, frames.frame(first + k));
+                }
                 let p = if pred.len() == m {
                     pred
                 } else {
@@ -399,14 +412,16 @@ impl GpuPipeline {
                     timestamp_writes: None,
                 });
                 for k in 0..len {
-                    self.pre.encode(&mut pass, k);
-                    if last >= GpuStage::Detect {
+                    if stage(GpuStage::Preprocess) {
+                        self.pre.encode(&mut pass, k);
+                    }
+                    if stage(GpuStage::Detect) {
                         self.det.encode(&mut pass);
                     }
-                    if last >= GpuStage::Match {
+                    if stage(GpuStage::Match) {
                         self.mat.encode(&mut pass, &self.det, k);
                     }
-                    if last >= GpuStage::Reduce {
+                    if stage(GpuStage::Reduce) {
                         self.fld.encode(&mut pass, k);
                         self.red.encode(&mut pass, k);
                     }
@@ -437,8 +452,46 @@ impl GpuPipeline {
             )));
         }
         self.check_frame(rgb)?;
-        let submission = self.encode_and_submit(&[rgb].as_slice(), 0, 1, pred, 0, last)?;
+        let submission =
+            self.encode_and_submit(&[rgb].as_slice(), 0, 1, pred, 0, GpuStage::Preprocess, last)?;
         self.readbacks[0].read(&self.ctx, submission, |_| ())
+    }
+
+    /// Matches the frame of the last [`GpuPipeline::run`] again from other predictions `pred`
+    /// (one per marker, working px), as running that frame from them would: only the match,
+    /// field and reduce passes, on the dots the frame left in the detect stage's buffers. One
+    /// submission, one readback, no upload. (After a batch those buffers hold its last frame's
+    /// dots.)
+    pub fn rematch(&mut self, pred: &[[f32; 2]], out: &mut [MarkerOut]) -> Result<FrameSums> {
+        if pred.len() != self.markers || out.len() != self.markers {
+            return Err(TacflowError::Config(format!(
+                "{} predictions and {} outputs for {} markers",
+                pred.len(),
+                out.len(),
+                self.markers
+            )));
+        }
+        let no_frame: [&[u8]; 1] = [&[]];
+        let submission = self.encode_and_submit(
+            &no_frame.as_slice(),
+            0,
+            1,
+            pred,
+            0,
+            GpuStage::Match,
+            GpuStage::Reduce,
+        )?;
+        let mut sums = [FrameSums::default()];
+        self.read_batch(
+            InFlight {
+                slot: 0,
+                frames: 1,
+                submission,
+            },
+            out,
+            &mut sums,
+        )?;
+        Ok(sums[0])
     }
 
     /// Waits for a submitted frame and reads its results: one [`MarkerOut`] per marker into
@@ -501,6 +554,20 @@ impl Backend for GpuPipeline {
     ) -> Result<FrameSums> {
         *timings = StageTimings::default();
         GpuPipeline::run(self, rgb, pred, out)
+    }
+
+    /// The match, field and reduce passes only, on the frame's dots still on the GPU
+    /// ([`GpuPipeline::rematch`]); `timings` as in [`Backend::run`].
+    fn rematch(
+        &mut self,
+        _cal: &Calibration,
+        _rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        timings: &mut StageTimings,
+    ) -> Result<FrameSums> {
+        *timings = StageTimings::default();
+        GpuPipeline::rematch(self, pred, out)
     }
 
     /// One submission and one readback per [`GpuPipeline::batch_capacity`] frames; the

@@ -527,3 +527,74 @@ fn wrong_sizes_are_errors_not_panics() {
     // The pipeline still runs a good frame.
     assert!(gpu.run(raw, &cal.reference, &mut out).unwrap().matched > 0);
 }
+
+/// The tracker's second try on the GPU: matching the last frame again from other predictions
+/// (only the match, field and reduce passes, on the dots still on the GPU) equals running that
+/// frame from them, bit for bit, and the CPU's rematch within the GPU tolerances.
+#[test]
+fn a_rematch_equals_a_full_run_from_the_same_predictions() {
+    if !gpu_available("rematch") {
+        return;
+    }
+    for (case, cal, frames) in stage_cases() {
+        let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+        let mut cpu = CpuPipeline::new(&cal);
+        let n = cal.reference.len();
+        // Predictions a quarter spacing off: the first match, as after a bad frame.
+        let shift = 0.25 * cal.params.spacing;
+        let off: Vec<[f32; 2]> = cal.reference.iter().map(|r| [r[0] + shift, r[1]]).collect();
+        let mut t = StageTimings::default();
+        for (k, f) in frames.iter().enumerate() {
+            let label = format!("{case} frame {k}");
+            let mut first = vec![MarkerOut::default(); n];
+            gpu.run(f.as_raw(), &off, &mut first).expect("GPU run");
+            let mut again = vec![MarkerOut::default(); n];
+            let sums = gpu
+                .rematch(&cal.reference, &mut again)
+                .expect("GPU rematch");
+            let mut full = vec![MarkerOut::default(); n];
+            let want = gpu
+                .run(f.as_raw(), &cal.reference, &mut full)
+                .expect("GPU run");
+            // Bytes, so that NaN fields (a missing marker's) compare too.
+            assert!(
+                bytemuck::bytes_of(&sums) == bytemuck::bytes_of(&want),
+                "{label}: sums {sums:?} != {want:?}"
+            );
+            assert!(
+                cast_slice::<MarkerOut, u8>(&again) == cast_slice::<MarkerOut, u8>(&full),
+                "{label}: markers"
+            );
+            cpu.run_frame(&cal, f.as_raw(), &off, &mut first, &mut t);
+            let mut on_cpu = vec![MarkerOut::default(); n];
+            let cpu_sums = crate::backend::Backend::rematch(
+                &mut cpu,
+                &cal,
+                f.as_raw(),
+                &cal.reference,
+                &mut on_cpu,
+                &mut t,
+            )
+            .expect("CPU rematch");
+            assert_eq!(
+                cpu_sums.matched, sums.matched,
+                "{label}: matched on CPU and GPU"
+            );
+            for (c, g) in on_cpu.iter().zip(&again) {
+                assert!(
+                    (c.x - g.x).abs() <= POSITION_TOL_PX && (c.y - g.y).abs() <= POSITION_TOL_PX,
+                    "{label}: CPU ({}, {}) GPU ({}, {})",
+                    c.x,
+                    c.y,
+                    g.x,
+                    g.y
+                );
+            }
+        }
+    }
+    // Wrong sizes are refused, not read past.
+    let (_, cal, _) = stage_cases().remove(0);
+    let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+    let mut out = vec![MarkerOut::default(); cal.reference.len()];
+    assert!(gpu.rematch(&cal.reference[1..], &mut out).is_err());
+}
