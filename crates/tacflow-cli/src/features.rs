@@ -247,7 +247,7 @@ fn open_source(
     stdin_rgb: Option<(u32, u32)>,
     realtime: bool,
     decode_workers: usize,
-) -> Result<tacflow_io::Source> {
+) -> Result<Opened> {
     let args: Vec<SourceArg> = match camera {
         Some(c) => vec![SourceArg::Camera(c.to_string())],
         None => frames.iter().cloned().map(SourceArg::Path).collect(),
@@ -260,13 +260,30 @@ fn open_source(
         stdin: StdinFormat::rgb_or_jpeg(stdin_rgb),
     };
     let (raw, decode, description) = tacflow_io::open_raw(&args, &opts)?;
-    Ok(tacflow_io::Source::spawn_with_workers(
+    if decode_workers == SHARED_DECODE {
+        return Ok(Opened::Shared(tacflow_io::SharedSource::new(
+            raw,
+            decode,
+            description,
+        )?));
+    }
+    Ok(Opened::Source(tacflow_io::Source::spawn_with_workers(
         raw,
         decode,
         description,
         decode_workers,
-    ))
+    )))
 }
+
+/// What [`open_source`] opens: a source decoded ahead (or on the consumer's thread), or one
+/// shared by consumers that each decode what they take ([`SHARED_DECODE`]).
+enum Opened {
+    Source(tacflow_io::Source),
+    Shared(tacflow_io::SharedSource),
+}
+
+/// `decode_workers` that ask [`open_source`] for a [`tacflow_io::SharedSource`].
+const SHARED_DECODE: usize = usize::MAX;
 
 /// Reads a reference image file decoded as the frames are (DCT scale and crop), so it has
 /// their size.
@@ -323,6 +340,21 @@ struct Calibrated {
 
 impl Run<'_> {
     fn open(&self, frames: &[PathBuf], decode_workers: usize) -> Result<tacflow_io::Source> {
+        match self.open_any(frames, decode_workers)? {
+            Opened::Source(s) => Ok(s),
+            Opened::Shared(_) => anyhow::bail!("a shared source where a source was asked for"),
+        }
+    }
+
+    /// The sequence `frames` as a source that consumers share, each decoding what it takes.
+    fn open_shared(&self, frames: &[PathBuf]) -> Result<tacflow_io::SharedSource> {
+        match self.open_any(frames, SHARED_DECODE)? {
+            Opened::Shared(s) => Ok(s),
+            Opened::Source(_) => anyhow::bail!("a source where a shared source was asked for"),
+        }
+    }
+
+    fn open_any(&self, frames: &[PathBuf], decode_workers: usize) -> Result<Opened> {
         let a = self.a;
         open_source(
             frames,
@@ -339,7 +371,7 @@ impl Run<'_> {
     /// The next frame of `source`, with skipped frames and gaps reported through `emit` and
     /// counted in `lost` (skipped, gaps).
     fn next_frame(
-        source: &mut tacflow_io::Source,
+        source: &mut dyn Iterator<Item = tacflow_io::Result<tacflow_io::Item>>,
         lost: &mut (u64, u64),
         emit: &mut dyn FnMut(Out) -> Result<()>,
     ) -> Result<Option<tacflow_io::Frame>> {
@@ -368,7 +400,8 @@ impl Run<'_> {
     /// `--reference-frames` frames, which are read into `pending` (they are frames too).
     fn calibrate(
         &self,
-        source: &mut tacflow_io::Source,
+        source: &mut dyn Iterator<Item = tacflow_io::Result<tacflow_io::Item>>,
+        description: &str,
         pending: &mut std::collections::VecDeque<tacflow_io::Frame>,
         lost: &mut (u64, u64),
         emit: &mut dyn FnMut(Out) -> Result<()>,
@@ -386,7 +419,7 @@ impl Run<'_> {
                 Some(f) => pending.push_back(f),
                 None => anyhow::bail!(
                     "{} gave {} frame(s), fewer than the {} reference frame(s) needed",
-                    source.description(),
+                    description,
                     pending.len(),
                     a.reference_frames
                 ),
@@ -394,11 +427,7 @@ impl Run<'_> {
         }
         let imgs: Vec<&image::RgbImage> = pending.iter().map(|f| &f.image).collect();
         let reference = mean_image(&imgs);
-        let reference_name = format!(
-            "the first {} frame(s) of {}",
-            pending.len(),
-            source.description()
-        );
+        let reference_name = format!("the first {} frame(s) of {}", pending.len(), description);
         Ok(Calibrated {
             scale: a.scale.scale(reference.width())?,
             tracker: crate::open_tracker(&reference, &reference_name, &self.config)?,
@@ -432,13 +461,11 @@ impl Run<'_> {
     }
 
     /// The closing note of a sequence that lost frames.
-    fn lost_note(lost: (u64, u64), source: &tacflow_io::Source) -> Option<Out> {
+    fn lost_note(lost: (u64, u64), description: &str) -> Option<Out> {
         (lost.0 > 0 || lost.1 > 0).then(|| {
             Out::Note(format!(
                 "tacflow: {} frame(s) skipped, {} gap(s) in {}",
-                lost.0,
-                lost.1,
-                source.description()
+                lost.0, lost.1, description
             ))
         })
     }
@@ -453,9 +480,10 @@ impl Run<'_> {
         let mut source = self.open(frames, decode_workers)?;
         let mut pending = std::collections::VecDeque::new();
         let mut lost = (0, 0);
+        let description = source.description().to_string();
         let Calibrated {
             mut tracker, scale, ..
-        } = self.calibrate(&mut source, &mut pending, &mut lost, emit)?;
+        } = self.calibrate(&mut source, &description, &mut pending, &mut lost, emit)?;
         let mut result = TactileFrame::default();
         loop {
             let frame = match pending.pop_front() {
@@ -475,15 +503,15 @@ impl Run<'_> {
                 .with_context(|| format!("processing {}", frame.name))?;
             emit(Out::Row(self.row(&frame, &result, scale.as_ref())))?;
         }
-        if let Some(note) = Self::lost_note(lost, &source) {
+        if let Some(note) = Self::lost_note(lost, &description) {
             emit(note)?;
         }
         Ok(())
     }
 
     /// One sequence with --no-tracking: every frame is matched against the reference alone,
-    /// so `jobs` trackers take frames in turn, each straight from the source; rows are written
-    /// in stream order.
+    /// so `jobs` trackers take frames in turn from the shared source, each decoding the frame
+    /// it takes on its own thread (where it then tracks it); rows are written in stream order.
     fn untracked_frames(
         &self,
         frames: &[PathBuf],
@@ -491,17 +519,33 @@ impl Run<'_> {
         out: &mut impl Write,
     ) -> Result<()> {
         use std::sync::{mpsc, Mutex};
-        let mut source = self.open(frames, jobs.min(tacflow_io::source::MAX_DECODE_WORKERS))?;
+        use tacflow_io::Shared;
+        let source = self.open_shared(frames)?;
+        let description = source.description().to_string();
         let mut pending = std::collections::VecDeque::new();
         let mut lost = (0, 0);
+        // The end, when the reference frames reach it.
+        let mut end = None;
+        let mut calibration_decoder = source.decoder();
+        let mut items = std::iter::from_fn(|| match source.next(&mut calibration_decoder)? {
+            Shared::Item { item, .. } => Some(item),
+            Shared::End { skipped, gaps, .. } => {
+                end = Some((skipped, gaps));
+                None
+            }
+        });
         // Before any row: notes are written as they come.
         let Calibrated {
             tracker,
             scale,
             reference,
-        } = self.calibrate(&mut source, &mut pending, &mut lost, &mut |o| {
-            write_out(&mut *out, o)
-        })?;
+        } = self.calibrate(
+            &mut items,
+            &description,
+            &mut pending,
+            &mut lost,
+            &mut |o| write_out(&mut *out, o),
+        )?;
         let mut trackers = vec![tracker];
         for _ in 1..jobs {
             trackers.push(crate::open_tracker_quiet(
@@ -510,26 +554,79 @@ impl Run<'_> {
                 &self.config,
             )?);
         }
-        // Output events by stream position (`at`): a frame's row or a note.
+        // Output events by their place (`at`): the reference frames' rows first, then one event
+        // (a row, a note or an error) per stream item, then the closing note.
+        let first = pending.len() as u64;
+        let taken = source.position();
+        let place = |position: u64| first + position - taken;
         let (done_tx, done_rx) = mpsc::channel::<(u64, Result<Out>)>();
-        // The source and the stream positions, taken by one tracker at a time: the one that
-        // takes a frame also files the notes before it, and the one that meets the end files
-        // the closing note.
-        let feed = Mutex::new(Feed {
-            source,
-            pending: pending.into_iter(),
-            lost,
-            at: 0,
-            index: 0,
-            ended: false,
-        });
+        if let Some((skipped, gaps)) = end {
+            if let Some(n) = Self::lost_note((skipped, gaps), &description) {
+                let _ = done_tx.send((first, Ok(n)));
+            }
+        }
+        let pending = Mutex::new(pending.into_iter().enumerate());
         std::thread::scope(|s| -> Result<()> {
             for mut tracker in trackers {
-                let (done_tx, feed) = (done_tx.clone(), &feed);
-                let scale = scale.as_ref();
+                let (done_tx, pending, source) = (done_tx.clone(), &pending, &source);
+                let (scale, description) = (scale.as_ref(), &description);
                 s.spawn(move || {
                     let mut result = TactileFrame::default();
-                    while let Some((at, index, frame)) = Self::take_frame(feed, &done_tx) {
+                    let mut decoder = source.decoder();
+                    loop {
+                        let next = pending.lock().ok().and_then(|mut p| p.next());
+                        let (at, index, frame) = match next {
+                            Some((k, frame)) => (k as u64, k as u64, frame),
+                            None => match source.next(&mut decoder) {
+                                None => return,
+                                Some(Shared::End {
+                                    position,
+                                    skipped,
+                                    gaps,
+                                }) => {
+                                    if let Some(n) = Self::lost_note((skipped, gaps), description) {
+                                        let _ = done_tx.send((place(position), Ok(n)));
+                                    }
+                                    return;
+                                }
+                                Some(Shared::Item {
+                                    position,
+                                    frames_before,
+                                    item,
+                                }) => match item {
+                                    Ok(tacflow_io::Item::Frame(f)) => {
+                                        (place(position), frames_before, f)
+                                    }
+                                    Ok(tacflow_io::Item::Skipped { sequence, reason }) => {
+                                        let note =
+                                            format!("tacflow: frame {sequence} skipped: {reason}");
+                                        if done_tx
+                                            .send((place(position), Ok(Out::Note(note))))
+                                            .is_err()
+                                        {
+                                            return;
+                                        }
+                                        continue;
+                                    }
+                                    Ok(tacflow_io::Item::Gap { gap_s, reason }) => {
+                                        let note = format!(
+                                            "tacflow: no frames for {gap_s:.2} s: {reason}"
+                                        );
+                                        if done_tx
+                                            .send((place(position), Ok(Out::Note(note))))
+                                            .is_err()
+                                        {
+                                            return;
+                                        }
+                                        continue;
+                                    }
+                                    Err(e) => {
+                                        let _ = done_tx.send((place(position), Err(e.into())));
+                                        return;
+                                    }
+                                },
+                            },
+                        };
                         let r = tracker
                             .process_into(
                                 frame.image.width(),
@@ -562,52 +659,6 @@ impl Run<'_> {
             }
             Ok(())
         })
-    }
-
-    /// The next frame of `feed` with its stream position and its index in the sequence; the
-    /// notes before it, the closing note or a read error go to `done` at their positions.
-    /// None at the end of the stream (or once the writer has gone).
-    fn take_frame(
-        feed: &std::sync::Mutex<Feed>,
-        done: &std::sync::mpsc::Sender<(u64, Result<Out>)>,
-    ) -> Option<(u64, u64, tacflow_io::Frame)> {
-        let mut f = feed.lock().ok()?;
-        if f.ended {
-            return None;
-        }
-        let frame = match f.pending.next() {
-            Some(frame) => frame,
-            None => {
-                let Feed {
-                    source, lost, at, ..
-                } = &mut *f;
-                let next = Self::next_frame(source, lost, &mut |o| {
-                    done.send((*at, Ok(o)))
-                        .map_err(|_| anyhow::anyhow!("output closed"))?;
-                    *at += 1;
-                    Ok(())
-                });
-                match next {
-                    Ok(Some(frame)) => frame,
-                    Ok(None) => {
-                        f.ended = true;
-                        if let Some(n) = Self::lost_note(f.lost, &f.source) {
-                            let _ = done.send((f.at, Ok(n)));
-                        }
-                        return None;
-                    }
-                    Err(e) => {
-                        f.ended = true;
-                        let _ = done.send((f.at, Err(e)));
-                        return None;
-                    }
-                }
-            }
-        };
-        let taken = (f.at, f.index, frame);
-        f.at += 1;
-        f.index += 1;
-        Some(taken)
     }
 
     /// Several sequences, `jobs` at a time; rows sequence by sequence in argument order.
@@ -655,21 +706,6 @@ impl Run<'_> {
             result
         })
     }
-}
-
-/// What the trackers of an untracked sequence share: its source and the stream positions.
-struct Feed {
-    source: tacflow_io::Source,
-    /// The reference frames read before the trackers started (they are frames too).
-    pending: std::collections::vec_deque::IntoIter<tacflow_io::Frame>,
-    /// Frames skipped and gaps, for the closing note.
-    lost: (u64, u64),
-    /// Stream position of the next event (row or note).
-    at: u64,
-    /// Index in the sequence of the next frame.
-    index: u64,
-    /// The end or an error was met: no more frames.
-    ended: bool,
 }
 
 /// Decode workers that mean "decode on the job's own thread" (a camera still gets its worker,

@@ -58,7 +58,10 @@ pub use camera::{CameraRequest, FormatOffer};
 pub use error::{IoError, Result};
 pub use jpeg::{DctScale, JpegDecoder};
 pub use readers::Pace;
-pub use source::{monotonic_s, Crop, DecodeOptions, Frame, Item, RawSource, Source};
+pub use source::{
+    monotonic_s, Crop, DecodeOptions, Frame, Item, RawSource, Shared, SharedDecoder, SharedSource,
+    Source,
+};
 
 /// One command-line source argument.
 #[derive(Clone, Debug, PartialEq)]

@@ -819,3 +819,190 @@ impl Drop for Source {
         }
     }
 }
+
+/// A file or recording that several consumer threads read at once, each decoding the frames it
+/// takes on its own thread: the frame is decoded where it is then used, and decoding still runs
+/// in parallel (`tacflow features --no-tracking --jobs N`). Reading raw frames and the in-order
+/// part of decoding (the size check against the first frame, the count of frames lost before
+/// each) happen under locks, in stream order; each item comes with its stream position, so
+/// that the consumers' results can be put back in order. A live source is refused: its
+/// newest-frame policy needs one reader ([`Source`]).
+pub struct SharedSource {
+    reader: Mutex<SharedReader>,
+    order: Mutex<SharedOrder>,
+    /// Signalled when the position to finish next moves on.
+    turn: Condvar,
+    opts: DecodeOptions,
+    strict: bool,
+    description: String,
+}
+
+struct SharedReader {
+    raw: Box<dyn RawSource>,
+    /// Stream position of the next raw item.
+    next: u64,
+    /// The end or a read error was met: nothing more is read.
+    finished: bool,
+}
+
+struct SharedOrder {
+    /// Position of the next item to finish.
+    next: u64,
+    /// The in-order half of decoding.
+    stage: DecodeStage,
+    /// An error or the end was delivered: later positions give nothing.
+    ended: bool,
+    skipped: u64,
+    gaps: u64,
+    /// Frames delivered so far.
+    frames: u64,
+}
+
+/// A consumer's own decoder for [`SharedSource::next`] (its JPEG decoder state).
+pub struct SharedDecoder(DecodeStage);
+
+/// What [`SharedSource::next`] gives.
+#[derive(Debug)]
+pub enum Shared {
+    /// The item at stream position `position`.
+    Item {
+        /// Items (frames, skipped frames, gaps) before this one in the stream.
+        position: u64,
+        /// Frames delivered before this one: a frame's index in the sequence.
+        frames_before: u64,
+        /// The item.
+        item: Result<Item>,
+    },
+    /// The stream ended at this position, after every earlier item was finished: `skipped`
+    /// frames were skipped and `gaps` gaps reported in all. Exactly one consumer gets it.
+    End {
+        /// The position after the last item.
+        position: u64,
+        /// Frames skipped over the whole stream.
+        skipped: u64,
+        /// Gaps over the whole stream.
+        gaps: u64,
+    },
+}
+
+impl SharedSource {
+    /// Shares `raw`, decoded with `opts`; `description` names it in messages.
+    pub fn new(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Result<Self> {
+        if raw.is_live() {
+            return Err(IoError::Spec(format!(
+                "{description} is live: a camera is read by one consumer"
+            )));
+        }
+        Ok(Self {
+            strict: raw.skip_is_error(),
+            reader: Mutex::new(SharedReader {
+                raw,
+                next: 0,
+                finished: false,
+            }),
+            order: Mutex::new(SharedOrder {
+                next: 0,
+                stage: DecodeStage::new(opts),
+                ended: false,
+                skipped: 0,
+                gaps: 0,
+                frames: 0,
+            }),
+            turn: Condvar::new(),
+            opts,
+            description,
+        })
+    }
+
+    /// What this source reads, for messages.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    /// A decoder for one consumer thread.
+    pub fn decoder(&self) -> SharedDecoder {
+        SharedDecoder(DecodeStage::new(self.opts))
+    }
+
+    /// Takes the next raw item, decodes it with `dec` on this thread, then waits for every
+    /// earlier position to be finished and finishes it. None once the stream has ended (for
+    /// another consumer, or after [`Shared::End`] or an error was delivered).
+    pub fn next(&self, dec: &mut SharedDecoder) -> Option<Shared> {
+        let (position, raw) = {
+            let mut r = self.reader.lock().ok()?;
+            if r.finished {
+                return None;
+            }
+            let position = r.next;
+            r.next += 1;
+            let raw = r.raw.next_raw();
+            if !matches!(raw, Some(Ok(_))) {
+                r.finished = true;
+            }
+            (position, raw)
+        };
+        // Outside the locks. A panicking decoder becomes an error, so that this position still
+        // takes its turn and the consumers after it are not left waiting.
+        let step = raw.map(|r| {
+            r.and_then(|it| {
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| dec.0.decode_pixels(it)))
+                    .map_err(|_| IoError::Worker("the frame decoder panicked".into()))
+            })
+        });
+        let mut o = self.order.lock().ok()?;
+        while o.next != position {
+            o = self.turn.wait(o).ok()?;
+        }
+        o.next += 1;
+        let out = if o.ended {
+            None
+        } else {
+            match step {
+                None => {
+                    o.ended = true;
+                    Some(Shared::End {
+                        position,
+                        skipped: o.skipped,
+                        gaps: o.gaps,
+                    })
+                }
+                Some(step) => {
+                    let item = strictly(
+                        step.map(|s| match s {
+                            Step::Done(item) => item,
+                            Step::Decoded(f) => o.stage.finish(f),
+                        }),
+                        self.strict,
+                    );
+                    let frames_before = o.frames;
+                    match &item {
+                        Ok(Item::Skipped { .. }) => o.skipped += 1,
+                        Ok(Item::Gap { .. }) => o.gaps += 1,
+                        Ok(Item::Frame(_)) => o.frames += 1,
+                        Err(_) => o.ended = true,
+                    }
+                    Some(Shared::Item {
+                        position,
+                        frames_before,
+                        item,
+                    })
+                }
+            }
+        };
+        let ended = o.ended;
+        drop(o);
+        self.turn.notify_all();
+        if ended {
+            // Nothing more is read after the end or an error.
+            if let Ok(mut r) = self.reader.lock() {
+                r.finished = true;
+            }
+        }
+        out
+    }
+
+    /// Stream position of the next raw item (the number of items taken so far).
+    pub fn position(&self) -> u64 {
+        self.reader.lock().map_or(0, |r| r.next)
+    }
+}

@@ -765,6 +765,16 @@ fn mixed_stream() -> Mixed {
     }
 }
 
+impl Mixed {
+    /// The same stream without its final read error: it ends.
+    fn without_the_read_error(self) -> Self {
+        let items: Vec<_> = self.items.filter(|i| i.is_ok()).collect();
+        Self {
+            items: items.into_iter(),
+        }
+    }
+}
+
 impl RawSource for Mixed {
     fn next_raw(&mut self) -> Option<tacflow_io::Result<RawItem>> {
         self.items.next()
@@ -777,6 +787,14 @@ fn describe(src: tacflow_io::Source, slow_consumer: bool) -> Vec<String> {
         if slow_consumer {
             std::thread::sleep(Duration::from_millis(3));
         }
+        describe_item(it)
+    })
+    .collect()
+}
+
+/// One item as [`describe`] writes it.
+fn describe_item(it: tacflow_io::Result<Item>) -> String {
+    {
         match it {
             Ok(Item::Frame(f)) => format!(
                 "frame {} t={} dropped={} {} {:?} {:x}",
@@ -794,8 +812,7 @@ fn describe(src: tacflow_io::Source, slow_consumer: bool) -> Vec<String> {
             Ok(Item::Gap { gap_s, reason }) => format!("gap {gap_s}: {reason}"),
             Err(e) => format!("error: {e}"),
         }
-    })
-    .collect()
+    }
 }
 
 /// Several decode workers, and none (decoding on the consumer's thread), give exactly what
@@ -856,6 +873,129 @@ fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
             assert_eq!(many, one, "{workers} workers, slow consumer {slow}");
         }
     }
+}
+
+/// Consumers that each decode what they take from a shared source get, put back in stream
+/// order by position, exactly what one worker gives, and one of them gets the end with the
+/// stream's skipped frames and gaps; a camera is refused.
+#[test]
+fn consumers_of_a_shared_source_decode_every_item_once_in_stream_order() {
+    let one = describe(
+        tacflow_io::Source::spawn_with_workers(
+            Box::new(mixed_stream()),
+            DecodeOptions::default(),
+            "mixed".into(),
+            1,
+        ),
+        false,
+    );
+    for consumers in [1usize, 2, 3] {
+        let shared = tacflow_io::SharedSource::new(
+            Box::new(mixed_stream()),
+            DecodeOptions::default(),
+            "mixed".into(),
+        )
+        .expect("a file source is shared");
+        let (items, ends) = std::thread::scope(|s| {
+            let runs: Vec<_> = (0..consumers)
+                .map(|k| {
+                    let shared = &shared;
+                    s.spawn(move || {
+                        let mut dec = shared.decoder();
+                        let (mut items, mut ends) = (Vec::new(), Vec::new());
+                        while let Some(next) = shared.next(&mut dec) {
+                            match next {
+                                tacflow_io::Shared::Item {
+                                    position,
+                                    frames_before,
+                                    item,
+                                } => {
+                                    let frame = matches!(item, Ok(Item::Frame(_)));
+                                    items.push((
+                                        position,
+                                        describe_item(item),
+                                        frames_before,
+                                        frame,
+                                    ))
+                                }
+                                tacflow_io::Shared::End {
+                                    position,
+                                    skipped,
+                                    gaps,
+                                } => ends.push((position, skipped, gaps)),
+                            }
+                            // Consumers of different speeds.
+                            std::thread::sleep(Duration::from_millis(k as u64));
+                        }
+                        (items, ends)
+                    })
+                })
+                .collect();
+            let mut items = Vec::new();
+            let mut ends = Vec::new();
+            for r in runs {
+                let (i, e) = r.join().expect("consumer");
+                items.extend(i);
+                ends.extend(e);
+            }
+            (items, ends)
+        });
+        let mut items = items;
+        items.sort();
+        let positions: Vec<u64> = items.iter().map(|(at, ..)| *at).collect();
+        assert_eq!(
+            positions,
+            (0..one.len() as u64).collect::<Vec<_>>(),
+            "{consumers} consumers"
+        );
+        // Each frame's index: the frames before it.
+        let mut frames = 0;
+        for (at, _, before, frame) in &items {
+            assert_eq!(*before, frames, "{consumers} consumers, position {at}");
+            frames += u64::from(*frame);
+        }
+        let got: Vec<String> = items.into_iter().map(|(_, d, ..)| d).collect();
+        assert_eq!(got, one, "{consumers} consumers");
+        // The stream ends with a read error, so no consumer sees an end of stream.
+        assert!(ends.is_empty(), "{ends:?}");
+    }
+    // A stream that ends: the end comes once, with its counts.
+    let shared = tacflow_io::SharedSource::new(
+        Box::new(mixed_stream().without_the_read_error()),
+        DecodeOptions::default(),
+        "mixed".into(),
+    )
+    .expect("shared");
+    let mut dec = shared.decoder();
+    let mut last = None;
+    while let Some(next) = shared.next(&mut dec) {
+        last = Some(next);
+    }
+    match last {
+        Some(tacflow_io::Shared::End {
+            position,
+            skipped,
+            gaps,
+        }) => {
+            assert_eq!(position, one.len() as u64 - 1, "{one:?}");
+            let want_skipped = one.iter().filter(|l| l.starts_with("skipped")).count();
+            let want_gaps = one.iter().filter(|l| l.starts_with("gap")).count();
+            assert_eq!((skipped, gaps), (want_skipped as u64, want_gaps as u64));
+        }
+        other => panic!("no end: {other:?}"),
+    }
+    let live = tacflow_io::SharedSource::new(
+        Box::new(FastLive {
+            n: 0,
+            jpeg: Vec::new(),
+        }),
+        DecodeOptions::default(),
+        "camera".into(),
+    );
+    assert!(
+        matches!(&live, Err(e) if e.to_string().contains("camera is read by one consumer")),
+        "a live source shared"
+    );
 }
 
 /// A consumer that stops early does not hang on the workers.
