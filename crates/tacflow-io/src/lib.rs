@@ -6,7 +6,9 @@
 //! tacflow's own recordings. Every frame carries its sequence number, a capture timestamp on a
 //! monotonic clock (seconds) and the count of frames dropped before it. JPEG frames decode at a
 //! DCT scale (1/2, 1/4, 1/8) on a worker thread with a bounded queue; a live consumer always
-//! gets the newest frame.
+//! gets the newest frame. A file or recording can also be decoded on the consumer's thread
+//! ([`Source::spawn_with_workers`] with 0 workers), or shared by several consumer threads that
+//! each decode the frames they take ([`SharedSource`], items in stream order by position).
 //!
 //! ```
 //! use tacflow_io::{avi::AviWriter, open, Item, OpenOptions, SourceArg};
