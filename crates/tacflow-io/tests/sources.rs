@@ -815,13 +815,9 @@ fn describe_item(it: tacflow_io::Result<Item>) -> String {
     }
 }
 
-/// Several decode workers, and none (decoding on the consumer's thread), give exactly what
-/// one gives, in stream order, nothing dropped: the same frames and pixels, skipped frames in
-/// place, the hole counted in `dropped_before`, the wrong-size frame skipped, the gap, and the
-/// final error (after which the stream ends).
-#[test]
-fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
-    let one = describe(
+/// The mixed stream's items as one decode worker gives them (the reference of the tests below).
+fn one_worker_items() -> Vec<String> {
+    describe(
         tacflow_io::Source::spawn_with_workers(
             Box::new(mixed_stream()),
             DecodeOptions::default(),
@@ -829,7 +825,16 @@ fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
             1,
         ),
         false,
-    );
+    )
+}
+
+/// Several decode workers, and none (decoding on the consumer's thread), give exactly what
+/// one gives, in stream order, nothing dropped: the same frames and pixels, skipped frames in
+/// place, the hole counted in `dropped_before`, the wrong-size frame skipped, the gap, and the
+/// final error (after which the stream ends).
+#[test]
+fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
+    let one = one_worker_items();
     assert_eq!(one.len(), 14, "{one:#?}");
     assert!(
         one[4].starts_with("skipped 4: mixed#4: ") && one[4].contains("truncated frame"),
@@ -880,15 +885,7 @@ fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
 /// stream's skipped frames and gaps; a camera is refused.
 #[test]
 fn consumers_of_a_shared_source_decode_every_item_once_in_stream_order() {
-    let one = describe(
-        tacflow_io::Source::spawn_with_workers(
-            Box::new(mixed_stream()),
-            DecodeOptions::default(),
-            "mixed".into(),
-            1,
-        ),
-        false,
-    );
+    let one = one_worker_items();
     for consumers in [1usize, 2, 3] {
         let shared = tacflow_io::SharedSource::new(
             Box::new(mixed_stream()),
