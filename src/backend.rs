@@ -116,7 +116,7 @@ pub struct CpuPipeline {
     /// Match state of the last frame (assignment, pass-2 predictions, affine model).
     pub(crate) matching: cpu::match_dots::MatchBuffers,
     /// Candidate and dot counts of the last frame.
-    detected: DetectCounts,
+    detected: DetectedCounts,
 }
 
 impl CpuPipeline {
@@ -129,7 +129,7 @@ impl CpuPipeline {
             candidates: Vec::with_capacity(cap),
             dots: Vec::with_capacity(cap),
             matching: cpu::match_dots::MatchBuffers::new(cal.reference.len(), cap),
-            detected: DetectCounts::default(),
+            detected: DetectedCounts::default(),
         }
     }
 
@@ -157,7 +157,7 @@ impl CpuPipeline {
             &mut self.dots,
         );
         let t2 = Instant::now();
-        self.detected = DetectCounts {
+        self.detected = DetectedCounts {
             candidates: counts.found,
             dot_overflow: counts.overflow,
             dots_valid: valid,
@@ -201,7 +201,7 @@ impl CpuPipeline {
 
 /// The detect stage's counts of the last frame, which a second match of it reports again.
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct DetectCounts {
+pub(crate) struct DetectedCounts {
     candidates: u32,
     dot_overflow: u32,
     dots_valid: u32,

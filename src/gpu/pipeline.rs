@@ -471,6 +471,7 @@ impl GpuPipeline {
                 self.markers
             )));
         }
+        // Nothing is uploaded from the match stage on, so no frame is read.
         let no_frame: [&[u8]; 1] = [&[]];
         let submission = self.encode_and_submit(
             &no_frame.as_slice(),

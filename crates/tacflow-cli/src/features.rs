@@ -234,11 +234,10 @@ pub fn source_arg(spec: &str) -> SourceArg {
     }
 }
 
-/// Opens the source of `features`-style arguments, with `decode_workers` decode threads for a
-/// file source. `decode` comes from [`decode_options`]; a preset's capture format applies to a
-/// camera.
-#[allow(clippy::too_many_arguments)]
-fn open_source(
+/// Opens the raw reader of `features`-style arguments, with the decode options its frames need
+/// and its description. `decode` comes from [`decode_options`]; a preset's capture format
+/// applies to a camera.
+fn open_raw_source(
     frames: &[PathBuf],
     camera: Option<&str>,
     exclude: Option<&std::path::Path>,
@@ -246,8 +245,7 @@ fn open_source(
     preset: Option<&tacflow_io::Preset>,
     stdin_rgb: Option<(u32, u32)>,
     realtime: bool,
-    decode_workers: usize,
-) -> Result<Opened> {
+) -> Result<(Box<dyn tacflow_io::RawSource>, DecodeOptions, String)> {
     let args: Vec<SourceArg> = match camera {
         Some(c) => vec![SourceArg::Camera(c.to_string())],
         None => frames.iter().cloned().map(SourceArg::Path).collect(),
@@ -259,31 +257,8 @@ fn open_source(
         pace: Pace::recorded_if(realtime),
         stdin: StdinFormat::rgb_or_jpeg(stdin_rgb),
     };
-    let (raw, decode, description) = tacflow_io::open_raw(&args, &opts)?;
-    if decode_workers == SHARED_DECODE {
-        return Ok(Opened::Shared(tacflow_io::SharedSource::new(
-            raw,
-            decode,
-            description,
-        )?));
-    }
-    Ok(Opened::Source(tacflow_io::Source::spawn_with_workers(
-        raw,
-        decode,
-        description,
-        decode_workers,
-    )))
+    Ok(tacflow_io::open_raw(&args, &opts)?)
 }
-
-/// What [`open_source`] opens: a source decoded ahead (or on the consumer's thread), or one
-/// shared by consumers that each decode what they take ([`SHARED_DECODE`]).
-enum Opened {
-    Source(tacflow_io::Source),
-    Shared(tacflow_io::SharedSource),
-}
-
-/// `decode_workers` that ask [`open_source`] for a [`tacflow_io::SharedSource`].
-const SHARED_DECODE: usize = usize::MAX;
 
 /// Reads a reference image file decoded as the frames are (DCT scale and crop), so it has
 /// their size.
@@ -339,24 +314,29 @@ struct Calibrated {
 }
 
 impl Run<'_> {
+    /// The sequence `frames` decoded on `decode_workers` threads (0: on the consumer's).
     fn open(&self, frames: &[PathBuf], decode_workers: usize) -> Result<tacflow_io::Source> {
-        match self.open_any(frames, decode_workers)? {
-            Opened::Source(s) => Ok(s),
-            Opened::Shared(_) => anyhow::bail!("a shared source where a source was asked for"),
-        }
+        let (raw, decode, description) = self.open_raw(frames)?;
+        Ok(tacflow_io::Source::spawn_with_workers(
+            raw,
+            decode,
+            description,
+            decode_workers,
+        ))
     }
 
     /// The sequence `frames` as a source that consumers share, each decoding what it takes.
     fn open_shared(&self, frames: &[PathBuf]) -> Result<tacflow_io::SharedSource> {
-        match self.open_any(frames, SHARED_DECODE)? {
-            Opened::Shared(s) => Ok(s),
-            Opened::Source(_) => anyhow::bail!("a source where a shared source was asked for"),
-        }
+        let (raw, decode, description) = self.open_raw(frames)?;
+        Ok(tacflow_io::SharedSource::new(raw, decode, description)?)
     }
 
-    fn open_any(&self, frames: &[PathBuf], decode_workers: usize) -> Result<Opened> {
+    fn open_raw(
+        &self,
+        frames: &[PathBuf],
+    ) -> Result<(Box<dyn tacflow_io::RawSource>, DecodeOptions, String)> {
         let a = self.a;
-        open_source(
+        open_raw_source(
             frames,
             a.camera.as_deref(),
             a.reference.as_deref(),
@@ -364,7 +344,6 @@ impl Run<'_> {
             a.preset.as_ref(),
             a.stdin_rgb,
             a.realtime,
-            decode_workers,
         )
     }
 
@@ -379,19 +358,16 @@ impl Run<'_> {
             match source.next() {
                 None => return Ok(None),
                 Some(Err(e)) => return Err(e.into()),
-                Some(Ok(tacflow_io::Item::Skipped { sequence, reason })) => {
-                    lost.0 += 1;
-                    emit(Out::Note(format!(
-                        "tacflow: frame {sequence} skipped: {reason}"
-                    )))?;
-                }
-                Some(Ok(tacflow_io::Item::Gap { gap_s, reason })) => {
-                    lost.1 += 1;
-                    emit(Out::Note(format!(
-                        "tacflow: no frames for {gap_s:.2} s: {reason}"
-                    )))?;
-                }
                 Some(Ok(tacflow_io::Item::Frame(f))) => return Ok(Some(f)),
+                Some(Ok(item)) => {
+                    match item {
+                        tacflow_io::Item::Skipped { .. } => lost.0 += 1,
+                        _ => lost.1 += 1,
+                    }
+                    if let Some(note) = loss_note(&item) {
+                        emit(note)?;
+                    }
+                }
             }
         }
     }
@@ -523,16 +499,15 @@ impl Run<'_> {
         let source = self.open_shared(frames)?;
         let description = source.description().to_string();
         let mut pending = std::collections::VecDeque::new();
+        // Calibration's own count is not used: the shared source counts every loss, those
+        // before the reference frames included, for the closing note.
         let mut lost = (0, 0);
-        // The end, when the reference frames reach it.
-        let mut end = None;
         let mut calibration_decoder = source.decoder();
+        // Calibration stops before the end (or fails there: too few reference frames), so
+        // the end is never one of these items.
         let mut items = std::iter::from_fn(|| match source.next(&mut calibration_decoder)? {
             Shared::Item { item, .. } => Some(item),
-            Shared::End { skipped, gaps, .. } => {
-                end = Some((skipped, gaps));
-                None
-            }
+            Shared::End { .. } => None,
         });
         // Before any row: notes are written as they come.
         let Calibrated {
@@ -560,11 +535,6 @@ impl Run<'_> {
         let taken = source.position();
         let place = |position: u64| first + position - taken;
         let (done_tx, done_rx) = mpsc::channel::<(u64, Result<Out>)>();
-        if let Some((skipped, gaps)) = end {
-            if let Some(n) = Self::lost_note((skipped, gaps), &description) {
-                let _ = done_tx.send((first, Ok(n)));
-            }
-        }
         let pending = Mutex::new(pending.into_iter().enumerate());
         std::thread::scope(|s| -> Result<()> {
             for mut tracker in trackers {
@@ -574,57 +544,25 @@ impl Run<'_> {
                     let mut result = TactileFrame::default();
                     let mut decoder = source.decoder();
                     loop {
+                        // The reference frames first, then the shared source's.
                         let next = pending.lock().ok().and_then(|mut p| p.next());
                         let (at, index, frame) = match next {
                             Some((k, frame)) => (k as u64, k as u64, frame),
-                            None => match source.next(&mut decoder) {
-                                None => return,
-                                Some(Shared::End {
+                            None => match Self::take_shared(source, &mut decoder, description) {
+                                Some(Taken::Frame {
                                     position,
-                                    skipped,
-                                    gaps,
-                                }) => {
-                                    if let Some(n) = Self::lost_note((skipped, gaps), description) {
-                                        let _ = done_tx.send((place(position), Ok(n)));
-                                    }
-                                    return;
-                                }
-                                Some(Shared::Item {
-                                    position,
-                                    frames_before,
-                                    item,
-                                }) => match item {
-                                    Ok(tacflow_io::Item::Frame(f)) => {
-                                        (place(position), frames_before, f)
-                                    }
-                                    Ok(tacflow_io::Item::Skipped { sequence, reason }) => {
-                                        let note =
-                                            format!("tacflow: frame {sequence} skipped: {reason}");
-                                        if done_tx
-                                            .send((place(position), Ok(Out::Note(note))))
-                                            .is_err()
-                                        {
-                                            return;
-                                        }
-                                        continue;
-                                    }
-                                    Ok(tacflow_io::Item::Gap { gap_s, reason }) => {
-                                        let note = format!(
-                                            "tacflow: no frames for {gap_s:.2} s: {reason}"
-                                        );
-                                        if done_tx
-                                            .send((place(position), Ok(Out::Note(note))))
-                                            .is_err()
-                                        {
-                                            return;
-                                        }
-                                        continue;
-                                    }
-                                    Err(e) => {
-                                        let _ = done_tx.send((place(position), Err(e.into())));
+                                    index,
+                                    frame,
+                                }) => (place(position), index, frame),
+                                // A note, the closing note or a read error: the stream
+                                // gives nothing after the last two.
+                                Some(Taken::Event { position, event }) => {
+                                    if done_tx.send((place(position), event)).is_err() {
                                         return;
                                     }
-                                },
+                                    continue;
+                                }
+                                None => return,
                             },
                         };
                         let r = tracker
@@ -659,6 +597,44 @@ impl Run<'_> {
             }
             Ok(())
         })
+    }
+
+    /// What an untracked job takes next from the shared source; None when it has ended.
+    fn take_shared(
+        source: &tacflow_io::SharedSource,
+        decoder: &mut tacflow_io::SharedDecoder,
+        description: &str,
+    ) -> Option<Taken> {
+        match source.next(decoder)? {
+            tacflow_io::Shared::End {
+                position,
+                skipped,
+                gaps,
+            } => Self::lost_note((skipped, gaps), description).map(|note| Taken::Event {
+                position,
+                event: Ok(note),
+            }),
+            tacflow_io::Shared::Item {
+                position,
+                frames_before,
+                item,
+            } => Some(match item {
+                Ok(tacflow_io::Item::Frame(frame)) => Taken::Frame {
+                    position,
+                    index: frames_before,
+                    frame,
+                },
+                Ok(item) => Taken::Event {
+                    position,
+                    event: loss_note(&item)
+                        .ok_or_else(|| anyhow::anyhow!("an item without a note")),
+                },
+                Err(e) => Taken::Event {
+                    position,
+                    event: Err(e.into()),
+                },
+            }),
+        }
     }
 
     /// Several sequences, `jobs` at a time; rows sequence by sequence in argument order.
@@ -705,6 +681,32 @@ impl Run<'_> {
             }
             result
         })
+    }
+}
+
+/// What an untracked job takes from the shared source.
+enum Taken {
+    /// A frame to track: its stream position and its index in the sequence.
+    Frame {
+        position: u64,
+        index: u64,
+        frame: tacflow_io::Frame,
+    },
+    /// What to write at a stream position instead of a row: a loss note, the closing note, or
+    /// a read error.
+    Event { position: u64, event: Result<Out> },
+}
+
+/// The note of a skipped frame or a gap; None for a frame (it is a row).
+fn loss_note(item: &tacflow_io::Item) -> Option<Out> {
+    match item {
+        tacflow_io::Item::Skipped { sequence, reason } => Some(Out::Note(format!(
+            "tacflow: frame {sequence} skipped: {reason}"
+        ))),
+        tacflow_io::Item::Gap { gap_s, reason } => Some(Out::Note(format!(
+            "tacflow: no frames for {gap_s:.2} s: {reason}"
+        ))),
+        tacflow_io::Item::Frame(_) => None,
     }
 }
 
