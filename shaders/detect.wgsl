@@ -26,7 +26,9 @@
 //    axis ratio must be <= max_elongation; no pixel inside the ring and outside the
 //    candidate's nms window may beat the candidate's smoothed darkness (ties to the lower
 //    raster index: one dot, one measurement). Rejected dots get contrast 0 (and area 0 when a
-//    pass finds no dark pixel). Windows are walked in the twin's order (dy outer, dx inner).
+//    pass finds no dark pixel). Windows are walked in the twin's order (dy outer, dx inner);
+//    pass 3 sums each row's weights, weighted dx and ring darkness in ROW_LANES lanes (pixel k
+//    of the row to lane k % ROW_LANES) added in a fixed tree, then the rows in order.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> smoothed: array<f32>;
@@ -151,6 +153,15 @@ fn scatter_candidates(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 const PROFILE_BINS: i32 = 64;
+// Pass 3 sums each row's f32 terms in ROW_LANES lanes: pixel k of the row (k = dx - the row's
+// first dx) goes to lane k % ROW_LANES, each lane sums in increasing k from 0, and lane_total()
+// adds the lanes in a fixed tree. Keep in sync with `ROW_LANES` and `lane_total` in
+// src/cpu/detect.rs (the twin's order, one vector register of lanes there).
+const ROW_LANES: i32 = 8;
+
+fn lane_total(l: array<f32, 8>) -> f32 {
+    return ((l[0] + l[4]) + (l[2] + l[6])) + ((l[1] + l[5]) + (l[3] + l[7]));
+}
 // Pixel quantisation variance, px^2 (PIXEL_VARIANCE in the twin).
 const PIXEL_VARIANCE: f32 = 0.083333336;
 
@@ -316,19 +327,24 @@ fn measure_dot(pixel: u32) -> Dot {
     let needs_profile = win.length >= params.min_pair_length;
     for (var dy = max(-win.half.y, -cy); dy <= min(win.half.y, h - 1 - cy); dy++) {
         let vy = f32(dy) - win.centre.y;
-        // Row sums first, then into the totals: the CPU twin's order of additions.
-        var row_w = 0.0;
+        // Row sums in lanes first, then into the totals: the CPU twin's order of additions.
+        // A pixel outside the window adds nothing to its lanes, so it is skipped.
+        var lane_w: array<f32, 8>;
+        var lane_x: array<f32, 8>;
+        var lane_ring: array<f32, 8>;
         var row_a = 0u;
-        for (var dx = max(-win.half.x, -cx); dx <= min(win.half.x, w - 1 - cx); dx++) {
+        let dx_first = max(-win.half.x, -cx);
+        for (var dx = dx_first; dx <= min(win.half.x, w - 1 - cx); dx++) {
             let vx = f32(dx) - win.centre.x;
             if (form(win.window, vx, vy) > 1.0) {
                 continue;
             }
+            let lane = (dx - dx_first) % ROW_LANES;
             let i = u32((cy + dy) * w + cx + dx);
             let d = darkness[i];
             let wgt = max(d - params.centroid_floor, 0.0);
-            row_w += wgt;
-            sx += wgt * f32(dx);
+            lane_w[lane] += wgt;
+            lane_x[lane] += wgt * f32(dx);
             if (d >= params.area_level) {
                 row_a += 1u;
                 if (needs_profile) {
@@ -341,7 +357,7 @@ fn measure_dot(pixel: u32) -> Dot {
                 }
             }
             if (form(win.inner, vx, vy) > 1.0) {
-                ring_sum += d;
+                lane_ring[lane] += d;
                 ring_n += 1.0;
             } else if (max(abs(dx), abs(dy)) > nms) {
                 let q = smoothed[i];
@@ -350,6 +366,9 @@ fn measure_dot(pixel: u32) -> Dot {
                 }
             }
         }
+        let row_w = lane_total(lane_w);
+        sx += lane_total(lane_x);
+        ring_sum += lane_total(lane_ring);
         sw += row_w;
         sy += row_w * f32(dy);
         area += f32(row_a);

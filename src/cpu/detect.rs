@@ -25,7 +25,9 @@
 //!    when the squared axis ratio exceeds `max_elongation`; or when a pixel inside the ring and
 //!    outside the candidate's non-maximum-suppression window has a higher smoothed darkness
 //!    than the candidate (ties to the lower raster index: another candidate of the same large
-//!    dot measures it, so one dot gives one centroid).
+//!    dot measures it, so one dot gives one centroid). Pass 3 sums each row's weights,
+//!    weighted dx and ring darkness in [`ROW_LANES`] lanes (pixel k of the row to lane
+//!    k % `ROW_LANES`) added in a fixed tree ([`lane_total`]), then the rows in order.
 
 use super::simd::multiversion;
 use crate::params::{Dot, StageParams};
@@ -114,15 +116,20 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
     let cap = p.dot_capacity as usize;
     out.clear();
     let mut found = 0u32;
-    let mut test = |x: usize, y: usize, out: &mut Vec<u32>| {
+    // A named function, not a closure: a closure is compiled on its own, without the caller's
+    // AVX2, when it is not inlined.
+    #[inline(always)]
+    fn test_pixel(p: &StageParams, smooth: &[f32], x: usize, y: usize, found: &mut u32, out: &mut Vec<u32>) {
+        let w = p.width as usize;
         if smooth[y * w + x] < p.peak_threshold || !is_window_max(p, smooth, x, y) {
             return;
         }
-        found += 1;
-        if out.len() < cap {
+        *found += 1;
+        if out.len() < p.dot_capacity as usize {
             out.push((y * w + x) as u32);
         }
-    };
+    }
+    let mut test = |x: usize, y: usize, out: &mut Vec<u32>| test_pixel(p, smooth, x, y, &mut found, out);
     const CHUNK: usize = 64;
     let mut passes = [0u32; CHUNK];
     for y in 0..h {
@@ -291,6 +298,9 @@ pub fn dot_window(p: &StageParams, m: &Moments) -> Option<DotWindow> {
 /// Window rows are walked in chunks of at most this many pixels, so that a row's per-pixel
 /// tests fill fixed-size arrays on the stack (a vectorisable loop) before the sums in order.
 const ROW_CHUNK: usize = 64;
+
+// Pass 3's blocks hold whole lanes, so that a row's chunks keep pixel k in lane k % ROW_LANES.
+const _: () = assert!(ROW_CHUNK % ROW_LANES == 0 && SHORT_ROW % ROW_LANES == 0);
 
 /// 0, 1, 2, ... and their squares: the offsets within a row chunk.
 const OFFSETS: [i32; ROW_CHUNK] = {
@@ -511,6 +521,226 @@ pub fn has_waist(p: &StageParams, profile: &[f32; PROFILE_BINS]) -> bool {
     false
 }
 
+/// Pass 3's term bits of a pixel: a dark pixel (area, profile).
+const DARK: u32 = 1;
+/// A ring pixel.
+const RING: u32 = 2;
+/// A pixel that beats the candidate.
+const BEATEN: u32 = 4;
+
+/// Pass 3's tests of the pixel at offset (dx, dy) from the candidate, with darkness `d` and
+/// smoothed darkness `q`: (centroid weight, 0 outside the window; ring darkness, 0 elsewhere;
+/// term bits). Branch-free, so that the loops over a row's pixels are vector code.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pixel_terms(
+    p: &StageParams,
+    win: &DotWindow,
+    peak: f32,
+    dx: i32,
+    dy: i32,
+    d: f32,
+    q: f32,
+) -> (f32, f32, u32) {
+    let nms = p.nms_radius as i32;
+    let vx = dx as f32 - win.centre[0];
+    let vy = dy as f32 - win.centre[1];
+    let inside = form(win.window, vx, vy) <= 1.0;
+    let is_dark = inside & (d >= p.area_level);
+    let is_ring = inside & (form(win.inner, vx, vy) > 1.0);
+    // Another candidate on the same dot with a higher peak measures it instead (ties to the
+    // lower raster index, as in the peak search, which has already compared the candidate
+    // with its window): a pixel of the dot (inside the ring) outside the
+    // non-maximum-suppression window beats the candidate.
+    let earlier = (dy < 0) | ((dy == 0) & (dx < 0));
+    let beats = (q > peak) | ((q == peak) & earlier);
+    let outside_nms = (dy > nms) | (dy < -nms) | (dx > nms) | (dx < -nms);
+    let beaten = inside & !is_ring & outside_nms & beats;
+    let weight = if inside {
+        (d - p.centroid_floor).max(0.0)
+    } else {
+        0.0
+    };
+    let ring_d = if is_ring { d } else { 0.0 };
+    let bits = is_dark as u32 * DARK + is_ring as u32 * RING + beaten as u32 * BEATEN;
+    (weight, ring_d, bits)
+}
+
+/// Pass 3 sums each row's f32 terms in this many lanes: pixel k of the row (k = dx - the row's
+/// first dx) goes to lane k % ROW_LANES, each lane sums its pixels in increasing k from 0, and
+/// [`lane_total`] adds the lanes in a fixed tree. One AVX2 register holds the lanes, so a row
+/// costs a few vector adds instead of one serial chain of float adds a pixel; the shader sums
+/// in the same order, so both give the same bits. Keep in sync with `ROW_LANES` in
+/// `shaders/detect.wgsl`.
+pub const ROW_LANES: usize = 8;
+
+/// The lanes' total: ((l0 + l4) + (l2 + l6)) + ((l1 + l5) + (l3 + l7)), the order of a vector
+/// register's halves, then quarters, then pairs (the shader's `lane_total`).
+#[inline(always)]
+pub fn lane_total(l: &[f32; ROW_LANES]) -> f32 {
+    let half = [l[0] + l[4], l[1] + l[5], l[2] + l[6], l[3] + l[7]];
+    (half[0] + half[2]) + (half[1] + half[3])
+}
+
+/// Pass 3's sums of one row in [`ROW_LANES`] lanes.
+#[derive(Default)]
+struct RowSums {
+    /// Centroid weights.
+    w: [f32; ROW_LANES],
+    /// Weight times dx, px.
+    x: [f32; ROW_LANES],
+    /// Ring pixels' darkness.
+    ring: [f32; ROW_LANES],
+}
+
+/// Pass 3's tested pixels of a row block of `N` pixels (0 past the row's pixels).
+struct Block<const N: usize> {
+    weight: [f32; N],
+    weight_x: [f32; N],
+    ring_d: [f32; N],
+    terms: [u32; N],
+}
+
+impl<const N: usize> Default for Block<N> {
+    fn default() -> Self {
+        Self {
+            weight: [0.0; N],
+            weight_x: [0.0; N],
+            ring_d: [0.0; N],
+            terms: [0; N],
+        }
+    }
+}
+
+impl<const N: usize> Block<N> {
+    /// Lane `k` (offset `dx`): the [`pixel_terms`] `t` where `live`, else nothing.
+    #[inline(always)]
+    fn set(&mut self, k: usize, live: bool, dx: i32, t: (f32, f32, u32)) {
+        let weight = if live { t.0 } else { 0.0 };
+        self.weight[k] = weight;
+        self.weight_x[k] = weight * dx as f32;
+        self.ring_d[k] = if live { t.1 } else { 0.0 };
+        self.terms[k] = if live { t.2 } else { 0 };
+    }
+
+    /// [`WindowSums::add_block`] of this block.
+    #[inline(always)]
+    fn add_to(
+        &self,
+        sums: &mut WindowSums,
+        win: &DotWindow,
+        c0: i32,
+        dy: i32,
+        row: &mut RowSums,
+        row_a: &mut u32,
+    ) {
+        sums.add_block(
+            win,
+            c0,
+            dy,
+            &self.weight,
+            &self.weight_x,
+            &self.ring_d,
+            &self.terms,
+            row,
+            row_a,
+        );
+    }
+}
+
+/// Pass 3's sums over the window, but for the per-row ones.
+struct WindowSums {
+    /// Weighted sum of dx (the rows' lane totals, in row order), px.
+    sx: f32,
+    /// Ring pixels' darkness (the rows' lane totals), and their number.
+    ring_sum: f32,
+    ring_pixels: u32,
+    /// No pixel beats the candidate.
+    owner: bool,
+    /// The dark pixels' width profile along the major axis.
+    profile: [f32; PROFILE_BINS],
+    /// Whether the profile is needed (a blob long enough to be a pair).
+    needs_profile: bool,
+}
+
+/// Adds the terms of a block to the lanes: term k to lane k % [`ROW_LANES`]. A fixed trip
+/// count of plain vector adds.
+#[inline(always)]
+fn add_lanes<const N: usize>(lanes: &mut [f32; ROW_LANES], terms: &[f32; N]) {
+    for c in terms.chunks_exact(ROW_LANES) {
+        for j in 0..ROW_LANES {
+            lanes[j] += c[j];
+        }
+    }
+}
+
+impl WindowSums {
+    /// Adds a tested block of a row (offsets `c0..`, row `dy`; `c0` is the row's first offset
+    /// plus a multiple of [`ROW_LANES`]) to the row's lanes `row`, its dark pixels `row_a`
+    /// and the window's sums. `weight`, `weight_x` (weight times dx) and `ring_d` are 0 past
+    /// the block's pixels, `terms` has no bits there.
+    ///
+    /// A zero term leaves a lane unchanged bit for bit: the lanes start at +0 and their terms
+    /// are never -0 (a -0 product of a zero weight adds nothing either), so the lanes past the
+    /// block's pixels, and pixels outside the window, add nothing.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn add_block<const N: usize>(
+        &mut self,
+        win: &DotWindow,
+        c0: i32,
+        dy: i32,
+        weight: &[f32; N],
+        weight_x: &[f32; N],
+        ring_d: &[f32; N],
+        terms: &[u32; N],
+        row: &mut RowSums,
+        row_a: &mut u32,
+    ) {
+        let (mut dark_n, mut ring_n, mut beaten) = (0u32, 0u32, 0u32);
+        for &t in terms {
+            dark_n += t & DARK;
+            ring_n += (t & RING) >> 1;
+            beaten |= t & BEATEN;
+        }
+        *row_a += dark_n;
+        self.ring_pixels += ring_n;
+        self.owner &= beaten == 0;
+        add_lanes(&mut row.w, weight);
+        add_lanes(&mut row.x, weight_x);
+        add_lanes(&mut row.ring, ring_d);
+        if !self.needs_profile || dark_n == 0 {
+            return;
+        }
+        let mid = (PROFILE_BINS / 2) as f32;
+        let vy = dy as f32 - win.centre[1];
+        for (k, &t) in terms.iter().enumerate() {
+            if t & DARK == 0 {
+                continue;
+            }
+            // Linear (tent) binning: pixel centres projected on an oblique axis fall unevenly
+            // into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared between the two
+            // nearest bins they give an even profile. `u` >= 0, so the truncation is the
+            // shader's floor().
+            let vx = (c0 + k as i32) as f32 - win.centre[0];
+            let u =
+                (vx * win.axis[0] + vy * win.axis[1] + mid).clamp(0.0, (PROFILE_BINS - 2) as f32);
+            let b0 = u as usize;
+            let f = u - b0 as f32;
+            self.profile[b0] += 1.0 - f;
+            self.profile[b0 + 1] += f;
+        }
+    }
+
+    /// Adds a finished row's lane totals (its weight total is returned for the y sums).
+    #[inline(always)]
+    fn finish_row(&mut self, row: &RowSums) -> f32 {
+        self.sx += lane_total(&row.x);
+        self.ring_sum += lane_total(&row.ring);
+        lane_total(&row.w)
+    }
+}
+
 /// Measures one candidate: sub-pixel centroid, area and contrast (0 when rejected).
 /// Pass 1 finds the dot's moment ellipse in the search disc, pass 2 refines it in that
 /// ellipse's window, pass 3 measures in the refined window.
@@ -532,107 +762,62 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         return rejected;
     };
     let peak = smooth[pixel as usize];
-    let nms = p.nms_radius as i32;
-    let (mut sw, mut sx, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-    let (mut ring_sum, mut ring_pixels) = (0.0f32, 0u32);
-    let mut owner = true;
-    let mut profile = [0.0f32; PROFILE_BINS];
-    let mid = (PROFILE_BINS / 2) as f32;
-    // Each row chunk takes two loops: the per-pixel tests, branch-free (vector code), then the
-    // f32 sums in the shader's order.
-    // The centroid weight of each pixel (0 outside the window).
-    let mut weight = [0.0f32; ROW_CHUNK];
-    // The ring pixels' darkness (0 elsewhere).
-    let mut ring_d = [0.0f32; ROW_CHUNK];
-    // Bit 0: a dark pixel (area, profile); bit 1: a ring pixel; bit 2: a pixel that beats the
-    // candidate. 32-bit lanes like the floats keep the first loop in one vector width.
-    let mut terms = [0u32; ROW_CHUNK];
-    const DARK: u32 = 1;
-    const RING: u32 = 2;
-    const BEATEN: u32 = 4;
+    let (mut sw, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32);
     // The width profile only decides for a blob long enough to be a pair.
     let needs_profile = win.length >= p.min_pair_length;
+    let mut sums = WindowSums {
+        sx: 0.0,
+        ring_sum: 0.0,
+        ring_pixels: 0,
+        owner: true,
+        profile: [0.0; PROFILE_BINS],
+        needs_profile,
+    };
     let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
+    let n = (dx1 - dx0 + 1) as usize;
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
-        let vy = dy as f32 - win.centre[1];
         let row = (cy + dy) * w + cx;
-        let row_outside_nms = dy.abs() > nms;
         // Row sums first, then into the totals (the shader's order of additions).
-        let (mut row_w, mut row_a) = (0.0f32, 0u32);
-        for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
-            let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
-            let d_span = &darkness[(row + c0) as usize..][..n];
-            let s_span = &smooth[(row + c0) as usize..][..n];
-            // The per-pixel tests: a map into `weight`, `ring_d` and `terms`, then integer sums
-            // of the bits, both in vector code.
-            for (k, (((wk, rk), tk), (&d, &q))) in weight
-                .iter_mut()
-                .zip(ring_d.iter_mut())
-                .zip(terms.iter_mut())
-                .zip(d_span.iter().zip(s_span))
-                .enumerate()
-            {
-                let dx = c0 + k as i32;
-                let vx = dx as f32 - win.centre[0];
-                let inside = form(win.window, vx, vy) <= 1.0;
-                let is_dark = inside & (d >= p.area_level);
-                let is_ring = inside & (form(win.inner, vx, vy) > 1.0);
-                // Another candidate on the same dot with a higher peak measures it instead
-                // (ties to the lower raster index, as in the peak search, which has already
-                // compared the candidate with its window): a pixel of the dot (inside the
-                // ring) outside the non-maximum-suppression window beats the candidate.
-                let earlier = (dy < 0) | ((dy == 0) & (dx < 0));
-                let beats = (q > peak) | ((q == peak) & earlier);
-                let outside_nms = row_outside_nms | (dx > nms) | (dx < -nms);
-                let beaten = inside & !is_ring & outside_nms & beats;
-                *wk = if inside {
-                    (d - p.centroid_floor).max(0.0)
-                } else {
-                    0.0
-                };
-                *rk = if is_ring { d } else { 0.0 };
-                *tk = is_dark as u32 * DARK + is_ring as u32 * RING + beaten as u32 * BEATEN;
+        let (mut row_sums, mut row_a) = (RowSums::default(), 0u32);
+        let start = (row + dx0) as usize;
+        if let (Some(d_span), Some(s_span)) =
+            (short_row(darkness, start, n), short_row(smooth, start, n))
+        {
+            // A row that fits one fixed block: every lane tested, the lanes past the row's
+            // end (other pixels) masked off.
+            let mut block = Block::<SHORT_ROW>::default();
+            for k in 0..SHORT_ROW {
+                let dx = dx0 + k as i32;
+                let terms = pixel_terms(p, &win, peak, dx, dy, d_span[k], s_span[k]);
+                block.set(k, k < n, dx, terms);
             }
-            let (mut dark_n, mut ring_n, mut beaten) = (0u32, 0u32, 0u32);
-            for &t in &terms[..n] {
-                dark_n += t & DARK;
-                ring_n += (t & RING) >> 1;
-                beaten |= t & BEATEN;
-            }
-            row_a += dark_n;
-            ring_pixels += ring_n;
-            owner &= beaten == 0;
-            // The f32 sums in the shader's order, over the whole chunk without a branch: a
-            // term that is zero leaves them unchanged bit for bit (their terms are never -0,
-            // so they start at +0 and never become -0; a -0 product adds nothing either).
-            for (k, (&wgt, &r)) in weight[..n].iter().zip(&ring_d[..n]).enumerate() {
-                row_w += wgt;
-                sx += wgt * (c0 + k as i32) as f32;
-                ring_sum += r;
-            }
-            if needs_profile {
-                for (k, &t) in terms[..n].iter().enumerate() {
-                    if t & DARK == 0 {
-                        continue;
-                    }
-                    // Linear (tent) binning: pixel centres projected on an oblique axis fall
-                    // unevenly into 1 px bins (1 or 2 diagonals per bin at 45 degrees); shared
-                    // between the two nearest bins they give an even profile. `u` >= 0, so the
-                    // truncation is the shader's floor().
-                    let vx = (c0 + k as i32) as f32 - win.centre[0];
-                    let u = (vx * win.axis[0] + vy * win.axis[1] + mid)
-                        .clamp(0.0, (PROFILE_BINS - 2) as f32);
-                    let b0 = u as usize;
-                    let f = u - b0 as f32;
-                    profile[b0] += 1.0 - f;
-                    profile[b0 + 1] += f;
+            block.add_to(&mut sums, &win, dx0, dy, &mut row_sums, &mut row_a);
+        } else {
+            for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
+                let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
+                let d_span = &darkness[(row + c0) as usize..][..n];
+                let s_span = &smooth[(row + c0) as usize..][..n];
+                let mut block = Block::<ROW_CHUNK>::default();
+                for (k, (&d, &q)) in d_span.iter().zip(s_span).enumerate() {
+                    let dx = c0 + k as i32;
+                    block.set(k, true, dx, pixel_terms(p, &win, peak, dx, dy, d, q));
                 }
+                block.add_to(&mut sums, &win, c0, dy, &mut row_sums, &mut row_a);
             }
         }
+        let row_w = sums.finish_row(&row_sums);
         sw += row_w;
         sy += row_w * dy as f32;
         area += row_a as f32;
     }
+    let WindowSums {
+        sx,
+        ring_sum,
+        ring_pixels,
+        owner,
+        profile,
+        ..
+    } = sums;
     let ring_n = ring_pixels as f32;
     let ring_ok = ring_n == 0.0 || ring_sum <= p.ring_level * ring_n;
     let accepted = sw > 0.0
