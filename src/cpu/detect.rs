@@ -300,7 +300,7 @@ pub fn dot_window(p: &StageParams, m: &Moments) -> Option<DotWindow> {
 const ROW_CHUNK: usize = 64;
 
 // Pass 3's blocks hold whole lanes, so that a row's chunks keep pixel k in lane k % ROW_LANES.
-const _: () = assert!(ROW_CHUNK % ROW_LANES == 0 && SHORT_ROW % ROW_LANES == 0);
+const _: () = assert!(ROW_CHUNK.is_multiple_of(ROW_LANES) && SHORT_ROW.is_multiple_of(ROW_LANES));
 
 /// 0, 1, 2, ... and their squares: the offsets within a row chunk.
 const OFFSETS: [i32; ROW_CHUNK] = {
