@@ -338,6 +338,25 @@ fn short_row(image: &[f32], start: usize, n: usize) -> Option<&[f32; SHORT_ROW]>
     image.get(start..start + SHORT_ROW)?.try_into().ok()
 }
 
+/// -1 (all bits) for the first [`SHORT_ROW`] entries, 0 for the next: see [`live_lanes`].
+static LIVE: [i32; 2 * SHORT_ROW] = {
+    let mut t = [0; 2 * SHORT_ROW];
+    let mut k = 0;
+    while k < SHORT_ROW {
+        t[k] = -1;
+        k += 1;
+    }
+    t
+};
+
+/// The lane mask of a [`SHORT_ROW`] block holding `n` (<= `SHORT_ROW`) pixels: -1 (all bits)
+/// for lanes k < n, 0 after. Read from a table, a 32-bit mask a lane that the block loops AND
+/// with their own masks (computing k < n in the loop widens it to 64 bits and back).
+#[inline(always)]
+fn live_lanes(n: usize) -> &'static [i32; SHORT_ROW] {
+    LIVE[SHORT_ROW - n..][..SHORT_ROW].try_into().unwrap()
+}
+
 /// Largest partial sum for which f32 sums of integers are exact (2^24): below it the binary
 /// moments may be summed in integers, in any order, and converted once.
 const EXACT_F32_INTEGER: i64 = 1 << 24;
@@ -440,8 +459,8 @@ pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Mo
         let n = (dx1 - dx0 + 1) as usize;
         if let Some(span) = short_row(darkness, (row as i32 + dx0) as usize, n) {
             let mut dark = [0i32; SHORT_ROW];
-            for (k, (m, &d)) in dark.iter_mut().zip(span).enumerate() {
-                *m = -(((k < n) & (d >= p.area_level)) as i32);
+            for ((m, &d), &live) in dark.iter_mut().zip(span).zip(live_lanes(n)) {
+                *m = live & -((d >= p.area_level) as i32);
             }
             sums.add_row(dy, dx0, &dark);
             continue;
@@ -477,10 +496,11 @@ pub fn window_moments(
         let n = (dx1 - dx0 + 1) as usize;
         if let Some(span) = short_row(darkness, (row as i32 + dx0) as usize, n) {
             let mut dark = [0i32; SHORT_ROW];
+            let live = live_lanes(n);
             for (k, (m, &d)) in dark.iter_mut().zip(span).enumerate() {
                 let vx = (dx0 + k as i32) as f32 - win.centre[0];
-                let inside = (k < n) & (form(win.window, vx, vy) <= 1.0);
-                *m = -((inside & (d >= p.area_level)) as i32);
+                let inside = (form(win.window, vx, vy) <= 1.0) & (d >= p.area_level);
+                *m = live[k] & -(inside as i32);
             }
             sums.add_row(dy, dx0, &dark);
             continue;
@@ -613,14 +633,16 @@ impl<const N: usize> Default for Block<N> {
 }
 
 impl<const N: usize> Block<N> {
-    /// Lane `k` (offset `dx`): the [`pixel_terms`] `t` where `live`, else nothing.
+    /// Lane `k` (offset `dx`): the [`pixel_terms`] `t` where the lane mask `live` is -1 (all
+    /// bits), +0 and no bits where it is 0.
     #[inline(always)]
-    fn set(&mut self, k: usize, live: bool, dx: i32, t: (f32, f32, u32)) {
-        let weight = if live { t.0 } else { 0.0 };
+    fn set(&mut self, k: usize, live: i32, dx: i32, t: (f32, f32, u32)) {
+        let live = live as u32;
+        let weight = f32::from_bits(t.0.to_bits() & live);
         self.weight[k] = weight;
         self.weight_x[k] = weight * dx as f32;
-        self.ring_d[k] = if live { t.1 } else { 0.0 };
-        self.terms[k] = if live { t.2 } else { 0 };
+        self.ring_d[k] = f32::from_bits(t.1.to_bits() & live);
+        self.terms[k] = t.2 & live;
     }
 
     /// [`WindowSums::add_block`] of this block.
@@ -786,10 +808,11 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
             // A row that fits one fixed block: every lane tested, the lanes past the row's
             // end (other pixels) masked off.
             let mut block = Block::<SHORT_ROW>::default();
+            let live = live_lanes(n);
             for k in 0..SHORT_ROW {
                 let dx = dx0 + k as i32;
                 let terms = pixel_terms(p, &win, peak, dx, dy, d_span[k], s_span[k]);
-                block.set(k, k < n, dx, terms);
+                block.set(k, live[k], dx, terms);
             }
             block.add_to(&mut sums, &win, dx0, dy, &mut row_sums, &mut row_a);
         } else {
@@ -800,7 +823,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
                 let mut block = Block::<ROW_CHUNK>::default();
                 for (k, (&d, &q)) in d_span.iter().zip(s_span).enumerate() {
                     let dx = c0 + k as i32;
-                    block.set(k, true, dx, pixel_terms(p, &win, peak, dx, dy, d, q));
+                    block.set(k, -1, dx, pixel_terms(p, &win, peak, dx, dy, d, q));
                 }
                 block.add_to(&mut sums, &win, c0, dy, &mut row_sums, &mut row_a);
             }
