@@ -541,19 +541,29 @@ pub fn has_waist(p: &StageParams, profile: &[f32; PROFILE_BINS]) -> bool {
     false
 }
 
-/// Pass 3's term bits of a pixel: a dark pixel (area, profile).
-const DARK: u32 = 1;
-/// A ring pixel.
-const RING: u32 = 2;
-/// A pixel that beats the candidate.
-const BEATEN: u32 = 4;
+/// Pass 3's tests of one pixel (masks: -1, all bits, where true; 0 where false).
+#[derive(Clone, Copy)]
+struct PixelTerms {
+    /// Centroid weight, 0 outside the window.
+    weight: f32,
+    /// Darkness of a ring pixel, 0 elsewhere.
+    ring_d: f32,
+    /// A dark pixel of the window (area, profile).
+    dark: i32,
+    /// A ring pixel.
+    ring: i32,
+    /// A pixel that beats the candidate.
+    beaten: i32,
+}
 
 /// Pass 3's tests of the pixel at offset (dx, dy) from the candidate, with darkness `d` and
-/// smoothed darkness `q`: (centroid weight, 0 outside the window; ring darkness, 0 elsewhere;
-/// term bits). Branch-free, so that the loops over a row's pixels are vector code.
+/// smoothed darkness `q`. Branch-free, so that the loops over a row's pixels are vector code.
+/// `OWNER_TEST` false leaves out the test of pixels that beat the candidate, for windows where
+/// no pixel inside the ring lies outside the candidate's non-maximum-suppression window
+/// ([`ring_inside_nms`]): there it is never true.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn pixel_terms(
+fn pixel_terms<const OWNER_TEST: bool>(
     p: &StageParams,
     win: &DotWindow,
     peak: f32,
@@ -561,29 +571,52 @@ fn pixel_terms(
     dy: i32,
     d: f32,
     q: f32,
-) -> (f32, f32, u32) {
-    let nms = p.nms_radius as i32;
+) -> PixelTerms {
     let vx = dx as f32 - win.centre[0];
     let vy = dy as f32 - win.centre[1];
     let inside = form(win.window, vx, vy) <= 1.0;
     let is_dark = inside & (d >= p.area_level);
     let is_ring = inside & (form(win.inner, vx, vy) > 1.0);
-    // Another candidate on the same dot with a higher peak measures it instead (ties to the
-    // lower raster index, as in the peak search, which has already compared the candidate
-    // with its window): a pixel of the dot (inside the ring) outside the
-    // non-maximum-suppression window beats the candidate.
-    let earlier = (dy < 0) | ((dy == 0) & (dx < 0));
-    let beats = (q > peak) | ((q == peak) & earlier);
-    let outside_nms = (dy > nms) | (dy < -nms) | (dx > nms) | (dx < -nms);
-    let beaten = inside & !is_ring & outside_nms & beats;
-    let weight = if inside {
-        (d - p.centroid_floor).max(0.0)
-    } else {
-        0.0
+    let beaten = OWNER_TEST && {
+        // Another candidate on the same dot with a higher peak measures it instead (ties to
+        // the lower raster index, as in the peak search, which has already compared the
+        // candidate with its window): a pixel of the dot (inside the ring) outside the
+        // non-maximum-suppression window beats the candidate.
+        let nms = p.nms_radius as i32;
+        let earlier = (dy < 0) | ((dy == 0) & (dx < 0));
+        let beats = (q > peak) | ((q == peak) & earlier);
+        let outside_nms = (dy > nms) | (dy < -nms) | (dx > nms) | (dx < -nms);
+        inside & !is_ring & outside_nms & beats
     };
-    let ring_d = if is_ring { d } else { 0.0 };
-    let bits = is_dark as u32 * DARK + is_ring as u32 * RING + beaten as u32 * BEATEN;
-    (weight, ring_d, bits)
+    PixelTerms {
+        weight: if inside {
+            (d - p.centroid_floor).max(0.0)
+        } else {
+            0.0
+        },
+        ring_d: if is_ring { d } else { 0.0 },
+        dark: -(is_dark as i32),
+        ring: -(is_ring as i32),
+        beaten: -(beaten as i32),
+    }
+}
+
+/// True when every pixel that pass 3 counts as inside the ring (the dot) lies inside the
+/// candidate's non-maximum-suppression window, so that none can beat the candidate: the
+/// inner ellipse's bounding box, one pixel wider on each side (more than any rounding of the
+/// ellipse test), fits the window.
+#[inline(always)]
+fn ring_inside_nms(p: &StageParams, win: &DotWindow) -> bool {
+    let [xx, xy, yy] = win.inner;
+    // The ellipse v' M v <= 1 spans |vx| <= sqrt(M^-1_xx) = sqrt(yy / det), |vy| <= sqrt(xx / det).
+    let det = xx * yy - xy * xy;
+    if !(det > 0.0) {
+        return false;
+    }
+    let nms = p.nms_radius as f32;
+    let hx = (yy / det).sqrt() + win.centre[0].abs() + 1.0;
+    let hy = (xx / det).sqrt() + win.centre[1].abs() + 1.0;
+    hx <= nms && hy <= nms
 }
 
 /// Pass 3 sums each row's f32 terms in this many lanes: pixel k of the row (k = dx - the row's
@@ -602,7 +635,7 @@ pub fn lane_total(l: &[f32; ROW_LANES]) -> f32 {
     (half[0] + half[2]) + (half[1] + half[3])
 }
 
-/// Pass 3's sums of one row in [`ROW_LANES`] lanes.
+/// Pass 3's f32 sums of one row in [`ROW_LANES`] lanes.
 #[derive(Default)]
 struct RowSums {
     /// Centroid weights.
@@ -618,7 +651,9 @@ struct Block<const N: usize> {
     weight: [f32; N],
     weight_x: [f32; N],
     ring_d: [f32; N],
-    terms: [u32; N],
+    dark: [i32; N],
+    ring: [i32; N],
+    beaten: [i32; N],
 }
 
 impl<const N: usize> Default for Block<N> {
@@ -627,62 +662,26 @@ impl<const N: usize> Default for Block<N> {
             weight: [0.0; N],
             weight_x: [0.0; N],
             ring_d: [0.0; N],
-            terms: [0; N],
+            dark: [0; N],
+            ring: [0; N],
+            beaten: [0; N],
         }
     }
 }
 
 impl<const N: usize> Block<N> {
-    /// Lane `k` (offset `dx`): the [`pixel_terms`] `t` where the lane mask `live` is -1 (all
-    /// bits), +0 and no bits where it is 0.
+    /// Lane `k` (offset `dx`): the terms `t` where the lane mask `live` is -1 (all bits), +0
+    /// and no mask where it is 0.
     #[inline(always)]
-    fn set(&mut self, k: usize, live: i32, dx: i32, t: (f32, f32, u32)) {
-        let live = live as u32;
-        let weight = f32::from_bits(t.0.to_bits() & live);
+    fn set(&mut self, k: usize, live: i32, dx: i32, t: PixelTerms) {
+        let weight = f32::from_bits(t.weight.to_bits() & live as u32);
         self.weight[k] = weight;
         self.weight_x[k] = weight * dx as f32;
-        self.ring_d[k] = f32::from_bits(t.1.to_bits() & live);
-        self.terms[k] = t.2 & live;
+        self.ring_d[k] = f32::from_bits(t.ring_d.to_bits() & live as u32);
+        self.dark[k] = t.dark & live;
+        self.ring[k] = t.ring & live;
+        self.beaten[k] = t.beaten & live;
     }
-
-    /// [`WindowSums::add_block`] of this block.
-    #[inline(always)]
-    fn add_to(
-        &self,
-        sums: &mut WindowSums,
-        win: &DotWindow,
-        c0: i32,
-        dy: i32,
-        row: &mut RowSums,
-        row_a: &mut u32,
-    ) {
-        sums.add_block(
-            win,
-            c0,
-            dy,
-            &self.weight,
-            &self.weight_x,
-            &self.ring_d,
-            &self.terms,
-            row,
-            row_a,
-        );
-    }
-}
-
-/// Pass 3's sums over the window, but for the per-row ones.
-struct WindowSums {
-    /// Weighted sum of dx (the rows' lane totals, in row order), px.
-    sx: f32,
-    /// Ring pixels' darkness (the rows' lane totals), and their number.
-    ring_sum: f32,
-    ring_pixels: u32,
-    /// No pixel beats the candidate.
-    owner: bool,
-    /// The dark pixels' width profile along the major axis.
-    profile: [f32; PROFILE_BINS],
-    /// Whether the profile is needed (a blob long enough to be a pair).
-    needs_profile: bool,
 }
 
 /// Adds the terms of a block to the lanes: term k to lane k % [`ROW_LANES`]. A fixed trip
@@ -696,48 +695,64 @@ fn add_lanes<const N: usize>(lanes: &mut [f32; ROW_LANES], terms: &[f32; N]) {
     }
 }
 
+/// Subtracts a block's masks (-1 where set) from the lanes' counts, term k from lane
+/// k % [`ROW_LANES`]: each lane counts its set pixels.
+#[inline(always)]
+fn count_lanes<const N: usize>(lanes: &mut [i32; ROW_LANES], masks: &[i32; N]) {
+    for c in masks.chunks_exact(ROW_LANES) {
+        for j in 0..ROW_LANES {
+            lanes[j] -= c[j];
+        }
+    }
+}
+
+/// Pass 3's sums over the window, but for the per-row f32 ones.
+struct WindowSums {
+    /// Weighted sum of dx (the rows' lane totals, in row order), px.
+    sx: f32,
+    /// Ring pixels' darkness (the rows' lane totals).
+    ring_sum: f32,
+    /// Dark pixels, ring pixels and pixels that beat the candidate, counted per lane over
+    /// the whole window (integers: the order does not matter).
+    dark: [i32; ROW_LANES],
+    ring: [i32; ROW_LANES],
+    beaten: [i32; ROW_LANES],
+    /// The dark pixels' width profile along the major axis.
+    profile: [f32; PROFILE_BINS],
+    /// Whether the profile is needed (a blob long enough to be a pair).
+    needs_profile: bool,
+}
+
 impl WindowSums {
     /// Adds a tested block of a row (offsets `c0..`, row `dy`; `c0` is the row's first offset
-    /// plus a multiple of [`ROW_LANES`]) to the row's lanes `row`, its dark pixels `row_a`
-    /// and the window's sums. `weight`, `weight_x` (weight times dx) and `ring_d` are 0 past
-    /// the block's pixels, `terms` has no bits there.
+    /// plus a multiple of [`ROW_LANES`]) to the row's lanes `row` and the window's sums. The
+    /// block is 0 past its pixels.
     ///
     /// A zero term leaves a lane unchanged bit for bit: the lanes start at +0 and their terms
     /// are never -0 (a -0 product of a zero weight adds nothing either), so the lanes past the
     /// block's pixels, and pixels outside the window, add nothing.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn add_block<const N: usize>(
         &mut self,
         win: &DotWindow,
         c0: i32,
         dy: i32,
-        weight: &[f32; N],
-        weight_x: &[f32; N],
-        ring_d: &[f32; N],
-        terms: &[u32; N],
+        block: &Block<N>,
         row: &mut RowSums,
-        row_a: &mut u32,
     ) {
-        let (mut dark_n, mut ring_n, mut beaten) = (0u32, 0u32, 0u32);
-        for &t in terms {
-            dark_n += t & DARK;
-            ring_n += (t & RING) >> 1;
-            beaten |= t & BEATEN;
-        }
-        *row_a += dark_n;
-        self.ring_pixels += ring_n;
-        self.owner &= beaten == 0;
-        add_lanes(&mut row.w, weight);
-        add_lanes(&mut row.x, weight_x);
-        add_lanes(&mut row.ring, ring_d);
-        if !self.needs_profile || dark_n == 0 {
+        count_lanes(&mut self.dark, &block.dark);
+        count_lanes(&mut self.ring, &block.ring);
+        count_lanes(&mut self.beaten, &block.beaten);
+        add_lanes(&mut row.w, &block.weight);
+        add_lanes(&mut row.x, &block.weight_x);
+        add_lanes(&mut row.ring, &block.ring_d);
+        if !self.needs_profile {
             return;
         }
         let mid = (PROFILE_BINS / 2) as f32;
         let vy = dy as f32 - win.centre[1];
-        for (k, &t) in terms.iter().enumerate() {
-            if t & DARK == 0 {
+        for (k, &dark) in block.dark.iter().enumerate() {
+            if dark == 0 {
                 continue;
             }
             // Linear (tent) binning: pixel centres projected on an oblique axis fall unevenly
@@ -763,12 +778,73 @@ impl WindowSums {
     }
 }
 
+/// Pass 3's rows over the window `win` of the candidate (cx, cy), the rows that fit one taken
+/// as one [`SHORT_ROW`] block: the window's sums into `sums`, and (sum of weights, sum of
+/// weight times dy).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn window_rows<const OWNER_TEST: bool>(
+    p: &StageParams,
+    darkness: &[f32],
+    smooth: &[f32],
+    cx: i32,
+    cy: i32,
+    win: &DotWindow,
+    peak: f32,
+    sums: &mut WindowSums,
+) -> (f32, f32) {
+    let (w, h) = (p.width as i32, p.height as i32);
+    let (mut sw, mut sy) = (0.0f32, 0.0f32);
+    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
+    let n = (dx1 - dx0 + 1) as usize;
+    for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
+        let row = (cy + dy) * w + cx;
+        // Row sums first, then into the totals (the shader's order of additions).
+        let mut row_sums = RowSums::default();
+        let start = (row + dx0) as usize;
+        if let (Some(d_span), Some(s_span)) =
+            (short_row(darkness, start, n), short_row(smooth, start, n))
+        {
+            // A row that fits one fixed block: every lane tested, the lanes past the row's
+            // end (other pixels) masked off.
+            let mut block = Block::<SHORT_ROW>::default();
+            let live = live_lanes(n);
+            for k in 0..SHORT_ROW {
+                let dx = dx0 + k as i32;
+                let t = pixel_terms::<OWNER_TEST>(p, win, peak, dx, dy, d_span[k], s_span[k]);
+                block.set(k, live[k], dx, t);
+            }
+            sums.add_block(win, dx0, dy, &block, &mut row_sums);
+        } else {
+            for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
+                let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
+                let d_span = &darkness[(row + c0) as usize..][..n];
+                let s_span = &smooth[(row + c0) as usize..][..n];
+                let mut block = Block::<ROW_CHUNK>::default();
+                for (k, (&d, &q)) in d_span.iter().zip(s_span).enumerate() {
+                    let dx = c0 + k as i32;
+                    block.set(
+                        k,
+                        -1,
+                        dx,
+                        pixel_terms::<OWNER_TEST>(p, win, peak, dx, dy, d, q),
+                    );
+                }
+                sums.add_block(win, c0, dy, &block, &mut row_sums);
+            }
+        }
+        let row_w = sums.finish_row(&row_sums);
+        sw += row_w;
+        sy += row_w * dy as f32;
+    }
+    (sw, sy)
+}
+
 /// Measures one candidate: sub-pixel centroid, area and contrast (0 when rejected).
 /// Pass 1 finds the dot's moment ellipse in the search disc, pass 2 refines it in that
 /// ellipse's window, pass 3 measures in the refined window.
 #[inline(always)]
 pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32) -> Dot {
-    let (w, h) = (p.width as i32, p.height as i32);
     let cx = (pixel % p.width) as i32;
     let cy = (pixel / p.width) as i32;
     let rejected = Dot {
@@ -784,64 +860,29 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         return rejected;
     };
     let peak = smooth[pixel as usize];
-    let (mut sw, mut sy, mut area) = (0.0f32, 0.0f32, 0.0f32);
     // The width profile only decides for a blob long enough to be a pair.
     let needs_profile = win.length >= p.min_pair_length;
     let mut sums = WindowSums {
         sx: 0.0,
         ring_sum: 0.0,
-        ring_pixels: 0,
-        owner: true,
+        dark: [0; ROW_LANES],
+        ring: [0; ROW_LANES],
+        beaten: [0; ROW_LANES],
         profile: [0.0; PROFILE_BINS],
         needs_profile,
     };
-    let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
-    let n = (dx1 - dx0 + 1) as usize;
-    for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
-        let row = (cy + dy) * w + cx;
-        // Row sums first, then into the totals (the shader's order of additions).
-        let (mut row_sums, mut row_a) = (RowSums::default(), 0u32);
-        let start = (row + dx0) as usize;
-        if let (Some(d_span), Some(s_span)) =
-            (short_row(darkness, start, n), short_row(smooth, start, n))
-        {
-            // A row that fits one fixed block: every lane tested, the lanes past the row's
-            // end (other pixels) masked off.
-            let mut block = Block::<SHORT_ROW>::default();
-            let live = live_lanes(n);
-            for k in 0..SHORT_ROW {
-                let dx = dx0 + k as i32;
-                let terms = pixel_terms(p, &win, peak, dx, dy, d_span[k], s_span[k]);
-                block.set(k, live[k], dx, terms);
-            }
-            block.add_to(&mut sums, &win, dx0, dy, &mut row_sums, &mut row_a);
-        } else {
-            for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
-                let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
-                let d_span = &darkness[(row + c0) as usize..][..n];
-                let s_span = &smooth[(row + c0) as usize..][..n];
-                let mut block = Block::<ROW_CHUNK>::default();
-                for (k, (&d, &q)) in d_span.iter().zip(s_span).enumerate() {
-                    let dx = c0 + k as i32;
-                    block.set(k, -1, dx, pixel_terms(p, &win, peak, dx, dy, d, q));
-                }
-                block.add_to(&mut sums, &win, c0, dy, &mut row_sums, &mut row_a);
-            }
-        }
-        let row_w = sums.finish_row(&row_sums);
-        sw += row_w;
-        sy += row_w * dy as f32;
-        area += row_a as f32;
-    }
-    let WindowSums {
-        sx,
-        ring_sum,
-        ring_pixels,
-        owner,
-        profile,
-        ..
-    } = sums;
-    let ring_n = ring_pixels as f32;
+    let (sw, sy) = if ring_inside_nms(p, &win) {
+        window_rows::<false>(p, darkness, smooth, cx, cy, &win, peak, &mut sums)
+    } else {
+        window_rows::<true>(p, darkness, smooth, cx, cy, &win, peak, &mut sums)
+    };
+    let count = |lanes: [i32; ROW_LANES]| lanes.iter().sum::<i32>() as u32;
+    let (sx, ring_sum) = (sums.sx, sums.ring_sum);
+    // The dark pixels' count: the f32 sum of the rows' integer counts that the shader takes
+    // is exact (below 2^24), so it is this total.
+    let area = count(sums.dark) as f32;
+    let ring_n = count(sums.ring) as f32;
+    let owner = count(sums.beaten) == 0;
     let ring_ok = ring_n == 0.0 || ring_sum <= p.ring_level * ring_n;
     let accepted = sw > 0.0
         && area >= p.min_area
@@ -849,7 +890,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
         && ring_ok
         && owner
         && win.elongation <= p.max_elongation
-        && !(needs_profile && has_waist(p, &profile));
+        && !(needs_profile && has_waist(p, &sums.profile));
     let (ox, oy) = if sw > 0.0 {
         (sx / sw, sy / sw)
     } else {
