@@ -609,14 +609,12 @@ fn pixel_terms<const OWNER_TEST: bool>(
 fn ring_inside_nms(p: &StageParams, win: &DotWindow) -> bool {
     let [xx, xy, yy] = win.inner;
     // The ellipse v' M v <= 1 spans |vx| <= sqrt(M^-1_xx) = sqrt(yy / det), |vy| <= sqrt(xx / det).
+    // A degenerate (or NaN) form gives NaN or infinite extents, which fail the comparisons.
     let det = xx * yy - xy * xy;
-    if !(det > 0.0) {
-        return false;
-    }
     let nms = p.nms_radius as f32;
     let hx = (yy / det).sqrt() + win.centre[0].abs() + 1.0;
     let hy = (xx / det).sqrt() + win.centre[1].abs() + 1.0;
-    hx <= nms && hy <= nms
+    det > 0.0 && hx <= nms && hy <= nms
 }
 
 /// Pass 3 sums each row's f32 terms in this many lanes: pixel k of the row (k = dx - the row's
