@@ -133,6 +133,13 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
     const CHUNK: usize = 64;
     let mut passes = [0u32; CHUNK];
     for y in 0..h {
+        // A row without a pixel at the peak threshold has no candidate: one vector compare a
+        // few pixels skips most of the bare gel between the rows of dots.
+        let below_threshold =
+            |q: &f32| -> u32 { (*q < p.peak_threshold) as u32 };
+        if smooth[y * w..(y + 1) * w].iter().fold(1, |a, q| a & below_threshold(q)) != 0 {
+            continue;
+        }
         if y == 0 || y + 1 == h || w < 3 {
             for x in 0..w {
                 test(x, y, out);
