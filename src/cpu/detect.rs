@@ -107,10 +107,38 @@ fn beats_window(
     true
 }
 
+/// 1 when pixel `x` of `row` reaches the peak threshold and beats its 8 neighbours in `above`,
+/// `row` and `below` (ties to the lower raster index), else 0: the threshold and the 3x3 test of
+/// `is_window_max`. Branch-free, for vector code. The negated comparisons are on purpose: they
+/// are the exact complements of the per-pixel test's, NaN included.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+#[inline(always)]
+fn beats_neighbours(p: &StageParams, above: &[f32], row: &[f32], below: &[f32], x: usize) -> u32 {
+    let v = row[x];
+    let earlier =
+        !(above[x - 1] >= v) & !(above[x] >= v) & !(above[x + 1] >= v) & !(row[x - 1] >= v);
+    let later = !(row[x + 1] > v) & !(below[x - 1] > v) & !(below[x] > v) & !(below[x + 1] > v);
+    (!(v < p.peak_threshold) & earlier & later) as u32
+}
+
+/// Calls `f(k)` for each lane k of `passes` that is set, in increasing k. Groups of 8 lanes are
+/// skipped with one vector test, so that a chunk costs little when few of its pixels pass.
+#[inline(always)]
+fn for_each_pass<const N: usize>(passes: &[u32; N], mut f: impl FnMut(usize)) {
+    for (g, group) in passes.chunks_exact(8).enumerate() {
+        if group.iter().fold(0, |a, &m| a | m) == 0 {
+            continue;
+        }
+        for (j, &m) in group.iter().enumerate() {
+            if m != 0 {
+                f(g * 8 + j);
+            }
+        }
+    }
+}
+
 multiversion! {
 /// Lists candidate pixels (raster indices, raster order) into `out`, which keeps its capacity.
-// The negated comparisons are on purpose: they are the exact complements of `is_window_max`'s.
-#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> CandidateCounts {
     let (w, h) = (p.width as usize, p.height as usize);
     let cap = p.dot_capacity as usize;
@@ -153,25 +181,26 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
         for c0 in (1..w - 1).step_by(CHUNK) {
             let n = CHUNK.min(w - 1 - c0);
             // The threshold and the 3x3 test of `is_window_max` for a chunk of the row at once
-            // (branch-free, 32-bit masks: vector code); most pixels fail it. The negated
-            // comparisons are the exact complements of the per-pixel test's, NaN included.
-            for (k, m) in passes[..n].iter_mut().enumerate() {
-                let x = c0 + k;
-                let v = row[x];
-                let earlier = !(above[x - 1] >= v)
-                    & !(above[x] >= v)
-                    & !(above[x + 1] >= v)
-                    & !(row[x - 1] >= v);
-                let later =
-                    !(row[x + 1] > v) & !(below[x - 1] > v) & !(below[x] > v) & !(below[x + 1] > v);
-                *m = (!(v < p.peak_threshold) & earlier & later) as u32;
-            }
-            if passes[..n].iter().fold(0, |a, &m| a | m) == 0 {
+            // (branch-free, 32-bit masks: vector code); most pixels fail it. A row of at least
+            // CHUNK interior pixels is tested in whole blocks, the last one ending at the row's
+            // last interior pixel with its lanes that the previous block tested masked off, so
+            // that no pixel takes a scalar remainder loop.
+            if w - 2 >= CHUNK {
+                let start = c0 + n - CHUNK;
+                let (a, r, b) = (&above[start - 1..], &row[start - 1..], &below[start - 1..]);
+                let (a, r, b) = (&a[..CHUNK + 2], &r[..CHUNK + 2], &b[..CHUNK + 2]);
+                let tested = live_lanes::<CHUNK>(CHUNK - n);
+                for k in 0..CHUNK {
+                    passes[k] = beats_neighbours(p, a, r, b, k + 1) & !tested[k] as u32;
+                }
+                for_each_pass(&passes, |k| test(start + k, y, out));
                 continue;
             }
-            for k in (0..n).filter(|&k| passes[k] != 0) {
-                test(c0 + k, y, out);
+            for (k, m) in passes[..n].iter_mut().enumerate() {
+                *m = beats_neighbours(p, above, row, below, c0 + k);
             }
+            passes[n..].fill(0);
+            for_each_pass(&passes, |k| test(c0 + k, y, out));
         }
         test(w - 1, y, out);
     }
@@ -345,23 +374,26 @@ fn short_row(image: &[f32], start: usize, n: usize) -> Option<&[f32; SHORT_ROW]>
     image.get(start..start + SHORT_ROW)?.try_into().ok()
 }
 
-/// -1 (all bits) for the first [`SHORT_ROW`] entries, 0 for the next: see [`live_lanes`].
-static LIVE: [i32; 2 * SHORT_ROW] = {
-    let mut t = [0; 2 * SHORT_ROW];
+/// The widest block that [`live_lanes`] masks.
+const MAX_BLOCK: usize = 64;
+
+/// -1 (all bits) for the first [`MAX_BLOCK`] entries, 0 for the next: see [`live_lanes`].
+static LIVE: [i32; 2 * MAX_BLOCK] = {
+    let mut t = [0; 2 * MAX_BLOCK];
     let mut k = 0;
-    while k < SHORT_ROW {
+    while k < MAX_BLOCK {
         t[k] = -1;
         k += 1;
     }
     t
 };
 
-/// The lane mask of a [`SHORT_ROW`] block holding `n` (<= `SHORT_ROW`) pixels: -1 (all bits)
-/// for lanes k < n, 0 after. Read from a table, a 32-bit mask a lane that the block loops AND
-/// with their own masks (computing k < n in the loop widens it to 64 bits and back).
+/// The lane mask of an `N`-pixel block (`N` <= [`MAX_BLOCK`]) holding `n` (<= `N`) pixels: -1
+/// (all bits) for lanes k < n, 0 after. Read from a table, a 32-bit mask a lane that the block
+/// loops AND with their own masks (computing k < n in the loop widens it to 64 bits and back).
 #[inline(always)]
-fn live_lanes(n: usize) -> &'static [i32; SHORT_ROW] {
-    LIVE[SHORT_ROW - n..][..SHORT_ROW].try_into().unwrap()
+fn live_lanes<const N: usize>(n: usize) -> &'static [i32; N] {
+    LIVE[MAX_BLOCK - n..][..N].try_into().unwrap()
 }
 
 /// Largest partial sum for which f32 sums of integers are exact (2^24): below it the binary
@@ -466,7 +498,7 @@ pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Mo
         let n = (dx1 - dx0 + 1) as usize;
         if let Some(span) = short_row(darkness, (row as i32 + dx0) as usize, n) {
             let mut dark = [0i32; SHORT_ROW];
-            for ((m, &d), &live) in dark.iter_mut().zip(span).zip(live_lanes(n)) {
+            for ((m, &d), &live) in dark.iter_mut().zip(span).zip(live_lanes::<SHORT_ROW>(n)) {
                 *m = live & -((d >= p.area_level) as i32);
             }
             sums.add_row(dy, dx0, &dark);
@@ -503,7 +535,7 @@ pub fn window_moments(
         let n = (dx1 - dx0 + 1) as usize;
         if let Some(span) = short_row(darkness, (row as i32 + dx0) as usize, n) {
             let mut dark = [0i32; SHORT_ROW];
-            let live = live_lanes(n);
+            let live = live_lanes::<SHORT_ROW>(n);
             for (k, (m, &d)) in dark.iter_mut().zip(span).enumerate() {
                 let vx = (dx0 + k as i32) as f32 - win.centre[0];
                 let inside = (form(win.window, vx, vy) <= 1.0) & (d >= p.area_level);
@@ -813,7 +845,7 @@ fn window_rows<const OWNER_TEST: bool>(
             // A row that fits one fixed block: every lane tested, the lanes past the row's
             // end (other pixels) masked off.
             let mut block = Block::<SHORT_ROW>::default();
-            let live = live_lanes(n);
+            let live = live_lanes::<SHORT_ROW>(n);
             for k in 0..SHORT_ROW {
                 let dx = dx0 + k as i32;
                 let t = pixel_terms::<OWNER_TEST>(p, win, peak, dx, dy, d_span[k], s_span[k]);
