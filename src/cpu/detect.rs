@@ -44,13 +44,20 @@ pub struct CandidateCounts {
 /// True when `s[idx]` beats every other pixel of its window (ties to the lower raster index).
 #[inline(always)]
 pub fn is_window_max(p: &StageParams, s: &[f32], x: usize, y: usize) -> bool {
+    wins_window(p, s, x, y, false)
+}
+
+/// [`is_window_max`]; `beats_3x3` says that the pixel is known to beat its 3x3 neighbourhood
+/// (the candidate search's vector test), whose tests are then left out.
+#[inline(always)]
+fn wins_window(p: &StageParams, s: &[f32], x: usize, y: usize, beats_3x3: bool) -> bool {
     let (w, h) = (p.width as usize, p.height as usize);
     let r = p.nms_radius as usize;
     let idx = y * w + x;
     let v = s[idx];
     // Interior pixels: the 8 neighbours inline, the cheapest rejection of a dot's flanks
     // (earlier raster index wins ties, so the 4 earlier neighbours need >= and the 4 later >).
-    if x > 0 && y > 0 && x + 1 < w && y + 1 < h {
+    if !beats_3x3 && x > 0 && y > 0 && x + 1 < w && y + 1 < h {
         let (a, b) = (idx - w, idx + w);
         if s[a - 1] >= v || s[a] >= v || s[a + 1] >= v || s[idx - 1] >= v {
             return false;
@@ -63,6 +70,9 @@ pub fn is_window_max(p: &StageParams, s: &[f32], x: usize, y: usize) -> bool {
     // window, so the answer is the same as the full test alone.
     // Then a 7x7 window: a bump on a dot's flank finds the dot's peak there and stops early.
     for k in [1, 3] {
+        if k == 1 && beats_3x3 {
+            continue;
+        }
         if k < r && !beats_window(s, w, h, x, y, k, v, idx) {
             return false;
         }
@@ -91,11 +101,28 @@ fn beats_window(
     // that beats `v` stops the scan.
     let any_ge = |span: &[f32]| span.iter().fold(0u32, |a, &q| a | (q >= v) as u32) != 0;
     let any_gt = |span: &[f32]| span.iter().fold(0u32, |a, &q| a | (q > v) as u32) != 0;
+    // Rows of a window that fits one [`SHORT_ROW`] block are tested as the whole block, the
+    // lanes past the span masked off: a fixed trip count, no remainder loop.
+    let n = x1 - x0 + 1;
+    let live = (n <= SHORT_ROW).then(|| live_lanes::<SHORT_ROW>(n));
+    let block = |yy: usize| Some((live?, short_row(s, yy * w + x0, n)?));
+    let block_ge = |(live, b): (&[i32; SHORT_ROW], &[f32; SHORT_ROW])| {
+        live.iter()
+            .zip(b)
+            .fold(0, |a, (&m, &q)| a | (m & -((q >= v) as i32)))
+            != 0
+    };
+    let block_gt = |(live, b): (&[i32; SHORT_ROW], &[f32; SHORT_ROW])| {
+        live.iter()
+            .zip(b)
+            .fold(0, |a, (&m, &q)| a | (m & -((q > v) as i32)))
+            != 0
+    };
     for yy in y0..=y1 {
         let span = &s[yy * w + x0..=yy * w + x1];
         let beaten = match yy.cmp(&y) {
-            std::cmp::Ordering::Less => any_ge(span),
-            std::cmp::Ordering::Greater => any_gt(span),
+            std::cmp::Ordering::Less => block(yy).map_or_else(|| any_ge(span), block_ge),
+            std::cmp::Ordering::Greater => block(yy).map_or_else(|| any_gt(span), block_gt),
             std::cmp::Ordering::Equal => {
                 any_ge(&s[yy * w + x0..idx]) | any_gt(&s[idx + 1..=yy * w + x1])
             }
@@ -121,63 +148,91 @@ fn beats_neighbours(p: &StageParams, above: &[f32], row: &[f32], below: &[f32], 
     (!(v < p.peak_threshold) & earlier & later) as u32
 }
 
-/// Calls `f(k)` for each lane k of `passes` that is set, in increasing k. Groups of 8 lanes are
-/// skipped with one vector test, so that a chunk costs little when few of its pixels pass.
-#[inline(always)]
-fn for_each_pass<const N: usize>(passes: &[u32; N], mut f: impl FnMut(usize)) {
-    for (g, group) in passes.chunks_exact(8).enumerate() {
-        if group.iter().fold(0, |a, &m| a | m) == 0 {
-            continue;
+/// The candidate list being built: the window test of a pixel that passed the 3x3 test, and
+/// the list. Methods, not closures: a closure that is not inlined is compiled on its own,
+/// without the caller's AVX2.
+struct Candidates<'a> {
+    p: &'a StageParams,
+    smooth: &'a [f32],
+    found: u32,
+    out: &'a mut Vec<u32>,
+}
+
+impl Candidates<'_> {
+    /// Lists pixel (x, y) when it reaches the threshold and wins its window (the negated
+    /// comparison keeps the test's answer for NaN: not below the threshold).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    #[inline(always)]
+    fn test(&mut self, x: usize, y: usize) {
+        let (p, w) = (self.p, self.p.width as usize);
+        if !(self.smooth[y * w + x] < p.peak_threshold) && is_window_max(p, self.smooth, x, y) {
+            self.list(x, y);
         }
-        for (j, &m) in group.iter().enumerate() {
-            if m != 0 {
-                f(g * 8 + j);
+    }
+
+    /// Lists pixel (x, y), which reaches the threshold and beats its 3x3 neighbourhood, when it
+    /// wins the rest of its window.
+    #[inline(always)]
+    fn test_beyond_3x3(&mut self, x: usize, y: usize) {
+        if wins_window(self.p, self.smooth, x, y, true) {
+            self.list(x, y);
+        }
+    }
+
+    /// Counts candidate (x, y) and lists it while the list has room.
+    #[inline(always)]
+    fn list(&mut self, x: usize, y: usize) {
+        let (p, w) = (self.p, self.p.width as usize);
+        self.found += 1;
+        if self.out.len() < p.dot_capacity as usize {
+            self.out.push((y * w + x) as u32);
+        }
+    }
+
+    /// Tests the pixels (x0 + k, y) whose lane k of `passes` is set, in increasing k. Groups of
+    /// 8 lanes are skipped with one vector test: few pixels of a chunk pass.
+    #[inline(always)]
+    fn test_passes<const N: usize>(&mut self, passes: &[u32; N], x0: usize, y: usize) {
+        for (g, group) in passes.chunks_exact(8).enumerate() {
+            if group.iter().fold(0, |a, &m| a | m) == 0 {
+                continue;
+            }
+            for (j, &m) in group.iter().enumerate() {
+                if m != 0 {
+                    self.test_beyond_3x3(x0 + g * 8 + j, y);
+                }
             }
         }
     }
 }
 
+/// Pixels of a row that the candidate search tests at once (in vector code).
+const CANDIDATE_CHUNK: usize = 64;
+
 multiversion! {
 /// Lists candidate pixels (raster indices, raster order) into `out`, which keeps its capacity.
 pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> CandidateCounts {
+    const CHUNK: usize = CANDIDATE_CHUNK;
     let (w, h) = (p.width as usize, p.height as usize);
-    let cap = p.dot_capacity as usize;
     out.clear();
-    let mut found = 0u32;
-    // A named function, not a closure: a closure is compiled on its own, without the caller's
-    // AVX2, when it is not inlined.
-    #[inline(always)]
-    fn test_pixel(p: &StageParams, smooth: &[f32], x: usize, y: usize, found: &mut u32, out: &mut Vec<u32>) {
-        let w = p.width as usize;
-        if smooth[y * w + x] < p.peak_threshold || !is_window_max(p, smooth, x, y) {
-            return;
-        }
-        *found += 1;
-        if out.len() < p.dot_capacity as usize {
-            out.push((y * w + x) as u32);
-        }
-    }
-    let mut test = |x: usize, y: usize, out: &mut Vec<u32>| test_pixel(p, smooth, x, y, &mut found, out);
-    const CHUNK: usize = 64;
+    let mut list = Candidates { p, smooth, found: 0, out };
     let mut passes = [0u32; CHUNK];
     for y in 0..h {
+        let row = &smooth[y * w..(y + 1) * w];
         // A row without a pixel at the peak threshold has no candidate: one vector compare a
         // few pixels skips most of the bare gel between the rows of dots.
-        let below_threshold =
-            |q: &f32| -> u32 { (*q < p.peak_threshold) as u32 };
-        if smooth[y * w..(y + 1) * w].iter().fold(1, |a, q| a & below_threshold(q)) != 0 {
+        if row.iter().fold(1, |a, &q| a & (q < p.peak_threshold) as u32) != 0 {
             continue;
         }
         if y == 0 || y + 1 == h || w < 3 {
             for x in 0..w {
-                test(x, y, out);
+                list.test(x, y);
             }
             continue;
         }
-        let row = &smooth[y * w..(y + 1) * w];
         let above = &smooth[(y - 1) * w..y * w];
         let below = &smooth[(y + 1) * w..(y + 2) * w];
-        test(0, y, out);
+        list.test(0, y);
         for c0 in (1..w - 1).step_by(CHUNK) {
             let n = CHUNK.min(w - 1 - c0);
             // The threshold and the 3x3 test of `is_window_max` for a chunk of the row at once
@@ -193,20 +248,21 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
                 for k in 0..CHUNK {
                     passes[k] = beats_neighbours(p, a, r, b, k + 1) & !tested[k] as u32;
                 }
-                for_each_pass(&passes, |k| test(start + k, y, out));
+                list.test_passes(&passes, start, y);
                 continue;
             }
             for (k, m) in passes[..n].iter_mut().enumerate() {
                 *m = beats_neighbours(p, above, row, below, c0 + k);
             }
             passes[n..].fill(0);
-            for_each_pass(&passes, |k| test(c0 + k, y, out));
+            list.test_passes(&passes, c0, y);
         }
-        test(w - 1, y, out);
+        list.test(w - 1, y);
     }
+    let found = list.found;
     CandidateCounts {
         found,
-        overflow: found.saturating_sub(cap as u32),
+        overflow: found.saturating_sub(p.dot_capacity),
     }
 }
 }
@@ -834,6 +890,8 @@ fn window_rows<const OWNER_TEST: bool>(
     let (mut sw, mut sy) = (0.0f32, 0.0f32);
     let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
     let n = (dx1 - dx0 + 1) as usize;
+    // Made once: the fixed-block rows set every lane of it.
+    let mut block = Block::<SHORT_ROW>::default();
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let row = (cy + dy) * w + cx;
         // Row sums first, then into the totals (the shader's order of additions).
@@ -842,9 +900,8 @@ fn window_rows<const OWNER_TEST: bool>(
         if let (Some(d_span), Some(s_span)) =
             (short_row(darkness, start, n), short_row(smooth, start, n))
         {
-            // A row that fits one fixed block: every lane tested, the lanes past the row's
-            // end (other pixels) masked off.
-            let mut block = Block::<SHORT_ROW>::default();
+            // A row that fits one fixed block: every lane tested (set anew), the lanes past
+            // the row's end (other pixels) masked off.
             let live = live_lanes::<SHORT_ROW>(n);
             for k in 0..SHORT_ROW {
                 let dx = dx0 + k as i32;
@@ -857,17 +914,13 @@ fn window_rows<const OWNER_TEST: bool>(
                 let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
                 let d_span = &darkness[(row + c0) as usize..][..n];
                 let s_span = &smooth[(row + c0) as usize..][..n];
-                let mut block = Block::<ROW_CHUNK>::default();
+                let mut chunk = Block::<ROW_CHUNK>::default();
                 for (k, (&d, &q)) in d_span.iter().zip(s_span).enumerate() {
                     let dx = c0 + k as i32;
-                    block.set(
-                        k,
-                        -1,
-                        dx,
-                        pixel_terms::<OWNER_TEST>(p, win, peak, dx, dy, d, q),
-                    );
+                    let t = pixel_terms::<OWNER_TEST>(p, win, peak, dx, dy, d, q);
+                    chunk.set(k, -1, dx, t);
                 }
-                sums.add_block(win, c0, dy, &block, &mut row_sums);
+                sums.add_block(win, c0, dy, &chunk, &mut row_sums);
             }
         }
         let row_w = sums.finish_row(&row_sums);
