@@ -781,6 +781,27 @@ impl<const N: usize> Block<N> {
 /// count of plain vector adds.
 #[inline(always)]
 fn add_lanes<const N: usize>(lanes: &mut [f32; ROW_LANES], terms: &[f32; N]) {
+    // The compiler's own vector code for this float loop shuffles single lanes between the
+    // three sums of a row, so on x86-64 it is written with SSE (part of the x86-64 baseline):
+    // two 4-lane adds a step, the same adds in the same order.
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_add_ps, _mm_loadu_ps, _mm_storeu_ps};
+        const _: () = assert!(ROW_LANES == 8);
+        let (sums, rest) = lanes.split_at_mut(4);
+        // SAFETY: SSE is in the x86-64 baseline; every load and store reads or writes 4 f32
+        // inside `lanes` (two halves of 4) or inside an 8-term chunk of `terms`.
+        unsafe {
+            let (mut lo, mut hi) = (_mm_loadu_ps(sums.as_ptr()), _mm_loadu_ps(rest.as_ptr()));
+            for c in terms.chunks_exact(ROW_LANES) {
+                lo = _mm_add_ps(lo, _mm_loadu_ps(c.as_ptr()));
+                hi = _mm_add_ps(hi, _mm_loadu_ps(c[4..].as_ptr()));
+            }
+            _mm_storeu_ps(sums.as_mut_ptr(), lo);
+            _mm_storeu_ps(rest.as_mut_ptr(), hi);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
     for c in terms.chunks_exact(ROW_LANES) {
         for j in 0..ROW_LANES {
             lanes[j] += c[j];
