@@ -16,6 +16,7 @@
 //!    that moved more than `match_radius` with the rest of the gel (rotations, large shears).
 
 use super::lsq::solve_lsq_2x2;
+use super::simd::multiversion;
 use crate::params::{Affine, Dot, NONE};
 
 /// The affine fit needs this many pairs (three points in general position fix its six
@@ -38,6 +39,8 @@ pub struct MatchBuffers {
     pub pred2: Vec<[f32; 2]>,
     /// The fitted affine model.
     pub affine: Affine,
+    /// The points of the current nearest searches.
+    pub points: SearchPoints,
 }
 
 impl MatchBuffers {
@@ -49,77 +52,113 @@ impl MatchBuffers {
             dot_claimed: Vec::with_capacity(dot_capacity),
             pred2: vec![[0.0; 2]; markers],
             affine: Affine::IDENTITY,
+            points: SearchPoints::with_capacity(markers.max(dot_capacity)),
         }
     }
 }
 
-#[inline]
-fn dist2(a: [f32; 2], d: &Dot) -> f32 {
-    let dx = d.x - a[0];
-    let dy = d.y - a[1];
-    dx * dx + dy * dy
+/// The points a nearest search chooses from, as a structure of arrays (vector loops): position
+/// (working px) and whether the point may be chosen (`u32::MAX`) or not (0).
+#[derive(Debug, Clone, Default)]
+pub struct SearchPoints {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    choosable: Vec<u32>,
 }
 
-/// For every unassigned marker: the nearest accepted, unclaimed dot within `radius`.
+impl SearchPoints {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            x: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            choosable: Vec::with_capacity(n),
+        }
+    }
+
+    /// Refills the points from `(position, choosable)` pairs (the capacity is kept).
+    #[inline(always)]
+    fn fill(&mut self, points: impl Iterator<Item = ([f32; 2], bool)>) {
+        self.x.clear();
+        self.y.clear();
+        self.choosable.clear();
+        for (q, ok) in points {
+            self.x.push(q[0]);
+            self.y.push(q[1]);
+            self.choosable.push(if ok { u32::MAX } else { 0 });
+        }
+    }
+
+    /// The index of the choosable point nearest to `a` within squared distance `r2`, ties to
+    /// the lower index, or NONE: the shader's scan (`e <= best`, the first point of the
+    /// smallest distance). The squared distance is dx * dx + dy * dy with d = point - a (the
+    /// shader's (dot - prediction)^2 either way round: a negated difference squares to the
+    /// same bits). Distances are >= 0, so their bits order like their values: the smallest is
+    /// an integer minimum (vector code), then its first index is found.
+    #[inline(always)]
+    fn nearest(&self, r2: f32, a: [f32; 2]) -> u32 {
+        let n = self.x.len();
+        let (xs, ys, ok) = (&self.x[..n], &self.y[..n], &self.choosable[..n]);
+        // Branch-free: u32::MAX for a point out of reach or not choosable.
+        let key = |j: usize| {
+            let (dx, dy) = (xs[j] - a[0], ys[j] - a[1]);
+            let e = dx * dx + dy * dy;
+            let within = if e <= r2 { e.to_bits() } else { u32::MAX };
+            within | !ok[j]
+        };
+        let mut best = u32::MAX;
+        for j in 0..n {
+            best = best.min(key(j));
+        }
+        if best == u32::MAX {
+            return NONE;
+        }
+        (0..n).position(|j| key(j) == best).map_or(NONE, |j| j as u32)
+    }
+}
+
+/// For every unassigned marker: the nearest accepted, unclaimed dot within `radius` (`dots`:
+/// the dots, choosable when accepted and unclaimed).
+#[inline(always)]
 pub fn nearest_dot_per_marker(
     radius: f32,
     pred: &[[f32; 2]],
-    dots: &[Dot],
+    dots: &SearchPoints,
     assign: &[u32],
-    claimed: &[u32],
     out: &mut [u32],
 ) {
     let r2 = radius * radius;
     for (i, o) in out.iter_mut().enumerate() {
-        *o = NONE;
-        if assign[i] != NONE {
-            continue;
-        }
-        let mut best = r2;
-        for (j, d) in dots.iter().enumerate() {
-            if d.contrast <= 0.0 || claimed[j] != 0 {
-                continue;
-            }
-            let e = dist2(pred[i], d);
-            if e <= best && (*o == NONE || e < best) {
-                best = e;
-                *o = j as u32;
-            }
-        }
+        *o = if assign[i] != NONE {
+            NONE
+        } else {
+            dots.nearest(r2, pred[i])
+        };
     }
 }
 
-/// For every accepted, unclaimed dot: the nearest unassigned marker prediction within `radius`.
+/// For every accepted, unclaimed dot: the nearest unassigned marker prediction within `radius`
+/// (`markers`: the predictions, choosable when unassigned).
+#[inline(always)]
 pub fn nearest_marker_per_dot(
     radius: f32,
-    pred: &[[f32; 2]],
     dots: &[Dot],
-    assign: &[u32],
+    markers: &SearchPoints,
     claimed: &[u32],
     out: &mut [u32],
 ) {
     let r2 = radius * radius;
     for (j, o) in out.iter_mut().enumerate() {
-        *o = NONE;
         let d = &dots[j];
-        if d.contrast <= 0.0 || claimed[j] != 0 {
-            continue;
-        }
-        let mut best = r2;
-        for (i, &pi) in pred.iter().enumerate() {
-            if assign[i] != NONE {
-                continue;
-            }
-            let e = dist2(pi, d);
-            if e <= best && (*o == NONE || e < best) {
-                best = e;
-                *o = i as u32;
-            }
-        }
+        *o = if d.contrast <= 0.0 || claimed[j] != 0 {
+            NONE
+        } else {
+            markers.nearest(r2, [d.x, d.y])
+        };
     }
 }
 
 /// Keeps the mutual choices: marker i and dot j are matched when each chose the other.
+#[inline(always)]
 pub fn resolve_mutual(
     marker_best: &[u32],
     dot_best: &[u32],
@@ -217,6 +256,8 @@ pub fn predict_affine(affine: &Affine, pred: &[[f32; 2]], pred2: &mut [[f32; 2]]
 /// dots choose each other ([`nearest_dot_per_marker`], [`nearest_marker_per_dot`]) and the mutual
 /// choices are kept ([`resolve_mutual`]). Pass 1 runs it on the predictions, pass 2 on the affine
 /// predictions.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn mutual_pass(
     radius: f32,
     pred: &[[f32; 2]],
@@ -225,12 +266,27 @@ fn mutual_pass(
     dot_best: &mut [u32],
     assign: &mut [u32],
     claimed: &mut [u32],
+    points: &mut SearchPoints,
 ) {
-    nearest_dot_per_marker(radius, pred, dots, assign, claimed, marker_best);
-    nearest_marker_per_dot(radius, pred, dots, assign, claimed, dot_best);
+    // The negated comparison keeps the shader's test for NaN contrasts.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    let choosable = |j: usize, d: &Dot| !(d.contrast <= 0.0) && claimed[j] == 0;
+    points.fill(
+        dots.iter()
+            .enumerate()
+            .map(|(j, d)| ([d.x, d.y], choosable(j, d))),
+    );
+    nearest_dot_per_marker(radius, pred, points, assign, marker_best);
+    points.fill(
+        pred.iter()
+            .zip(assign.iter())
+            .map(|(&q, &a)| (q, a == NONE)),
+    );
+    nearest_marker_per_dot(radius, dots, points, claimed, dot_best);
     resolve_mutual(marker_best, dot_best, assign, claimed);
 }
 
+multiversion! {
 /// Runs the whole stage; `bufs.assign` holds the result.
 pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut MatchBuffers) {
     let m = pred.len();
@@ -241,6 +297,7 @@ pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut Match
         dot_claimed,
         pred2,
         affine,
+        points,
     } = bufs;
     assign[..m].fill(NONE);
     dot_claimed.clear();
@@ -256,6 +313,7 @@ pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut Match
         dot_best,
         assign,
         dot_claimed,
+        points,
     );
     *affine = fit_affine(pred, dots, assign);
     predict_affine(affine, pred, pred2);
@@ -267,8 +325,9 @@ pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut Match
         dot_best,
         assign,
         dot_claimed,
+        points,
     );
-}
+}}
 
 #[cfg(test)]
 mod tests {
