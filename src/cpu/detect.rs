@@ -460,23 +460,52 @@ const EXACT_F32_INTEGER: i64 = 1 << 24;
 /// window stays below 2^24 (`exact`, checked from the window's size), integer sums equal the
 /// f32 sums of [`Moments::add`] in the shader's order bit for bit and vectorise; otherwise the
 /// pixels are added in that order in f32.
+///
+/// Rows taken as one [`SHORT_ROW`] block from a fixed first offset `block_dx0`
+/// ([`MomentSums::add_block_row`]) are counted per lane, with their dy and dy^2, and turned
+/// into the moments once, at the end: no sum across a row's lanes per row.
 struct MomentSums {
     exact: bool,
     /// n, sx, sy, sxx, sxy, syy in integers (the exact case).
     int: [i64; 6],
     /// The f32 sums (the other case).
     m: Moments,
+    /// dx of lane 0 of the block rows.
+    block_dx0: i32,
+    /// Per lane of the block rows: dark pixels, their sum of dy, of dy^2.
+    lanes: [[i32; SHORT_ROW]; 3],
 }
 
 impl MomentSums {
-    /// For windows with offsets |dx| <= `hx`, |dy| <= `hy`.
-    fn new(hx: i32, hy: i32) -> Self {
+    /// For windows with offsets |dx| <= `hx`, |dy| <= `hy`, whose block rows start at dx
+    /// `block_dx0`.
+    fn new(hx: i32, hy: i32, block_dx0: i32) -> Self {
         let (hx, hy) = (i64::from(hx.max(0)), i64::from(hy.max(0)));
         let pixels = (2 * hx + 1) * (2 * hy + 1);
         Self {
             exact: pixels * hx.max(hy).max(1).pow(2) < EXACT_F32_INTEGER,
             int: [0; 6],
             m: Moments::default(),
+            block_dx0,
+            lanes: [[0; SHORT_ROW]; 3],
+        }
+    }
+
+    /// Adds row `dy` of dark masks (-1 where dark) for the offsets from `block_dx0`, one per
+    /// lane: three vertical integer adds a lane (the lanes' partial sums stay below 2^24 in
+    /// the exact case, whose check bounds every sum of the window).
+    #[inline(always)]
+    fn add_block_row(&mut self, dy: i32, dark: &[i32; SHORT_ROW]) {
+        if !self.exact {
+            self.add_row(dy, self.block_dx0, dark);
+            return;
+        }
+        let [n, sy, syy] = &mut self.lanes;
+        let dy2 = dy * dy;
+        for k in 0..SHORT_ROW {
+            n[k] -= dark[k];
+            sy[k] += dark[k] & dy;
+            syy[k] += dark[k] & dy2;
         }
     }
 
@@ -511,9 +540,22 @@ impl MomentSums {
         }
     }
 
-    fn finish(self) -> Moments {
+    fn finish(mut self) -> Moments {
         if !self.exact {
             return self.m;
+        }
+        // The block rows' lanes: lane k holds offset dx = block_dx0 + k.
+        let [n, sy, syy] = &self.lanes;
+        for k in 0..SHORT_ROW {
+            let dx = i64::from(self.block_dx0 + k as i32);
+            let (n, sy, syy) = (i64::from(n[k]), i64::from(sy[k]), i64::from(syy[k]));
+            for (t, v) in self
+                .int
+                .iter_mut()
+                .zip([n, n * dx, sy, n * dx * dx, sy * dx, syy])
+            {
+                *t += v;
+            }
         }
         let [n, sx, sy, sxx, sxy, syy] = self.int.map(|v| v as f32);
         Moments {
@@ -545,21 +587,31 @@ fn isqrt(n: i32) -> i32 {
 pub fn search_moments(p: &StageParams, darkness: &[f32], cx: i32, cy: i32) -> Moments {
     let (w, h) = (p.width as i32, p.height as i32);
     let r = p.centroid_radius as i32;
-    let mut sums = MomentSums::new(r, r);
+    // Rows that fit one block are taken whole, from the disc's first column: the disc's rows
+    // are then the lanes with dx^2 + dy^2 <= r^2 (the same pixels as |dx| <= isqrt(r^2 - dy^2)).
+    let (bx0, bx1) = ((-r).max(-cx), r.min(w - 1 - cx));
+    let block_n = (bx1 - bx0 + 1) as usize;
+    let mut sums = MomentSums::new(r, r, bx0);
+    let live = (block_n <= SHORT_ROW).then(|| live_lanes::<SHORT_ROW>(block_n));
+    let dx_squared: [i32; SHORT_ROW] = std::array::from_fn(|k| (bx0 + k as i32).pow(2));
     let mut dark = [0i32; ROW_CHUNK];
     for dy in (-r).max(-cy)..=r.min(h - 1 - cy) {
-        let s = isqrt(r * r - dy * dy);
-        let (dx0, dx1) = ((-s).max(-cx), s.min(w - 1 - cx));
         let row = ((cy + dy) * w + cx) as usize;
-        let n = (dx1 - dx0 + 1) as usize;
-        if let Some(span) = short_row(darkness, (row as i32 + dx0) as usize, n) {
+        let reach = r * r - dy * dy;
+        if let (Some(live), Some(span)) = (
+            live,
+            short_row(darkness, (row as i32 + bx0) as usize, block_n),
+        ) {
             let mut dark = [0i32; SHORT_ROW];
-            for ((m, &d), &live) in dark.iter_mut().zip(span).zip(live_lanes::<SHORT_ROW>(n)) {
-                *m = live & -((d >= p.area_level) as i32);
+            for k in 0..SHORT_ROW {
+                let in_disc = -((dx_squared[k] <= reach) as i32);
+                dark[k] = live[k] & in_disc & -((span[k] >= p.area_level) as i32);
             }
-            sums.add_row(dy, dx0, &dark);
+            sums.add_block_row(dy, &dark);
             continue;
         }
+        let s = isqrt(reach);
+        let (dx0, dx1) = ((-s).max(-cx), s.min(w - 1 - cx));
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {
             let n = ((dx1 - c0 + 1) as usize).min(ROW_CHUNK);
             let span = &darkness[(row as i32 + c0) as usize..][..n];
@@ -582,9 +634,9 @@ pub fn window_moments(
     win: &DotWindow,
 ) -> Moments {
     let (w, h) = (p.width as i32, p.height as i32);
-    let mut sums = MomentSums::new(win.half[0], win.half[1]);
-    let mut dark = [0i32; ROW_CHUNK];
     let (dx0, dx1) = ((-win.half[0]).max(-cx), win.half[0].min(w - 1 - cx));
+    let mut sums = MomentSums::new(win.half[0], win.half[1], dx0);
+    let mut dark = [0i32; ROW_CHUNK];
     for dy in (-win.half[1]).max(-cy)..=win.half[1].min(h - 1 - cy) {
         let vy = dy as f32 - win.centre[1];
         let row = ((cy + dy) * w + cx) as usize;
@@ -597,7 +649,7 @@ pub fn window_moments(
                 let inside = (form(win.window, vx, vy) <= 1.0) & (d >= p.area_level);
                 *m = live[k] & -(inside as i32);
             }
-            sums.add_row(dy, dx0, &dark);
+            sums.add_block_row(dy, &dark);
             continue;
         }
         for c0 in (dx0..=dx1).step_by(ROW_CHUNK) {

@@ -112,7 +112,9 @@ impl SearchPoints {
         if best == u32::MAX {
             return NONE;
         }
-        (0..n).position(|j| key(j) == best).map_or(NONE, |j| j as u32)
+        (0..n)
+            .position(|j| key(j) == best)
+            .map_or(NONE, |j| j as u32)
     }
 }
 
