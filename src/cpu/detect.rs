@@ -189,10 +189,13 @@ impl Candidates<'_> {
         }
     }
 
-    /// Tests the pixels (x0 + k, y) whose lane k of `passes` is set, in increasing k. Groups of
-    /// 8 lanes are skipped with one vector test: few pixels of a chunk pass.
+    /// Tests the pixels (x0 + k, y) whose lane k of `passes` is set, in increasing k. The
+    /// chunk, then groups of 8 lanes, are skipped with one vector test: few pixels pass.
     #[inline(always)]
     fn test_passes<const N: usize>(&mut self, passes: &[u32; N], x0: usize, y: usize) {
+        if passes.iter().fold(0, |a, &m| a | m) == 0 {
+            return;
+        }
         for (g, group) in passes.chunks_exact(8).enumerate() {
             if group.iter().fold(0, |a, &m| a | m) == 0 {
                 continue;
