@@ -29,7 +29,7 @@
 //!    weighted dx and ring darkness in [`ROW_LANES`] lanes (pixel k of the row to lane
 //!    k % `ROW_LANES`) added in a fixed tree ([`lane_total`]), then the rows in order.
 
-use super::simd::multiversion;
+use super::simd::{self, multiversion};
 use crate::params::{Dot, StageParams};
 
 /// Result counts of candidate search.
@@ -210,7 +210,7 @@ impl Candidates<'_> {
 }
 
 /// Pixels of a row that the candidate search tests at once (in vector code).
-const CANDIDATE_CHUNK: usize = 64;
+const CANDIDATE_CHUNK: usize = simd::CHUNK_3X3;
 
 multiversion! {
 /// Lists candidate pixels (raster indices, raster order) into `out`, which keeps its capacity.
@@ -248,8 +248,11 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
                 let (a, r, b) = (&above[start - 1..], &row[start - 1..], &below[start - 1..]);
                 let (a, r, b) = (&a[..CHUNK + 2], &r[..CHUNK + 2], &b[..CHUNK + 2]);
                 let tested = live_lanes::<CHUNK>(CHUNK - n);
-                for k in 0..CHUNK {
-                    passes[k] = beats_neighbours(p, a, r, b, k + 1) & !tested[k] as u32;
+                let rows = [a, r, b].map(|row| row.try_into().unwrap());
+                if !simd::beats_3x3(rows, p.peak_threshold, tested, &mut passes) {
+                    for k in 0..CHUNK {
+                        passes[k] = beats_neighbours(p, a, r, b, k + 1) & !tested[k] as u32;
+                    }
                 }
                 list.test_passes(&passes, start, y);
                 continue;
@@ -1128,6 +1131,68 @@ mod tests {
         let mut out = Vec::new();
         let counts = find_candidates(p, s, &mut out);
         (out, counts)
+    }
+
+    /// A frame of noisy bumps with plateaus (ties), a NaN and values at the threshold.
+    fn bumpy(w: usize, h: usize) -> Vec<f32> {
+        let mut state = 0x2545_f491_u32;
+        let mut s: Vec<f32> = (0..w * h)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                // Coarse levels: many equal neighbours.
+                (state % 7) as f32
+            })
+            .collect();
+        s[(h / 2) * w + w * 2 / 3] = f32::NAN;
+        s[(h / 2 + 1) * w + w / 3] = 1.0;
+        s
+    }
+
+    #[test]
+    fn the_chunked_candidate_search_equals_the_per_pixel_test_on_wide_rows() {
+        // Widths with whole chunks, a last chunk that overlaps the one before, and one below a
+        // chunk (the per-pixel path), each against the per-pixel test of every pixel.
+        for (w, h) in [(130usize, 9usize), (66, 7), (64, 6), (200, 11)] {
+            let mut p = params(w as u32, h as u32);
+            p.nms_radius = 3;
+            p.dot_capacity = 4096;
+            let s = bumpy(w, h);
+            let (list, counts) = candidates(&p, &s);
+            let expected: Vec<u32> = (0..w * h)
+                .filter(|&i| {
+                    let (x, y) = (i % w, i / w);
+                    !(s[i] < p.peak_threshold) && is_window_max(&p, &s, x, y)
+                })
+                .map(|i| i as u32)
+                .collect();
+            assert!(!expected.is_empty(), "{w} x {h}: a frame with candidates");
+            assert_eq!(list, expected, "{w} x {h}");
+            assert_eq!(counts.found as usize, expected.len());
+        }
+    }
+
+    #[test]
+    fn the_avx2_3x3_test_equals_the_portable_one() {
+        let (w, h) = (66usize, 3usize);
+        let p = params(w as u32, h as u32);
+        let s = bumpy(w, h);
+        let rows: [&[f32; CANDIDATE_CHUNK + 2]; 3] =
+            std::array::from_fn(|r| s[r * w..(r + 1) * w].try_into().unwrap());
+        for skipped in [0, 5, 64] {
+            let skip = live_lanes::<CANDIDATE_CHUNK>(skipped);
+            let portable: Vec<u32> = (0..CANDIDATE_CHUNK)
+                .map(|k| beats_neighbours(&p, rows[0], rows[1], rows[2], k + 1) & !skip[k] as u32)
+                .collect();
+            let mut passes = [7u32; CANDIDATE_CHUNK];
+            if simd::beats_3x3(rows, p.peak_threshold, skip, &mut passes) {
+                assert_eq!(passes.to_vec(), portable, "{skipped} lanes skipped");
+            } else {
+                // Without AVX2 nothing is written: the portable loop runs instead.
+                assert_eq!(passes, [7u32; CANDIDATE_CHUNK]);
+            }
+        }
     }
 
     #[test]

@@ -88,14 +88,44 @@ pub(crate) fn window_sums(pad: &[u32], win: usize, first: u32, out: &mut [u32]) 
     false
 }
 
+/// Pixels of the candidate search's chunk that [`beats_3x3`] tests.
+pub(crate) const CHUNK_3X3: usize = 64;
+
+/// The candidate search's threshold and 3x3 test for the 64 pixels `row[1..65]`, whose
+/// neighbours are `above[0..66]`, `row[0..66]` and `below[0..66]`: `passes[k]` = 1 when pixel
+/// k + 1 is not below `threshold`, no pixel of `above` and the left one beats it with >= and no
+/// pixel of `below` and the right one with >, and `skip[k]` is 0; else 0. The same tests as the
+/// portable `beats_neighbours` (negated comparisons, so NaN answers alike). Returns false,
+/// writing nothing, where [`has_avx2`] is false. (The compiler's vector code for the fixed
+/// chunk rebuilds the neighbours' shifted loads from shuffles of the last vectors.)
+#[inline(always)]
+pub(crate) fn beats_3x3(
+    rows: [&[f32; CHUNK_3X3 + 2]; 3],
+    threshold: f32,
+    skip: &[i32; CHUNK_3X3],
+    passes: &mut [u32; CHUNK_3X3],
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: `avx2_beats_3x3` only needs the AVX2 instructions, which this CPU has
+        // (checked just above).
+        unsafe { x86::avx2_beats_3x3(rows, threshold, skip, passes) };
+        return true;
+    }
+    let _ = (rows, threshold, skip, passes);
+    false
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
-        __m128i, __m256i, _mm256_add_epi32, _mm256_loadu_si256, _mm256_madd_epi16,
+        __m128i, __m256i, _mm256_add_epi32, _mm256_and_ps, _mm256_and_si256, _mm256_andnot_si256,
+        _mm256_castps_si256, _mm256_cmp_ps, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_madd_epi16,
         _mm256_maddubs_epi16, _mm256_permute2x128_si256, _mm256_permutevar8x32_epi32,
-        _mm256_set1_epi16, _mm256_set1_epi32, _mm256_set1_epi8, _mm256_set_m128i, _mm256_setr_epi8,
-        _mm256_shuffle_epi32, _mm256_shuffle_epi8, _mm256_slli_si256, _mm256_storeu_si256,
-        _mm256_sub_epi32, _mm_loadu_si128,
+        _mm256_set1_epi16, _mm256_set1_epi32, _mm256_set1_epi8, _mm256_set1_ps, _mm256_set_m128i,
+        _mm256_setr_epi8, _mm256_shuffle_epi32, _mm256_shuffle_epi8, _mm256_slli_si256,
+        _mm256_storeu_si256, _mm256_sub_epi32, _mm_loadu_si128, _CMP_NGE_UQ, _CMP_NGT_UQ,
+        _CMP_NLT_UQ,
     };
 
     /// u32 lanes of a 256-bit vector.
@@ -143,6 +173,56 @@ mod x86 {
         {
             sum = sum.wrapping_add(add).wrapping_sub(sub);
             *o = sum;
+        }
+    }
+
+    /// See [`super::beats_3x3`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn avx2_beats_3x3(
+        [above, row, below]: [&[f32; super::CHUNK_3X3 + 2]; 3],
+        threshold: f32,
+        skip: &[i32; super::CHUNK_3X3],
+        passes: &mut [u32; super::CHUNK_3X3],
+    ) {
+        let thr = _mm256_set1_ps(threshold);
+        let one = _mm256_set1_epi32(1);
+        for b in (0..super::CHUNK_3X3).step_by(LANES) {
+            // SAFETY: every load reads 8 f32 at offsets b..b + 10 of a 66-f32 array (b <= 56)
+            // or 8 i32 of `skip`, the store writes 8 u32 of `passes`; unaligned loads and
+            // stores need no alignment.
+            unsafe {
+                let at = |r: &[f32; super::CHUNK_3X3 + 2], k: usize| {
+                    _mm256_loadu_ps(r.as_ptr().add(b + k))
+                };
+                let v = at(row, 1);
+                // !(q >= v): not greater or equal, NaN true; !(q > v) likewise.
+                let earlier = _mm256_and_ps(
+                    _mm256_and_ps(
+                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 0), v),
+                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 1), v),
+                    ),
+                    _mm256_and_ps(
+                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 2), v),
+                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(row, 0), v),
+                    ),
+                );
+                let later = _mm256_and_ps(
+                    _mm256_and_ps(
+                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(row, 2), v),
+                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 0), v),
+                    ),
+                    _mm256_and_ps(
+                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 1), v),
+                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 2), v),
+                    ),
+                );
+                let reached = _mm256_cmp_ps::<_CMP_NLT_UQ>(v, thr);
+                let pass =
+                    _mm256_castps_si256(_mm256_and_ps(_mm256_and_ps(earlier, later), reached));
+                let skipped = _mm256_loadu_si256(skip.as_ptr().add(b).cast::<__m256i>());
+                let m = _mm256_and_si256(_mm256_andnot_si256(skipped, pass), one);
+                _mm256_storeu_si256(passes.as_mut_ptr().add(b).cast::<__m256i>(), m);
+            }
         }
     }
 
