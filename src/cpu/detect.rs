@@ -1151,6 +1151,8 @@ mod tests {
     }
 
     #[test]
+    // The negated comparison is the search's own test (NaN is not below the threshold).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn the_chunked_candidate_search_equals_the_per_pixel_test_on_wide_rows() {
         // Widths with whole chunks, a last chunk that overlaps the one before, and one below a
         // chunk (the per-pixel path), each against the per-pixel test of every pixel.
