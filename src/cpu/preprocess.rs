@@ -469,10 +469,15 @@ fn unrolled_weighted_sums<'a, const TAPS: usize>(
 ) {
     let n = out.len();
     let full = n / SMOOTH_BLOCK * SMOOTH_BLOCK;
-    let weights: [f32; TAPS] = std::array::from_fn(|k| weights[k]);
-    let rows: [&[f32]; TAPS] = std::array::from_fn(|k| &tap_row(k)[..n]);
-    let blocks: [&[[f32; SMOOTH_BLOCK]]; TAPS] =
-        std::array::from_fn(|k| bytemuck::cast_slice(&rows[k][..full]));
+    // Plain loops, not `array::from_fn`: its closure stayed out of line, a call a tap a row,
+    // compiled without the caller's AVX2.
+    let weights: &[f32; TAPS] = weights[..TAPS].try_into().unwrap_or(&[0.0; TAPS]);
+    let mut rows: [&[f32]; TAPS] = [&[]; TAPS];
+    let mut blocks: [&[[f32; SMOOTH_BLOCK]]; TAPS] = [&[]; TAPS];
+    for k in 0..TAPS {
+        rows[k] = &tap_row(k)[..n];
+        blocks[k] = bytemuck::cast_slice(&rows[k][..full]);
+    }
     weighted_blocks(
         out,
         |b| {
