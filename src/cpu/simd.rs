@@ -7,11 +7,13 @@
 //! sum, so both copies give the same results bit for bit (the GPU equality tests hold either
 //! way).
 //!
-//! Two integer loops have shapes the compiler does not vectorise well, so they are written
-//! with AVX2 intrinsics behind the same run-time check ([`pixel_sums`]: R+G+B of RGB8 pixels;
-//! [`window_sums`]: a row's running box sums). Integer sums are exact in any order, so they
-//! equal the portable loops (which CPUs without AVX2 run, and which the tests compare them
-//! with) and the shader.
+//! Three loops have shapes the compiler does not vectorise well, so they are written with AVX2
+//! intrinsics behind the same run-time check ([`pixel_sums`]: R+G+B of RGB8 pixels;
+//! [`window_sums`]: a row's running box sums; [`beats_3x3`]: the candidate search's threshold
+//! and 3x3 test of a 64-pixel chunk, whose shifted loads the compiler rebuilt from shuffles).
+//! The first two are integer sums, exact in any order; the third makes the portable test's
+//! comparisons, NaN included. So they equal the portable loops (which CPUs without AVX2 run,
+//! and which the tests compare them with) and the shader.
 
 /// Defines `fn NAME(ARGS) -> RET` whose body is compiled twice on x86-64, for the baseline and
 /// for AVX2, and runs the AVX2 copy when the CPU has it (checked once and cached by `std`).
