@@ -162,10 +162,15 @@ mod x86 {
             v = _mm256_add_epi32(v, _mm256_slli_si256::<4>(v));
             v = _mm256_add_epi32(v, _mm256_slli_si256::<8>(v));
             let low_total = _mm256_permute2x128_si256::<0x08>(_mm256_shuffle_epi32::<0xFF>(v), v);
-            v = _mm256_add_epi32(_mm256_add_epi32(v, low_total), carry);
+            v = _mm256_add_epi32(v, low_total);
             // SAFETY: `o` is 8 u32s (32 bytes); the unaligned store needs no alignment.
-            unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast::<__m256i>(), v) };
-            carry = _mm256_permutevar8x32_epi32(v, last_lane);
+            unsafe {
+                _mm256_storeu_si256(o.as_mut_ptr().cast::<__m256i>(), _mm256_add_epi32(v, carry))
+            };
+            // The carry advances by the block's own total, broadcast from the prefix sum
+            // before the carry enters it: one add a block on the loop-carried chain, not an
+            // add and a cross-lane permute.
+            carry = _mm256_add_epi32(carry, _mm256_permutevar8x32_epi32(v, last_lane));
         }
         let mut sum = rest[..done].last().copied().unwrap_or(first);
         for ((o, &add), &sub) in rest[done..]
