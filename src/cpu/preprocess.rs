@@ -468,15 +468,22 @@ fn unrolled_weighted_sums<'a, const TAPS: usize>(
     out: &mut [f32],
 ) {
     let n = out.len();
-    let full = n / SMOOTH_BLOCK * SMOOTH_BLOCK;
     // Plain loops, not `array::from_fn`: its closure stayed out of line, a call a tap a row,
     // compiled without the caller's AVX2.
     let weights: &[f32; TAPS] = weights[..TAPS].try_into().unwrap_or(&[0.0; TAPS]);
     let mut rows: [&[f32]; TAPS] = [&[]; TAPS];
+    for (k, row) in rows.iter_mut().enumerate() {
+        *row = &tap_row(k)[..n];
+    }
+    // With AVX-512 the leading blocks are summed 16 lanes a vector (the same sums in the same
+    // order), and the loops below take the outputs after them.
+    let done = simd::weighted_sums(weights, &rows, out);
+    let out = &mut out[done..];
+    let full = out.len() / SMOOTH_BLOCK * SMOOTH_BLOCK;
     let mut blocks: [&[[f32; SMOOTH_BLOCK]]; TAPS] = [&[]; TAPS];
-    for k in 0..TAPS {
-        rows[k] = &tap_row(k)[..n];
-        blocks[k] = bytemuck::cast_slice(&rows[k][..full]);
+    for (row, block) in rows.iter_mut().zip(&mut blocks) {
+        *row = &row[done..];
+        *block = bytemuck::cast_slice(&row[..full]);
     }
     weighted_blocks(
         out,
@@ -685,6 +692,59 @@ mod tests {
                 assert_eq!(taps[k], taps[taps.len() - 1 - k]);
             }
             assert!(taps[r as usize] > taps[0]);
+        }
+    }
+
+    #[test]
+    fn the_avx512_tap_sums_equal_the_portable_ones_bit_for_bit() {
+        // Values that a reordered or fused sum would round differently, a subnormal, -0, an
+        // infinity and a NaN; lengths below one block, one block, and blocks with a tail.
+        let special = [
+            1e-3f32,
+            3.0e7,
+            -2.5e7,
+            1e-40,
+            -0.0,
+            f32::INFINITY,
+            f32::NAN,
+            0.1,
+        ];
+        let taps = gaussian_weights(1.3, 3);
+        let taps: &[f32; 7] = taps[..].try_into().unwrap();
+        for n in [0usize, 5, 32, 33, 64, 97] {
+            let rows: Vec<Vec<f32>> = (0..7)
+                .map(|k| {
+                    (0..n)
+                        .map(|i| match (i * 7 + k * 3) % 23 {
+                            j if j < special.len() => special[j],
+                            j => j as f32 * 0.37 + k as f32,
+                        })
+                        .collect()
+                })
+                .collect();
+            let rows: [&[f32]; 7] = std::array::from_fn(|k| &rows[k][..]);
+            let mut vector = vec![7.0f32; n];
+            let done = simd::weighted_sums(taps, &rows, &mut vector);
+            let mut portable = vec![0.0f32; n];
+            for (x, o) in portable.chunks_exact_mut(1).enumerate() {
+                weighted_block::<1, _>(taps.iter().zip(rows).map(|(&t, r)| (t, &r[x..][..1])), o);
+            }
+            if simd::has_avx512() {
+                assert_eq!(
+                    done,
+                    n / simd::WEIGHTED_BLOCK * simd::WEIGHTED_BLOCK,
+                    "n {n}"
+                );
+            } else {
+                // Without AVX-512 nothing is written: the portable loops run instead.
+                assert_eq!(done, 0, "n {n}");
+            }
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&vector[..done]), bits(&portable[..done]), "n {n}");
+            assert!(
+                vector[done..].iter().all(|&v| v == 7.0),
+                "n {n}: past the blocks"
+            );
         }
     }
 

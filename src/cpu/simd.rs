@@ -12,8 +12,10 @@
 //! [`window_sums`]: a row's running box sums; [`beats_3x3`]: the candidate search's threshold
 //! and 3x3 test of a 64-pixel chunk, whose shifted loads the compiler rebuilt from shuffles).
 //! The first two are integer sums, exact in any order; the third makes the portable test's
-//! comparisons, NaN included. So they equal the portable loops (which CPUs without AVX2 run,
-//! and which the tests compare them with) and the shader.
+//! comparisons, NaN included. A fourth, the smoothing's tap sums ([`weighted_sums`]), is
+//! written with AVX-512 intrinsics behind a check of its own: 16 lanes a vector, each a product
+//! then an add in the portable loop's order. So they equal the portable loops (which CPUs
+//! without these instructions run, and which the tests compare them with) and the shader.
 
 /// Defines `fn NAME(ARGS) -> RET` whose body is compiled twice on x86-64, for the baseline and
 /// for AVX2, and runs the AVX2 copy when the CPU has it (checked once and cached by `std`).
@@ -118,6 +120,41 @@ pub(crate) fn beats_3x3(
     false
 }
 
+/// Whether the CPU runs the AVX-512 helpers below (x86-64 with AVX-512F; checked once and
+/// cached).
+#[inline(always)]
+pub(crate) fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// Outputs per block of [`weighted_sums`]: two 512-bit vectors.
+pub(crate) const WEIGHTED_BLOCK: usize = 32;
+
+/// The smoothing's tap sums: `out[j] = sum over k of weights[k] * rows[k][j]`, each a product
+/// then an add (no fused multiply-add), summed from 0 in increasing k, for the leading
+/// [`WEIGHTED_BLOCK`]-output blocks of `out` (every row at least `out.len()` long). Returns how
+/// many outputs it wrote: 0 where [`has_avx512`] is false. The same operations in the same
+/// order as the portable loop, so the same results bit for bit, 16 lanes a vector. (Built with
+/// AVX-512 enabled, the compiler's own code for the portable loop keeps to 256-bit vectors.)
+#[inline(always)]
+pub(crate) fn weighted_sums<const TAPS: usize>(
+    weights: &[f32; TAPS],
+    rows: &[&[f32]; TAPS],
+    out: &mut [f32],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx512() {
+        // SAFETY: `avx512_weighted_sums` only needs the AVX-512F instructions, which this CPU
+        // has (checked just above).
+        return unsafe { x86::avx512_weighted_sums(weights, rows, out) };
+    }
+    let _ = (weights, rows, out);
+    0
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
@@ -126,12 +163,55 @@ mod x86 {
         _mm256_maddubs_epi16, _mm256_permute2x128_si256, _mm256_permutevar8x32_epi32,
         _mm256_set1_epi16, _mm256_set1_epi32, _mm256_set1_epi8, _mm256_set1_ps, _mm256_set_m128i,
         _mm256_setr_epi8, _mm256_shuffle_epi32, _mm256_shuffle_epi8, _mm256_slli_si256,
-        _mm256_storeu_si256, _mm256_sub_epi32, _mm_loadu_si128, _CMP_NGE_UQ, _CMP_NGT_UQ,
-        _CMP_NLT_UQ,
+        _mm256_storeu_si256, _mm256_sub_epi32, _mm512_add_ps, _mm512_loadu_ps, _mm512_mul_ps,
+        _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps, _mm_loadu_si128, _CMP_NGE_UQ,
+        _CMP_NGT_UQ, _CMP_NLT_UQ,
     };
 
     /// u32 lanes of a 256-bit vector.
     const LANES: usize = 8;
+
+    /// f32 lanes of a 512-bit vector.
+    const LANES_512: usize = 16;
+
+    /// See [`super::weighted_sums`].
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn avx512_weighted_sums<const TAPS: usize>(
+        weights: &[f32; TAPS],
+        rows: &[&[f32]; TAPS],
+        out: &mut [f32],
+    ) -> usize {
+        const BLOCK: usize = super::WEIGHTED_BLOCK;
+        let full = out.len() / BLOCK * BLOCK;
+        // Every row cut to the blocks once: no bounds check inside the loop. (A plain loop:
+        // `array::from_fn`'s closure stayed out of line.)
+        let mut cut: [&[f32]; TAPS] = [&[]; TAPS];
+        for (c, row) in cut.iter_mut().zip(rows) {
+            *c = &row[..full];
+        }
+        let rows = cut;
+        for (b, o) in out[..full].chunks_exact_mut(BLOCK).enumerate() {
+            let x = b * BLOCK;
+            let (mut low, mut high) = (_mm512_setzero_ps(), _mm512_setzero_ps());
+            for (&wk, row) in weights.iter().zip(&rows) {
+                let wk = _mm512_set1_ps(wk);
+                // SAFETY: x + BLOCK <= full, the length of every cut row, so both loads read
+                // 16 f32 inside `row`; unaligned loads need no alignment.
+                let (a, c) = unsafe {
+                    let at = row.as_ptr().add(x);
+                    (_mm512_loadu_ps(at), _mm512_loadu_ps(at.add(LANES_512)))
+                };
+                low = _mm512_add_ps(low, _mm512_mul_ps(wk, a));
+                high = _mm512_add_ps(high, _mm512_mul_ps(wk, c));
+            }
+            // SAFETY: `o` is BLOCK = 32 f32; unaligned stores need no alignment.
+            unsafe {
+                _mm512_storeu_ps(o.as_mut_ptr(), low);
+                _mm512_storeu_ps(o.as_mut_ptr().add(LANES_512), high);
+            }
+        }
+        full
+    }
 
     /// See [`super::window_sums`].
     #[target_feature(enable = "avx2")]
