@@ -213,6 +213,7 @@ impl Candidates<'_> {
 const CANDIDATE_CHUNK: usize = simd::CHUNK_3X3;
 
 multiversion! {
+avx512;
 /// Lists candidate pixels (raster indices, raster order) into `out`, which keeps its capacity.
 pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> CandidateCounts {
     const CHUNK: usize = CANDIDATE_CHUNK;
@@ -1074,6 +1075,7 @@ pub fn measure_dot(p: &StageParams, darkness: &[f32], smooth: &[f32], pixel: u32
 }
 
 multiversion! {
+avx512;
 /// Measures every candidate into `dots` (same order), returning the number accepted.
 pub fn measure_dots(
     p: &StageParams,

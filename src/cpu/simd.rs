@@ -3,9 +3,12 @@
 //! The twins' loops are written so that the compiler vectorises them (fixed-size blocks,
 //! branch-free masks). Built for the x86-64 baseline they get 4-wide SSE2; [`multiversion!`]
 //! compiles a function's body a second time with AVX2 enabled (8-wide) and picks that copy at
-//! run time when the CPU has AVX2. FMA is not enabled, and vectorising never reorders a float
-//! sum, so both copies give the same results bit for bit (the GPU equality tests hold either
-//! way).
+//! run time when the CPU has AVX2. The candidate search and dot measuring get a third copy with
+//! AVX-512 (32 vector registers, mask registers, 16-wide integer lanes where the compiler
+//! chooses them): on the AMD EPYC (Zen 5) of the README's tables it cut their time by about a
+//! seventh. Rust never fuses a multiply and an add (AVX-512F implies FMA, which stays unused),
+//! and vectorising never reorders a float sum, so every copy gives the same results bit for bit
+//! (the GPU equality tests hold either way).
 //!
 //! Three loops have shapes the compiler does not vectorise well, so they are written with AVX2
 //! intrinsics behind the same run-time check ([`pixel_sums`]: R+G+B of RGB8 pixels;
@@ -19,8 +22,10 @@
 
 /// Defines `fn NAME(ARGS) -> RET` whose body is compiled twice on x86-64, for the baseline and
 /// for AVX2, and runs the AVX2 copy when the CPU has it (checked once and cached by `std`).
-/// Callees that the body inlines (`#[inline]` helpers, closures, iterator adapters) are compiled
-/// with it. On other architectures it is the plain function.
+/// Written `multiversion! { avx512; fn ... }`, the body gets a third copy, compiled for AVX-512F
+/// and AVX-512VL, which runs first where the CPU has them ([`has_avx512`]). Callees that the body
+/// inlines (`#[inline]` helpers, closures, iterator adapters) are compiled with it. On other
+/// architectures it is the plain function.
 macro_rules! multiversion {
     (
         $(#[$meta:meta])*
@@ -32,6 +37,39 @@ macro_rules! multiversion {
             fn body($($arg: $ty),*) $(-> $ret)? $body
             #[cfg(target_arch = "x86_64")]
             {
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    body($($arg),*)
+                }
+                if std::is_x86_feature_detected!("avx2") {
+                    // SAFETY: `avx2` only needs the AVX2 instructions, which this CPU has
+                    // (checked just above).
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            body($($arg),*)
+        }
+    };
+    (
+        avx512;
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[inline(always)]
+            fn body($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f,avx512vl")]
+                unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
+                    body($($arg),*)
+                }
+                if $crate::cpu::simd::has_avx512() {
+                    // SAFETY: `avx512` only needs the AVX-512F and AVX-512VL instructions, which
+                    // this CPU has (checked just above).
+                    return unsafe { avx512($($arg),*) };
+                }
                 #[target_feature(enable = "avx2")]
                 unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
                     body($($arg),*)
@@ -120,12 +158,12 @@ pub(crate) fn beats_3x3(
     false
 }
 
-/// Whether the CPU runs the AVX-512 helpers below (x86-64 with AVX-512F; checked once and
-/// cached).
+/// Whether the CPU runs the AVX-512 helpers below and the `avx512` copies of [`multiversion!`]
+/// (x86-64 with AVX-512F and AVX-512VL; checked once and cached).
 #[inline(always)]
 pub(crate) fn has_avx512() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return std::is_x86_feature_detected!("avx512f");
+    return std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl");
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
