@@ -189,22 +189,13 @@ impl Candidates<'_> {
         }
     }
 
-    /// Tests the pixels (x0 + k, y) whose lane k of `passes` is set, in increasing k. The
-    /// chunk, then groups of 8 lanes, are skipped with one vector test: few pixels pass.
+    /// Tests the pixels (x0 + k, y) whose bit k of `passes` is set, in increasing k: few pixels
+    /// pass, so a chunk costs a test of the whole mask and one step a set bit.
     #[inline(always)]
-    fn test_passes<const N: usize>(&mut self, passes: &[u32; N], x0: usize, y: usize) {
-        if passes.iter().fold(0, |a, &m| a | m) == 0 {
-            return;
-        }
-        for (g, group) in passes.chunks_exact(8).enumerate() {
-            if group.iter().fold(0, |a, &m| a | m) == 0 {
-                continue;
-            }
-            for (j, &m) in group.iter().enumerate() {
-                if m != 0 {
-                    self.test_beyond_3x3(x0 + g * 8 + j, y);
-                }
-            }
+    fn test_passes(&mut self, mut passes: u64, x0: usize, y: usize) {
+        while passes != 0 {
+            self.test_beyond_3x3(x0 + passes.trailing_zeros() as usize, y);
+            passes &= passes - 1;
         }
     }
 }
@@ -220,7 +211,6 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
     let (w, h) = (p.width as usize, p.height as usize);
     out.clear();
     let mut list = Candidates { p, smooth, found: 0, out };
-    let mut passes = [0u32; CHUNK];
     for y in 0..h {
         let row = &smooth[y * w..(y + 1) * w];
         // A row without a pixel at the peak threshold has no candidate: one vector compare a
@@ -240,29 +230,28 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
         for c0 in (1..w - 1).step_by(CHUNK) {
             let n = CHUNK.min(w - 1 - c0);
             // The threshold and the 3x3 test of `is_window_max` for a chunk of the row at once
-            // (branch-free, 32-bit masks: vector code); most pixels fail it. A row of at least
-            // CHUNK interior pixels is tested in whole blocks, the last one ending at the row's
-            // last interior pixel with its lanes that the previous block tested masked off, so
-            // that no pixel takes a scalar remainder loop.
+            // (branch-free: vector code), one bit a pixel; most pixels fail it. A row of at
+            // least CHUNK interior pixels is tested in whole chunks, the last one ending at the
+            // row's last interior pixel with the bits of the pixels that the previous chunk
+            // tested cleared, so that no pixel takes a scalar remainder loop.
             if w - 2 >= CHUNK {
                 let start = c0 + n - CHUNK;
                 let (a, r, b) = (&above[start - 1..], &row[start - 1..], &below[start - 1..]);
                 let (a, r, b) = (&a[..CHUNK + 2], &r[..CHUNK + 2], &b[..CHUNK + 2]);
-                let tested = live_lanes::<CHUNK>(CHUNK - n);
                 let rows = [a, r, b].map(|row| row.try_into().unwrap());
-                if !simd::beats_3x3(rows, p.peak_threshold, tested, &mut passes) {
-                    for k in 0..CHUNK {
-                        passes[k] = beats_neighbours(p, a, r, b, k + 1) & !tested[k] as u32;
-                    }
-                }
-                list.test_passes(&passes, start, y);
+                let passes = simd::beats_3x3(rows, p.peak_threshold).unwrap_or_else(|| {
+                    (0..CHUNK).fold(0, |bits, k| {
+                        bits | u64::from(beats_neighbours(p, a, r, b, k + 1)) << k
+                    })
+                });
+                // n >= 1, so the shift is below 64.
+                list.test_passes(passes & !((1u64 << (CHUNK - n)) - 1), start, y);
                 continue;
             }
-            for (k, m) in passes[..n].iter_mut().enumerate() {
-                *m = beats_neighbours(p, above, row, below, c0 + k);
-            }
-            passes[n..].fill(0);
-            list.test_passes(&passes, c0, y);
+            let passes = (0..n).fold(0, |bits, k| {
+                bits | u64::from(beats_neighbours(p, above, row, below, c0 + k)) << k
+            });
+            list.test_passes(passes, c0, y);
         }
         list.test(w - 1, y);
     }
@@ -1184,18 +1173,15 @@ mod tests {
         let s = bumpy(w, h);
         let rows: [&[f32; CANDIDATE_CHUNK + 2]; 3] =
             std::array::from_fn(|r| s[r * w..(r + 1) * w].try_into().unwrap());
-        for skipped in [0, 5, 64] {
-            let skip = live_lanes::<CANDIDATE_CHUNK>(skipped);
-            let portable: Vec<u32> = (0..CANDIDATE_CHUNK)
-                .map(|k| beats_neighbours(&p, rows[0], rows[1], rows[2], k + 1) & !skip[k] as u32)
-                .collect();
-            let mut passes = [7u32; CANDIDATE_CHUNK];
-            if simd::beats_3x3(rows, p.peak_threshold, skip, &mut passes) {
-                assert_eq!(passes.to_vec(), portable, "{skipped} lanes skipped");
-            } else {
-                // Without AVX2 nothing is written: the portable loop runs instead.
-                assert_eq!(passes, [7u32; CANDIDATE_CHUNK]);
-            }
+        let portable = (0..CANDIDATE_CHUNK).fold(0u64, |bits, k| {
+            bits | u64::from(beats_neighbours(&p, rows[0], rows[1], rows[2], k + 1)) << k
+        });
+        // The pattern makes both answers for many pixels, so equal masks test every lane.
+        assert!(portable != 0 && portable != u64::MAX, "{portable:#x}");
+        match simd::beats_3x3(rows, p.peak_threshold) {
+            Some(vector) => assert_eq!(vector, portable, "{vector:#x} against {portable:#x}"),
+            // Without AVX2 the portable loop runs instead.
+            None => assert!(!simd::has_avx2()),
         }
     }
 

@@ -134,28 +134,22 @@ pub(crate) fn window_sums(pad: &[u32], win: usize, first: u32, out: &mut [u32]) 
 pub(crate) const CHUNK_3X3: usize = 64;
 
 /// The candidate search's threshold and 3x3 test for the 64 pixels `row[1..65]`, whose
-/// neighbours are `above[0..66]`, `row[0..66]` and `below[0..66]`: `passes[k]` = 1 when pixel
-/// k + 1 is not below `threshold`, no pixel of `above` and the left one beats it with >= and no
-/// pixel of `below` and the right one with >, and `skip[k]` is 0; else 0. The same tests as the
-/// portable `beats_neighbours` (negated comparisons, so NaN answers alike). Returns false,
-/// writing nothing, where [`has_avx2`] is false. (The compiler's vector code for the fixed
-/// chunk rebuilds the neighbours' shifted loads from shuffles of the last vectors.)
+/// neighbours are `above[0..66]`, `row[0..66]` and `below[0..66]`: bit k of the result is set
+/// when pixel k + 1 is not below `threshold`, no pixel of `above` and the left one beats it
+/// with `>=` and no pixel of `below` and the right one with `>`. The same tests as the
+/// portable `beats_neighbours` (negated comparisons, so NaN answers alike). `None` where
+/// [`has_avx2`] is false. (The compiler's vector code for the fixed chunk rebuilds the
+/// neighbours' shifted loads from shuffles of the last vectors.)
 #[inline(always)]
-pub(crate) fn beats_3x3(
-    rows: [&[f32; CHUNK_3X3 + 2]; 3],
-    threshold: f32,
-    skip: &[i32; CHUNK_3X3],
-    passes: &mut [u32; CHUNK_3X3],
-) -> bool {
+pub(crate) fn beats_3x3(rows: [&[f32; CHUNK_3X3 + 2]; 3], threshold: f32) -> Option<u64> {
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: `avx2_beats_3x3` only needs the AVX2 instructions, which this CPU has
         // (checked just above).
-        unsafe { x86::avx2_beats_3x3(rows, threshold, skip, passes) };
-        return true;
+        return Some(unsafe { x86::avx2_beats_3x3(rows, threshold) });
     }
-    let _ = (rows, threshold, skip, passes);
-    false
+    let _ = (rows, threshold);
+    None
 }
 
 /// Whether the CPU runs the AVX-512 helpers below and the `avx512` copies of [`multiversion!`]
@@ -196,14 +190,14 @@ pub(crate) fn weighted_sums<const TAPS: usize>(
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
-        __m128i, __m256i, _mm256_add_epi32, _mm256_and_ps, _mm256_and_si256, _mm256_andnot_si256,
-        _mm256_castps_si256, _mm256_cmp_ps, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_madd_epi16,
-        _mm256_maddubs_epi16, _mm256_permute2x128_si256, _mm256_permutevar8x32_epi32,
-        _mm256_set1_epi16, _mm256_set1_epi32, _mm256_set1_epi8, _mm256_set1_ps, _mm256_set_m128i,
-        _mm256_setr_epi8, _mm256_shuffle_epi32, _mm256_shuffle_epi8, _mm256_slli_si256,
-        _mm256_storeu_si256, _mm256_sub_epi32, _mm512_add_ps, _mm512_loadu_ps, _mm512_mul_ps,
-        _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps, _mm_loadu_si128, _CMP_NGE_UQ,
-        _CMP_NGT_UQ, _CMP_NLT_UQ,
+        __m128i, __m256i, _mm256_add_epi32, _mm256_and_ps, _mm256_cmp_ps, _mm256_loadu_ps,
+        _mm256_loadu_si256, _mm256_madd_epi16, _mm256_maddubs_epi16, _mm256_movemask_ps,
+        _mm256_permute2x128_si256, _mm256_permutevar8x32_epi32, _mm256_set1_epi16,
+        _mm256_set1_epi32, _mm256_set1_epi8, _mm256_set1_ps, _mm256_set_m128i, _mm256_setr_epi8,
+        _mm256_shuffle_epi32, _mm256_shuffle_epi8, _mm256_slli_si256, _mm256_storeu_si256,
+        _mm256_sub_epi32, _mm512_add_ps, _mm512_loadu_ps, _mm512_mul_ps, _mm512_set1_ps,
+        _mm512_setzero_ps, _mm512_storeu_ps, _mm_loadu_si128, _CMP_NGE_UQ, _CMP_NGT_UQ,
+        _CMP_NLT_UQ,
     };
 
     /// u32 lanes of a 256-bit vector.
@@ -306,49 +300,43 @@ mod x86 {
     pub(super) fn avx2_beats_3x3(
         [above, row, below]: [&[f32; super::CHUNK_3X3 + 2]; 3],
         threshold: f32,
-        skip: &[i32; super::CHUNK_3X3],
-        passes: &mut [u32; super::CHUNK_3X3],
-    ) {
+    ) -> u64 {
         let thr = _mm256_set1_ps(threshold);
-        let one = _mm256_set1_epi32(1);
+        let mut bits = 0u64;
         for b in (0..super::CHUNK_3X3).step_by(LANES) {
-            // SAFETY: every load reads 8 f32 at offsets b..b + 10 of a 66-f32 array (b <= 56)
-            // or 8 i32 of `skip`, the store writes 8 u32 of `passes`; unaligned loads and
-            // stores need no alignment.
-            unsafe {
-                let at = |r: &[f32; super::CHUNK_3X3 + 2], k: usize| {
-                    _mm256_loadu_ps(r.as_ptr().add(b + k))
-                };
-                let v = at(row, 1);
-                // !(q >= v): not greater or equal, NaN true; !(q > v) likewise.
-                let earlier = _mm256_and_ps(
-                    _mm256_and_ps(
-                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 0), v),
-                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 1), v),
-                    ),
-                    _mm256_and_ps(
-                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 2), v),
-                        _mm256_cmp_ps::<_CMP_NGE_UQ>(at(row, 0), v),
-                    ),
-                );
-                let later = _mm256_and_ps(
-                    _mm256_and_ps(
-                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(row, 2), v),
-                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 0), v),
-                    ),
-                    _mm256_and_ps(
-                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 1), v),
-                        _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 2), v),
-                    ),
-                );
-                let reached = _mm256_cmp_ps::<_CMP_NLT_UQ>(v, thr);
-                let pass =
-                    _mm256_castps_si256(_mm256_and_ps(_mm256_and_ps(earlier, later), reached));
-                let skipped = _mm256_loadu_si256(skip.as_ptr().add(b).cast::<__m256i>());
-                let m = _mm256_and_si256(_mm256_andnot_si256(skipped, pass), one);
-                _mm256_storeu_si256(passes.as_mut_ptr().add(b).cast::<__m256i>(), m);
-            }
+            // SAFETY: every load reads 8 f32 at offsets b..b + 10 of a 66-f32 array (b <= 56);
+            // unaligned loads need no alignment.
+            let at = |r: &[f32; super::CHUNK_3X3 + 2], k: usize| unsafe {
+                _mm256_loadu_ps(r.as_ptr().add(b + k))
+            };
+            let v = at(row, 1);
+            // !(q >= v): not greater or equal, NaN true; !(q > v) likewise.
+            let earlier = _mm256_and_ps(
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 0), v),
+                    _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 1), v),
+                ),
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_NGE_UQ>(at(above, 2), v),
+                    _mm256_cmp_ps::<_CMP_NGE_UQ>(at(row, 0), v),
+                ),
+            );
+            let later = _mm256_and_ps(
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_NGT_UQ>(at(row, 2), v),
+                    _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 0), v),
+                ),
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 1), v),
+                    _mm256_cmp_ps::<_CMP_NGT_UQ>(at(below, 2), v),
+                ),
+            );
+            let reached = _mm256_cmp_ps::<_CMP_NLT_UQ>(v, thr);
+            let pass = _mm256_and_ps(_mm256_and_ps(earlier, later), reached);
+            // One bit a lane (its sign bit: all ones where the tests pass).
+            bits |= u64::from(_mm256_movemask_ps(pass) as u8) << b;
         }
+        bits
     }
 
     /// Pixels per block: 4 in each 128-bit lane.
