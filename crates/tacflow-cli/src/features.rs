@@ -534,7 +534,7 @@ impl Run<'_> {
         let first = pending.len() as u64;
         let taken = source.position();
         let place = |position: u64| first + position - taken;
-        let (done_tx, done_rx) = mpsc::channel::<(u64, Result<Out>)>();
+        let (done_tx, done_rx) = mpsc::channel::<Vec<(u64, Result<Out>)>>();
         let pending = Mutex::new(pending.into_iter().enumerate());
         std::thread::scope(|s| -> Result<()> {
             for mut tracker in trackers {
@@ -543,6 +543,15 @@ impl Run<'_> {
                 s.spawn(move || {
                     let mut result = TactileFrame::default();
                     let mut decoder = source.decoder();
+                    // Events go to the writer in batches; the last one when the stream ends.
+                    let mut batch = Vec::with_capacity(WRITER_BATCH);
+                    let hand_over = |batch: &mut Vec<_>, event| {
+                        batch.push(event);
+                        batch.len() < WRITER_BATCH
+                            || done_tx
+                                .send(std::mem::replace(batch, Vec::with_capacity(WRITER_BATCH)))
+                                .is_ok()
+                    };
                     loop {
                         // The reference frames first, then the shared source's.
                         let next = pending.lock().ok().and_then(|mut p| p.next());
@@ -557,12 +566,15 @@ impl Run<'_> {
                                 // A note, the closing note or a read error: the stream
                                 // gives nothing after the last two.
                                 Some(Taken::Event { position, event }) => {
-                                    if done_tx.send((place(position), event)).is_err() {
+                                    if !hand_over(&mut batch, (place(position), event)) {
                                         return;
                                     }
                                     continue;
                                 }
-                                None => return,
+                                None => {
+                                    let _ = done_tx.send(batch);
+                                    return;
+                                }
                             },
                         };
                         let r = tracker
@@ -578,7 +590,7 @@ impl Run<'_> {
                                 result.index = index;
                                 Out::Row(self.row(&frame, &result, scale))
                             });
-                        if done_tx.send((at, r)).is_err() {
+                        if !hand_over(&mut batch, (at, r)) {
                             return;
                         }
                     }
@@ -588,7 +600,7 @@ impl Run<'_> {
             // The writer: events in stream order.
             let mut waiting = std::collections::BTreeMap::new();
             let mut next = 0u64;
-            for (at, item) in done_rx {
+            for (at, item) in done_rx.into_iter().flatten() {
                 waiting.insert(at, item);
                 while let Some(item) = waiting.remove(&next) {
                     write_out(out, item?)?;
@@ -641,9 +653,9 @@ impl Run<'_> {
     fn sequences(&self, seqs: &[Vec<PathBuf>], jobs: usize, out: &mut impl Write) -> Result<()> {
         use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
         use std::sync::mpsc;
-        let (txs, rxs): (Vec<_>, Vec<_>) =
-            seqs.iter().map(|_| mpsc::channel::<Result<Out>>()).unzip();
-        let txs: Vec<std::sync::Mutex<Option<mpsc::Sender<Result<Out>>>>> = txs
+        type Batch = Vec<Result<Out>>;
+        let (txs, rxs): (Vec<_>, Vec<_>) = seqs.iter().map(|_| mpsc::channel::<Batch>()).unzip();
+        let txs: Vec<std::sync::Mutex<Option<mpsc::Sender<Batch>>>> = txs
             .into_iter()
             .map(|t| std::sync::Mutex::new(Some(t)))
             .collect();
@@ -659,18 +671,26 @@ impl Run<'_> {
                     let Some(tx) = txs[i].lock().ok().and_then(|mut t| t.take()) else {
                         return;
                     };
-                    // Each job decodes its own frames: the jobs already fill the cores.
+                    // Each job decodes its own frames: the jobs already fill the cores. Its
+                    // rows go to the writer in batches, the last when the sequence ends.
+                    let mut batch = Vec::with_capacity(WRITER_BATCH);
                     let r = self.sequence(&seqs[i], INLINE_DECODE, &mut |o| {
-                        tx.send(Ok(o)).map_err(|_| anyhow::anyhow!("output closed"))
+                        batch.push(Ok(o));
+                        if batch.len() < WRITER_BATCH {
+                            return Ok(());
+                        }
+                        let full = std::mem::replace(&mut batch, Vec::with_capacity(WRITER_BATCH));
+                        tx.send(full).map_err(|_| anyhow::anyhow!("output closed"))
                     });
                     if let Err(e) = r {
-                        let _ = tx.send(Err(e));
+                        batch.push(Err(e));
                     }
+                    let _ = tx.send(batch);
                 });
             }
             let result = (|| -> Result<()> {
                 for rx in rxs {
-                    for item in rx {
+                    for item in rx.into_iter().flatten() {
                         write_out(out, item?)?;
                     }
                 }
@@ -683,6 +703,13 @@ impl Run<'_> {
         })
     }
 }
+
+/// Events a job hands the writer thread at once (`--jobs` over files and recordings). Each
+/// hand-over can wake the writer, which then takes a core from a job for a moment: one a frame
+/// cost an untracked two-job run about 5 % of its time in the scheduler (`perf record`: futex
+/// wake-ups and task switches; 0.08 s of system time against 0.01 s), 32 cut the wake-ups
+/// 32-fold. The rows wait for the writer's order anyway (they are not a camera's).
+const WRITER_BATCH: usize = 32;
 
 /// What an untracked job takes from the shared source.
 enum Taken {
