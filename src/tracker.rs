@@ -456,6 +456,15 @@ impl MarkerTracker {
         config: &TrackerConfig,
     ) -> Result<Self> {
         let cal = Calibration::from_reference(width, height, reference_rgb, &config.calibration)?;
+        Self::from_calibration(cal, config)
+    }
+
+    /// A tracker of the calibration `cal`, from [`Calibration::from_reference`] or another
+    /// tracker's [`MarkerTracker::calibration`]; `config.calibration` is not used. No
+    /// calibration runs: several trackers of one reference (frames matched on several threads)
+    /// cost their buffers and their backend only, and give the same features as a tracker made
+    /// from the reference with [`MarkerTracker::new`].
+    pub fn from_calibration(cal: Calibration, config: &TrackerConfig) -> Result<Self> {
         let (engine, notice) = open_backend(config.backend, &cal)?;
         let pred = cal.reference.clone();
         let out = vec![MarkerOut::default(); cal.reference.len()];

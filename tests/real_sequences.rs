@@ -154,3 +154,23 @@ fn gelslim_reference_dots_and_all_samples() {
     }
     println!("gelslim: {flagged_markers} marker-frames not matched over 39 samples");
 }
+
+#[test]
+fn a_tracker_of_another_trackers_calibration_gives_the_same_features() {
+    let reference = common::load(&common::gsmini(0));
+    let config = TrackerConfig::default();
+    let mut calibrated = MarkerTracker::from_image(&reference, &config).unwrap();
+    let mut copied =
+        MarkerTracker::from_calibration(calibrated.calibration().clone(), &config).unwrap();
+    // Frames through the press and slide: tracked from frame to frame, with contact.
+    for i in (0..219).step_by(7) {
+        let frame = common::load(&common::gsmini(i));
+        let mut a = calibrated.process(&frame).unwrap();
+        let mut b = copied.process(&frame).unwrap();
+        // Wall times differ between any two runs; everything else is equal.
+        a.timings = Default::default();
+        b.timings = Default::default();
+        assert_eq!(a, b, "frame {i}");
+        assert!(a.matched > 50, "frame {i}: {} matched", a.matched);
+    }
+}

@@ -309,8 +309,6 @@ struct Run<'a> {
 struct Calibrated {
     tracker: tacflow::MarkerTracker,
     scale: Option<SensorScale>,
-    /// The reference image the tracker was calibrated from.
-    reference: image::RgbImage,
 }
 
 impl Run<'_> {
@@ -387,7 +385,6 @@ impl Run<'_> {
             return Ok(Calibrated {
                 scale: a.scale.scale(img.width())?,
                 tracker: crate::open_tracker(img, &path.display().to_string(), &self.config)?,
-                reference: img.clone(),
             });
         }
         while pending.len() < a.reference_frames as usize {
@@ -407,7 +404,6 @@ impl Run<'_> {
         Ok(Calibrated {
             scale: a.scale.scale(reference.width())?,
             tracker: crate::open_tracker(&reference, &reference_name, &self.config)?,
-            reference,
         })
     }
 
@@ -510,25 +506,26 @@ impl Run<'_> {
             Shared::End { .. } => None,
         });
         // Before any row: notes are written as they come.
-        let Calibrated {
-            tracker,
-            scale,
-            reference,
-        } = self.calibrate(
+        let Calibrated { tracker, scale } = self.calibrate(
             &mut items,
             &description,
             &mut pending,
             &mut lost,
             &mut |o| write_out(&mut *out, o),
         )?;
-        let mut trackers = vec![tracker];
+        // The other jobs' trackers take the first one's calibration: the reference is not
+        // calibrated again, once a job, on this thread while the jobs wait.
+        let mut trackers = Vec::with_capacity(jobs);
         for _ in 1..jobs {
-            trackers.push(crate::open_tracker_quiet(
-                &reference,
-                "the reference",
-                &self.config,
-            )?);
+            trackers.push(
+                tacflow::MarkerTracker::from_calibration(
+                    tracker.calibration().clone(),
+                    &self.config,
+                )
+                .context("opening a tracker of the reference's calibration")?,
+            );
         }
+        trackers.push(tracker);
         // Output events by their place (`at`): the reference frames' rows first, then one event
         // (a row, a note or an error) per stream item, then the closing note.
         let first = pending.len() as u64;
