@@ -856,7 +856,18 @@ struct SharedOrder {
     gaps: u64,
     /// Frames delivered so far.
     frames: u64,
+    /// Items read and decoded ahead of `next`, by position, for whichever consumer comes.
+    ahead: std::collections::BTreeMap<u64, Option<Result<Step>>>,
+    /// The reader has given its last item (the end or a read error): nothing more to read.
+    read_to_end: bool,
 }
+
+/// Items that the consumers of a [`SharedSource`] may read and decode ahead of the next
+/// position to finish. A consumer that would wait for its turn reads on instead: with one
+/// frame a turn, two consumers each waited for the other's slower frames (consumers in step,
+/// about 5 to 10 % of a two-job run). Bounded so that a slow position holds back at most this
+/// many decoded frames.
+pub const SHARED_READ_AHEAD: usize = 4;
 
 /// A consumer's own decoder for [`SharedSource::next`] (its JPEG decoder state).
 pub struct SharedDecoder(DecodeStage);
@@ -907,6 +918,8 @@ impl SharedSource {
                 skipped: 0,
                 gaps: 0,
                 frames: 0,
+                ahead: std::collections::BTreeMap::new(),
+                read_to_end: false,
             }),
             turn: Condvar::new(),
             opts,
@@ -924,72 +937,118 @@ impl SharedSource {
         SharedDecoder(DecodeStage::new(self.opts))
     }
 
-    /// Takes the next raw item, decodes it with `dec` on this thread, then waits for every
-    /// earlier position to be finished and finishes it. None once the stream has ended (for
-    /// another consumer, or after [`Shared::End`] or an error was delivered).
+    /// The next item in stream order. This consumer reads and decodes raw items on its own
+    /// thread with `dec`; one whose earlier positions are not finished yet is left in the
+    /// shared read-ahead ([`SHARED_READ_AHEAD`] items at most) for whichever consumer asks
+    /// next, and this one reads on instead of waiting for its turn. It waits only when the
+    /// read-ahead is full or the stream has been read to its end. None once the stream has
+    /// ended (for another consumer, or after [`Shared::End`] or an error was delivered).
     pub fn next(&self, dec: &mut SharedDecoder) -> Option<Shared> {
-        let (position, raw) = {
-            let mut r = self.reader.lock().ok()?;
-            if r.finished {
-                return None;
-            }
-            let position = r.next;
-            r.next += 1;
-            let raw = r.raw.next_raw();
-            if !matches!(raw, Some(Ok(_))) {
-                r.finished = true;
-            }
-            (position, raw)
-        };
-        // Outside the locks. A panicking decoder becomes an error, so that this position still
-        // takes its turn and the consumers after it are not left waiting.
-        let step = raw.map(|r| {
-            r.and_then(|it| {
-                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| dec.0.decode_pixels(it)))
-                    .map_err(|_| IoError::Worker("the frame decoder panicked".into()))
-            })
-        });
-        let mut o = self.order.lock().ok()?;
-        while o.next != position {
-            o = self.turn.wait(o).ok()?;
-        }
-        o.next += 1;
-        let out = if o.ended {
-            None
-        } else {
-            match step {
-                None => {
-                    o.ended = true;
-                    Some(Shared::End {
-                        position,
-                        skipped: o.skipped,
-                        gaps: o.gaps,
-                    })
-                }
-                Some(step) => {
-                    let item = strictly(
-                        step.map(|s| match s {
-                            Step::Done(item) => item,
-                            Step::Decoded(f) => o.stage.finish(f),
-                        }),
-                        self.strict,
-                    );
-                    let frames_before = o.frames;
-                    match &item {
-                        Ok(Item::Skipped { .. }) => o.skipped += 1,
-                        Ok(Item::Gap { .. }) => o.gaps += 1,
-                        Ok(Item::Frame(_)) => o.frames += 1,
-                        Err(_) => o.ended = true,
+        loop {
+            {
+                let mut o = self.order.lock().ok()?;
+                loop {
+                    if o.ended {
+                        return None;
                     }
-                    Some(Shared::Item {
-                        position,
-                        frames_before,
-                        item,
-                    })
+                    let next = o.next;
+                    if let Some(step) = o.ahead.remove(&next) {
+                        return self.finish(o, next, step);
+                    }
+                    // Read on while there is room and something to read; else wait for the
+                    // consumer decoding the next position (it finishes it itself).
+                    if o.ahead.len() < SHARED_READ_AHEAD && !o.read_to_end {
+                        break;
+                    }
+                    o = self.turn.wait(o).ok()?;
+                }
+            }
+            let (position, raw) = {
+                let mut r = self.reader.lock().ok()?;
+                if r.finished {
+                    // Another consumer read the last item meanwhile.
+                    if let Ok(mut o) = self.order.lock() {
+                        o.read_to_end = true;
+                    }
+                    continue;
+                }
+                let position = r.next;
+                r.next += 1;
+                let raw = r.raw.next_raw();
+                if !matches!(raw, Some(Ok(_))) {
+                    r.finished = true;
+                }
+                (position, raw)
+            };
+            // Outside the locks. A panicking decoder becomes an error, so that this position
+            // is still finished and the consumers after it are not left waiting.
+            let step = raw.map(|r| {
+                r.and_then(|it| {
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        dec.0.decode_pixels(it)
+                    }))
+                    .map_err(|_| IoError::Worker("the frame decoder panicked".into()))
+                })
+            });
+            let mut o = self.order.lock().ok()?;
+            if step.as_ref().is_none_or(|s| s.is_err()) {
+                o.read_to_end = true;
+            }
+            if o.next == position && !o.ended {
+                return self.finish(o, position, step);
+            }
+            o.ahead.insert(position, step);
+            drop(o);
+            // A consumer waiting for a full read-ahead to drain, or for this position, may go on.
+            self.turn.notify_all();
+        }
+    }
+
+    /// Finishes the item at `position`, the next in stream order, with the order lock held:
+    /// the in-order half of decoding and the stream's counts.
+    fn finish(
+        &self,
+        mut o: std::sync::MutexGuard<'_, SharedOrder>,
+        position: u64,
+        step: Option<Result<Step>>,
+    ) -> Option<Shared> {
+        o.next += 1;
+        let out = match step {
+            None => {
+                o.ended = true;
+                Shared::End {
+                    position,
+                    skipped: o.skipped,
+                    gaps: o.gaps,
+                }
+            }
+            Some(step) => {
+                let item = strictly(
+                    step.map(|s| match s {
+                        Step::Done(item) => item,
+                        Step::Decoded(f) => o.stage.finish(f),
+                    }),
+                    self.strict,
+                );
+                let frames_before = o.frames;
+                match &item {
+                    Ok(Item::Skipped { .. }) => o.skipped += 1,
+                    Ok(Item::Gap { .. }) => o.gaps += 1,
+                    Ok(Item::Frame(_)) => o.frames += 1,
+                    Err(_) => o.ended = true,
+                }
+                Shared::Item {
+                    position,
+                    frames_before,
+                    item,
                 }
             }
         };
         let ended = o.ended;
+        if ended {
+            // Nothing after the end or an error is delivered: the read-ahead is dropped.
+            o.ahead.clear();
+        }
         drop(o);
         self.turn.notify_all();
         if ended {
@@ -998,7 +1057,7 @@ impl SharedSource {
                 r.finished = true;
             }
         }
-        out
+        Some(out)
     }
 
     /// Stream position of the next raw item (the number of items taken so far).

@@ -886,7 +886,14 @@ fn parallel_decode_workers_deliver_every_item_in_order_as_one_worker_does() {
 #[test]
 fn consumers_of_a_shared_source_decode_every_item_once_in_stream_order() {
     let one = one_worker_items();
-    for consumers in [1usize, 2, 3] {
+    // Consumers of different speeds (k ms after each item), then consumers that all ask at
+    // once, many times over: the items that one decodes ahead of its turn go to whichever
+    // consumer asks next.
+    let rounds = [(1usize, 1u64), (2, 1), (3, 1)]
+        .into_iter()
+        .chain(std::iter::repeat_n((2, 0), 10))
+        .chain(std::iter::repeat_n((4, 0), 10));
+    for (consumers, pace_ms) in rounds {
         let shared = tacflow_io::SharedSource::new(
             Box::new(mixed_stream()),
             DecodeOptions::default(),
@@ -921,8 +928,7 @@ fn consumers_of_a_shared_source_decode_every_item_once_in_stream_order() {
                                     gaps,
                                 } => ends.push((position, skipped, gaps)),
                             }
-                            // Consumers of different speeds.
-                            std::thread::sleep(Duration::from_millis(k as u64));
+                            std::thread::sleep(Duration::from_millis(pace_ms * k as u64));
                         }
                         (items, ends)
                     })
