@@ -27,31 +27,11 @@
 /// inlines (`#[inline]` helpers, closures, iterator adapters) are compiled with it. On other
 /// architectures it is the plain function.
 macro_rules! multiversion {
-    (
-        $(#[$meta:meta])*
-        $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
-    ) => {
-        $(#[$meta])*
-        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
-            #[inline(always)]
-            fn body($($arg: $ty),*) $(-> $ret)? $body
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx2")]
-                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
-                    body($($arg),*)
-                }
-                if std::is_x86_feature_detected!("avx2") {
-                    // SAFETY: `avx2` only needs the AVX2 instructions, which this CPU has
-                    // (checked just above).
-                    return unsafe { avx2($($arg),*) };
-                }
-            }
-            body($($arg),*)
-        }
+    (avx512; $($item:tt)*) => {
+        multiversion!(@tiers true; $($item)*);
     };
     (
-        avx512;
+        @tiers $avx512:literal;
         $(#[$meta:meta])*
         $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
     ) => {
@@ -61,11 +41,13 @@ macro_rules! multiversion {
             fn body($($arg: $ty),*) $(-> $ret)? $body
             #[cfg(target_arch = "x86_64")]
             {
+                // Without the marker `$avx512` is false and this copy is never called (the
+                // compiler drops it).
                 #[target_feature(enable = "avx512f,avx512vl")]
                 unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
                     body($($arg),*)
                 }
-                if $crate::cpu::simd::has_avx512() {
+                if $avx512 && $crate::cpu::simd::has_avx512() {
                     // SAFETY: `avx512` only needs the AVX-512F and AVX-512VL instructions, which
                     // this CPU has (checked just above).
                     return unsafe { avx512($($arg),*) };
@@ -82,6 +64,9 @@ macro_rules! multiversion {
             }
             body($($arg),*)
         }
+    };
+    ($($item:tt)*) => {
+        multiversion!(@tiers false; $($item)*);
     };
 }
 
