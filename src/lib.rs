@@ -50,6 +50,7 @@ pub mod timing;
 pub mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig};
+pub use cpu::{simd_level, with_simd_level, SimdLevel};
 pub use error::{Result, TacflowError};
 #[cfg(feature = "gpu")]
 pub use gpu::{AdapterPolicy, GpuContext, GpuCounters, GpuPipeline};

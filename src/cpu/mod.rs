@@ -13,3 +13,5 @@ pub mod match_dots;
 pub mod preprocess;
 pub mod reduce;
 mod simd;
+
+pub use simd::{simd_level, with_simd_level, SimdLevel};

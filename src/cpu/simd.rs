@@ -19,6 +19,9 @@
 //! written with AVX-512 intrinsics behind a check of its own: 16 lanes a vector, each a product
 //! then an add in the portable loop's order. So they equal the portable loops (which CPUs
 //! without these instructions run, and which the tests compare them with) and the shader.
+//!
+//! [`with_simd_level`] limits one thread to a lower [`SimdLevel`], so that one machine runs
+//! and compares every copy (`tests/simd_levels.rs`), or times them side by side.
 
 /// Defines `fn NAME(ARGS) -> RET` whose body is compiled twice on x86-64, for the baseline and
 /// for AVX2, and runs the AVX2 copy when the CPU has it (checked once and cached by `std`).
@@ -56,7 +59,7 @@ macro_rules! multiversion {
                 unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
                     body($($arg),*)
                 }
-                if std::is_x86_feature_detected!("avx2") {
+                if $crate::cpu::simd::has_avx2() {
                     // SAFETY: `avx2` only needs the AVX2 instructions, which this CPU has
                     // (checked just above).
                     return unsafe { avx2($($arg),*) };
@@ -79,7 +82,7 @@ pub(crate) use multiversion;
 #[inline(always)]
 pub(crate) fn pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
+    if has_avx2() {
         // SAFETY: `avx2_pixel_sums` only needs the AVX2 instructions, which this CPU has
         // (checked just above).
         return unsafe { x86::avx2_pixel_sums(rgb, out) };
@@ -88,11 +91,65 @@ pub(crate) fn pixel_sums(rgb: &[u8], out: &mut [u32]) -> usize {
     0
 }
 
-/// Whether the CPU runs the AVX2 helpers below (x86-64 with AVX2; checked once and cached).
+/// The widest vector instructions that the CPU stages may use on a thread, whatever the CPU
+/// has. Every level gives the same results bit for bit; a lower one is for tests and benchmarks
+/// that compare them on one machine ([`with_simd_level`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum SimdLevel {
+    /// The x86-64 baseline (SSE2) or the target's own: the portable loops.
+    Portable,
+    /// AVX2 where the CPU has it.
+    Avx2,
+    /// AVX-512F and AVX-512VL where the CPU has them (the default: the widest there is).
+    Avx512,
+}
+
+thread_local! {
+    /// This thread's [`SimdLevel`] limit.
+    static LEVEL_LIMIT: std::cell::Cell<SimdLevel> = const { std::cell::Cell::new(SimdLevel::Avx512) };
+}
+
+/// Runs `f` with the CPU stages on this thread limited to `level` (and to what the CPU has),
+/// then restores the thread's previous limit, also when `f` panics. An inner call sets its own
+/// limit for its `f`, above or below the outer one; other threads keep theirs. The stages of a
+/// [`crate::MarkerTracker`] on the CPU backend run on the calling thread, so
+/// `with_simd_level(SimdLevel::Avx2, || tracker.process(&frame))` measures or tests the AVX2
+/// copies on an AVX-512 machine. The results equal those of every other level bit for bit.
+pub fn with_simd_level<R>(level: SimdLevel, f: impl FnOnce() -> R) -> R {
+    struct Restore(SimdLevel);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            LEVEL_LIMIT.with(|l| l.set(self.0));
+        }
+    }
+    let _restore = Restore(LEVEL_LIMIT.with(|l| l.replace(level)));
+    f()
+}
+
+/// The level the CPU stages run at on this thread now: the widest that both the CPU and this
+/// thread's limit ([`with_simd_level`]) allow.
+pub fn simd_level() -> SimdLevel {
+    if has_avx512() {
+        SimdLevel::Avx512
+    } else if has_avx2() {
+        SimdLevel::Avx2
+    } else {
+        SimdLevel::Portable
+    }
+}
+
+/// Whether this thread's limit allows `level`.
+#[inline(always)]
+fn allowed(level: SimdLevel) -> bool {
+    LEVEL_LIMIT.with(|l| l.get()) >= level
+}
+
+/// Whether the CPU runs the AVX2 helpers below and the AVX2 copies of [`multiversion!`] (x86-64
+/// with AVX2, checked once and cached, and this thread's [`SimdLevel`] allows it).
 #[inline(always)]
 pub(crate) fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return std::is_x86_feature_detected!("avx2");
+    return std::is_x86_feature_detected!("avx2") && allowed(SimdLevel::Avx2);
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
@@ -138,11 +195,14 @@ pub(crate) fn beats_3x3(rows: [&[f32; CHUNK_3X3 + 2]; 3], threshold: f32) -> Opt
 }
 
 /// Whether the CPU runs the AVX-512 helpers below and the `avx512` copies of [`multiversion!`]
-/// (x86-64 with AVX-512F and AVX-512VL; checked once and cached).
+/// (x86-64 with AVX-512F and AVX-512VL, checked once and cached, and this thread's
+/// [`SimdLevel`] allows it).
 #[inline(always)]
 pub(crate) fn has_avx512() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl");
+    return std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512vl")
+        && allowed(SimdLevel::Avx512);
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
