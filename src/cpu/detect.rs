@@ -148,6 +148,22 @@ fn beats_neighbours(p: &StageParams, above: &[f32], row: &[f32], below: &[f32], 
     (!(v < p.peak_threshold) & earlier & later) as u32
 }
 
+/// [`beats_neighbours`] of the `n` (<= 64) pixels `x0..x0 + n` of `row`, bit k for pixel
+/// x0 + k: the portable form of [`simd::beats_3x3`].
+#[inline(always)]
+fn beats_neighbours_bits(
+    p: &StageParams,
+    above: &[f32],
+    row: &[f32],
+    below: &[f32],
+    x0: usize,
+    n: usize,
+) -> u64 {
+    (0..n).fold(0, |bits, k| {
+        bits | u64::from(beats_neighbours(p, above, row, below, x0 + k)) << k
+    })
+}
+
 /// The candidate list being built: the window test of a pixel that passed the 3x3 test, and
 /// the list. Methods, not closures: a closure that is not inlined is compiled on its own,
 /// without the caller's AVX2.
@@ -239,18 +255,13 @@ pub fn find_candidates(p: &StageParams, smooth: &[f32], out: &mut Vec<u32>) -> C
                 let (a, r, b) = (&above[start - 1..], &row[start - 1..], &below[start - 1..]);
                 let (a, r, b) = (&a[..CHUNK + 2], &r[..CHUNK + 2], &b[..CHUNK + 2]);
                 let rows = [a, r, b].map(|row| row.try_into().unwrap());
-                let passes = simd::beats_3x3(rows, p.peak_threshold).unwrap_or_else(|| {
-                    (0..CHUNK).fold(0, |bits, k| {
-                        bits | u64::from(beats_neighbours(p, a, r, b, k + 1)) << k
-                    })
-                });
+                let passes = simd::beats_3x3(rows, p.peak_threshold)
+                    .unwrap_or_else(|| beats_neighbours_bits(p, a, r, b, 1, CHUNK));
                 // n >= 1, so the shift is below 64.
                 list.test_passes(passes & !((1u64 << (CHUNK - n)) - 1), start, y);
                 continue;
             }
-            let passes = (0..n).fold(0, |bits, k| {
-                bits | u64::from(beats_neighbours(p, above, row, below, c0 + k)) << k
-            });
+            let passes = beats_neighbours_bits(p, above, row, below, c0, n);
             list.test_passes(passes, c0, y);
         }
         list.test(w - 1, y);
@@ -1173,9 +1184,7 @@ mod tests {
         let s = bumpy(w, h);
         let rows: [&[f32; CANDIDATE_CHUNK + 2]; 3] =
             std::array::from_fn(|r| s[r * w..(r + 1) * w].try_into().unwrap());
-        let portable = (0..CANDIDATE_CHUNK).fold(0u64, |bits, k| {
-            bits | u64::from(beats_neighbours(&p, rows[0], rows[1], rows[2], k + 1)) << k
-        });
+        let portable = beats_neighbours_bits(&p, rows[0], rows[1], rows[2], 1, CANDIDATE_CHUNK);
         // The pattern makes both answers for many pixels, so equal masks test every lane.
         assert!(portable != 0 && portable != u64::MAX, "{portable:#x}");
         match simd::beats_3x3(rows, p.peak_threshold) {
