@@ -459,12 +459,19 @@ impl MarkerTracker {
         Self::from_calibration(cal, config)
     }
 
-    /// A tracker of the calibration `cal`, from [`Calibration::from_reference`] or another
-    /// tracker's [`MarkerTracker::calibration`]; `config.calibration` is not used. No
-    /// calibration runs: several trackers of one reference (frames matched on several threads)
-    /// cost their buffers and their backend only, and give the same features as a tracker made
-    /// from the reference with [`MarkerTracker::new`].
-    pub fn from_calibration(cal: Calibration, config: &TrackerConfig) -> Result<Self> {
+    /// A fresh tracker (frame index 0, predictions at the reference) of this tracker's
+    /// calibration, with `config`'s backend and tracking mode; `config.calibration` is not
+    /// used. No calibration runs: several trackers of one reference (frames matched on several
+    /// threads) cost their buffers and their backend only, and give the same features as a
+    /// tracker made from the reference with [`MarkerTracker::new`]. It takes a tracker, not a
+    /// [`Calibration`], because a calibration's public fields can be edited into one that no
+    /// reference gives.
+    pub fn with_same_calibration(&self, config: &TrackerConfig) -> Result<Self> {
+        Self::from_calibration(self.cal.clone(), config)
+    }
+
+    /// A tracker of `cal`, which [`Calibration::from_reference`] made.
+    fn from_calibration(cal: Calibration, config: &TrackerConfig) -> Result<Self> {
         let (engine, notice) = open_backend(config.backend, &cal)?;
         let pred = cal.reference.clone();
         let out = vec![MarkerOut::default(); cal.reference.len()];

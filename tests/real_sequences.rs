@@ -160,8 +160,7 @@ fn a_tracker_of_another_trackers_calibration_gives_the_same_features() {
     let reference = common::load(&common::gsmini(0));
     let config = TrackerConfig::default();
     let mut calibrated = MarkerTracker::from_image(&reference, &config).unwrap();
-    let mut copied =
-        MarkerTracker::from_calibration(calibrated.calibration().clone(), &config).unwrap();
+    let mut copied = calibrated.with_same_calibration(&config).unwrap();
     // Frames through the press and slide: tracked from frame to frame, with contact.
     for i in (0..219).step_by(7) {
         let frame = common::load(&common::gsmini(i));

@@ -518,11 +518,9 @@ impl Run<'_> {
         let mut trackers = Vec::with_capacity(jobs);
         for _ in 1..jobs {
             trackers.push(
-                tacflow::MarkerTracker::from_calibration(
-                    tracker.calibration().clone(),
-                    &self.config,
-                )
-                .context("opening a tracker of the reference's calibration")?,
+                tracker
+                    .with_same_calibration(&self.config)
+                    .context("opening a tracker of the reference's calibration")?,
             );
         }
         trackers.push(tracker);
@@ -669,14 +667,20 @@ impl Run<'_> {
                         return;
                     };
                     // Each job decodes its own frames: the jobs already fill the cores. Its
-                    // rows go to the writer in batches, the last when the sequence ends.
-                    let mut batch = Vec::with_capacity(WRITER_BATCH);
+                    // rows go to the writer in batches, the last when the sequence ends; a
+                    // stream on stdin (perhaps a live one) hands each row over as it comes.
+                    let size = if seqs[i].iter().any(|p| p.as_os_str() == "-") {
+                        1
+                    } else {
+                        WRITER_BATCH
+                    };
+                    let mut batch = Vec::with_capacity(size);
                     let r = self.sequence(&seqs[i], INLINE_DECODE, &mut |o| {
                         batch.push(Ok(o));
-                        if batch.len() < WRITER_BATCH {
+                        if batch.len() < size {
                             return Ok(());
                         }
-                        let full = std::mem::replace(&mut batch, Vec::with_capacity(WRITER_BATCH));
+                        let full = std::mem::replace(&mut batch, Vec::with_capacity(size));
                         tx.send(full).map_err(|_| anyhow::anyhow!("output closed"))
                     });
                     if let Err(e) = r {
@@ -705,7 +709,8 @@ impl Run<'_> {
 /// hand-over can wake the writer, which then takes a core from a job for a moment: one a frame
 /// cost an untracked two-job run about 5 % of its time in the scheduler (`perf record`: futex
 /// wake-ups and task switches; 0.08 s of system time against 0.01 s), 32 cut the wake-ups
-/// 32-fold. The rows wait for the writer's order anyway (they are not a camera's).
+/// 32-fold. The rows of files and recordings wait for the writer's order anyway; a camera is
+/// one job and never batched, and stdin's rows go over one at a time.
 const WRITER_BATCH: usize = 32;
 
 /// What an untracked job takes from the shared source.
