@@ -148,5 +148,18 @@ pub enum TacflowError {
     Readback(String),
 }
 
+impl TacflowError {
+    /// True for the errors of opening or running the GPU backend, as opposed to those of the
+    /// reference frame or a frame (a face reports them as a backend problem).
+    pub fn is_backend(&self) -> bool {
+        match self {
+            Self::NoAdapter(_) | Self::Gpu(_) | Self::Readback(_) => true,
+            #[cfg(feature = "gpu")]
+            Self::RequestAdapter(_) | Self::RequestDevice { .. } => true,
+            _ => false,
+        }
+    }
+}
+
 /// Shorthand for results whose error is [`TacflowError`].
 pub type Result<T, E = TacflowError> = std::result::Result<T, E>;

@@ -38,6 +38,7 @@ pub mod calibrate;
 mod cpu;
 pub mod error;
 pub mod frame;
+mod frame_info;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod pair;
@@ -52,13 +53,14 @@ pub mod tracker;
 pub use calibrate::{Calibration, CalibrationConfig};
 pub use cpu::{simd_level, with_simd_level, SimdLevel};
 pub use error::{Result, TacflowError};
+pub use frame_info::FrameInfo;
 #[cfg(feature = "gpu")]
 pub use gpu::{AdapterPolicy, GpuContext, GpuCounters, GpuPipeline};
 /// The image types that appear in tacflow's signatures.
 pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};
 #[cfg(feature = "serde")]
-pub use record::FeatureRecord;
+pub use record::{FeatureRecord, SourceRecord};
 pub use scale::SensorScale;
 pub use timing::StageTimings;
 pub use tracker::{

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::frame_info::FrameInfo;
 use crate::scale::SensorScale;
 use crate::timing::StageTimings;
 use crate::tracker::{Marker, TactileFrame};
@@ -49,6 +50,41 @@ pub struct FeatureRecord<'a> {
     /// The per-marker list, when asked for (`--markers`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub markers: Option<Vec<MarkerRecord<'a>>>,
+    /// Where and when the frame was captured ([`Self::with_source`]); each field is left out
+    /// while unknown.
+    #[serde(flatten)]
+    pub source: SourceRecord,
+}
+
+/// The source's fields of a [`FeatureRecord`], from the frame's [`FrameInfo`]: each is `None`
+/// (and left out of the record) while unknown, e.g. for a frame handed to the tracker without
+/// its source's information.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SourceRecord {
+    /// The frame's position in its source's stream, from 0 ([`FrameInfo::sequence`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sequence: Option<u64>,
+    /// Capture time, s on the monotonic clock ([`FrameInfo::timestamp_s`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timestamp_s: Option<f64>,
+    /// Frames lost right before this one ([`FrameInfo::dropped_before`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dropped_before: Option<u64>,
+    /// From the frame's receipt ([`FrameInfo::received_s`]) to its features, ms.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency_ms: Option<f64>,
+}
+
+impl SourceRecord {
+    /// Every field of `info`, and the latency measured for it, ms.
+    pub fn of(info: &FrameInfo, latency_ms: f64) -> Self {
+        Self {
+            sequence: Some(info.sequence),
+            timestamp_s: Some(info.timestamp_s),
+            dropped_before: Some(info.dropped_before),
+            latency_ms: Some(latency_ms),
+        }
+    }
 }
 
 /// One marker of a [`FeatureRecord`]: the [`Marker`]'s fields, and its displacement in mm when
@@ -93,6 +129,21 @@ impl<'a> FeatureRecord<'a> {
                     })
                     .collect()
             }),
+            source: SourceRecord::default(),
+        }
+    }
+
+    /// The record of a frame from a source: named by `info`, with its source fields and
+    /// `latency_ms`, the time from its receipt to its features, ms.
+    pub fn of_frame(
+        info: &FrameInfo,
+        f: &'a TactileFrame,
+        with_markers: bool,
+        latency_ms: f64,
+    ) -> Self {
+        Self {
+            source: SourceRecord::of(info, latency_ms),
+            ..Self::new(info.name.clone(), f, with_markers)
         }
     }
 

@@ -26,12 +26,12 @@ use tacflow_annotate::{
     lattice_arrow_scale, longest_displacement_px, AnnotateStyle, Annotator, SensorView,
 };
 
-use super::annotate_source::{
-    Fed, FedFrame, Feed, SensorFrames, SensorInput, SourceFields, StreamOptions,
-};
-use super::features::{csv_cell, frame_json, set_fields, CSV_COLUMNS};
-use super::units::ScaleArgs;
-use super::BackendArg;
+use tacflow::{FeatureRecord, FrameInfo};
+use tacflow_run::row::{csv_cells, json_cell};
+use tacflow_run::CSV_COLUMNS;
+
+use super::annotate_source::{Fed, FedFrame, Feed, SensorFrames, SensorInput};
+use crate::args::{DecodeArgs, ScaleArgs, TrackArgs};
 
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).args(["frames", "left", "camera"])))]
@@ -48,16 +48,8 @@ pub struct AnnotateArgs {
     /// A V4L2 camera (as `features --camera`), annotated until interrupted.
     #[arg(long, conflicts_with_all = ["left", "right"])]
     camera: Option<String>,
-    /// Decode streams as this camera preset does (`gelsight-mini`: 1/8 DCT scale, gel border
-    /// cropped).
-    #[arg(long, value_parser = super::features::parse_preset)]
-    preset: Option<tacflow_io::Preset>,
-    /// JPEG DCT scale (1, 1/2, 1/4, 1/8) of streams.
-    #[arg(long, default_value = "1", value_parser = super::features::parse_scale, conflicts_with = "preset")]
-    dct_scale: tacflow_io::DctScale,
-    /// Replay recordings and videos at their recorded rate.
-    #[arg(long)]
-    realtime: bool,
+    #[command(flatten)]
+    decode: DecodeArgs,
     /// Two sensors: the frames of the left sensor (sensor 1), drawn on the left.
     #[arg(long, num_args = 1.., requires = "right", value_name = "FRAMES")]
     left: Vec<PathBuf>,
@@ -93,11 +85,8 @@ pub struct AnnotateArgs {
     /// file, JSON lines for `.jsonl`, `.ndjson` or `.json`.
     #[arg(long, value_name = "FILE")]
     features: Option<PathBuf>,
-    /// Match every frame against the reference alone instead of tracking the sequence.
-    #[arg(long)]
-    no_tracking: bool,
-    #[arg(long, value_enum, default_value_t)]
-    backend: BackendArg,
+    #[command(flatten)]
+    track: TrackArgs,
     #[command(flatten)]
     scale: ScaleArgs,
     /// Write into a non-empty output folder (inputs are still never overwritten).
@@ -123,7 +112,7 @@ struct AnnotateConfig {
     /// One sensor, or two (left, right) with as many frames each.
     sensors: Vec<SensorInput>,
     /// How streams (videos, recordings, stdin, cameras) are read.
-    stream: StreamOptions,
+    stream: DecodeArgs,
     mirror_right: bool,
     out_dir: PathBuf,
     /// The PNG written for step `k` of image files (streams name theirs as they come).
@@ -227,16 +216,7 @@ impl AnnotateConfig {
             }
             vec![l, r]
         };
-        let decode = super::features::decode_options(a.dct_scale, a.preset.as_ref());
-        let stream = StreamOptions {
-            decode,
-            camera: a
-                .preset
-                .as_ref()
-                .map(|p| p.request.clone())
-                .unwrap_or_default(),
-            realtime: a.realtime,
-        };
+        let stream = a.decode.clone();
 
         // The output folder: created when missing (after every other check, so that a refused
         // run leaves nothing behind), refused when it holds anything (unless --force).
@@ -346,11 +326,7 @@ impl AnnotateConfig {
             png_paths,
             gif: a.gif.map(|g| (g, a.fps)),
             features,
-            tracker: TrackerConfig {
-                backend: a.backend.choice(),
-                track_sequence: !a.no_tracking,
-                ..TrackerConfig::default()
-            },
+            tracker: a.track.config(),
             arrow_scale: a.arrow_scale,
             scale_args: a.scale,
             keep_going: a.keep_going,
@@ -739,49 +715,42 @@ impl FeaturesOutput {
     }
 }
 
-/// The CSV cells of one sensor's [`frame_json`] object, column names prefixed.
-fn csv_cells(v: &Value, prefix: &str, out: &mut Vec<(String, String)>) {
-    for (name, ptr) in CSV_COLUMNS {
-        out.push((format!("{prefix}{name}"), csv_cell(v.pointer(ptr))));
+/// The CSV cells of one sensor's record, column names prefixed.
+fn prefixed_cells(record: &FeatureRecord<'_>, prefix: &str, out: &mut Vec<(String, String)>) {
+    for (name, cell) in CSV_COLUMNS.iter().zip(csv_cells(record)) {
+        out.push((format!("{prefix}{name}"), cell));
     }
 }
 
-/// One step's features as a JSON object and as CSV cells.
+/// One step's features as a JSON object and as CSV cells: each sensor's frame (its source's
+/// information and the latency measured when it was tracked, ms) and features.
 fn feature_row(
-    paths: &[&Path],
-    sources: &[SourceFields],
+    sources: &[(FrameInfo, f64)],
     frames: &[TactileFrame],
     pair: Option<&PairFeatures>,
     mirror_right: bool,
     scale: Option<&SensorScale>,
 ) -> (Value, Vec<(String, String)>) {
     let mut csv = Vec::new();
-    let json = |i: usize| {
-        let mut v = frame_json(paths[i], &frames[i], false, scale);
-        let s = &sources[i];
-        set_fields(
-            &mut v,
-            s.sequence,
-            s.timestamp_s,
-            s.dropped_before,
-            s.latency_ms,
-        );
-        v
+    let record = |i: usize| {
+        let (info, latency_ms) = &sources[i];
+        FeatureRecord::of_frame(info, &frames[i], false, *latency_ms).with_scale(&frames[i], scale)
     };
-    if paths.len() == 1 {
-        let v = json(0);
-        csv_cells(&v, "", &mut csv);
-        return (v, csv);
+    let json = |r: &FeatureRecord<'_>| serde_json::to_value(r).unwrap_or(Value::Null);
+    if sources.len() == 1 {
+        let r = record(0);
+        prefixed_cells(&r, "", &mut csv);
+        return (json(&r), csv);
     }
-    let left = json(0);
-    let right = json(1);
-    csv_cells(&left, "left_", &mut csv);
-    csv_cells(&right, "right_", &mut csv);
+    let (left, right) = (record(0), record(1));
+    prefixed_cells(&left, "left_", &mut csv);
+    prefixed_cells(&right, "right_", &mut csv);
+    let (left, right) = (json(&left), json(&right));
     let p = pair.copied().unwrap_or_default();
     let mut pv = serde_json::to_value(p).unwrap_or(Value::Null);
     pv["diff_mm"] = json!(scale.and_then(|s| s.diff_mm(&p)));
     for key in ["diff_px", "diff_mm", "curl", "curl_first", "curl_second"] {
-        csv.push((format!("pair_{key}"), csv_cell(pv.get(key))));
+        csv.push((format!("pair_{key}"), json_cell(pv.get(key))));
     }
     csv.push(("mirror_right".into(), mirror_right.to_string()));
     let v = json!({
@@ -891,7 +860,7 @@ fn repeatable(s: &SensorInput) -> bool {
 /// sensor's frames tracked once, as fast as they can be read. Frames that cannot be read or
 /// tracked are passed over here; the drawing pass reports them.
 fn scan_longest_displacement(cfg: &AnnotateConfig) -> Result<f32> {
-    let stream = StreamOptions {
+    let stream = DecodeArgs {
         realtime: false,
         ..cfg.stream.clone()
     };
@@ -1053,19 +1022,19 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         }
         totals.read_ms += t_read.elapsed().as_secs_f64() * 1e3;
         if let [a, b] = fed.as_slice() {
-            if a.sequence != b.sequence {
+            if a.info.sequence != b.info.sequence {
                 failure = Some(anyhow::anyhow!(
                     "the two sensors are out of step at {} and {} (a frame was lost from one); \
                      `tacflow live` pairs two streams by capture time",
-                    a.name.display(),
-                    b.name.display()
+                    a.info.name,
+                    b.info.name
                 ));
                 break 'steps;
             }
         }
-        let sequence = fed.first().map_or(k as u64, |f| f.sequence);
+        let sequence = fed.first().map_or(k as u64, |f| f.info.sequence);
         let mut names: Vec<PathBuf> = Vec::with_capacity(fed.len());
-        let mut sources: Vec<SourceFields> = Vec::with_capacity(fed.len());
+        let mut sources: Vec<(FrameInfo, f64)> = Vec::with_capacity(fed.len());
         let mut images = Vec::with_capacity(fed.len());
         if unreadable.is_none() {
             for (i, f) in fed.into_iter().enumerate() {
@@ -1076,13 +1045,14 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
                         f.image.as_raw(),
                         &mut results[i],
                     )
-                    .with_context(|| format!("processing {}", f.name.display()));
+                    .with_context(|| format!("processing {}", f.info.name));
                 if let Err(e) = r {
-                    unreadable = Some((f.name, e));
+                    unreadable = Some((PathBuf::from(f.info.name), e));
                     break;
                 }
-                sources.push(SourceFields::of(&f));
-                names.push(f.name);
+                let latency_ms = f.info.latency_ms(tacflow_io::monotonic_s());
+                names.push(PathBuf::from(&f.info.name));
+                sources.push((f.info, latency_ms));
                 images.push(f.image);
             }
         }
@@ -1138,7 +1108,6 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
             }
             if let Some(f) = features.as_mut() {
                 let (row, csv) = feature_row(
-                    &paths,
                     &sources,
                     &results,
                     pair.as_ref(),

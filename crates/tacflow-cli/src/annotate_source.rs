@@ -7,19 +7,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use image::RgbImage;
-use tacflow::frame;
-use tacflow_io::{DecodeOptions, Item, OpenOptions, Pace, PathKind, SourceArg};
+use tacflow::{frame, FrameInfo};
+use tacflow_io::{Item, PathKind, SourceArg};
 
-/// How stream sources are opened (flags of `annotate`).
-#[derive(Clone, Debug, Default)]
-pub struct StreamOptions {
-    /// DCT scale and crop.
-    pub decode: DecodeOptions,
-    /// The preset's capture format for a camera.
-    pub camera: tacflow_io::CameraRequest,
-    /// Replay at the recorded rate.
-    pub realtime: bool,
-}
+use crate::args::DecodeArgs;
 
 /// One sensor's frames.
 #[derive(Debug)]
@@ -92,45 +83,8 @@ impl SensorInput {
     }
 }
 
-/// A frame to annotate.
-pub struct FedFrame {
-    /// The file, or `SOURCE#SEQUENCE`: the `frame` field of the features.
-    pub name: PathBuf,
-    /// The stream's sequence number (the position for files).
-    pub sequence: u64,
-    /// Capture time, s (read time for files; see `tacflow_io::Frame::timestamp_s`).
-    pub timestamp_s: f64,
-    /// When the bytes arrived, s on `tacflow_io::monotonic_s`'s clock (latency is from here).
-    pub received_s: f64,
-    /// Frames lost right before this one.
-    pub dropped_before: u64,
-    /// The pixels.
-    pub image: RgbImage,
-}
-
-/// The source fields of a features row (see `features::set_fields`).
-pub struct SourceFields {
-    /// The frame's sequence number.
-    pub sequence: u64,
-    /// Capture time, s.
-    pub timestamp_s: f64,
-    /// Frames lost right before it.
-    pub dropped_before: u64,
-    /// Receipt to features, ms.
-    pub latency_ms: f64,
-}
-
-impl SourceFields {
-    /// The fields of `f`, tracked just now.
-    pub fn of(f: &FedFrame) -> Self {
-        Self {
-            sequence: f.sequence,
-            timestamp_s: f.timestamp_s,
-            dropped_before: f.dropped_before,
-            latency_ms: (tacflow_io::monotonic_s() - f.received_s) * 1e3,
-        }
-    }
-}
+/// A frame to annotate: its source's information and its pixels.
+pub type FedFrame = tacflow_io::Frame;
 
 /// A sensor's frames, in order.
 pub enum Feed {
@@ -165,7 +119,7 @@ pub enum Fed {
 
 impl Feed {
     /// Opens `input`; returns the feed and the reference image.
-    pub fn open(input: &SensorInput, opts: &StreamOptions) -> Result<(Self, RgbImage)> {
+    pub fn open(input: &SensorInput, decode: &DecodeArgs) -> Result<(Self, RgbImage)> {
         let arg = match &input.frames {
             SensorFrames::Files(files) => {
                 let reference = input.reference.as_deref().expect("files have a reference");
@@ -174,13 +128,8 @@ impl Feed {
             }
             SensorFrames::Stream(arg) => arg,
         };
-        let o = OpenOptions {
-            decode: opts.decode,
-            camera: opts.camera.clone(),
-            pace: Pace::recorded_if(opts.realtime),
-            ..OpenOptions::default()
-        };
-        let source = tacflow_io::open(std::slice::from_ref(arg), &o)?;
+        let spec = decode.spec(vec![arg.clone()]);
+        let source = spec.open()?;
         let stem = match arg {
             SourceArg::Path(p) if p.as_os_str() == "-" => "stdin".to_string(),
             SourceArg::Path(p) => p
@@ -195,7 +144,7 @@ impl Feed {
             stem,
         };
         let reference = match &input.reference {
-            Some(p) => super::features::load_reference(p, opts.decode)
+            Some(p) => tacflow_run::reference::load_reference_file(p, spec.decode_options())
                 .with_context(|| format!("reading the reference {}", p.display()))?,
             None => loop {
                 match feed.next() {
@@ -244,12 +193,15 @@ impl Feed {
                 let received_s = tacflow_io::monotonic_s();
                 Some(Ok(match frame::load_rgb(&p) {
                     Ok(image) => Fed::Frame(FedFrame {
-                        name: p,
-                        sequence,
-                        timestamp_s: received_s,
-                        received_s,
-                        dropped_before: 0,
+                        info: FrameInfo {
+                            name: p.display().to_string(),
+                            sequence,
+                            timestamp_s: received_s,
+                            received_s,
+                            dropped_before: 0,
+                        },
                         image,
+                        jpeg: None,
                     }),
                     Err(e) => Fed::Unreadable {
                         name: p,
@@ -265,14 +217,7 @@ impl Feed {
                 let desc = source.description().to_string();
                 Some(match source.next()? {
                     Err(e) => Err(anyhow::Error::from(e).context(desc)),
-                    Ok(Item::Frame(f)) => Ok(Fed::Frame(FedFrame {
-                        name: PathBuf::from(f.name),
-                        sequence: f.sequence,
-                        timestamp_s: f.timestamp_s,
-                        received_s: f.received_s,
-                        dropped_before: f.dropped_before,
-                        image: f.image,
-                    })),
+                    Ok(Item::Frame(f)) => Ok(Fed::Frame(f)),
                     Ok(Item::Skipped { sequence, reason }) => Ok(Fed::Unreadable {
                         name: PathBuf::from(format!("{desc}#{sequence}")),
                         error: anyhow::anyhow!("{reason}"),

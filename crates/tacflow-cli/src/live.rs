@@ -16,15 +16,13 @@ use anyhow::{bail, ensure, Context, Result};
 use clap::Args;
 use image::RgbImage;
 use serde_json::{json, Value};
-use tacflow::{pair_features, TactileFrame, TrackerConfig};
+use tacflow::{pair_features, FeatureRecord, TactileFrame, TrackerConfig};
 use tacflow_annotate::{AnnotateStyle, Annotator, SensorView};
-use tacflow_io::{avi::AviWriter, DctScale, Item, OpenOptions, Pace, Preset};
+use tacflow_io::{avi::AviWriter, Item, SourceArg};
+use tacflow_run::loss_note;
+use tacflow_run::reference::{load_reference_file, mean_image};
 
-use super::features::{
-    decode_options, frame_json, load_reference, mean_image, parse_preset, parse_scale,
-    set_source_fields, source_arg,
-};
-use super::BackendArg;
+use crate::args::{DecodeArgs, TrackArgs};
 
 #[derive(Debug, Args)]
 pub struct LiveArgs {
@@ -48,16 +46,8 @@ pub struct LiveArgs {
     /// Average the first N frames of a sensor into its reference (when no reference file).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     reference_frames: u32,
-    /// Decode file sources (and cameras) as this preset does (`gelsight-mini`: 1/8 DCT scale,
-    /// gel border cropped). A camera named by a preset uses it anyway.
-    #[arg(long, value_parser = parse_preset)]
-    preset: Option<Preset>,
-    /// JPEG DCT scale (1, 1/2, 1/4, 1/8) of file sources and plain cameras.
-    #[arg(long, default_value = "1", value_parser = parse_scale, conflicts_with = "preset")]
-    dct_scale: DctScale,
-    /// Replay file sources at their recorded rate (a recording then behaves as the camera did).
-    #[arg(long)]
-    realtime: bool,
+    #[command(flatten)]
+    decode: DecodeArgs,
     /// Do not mirror sensor 2: by default it faces sensor 1, so its x axis (and curl) is
     /// mirrored into sensor 1's frame for the pair features. Diff is unaffected.
     #[arg(long, requires = "camera2")]
@@ -79,11 +69,8 @@ pub struct LiveArgs {
     /// Add the per-marker list to every sensor's object.
     #[arg(long)]
     markers: bool,
-    /// Match every frame against the reference alone instead of tracking the sequence.
-    #[arg(long)]
-    no_tracking: bool,
-    #[arg(long, value_enum, default_value_t)]
-    backend: BackendArg,
+    #[command(flatten)]
+    track: TrackArgs,
 }
 
 /// How long the pairing waits for sensor 2 on a live source before pairing sensor 1's frame
@@ -174,21 +161,12 @@ fn start_sensor(
     a: &LiveArgs,
     config: &TrackerConfig,
 ) -> Result<Sensor> {
-    let decode = decode_options(a.dct_scale, a.preset.as_ref());
-    let opts = OpenOptions {
-        decode,
-        pace: Pace::recorded_if(a.realtime),
-        camera: a
-            .preset
-            .as_ref()
-            .map(|p| p.request.clone())
-            .unwrap_or_default(),
-        exclude: reference.map(Path::to_path_buf),
-        ..OpenOptions::default()
-    };
-    let source = tacflow_io::open(&[source_arg(spec)], &opts)?;
+    let mut source_spec = a.decode.spec(vec![SourceArg::camera_or_path(spec)]);
+    source_spec.exclude = reference.map(Path::to_path_buf);
+    let source = source_spec.open()?;
+    let decode = source_spec.decode_options();
     let reference = reference
-        .map(|p| load_reference(p, decode).with_context(|| format!("reading {}", p.display())))
+        .map(|p| load_reference_file(p, decode).with_context(|| format!("reading {}", p.display())))
         .transpose()?;
     let (tx, rx) = sync_channel(SENSOR_QUEUE);
     let live = source.is_live();
@@ -233,33 +211,15 @@ fn sensor_loop(
             None => match source.next() {
                 None => break,
                 Some(Err(e)) => return Err(e.into()),
-                Some(Ok(Item::Skipped { sequence, reason })) => {
-                    let text = format!("frame {sequence} skipped: {reason}");
-                    if tx
-                        .send(Msg::Note {
-                            skipped: true,
-                            text,
-                        })
-                        .is_err()
-                    {
-                        return Ok(());
-                    }
-                    continue;
-                }
-                Some(Ok(Item::Gap { gap_s, reason })) => {
-                    let text = format!("no frames for {gap_s:.2} s: {reason}");
-                    if tx
-                        .send(Msg::Note {
-                            skipped: false,
-                            text,
-                        })
-                        .is_err()
-                    {
-                        return Ok(());
-                    }
-                    continue;
-                }
                 Some(Ok(Item::Frame(f))) => f,
+                Some(Ok(item)) => {
+                    let skipped = matches!(item, Item::Skipped { .. });
+                    let text = loss_note(&item).unwrap_or_default();
+                    if tx.send(Msg::Note { skipped, text }).is_err() {
+                        return Ok(());
+                    }
+                    continue;
+                }
             },
         };
         let Some(t) = tracker.as_mut() else {
@@ -274,8 +234,8 @@ fn sensor_loop(
         let mut result = TactileFrame::default();
         let img = &frame.image;
         t.process_into(img.width(), img.height(), img.as_raw(), &mut result)
-            .with_context(|| format!("processing {}", frame.name))?;
-        let latency_ms = (tacflow_io::monotonic_s() - frame.received_s) * 1e3;
+            .with_context(|| format!("processing {}", frame.info.name))?;
+        let latency_ms = frame.info.latency_ms(tacflow_io::monotonic_s());
         let msg = Msg::Frame(Box::new(Tracked {
             frame,
             result,
@@ -298,10 +258,10 @@ fn sensor_loop(
 /// last one at or before it and the first after it. Drops sensor-2 frames no later sensor-1
 /// frame can pair with (the sensor-1 frames come in time order). Returns the index in `buf`.
 fn nearest(buf: &mut VecDeque<Box<Tracked>>, t1_s: f64) -> Option<usize> {
-    while buf.len() >= 2 && buf[1].frame.timestamp_s <= t1_s {
+    while buf.len() >= 2 && buf[1].frame.info.timestamp_s <= t1_s {
         buf.pop_front();
     }
-    let dist = |i: usize| (buf[i].frame.timestamp_s - t1_s).abs();
+    let dist = |i: usize| (buf[i].frame.info.timestamp_s - t1_s).abs();
     match buf.len() {
         0 => None,
         1 => Some(0),
@@ -312,7 +272,7 @@ fn nearest(buf: &mut VecDeque<Box<Tracked>>, t1_s: f64) -> Option<usize> {
 
 /// Whether `buf` holds a sensor-2 frame at or after `t1_s` (then the nearest is known).
 fn brackets(buf: &VecDeque<Box<Tracked>>, t1_s: f64) -> bool {
-    buf.back().is_some_and(|t| t.frame.timestamp_s >= t1_s)
+    buf.back().is_some_and(|t| t.frame.info.timestamp_s >= t1_s)
 }
 
 /// Where annotated frames go.
@@ -399,14 +359,13 @@ fn view(t: &Tracked) -> SensorView<'_> {
     SensorView {
         image: &t.frame.image,
         frame: &t.result,
-        name: &t.frame.name,
+        name: &t.frame.info.name,
     }
 }
 
 fn sensor_json(t: &Tracked, markers: bool) -> Value {
-    let mut v = frame_json(Path::new(&t.frame.name), &t.result, markers, None);
-    set_source_fields(&mut v, &t.frame, t.latency_ms);
-    v
+    let record = FeatureRecord::of_frame(&t.frame.info, &t.result, markers, t.latency_ms);
+    serde_json::to_value(record).unwrap_or(Value::Null)
 }
 
 pub fn run(a: LiveArgs) -> Result<ExitCode> {
@@ -415,11 +374,7 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
         "--max-skew-ms must be a non-negative number of ms, got {}",
         a.max_skew_ms
     );
-    let config = TrackerConfig {
-        backend: a.backend.choice(),
-        track_sequence: !a.no_tracking,
-        ..TrackerConfig::default()
-    };
+    let config = a.track.config();
     let mut s1 = start_sensor(&a.camera, a.reference.as_deref(), &a, &config)?;
     let mut s2 = a
         .camera2
@@ -443,7 +398,7 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
             let Some(t1) = s1.next("sensor 1", None)? else {
                 break;
             };
-            let t1_s = t1.frame.timestamp_s;
+            let t1_s = t1.frame.info.timestamp_s;
             let mut row = sensor_json(&t1, a.markers);
             let mut picture = None;
             if let Some(s2) = s2.as_mut() {
@@ -456,7 +411,7 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
                     }
                 }
                 let partner = nearest(&mut buf2, t1_s).map(|i| &buf2[i]);
-                let skew_ms = partner.map(|t2| (t2.frame.timestamp_s - t1_s) * 1e3);
+                let skew_ms = partner.map(|t2| (t2.frame.info.timestamp_s - t1_s) * 1e3);
                 let exceeded = skew_ms.is_none_or(|s| s.abs() > a.max_skew_ms);
                 let pair = partner
                     .filter(|_| !exceeded)
@@ -489,17 +444,18 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
                             mirror,
                         ),
                         (None, _) => {
-                            annotator.annotate(&t1.frame.image, &t1.result, &t1.frame.name)
+                            annotator.annotate(&t1.frame.image, &t1.result, &t1.frame.info.name)
                         }
                     });
                 }
             } else if annotated.is_some() {
-                picture = Some(annotator.annotate(&t1.frame.image, &t1.result, &t1.frame.name));
+                picture =
+                    Some(annotator.annotate(&t1.frame.image, &t1.result, &t1.frame.info.name));
             }
             writeln!(out, "{row}")?;
             out.flush()?;
             if let (Some(w), Some(img)) = (annotated.as_mut(), picture) {
-                w.push(&img, t1.frame.sequence)?;
+                w.push(&img, t1.frame.info.sequence)?;
             }
             lines += 1;
         }
@@ -530,11 +486,11 @@ mod tests {
     fn at(t: f64) -> Box<Tracked> {
         Box::new(Tracked {
             frame: tacflow_io::Frame {
-                sequence: 0,
-                timestamp_s: t,
-                received_s: t,
-                dropped_before: 0,
-                name: String::new(),
+                info: tacflow::FrameInfo {
+                    timestamp_s: t,
+                    received_s: t,
+                    ..tacflow::FrameInfo::default()
+                },
                 image: RgbImage::new(1, 1),
                 jpeg: None,
             },
@@ -548,14 +504,14 @@ mod tests {
         let mut buf: VecDeque<_> = [0.00, 0.033, 0.066, 0.1].into_iter().map(at).collect();
         assert!(brackets(&buf, 0.05));
         let i = nearest(&mut buf, 0.05).unwrap();
-        assert_eq!(buf[i].frame.timestamp_s, 0.066);
+        assert_eq!(buf[i].frame.info.timestamp_s, 0.066);
         // 0.0 can pair with nothing later: gone. 0.033 stays (it is before 0.05).
-        assert_eq!(buf.front().unwrap().frame.timestamp_s, 0.033);
+        assert_eq!(buf.front().unwrap().frame.info.timestamp_s, 0.033);
         let i = nearest(&mut buf, 0.09).unwrap();
-        assert_eq!(buf[i].frame.timestamp_s, 0.1);
+        assert_eq!(buf[i].frame.info.timestamp_s, 0.1);
         assert!(!brackets(&buf, 0.2));
         let i = nearest(&mut buf, 0.2).unwrap();
-        assert_eq!(buf[i].frame.timestamp_s, 0.1);
+        assert_eq!(buf[i].frame.info.timestamp_s, 0.1);
         assert!(nearest(&mut VecDeque::new(), 0.0).is_none());
     }
 }

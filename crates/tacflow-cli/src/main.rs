@@ -4,10 +4,11 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 
 mod annotate;
 mod annotate_source;
+mod args;
 mod bench;
 mod bench_frames;
 mod features;
@@ -18,7 +19,6 @@ mod record;
 mod reproduce;
 mod samples;
 mod synth;
-mod units;
 
 /// Marker tracking and Curl/Diff features for GelSight-style tactile sensors.
 #[derive(Debug, Parser)]
@@ -50,44 +50,6 @@ enum Command {
     Reproduce(reproduce::ReproduceArgs),
 }
 
-/// The backend flag shared by every command that processes frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
-pub enum BackendArg {
-    /// The CPU twins.
-    #[default]
-    Cpu,
-    /// WGSL compute shaders on a wgpu adapter (WGPU_BACKEND, WGPU_ADAPTER_NAME pick it); fails
-    /// without one.
-    Gpu,
-    /// The GPU when an adapter opens, else the CPU with a notice on stderr.
-    Auto,
-}
-
-impl BackendArg {
-    /// The library's backend choice.
-    pub fn choice(self) -> tacflow::BackendChoice {
-        match self {
-            BackendArg::Cpu => tacflow::BackendChoice::Cpu,
-            BackendArg::Gpu => tacflow::BackendChoice::Gpu,
-            BackendArg::Auto => tacflow::BackendChoice::Auto,
-        }
-    }
-}
-
-/// True for the errors of opening or running the GPU backend (as opposed to calibration
-/// errors, which concern the reference frame).
-pub fn is_backend_error(e: &tacflow::TacflowError) -> bool {
-    use tacflow::TacflowError as E;
-    matches!(
-        e,
-        E::NoAdapter(_)
-            | E::RequestAdapter(_)
-            | E::RequestDevice { .. }
-            | E::Gpu(_)
-            | E::Readback(_)
-    )
-}
-
 /// Builds a tracker from the reference frame read from `reference_name` (a file, or a phrase
 /// like "the first frame of DIR") and tells the user on stderr when `--backend auto` fell back
 /// to the CPU. A GPU failure is reported as a backend problem, not as one of the reference file.
@@ -96,37 +58,13 @@ pub fn open_tracker(
     reference_name: &str,
     config: &tacflow::TrackerConfig,
 ) -> anyhow::Result<tacflow::MarkerTracker> {
-    let tracker = open_tracker_quiet(reference, reference_name, config)?;
-    if let Some(notice) = tracker.backend_notice() {
-        eprintln!("tacflow: notice: {notice}");
-    }
-    Ok(tracker)
-}
-
-/// [`open_tracker`] without printing the backend notice (for the second and later trackers
-/// of one reference).
-pub fn open_tracker_quiet(
-    reference: &tacflow::RgbImage,
-    reference_name: &str,
-    config: &tacflow::TrackerConfig,
-) -> anyhow::Result<tacflow::MarkerTracker> {
     if config.backend != tacflow::BackendChoice::Cpu {
         prepare_gpu_environment();
     }
-    let tracker = tacflow::MarkerTracker::from_image(reference, config).map_err(|e| {
-        let context = if is_backend_error(&e) {
-            format!(
-                "opening the GPU backend (--backend {}; --backend cpu needs no GPU)",
-                match config.backend {
-                    tacflow::BackendChoice::Auto => "auto",
-                    _ => "gpu",
-                }
-            )
-        } else {
-            format!("calibrating from {reference_name}")
-        };
-        anyhow::Error::new(e).context(context)
-    })?;
+    let tracker = tacflow_run::open_tracker(reference, reference_name, config)?;
+    if let Some(notice) = tracker.backend_notice() {
+        eprintln!("tacflow: notice: {notice}");
+    }
     Ok(tracker)
 }
 

@@ -8,9 +8,8 @@ use std::process::ExitCode;
 use anyhow::{ensure, Context, Result};
 use clap::Args;
 use tacflow_io::recording::{sidecar_path, Recorder};
-use tacflow_io::{Item, OpenOptions, SourceArg};
-
-use super::features::source_arg;
+use tacflow_io::Item;
+use tacflow_run::{loss_note, SourceSpec};
 
 #[derive(Debug, Args)]
 pub struct RecordArgs {
@@ -43,10 +42,10 @@ struct Recorded {
 }
 
 pub fn run(a: RecordArgs) -> Result<ExitCode> {
-    let sources: Vec<Vec<SourceArg>> = if a.camera.is_empty() {
-        vec![a.source.iter().cloned().map(SourceArg::Path).collect()]
+    let sources: Vec<SourceSpec> = if a.camera.is_empty() {
+        vec![SourceSpec::paths(a.source.iter().cloned())]
     } else {
-        a.camera.iter().map(|c| vec![source_arg(c)]).collect()
+        a.camera.iter().map(|c| SourceSpec::camera(c)).collect()
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let paths: Vec<PathBuf> = (0..sources.len())
@@ -62,11 +61,15 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
             );
         }
     }
-    let mut opts = OpenOptions::default();
-    opts.decode.keep_jpeg = true;
     let opened: Vec<tacflow_io::Source> = sources
-        .iter()
-        .map(|s| tacflow_io::open(s, &opts))
+        .into_iter()
+        .map(|s| {
+            SourceSpec {
+                keep_jpeg: true,
+                ..s
+            }
+            .open()
+        })
         .collect::<std::result::Result<_, _>>()?;
     let max = a.frames;
     let results: Vec<Result<Recorded>> = std::thread::scope(|scope| {
@@ -113,13 +116,6 @@ fn record_one(source: tacflow_io::Source, path: &Path, max: Option<u64>) -> Resu
     let (mut n, mut skipped) = (0u64, 0u64);
     for item in source {
         match item.with_context(|| description.clone())? {
-            Item::Skipped { sequence, reason } => {
-                skipped += 1;
-                eprintln!("tacflow: {description}: frame {sequence} skipped: {reason}");
-            }
-            Item::Gap { gap_s, reason } => {
-                eprintln!("tacflow: {description}: no frames for {gap_s:.2} s: {reason}")
-            }
             Item::Frame(f) => {
                 if rec.is_none() {
                     rec = Some(Recorder::create(
@@ -147,6 +143,12 @@ fn record_one(source: tacflow_io::Source, path: &Path, max: Option<u64>) -> Resu
                 n += 1;
                 if max.is_some_and(|max| n >= max) {
                     break;
+                }
+            }
+            loss => {
+                skipped += u64::from(matches!(loss, Item::Skipped { .. }));
+                if let Some(note) = loss_note(&loss) {
+                    eprintln!("tacflow: {description}: {note}");
                 }
             }
         }

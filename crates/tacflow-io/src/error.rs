@@ -106,6 +106,14 @@ pub enum IoError {
     /// A source argument that names nothing this crate can read.
     #[error("{0}")]
     Spec(String),
+    /// A camera preset name that no preset has.
+    #[error("unknown preset {name:?} (known: {known})")]
+    UnknownPreset {
+        /// The name asked for.
+        name: String,
+        /// The known presets' names, comma-separated.
+        known: String,
+    },
     /// A frame whose size differs from the stream's.
     #[error("frame {sequence} is {got_width}x{got_height} px, the stream is {want_width}x{want_height} px")]
     FrameSize {

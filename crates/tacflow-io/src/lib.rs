@@ -33,7 +33,7 @@
 //! for item in source {
 //!     if let Item::Frame(f) = item? {
 //!         assert_eq!(f.image.dimensions(), (32, 24));
-//!         assert_eq!(f.sequence, n);
+//!         assert_eq!(f.info.sequence, n);
 //!         n += 1;
 //!     }
 //! }
@@ -73,6 +73,39 @@ pub enum SourceArg {
     /// A camera: a device path, `videoN`, a `/dev/v4l/by-id` name (or part of one), or a preset
     /// name (`gelsight-mini`, optionally `gelsight-mini=DEVICE`).
     Camera(String),
+}
+
+impl SourceArg {
+    /// A camera-style value (`--camera`, a ROS sensor node's device): an existing file or
+    /// folder, a `*` pattern or `-` is a file source (a recording standing in for the camera);
+    /// anything else names a camera.
+    pub fn camera_or_path(spec: &str) -> SourceArg {
+        let p = Path::new(spec);
+        if spec == "-" || spec.contains('*') || p.is_file() || p.is_dir() {
+            SourceArg::Path(p.to_path_buf())
+        } else {
+            SourceArg::Camera(spec.to_string())
+        }
+    }
+
+    /// A source-style value (a positional source): a path, unless it is plainly a camera (a
+    /// `/dev/` path, `videoN`, or a preset name, optionally `PRESET=DEVICE`) and no file or
+    /// folder of that name exists. A missing file is then reported as a missing file, never
+    /// searched for among the cameras.
+    pub fn path_or_camera(spec: &str) -> SourceArg {
+        let p = Path::new(spec);
+        if p.is_file() || p.is_dir() {
+            return SourceArg::Path(p.to_path_buf());
+        }
+        let is_video_n = spec
+            .strip_prefix("video")
+            .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+        if spec.starts_with("/dev/") || is_video_n || preset_of(spec).is_some() {
+            SourceArg::Camera(spec.to_string())
+        } else {
+            SourceArg::Path(p.to_path_buf())
+        }
+    }
 }
 
 /// What stdin carries.
@@ -152,6 +185,22 @@ pub fn gelsight_mini() -> Preset {
 /// The presets, by name.
 pub fn presets() -> Vec<Preset> {
     vec![gelsight_mini()]
+}
+
+/// The preset named `name`; an unknown name is [`IoError::UnknownPreset`], which lists the
+/// known ones.
+pub fn preset(name: &str) -> Result<Preset> {
+    presets()
+        .into_iter()
+        .find(|p| p.name == name)
+        .ok_or_else(|| IoError::UnknownPreset {
+            name: name.to_string(),
+            known: presets()
+                .iter()
+                .map(|p| p.name)
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
 }
 
 /// How a path is read, from its name.
@@ -318,10 +367,7 @@ fn preset_of(spec: &str) -> Option<(Preset, Option<&str>)> {
         Some((n, d)) => (n, Some(d)),
         None => (spec, None),
     };
-    presets()
-        .into_iter()
-        .find(|p| p.name == name)
-        .map(|p| (p, dev))
+    preset(name).ok().map(|p| (p, dev))
 }
 
 /// Opens `args` and starts decoding on a worker thread.

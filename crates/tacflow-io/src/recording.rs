@@ -91,7 +91,7 @@ impl Recorder {
         writeln!(
             self.side,
             "{},{},{}",
-            frame.sequence, frame.timestamp_s, frame.dropped_before
+            frame.info.sequence, frame.info.timestamp_s, frame.info.dropped_before
         )
         .map_err(|e| IoError::Write {
             path: self.side_path.clone(),

@@ -6,6 +6,7 @@ use std::thread::JoinHandle;
 use std::time::Instant;
 
 use image::RgbImage;
+use tacflow::FrameInfo;
 
 use crate::error::{IoError, Result};
 use crate::jpeg::{DctScale, JpegDecoder};
@@ -48,26 +49,8 @@ pub struct RawFrame {
     pub payload: Payload,
 }
 
-/// What a raw source yields.
-#[derive(Debug)]
-pub enum RawItem {
-    /// A frame.
-    Frame(RawFrame),
-    /// A frame that could not be read; the stream goes on.
-    Skipped {
-        /// Its sequence number.
-        sequence: u64,
-        /// Why.
-        reason: String,
-    },
-    /// The source was interrupted (camera unplugged) and is back.
-    Gap {
-        /// How long no frame came, s.
-        gap_s: f64,
-        /// What happened.
-        reason: String,
-    },
-}
+/// What a raw source yields: a [`RawFrame`], a skipped frame or a gap.
+pub type RawItem = Item<RawFrame>;
 
 /// A reader of frames before decoding: files, containers, cameras.
 pub trait RawSource: Send {
@@ -92,31 +75,21 @@ pub trait RawSource: Send {
 /// A decoded frame.
 #[derive(Clone, Debug)]
 pub struct Frame {
-    /// Position in the source's stream, from 0.
-    pub sequence: u64,
-    /// Capture time, s on [`monotonic_s`]'s clock: when a camera's buffer was dequeued, the
-    /// recorded time for a replayed recording, the frame's presentation time for a video file,
-    /// the read time for image files and pipes.
-    pub timestamp_s: f64,
-    /// When this process received the frame's bytes, s on [`monotonic_s`]'s clock (equal to
-    /// `timestamp_s` for a camera); latency is measured from here.
-    pub received_s: f64,
-    /// Frames lost right before this one: unreadable, dropped by the live queue, or missed
-    /// while a camera was away.
-    pub dropped_before: u64,
-    /// The file, or `SOURCE#SEQUENCE`.
-    pub name: String,
+    /// Where and when it was captured: name, sequence number, capture and receipt times (s on
+    /// [`monotonic_s`]'s clock), frames lost before it.
+    pub info: FrameInfo,
     /// The pixels after DCT scaling and crop.
     pub image: RgbImage,
     /// The encoded bytes when the source delivered JPEG (kept for recording, unchanged).
     pub jpeg: Option<Vec<u8>>,
 }
 
-/// What a [`Source`] yields.
+/// What a source yields: a frame (decoded, [`Frame`], or raw, [`RawFrame`]: see [`RawItem`]),
+/// a skipped frame or a gap.
 #[derive(Clone, Debug)]
-pub enum Item {
+pub enum Item<F = Frame> {
     /// A frame.
-    Frame(Frame),
+    Frame(F),
     /// A frame that was skipped (corrupt, truncated, wrong size); the stream goes on.
     Skipped {
         /// Its sequence number.
@@ -124,7 +97,7 @@ pub enum Item {
         /// Why.
         reason: String,
     },
-    /// The source was interrupted and is back.
+    /// The source was interrupted (a camera unplugged) and is back.
     Gap {
         /// How long no frame came, s.
         gap_s: f64,
@@ -242,11 +215,13 @@ impl DecodeStage {
             },
         };
         Step::Decoded(Frame {
-            sequence: f.sequence,
-            timestamp_s: f.timestamp_s,
-            received_s,
-            dropped_before: 0,
-            name,
+            info: FrameInfo {
+                name,
+                sequence: f.sequence,
+                timestamp_s: f.timestamp_s,
+                received_s,
+                dropped_before: 0,
+            },
             image: self.opts.crop.apply(image),
             jpeg,
         })
@@ -260,12 +235,12 @@ impl DecodeStage {
             None => self.size = Some(dims),
             Some(want) if want != dims => {
                 return Item::Skipped {
-                    sequence: f.sequence,
+                    sequence: f.info.sequence,
                     reason: format!(
                         "{}: {}",
-                        f.name,
+                        f.info.name,
                         IoError::FrameSize {
-                            sequence: f.sequence,
+                            sequence: f.info.sequence,
                             got_width: dims.0,
                             got_height: dims.1,
                             want_width: want.0,
@@ -276,10 +251,10 @@ impl DecodeStage {
             }
             Some(_) => {}
         }
-        f.dropped_before = self
+        f.info.dropped_before = self
             .next_sequence
-            .map_or(0, |n| f.sequence.saturating_sub(n));
-        self.next_sequence = Some(f.sequence + 1);
+            .map_or(0, |n| f.info.sequence.saturating_sub(n));
+        self.next_sequence = Some(f.info.sequence + 1);
         Item::Frame(f)
     }
 }
@@ -736,7 +711,7 @@ impl Iterator for Source {
                 loop {
                     if let Some(mut it) = s.items.pop_front() {
                         if let Ok(Item::Frame(f)) = &mut it {
-                            f.dropped_before += std::mem::take(&mut s.dropped);
+                            f.info.dropped_before += std::mem::take(&mut s.dropped);
                         }
                         queue.changed.notify_all();
                         return Some(it);

@@ -92,9 +92,9 @@ fn mjpeg_avi_of_real_frames_reads_back_bit_exact_in_order() {
     assert_eq!(frames.len(), 40);
     let mut dec = JpegDecoder::default();
     for (i, f) in frames.iter().enumerate() {
-        assert_eq!(f.sequence, i as u64);
-        assert_eq!(f.dropped_before, 0);
-        assert!((f.timestamp_s - i as f64 / 25.0).abs() < 1e-9);
+        assert_eq!(f.info.sequence, i as u64);
+        assert_eq!(f.info.dropped_before, 0);
+        assert!((f.info.timestamp_s - i as f64 / 25.0).abs() < 1e-9);
         assert_eq!(
             f.jpeg.as_deref(),
             Some(&jpegs[i][..]),
@@ -199,13 +199,13 @@ fn raw_mjpeg_stream_skips_a_truncated_frame_and_names_its_sequence() {
     let (frames, skipped) =
         frames_of(open(&[SourceArg::Path(path)], &OpenOptions::default()).unwrap());
     assert_eq!(
-        frames.iter().map(|f| f.sequence).collect::<Vec<_>>(),
+        frames.iter().map(|f| f.info.sequence).collect::<Vec<_>>(),
         [0, 1, 3, 4]
     );
     assert_eq!(skipped.len(), 1);
     assert_eq!(skipped[0].0, 2);
     assert!(skipped[0].1.contains("truncated"), "{}", skipped[0].1);
-    assert_eq!(frames[2].dropped_before, 1);
+    assert_eq!(frames[2].info.dropped_before, 1);
     // A stream that ends inside the last frame reports it too.
     let mut tail = jpegs[0].clone();
     tail.extend_from_slice(&jpegs[1][..300]);
@@ -230,7 +230,7 @@ fn a_truncated_jpeg_in_an_avi_is_skipped_never_half_decoded() {
     let (frames, skipped) =
         frames_of(open(&[SourceArg::Path(path)], &OpenOptions::default()).unwrap());
     assert_eq!(
-        frames.iter().map(|f| f.sequence).collect::<Vec<_>>(),
+        frames.iter().map(|f| f.info.sequence).collect::<Vec<_>>(),
         [0, 2, 3]
     );
     assert_eq!(skipped.iter().map(|s| s.0).collect::<Vec<_>>(), [1]);
@@ -276,7 +276,7 @@ fn stdin_style_streams_of_jpegs_and_raw_rgb() {
     cat.extend_from_slice(&jpeg_of(&b));
     let (f, s) = frames_of(open_stream(cat));
     assert_eq!((f.len(), s.len()), (2, 0));
-    assert!(f[1].timestamp_s >= f[0].timestamp_s);
+    assert!(f[1].info.timestamp_s >= f[0].info.timestamp_s);
 }
 
 #[test]
@@ -294,7 +294,7 @@ fn folders_are_read_in_natural_order_without_the_reference() {
     let names: Vec<String> = f
         .iter()
         .map(|f| {
-            Path::new(&f.name)
+            Path::new(&f.info.name)
                 .file_name()
                 .unwrap()
                 .to_string_lossy()
@@ -338,11 +338,11 @@ fn a_recording_replays_its_timestamps_at_the_recorded_rate() {
     let (f, _) = frames_of(open(&[SourceArg::Path(path)], &opts).unwrap());
     let took = t0.elapsed().as_secs_f64();
     assert_eq!(
-        f.iter().map(|f| f.sequence).collect::<Vec<_>>(),
+        f.iter().map(|f| f.info.sequence).collect::<Vec<_>>(),
         [0, 1, 2, 5, 6]
     );
-    assert_eq!(f[3].dropped_before, 2);
-    assert!((f[4].timestamp_s - 100.24).abs() < 1e-9);
+    assert_eq!(f[3].info.dropped_before, 2);
+    assert!((f[4].info.timestamp_s - 100.24).abs() < 1e-9);
     assert!(took >= 0.23, "replayed at the recorded rate, took {took} s");
 }
 
@@ -553,7 +553,7 @@ fn an_unplugged_camera_reconnects_and_the_gap_is_reported() {
     let mut last = None;
     for it in items {
         if let Item::Frame(f) = stage.decode(it) {
-            last.get_or_insert(Vec::new()).push(f.dropped_before);
+            last.get_or_insert(Vec::new()).push(f.info.dropped_before);
         }
     }
     let drops = last.unwrap();
@@ -600,7 +600,7 @@ fn a_slow_live_consumer_gets_the_newest_frame_and_drops_are_counted() {
     for it in src {
         if let Item::Frame(f) = it.unwrap() {
             std::thread::sleep(Duration::from_millis(25));
-            got.push((f.sequence, f.dropped_before));
+            got.push((f.info.sequence, f.info.dropped_before));
         }
     }
     let n = got.len() as u64;
@@ -669,7 +669,7 @@ fn mp4_through_ffmpeg() {
         assert!(s.is_empty());
         assert_eq!(f.len(), 20, "{codec}");
         assert_eq!(f[0].image.dimensions(), (320, 240));
-        assert!((f[10].timestamp_s - 0.4).abs() < 1e-6);
+        assert!((f[10].info.timestamp_s - 0.4).abs() < 1e-6);
         let orig = real_frame(110);
         let mad: f64 = f[10]
             .image
@@ -798,10 +798,10 @@ fn describe_item(it: tacflow_io::Result<Item>) -> String {
         match it {
             Ok(Item::Frame(f)) => format!(
                 "frame {} t={} dropped={} {} {:?} {:x}",
-                f.sequence,
-                f.timestamp_s,
-                f.dropped_before,
-                f.name,
+                f.info.sequence,
+                f.info.timestamp_s,
+                f.info.dropped_before,
+                f.info.name,
                 f.image.dimensions(),
                 f.image
                     .as_raw()

@@ -46,6 +46,7 @@ fn _tacflow(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<control::PyCommand>()?;
     m.add_class::<source::PyFrameSource>()?;
     m.add_function(wrap_pyfunction!(source::open_source, m)?)?;
+    m.add_function(wrap_pyfunction!(source::is_camera_name, m)?)?;
     m.add_function(wrap_pyfunction!(source::monotonic_s, m)?)?;
     Ok(())
 }

@@ -10,11 +10,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
-use tacflow_io::{
-    CameraRequest, DctScale, DecodeOptions, IoError, Item, OpenOptions, Pace, PathKind, Source,
-    SourceArg, StdinFormat,
-};
+use pyo3::types::PyTuple;
+use tacflow_io::{DctScale, IoError, Item, Source, SourceArg};
+use tacflow_run::{RunError, SourceSpec};
 
 use crate::arrays::image_to_py;
 use crate::errors::{chain, invalid, kind_of, new_err, Kind};
@@ -43,6 +41,7 @@ fn io_kind(e: &IoError) -> Kind {
         | IoError::Jpeg(_)
         | IoError::Avi { .. }
         | IoError::Spec(_)
+        | IoError::UnknownPreset { .. }
         | IoError::FrameSize { .. } => Kind::InvalidInput,
         _ => Kind::Runtime,
     }
@@ -137,11 +136,7 @@ impl PyFrameSource {
             Step::Failed(e) => return Err(io_err(&e)),
             Step::Frame(f, s) => (f, s),
         };
-        let meta = PyDict::new(py);
-        meta.set_item("name", &frame.name)?;
-        meta.set_item("sequence", frame.sequence)?;
-        meta.set_item("timestamp_s", frame.timestamp_s)?;
-        meta.set_item("dropped_before", frame.dropped_before)?;
+        let meta = crate::tracker::meta_dict(py, &frame.info)?;
         meta.set_item("skipped_before", skipped_before)?;
         let arr = image_to_py(py, frame.image, self.bgr)?;
         Ok(Some(PyTuple::new(py, [arr.into_any(), meta.into_any()])?))
@@ -208,7 +203,7 @@ impl PyFrameSource {
     }
 }
 
-/// Decode options from `scale` (1, 2, 4 or 8: the divisor of width and height).
+/// The DCT scale of `scale` (1, 2, 4 or 8: the divisor of width and height).
 fn dct_scale(scale: u32) -> PyResult<DctScale> {
     match scale {
         1 => Ok(DctScale::Full),
@@ -227,9 +222,25 @@ fn has_pattern(p: &Path) -> bool {
         .is_some_and(|n| n.contains(['*', '?']))
 }
 
-/// Opens frames through `tacflow-io`. `paths`: files, folders, patterns, or `-` (stdin);
-/// `camera`: a camera instead (device path, `videoN`, `/dev/v4l/by-id` name or part of one,
-/// or a preset `gelsight-mini[=DEVICE]`). The package's `tacflow.open` calls this.
+/// A run-layer error as a Python exception.
+fn run_err(e: &RunError) -> PyErr {
+    match e {
+        RunError::Io(io) => io_err(io),
+        other => invalid(chain(other)),
+    }
+}
+
+/// Whether `spec` (a positional source) names a camera rather than a file: the run layer's
+/// rule (`tacflow_io::SourceArg::path_or_camera`), so that Python and the CLI agree.
+#[pyfunction]
+pub fn is_camera_name(spec: &str) -> bool {
+    matches!(SourceArg::path_or_camera(spec), SourceArg::Camera(_))
+}
+
+/// Opens frames through the run layer's [`SourceSpec`] (the CLI's). `paths`: files, folders,
+/// patterns, or `-` (stdin); `camera`: a camera instead (device path, `videoN`,
+/// `/dev/v4l/by-id` name or part of one, or a preset `gelsight-mini[=DEVICE]`). The package's
+/// `tacflow.open` calls this.
 #[pyfunction]
 #[pyo3(signature = (paths, camera = None, bgr = false, scale = 1, preset = None,
                     realtime = false, exclude = None, stdin_rgb = None))]
@@ -245,57 +256,16 @@ pub fn open_source(
     exclude: Option<PathBuf>,
     stdin_rgb: Option<(u32, u32)>,
 ) -> PyResult<PyFrameSource> {
-    let preset = match preset {
-        None => None,
-        Some(name) => Some(
-            tacflow_io::presets()
-                .into_iter()
-                .find(|p| p.name == name)
-                .ok_or_else(|| {
-                    let names: Vec<&str> = tacflow_io::presets().iter().map(|p| p.name).collect();
-                    invalid(format!(
-                        "unknown preset {name:?}; presets: {}",
-                        names.join(", ")
-                    ))
-                })?,
-        ),
-    };
-    let decode = match &preset {
-        Some(p) => {
-            if scale != 1 {
-                return Err(invalid(format!(
-                    "scale and preset exclude each other (the preset {} sets the scale)",
-                    p.name
-                )));
-            }
-            p.decode
-        }
-        None => DecodeOptions {
-            scale: dct_scale(scale)?,
-            ..DecodeOptions::default()
-        },
-    };
-    if let Some((w, h)) = stdin_rgb {
-        if w == 0 || h == 0 {
-            return Err(invalid("stdin_rgb must be (width, height) in px, both > 0"));
-        }
-    }
-    let opts = OpenOptions {
-        decode,
-        pace: Pace::recorded_if(realtime),
-        stdin: StdinFormat::rgb_or_jpeg(stdin_rgb),
-        camera: preset
-            .as_ref()
-            .map(|p| p.request.clone())
-            .unwrap_or_else(CameraRequest::default),
-        exclude,
-    };
-    let (args, left) = match camera {
+    let preset = preset
+        .map(|name| tacflow_io::preset(&name))
+        .transpose()
+        .map_err(|e| io_err(&e))?;
+    let inputs = match camera {
         Some(c) => {
             if !paths.is_empty() {
                 return Err(invalid("give either paths or a camera, not both"));
             }
-            (vec![SourceArg::Camera(c)], None)
+            vec![SourceArg::Camera(c)]
         }
         None => {
             if paths.is_empty() {
@@ -309,35 +279,44 @@ pub fn open_source(
                     ));
                 }
             }
-            // Image files are listed here (tacflow-io's lister, natural order) so that the
-            // source knows its length; tacflow-io reads the list as given.
-            let images = paths
-                .iter()
-                .all(|p| tacflow_io::path_kind(p) == PathKind::Images);
-            if images {
-                let files = tacflow_io::files::expand_image_args(&paths, opts.exclude.as_deref())
-                    .map_err(|e| io_err(&e))?;
-                if files.is_empty() {
-                    return Err(invalid(format!(
-                        "no PNG or JPEG file in {}",
-                        paths
-                            .iter()
-                            .map(|p| p.display().to_string())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )));
-                }
-                let n = files.len();
-                (files.into_iter().map(SourceArg::Path).collect(), Some(n))
-            } else {
-                (paths.into_iter().map(SourceArg::Path).collect(), None)
-            }
+            paths.into_iter().map(SourceArg::Path).collect()
         }
     };
+    let mut spec = SourceSpec {
+        inputs,
+        dct_scale: dct_scale(scale)?,
+        preset,
+        stdin_rgb,
+        realtime,
+        exclude,
+        keep_jpeg: false,
+    };
+    spec.validate().map_err(|e| run_err(&e))?;
+    // Image files are listed here (tacflow-io's lister, natural order) so that the source
+    // knows its length; tacflow-io then reads the list as given.
+    let left = match spec.image_files().map_err(|e| run_err(&e))? {
+        Some(files) if files.is_empty() => {
+            return Err(invalid(format!(
+                "no PNG or JPEG file in {}",
+                spec.inputs
+                    .iter()
+                    .map(|a| match a {
+                        SourceArg::Path(p) => p.display().to_string(),
+                        SourceArg::Camera(c) => c.clone(),
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        Some(files) => {
+            let n = files.len();
+            spec.inputs = files.into_iter().map(SourceArg::Path).collect();
+            Some(n)
+        }
+        None => None,
+    };
     // Opening probes files and devices (ffprobe, V4L2 ioctls): no GIL needed.
-    let source = py
-        .detach(|| tacflow_io::open(&args, &opts))
-        .map_err(|e| io_err(&e))?;
+    let source = py.detach(|| spec.open()).map_err(|e| run_err(&e))?;
     Ok(PyFrameSource {
         description: source.description().to_string(),
         live: source.is_live(),

@@ -7,7 +7,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping};
 use tacflow::{
-    BackendChoice, FeatureRecord, MarkerState, MarkerTracker, TactileFrame, TrackerConfig,
+    BackendChoice, FeatureRecord, FrameInfo, MarkerState, MarkerTracker, SourceRecord,
+    TactileFrame, TrackerConfig,
 };
 
 use crate::arrays::{fill_rgb, image_array, row_major, size};
@@ -76,10 +77,21 @@ fn backend_choice(name: &str) -> PyResult<BackendChoice> {
 /// Source fields a frame may carry (from `tacflow.open`'s meta dict).
 #[derive(Clone, Debug, Default)]
 struct FrameMeta {
+    /// The frame's name from its source.
     name: Option<String>,
-    timestamp_s: Option<f64>,
-    sequence: Option<u64>,
-    dropped_before: Option<u64>,
+    /// The source's fields given (a partial dict leaves the rest `None`).
+    source: SourceRecord,
+}
+
+/// The `meta` dict of a frame from a source ("name", "sequence", "timestamp_s",
+/// "dropped_before"), from its [`FrameInfo`]; [`read_meta`] reads it back.
+pub fn meta_dict<'py>(py: Python<'py>, info: &FrameInfo) -> PyResult<Bound<'py, PyDict>> {
+    let meta = PyDict::new(py);
+    meta.set_item("name", &info.name)?;
+    meta.set_item("sequence", info.sequence)?;
+    meta.set_item("timestamp_s", info.timestamp_s)?;
+    meta.set_item("dropped_before", info.dropped_before)?;
+    Ok(meta)
 }
 
 fn read_meta(meta: Option<&Bound<'_, PyAny>>) -> PyResult<FrameMeta> {
@@ -107,11 +119,14 @@ fn read_meta(meta: Option<&Bound<'_, PyAny>>) -> PyResult<FrameMeta> {
     }
     let m = FrameMeta {
         name: get(map, "name")?,
-        timestamp_s: get(map, "timestamp_s")?,
-        sequence: get(map, "sequence")?,
-        dropped_before: get(map, "dropped_before")?,
+        source: SourceRecord {
+            timestamp_s: get(map, "timestamp_s")?,
+            sequence: get(map, "sequence")?,
+            dropped_before: get(map, "dropped_before")?,
+            latency_ms: None,
+        },
     };
-    if m.timestamp_s.is_some_and(|t| !t.is_finite()) {
+    if m.source.timestamp_s.is_some_and(|t| !t.is_finite()) {
         return Err(invalid(
             "meta[\"timestamp_s\"] must be a finite number of seconds",
         ));
@@ -386,7 +401,7 @@ impl PyTactileFrame {
     /// (`process(frame, meta)`); else None.
     #[getter]
     fn timestamp_s(&self) -> Option<f64> {
-        self.meta.timestamp_s
+        self.meta.source.timestamp_s
     }
     /// The frame's name from its source (file path), or None.
     #[getter]
@@ -463,26 +478,14 @@ impl PyTactileFrame {
         markers: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let name = frame.or_else(|| self.meta.name.clone());
-        let record = FeatureRecord::new(name.clone().unwrap_or_default(), &self.inner, markers);
+        let record = FeatureRecord {
+            source: self.meta.source.clone(),
+            ..FeatureRecord::new(name.clone().unwrap_or_default(), &self.inner, markers)
+        };
         let mut v = serde_json::to_value(&record)
             .map_err(|e| new_err(Kind::Runtime, format!("features record: {e}")))?;
         if name.is_none() {
             v["frame"] = serde_json::Value::Null;
-        }
-        for (key, val) in [
-            (
-                "timestamp_s",
-                self.meta.timestamp_s.map(serde_json::Value::from),
-            ),
-            ("sequence", self.meta.sequence.map(serde_json::Value::from)),
-            (
-                "dropped_before",
-                self.meta.dropped_before.map(serde_json::Value::from),
-            ),
-        ] {
-            if let Some(val) = val {
-                v[key] = val;
-            }
         }
         let obj = crate::json::to_py(py, &v)?;
         Ok(obj.cast_into::<PyDict>()?)

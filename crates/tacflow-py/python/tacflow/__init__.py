@@ -20,7 +20,6 @@ Example::
 from __future__ import annotations
 
 import os as _os
-import re as _re
 from typing import Iterable, Union
 
 from ._errors import InvalidInputError, SourceError, TacflowError
@@ -41,6 +40,7 @@ from ._tacflow import (
     monotonic_s,
     pair_features,
 )
+from ._tacflow import is_camera_name as _is_camera_name
 from ._tacflow import open_source as _open_source
 
 __all__ = [
@@ -69,16 +69,6 @@ __all__ = [
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 PathLike = Union[str, "_os.PathLike[str]"]
-
-
-def _is_camera_name(p: str) -> bool:
-    """A device path, ``videoN`` or preset name that is not an existing file or folder."""
-    if _os.path.isfile(p) or _os.path.isdir(p):
-        return False
-    if p.startswith("/dev/"):
-        return True
-    base = p.split("=", 1)[0]
-    return base in PRESETS or _re.fullmatch(r"video[0-9]+", p) is not None
 
 
 def open(

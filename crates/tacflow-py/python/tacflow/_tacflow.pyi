@@ -289,5 +289,9 @@ def open_source(
     exclude: Optional[Union[str, os.PathLike[str]]] = None,
     stdin_rgb: Optional[Tuple[int, int]] = None,
 ) -> FrameSource: ...
+def is_camera_name(spec: str) -> bool:
+    """Whether a positional source names a camera (a ``/dev/`` path, ``videoN`` or a preset
+    name, optionally ``PRESET=DEVICE``) rather than a file: no file or folder of that name
+    exists."""
 def monotonic_s() -> float:
     """Seconds on tacflow's monotonic clock (CLOCK_MONOTONIC since its first use)."""

@@ -1,0 +1,231 @@
+//! [`SourceSpec`]: what a run reads and how its frames are decoded, validated once and opened
+//! the same way by every face.
+
+use std::path::PathBuf;
+
+use tacflow_io::{
+    DctScale, DecodeOptions, OpenOptions, Pace, PathKind, Preset, RawSource, SharedSource, Source,
+    SourceArg, StdinFormat,
+};
+
+use crate::error::{Result, RunError};
+
+/// Where the frames of a run come from, and how they are decoded.
+///
+/// Sources: image files, folders (natural order) and `*` patterns, which together form one
+/// sequence; a video, raw MJPEG stream, recording or `-` (stdin), each a sequence of its own;
+/// or a camera ([`SourceArg::Camera`]). A [`Preset`] decodes every source as its camera does
+/// (its DCT scale and crop) and sets a camera's capture format; without one, `dct_scale`
+/// shrinks JPEG frames in the DCT and other frames by box averaging by the same factor.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SourceSpec {
+    /// What to read, in order.
+    pub inputs: Vec<SourceArg>,
+    /// JPEG DCT scale (other images are box-averaged by the same factor); ignored under a
+    /// preset, which sets its own (a scale other than 1 beside a preset is refused).
+    pub dct_scale: DctScale,
+    /// A camera preset whose decoding (scale and crop) and capture format apply.
+    pub preset: Option<Preset>,
+    /// stdin carries raw RGB8 frames of this width and height, px (else JPEG images).
+    pub stdin_rgb: Option<(u32, u32)>,
+    /// Replay recordings and video files at their recorded rate.
+    pub realtime: bool,
+    /// A file left out of folders and patterns (the reference frame).
+    pub exclude: Option<PathBuf>,
+    /// Keep each JPEG frame's bytes on the decoded frame (for recording them unchanged).
+    pub keep_jpeg: bool,
+}
+
+impl SourceSpec {
+    /// The sources `inputs`, decoded at full size.
+    pub fn new(inputs: Vec<SourceArg>) -> Self {
+        Self {
+            inputs,
+            ..Self::default()
+        }
+    }
+
+    /// File sources (images, videos, recordings, `-`), one argument each.
+    pub fn paths(paths: impl IntoIterator<Item = PathBuf>) -> Self {
+        Self::new(paths.into_iter().map(SourceArg::Path).collect())
+    }
+
+    /// One camera-style value ([`SourceArg::camera_or_path`]: an existing file or folder
+    /// stands in for the camera).
+    pub fn camera(spec: &str) -> Self {
+        Self::new(vec![SourceArg::camera_or_path(spec)])
+    }
+
+    /// Checks what can be checked before anything is opened: some source, a DCT scale beside
+    /// a preset, a zero stdin size.
+    pub fn validate(&self) -> Result<()> {
+        if self.inputs.is_empty() {
+            return Err(RunError::Spec("no source given".into()));
+        }
+        if let (Some(p), true) = (&self.preset, self.dct_scale != DctScale::Full) {
+            return Err(RunError::Spec(format!(
+                "a DCT scale and the preset {} exclude each other (the preset sets the scale)",
+                p.name
+            )));
+        }
+        if let Some((w, h)) = self.stdin_rgb {
+            if w == 0 || h == 0 {
+                return Err(RunError::Spec(format!(
+                    "raw RGB stdin frames of {w}x{h} px: both sides must be > 0"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// How frames are decoded: the preset's scale and crop, else the DCT scale.
+    pub fn decode_options(&self) -> DecodeOptions {
+        let base = match &self.preset {
+            Some(p) => p.decode,
+            None => DecodeOptions {
+                scale: self.dct_scale,
+                ..DecodeOptions::default()
+            },
+        };
+        DecodeOptions {
+            keep_jpeg: self.keep_jpeg,
+            ..base
+        }
+    }
+
+    /// The `tacflow-io` options of this spec.
+    pub fn open_options(&self) -> OpenOptions {
+        OpenOptions {
+            decode: self.decode_options(),
+            camera: self
+                .preset
+                .as_ref()
+                .map(|p| p.request.clone())
+                .unwrap_or_default(),
+            exclude: self.exclude.clone(),
+            pace: Pace::recorded_if(self.realtime),
+            stdin: StdinFormat::rgb_or_jpeg(self.stdin_rgb),
+        }
+    }
+
+    /// The raw reader of this spec (nothing decoded yet), the decode options its frames need
+    /// (a camera preset's own), and a description for messages.
+    pub fn open_raw(&self) -> Result<(Box<dyn RawSource>, DecodeOptions, String)> {
+        self.validate()?;
+        Ok(tacflow_io::open_raw(&self.inputs, &self.open_options())?)
+    }
+
+    /// Opens the source, decoding on [`tacflow_io::source::default_decode_workers`] threads.
+    pub fn open(&self) -> Result<Source> {
+        let (raw, decode, description) = self.open_raw()?;
+        Ok(Source::spawn(raw, decode, description))
+    }
+
+    /// Opens the source decoding on `workers` threads (0: on the consumer's thread; a camera
+    /// always has its one worker).
+    pub fn open_with_workers(&self, workers: usize) -> Result<Source> {
+        let (raw, decode, description) = self.open_raw()?;
+        Ok(Source::spawn_with_workers(
+            raw,
+            decode,
+            description,
+            workers,
+        ))
+    }
+
+    /// Opens the source for several consumer threads, each decoding what it takes.
+    pub fn open_shared(&self) -> Result<SharedSource> {
+        let (raw, decode, description) = self.open_raw()?;
+        Ok(SharedSource::new(raw, decode, description)?)
+    }
+
+    /// Whether every input is an image file, folder or pattern (one sequence of stills).
+    pub fn is_images(&self) -> bool {
+        self.inputs.iter().all(|a| match a {
+            SourceArg::Path(p) => tacflow_io::path_kind(p) == PathKind::Images,
+            SourceArg::Camera(_) => false,
+        })
+    }
+
+    /// Whether the frames come as they are captured: a camera or stdin.
+    pub fn is_live(&self) -> bool {
+        self.inputs.iter().any(|a| match a {
+            SourceArg::Path(p) => p.as_os_str() == "-",
+            SourceArg::Camera(_) => true,
+        })
+    }
+
+    /// The image files this spec lists, in the order they are read, when every input is an
+    /// image file, folder or pattern; `None` otherwise.
+    pub fn image_files(&self) -> Result<Option<Vec<PathBuf>>> {
+        if !self.is_images() {
+            return Ok(None);
+        }
+        let paths: Vec<PathBuf> = self
+            .inputs
+            .iter()
+            .filter_map(|a| match a {
+                SourceArg::Path(p) => Some(p.clone()),
+                SourceArg::Camera(_) => None,
+            })
+            .collect();
+        Ok(Some(tacflow_io::files::expand_image_args(
+            &paths,
+            self.exclude.as_deref(),
+        )?))
+    }
+
+    /// The sequences of a run, each tracked from its own reference: image arguments together
+    /// are one (each its own with `per_source`); each video, stream, recording or camera is
+    /// one.
+    pub fn sequences(&self, per_source: bool) -> Vec<SourceSpec> {
+        let one_stream = self
+            .inputs
+            .iter()
+            .any(|a| matches!(a, SourceArg::Camera(_)));
+        if one_stream || (self.is_images() && !per_source) {
+            return vec![self.clone()];
+        }
+        self.inputs
+            .iter()
+            .map(|a| SourceSpec {
+                inputs: vec![a.clone()],
+                ..self.clone()
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dct_scale_beside_a_preset_is_refused_and_the_preset_decodes() {
+        let mut spec = SourceSpec::paths([PathBuf::from("clip.avi")]);
+        spec.preset = Some(tacflow_io::gelsight_mini());
+        assert_eq!(spec.decode_options(), tacflow_io::gelsight_mini().decode);
+        assert!(spec.validate().is_ok());
+        spec.dct_scale = DctScale::Half;
+        assert!(matches!(spec.validate(), Err(RunError::Spec(_))));
+    }
+
+    #[test]
+    fn images_form_one_sequence_and_videos_one_each() {
+        let spec = SourceSpec::paths(["a.png", "b.png"].map(PathBuf::from));
+        assert_eq!(spec.sequences(false).len(), 1);
+        assert_eq!(spec.sequences(true).len(), 2);
+        let spec = SourceSpec::paths(["a.avi", "b.avi"].map(PathBuf::from));
+        assert_eq!(spec.sequences(false).len(), 2);
+        assert!(SourceSpec::camera("video0").is_live());
+        assert!(SourceSpec::paths([PathBuf::from("-")]).is_live());
+    }
+
+    #[test]
+    fn nothing_to_read_and_a_zero_stdin_size_are_refused() {
+        assert!(SourceSpec::default().validate().is_err());
+        let mut spec = SourceSpec::paths([PathBuf::from("-")]);
+        spec.stdin_rgb = Some((0, 240));
+        assert!(spec.validate().is_err());
+    }
+}
