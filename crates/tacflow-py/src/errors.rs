@@ -5,6 +5,8 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyType;
 use tacflow::TacflowError;
+use tacflow_io::IoError;
+use tacflow_run::RunError;
 
 static TACFLOW_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static INVALID_INPUT: PyOnceLock<Py<PyType>> = PyOnceLock::new();
@@ -96,5 +98,40 @@ pub trait IntoPyResult<T> {
 impl<T> IntoPyResult<T> for tacflow::Result<T> {
     fn py_err(self) -> PyResult<T> {
         self.map_err(to_py)
+    }
+}
+
+/// The Python class of a frame-source error.
+pub fn io_kind(e: &IoError) -> Kind {
+    match e {
+        IoError::Frame(core) => kind_of(core),
+        IoError::Read { .. }
+        | IoError::Write { .. }
+        | IoError::FfmpegMissing { .. }
+        | IoError::Ffmpeg { .. }
+        | IoError::DeviceMissing { .. }
+        | IoError::DeviceBusy { .. }
+        | IoError::NoUsableFormat { .. }
+        | IoError::Device { .. } => Kind::Source,
+        IoError::Image { .. }
+        | IoError::Jpeg(_)
+        | IoError::Avi { .. }
+        | IoError::Spec(_)
+        | IoError::UnknownPreset { .. }
+        | IoError::FrameSize { .. } => Kind::InvalidInput,
+        _ => Kind::Runtime,
+    }
+}
+
+/// A frame-source error as a Python exception, with its whole source chain.
+pub fn io_err(e: &IoError) -> PyErr {
+    new_err(io_kind(e), chain(e))
+}
+
+/// A run-layer error as a Python exception.
+pub fn run_err(e: &RunError) -> PyErr {
+    match e {
+        RunError::Io(io) => io_err(io),
+        other => invalid(chain(other)),
     }
 }

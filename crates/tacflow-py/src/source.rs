@@ -12,10 +12,10 @@ use std::sync::Mutex;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use tacflow_io::{DctScale, IoError, Item, Source, SourceArg};
-use tacflow_run::{RunError, SourceSpec};
+use tacflow_run::SourceSpec;
 
 use crate::arrays::image_to_py;
-use crate::errors::{chain, invalid, kind_of, new_err, Kind};
+use crate::errors::{invalid, io_err, new_err, run_err, Kind};
 
 /// Seconds on tacflow's monotonic clock (`tacflow_io::monotonic_s`: CLOCK_MONOTONIC, counted
 /// from its first use in this process). Frame timestamps of cameras and image files are on this
@@ -23,33 +23,6 @@ use crate::errors::{chain, invalid, kind_of, new_err, Kind};
 #[pyfunction]
 pub fn monotonic_s() -> f64 {
     tacflow_io::monotonic_s()
-}
-
-/// The Python class of a frame-source error.
-fn io_kind(e: &IoError) -> Kind {
-    match e {
-        IoError::Frame(core) => kind_of(core),
-        IoError::Read { .. }
-        | IoError::Write { .. }
-        | IoError::FfmpegMissing { .. }
-        | IoError::Ffmpeg { .. }
-        | IoError::DeviceMissing { .. }
-        | IoError::DeviceBusy { .. }
-        | IoError::NoUsableFormat { .. }
-        | IoError::Device { .. } => Kind::Source,
-        IoError::Image { .. }
-        | IoError::Jpeg(_)
-        | IoError::Avi { .. }
-        | IoError::Spec(_)
-        | IoError::UnknownPreset { .. }
-        | IoError::FrameSize { .. } => Kind::InvalidInput,
-        _ => Kind::Runtime,
-    }
-}
-
-/// A frame-source error as a Python exception, with its whole source chain.
-fn io_err(e: &IoError) -> PyErr {
-    new_err(io_kind(e), chain(e))
 }
 
 /// What the iterator holds: the source (dropped by `close`) and what it reported.
@@ -220,14 +193,6 @@ fn has_pattern(p: &Path) -> bool {
     p.file_name()
         .and_then(|n| n.to_str())
         .is_some_and(|n| n.contains(['*', '?']))
-}
-
-/// A run-layer error as a Python exception.
-fn run_err(e: &RunError) -> PyErr {
-    match e {
-        RunError::Io(io) => io_err(io),
-        other => invalid(chain(other)),
-    }
 }
 
 /// Whether `spec` (a positional source) names a camera rather than a file: the run layer's
