@@ -7,7 +7,8 @@
 
 use bytemuck::{cast_slice, pod_read_unaligned, Pod};
 use tacflow_test_support::{
-    gpu_available, load, samples_dir, FIELD_TOL, MEAN_TOL, POSITION_TOL_PX,
+    gpu_available, load, odd_size_gel, press_twist_slide_frames, samples_dir, FIELD_TOL, MEAN_TOL,
+    POSITION_TOL_PX,
 };
 
 use super::context::{GpuContext, Readback};
@@ -16,7 +17,6 @@ use super::{GpuPipeline, GpuStage, FRAMES_IN_FLIGHT};
 use crate::backend::CpuPipeline;
 use crate::calibrate::{Calibration, CalibrationConfig};
 use crate::params::{Affine, Dot, FrameSums, MarkerOut};
-use crate::synth::{press_twist_slide, SyntheticGel};
 use crate::timing::StageTimings;
 
 /// Float images of the preprocess stage: a few f32 roundings apart at most (the shader's scales
@@ -56,31 +56,19 @@ fn stage_cases() -> Vec<(String, Calibration, Vec<image::RgbImage>)> {
     let gelslim_ref = load(&gelslim_dir.join("ref.jpg"));
     let gelslim_cal = calibrate(&gelslim_ref);
     let gelslim = vec![gelslim_ref, load(&gelslim_dir.join("sample_10.jpg"))];
-    let gel = SyntheticGel {
-        width: 333,
-        height: 251,
-        spacing: 34.0,
-        dot_radius: 5.0,
-        origin: [20.4, 18.7],
-        cols: 9,
-        rows: 6,
-        ..SyntheticGel::default()
-    };
-    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let (reference, odd) = odd_size_gel_frames();
     let odd_cal = calibrate(&reference);
-    let odd = (1..3u32)
-        .map(|k| {
-            gel.render(
-                k as u64,
-                press_twist_slide(k, 4, gel.width as f64, gel.height as f64),
-            )
-        })
-        .collect();
     vec![
         ("gsmini".into(), cal, gsmini),
         ("gelslim".into(), gelslim_cal, gelslim),
         ("synthetic 333x251".into(), odd_cal, odd),
     ]
+}
+
+/// The odd-sized gel of `tacflow_test_support` at rest and two frames of a press, twist and
+/// slide over four steps (its `SyntheticGel` is the dependency's type, so only the pixels cross).
+fn odd_size_gel_frames() -> (image::RgbImage, Vec<image::RgbImage>) {
+    press_twist_slide_frames(&odd_size_gel(), 2, 4)
 }
 
 /// Copies `buffers` (buffer, bytes) of a finished frame into one readback buffer and reads them.

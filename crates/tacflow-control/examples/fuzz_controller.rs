@@ -6,9 +6,9 @@
 //! cargo run --release -p tacflow-control --example fuzz_controller -- --seconds 600 --seed 1
 //! ```
 //!
-//! The CI suite (`tests/fuzz.rs`) runs the same episodes, a fixed number of them.
+//! The CI suite (`tests/it/fuzz.rs`) runs the same episodes, a fixed number of them.
 
-#[path = "../tests/fuzz_common/mod.rs"]
+#[path = "../tests/it/fuzz_common/mod.rs"]
 mod fuzz_common;
 
 use std::process::ExitCode;

@@ -4,12 +4,17 @@
 #![warn(missing_docs)]
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
+use tacflow::synth::{press_twist_slide, SyntheticGel};
 use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
 
 /// The folder of the real GelSight samples: `TACFLOW_SAMPLES`, else `../shared/samples` beside
 /// the workspace. Tests fail (never skip) when it is missing: CI always has it.
 pub fn samples_dir() -> PathBuf {
+    private_runtime_dir();
     let dir = std::env::var_os("TACFLOW_SAMPLES")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
@@ -65,6 +70,7 @@ pub const MEAN_TOL: f32 = 1e-5;
 /// True when a GPU adapter opens. Without one the test fails, unless TACFLOW_ALLOW_NO_GPU=1,
 /// where it prints a loud notice and the caller returns (skips).
 pub fn gpu_available(test: &str) -> bool {
+    private_runtime_dir();
     match tacflow::GpuContext::new() {
         Ok(ctx) => {
             eprintln!("{test}: GPU adapter: {}", ctx.adapter_name());
@@ -106,6 +112,7 @@ pub fn frames(dir: &Path, prefix: &str) -> Vec<PathBuf> {
 
 /// A tracker configuration with the given backend and sequence tracking.
 pub fn config(backend: BackendChoice, track_sequence: bool) -> TrackerConfig {
+    private_runtime_dir();
     TrackerConfig {
         backend,
         track_sequence,
@@ -305,12 +312,173 @@ pub fn json_lines(out: &[u8]) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// A fresh, empty folder under the temp dir, named for the test file, the case and this process.
-pub fn fresh_dir(prefix: &str, name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("{prefix}-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("create a temp folder");
-    d
+/// A fresh, empty folder under the temp dir, removed (with what the test wrote into it) when
+/// dropped. Each one has its own name: the test file's prefix, the case, this process and a
+/// counter, so tests running beside each other never share one.
+#[derive(Debug)]
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// Makes `<temp>/<prefix>-<name>-<process>-<n>`, empty.
+    pub fn new(prefix: &str, name: &str) -> Self {
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let d = std::env::temp_dir().join(format!(
+            "{prefix}-{name}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d)
+            .unwrap_or_else(|e| panic!("create the temp folder {}: {e}", d.display()));
+        Self(d)
+    }
+
+    /// The folder.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TempDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for TempDir {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A fresh, empty folder under the temp dir, named for the test file and the case; removed when
+/// the returned guard is dropped.
+pub fn fresh_dir(prefix: &str, name: &str) -> TempDir {
+    TempDir::new(prefix, name)
+}
+
+/// A private runtime folder (mode 0700, this user's, under the temp dir) named in
+/// `XDG_RUNTIME_DIR` for this test process and the programs it starts, when the environment
+/// names none that exists. Mesa's Vulkan drivers (lavapipe in CI) otherwise print
+/// "XDG_RUNTIME_DIR is invalid or not set" for every device opened: hundreds of lines in a
+/// `cargo test` run. The CLI does the same for itself (`prepare_gpu_environment`). Nothing is
+/// written into the folder. Returns the folder in use, if any.
+///
+/// The variable is set at most once per process, the first time a helper of this crate runs
+/// (opening a GPU, loading a sample, making a tracker configuration or a `tacflow` command).
+/// Setting a variable that is not yet in the environment copies the process's original
+/// environment array and never frees it, so a thread that reads the environment at that moment
+/// (a GPU opened beside it) reads the old array or the new one, both valid.
+pub fn private_runtime_dir() -> Option<&'static Path> {
+    static DIR: OnceLock<Option<PathBuf>> = OnceLock::new();
+    DIR.get_or_init(|| {
+        if let Some(d) = std::env::var_os("XDG_RUNTIME_DIR").filter(|d| Path::new(d).is_dir()) {
+            return Some(PathBuf::from(d));
+        }
+        let dir = make_private_dir()?;
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        Some(dir)
+    })
+    .as_deref()
+}
+
+#[cfg(unix)]
+fn make_private_dir() -> Option<PathBuf> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    // The owner of this process's /proc entry is its user: no libc call needed.
+    let uid = std::fs::metadata("/proc/self").ok()?.uid();
+    let dir = std::env::temp_dir().join(format!("tacflow-test-runtime-{uid}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    // Use it only when it is a real folder of ours that nobody else can enter.
+    std::fs::symlink_metadata(&dir)
+        .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o077 == 0)
+        .then_some(dir)
+}
+
+#[cfg(not(unix))]
+fn make_private_dir() -> Option<PathBuf> {
+    None
+}
+
+/// A command for the `tacflow` program at `exe` (the CLI's tests pass
+/// `env!("CARGO_BIN_EXE_tacflow")`), with [`private_runtime_dir`] in its environment.
+pub fn tacflow_command(exe: &str) -> Command {
+    let mut c = Command::new(exe);
+    if let Some(d) = private_runtime_dir() {
+        c.env("XDG_RUNTIME_DIR", d);
+    }
+    c
+}
+
+/// Runs `command` to its end, its output captured; panics when it cannot start.
+pub fn output(command: &mut Command) -> Output {
+    command
+        .output()
+        .unwrap_or_else(|e| panic!("running {command:?}: {e}"))
+}
+
+/// A synthetic `width` x `height` px gel: a lattice of `spacing` px with dots of `dot_radius` px,
+/// the first dot 0.6 and 0.55 spacings in from the top left, as many columns and rows as fit.
+pub fn gel_of_size(width: u32, height: u32, spacing: f64, dot_radius: f64) -> SyntheticGel {
+    let origin = [0.6 * spacing, 0.55 * spacing];
+    SyntheticGel {
+        width,
+        height,
+        spacing,
+        dot_radius,
+        origin,
+        cols: ((width as f64 - origin[0]) / spacing).floor() as u32,
+        rows: ((height as f64 - origin[1]) / spacing).floor() as u32,
+        ..SyntheticGel::default()
+    }
+}
+
+/// The odd-sized synthetic gel of the GPU tests: 333 x 251 px, no multiple of the 16 x 16
+/// workgroup, and 333 x 251 x 3 RGB bytes no multiple of 4 (the padded last upload word); 9 x 6
+/// dots of radius 5 px, 34 px apart.
+pub fn odd_size_gel() -> SyntheticGel {
+    SyntheticGel {
+        width: 333,
+        height: 251,
+        spacing: 34.0,
+        dot_radius: 5.0,
+        origin: [20.4, 18.7],
+        cols: 9,
+        rows: 6,
+        ..SyntheticGel::default()
+    }
+}
+
+/// `gel` at rest (the reference), then frames `1..=frames` of a press, twist and slide over
+/// `steps` steps ([`tacflow::synth::press_twist_slide`]), frame `k` rendered with noise seed `k`.
+pub fn press_twist_slide_frames(
+    gel: &SyntheticGel,
+    frames: u32,
+    steps: u32,
+) -> (image::RgbImage, Vec<image::RgbImage>) {
+    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let moved = (1..=frames)
+        .map(|k| {
+            gel.render(
+                k as u64,
+                press_twist_slide(k, steps, gel.width as f64, gel.height as f64),
+            )
+        })
+        .collect();
+    (reference, moved)
 }
 
 /// Panics with the program's stderr unless it succeeded.

@@ -2,7 +2,7 @@
 //! command checked (see `fuzz_common`). `examples/fuzz_controller.rs` runs the same fuzzing for
 //! a given duration and prints the counts by class.
 
-mod fuzz_common;
+use crate::fuzz_common;
 
 /// Episodes of the CI suite: 5,000 episodes, about 1.5 million steps (4 s here), well under a minute
 /// with the test profile's optimisation on 2 cores.

@@ -4,20 +4,17 @@
 use common::{assert_success as ok, gsmini_jpeg as jpeg, json_lines as lines};
 use tacflow_test_support as common;
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> common::TempDir {
     common::fresh_dir("tacflow-cli-live", name)
 }
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::Instant;
 
 use serde_json::Value;
 
-fn tacflow() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tacflow"))
-}
+use crate::tacflow;
 
 /// A tacflow recording (`NAME.avi` plus `NAME.timestamps.csv`) of the shared frames `picks`,
 /// captured at `t0_s + k * period_s`.

@@ -2,11 +2,8 @@
 
 use tacflow_test_support as common;
 
-use std::process::Command;
 
-fn tacflow() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tacflow"))
-}
+use crate::tacflow;
 
 fn lines(out: &[u8]) -> Vec<serde_json::Value> {
     String::from_utf8_lossy(out)
@@ -64,7 +61,8 @@ fn prints_one_object_per_frame_in_order() {
 
 #[test]
 fn a_missing_or_wrong_size_frame_stops_with_its_name_and_keeps_earlier_lines() {
-    let dir = std::env::temp_dir().join(format!("tacflow-cli-{}", std::process::id()));
+    let dir_guard = tacflow_test_support::TempDir::new("tacflow-cli", "run");
+    let dir = dir_guard.join("out");
     std::fs::create_dir_all(&dir).unwrap();
     let small = dir.join("small.png");
     image::RgbImage::new(100, 80).save(&small).unwrap();

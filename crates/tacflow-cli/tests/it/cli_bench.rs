@@ -1,10 +1,9 @@
 //! `tacflow bench`, run as the real binary.
 
-use std::process::Command;
 
 #[test]
 fn bench_json_reports_latency_stages_and_the_machine() {
-    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+    let out = crate::tacflow()
         .args(["bench", "--frames", "20", "--json", "--size", "400x300"])
         .output()
         .unwrap();
@@ -41,7 +40,7 @@ fn bench_json_reports_latency_stages_and_the_machine() {
 
 #[test]
 fn bench_rejects_a_bad_size() {
-    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+    let out = crate::tacflow()
         .args(["bench", "--size", "320by240"])
         .output()
         .unwrap();
@@ -57,7 +56,7 @@ fn bench_batch_reports_rows_per_batch_size_and_the_fixed_cost() {
     if !tacflow_test_support::gpu_available("bench_batch") {
         return;
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+    let out = crate::tacflow()
         .args(["bench", "--backend", "gpu", "--frames", "4", "--json"])
         .args(["--size", "160x120", "--batch", "1,2,4"])
         .output()
@@ -88,7 +87,7 @@ fn bench_batch_reports_rows_per_batch_size_and_the_fixed_cost() {
     assert!(r["pipelined"]["frames_per_s"].as_f64().unwrap() > 0.0);
     assert!(r["latency"]["median_ms"].as_f64().unwrap() > 0.0);
     // --batch without the GPU backend is refused.
-    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+    let out = crate::tacflow()
         .args(["bench", "--batch", "2"])
         .output()
         .unwrap();

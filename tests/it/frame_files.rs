@@ -8,10 +8,8 @@ use tacflow_test_support as common;
 use tacflow::frame::{image_dimensions, load_rgb, load_rgb_expecting, MAX_DECODE_BYTES};
 use tacflow::TacflowError;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tacflow-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn temp_dir(name: &str) -> common::TempDir {
+    common::TempDir::new("tacflow-frame-files", name)
 }
 
 /// Writes `src` cut to `fraction` of its length into `dir`, named after the cut.
@@ -58,7 +56,6 @@ fn truncated_jpegs_and_pngs_are_errors_naming_the_file() {
     std::fs::write(&path, &bytes[..bytes.len() - 2]).unwrap();
     let e = load_rgb(&path).unwrap_err();
     assert!(matches!(e, TacflowError::TruncatedImage { .. }), "{e:?}");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -131,7 +128,6 @@ fn a_huge_png_is_refused_from_its_header() {
         other => panic!("not a decode error: {other:?}"),
     }
     assert!(e.to_string().contains("huge.png"), "{e}");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

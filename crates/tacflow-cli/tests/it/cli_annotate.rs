@@ -4,11 +4,11 @@
 //! 0100-0104 are pressed and sliding (mean motion 3-5 px).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::process::Output;
 
 use serde_json::Value;
 use tacflow_annotate::{AnnotateStyle, Annotator};
+use tacflow_test_support::TempDir;
 
 const STILL: &[&str] = &["frame_0001", "frame_0002", "frame_0003"];
 const MOVING: &[&str] = &[
@@ -27,39 +27,6 @@ fn frame(name: &str) -> PathBuf {
     samples().join(format!("{name}.png"))
 }
 
-/// A fresh, empty folder under the system temp dir, removed when dropped.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        static N: AtomicUsize = AtomicUsize::new(0);
-        let p = std::env::temp_dir().join(format!(
-            "tacflow-annotate-{tag}-{}-{}",
-            std::process::id(),
-            N.fetch_add(1, Ordering::Relaxed)
-        ));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-
-    fn path(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn tacflow(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tacflow"))
-        .args(args)
-        .output()
-        .expect("running tacflow")
-}
 
 macro_rules! args {
     ($($a:expr),* $(,)?) => {{
@@ -97,8 +64,7 @@ fn extend_args(v: &mut Vec<std::ffi::OsString>, a: impl IntoArgs) {
 }
 
 fn run(args: &[std::ffi::OsString]) -> Output {
-    let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
-    tacflow(&refs)
+    crate::run(args)
 }
 
 fn stderr(o: &Output) -> String {
@@ -163,7 +129,7 @@ fn pixel_differs(a: &image::RgbImage, b: &image::RgbImage, x: u32, y: u32) -> bo
 
 #[test]
 fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
-    let out = TempDir::new("arrows");
+    let out = TempDir::new("tacflow-annotate", "arrows");
     let frames: Vec<PathBuf> = STILL.iter().chain(MOVING).map(|n| frame(n)).collect();
     let o = run(&args![
         "annotate",
@@ -285,8 +251,8 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
 
 #[test]
 fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
-    let out = TempDir::new("features");
-    let files = TempDir::new("features-files");
+    let out = TempDir::new("tacflow-annotate", "features");
+    let files = TempDir::new("tacflow-annotate", "features-files");
     let frames: Vec<PathBuf> = [STILL[0], MOVING[0], MOVING[2], MOVING[4]]
         .iter()
         .map(|n| frame(n))
@@ -320,7 +286,7 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
         .collect();
     assert_eq!(got, want);
 
-    let out2 = TempDir::new("features-csv");
+    let out2 = TempDir::new("tacflow-annotate", "features-csv");
     let o = run(&args![
         "annotate",
         "-r",
@@ -391,8 +357,8 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
 
 #[test]
 fn without_reference_the_first_frame_is_the_reference_and_frame_zero() {
-    let out = TempDir::new("noref");
-    let files = TempDir::new("noref-files");
+    let out = TempDir::new("tacflow-annotate", "noref");
+    let files = TempDir::new("tacflow-annotate", "noref-files");
     let jsonl = files.path().join("f.jsonl");
     let frames: Vec<PathBuf> = ["frame_0000", MOVING[1], MOVING[3]]
         .iter()
@@ -429,8 +395,8 @@ fn without_reference_the_first_frame_is_the_reference_and_frame_zero() {
 #[test]
 fn gif_decodes_with_one_frame_per_input_and_loops() {
     use image::AnimationDecoder;
-    let out = TempDir::new("gif");
-    let files = TempDir::new("gif-files");
+    let out = TempDir::new("tacflow-annotate", "gif");
+    let files = TempDir::new("tacflow-annotate", "gif-files");
     let gif = files.path().join("seq.gif");
     let frames: Vec<PathBuf> = STILL.iter().chain(MOVING).map(|n| frame(n)).collect();
     let o = run(&args![
@@ -478,7 +444,7 @@ fn gif_decodes_with_one_frame_per_input_and_loops() {
 
 #[test]
 fn a_non_empty_output_folder_needs_force() {
-    let out = TempDir::new("nonempty");
+    let out = TempDir::new("tacflow-annotate", "nonempty");
     let keep = out.path().join("notes.txt");
     std::fs::write(&keep, "mine").unwrap();
     let frames = vec![frame(MOVING[0])];
@@ -511,7 +477,7 @@ fn a_non_empty_output_folder_needs_force() {
 
 #[test]
 fn inputs_are_never_overwritten() {
-    let dir = TempDir::new("inputs");
+    let dir = TempDir::new("tacflow-annotate", "inputs");
     for n in ["frame_0000", "frame_0100", "frame_0101"] {
         std::fs::copy(frame(n), dir.path().join(format!("{n}.png"))).unwrap();
     }
@@ -541,7 +507,7 @@ fn inputs_are_never_overwritten() {
         stderr(&o)
     );
     // The GIF or the features file named as an input.
-    let out = TempDir::new("inputs-out");
+    let out = TempDir::new("tacflow-annotate", "inputs-out");
     let o = run(&args![
         "annotate",
         "-r",
@@ -583,7 +549,7 @@ fn inputs_are_never_overwritten() {
 
 /// Frames 0100, 0101, a corrupt 0102 and 0103 in a folder.
 fn folder_with_corrupt_frame() -> (TempDir, PathBuf) {
-    let dir = TempDir::new("corrupt-in");
+    let dir = TempDir::new("tacflow-annotate", "corrupt-in");
     for n in ["frame_0100", "frame_0101", "frame_0103"] {
         std::fs::copy(frame(n), dir.path().join(format!("{n}.png"))).unwrap();
     }
@@ -597,8 +563,8 @@ fn folder_with_corrupt_frame() -> (TempDir, PathBuf) {
 #[test]
 fn a_corrupt_frame_stops_the_run_by_name_and_what_was_written_stays_valid() {
     let (input, bad) = folder_with_corrupt_frame();
-    let out = TempDir::new("corrupt-out");
-    let files = TempDir::new("corrupt-files");
+    let out = TempDir::new("tacflow-annotate", "corrupt-out");
+    let files = TempDir::new("tacflow-annotate", "corrupt-files");
     let gif = files.path().join("a.gif");
     let jsonl = files.path().join("a.jsonl");
     let o = run(&args![
@@ -650,7 +616,7 @@ fn a_corrupt_frame_stops_the_run_by_name_and_what_was_written_stays_valid() {
 #[test]
 fn keep_going_skips_a_corrupt_frame_and_lists_it() {
     let (input, bad) = folder_with_corrupt_frame();
-    let out = TempDir::new("keep-out");
+    let out = TempDir::new("tacflow-annotate", "keep-out");
     let pattern = input.path().join("frame_*.png");
     let o = run(&args![
         "annotate",
@@ -682,8 +648,8 @@ fn keep_going_skips_a_corrupt_frame_and_lists_it() {
 
 #[test]
 fn two_sensors_side_by_side_with_diff() {
-    let out = TempDir::new("pair");
-    let files = TempDir::new("pair-files");
+    let out = TempDir::new("tacflow-annotate", "pair");
+    let files = TempDir::new("tacflow-annotate", "pair-files");
     let jsonl = files.path().join("p.jsonl");
     let csv = files.path().join("p.csv");
     let left: Vec<PathBuf> = ["frame_0000", MOVING[0], MOVING[2]]
@@ -755,7 +721,7 @@ fn two_sensors_side_by_side_with_diff() {
         .count();
     assert!(same_right > 320 * 240 / 3, "{same_right}");
 
-    let out2 = TempDir::new("pair-csv");
+    let out2 = TempDir::new("tacflow-annotate", "pair-csv");
     assert_ok(&run_pair(&csv, out2.path()));
     let text = std::fs::read_to_string(&csv).unwrap();
     let header = text.lines().next().unwrap();
@@ -776,7 +742,7 @@ fn two_sensors_side_by_side_with_diff() {
 
 #[test]
 fn bad_arguments_are_clear_errors() {
-    let out = TempDir::new("badargs");
+    let out = TempDir::new("tacflow-annotate", "badargs");
     let frames = vec![frame(MOVING[0])];
     for (extra, needle) in [
         (vec!["--arrow-scale", "0"], "arrow-scale"),
@@ -813,7 +779,7 @@ fn bad_arguments_are_clear_errors() {
 #[test]
 fn jpeg_inputs_give_pngs_named_after_the_input_with_the_file_name_in_the_band() {
     let dir = tacflow_test_support::samples_dir().join("gelslim-ball-press");
-    let out = TempDir::new("jpeg");
+    let out = TempDir::new("tacflow-annotate", "jpeg");
     let frames = vec![dir.join("sample_10.jpg"), dir.join("sample_20.jpg")];
     let o = run(&args![
         "annotate",
@@ -839,8 +805,8 @@ fn jpeg_inputs_give_pngs_named_after_the_input_with_the_file_name_in_the_band() 
 
 #[test]
 fn a_scale_adds_mm_fields_and_an_explicit_arrow_scale_is_reported() {
-    let files = TempDir::new("mm-files");
-    let out = TempDir::new("mm");
+    let files = TempDir::new("tacflow-annotate", "mm-files");
+    let out = TempDir::new("tacflow-annotate", "mm");
     let jsonl = files.path().join("f.jsonl");
     let left: Vec<PathBuf> = ["frame_0000", MOVING[2]].iter().map(|n| frame(n)).collect();
     let right: Vec<PathBuf> = ["frame_0000", STILL[0]].iter().map(|n| frame(n)).collect();
@@ -885,7 +851,7 @@ fn a_scale_adds_mm_fields_and_an_explicit_arrow_scale_is_reported() {
     assert!(diff_px.abs() > 0.5, "{diff_px}");
     assert!((diff_mm - diff_px * mm_per_px).abs() < 1e-5, "{diff_mm}");
     // Bad scales are refused before anything is written.
-    let out2 = TempDir::new("mm-bad");
+    let out2 = TempDir::new("tacflow-annotate", "mm-bad");
     for bad in [
         vec!["--mm-per-px", "0"],
         vec!["--mm-per-px=-1"],

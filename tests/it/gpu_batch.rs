@@ -9,7 +9,6 @@ use std::sync::Arc;
 
 use tacflow::gpu::{GpuPipeline, FRAMES_IN_FLIGHT};
 use tacflow::params::{FrameSums, MarkerOut};
-use tacflow::synth::{press_twist_slide, SyntheticGel};
 use tacflow::{
     BackendChoice, GpuContext, MarkerTracker, RgbImage, StageTimings, TactileFrame, TrackerConfig,
 };
@@ -32,29 +31,10 @@ fn gsmini_frames() -> (RgbImage, Vec<RgbImage>) {
     (load(&common::gsmini(0)), frames)
 }
 
-/// A synthetic gel (333 x 251 px: no multiple of the 16 x 16 workgroup, RGB bytes no multiple
-/// of 4) pressed, twisted and slid over 9 frames.
+/// The odd-sized synthetic gel (`tacflow_test_support::odd_size_gel`) pressed, twisted and slid
+/// over 9 frames.
 fn synthetic_frames() -> (RgbImage, Vec<RgbImage>) {
-    let gel = SyntheticGel {
-        width: 333,
-        height: 251,
-        spacing: 34.0,
-        dot_radius: 5.0,
-        origin: [20.4, 18.7],
-        cols: 9,
-        rows: 6,
-        ..SyntheticGel::default()
-    };
-    let reference = gel.render(0, |_, _| (0.0, 0.0));
-    let frames = (1..10u32)
-        .map(|k| {
-            gel.render(
-                k as u64,
-                press_twist_slide(k, 9, gel.width as f64, gel.height as f64),
-            )
-        })
-        .collect();
-    (reference, frames)
+    common::press_twist_slide_frames(&common::odd_size_gel(), 9, 9)
 }
 
 /// GelSlim ball-press frames (a second sensor, 4 frames and the reference itself).

@@ -1,13 +1,12 @@
 //! `--backend gpu|auto` through the real binary.
 
-use std::process::Command;
 
 use gpu_common::*;
 use tacflow_test_support as gpu_common;
 
 fn features(backend: &str, env: &[(&str, &str)]) -> std::process::Output {
     let dir = samples_dir().join("gsmini-press-slide");
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tacflow"));
+    let mut cmd = crate::tacflow();
     cmd.args(["features", "--backend", backend, "--reference"])
         .arg(dir.join("frame_0000.png"))
         .arg(dir.join("frame_0100.png"))
@@ -89,10 +88,11 @@ fn cli_auto_falls_back_to_cpu_with_a_notice_and_gpu_fails_cleanly() {
 fn cli_without_xdg_runtime_dir_mesa_prints_no_warning() {
     // Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" when it is unset;
     // the CLI names a private folder under the temp folder (here a fresh one) first.
-    let tmp = std::env::temp_dir().join(format!("tacflow-xdg-test-{}", std::process::id()));
+    let tmp_guard = tacflow_test_support::TempDir::new("tacflow-xdg-test", "run");
+    let tmp = tmp_guard.join("out");
     std::fs::create_dir_all(&tmp).unwrap();
     let dir = samples_dir().join("gsmini-press-slide");
-    let out = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+    let out = crate::tacflow()
         .args(["features", "--backend", "auto"])
         .arg(dir.join("frame_0000.png"))
         .arg(dir.join("frame_0100.png"))

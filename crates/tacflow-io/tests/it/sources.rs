@@ -15,19 +15,9 @@ use tacflow_io::recording::Recorder;
 use tacflow_io::source::{DecodeStage, Payload, RawFrame, RawItem, RawSource};
 use tacflow_io::{open, DctScale, DecodeOptions, Item, OpenOptions, Pace, SourceArg};
 
-/// The shared samples: `TACFLOW_SAMPLES`, else `../shared/samples` beside the workspace root.
-/// Tests fail when they are missing.
+/// The GelSight Mini sequence of the shared samples (`tacflow_test_support::samples_dir`).
 fn samples() -> PathBuf {
-    let p = std::env::var_os("TACFLOW_SAMPLES")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/samples"));
-    let dir = p.join("gsmini-press-slide");
-    assert!(
-        dir.join("frame_0000.png").is_file(),
-        "samples missing at {}",
-        dir.display()
-    );
-    dir
+    tacflow_test_support::samples_dir().join("gsmini-press-slide")
 }
 
 fn real_frame(i: usize) -> RgbImage {
@@ -44,11 +34,8 @@ fn jpeg_of(img: &RgbImage) -> Vec<u8> {
     buf
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tacflow-io-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> tacflow_test_support::TempDir {
+    tacflow_test_support::TempDir::new("tacflow-io-test", name)
 }
 
 fn write_avi(path: &Path, jpegs: &[Vec<u8>], w: u32, h: u32) {

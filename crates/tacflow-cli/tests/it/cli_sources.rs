@@ -4,7 +4,7 @@
 use common::{assert_success as ok, gsmini_jpeg as jpeg, json_lines as lines};
 use tacflow_test_support as common;
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> common::TempDir {
     common::fresh_dir("tacflow-cli-src", name)
 }
 
@@ -12,9 +12,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
-fn tacflow() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tacflow"))
-}
+use crate::tacflow;
 
 /// Runs `c` with `bytes` on its stdin; its stdout and stderr are captured.
 fn with_stdin(c: &mut Command, bytes: &[u8]) -> std::process::Output {

@@ -107,8 +107,7 @@ fn wrong_sizes_and_short_buffers_are_errors_and_leave_the_output_alone() {
 
 #[test]
 fn corrupt_and_missing_files_are_errors_naming_the_file() {
-    let dir = std::env::temp_dir().join(format!("tacflow-bad-input-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("tacflow-bad-input", "files");
     let corrupt = dir.join("corrupt.png");
     let bytes = std::fs::read(common::gsmini(0)).unwrap();
     std::fs::write(&corrupt, &bytes[..bytes.len() / 3]).unwrap();
@@ -120,5 +119,4 @@ fn corrupt_and_missing_files_are_errors_naming_the_file() {
     assert!(e.to_string().contains("garbage.jpg"), "{e}");
     let e = tacflow::frame::load_rgb(&dir.join("absent.png")).unwrap_err();
     assert!(e.to_string().contains("absent.png"), "{e}");
-    std::fs::remove_dir_all(&dir).ok();
 }

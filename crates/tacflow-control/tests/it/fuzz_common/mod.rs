@@ -1,4 +1,4 @@
-//! Seeded controller fuzzing shared by the CI property suite (`tests/fuzz.rs`) and the long
+//! Seeded controller fuzzing shared by the CI property suite (`tests/it/fuzz.rs`) and the long
 //! run (`examples/fuzz_controller.rs`).
 //!
 //! One episode: a random valid configuration (or, one time in twenty, one with a NaN or

@@ -3,13 +3,11 @@
 //! the same order. Inputs are made at test time from the shared real frames.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use tacflow_test_support::{assert_success, fresh_dir, gsmini_jpeg};
 
-fn tacflow() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tacflow"))
-}
+use crate::tacflow;
 
 /// An MJPEG AVI of shared frames `picks`; `truncate` cuts the frame at that position in half.
 fn avi(path: &Path, picks: impl IntoIterator<Item = usize>, truncate: Option<usize>) -> PathBuf {

@@ -1,7 +1,6 @@
 //! The bundled synthetic sequence: regenerated bit for bit, and tracked to its ground truth.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use tacflow::{MarkerState, MarkerTracker, TrackerConfig};
 
@@ -11,8 +10,9 @@ fn samples() -> PathBuf {
 
 #[test]
 fn synth_command_regenerates_the_committed_samples() {
-    let out = std::env::temp_dir().join(format!("tacflow-synth-{}", std::process::id()));
-    let status = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+    let out_guard = tacflow_test_support::TempDir::new("tacflow-synth", "run");
+    let out = out_guard.join("out");
+    let status = crate::tacflow()
         .args(["synth", "--out"])
         .arg(&out)
         .status()
@@ -84,9 +84,9 @@ fn synthetic_sequence_matches_its_ground_truth() {
 #[test]
 fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
     for layout in ["hex", "random", "square"] {
-        let out =
-            std::env::temp_dir().join(format!("tacflow-synth-{layout}-{}", std::process::id()));
-        let status = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        let out_guard = tacflow_test_support::TempDir::new(&format!("tacflow-synth-{layout}"), "run");
+    let out = out_guard.join("out");
+        let status = crate::tacflow()
             .args(["synth", "--frames", "2", "--layout", layout])
             .args(["--dot-size-spread", "0.3", "--large-dot-fraction", "0.1"])
             .args(["--missing-fraction", "0.2", "--out"])
@@ -142,8 +142,9 @@ fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
         ("--dot-size-spread=-0.1", "--dot-size-spread"),
         ("--large-dot-fraction=2", "--large-dot-fraction"),
     ] {
-        let out = std::env::temp_dir().join(format!("tacflow-synth-bad-{}", std::process::id()));
-        let o = Command::new(env!("CARGO_BIN_EXE_tacflow"))
+        let out_guard = tacflow_test_support::TempDir::new("tacflow-synth-bad", "run");
+    let out = out_guard.join("out");
+        let o = crate::tacflow()
             .args(["synth", "--out"])
             .arg(&out)
             .arg(bad)

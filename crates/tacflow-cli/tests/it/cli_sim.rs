@@ -1,13 +1,7 @@
 //! `tacflow place` through the real binary.
 
-use std::process::Command;
 
-fn tacflow(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_tacflow"))
-        .args(args)
-        .output()
-        .expect("run tacflow")
-}
+use crate::run as tacflow;
 
 #[test]
 fn cli_place_json_list_and_errors() {
@@ -68,7 +62,8 @@ fn cli_place_json_list_and_errors() {
 
 #[test]
 fn cli_place_plot_writes_a_png() {
-    let dir = std::env::temp_dir().join(format!("tacflow-sim-plot-{}", std::process::id()));
+    let dir_guard = tacflow_test_support::TempDir::new("tacflow-sim-plot", "run");
+    let dir = dir_guard.join("out");
     std::fs::create_dir_all(&dir).unwrap();
     let png = dir.join("trial.png");
     let csv = dir.join("trace.csv");
@@ -115,7 +110,8 @@ fn cli_place_plot_writes_a_png() {
 /// the CSV, the reference frame named; unknown methods are refused.
 #[test]
 fn cli_reproduce_runs_the_ablations_and_names_them() {
-    let dir = std::env::temp_dir().join(format!("tacflow-sim-repro-{}", std::process::id()));
+    let dir_guard = tacflow_test_support::TempDir::new("tacflow-sim-repro", "run");
+    let dir = dir_guard.join("out");
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("t1.csv");
     let out = tacflow(&[

@@ -2,17 +2,11 @@
 //! arguments, no overwriting without `--force`, no empty folder left by a refused run, output
 //! paths checked before the work, full-disk errors that name the file.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tacflow"))
-}
-
-fn tacflow(args: &[&str]) -> Output {
-    bin().args(args).output().expect("run tacflow")
-}
+use crate::{run as tacflow, tacflow as bin};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -32,11 +26,8 @@ fn with_closed_stdout(args: &[&str]) -> Output {
 }
 
 /// A fresh, empty scratch folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tacflow-hardening-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn scratch(name: &str) -> tacflow_test_support::TempDir {
+    tacflow_test_support::TempDir::new("tacflow-hardening", name)
 }
 
 fn s(p: &Path) -> &str {

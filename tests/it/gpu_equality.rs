@@ -153,27 +153,11 @@ fn warps_of_gsmini_frame_0000_recover_the_map_on_gpu() {
     assert!(curl.abs() < 0.003, "dilation: curl {curl}");
 }
 
-fn gel_of_size(width: u32, height: u32, spacing: f64, dot_radius: f64) -> SyntheticGel {
-    let origin = [0.6 * spacing, 0.55 * spacing];
-    SyntheticGel {
-        width,
-        height,
-        spacing,
-        dot_radius,
-        origin,
-        cols: ((width as f64 - origin[0]) / spacing).floor() as u32,
-        rows: ((height as f64 - origin[1]) / spacing).floor() as u32,
-        ..SyntheticGel::default()
-    }
-}
-
 fn check_gel(test: &str, gel: &SyntheticGel) -> MarkerTracker {
-    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let (reference, frames) = press_twist_slide_frames(gel, 4, 6);
     let (mut cpu, mut gpu) = tracker_pair(&reference, true);
-    for k in 0..4u32 {
-        let field = press_twist_slide(k + 1, 6, gel.width as f64, gel.height as f64);
-        let frame = gel.render(k as u64 + 1, &field);
-        let g = check_frame(test, &format!("frame_{k}"), &mut cpu, &mut gpu, &frame);
+    for (k, frame) in frames.iter().enumerate() {
+        let g = check_frame(test, &format!("frame_{k}"), &mut cpu, &mut gpu, frame);
         assert!(
             g.matched * 2 >= g.markers_reference,
             "{test}: frame {k}: matched {} of {}",
@@ -191,8 +175,9 @@ fn frame_sizes_that_are_not_multiples_of_the_workgroup_work() {
         return;
     }
     // 333 x 251 x 3 bytes is not a multiple of 4 either: the last upload word is padded.
-    for (w, h) in [(333u32, 251u32), (250, 170)] {
-        let gpu = check_gel(&format!("{test}_{w}x{h}"), &gel_of_size(w, h, 34.0, 5.0));
+    for gel in [odd_size_gel(), gel_of_size(250, 170, 34.0, 5.0)] {
+        let (w, h) = (gel.width, gel.height);
+        let gpu = check_gel(&format!("{test}_{w}x{h}"), &gel);
         let p = &gpu.calibration().params;
         // The per-pixel passes run in 16 x 16 workgroups (`WG_2D` of common.wgsl): this case
         // must leave partial ones.

@@ -1,0 +1,4 @@
+//! The integration tests of the frame sources, one test binary (one link) with a module per
+//! subject.
+
+mod sources;

@@ -1,0 +1,5 @@
+//! The integration tests of the placing simulator, one test binary (one link) with a module per
+//! subject: the sensor models and the closed-loop trials.
+
+mod models;
+mod sim;
