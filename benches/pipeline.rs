@@ -2,7 +2,7 @@
 //! (320 x 240) and at the sensor's native size (3280 x 2464), through the public API only: a CPU
 //! stage's time is the tracker's own per-stage timing, a GPU stage's the step between pipeline
 //! prefixes. Frames come from
-//! `tacflow::synth::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
+//! `tacflow_test_support::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
 //! made once per tracker (calibration, buffers, and for the GPU the device) is made outside the
 //! timed loop; GPU timings include upload, submission and readback. CPU and GPU run side by side.
 //! `batches` measures lone frames in batches of 1 to 32 at 320 x 240 (GPU: N frames, one
@@ -34,8 +34,7 @@ const SIZES: [(u32, u32); 2] = [(320, 240), (3280, 2464)];
 
 fn stages(c: &mut Criterion) {
     for (w, h) in SIZES {
-        let src = tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 4)
-            .expect("bench frames");
+        let src = common::bench_frames(w, h, 4);
         let frame = &src.frames[1];
         // Lone frames against the reference, as the stages see them in `tacflow bench`.
         let lone = TrackerConfig {
@@ -101,8 +100,7 @@ fn whole_pipeline(c: &mut Criterion) {
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(20);
     for (w, h) in SIZES {
-        let src = tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 8)
-            .expect("bench frames");
+        let src = common::bench_frames(w, h, 8);
         let mut tracker =
             MarkerTracker::from_image(&src.reference, &TrackerConfig::default()).unwrap();
         let mut out = TactileFrame::default();
@@ -149,8 +147,7 @@ const BATCHES: [usize; 6] = [1, 2, 4, 8, 16, 32];
 
 fn batches(c: &mut Criterion) {
     let (w, h) = (320, 240);
-    let src =
-        tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 8).expect("bench frames");
+    let src = common::bench_frames(w, h, 8);
     let lone = TrackerConfig {
         track_sequence: false,
         ..TrackerConfig::default()

@@ -12,53 +12,6 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TacflowError {
-    /// A file or folder could not be opened or read.
-    #[error("cannot read {path}")]
-    Io {
-        /// The file or folder.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
-
-    /// A file could not be decoded as an image (unknown format, corrupt or truncated data).
-    #[error("cannot read image {path}")]
-    ImageDecode {
-        /// The file.
-        path: PathBuf,
-        /// The decoder's error.
-        #[source]
-        source: image::ImageError,
-    },
-
-    /// An image file ends early: a JPEG without its end-of-image marker, a PNG without its
-    /// `IEND` chunk, a segment or chunk cut off (a partly written or truncated file).
-    #[error("image {path} is truncated: {reason}")]
-    TruncatedImage {
-        /// The file.
-        path: PathBuf,
-        /// Where the data ends, in words.
-        reason: String,
-    },
-
-    /// An image file's header gives another size than the reference frame's.
-    #[error(
-        "image {path} is {got_width}x{got_height} px but the reference is {want_width}x{want_height} px"
-    )]
-    ImageSize {
-        /// The file.
-        path: PathBuf,
-        /// The file's width, px.
-        got_width: u32,
-        /// The file's height, px.
-        got_height: u32,
-        /// The reference's width, px.
-        want_width: u32,
-        /// The reference's height, px.
-        want_height: u32,
-    },
-
     /// A file could not be written.
     #[error("cannot write {path}")]
     Write {

@@ -37,7 +37,6 @@ mod backend;
 pub mod calibrate;
 mod cpu;
 pub mod error;
-pub mod frame;
 mod frame_info;
 #[cfg(feature = "gpu")]
 pub mod gpu;

@@ -7,8 +7,6 @@
 //!   dots (square, hexagonal or random [`Layout`]; even or uneven sizes; some worn off) moved by
 //!   a displacement field, gel texture and sensor noise. It is deterministic for a seed.
 
-use std::path::Path;
-
 use image::{Rgb, RgbImage};
 
 /// Resamples `src` so that a point at `p` in `src` appears at `forward(p)`: the output pixel `q`
@@ -416,32 +414,38 @@ pub struct BenchFrames {
     pub source: String,
 }
 
-/// Real GelSight Mini frames from `samples_dir` (reference frame_0000 and `count` frames spread
-/// over the press and slide) scaled to `width` x `height`; the synthetic gel when no samples
-/// folder is given. [`BenchFrames::source`] says which.
-pub fn bench_frames(
-    samples_dir: Option<&Path>,
+/// Where [`bench_frames`] takes real frames from: the GelSight Mini sample sequence
+/// (`gsmini-press-slide`), each frame decoded by the caller (the core reads no files).
+pub struct BenchSamples<'a, E> {
+    /// Frame `i` of the sequence (`frame_{i:04}.png`).
+    pub load: &'a dyn Fn(usize) -> Result<RgbImage, E>,
+    /// Where they come from, for [`BenchFrames::source`].
+    pub origin: String,
+}
+
+/// Real GelSight Mini frames from `samples` (reference frame 0 and `count` frames spread over
+/// the press and slide) scaled to `width` x `height`; the synthetic gel without samples.
+/// [`BenchFrames::source`] says which.
+pub fn bench_frames<E>(
+    samples: Option<BenchSamples<'_, E>>,
     width: u32,
     height: u32,
     count: usize,
-) -> crate::Result<BenchFrames> {
-    if let Some(dir) = samples_dir {
-        let seq = dir.join("gsmini-press-slide");
-        let load = |i: usize| -> crate::Result<RgbImage> {
-            let img = crate::frame::load_rgb(&seq.join(format!("frame_{i:04}.png")))?;
-            Ok(scale(&img, width, height))
-        };
+) -> Result<BenchFrames, E> {
+    if let Some(samples) = samples {
+        let load =
+            |i: usize| -> Result<RgbImage, E> { Ok(scale(&(samples.load)(i)?, width, height)) };
         let reference = load(0)?;
         // Frames 60-205 hold the presses and slides.
         let frames = (0..count.max(1))
             .map(|k| load(60 + (k * 145) / count.max(1)))
-            .collect::<crate::Result<Vec<_>>>()?;
+            .collect::<Result<Vec<_>, E>>()?;
         return Ok(BenchFrames {
             reference,
             frames,
             source: format!(
                 "real GelSight Mini frames ({}) scaled from 320x240 to {width}x{height}",
-                short(&seq)
+                samples.origin
             ),
         });
     }
@@ -459,10 +463,6 @@ pub fn bench_frames(
         frames,
         source: format!("synthetic gel (tacflow::synth) scaled from 320x240 to {width}x{height}"),
     })
-}
-
-fn short(p: &Path) -> String {
-    p.display().to_string()
 }
 
 fn scale(img: &RgbImage, width: u32, height: u32) -> RgbImage {

@@ -534,7 +534,7 @@ impl MarkerTracker {
     }
 
     /// The width and height every frame must have (the reference's), px. Load frames with
-    /// [`crate::frame::load_rgb_expecting`] and this size, so a wrong-sized file is refused
+    /// `tacflow_io::load_rgb_expecting` and this size, so a wrong-sized file is refused
     /// from its header.
     pub fn frame_size(&self) -> (u32, u32) {
         (self.cal.params.input_width, self.cal.params.input_height)

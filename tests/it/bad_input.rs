@@ -104,19 +104,3 @@ fn wrong_sizes_and_short_buffers_are_errors_and_leave_the_output_alone() {
     assert!(matches!(e, TacflowError::BufferLength { .. }), "{e}");
     assert_eq!(out, before, "a failed call changed the caller's result");
 }
-
-#[test]
-fn corrupt_and_missing_files_are_errors_naming_the_file() {
-    let dir = common::TempDir::new("tacflow-bad-input", "files");
-    let corrupt = dir.join("corrupt.png");
-    let bytes = std::fs::read(common::gsmini(0)).unwrap();
-    std::fs::write(&corrupt, &bytes[..bytes.len() / 3]).unwrap();
-    let e = tacflow::frame::load_rgb(&corrupt).unwrap_err();
-    assert!(e.to_string().contains("corrupt.png"), "{e}");
-    let garbage = dir.join("garbage.jpg");
-    std::fs::write(&garbage, b"this is not an image").unwrap();
-    let e = tacflow::frame::load_rgb(&garbage).unwrap_err();
-    assert!(e.to_string().contains("garbage.jpg"), "{e}");
-    let e = tacflow::frame::load_rgb(&dir.join("absent.png")).unwrap_err();
-    assert!(e.to_string().contains("absent.png"), "{e}");
-}

@@ -6,7 +6,6 @@
 
 mod bad_input;
 mod foreign_frames;
-mod frame_files;
 mod fuzz_frames;
 mod gpu_backend;
 mod gpu_batch;

@@ -869,7 +869,7 @@ fn scan_longest_displacement(cfg: &AnnotateConfig) -> Result<f32> {
         let (mut feed, reference) = Feed::open(s, &stream)?;
         // Calibration problems are the drawing pass's to report (with its notices, once).
         if cfg.tracker.backend != tacflow::BackendChoice::Cpu {
-            crate::prepare_gpu_environment();
+            crate::backend::prepare_gpu_environment();
         }
         let Ok(mut tracker) = tacflow::MarkerTracker::from_image(&reference, &cfg.tracker) else {
             return Ok(longest);
@@ -916,7 +916,7 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         if i == 0 {
             scale = cfg.scale_args.scale(reference.width())?;
         }
-        trackers.push(crate::open_tracker(&reference, &from, &cfg.tracker)?);
+        trackers.push(crate::backend::open_tracker(&reference, &from, &cfg.tracker)?);
         feeds.push(feed);
     }
     let markers: Vec<usize> = trackers.iter().map(|t| t.marker_count()).collect();

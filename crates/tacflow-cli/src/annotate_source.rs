@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use image::RgbImage;
-use tacflow::{frame, FrameInfo};
+use tacflow::FrameInfo;
+use tacflow_io::load_rgb;
 use tacflow_io::{Item, PathKind, SourceArg};
 
 use crate::args::DecodeArgs;
@@ -123,7 +124,7 @@ impl Feed {
         let arg = match &input.frames {
             SensorFrames::Files(files) => {
                 let reference = input.reference.as_deref().expect("files have a reference");
-                let img = frame::load_rgb(reference)?;
+                let img = load_rgb(reference)?;
                 return Ok((Feed::Files(files.clone().into_iter(), 0), img));
             }
             SensorFrames::Stream(arg) => arg,
@@ -191,7 +192,7 @@ impl Feed {
                 let sequence = *k;
                 *k += 1;
                 let received_s = tacflow_io::monotonic_s();
-                Some(Ok(match frame::load_rgb(&p) {
+                Some(Ok(match load_rgb(&p) {
                     Ok(image) => Fed::Frame(FedFrame {
                         info: FrameInfo {
                             name: p.display().to_string(),

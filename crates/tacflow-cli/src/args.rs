@@ -44,10 +44,10 @@ pub struct TrackArgs {
 
 impl TrackArgs {
     /// The trackers' configuration. Prepares the process for a GPU adapter first when one
-    /// may be opened ([`crate::prepare_gpu_environment`]).
+    /// may be opened ([`crate::backend::prepare_gpu_environment`]).
     pub fn config(&self) -> tacflow::TrackerConfig {
         if self.backend != BackendArg::Cpu {
-            crate::prepare_gpu_environment();
+            crate::backend::prepare_gpu_environment();
         }
         tacflow::TrackerConfig {
             backend: self.backend.choice(),

@@ -8,7 +8,7 @@ use crate::bench_frames::{cpu_name, LatencyStats};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde_json::json;
-use tacflow::synth::bench_frames;
+use tacflow::synth::{bench_frames, BenchSamples};
 use tacflow::{BackendChoice, TactileFrame, TrackerConfig};
 
 #[derive(Debug, Args)]
@@ -124,10 +124,27 @@ impl TryFrom<BenchArgs> for BenchConfig {
     }
 }
 
+/// Frames of the press and slide that a benchmark cycles through: enough to vary the marker
+/// motion, few enough to stay in cache as a camera's frames would.
+const BENCH_FRAMES: usize = 16;
+
 pub fn run(a: BenchArgs) -> Result<ExitCode> {
     let cfg = BenchConfig::try_from(a)?;
     let samples = crate::samples::samples_dir(None)?;
-    let src = bench_frames(samples.as_deref(), cfg.width, cfg.height, 16)?;
+    let src = match samples.as_deref() {
+        Some(dir) => {
+            let load = |i: usize| tacflow_io::load_rgb(&crate::samples::gsmini_frame(dir, i));
+            let samples = BenchSamples {
+                load: &load,
+                origin: dir
+                    .join(crate::samples::GSMINI_SEQUENCE)
+                    .display()
+                    .to_string(),
+            };
+            bench_frames(Some(samples), cfg.width, cfg.height, BENCH_FRAMES)?
+        }
+        None => bench_frames::<tacflow_io::IoError>(None, cfg.width, cfg.height, BENCH_FRAMES)?,
+    };
     let mut results = Vec::new();
     for &backend in &cfg.backends {
         let config = TrackerConfig {
@@ -135,7 +152,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             ..TrackerConfig::default()
         };
         let mut tracker =
-            crate::open_tracker(&src.reference, "the benchmark's reference frame", &config)?;
+            crate::backend::open_tracker(&src.reference, "the benchmark's reference frame", &config)?;
         let mut out = TactileFrame::default();
         let (w, h) = (cfg.width, cfg.height);
         for f in src.frames.iter().cycle().take(10) {

@@ -202,7 +202,7 @@ fn sensor_loop(
     tx: &SyncSender<Msg>,
 ) -> Result<()> {
     let mut tracker = reference
-        .map(|r| crate::open_tracker(&r, "the reference", config))
+        .map(|r| crate::backend::open_tracker(&r, "the reference", config))
         .transpose()?;
     let mut pending: VecDeque<tacflow_io::Frame> = VecDeque::new();
     loop {
@@ -227,7 +227,7 @@ fn sensor_loop(
             if pending.len() >= reference_frames {
                 let imgs: Vec<&RgbImage> = pending.iter().map(|f| &f.image).collect();
                 let from = format!("the first {} frame(s)", pending.len());
-                tracker = Some(crate::open_tracker(&mean_image(&imgs), &from, config)?);
+                tracker = Some(crate::backend::open_tracker(&mean_image(&imgs), &from, config)?);
             }
             continue;
         };

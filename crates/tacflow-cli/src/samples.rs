@@ -38,3 +38,11 @@ pub fn sim_reference(named: Option<&Path>) -> Result<Arc<ReferenceFrame>> {
     eprintln!("tacflow: reference frame: {}", reference.source);
     Ok(Arc::new(reference))
 }
+
+/// The GelSight Mini sample sequence's folder in the samples folder.
+pub const GSMINI_SEQUENCE: &str = "gsmini-press-slide";
+
+/// Frame `i` (0-218) of the GelSight Mini sample sequence in the samples folder `dir`.
+pub fn gsmini_frame(dir: &Path, i: usize) -> PathBuf {
+    dir.join(GSMINI_SEQUENCE).join(format!("frame_{i:04}.png"))
+}

@@ -38,6 +38,31 @@ pub enum IoError {
         #[source]
         source: image::ImageError,
     },
+    /// An image file ends early: a JPEG without its end-of-image marker, a PNG without its
+    /// `IEND` chunk, a segment or chunk cut off (a partly written or truncated file).
+    #[error("image {path} is truncated: {reason}")]
+    TruncatedImage {
+        /// The file.
+        path: PathBuf,
+        /// Where the data ends, in words.
+        reason: String,
+    },
+    /// An image file's header gives another size than the reference frame's.
+    #[error(
+        "image {path} is {got_width}x{got_height} px but the reference is {want_width}x{want_height} px"
+    )]
+    ImageSize {
+        /// The file.
+        path: PathBuf,
+        /// The file's width, px.
+        got_width: u32,
+        /// The file's height, px.
+        got_height: u32,
+        /// The reference's width, px.
+        want_width: u32,
+        /// The reference's height, px.
+        want_height: u32,
+    },
     /// A JPEG frame is corrupt or truncated (it is never half-decoded).
     #[error("corrupt JPEG: {0}")]
     Jpeg(String),

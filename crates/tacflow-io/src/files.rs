@@ -48,7 +48,31 @@ fn trim_zeros(d: &[u8]) -> &[u8] {
 }
 
 /// `*` and `?` wildcard match of a whole file name (the core's, so both read patterns alike).
-pub use tacflow::frame::glob_match;
+/// `*` and `?` wildcard match of a whole file name (the frame sources' patterns).
+pub fn glob_match(pat: &str, name: &str) -> bool {
+    let (p, n): (Vec<char>, Vec<char>) = (pat.chars().collect(), name.chars().collect());
+    let (mut pi, mut ni, mut star, mut mark) = (0usize, 0usize, None, 0usize);
+    while ni < n.len() {
+        if pi < p.len() && (p[pi] == '?' || p[pi] == n[ni]) {
+            pi += 1;
+            ni += 1;
+        } else if pi < p.len() && p[pi] == '*' {
+            star = Some(pi);
+            mark = ni;
+            pi += 1;
+        } else if let Some(s) = star {
+            pi = s + 1;
+            mark += 1;
+            ni = mark;
+        } else {
+            return false;
+        }
+    }
+    while pi < p.len() && p[pi] == '*' {
+        pi += 1;
+    }
+    pi == p.len()
+}
 
 /// Whether an argument is a folder or a `*`/`?` pattern of image files.
 pub fn is_image_set(arg: &Path) -> bool {
@@ -119,6 +143,14 @@ fn list_images(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn glob_matches_names() {
+        assert!(glob_match("frame_*.png", "frame_0001.png"));
+        assert!(glob_match("f?.jpg", "f1.jpg"));
+        assert!(!glob_match("frame_*.png", "frame_0001.jpg"));
+        assert!(!glob_match("a*b", "acd"));
+    }
 
     #[test]
     fn natural_order_puts_3_before_29() {

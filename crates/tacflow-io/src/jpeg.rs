@@ -290,30 +290,30 @@ pub fn strip_huffman_tables(data: &[u8]) -> Result<Vec<u8>> {
 /// Refuses a `w` x `h` px frame before the decoder allocates it (a decompression bomb), with
 /// the core file loader's limits.
 fn check_decode_limit(w: u32, h: u32) -> Result<()> {
-    if w > tacflow::frame::MAX_FRAME_SIDE
-        || h > tacflow::frame::MAX_FRAME_SIDE
-        || u64::from(w) * u64::from(h) * 3 > tacflow::frame::MAX_DECODE_BYTES
+    if w > crate::image_file::MAX_FRAME_SIDE
+        || h > crate::image_file::MAX_FRAME_SIDE
+        || u64::from(w) * u64::from(h) * 3 > crate::image_file::MAX_DECODE_BYTES
     {
         return Err(IoError::Jpeg(format!(
             "a {w}x{h} px frame is larger than the decode limits ({} px a side, {} MiB)",
-            tacflow::frame::MAX_FRAME_SIDE,
-            tacflow::frame::MAX_DECODE_BYTES >> 20
+            crate::image_file::MAX_FRAME_SIDE,
+            crate::image_file::MAX_DECODE_BYTES >> 20
         )));
     }
     Ok(())
 }
 
-/// Options of the image crate's zune-jpeg decoder as `tacflow::frame::load_rgb` sets them
+/// Options of the image crate's zune-jpeg decoder as `crate::load_rgb` sets them
 /// (image 0.25's `new_zune_decoder`: lenient mode, the loader's side limit), with RGB output.
 fn zune_options() -> zune_jpeg::zune_core::options::DecoderOptions {
     zune_jpeg::zune_core::options::DecoderOptions::default()
         .set_strict_mode(false)
-        .set_max_width(tacflow::frame::MAX_FRAME_SIDE as usize)
-        .set_max_height(tacflow::frame::MAX_FRAME_SIDE as usize)
+        .set_max_width(crate::image_file::MAX_FRAME_SIDE as usize)
+        .set_max_height(crate::image_file::MAX_FRAME_SIDE as usize)
         .jpeg_set_out_colorspace(zune_jpeg::zune_core::colorspace::ColorSpace::RGB)
 }
 
-/// A full-size decode giving the pixels of `tacflow::frame::load_rgb` (the image crate's
+/// A full-size decode giving the pixels of `crate::load_rgb` (the image crate's
 /// zune-jpeg decoder), so a JPEG gives the same features from a recording as from its file.
 ///
 /// The image crate parses the headers three times, zeroes and copies the pixels once more

@@ -48,6 +48,7 @@ pub mod avi;
 pub mod camera;
 pub mod error;
 pub mod files;
+pub mod image_file;
 pub mod jpeg;
 pub mod mjpeg;
 pub mod readers;
@@ -58,6 +59,9 @@ use std::path::{Path, PathBuf};
 
 pub use camera::{CameraRequest, FormatOffer};
 pub use error::{IoError, Result};
+pub use image_file::{
+    image_dimensions, load_rgb, load_rgb_expecting, MAX_DECODE_BYTES, MAX_FRAME_SIDE,
+};
 pub use jpeg::{DctScale, JpegDecoder};
 pub use readers::Pace;
 pub use source::{

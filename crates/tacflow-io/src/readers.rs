@@ -83,9 +83,9 @@ pub fn read_image_file(path: &Path) -> Result<Payload> {
     if bytes.starts_with(&[0xFF, 0xD8]) {
         return Ok(Payload::Jpeg(bytes));
     }
-    // Other formats through the core's loader: truncated files and decompression bombs are
-    // refused there, before any pixel is decoded.
-    Ok(Payload::Rgb(tacflow::frame::load_rgb(path)?))
+    // Other formats through the image-file loader: truncated files and decompression bombs
+    // are refused there, before any pixel is decoded.
+    Ok(Payload::Rgb(crate::image_file::load_rgb(path)?))
 }
 
 impl RawSource for ImageFiles {

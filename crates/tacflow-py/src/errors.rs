@@ -71,11 +71,8 @@ pub fn invalid(msg: impl Into<String>) -> PyErr {
 /// The Python class for a core error.
 pub fn kind_of(e: &TacflowError) -> Kind {
     match e {
-        TacflowError::Io { .. } | TacflowError::Write { .. } => Kind::Source,
-        TacflowError::ImageDecode { .. }
-        | TacflowError::TruncatedImage { .. }
-        | TacflowError::ImageSize { .. }
-        | TacflowError::FrameSize { .. }
+        TacflowError::Write { .. } => Kind::Source,
+        TacflowError::FrameSize { .. }
         | TacflowError::BufferLength { .. }
         | TacflowError::FrameTooSmall { .. }
         | TacflowError::NoMarkers(_)
@@ -114,6 +111,8 @@ pub fn io_kind(e: &IoError) -> Kind {
         | IoError::NoUsableFormat { .. }
         | IoError::Device { .. } => Kind::Source,
         IoError::Image { .. }
+        | IoError::TruncatedImage { .. }
+        | IoError::ImageSize { .. }
         | IoError::Jpeg(_)
         | IoError::Avi { .. }
         | IoError::Spec(_)

@@ -29,7 +29,7 @@
 //! let config = TrialConfig::new(small_rectangular(0.01), Method::Tactile, 10.0, 10.0, 0, reference);
 //! let result = run_trial(&config)?;
 //! println!("roll error {:.2} deg, pitch error {:.2} deg", result.final_roll_error_deg, result.final_pitch_error_deg);
-//! # Ok::<(), tacflow::TacflowError>(())
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![warn(missing_docs)]
 

@@ -51,9 +51,9 @@ impl ReferenceFrame {
 
     /// The real GelSight Mini frame [`Self::GSMINI_REFERENCE`] inside `samples_dir`; an error
     /// naming the file when it cannot be read (never a silent fallback).
-    pub fn from_samples(samples_dir: &std::path::Path) -> tacflow::Result<Self> {
+    pub fn from_samples(samples_dir: &std::path::Path) -> Result<Self, tacflow_io::IoError> {
         let p = samples_dir.join(Self::GSMINI_REFERENCE);
-        let image = tacflow::frame::load_rgb(&p)?;
+        let image = tacflow_io::load_rgb(&p)?;
         Ok(Self {
             image,
             source: p.display().to_string(),

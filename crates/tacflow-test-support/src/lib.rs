@@ -28,6 +28,19 @@ pub fn samples_dir() -> PathBuf {
     dir
 }
 
+/// `tacflow::synth::bench_frames` of the real GelSight Mini samples, scaled to `width` x
+/// `height`: the reference and `count` frames of the press and slide.
+pub fn bench_frames(width: u32, height: u32, count: usize) -> tacflow::synth::BenchFrames {
+    let dir = samples_dir().join("gsmini-press-slide");
+    let load = |i: usize| tacflow_io::load_rgb(&gsmini(i));
+    let samples = tacflow::synth::BenchSamples {
+        load: &load,
+        origin: dir.display().to_string(),
+    };
+    tacflow::synth::bench_frames(Some(samples), width, height, count)
+        .unwrap_or_else(|e| panic!("bench frames: {e}"))
+}
+
 /// GelSight Mini frame `i` of `gsmini-press-slide` (0-218).
 pub fn gsmini(i: usize) -> PathBuf {
     samples_dir().join(format!("gsmini-press-slide/frame_{i:04}.png"))
@@ -56,7 +69,7 @@ pub fn gelslim_samples() -> Vec<PathBuf> {
 
 /// Loads a frame, panicking with the error's text.
 pub fn load(p: &std::path::Path) -> image::RgbImage {
-    tacflow::frame::load_rgb(p).unwrap_or_else(|e| panic!("{e}"))
+    tacflow_io::load_rgb(p).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Tolerances of the GPU backend against its CPU twin.

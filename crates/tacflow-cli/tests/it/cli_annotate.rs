@@ -27,7 +27,6 @@ fn frame(name: &str) -> PathBuf {
     samples().join(format!("{name}.png"))
 }
 
-
 macro_rules! args {
     ($($a:expr),* $(,)?) => {{
         let mut v: Vec<std::ffi::OsString> = Vec::new();
@@ -76,7 +75,7 @@ fn assert_ok(o: &Output) {
 }
 
 fn load(p: &Path) -> image::RgbImage {
-    tacflow::frame::load_rgb(p).unwrap_or_else(|e| panic!("{e}"))
+    tacflow_io::load_rgb(p).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn json_lines(text: &str) -> Vec<Value> {

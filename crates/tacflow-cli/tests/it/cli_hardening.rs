@@ -125,10 +125,10 @@ fn synth_needs_out_and_refuses_to_overwrite_without_force() {
     let dir = scratch("synth");
     let out = dir.join("seq");
     let args = ["synth", "--out", s(&out), "--frames", "2"];
-    assert!(tacflow(&args).status.success());
+    assert!(tacflow(args).status.success());
     let frame = out.join("frame_0001.png");
     std::fs::write(&frame, b"mine").unwrap();
-    let o = tacflow(&args);
+    let o = tacflow(args);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     assert_eq!(
@@ -142,7 +142,7 @@ fn synth_needs_out_and_refuses_to_overwrite_without_force() {
     assert_ne!(std::fs::read(&frame).unwrap(), b"mine");
     // A refused run creates no folder.
     let never = dir.join("never");
-    assert!(!tacflow(&["synth", "--out", s(&never), "--frames", "1"])
+    assert!(!tacflow(["synth", "--out", s(&never), "--frames", "1"])
         .status
         .success());
     assert!(
@@ -178,7 +178,7 @@ fn annotate_refuses_an_existing_gif_and_leaves_no_folder_when_refused() {
         "--gif",
         s(&gif),
     ];
-    let o = tacflow(&args);
+    let o = tacflow(args);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     assert_eq!(std::fs::read(&gif).unwrap(), b"mine");
@@ -188,7 +188,7 @@ fn annotate_refuses_an_existing_gif_and_leaves_no_folder_when_refused() {
         out.display()
     );
     // --arrow-scale 1e30 draws nothing: refused, and no folder either.
-    let o = tacflow(&[
+    let o = tacflow([
         "annotate",
         "--reference",
         &reference,
@@ -208,7 +208,7 @@ fn annotate_refuses_an_existing_gif_and_leaves_no_folder_when_refused() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_ne!(std::fs::read(&gif).unwrap(), b"mine");
     let inside = dir.join("new/seq.gif");
-    let o = tacflow(&[
+    let o = tacflow([
         "annotate",
         "--reference",
         &reference,
@@ -265,7 +265,7 @@ fn a_full_disk_error_names_the_file() {
     if !Path::new("/dev/full").exists() {
         panic!("/dev/full is missing: this test needs a Linux /dev");
     }
-    let o = tacflow(&[
+    let o = tacflow([
         "place",
         "--object",
         "small-rectangular",

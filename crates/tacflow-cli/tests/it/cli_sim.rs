@@ -1,11 +1,10 @@
 //! `tacflow place` through the real binary.
 
-
 use crate::run as tacflow;
 
 #[test]
 fn cli_place_json_list_and_errors() {
-    let out = tacflow(&[
+    let out = tacflow([
         "place",
         "--object",
         "large-rectangular",
@@ -37,7 +36,7 @@ fn cli_place_json_list_and_errors() {
     }
     assert!(v["final_roll_error_deg"].as_f64().unwrap() < 2.0);
 
-    let list = tacflow(&["place", "--list"]);
+    let list = tacflow(["place", "--list"]);
     assert!(list.status.success());
     let text = String::from_utf8_lossy(&list.stdout);
     for slug in [
@@ -53,10 +52,10 @@ fn cli_place_json_list_and_errors() {
     }
     assert_eq!(text.lines().count(), 1 + 18);
 
-    let bad = tacflow(&["place", "--object", "teapot"]);
+    let bad = tacflow(["place", "--object", "teapot"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown object"));
-    let bad = tacflow(&["place", "--object", "beaker", "--roll", "nan"]);
+    let bad = tacflow(["place", "--object", "beaker", "--roll", "nan"]);
     assert!(!bad.status.success());
 }
 
@@ -67,7 +66,7 @@ fn cli_place_plot_writes_a_png() {
     std::fs::create_dir_all(&dir).unwrap();
     let png = dir.join("trial.png");
     let csv = dir.join("trace.csv");
-    let out = tacflow(&[
+    let out = tacflow([
         "place",
         "--object",
         "small-rectangular",
@@ -114,7 +113,7 @@ fn cli_reproduce_runs_the_ablations_and_names_them() {
     let dir = dir_guard.join("out");
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("t1.csv");
-    let out = tacflow(&[
+    let out = tacflow([
         "reproduce",
         "--table",
         "1",
@@ -153,7 +152,7 @@ fn cli_reproduce_runs_the_ablations_and_names_them() {
             "{r:?}"
         );
     }
-    let bad = tacflow(&["reproduce", "--table", "1", "--methods", "tactile,magic"]);
+    let bad = tacflow(["reproduce", "--table", "1", "--methods", "tactile,magic"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown method"));
     let _ = std::fs::remove_dir_all(&dir);

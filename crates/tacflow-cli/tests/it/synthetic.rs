@@ -37,7 +37,7 @@ fn synthetic_sequence_matches_its_ground_truth() {
     let gt: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("ground_truth.json")).unwrap())
             .unwrap();
-    let reference = tacflow::frame::load_rgb(&dir.join("ref.png")).unwrap();
+    let reference = tacflow_io::load_rgb(&dir.join("ref.png")).unwrap();
     let mut t = MarkerTracker::from_image(&reference, &TrackerConfig::default()).unwrap();
     let truth_ref: Vec<[f64; 2]> = serde_json::from_value(gt["reference_px"].clone()).unwrap();
     assert_eq!(
@@ -50,7 +50,7 @@ fn synthetic_sequence_matches_its_ground_truth() {
         let name = fr["frame"].as_str().unwrap();
         let disp: Vec<[f64; 2]> = serde_json::from_value(fr["displacement_px"].clone()).unwrap();
         let f = t
-            .process(&tacflow::frame::load_rgb(&Path::new(&dir).join(name)).unwrap())
+            .process(&tacflow_io::load_rgb(&Path::new(&dir).join(name)).unwrap())
             .unwrap();
         assert!(f.flags.is_clear(), "{name}: {:?}", f.flags);
         let (mut err, mut n) = (0.0, 0);
@@ -84,8 +84,9 @@ fn synthetic_sequence_matches_its_ground_truth() {
 #[test]
 fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
     for layout in ["hex", "random", "square"] {
-        let out_guard = tacflow_test_support::TempDir::new(&format!("tacflow-synth-{layout}"), "run");
-    let out = out_guard.join("out");
+        let out_guard =
+            tacflow_test_support::TempDir::new(&format!("tacflow-synth-{layout}"), "run");
+        let out = out_guard.join("out");
         let status = crate::tacflow()
             .args(["synth", "--frames", "2", "--layout", layout])
             .args(["--dot-size-spread", "0.3", "--large-dot-fraction", "0.1"])
@@ -126,7 +127,7 @@ fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
             );
         }
         // The drawn reference is what the tracker finds.
-        let reference = tacflow::frame::load_rgb(&out.join("ref.png")).unwrap();
+        let reference = tacflow_io::load_rgb(&out.join("ref.png")).unwrap();
         let t = MarkerTracker::from_image(&reference, &TrackerConfig::default()).unwrap();
         assert!(
             t.marker_count() as f64 >= 0.98 * drawn.len() as f64 && t.marker_count() <= drawn.len(),
@@ -143,7 +144,7 @@ fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
         ("--large-dot-fraction=2", "--large-dot-fraction"),
     ] {
         let out_guard = tacflow_test_support::TempDir::new("tacflow-synth-bad", "run");
-    let out = out_guard.join("out");
+        let out = out_guard.join("out");
         let o = crate::tacflow()
             .args(["synth", "--out"])
             .arg(&out)

@@ -277,7 +277,7 @@ fn folders_are_read_in_natural_order_without_the_reference() {
         exclude: Some(d.join("ref.png")),
         ..OpenOptions::default()
     };
-    let (f, _) = frames_of(open(&[SourceArg::Path(d.clone())], &opts).unwrap());
+    let (f, _) = frames_of(open(&[SourceArg::Path(d.to_path_buf())], &opts).unwrap());
     let names: Vec<String> = f
         .iter()
         .map(|f| {
@@ -670,7 +670,7 @@ fn mp4_through_ffmpeg() {
     }
 }
 
-/// Full-size JPEG decoding gives exactly the core loader's pixels (`tacflow::frame::load_rgb`),
+/// Full-size JPEG decoding gives exactly the core loader's pixels (`tacflow_io::load_rgb`),
 /// so a recording gives the same features as its frames saved as files: encoder output at
 /// several qualities, the shared GelSlim camera JPEGs, a grey JPEG and a UVC-style frame
 /// without Huffman tables.
@@ -703,7 +703,7 @@ fn full_size_decoding_equals_the_core_loader_pixel_for_pixel() {
     for (name, bytes) in &cases {
         let path = d.join(name);
         std::fs::write(&path, bytes).unwrap();
-        let want = tacflow::frame::load_rgb(&path).unwrap();
+        let want = tacflow_io::load_rgb(&path).unwrap();
         assert_eq!(dec.decode(bytes).unwrap(), want, "{name}");
         if name.starts_with("gsmini_0") {
             let uvc = strip_huffman_tables(bytes).unwrap();

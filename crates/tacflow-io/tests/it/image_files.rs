@@ -5,8 +5,7 @@ use std::path::{Path, PathBuf};
 
 use tacflow_test_support as common;
 
-use tacflow::frame::{image_dimensions, load_rgb, load_rgb_expecting, MAX_DECODE_BYTES};
-use tacflow::TacflowError;
+use tacflow_io::{image_dimensions, load_rgb, load_rgb_expecting, IoError, MAX_DECODE_BYTES};
 
 fn temp_dir(name: &str) -> common::TempDir {
     common::TempDir::new("tacflow-frame-files", name)
@@ -42,7 +41,7 @@ fn truncated_jpegs_and_pngs_are_errors_naming_the_file() {
                 "the error does not name the file: {text}"
             );
             assert!(
-                matches!(e, TacflowError::TruncatedImage { .. }),
+                matches!(e, IoError::TruncatedImage { .. }),
                 "{} cut at {fraction}: {e:?}",
                 src.display()
             );
@@ -55,7 +54,7 @@ fn truncated_jpegs_and_pngs_are_errors_naming_the_file() {
     let path = dir.join("no_eoi.jpg");
     std::fs::write(&path, &bytes[..bytes.len() - 2]).unwrap();
     let e = load_rgb(&path).unwrap_err();
-    assert!(matches!(e, TacflowError::TruncatedImage { .. }), "{e:?}");
+    assert!(matches!(e, IoError::TruncatedImage { .. }), "{e:?}");
 }
 
 #[test]
@@ -66,12 +65,12 @@ fn every_cut_of_a_real_jpeg_is_refused() {
     let step = (bytes.len() / 200).max(1);
     for n in (0..bytes.len()).step_by(step) {
         assert!(
-            tacflow::frame::jpeg_complete(&bytes[..n]).is_err(),
+            tacflow_io::image_file::jpeg_complete(&bytes[..n]).is_err(),
             "cut at {n} of {} bytes accepted",
             bytes.len()
         );
     }
-    tacflow::frame::jpeg_complete(&bytes).unwrap();
+    tacflow_io::image_file::jpeg_complete(&bytes).unwrap();
 }
 
 /// A 13000 x 13000 RGB PNG (507 MB of pixels, a few hundred kB on disk), written row by row.
@@ -102,7 +101,7 @@ fn a_huge_png_is_refused_from_its_header() {
     assert!(
         matches!(
             e,
-            TacflowError::ImageSize {
+            IoError::ImageSize {
                 got_width: 13_000,
                 got_height: 13_000,
                 want_width: 320,
@@ -121,7 +120,7 @@ fn a_huge_png_is_refused_from_its_header() {
         Err(e) => e,
     };
     match &e {
-        TacflowError::ImageDecode { source, .. } => assert!(
+        IoError::Image { source, .. } => assert!(
             matches!(source, image::ImageError::Limits(_)),
             "not a limit error: {source:?}"
         ),
@@ -136,6 +135,22 @@ fn a_frame_of_the_right_size_loads_and_a_wrong_size_is_refused() {
     let img = load_rgb_expecting(&path, 320, 240).unwrap();
     assert_eq!(img, load_rgb(&path).unwrap());
     let e = load_rgb_expecting(&path, 640, 480).unwrap_err();
-    assert!(matches!(e, TacflowError::ImageSize { .. }), "{e:?}");
+    assert!(matches!(e, IoError::ImageSize { .. }), "{e:?}");
     assert!(e.to_string().contains("frame_0005.png"), "{e}");
+}
+
+#[test]
+fn corrupt_and_missing_files_are_errors_naming_the_file() {
+    let dir = common::TempDir::new("tacflow-bad-input", "files");
+    let corrupt = dir.join("corrupt.png");
+    let bytes = std::fs::read(common::gsmini(0)).unwrap();
+    std::fs::write(&corrupt, &bytes[..bytes.len() / 3]).unwrap();
+    let e = load_rgb(&corrupt).unwrap_err();
+    assert!(e.to_string().contains("corrupt.png"), "{e}");
+    let garbage = dir.join("garbage.jpg");
+    std::fs::write(&garbage, b"this is not an image").unwrap();
+    let e = load_rgb(&garbage).unwrap_err();
+    assert!(e.to_string().contains("garbage.jpg"), "{e}");
+    let e = load_rgb(&dir.join("absent.png")).unwrap_err();
+    assert!(e.to_string().contains("absent.png"), "{e}");
 }
