@@ -302,8 +302,36 @@ impl std::fmt::Display for StopReason {
     }
 }
 
-/// README's code blocks are compiled and run as doctests here, so the documented usage cannot
-/// rot: they use the core crate and this one, and this crate sees both.
+/// The Rust code blocks of README.md and of every page of docs/ are compiled and run as
+/// doctests here, so the documented usage cannot rot: they use the core crate and this one, and
+/// this crate sees both. (`crates/tacflow-cli/tests/docs_commands.rs` checks that every page of
+/// docs/ is listed.)
 #[cfg(doctest)]
-#[doc = include_str!("../../../README.md")]
-mod readme_doctests {}
+mod docs_doctests {
+    #[doc = include_str!("../../../README.md")]
+    mod readme {}
+    #[doc = include_str!("../../../docs/output-fields.md")]
+    mod output_fields {}
+    #[doc = include_str!("../../../docs/conventions.md")]
+    mod conventions {}
+    #[doc = include_str!("../../../docs/pipeline.md")]
+    mod pipeline {}
+    #[doc = include_str!("../../../docs/gpu.md")]
+    mod gpu {}
+    #[doc = include_str!("../../../docs/sources-and-cameras.md")]
+    mod sources_and_cameras {}
+    #[doc = include_str!("../../../docs/annotate.md")]
+    mod annotate {}
+    #[doc = include_str!("../../../docs/controller.md")]
+    mod controller {}
+    #[doc = include_str!("../../../docs/simulator.md")]
+    mod simulator {}
+    #[doc = include_str!("../../../docs/python.md")]
+    mod python {}
+    #[doc = include_str!("../../../docs/benchmarks.md")]
+    mod benchmarks {}
+    #[doc = include_str!("../../../docs/accuracy.md")]
+    mod accuracy {}
+    #[doc = include_str!("../../../docs/uneven-dots.md")]
+    mod uneven_dots {}
+}

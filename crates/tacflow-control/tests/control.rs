@@ -857,9 +857,9 @@ fn property_nonzero_error_outside_the_dead_band_yields_to_it() {
     }
 }
 
-/// The README example (README-control-section.md), compiled and run; keep the two in sync.
+/// The example of docs/controller.md, compiled and run; keep the two in sync.
 #[test]
-fn readme_example() {
+fn controller_page_example() {
     use tacflow_control::{
         FtSensor, PlacingConfig, PlacingController, PlacingState, Rot, StepInputs, TactileSample,
         TactileWrenchSource, Wrench, V3,
