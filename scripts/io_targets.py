@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Measures the frame-source targets of README "Use a real sensor": prints, per case, the
+"""Measures the frame-source targets of docs/sources-and-cameras.md: prints, per case, the
 median over RUNS runs pinned to the cores CPUS (taskset -c CPUS; default 0, one core), with the
 load average at each start.
 
@@ -7,7 +7,7 @@ usage: scripts/io_targets.py TACFLOW_BINARY SMALL_AVI BIG_AVI [RUNS] [CPUS]
 
 CPUS: a taskset core list: 0 for one core, 0,1 for two.
 
-SMALL_AVI: a 320x240 MJPEG AVI; BIG_AVI: a 3280x2464 MJPEG AVI at 25 frames/s (README gives
+SMALL_AVI: a 320x240 MJPEG AVI; BIG_AVI: a 3280x2464 MJPEG AVI at 25 frames/s (that page gives
 the ffmpeg commands that make both from the shared samples)."""
 import json, os, resource, statistics, subprocess, sys, time
 

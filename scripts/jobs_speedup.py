@@ -5,8 +5,8 @@ two), the load average at each start, and the ratio of the medians.
 
 usage: scripts/jobs_speedup.py TACFLOW_BINARY RUNS CPUS -- FEATURES_ARGS...
 
-e.g. eight tracked sequences, and one untracked sequence (small.avi as README "Use a real
-sensor" makes it; s219.avi is the same without -stream_loop):
+e.g. eight tracked sequences, and one untracked sequence (small.avi as docs/sources-and-cameras.md
+makes it; s219.avi is the same without -stream_loop):
   scripts/jobs_speedup.py target/release/tacflow 5 0,1 -- s219.avi s219.avi s219.avi s219.avi s219.avi s219.avi s219.avi s219.avi
   scripts/jobs_speedup.py target/release/tacflow 5 0,1 -- --no-tracking small.avi
 """

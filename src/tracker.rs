@@ -653,8 +653,8 @@ impl MarkerTracker {
     /// - Lone frames (`track_sequence: false`): every frame is matched against the reference,
     ///   so no frame needs another's result. The GPU backend runs the whole batch in one
     ///   submission and one readback per batch capacity (32 frames at 320 x 240, see
-    ///   `tacflow::gpu::default_batch_capacity`); this is where batching pays (see the README's
-    ///   batch table). The CPU backend runs them one by one.
+    ///   `tacflow::gpu::default_batch_capacity`); this is where batching pays (see the batch
+    ///   rows of docs/benchmarks.md). The CPU backend runs them one by one.
     /// - Sequences (`track_sequence: true`): frame k is matched from the positions of the last
     ///   frame that passed every check, and whether frame k - 1 passed is decided on the host
     ///   after its readback (the slip, jump and foreign-pattern checks, and a second match

@@ -43,7 +43,7 @@ fn displacement_error(
     (err / n.max(1) as f64, n, f)
 }
 
-/// Curl under a rotation is within this fraction of 2 sin(theta) (the README's "within 1 %").
+/// Curl under a rotation is within this fraction of 2 sin(theta) (docs/accuracy.md: "within 1 %").
 const CURL_TOLERANCE: f64 = 0.01;
 
 /// A rotation by theta has divergence 2 (cos theta - 1): -3.0e-4 at 1 degree, -7.6e-3 at 5.

@@ -5,7 +5,7 @@
 //! compiles a function's body a second time with AVX2 enabled (8-wide) and picks that copy at
 //! run time when the CPU has AVX2. The candidate search and dot measuring get a third copy with
 //! AVX-512 (32 vector registers, mask registers, 16-wide integer lanes where the compiler
-//! chooses them): on the AMD EPYC (Zen 5) of the README's tables it cut their time by about a
+//! chooses them): on the AMD EPYC (Zen 5) of docs/benchmarks.md it cut their time by about a
 //! seventh. Rust never fuses a multiply and an add (AVX-512F implies FMA, which stays unused),
 //! and vectorising never reorders a float sum, so every copy gives the same results bit for bit
 //! (the GPU equality tests hold either way).

@@ -45,8 +45,8 @@ pub struct ReferenceFrame {
 }
 
 impl ReferenceFrame {
-    /// Path of the real GelSight Mini reference inside a samples folder (see the README's
-    /// samples section).
+    /// Path of the real GelSight Mini reference inside a samples folder (see
+    /// SAMPLES.md).
     pub const GSMINI_REFERENCE: &'static str = "gsmini-press-slide/frame_0000.png";
 
     /// The real GelSight Mini frame [`Self::GSMINI_REFERENCE`] inside `samples_dir`; an error

@@ -80,7 +80,7 @@ fn ft_condition(obj: tacflow_sim::ObjectSpec, scale: f64, trials: u64) -> (usize
 
 /// Table I's trend for the baseline: success falls (and the error grows) as the support polygon
 /// shrinks and the grasp rises. At the stated noise and bias no condition fails in this
-/// simulator (see the README), so the trend is checked there as "never better" and, strictly, at
+/// simulator (docs/simulator.md), so the trend is checked there as "never better" and, strictly, at
 /// three times the stated levels, where the physics makes the small, high grasp fail first.
 #[test]
 fn ft_baseline_degrades_as_the_support_shrinks_and_the_grasp_rises() {
@@ -212,7 +212,7 @@ fn every_table2_stand_in_runs_and_makes_contact() {
 
 /// The paper's headline (Table II): the tactile method places every object flat. One trial per
 /// stand-in at its Table II tilt (seed 0), all through the image pipeline: within 1 degree,
-/// upright. One exception the physics gives (README, "What the simulator shows"): the
+/// upright. One exception the physics gives (docs/simulator.md, "What the simulator shows"): the
 /// round-bottom flask touches the desk at one point, the desk's force passes through its
 /// bottom's centre of curvature, and the lever that tells its tilt is small; it is held to
 /// less: upright, and each axis closer to its stable pose than it started.
@@ -259,7 +259,7 @@ fn tactile_places_every_table2_stand_in() {
 /// levelled it. The small block, the paper's hard case, must stay tilted in both axes with no
 /// slip; a roll tilt of either block must too (two pads' shear across the grasp width hold it).
 ///
-/// What the physics gives (see the README): the large block's pitch tilt levers 5 N at 25 mm
+/// What the physics gives (docs/simulator.md): the large block's pitch tilt levers 5 N at 25 mm
 /// (0.125 N m) against the two pads' torsional friction `2 mu N r_mean` (about 0.1 N m at a
 /// 10 N grip on PLA): it slips in the grasp and ends level.
 #[test]
