@@ -137,7 +137,12 @@ fn blocks(page: &str, text: &str) -> Vec<Block> {
             }
             assert!(i < lines.len(), "{page}:{}: unclosed block", start + 1);
             if k < start {
-                assert_eq!(info, "sh", "{page}:{}: markers are for sh blocks", start + 1);
+                assert_eq!(
+                    info,
+                    "sh",
+                    "{page}:{}: markers are for sh blocks",
+                    start + 1
+                );
             }
             out.push(Block {
                 line: start + 1,
@@ -218,7 +223,8 @@ fn tacflow_subcommand(w: &[String]) -> Option<&str> {
         k += 3;
     }
     let program = w.get(k)?;
-    (program == "tacflow" || program.ends_with("/tacflow")).then(|| w.get(k + 1).map(String::as_str))?
+    (program == "tacflow" || program.ends_with("/tacflow"))
+        .then(|| w.get(k + 1).map(String::as_str))?
 }
 
 /// Checks what one successful command line printed and wrote.
@@ -252,7 +258,8 @@ fn check_outputs(page: &str, line: &str, stdout: &str, dir: &Path) {
             }
         }
     }
-    for p in outputs.iter().filter(|p| p.as_str() != "/dev/null") {
+    let outputs = outputs.iter().map(|p| p.trim_end_matches(';'));
+    for p in outputs.filter(|&p| p != "/dev/null") {
         let path = dir.join(p);
         let full = if path.is_dir() {
             std::fs::read_dir(&path).unwrap().next().is_some()
@@ -279,19 +286,23 @@ fn copy_tree(from: &Path, to: &Path) {
 
 /// The folder a page runs in: W (returned) under a fresh root that holds `shared/samples`.
 fn workspace(name: &str) -> PathBuf {
-    let samples = tacflow_test_support::samples_dir()
-        .canonicalize()
-        .unwrap();
+    let samples = tacflow_test_support::samples_dir().canonicalize().unwrap();
     let root = tacflow_test_support::fresh_dir("tacflow-docs", name);
     std::fs::create_dir_all(root.join("shared")).unwrap();
     std::os::unix::fs::symlink(&samples, root.join("shared/samples")).unwrap();
     let w = root.join("work");
     copy_tree(&repo().join("samples"), &w.join("samples"));
-    std::os::unix::fs::symlink(repo().join("scripts").canonicalize().unwrap(), w.join("scripts"))
-        .unwrap();
+    std::os::unix::fs::symlink(
+        repo().join("scripts").canonicalize().unwrap(),
+        w.join("scripts"),
+    )
+    .unwrap();
     std::fs::create_dir_all(w.join("target/release")).unwrap();
-    std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_tacflow"), w.join("target/release/tacflow"))
-        .unwrap();
+    std::os::unix::fs::symlink(
+        env!("CARGO_BIN_EXE_tacflow"),
+        w.join("target/release/tacflow"),
+    )
+    .unwrap();
     std::fs::create_dir_all(root.join("bin")).unwrap();
     std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_tacflow"), root.join("bin/tacflow")).unwrap();
     w
@@ -401,7 +412,10 @@ fn every_docs_page_is_tested() {
     let lib = std::fs::read_to_string(repo().join("crates/tacflow-control/src/lib.rs")).unwrap();
     for page in PAGES {
         let include = format!("#[doc = include_str!(\"../../../{page}\")]");
-        assert!(lib.contains(&include), "tacflow-control does not doctest {page}");
+        assert!(
+            lib.contains(&include),
+            "tacflow-control does not doctest {page}"
+        );
     }
 }
 
@@ -421,19 +435,65 @@ fn the_exemptions_are_the_listed_ones() {
     assert_eq!(
         exempt,
         [
-            "README.md", // cargo install, pip install
-            "README.md", // the test command
-            "README.md", // GelSight Mini cameras
+            "README.md",                   // cargo install, pip install
+            "README.md",                   // the test command
+            "README.md",                   // GelSight Mini cameras
             "docs/sources-and-cameras.md", // a GelSight Mini camera
             "docs/sources-and-cameras.md", // two GelSight Mini cameras
-            "docs/annotate.md", // a GelSight Mini camera, until Ctrl-C
-            "docs/annotate.md", // pngquant
-            "docs/simulator.md", // Table II, 540 trials
-            "docs/python.md", // pip install
-            "docs/benchmarks.md", // valgrind
-            "docs/benchmarks.md", // cold release builds
+            "docs/annotate.md",            // a GelSight Mini camera, until Ctrl-C
+            "docs/annotate.md",            // pngquant
+            "docs/simulator.md",           // Table II, 540 trials
+            "docs/python.md",              // pip install
+            "docs/benchmarks.md",          // valgrind
+            "docs/benchmarks.md",          // cold release builds
         ]
     );
+}
+
+/// GitHub's anchor of a heading: lower case, punctuation dropped, spaces as hyphens.
+fn anchor(heading: &str) -> String {
+    heading
+        .trim()
+        .to_lowercase()
+        .chars()
+        .filter(|c| c.is_alphanumeric() || [' ', '-', '_'].contains(c))
+        .map(|c| if c == ' ' { '-' } else { c })
+        .collect()
+}
+
+/// Every relative link of the pages names a file that exists and, with `#`, one of its headings.
+#[test]
+fn every_relative_link_resolves() {
+    for page in PAGES {
+        let path = repo().join(page);
+        let text = std::fs::read_to_string(&path).unwrap();
+        for (k, _) in text.match_indices("](") {
+            let rest = &text[k + 2..];
+            let target = &rest[..rest.find(')').expect("a closed link")];
+            if target.starts_with("http") || target.starts_with('<') {
+                continue;
+            }
+            let (file, frag) = target.split_once('#').unwrap_or((target, ""));
+            let linked = if file.is_empty() {
+                path.clone()
+            } else {
+                path.parent().unwrap().join(file)
+            };
+            assert!(linked.exists(), "{page}: link to {target}: no such file");
+            if !frag.is_empty() {
+                let body = std::fs::read_to_string(&linked).unwrap();
+                let anchors: Vec<String> = body
+                    .lines()
+                    .filter_map(|l| l.strip_prefix('#'))
+                    .map(|l| anchor(l.trim_start_matches('#')))
+                    .collect();
+                assert!(
+                    anchors.iter().any(|a| a == frag),
+                    "{page}: link to {target}: no such heading (have {anchors:?})"
+                );
+            }
+        }
+    }
 }
 
 /// The README's test command is the one `.ci/run` runs (there with `--locked`).
