@@ -819,7 +819,7 @@ enum ArrowScaleChoice {
 /// A source that cannot be read twice (a camera, stdin) is drawn as it comes, with arrows
 /// scaled as if its longest displacement were this many lattice spacings: the longest
 /// matched-marker move of the GelSight Mini press-and-slide sample is 20.0 px of a 30.6 px
-/// spacing (README, "Annotated frames"), so a press and slide like it stays within one spacing.
+/// spacing (docs/annotate.md), so a press and slide like it stays within one spacing.
 const LIVE_LONGEST_SPACINGS: f32 = 2.0 / 3.0;
 
 impl ArrowScaleChoice {

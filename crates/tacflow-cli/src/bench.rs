@@ -26,7 +26,8 @@ pub struct BenchArgs {
     /// Print one JSON object instead of a table.
     #[arg(long, conflicts_with = "markdown")]
     json: bool,
-    /// Print the rows of README's benchmark table (size, backend, device, median, p99, frames/s).
+    /// Print the rows of the benchmark table of docs/benchmarks.md (size, backend, device,
+    /// median, p99, frames/s).
     #[arg(long)]
     markdown: bool,
     /// GPU batch sizes to measure besides single frames, e.g. 1,2,4,8,16,32: lone frames
@@ -525,7 +526,7 @@ fn markdown_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
     Ok(s)
 }
 
-/// The rows of README's benchmark table, one per backend.
+/// The rows of the benchmark table (docs/benchmarks.md), one per backend.
 fn markdown_rows(s: &mut String, r: &serde_json::Value) -> std::fmt::Result {
     for b in r["results"].as_array().into_iter().flatten() {
         let l = &b["latency"];

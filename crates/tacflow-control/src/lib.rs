@@ -304,7 +304,7 @@ impl std::fmt::Display for StopReason {
 
 /// The Rust code blocks of README.md and of every page of docs/ are compiled and run as
 /// doctests here, so the documented usage cannot rot: they use the core crate and this one, and
-/// this crate sees both. (`crates/tacflow-cli/tests/docs_commands.rs` checks that every page of
+/// this crate sees both. (`crates/tacflow-cli/tests/it/docs_commands.rs` checks that every page of
 /// docs/ is listed.)
 #[cfg(doctest)]
 mod docs_doctests {

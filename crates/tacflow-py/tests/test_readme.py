@@ -3,7 +3,7 @@
 README's quick start runs on a folder and on a video and prints the CLI's Curl; every other
 ```python block of README.md and docs/*.md runs too (with a folder of real frames as its first
 argument); and the shell blocks marked `<!-- docs-test: python: REASON -->` (they need this
-package, so crates/tacflow-cli/tests/docs_commands.rs leaves them to this file) run here, with
+package, so crates/tacflow-cli/tests/it/docs_commands.rs leaves them to this file) run here, with
 their `replace` markers applied and `python` meaning this interpreter. The marker rules are
 those of docs_commands.rs.
 """

@@ -10,6 +10,7 @@ mod cli_jobs;
 mod cli_live;
 mod cli_sim;
 mod cli_sources;
+mod docs_commands;
 mod synthetic;
 
 use std::ffi::OsStr;
