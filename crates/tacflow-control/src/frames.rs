@@ -34,7 +34,7 @@ use std::fmt;
 use std::marker::PhantomData;
 use std::ops::{Add, Mul, Neg, Sub};
 
-use nalgebra::{Unit, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, Rotation3, Unit, UnitQuaternion, Vector3};
 
 /// A coordinate frame (a zero-sized marker type).
 pub trait Frame: Copy + fmt::Debug + Default + PartialEq + 'static {
@@ -234,6 +234,79 @@ impl<To: Frame, From: Frame> Rot<To, From> {
             }
             _ => Self::identity(),
         }
+    }
+    /// From a 3x3 matrix whose columns are `From`'s axes in `To` (the rotation part of a
+    /// forward kinematics result), **not repaired**: the matrix is judged by
+    /// [`crate::PlacingController::step`] exactly as a quaternion is, by
+    /// [`crate::placing::UNIT_QUATERNION_TOLERANCE`].
+    ///
+    /// A quaternion of norm `n` maps every vector to `n^2` times its rotated self, so the
+    /// matrices a quaternion can stand for are the rotations scaled by `n^2 >= 0`. For any
+    /// other matrix `m`, each principal axis (the singular values `s_i` of `m`, the smallest one
+    /// negative when `det m < 0`, an axis turned inside out) gets the norm `n_i = sqrt(s_i)` of
+    /// the quaternion that would scale that axis alike (0 for a collapsed or inverted axis). The
+    /// result is the nearest rotation's unit quaternion times the `n_i` farthest from 1; its
+    /// norm is that `n_i`. So:
+    /// - a rotation (rounded by forward kinematics: `s_i` about 1e-15 off in f64, 1e-7 in f32)
+    ///   has norm 1 to within that rounding and is accepted;
+    /// - a rotation scaled by `k > 0` has norm `sqrt(k)`, exactly the quaternion that scales
+    ///   alike (scaled by 2: norm 1.414...); the zero matrix has norm 0, as the zero quaternion;
+    /// - a reflection (`det < 0`) or a singular matrix has norm 0; a shear has the norm of its
+    ///   most stretched or squeezed axis.
+    ///
+    /// The step then refuses any matrix with an `n_i` off 1 by more than the quaternion
+    /// tolerance (every `s_i` must lie within `[(1 - 1e-6)^2, (1 + 1e-6)^2]`, about 1 +- 2e-6),
+    /// with the quaternion's own fault, [`crate::StopReason::NonUnitRotation`]. A non-finite
+    /// matrix gives a non-finite rotation ([`crate::StopReason::InvalidInput`]).
+    pub fn from_matrix(m: &Matrix3<f64>) -> Self {
+        let raw = |q: Quaternion<f64>| Self::from_quaternion(UnitQuaternion::new_unchecked(q));
+        if !m.iter().all(|v| v.is_finite()) {
+            return raw(Quaternion::new(f64::NAN, f64::NAN, f64::NAN, f64::NAN));
+        }
+        // Scaled to entries of at most 1, so that m^T m cannot overflow; undone on the norms.
+        let scale = m.amax();
+        if scale == 0.0 {
+            return raw(Quaternion::new(0.0, 0.0, 0.0, 0.0));
+        }
+        let a = m / scale;
+        let det = a.determinant();
+        // m^T m = V diag(s_i^2) V^T. 3x3 symmetric: converges in a few sweeps; None (never seen)
+        // refuses the matrix as collapsed.
+        let Some(eig) = (a.transpose() * a).try_symmetric_eigen(f64::EPSILON, 1000) else {
+            return raw(Quaternion::new(0.0, 0.0, 0.0, 0.0));
+        };
+        let lambda = eig.eigenvalues;
+        let smallest = lambda.imin();
+        let norms = (0..3).map(|i| {
+            if i == smallest && det <= 0.0 {
+                0.0
+            } else {
+                // n_i = sqrt(s_i) = (s_i^2)^(1/4), with the scale put back.
+                scale.sqrt() * lambda[i].max(0.0).sqrt().sqrt()
+            }
+        });
+        let n = norms.fold(1.0, |worst: f64, n| {
+            if (n - 1.0).abs() > (worst - 1.0).abs() {
+                n
+            } else {
+                worst
+            }
+        });
+        // The nearest rotation (polar factor m (m^T m)^(-1/2)) where there is one; otherwise
+        // any direction will do, the norm refuses the matrix.
+        let direction = if det > 0.0 && lambda.min() > 0.0 {
+            let inv_sqrt = lambda.map(|l| 1.0 / l.sqrt());
+            let r = a
+                * eig.eigenvectors
+                * Matrix3::from_diagonal(&inv_sqrt)
+                * eig.eigenvectors.transpose();
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r))
+                .into_inner()
+                .normalize()
+        } else {
+            Quaternion::identity()
+        };
+        raw(direction * n)
     }
     /// The rotation the other way, `To` to `From`.
     pub fn inverse(&self) -> Rot<From, To> {
@@ -443,6 +516,80 @@ mod tests {
         let r = integrate_rotation(&upright, &w, 0.5);
         assert!((tilt_from_vertical(&r) - 0.1).abs() < 1e-12);
         assert!((r.angle() - 0.1).abs() < 1e-12);
+    }
+
+    /// The norm `Rot::from_matrix` gives `m`: what the controller's unit-norm check judges.
+    fn matrix_norm(m: Matrix3<f64>) -> f64 {
+        Rot::<Base, Ee>::from_matrix(&m).q.coords.norm()
+    }
+
+    #[test]
+    fn a_rotation_matrix_gives_its_unit_quaternion_unrepaired() {
+        let q = UnitQuaternion::from_euler_angles(0.3, -0.7, 2.1);
+        let r = *q.to_rotation_matrix().matrix();
+        let got = Rot::<Base, Ee>::from_matrix(&r);
+        assert!((got.q.coords.norm() - 1.0).abs() < 1e-15);
+        assert!(got.q.angle_to(&q) < 1e-12, "{got:?}");
+        assert_eq!(
+            Rot::<Base, Ee>::from_matrix(&Matrix3::identity()).q,
+            UnitQuaternion::identity()
+        );
+        // Rounded to f32 (a driver's float32 forward kinematics): about 1e-7 off, a rotation.
+        let r32 = r.map(|v| v as f32 as f64);
+        assert!((matrix_norm(r32) - 1.0).abs() < 1e-6);
+        assert!(Rot::<Base, Ee>::from_matrix(&r32).q.angle_to(&q) < 1e-6);
+    }
+
+    #[test]
+    fn a_matrix_that_is_no_rotation_carries_how_far_off_it_is_in_the_norm() {
+        let r = *UnitQuaternion::from_euler_angles(0.3, -0.7, 2.1)
+            .to_rotation_matrix()
+            .matrix();
+        // Scaled: the quaternion that scales alike, norm sqrt(k).
+        assert!((matrix_norm(r * 2.0) - 2f64.sqrt()).abs() < 1e-12);
+        assert!((matrix_norm(r * 0.5) - 0.5f64.sqrt()).abs() < 1e-12);
+        // Collapsed or inverted: 0, as the zero quaternion.
+        assert_eq!(matrix_norm(Matrix3::zeros()), 0.0);
+        let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        assert_eq!(matrix_norm(mirror), 0.0);
+        assert_eq!(matrix_norm(r * mirror), 0.0);
+        assert_eq!(matrix_norm(-r), 0.0);
+        let mut flat = r;
+        flat.set_column(2, &Vector3::zeros());
+        assert_eq!(matrix_norm(flat), 0.0);
+        // A shear by k stretches one axis by about k / 2: n about 1 + k / 4.
+        let mut shear = Matrix3::identity();
+        shear[(0, 1)] = 1e-3;
+        let n = matrix_norm(r * shear);
+        assert!((n - 1.0 - 0.25e-3).abs() < 1e-6, "{n}");
+        // Huge but finite: a finite norm, no overflow.
+        let n = matrix_norm(r * 1e300);
+        assert!(n.is_finite() && (n / 1e150 - 1.0).abs() < 1e-12, "{n}");
+        // Non-finite: a non-finite rotation.
+        let mut nan = r;
+        nan[(1, 2)] = f64::NAN;
+        assert!(!Rot::<Base, Ee>::from_matrix(&nan).is_finite());
+        nan[(1, 2)] = f64::INFINITY;
+        assert!(!Rot::<Base, Ee>::from_matrix(&nan).is_finite());
+    }
+
+    #[test]
+    fn a_matrix_is_judged_by_the_quaternion_tolerance_axis_by_axis() {
+        use crate::placing::UNIT_QUATERNION_TOLERANCE as TOL;
+        let r = *UnitQuaternion::from_euler_angles(0.1, 0.2, -0.4)
+            .to_rotation_matrix()
+            .matrix();
+        // One axis stretched or squeezed so that its n_i is just inside or outside the
+        // tolerance: n_i = sqrt(s_i), s_i = n_i^2.
+        for sign in [1.0, -1.0] {
+            for (frac, inside) in [(0.9, true), (1.1, false)] {
+                let n_i: f64 = 1.0 + sign * frac * TOL;
+                let axis = Matrix3::from_diagonal(&Vector3::new(1.0, n_i * n_i, 1.0));
+                let n = matrix_norm(r * axis);
+                assert!((n - n_i).abs() < 1e-12, "{n} vs {n_i}");
+                assert_eq!((n - 1.0).abs() <= TOL, inside, "{n}");
+            }
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! small seeded noise (a live sensor), and the contact force chosen by the test; everything
 //! stamped on one clock that advances 5 ms a step.
 
-use nalgebra::{Quaternion, UnitQuaternion};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use tacflow::synth::SplitMix64;
 use tacflow_control::{
     Command, ConfigError, FtConfig, FtSensor, FtWrenchSource, PlacingConfig, PlacingController,
@@ -124,6 +124,50 @@ fn non_unit_quaternion_is_refused_before_it_scales_the_speed() {
     let q = Quaternion::new(1.0 + 1e-7, 0.0, 0.0, 0.0);
     i.ee_in_base.q = UnitQuaternion::new_unchecked(q);
     assert_eq!(ctl.step(&i).state, PlacingState::Hold);
+}
+
+#[test]
+fn a_matrix_that_is_no_rotation_is_refused_like_a_non_unit_quaternion() {
+    // Issue 32: forward kinematics handing over a wrong matrix. `Rot::from_matrix` repairs
+    // nothing, so the step's unit-norm check refuses it with the quaternion's own fault.
+    let rot =
+        Rot::<tacflow_control::Base, tacflow_control::Ee>::from_euler_angles(0.05, -0.03, 0.4);
+    let r = *rot.q.to_rotation_matrix().matrix();
+    let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+    let mut shear = Matrix3::identity();
+    shear[(0, 1)] = 1e-3;
+    for (m, want, what) in [
+        (r * 2.0, 2f64.sqrt(), "scaled by 2"),
+        (r * mirror, 0.0, "reflection"),
+        (r * shear, 1.0 + 0.25e-3, "shear"),
+        (Matrix3::zeros(), 0.0, "zero"),
+    ] {
+        for state_steps in [0usize, 150] {
+            let mut rig = Rig::new(10);
+            rig.ee = rot;
+            let mut ctl = ft_ctl();
+            for _ in 0..state_steps {
+                ctl.step(&rig.inputs(0.0, None));
+            }
+            let mut i = rig.inputs(0.0, None);
+            i.ee_in_base = Rot::from_matrix(&m);
+            let c = ctl.step(&i);
+            assert_fault(
+                &c,
+                |r| matches!(r, StopReason::NonUnitRotation { norm } if (norm - want).abs() < 1e-6),
+                what,
+            );
+        }
+    }
+    // Rounding from forward kinematics (f32 here, 1e-7) is a rotation: the descent goes on.
+    let mut rig = Rig::new(10);
+    rig.ee = Rot::from_matrix(&r.map(|v| v as f32 as f64));
+    let mut ctl = ft_ctl();
+    for _ in 0..150 {
+        let c = ctl.step(&rig.inputs(0.0, None));
+        assert!(c.stop.is_none(), "{c:?}");
+    }
+    assert_eq!(ctl.state(), PlacingState::Descend);
 }
 
 #[test]
