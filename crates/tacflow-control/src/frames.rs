@@ -185,7 +185,8 @@ impl<F: Frame> Mul<f64> for V3<F> {
 pub struct Rot<To, From> {
     /// The rotation as a quaternion. Meant to be unit: [`crate::PlacingController::step`]
     /// refuses a `ee_in_base` whose norm is off by more than
-    /// [`crate::placing::UNIT_QUATERNION_TOLERANCE`] (nalgebra's `new_unchecked` can build one).
+    /// [`crate::placing::UNIT_QUATERNION_TOLERANCE`] (nalgebra's `new_unchecked` can build one,
+    /// and [`Rot::from_matrix`] gives one for a matrix that is not a rotation).
     pub q: UnitQuaternion<f64>,
     frames: PhantomData<fn() -> (To, From)>,
 }

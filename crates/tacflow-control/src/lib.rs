@@ -104,7 +104,8 @@ pub enum StopReason {
         what: &'static str,
     },
     /// `ee_in_base` is not a unit quaternion (a non-unit one scales every rotated vector, so
-    /// the speed limits would not hold).
+    /// the speed limits would not hold), or came from a matrix that is not a rotation
+    /// ([`Rot::from_matrix`] carries the matrix's distance from a rotation in the norm).
     NonUnitRotation {
         /// The quaternion's norm (1 for a rotation).
         norm: f64,

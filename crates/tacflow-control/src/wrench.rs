@@ -417,7 +417,8 @@ pub struct StepInputs {
     /// The step's time, s on the monotonic clock. Must increase from step to step, by at most
     /// [`PlacingConfig::max_dt_s`](crate::PlacingConfig::max_dt_s).
     pub time_s: f64,
-    /// EE orientation from the robot's forward kinematics (a unit quaternion).
+    /// EE orientation from the robot's forward kinematics (a unit quaternion; a rotation
+    /// matrix through [`Rot::from_matrix`], which repairs nothing).
     pub ee_in_base: Rot<Base, Ee>,
     /// Raw F/T reading, sensor frame, N and N m (offset not removed).
     pub ft_raw: Wrench<FtSensor>,

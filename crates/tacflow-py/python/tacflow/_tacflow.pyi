@@ -195,9 +195,20 @@ class Command:
     @property
     def state(self) -> str: ...
     @property
-    def stop_reason(self) -> Optional[str]: ...
+    def stop_reason(self) -> Optional[str]:
+        """Why motion is stopped (a fault or the tactile watchdog), in words, or None."""
+    @property
+    def stop_kind(self) -> Optional[str]:
+        """The Rust ``StopReason`` variant, e.g. "NonUnitRotation", "StaleFt", or None."""
     @property
     def is_fault(self) -> bool: ...
+    @property
+    def refused(self) -> Optional[str]:
+        """Why this step's tactile sample was refused (not used), in words, or None."""
+    @property
+    def refused_kind(self) -> Optional[str]:
+        """The Rust ``SampleRefusal`` variant ("FromTheFuture", "Stale", "OutOfOrder",
+        "NotUsable", "Implausible", "Frozen"), or None."""
     @property
     def transitions(self) -> list[Tuple[str, str, float, str]]: ...
     @property
@@ -207,7 +218,14 @@ class Command:
     def to_dict(self) -> dict[str, Any]: ...
 
 class PlacingController:
-    """The stable-placing controller; ``source`` "tactile" (Curl/Diff) or "ft" (baseline)."""
+    """The stable-placing controller; ``source`` "tactile" (Curl/Diff) or "ft" (baseline).
+
+    Inputs reach the Rust controller as given, never repaired: it refuses from Python exactly
+    what it refuses from Rust, with the same fault."""
+
+    UNIT_QUATERNION_TOLERANCE: float
+    """1e-6: the controller's tolerance on ``| |q| - 1 |`` for ``ee_in_base``, applied to a
+    quaternion's norm and, for a 3x3 matrix, to the square root of each singular value."""
 
     def __init__(
         self,
@@ -227,15 +245,37 @@ class PlacingController:
         self,
         ee_in_base: Union[Vector, Sequence[Sequence[float]], npt.NDArray[np.float64]],
         ft_raw: Vector,
-        tactile: Union[None, PairFeatures, Tuple[float, float], Tuple[float, float, float]] = None,
+        tactile: Union[
+            None,
+            PairFeatures,
+            Tuple[PairFeatures, float],
+            Tuple[float, float],
+            Tuple[float, float, float],
+        ] = None,
         dt: Optional[float] = None,
         time_s: Optional[float] = None,
         ft_stamp_s: Optional[float] = None,
     ) -> Command:
-        """``ee_in_base`` quaternion (x, y, z, w) or 3x3 matrix; ``ft_raw`` (fx, fy, fz, tx, ty,
-        tz) N, N m; ``tactile`` a PairFeatures or (curl, diff_px[, captured_s]); ``time_s`` the
-        step's time, s on a monotonic clock (default: previous step + ``dt``, ``dt`` defaulting to
-        ``nominal_dt_s``); ``ft_stamp_s`` when ``ft_raw`` was measured (default ``time_s``)."""
+        """``ee_in_base`` quaternion (x, y, z, w) or 3x3 matrix (columns the EE axes in the
+        base frame), taken as given: a quaternion is not normalised, a matrix not
+        orthonormalised. Either is refused (Fault "ee_in_base is not a unit quaternion (norm
+        N)", ``stop_kind`` "NonUnitRotation") unless it is a rotation within
+        ``UNIT_QUATERNION_TOLERANCE``: ``| |q| - 1 | <= 1e-6``; for a matrix, the square root
+        of each singular value within 1e-6 of 1 (singular values within about 1 +- 2e-6) and
+        det > 0, well outside forward kinematics' rounding (1e-15 in float64, 1e-7 in
+        float32). A matrix reports the norm of the quaternion that scales alike: sqrt(k) for a
+        rotation scaled by k; 0 for a zero, singular or reflected matrix; its worst axis's for
+        a shear.
+
+        ``ft_raw`` (fx, fy, fz, tx, ty, tz) N, N m; ``tactile`` a PairFeatures, (PairFeatures,
+        captured_s) or (curl, diff_px[, captured_s]) (Curl and Diff are float32 in the
+        controller); ``time_s`` the step's time, s on a monotonic clock (default: previous step
+        + ``dt``, ``dt`` defaulting to ``nominal_dt_s``; not both); ``ft_stamp_s`` when
+        ``ft_raw`` was measured (default ``time_s``); a tactile sample without a capture time
+        is taken as captured at ``time_s``. Numbers must be real (int, float, numpy integer or
+        float): a bool, complex, string or wrongly shaped array raises InvalidInputError.
+        NaN, infinities, non-rotations and stale, out-of-order or frozen data never raise: the
+        controller stops with a reason."""
     def reset(self) -> None: ...
     @property
     def state(self) -> str: ...
