@@ -1,7 +1,7 @@
-"""The refusal classes of ``crates/tacflow-control/tests/hardening.rs`` as replayable cases, so
-that every face of the controller can be held to the Rust controller's answers (issue 32): the
-Python ``PlacingController`` (``test_control_parity.py``) now, the ROS 2 controller node once
-it exists.
+"""The refusal classes of ``crates/tacflow-control/tests/it/hardening.rs`` as replayable
+cases, so that every face of the controller can be held to the Rust controller's answers
+(issue 32): the Python ``PlacingController`` (``test_control_parity.py``) now, the ROS 2
+controller node once it exists.
 
 A face is driven through two callables, so the cases know nothing of how it is called:
 
@@ -458,7 +458,7 @@ def non_finite_inputs_and_bad_clocks(make: Make) -> None:
 @dataclass(frozen=True)
 class Case:
     name: str
-    #: The test of crates/tacflow-control/tests/hardening.rs it mirrors.
+    #: The test of crates/tacflow-control/tests/it/hardening.rs it mirrors.
     mirrors: str
     run: Callable[[Make], None] = field(repr=False)
 

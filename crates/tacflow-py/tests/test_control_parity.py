@@ -1,8 +1,8 @@
 """Issue 32: the Python controller refuses what the Rust controller refuses, with the same
 fault, and repairs nothing on the way in.
 
-The parity cases (every refusal class of crates/tacflow-control/tests/hardening.rs) live in
-``control_parity_cases.py`` so the ROS 2 controller node can run them too; here they drive
+The parity cases (every refusal class of crates/tacflow-control/tests/it/hardening.rs) live
+in ``control_parity_cases.py`` so the ROS 2 controller node can run them too; here they drive
 ``tacflow.PlacingController``.
 """
 
@@ -51,7 +51,7 @@ def test_the_cases_cover_every_test_of_hardening_rs():
 
     from conftest import REPO_ROOT
 
-    text = (REPO_ROOT / "crates/tacflow-control/tests/hardening.rs").read_text()
+    text = (REPO_ROOT / "crates/tacflow-control/tests/it/hardening.rs").read_text()
     rust_tests = set(re.findall(r"#\[test\]\s*fn (\w+)", text))
     assert rust_tests, "no tests found in hardening.rs"
     assert rust_tests <= {c.mirrors for c in CASES}, rust_tests - {c.mirrors for c in CASES}
