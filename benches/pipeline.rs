@@ -2,7 +2,7 @@
 //! (320 x 240) and at the sensor's native size (3280 x 2464), through the public API only: a CPU
 //! stage's time is the tracker's own per-stage timing, a GPU stage's the step between pipeline
 //! prefixes. Frames come from
-//! `tacflow::synth::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
+//! `tacflow::bench_frames` (real samples scaled, or the synthetic gel). Everything that is
 //! made once per tracker (calibration, buffers, and for the GPU the device) is made outside the
 //! timed loop; GPU timings include upload, submission and readback. CPU and GPU run side by side.
 //! `batches` measures lone frames in batches of 1 to 32 at 320 x 240 (GPU: N frames, one
@@ -14,8 +14,8 @@ use tacflow_test_support as common;
 
 use std::time::Duration;
 
-use tacflow::gpu::{GpuPipeline, GpuStage};
 use tacflow::{BackendChoice, MarkerTracker, StageTimings, TactileFrame, TrackerConfig};
+use tacflow::{GpuPipeline, GpuStage};
 
 /// A GPU pipeline, or `None` (with a loud notice) when no adapter opens and
 /// `TACFLOW_ALLOW_NO_GPU=1` says that is expected; otherwise no adapter is a failure.
@@ -34,8 +34,8 @@ const SIZES: [(u32, u32); 2] = [(320, 240), (3280, 2464)];
 
 fn stages(c: &mut Criterion) {
     for (w, h) in SIZES {
-        let src = tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 4)
-            .expect("bench frames");
+        let src =
+            tacflow::bench_frames(Some(&common::samples_dir()), w, h, 4).expect("bench frames");
         let frame = &src.frames[1];
         // Lone frames against the reference, as the stages see them in `tacflow bench`.
         let lone = TrackerConfig {
@@ -87,7 +87,7 @@ fn stages(c: &mut Criterion) {
             ] {
                 g.bench_function(name, |b| {
                     b.iter(|| {
-                        gpu.run_stage_prefix(frame.as_raw(), &cal.reference, last)
+                        gpu.run_stage_prefix(frame.as_raw(), cal.reference(), last)
                             .unwrap()
                     })
                 });
@@ -101,8 +101,8 @@ fn whole_pipeline(c: &mut Criterion) {
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(20);
     for (w, h) in SIZES {
-        let src = tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 8)
-            .expect("bench frames");
+        let src =
+            tacflow::bench_frames(Some(&common::samples_dir()), w, h, 8).expect("bench frames");
         let mut tracker =
             MarkerTracker::from_image(&src.reference, &TrackerConfig::default()).unwrap();
         let mut out = TactileFrame::default();
@@ -149,15 +149,14 @@ const BATCHES: [usize; 6] = [1, 2, 4, 8, 16, 32];
 
 fn batches(c: &mut Criterion) {
     let (w, h) = (320, 240);
-    let src =
-        tacflow::synth::bench_frames(Some(&common::samples_dir()), w, h, 8).expect("bench frames");
+    let src = tacflow::bench_frames(Some(&common::samples_dir()), w, h, 8).expect("bench frames");
     let lone = TrackerConfig {
         track_sequence: false,
         ..TrackerConfig::default()
     };
     let mut cpu = MarkerTracker::from_image(&src.reference, &lone).unwrap();
     let cal = cpu.calibration().clone();
-    let m = cal.reference.len();
+    let m = cal.reference().len();
     // The device is made here, once, outside the timed loops.
     let ctx = gpu_pipeline(&cal).map(|g| g.context().clone());
     let mut g = c.benchmark_group(format!("batches_{w}x{h}"));
@@ -177,11 +176,11 @@ fn batches(c: &mut Criterion) {
         });
         if let Some(ctx) = &ctx {
             let mut gpu = GpuPipeline::with_batch_capacity(ctx.clone(), &cal, n).unwrap();
-            let mut markers = vec![tacflow::params::MarkerOut::default(); n * m];
-            let mut sums = vec![tacflow::params::FrameSums::default(); n];
+            let mut markers = vec![tacflow::MarkerOut::default(); n * m];
+            let mut sums = vec![tacflow::FrameSums::default(); n];
             g.bench_with_input(BenchmarkId::new("gpu", n), &frames, |b, frames| {
                 b.iter(|| {
-                    gpu.run_batch(frames, &cal.reference, &mut markers, &mut sums)
+                    gpu.run_batch(frames, cal.reference(), &mut markers, &mut sums)
                         .unwrap()
                 })
             });

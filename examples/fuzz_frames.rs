@@ -87,7 +87,7 @@ fn worker(
         MarkerTracker::from_image(&reference, &common::config(args.backend, sequence))
             .expect("tracker")
     };
-    let spacing = make(false).calibration().spacing_px as f64;
+    let spacing = make(false).calibration().spacing_px() as f64;
     let mut fuzzer = FrameFuzzer::new(frames, other, spacing, 8, seed);
     // Sequence trackers see every frame; a lone-frame tracker every eighth.
     let mut sequence = make(true);

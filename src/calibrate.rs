@@ -173,25 +173,25 @@ impl Default for CalibrationConfig {
     }
 }
 
-/// Everything the per-frame stages need, derived from the reference frame.
+/// Everything the per-frame stages need, derived from the reference frame by
+/// [`Calibration::from_reference`]. Read-only: every field is one of the reference's findings, and
+/// an edited one would describe no reference (the stages' buffers are sized from it).
 #[derive(Clone, Debug)]
 pub struct Calibration {
     /// The per-frame parameters every stage reads (working size, thresholds, radii).
-    pub params: StageParams,
+    pub(crate) params: StageParams,
     /// Smoothing taps, offsets -r..=r.
-    pub weights: Vec<f32>,
+    pub(crate) weights: Vec<f32>,
     /// Reference marker positions, working px.
-    pub reference: Vec<[f32; 2]>,
-    /// Reference dots (area, contrast), working px.
-    pub reference_dots: Vec<Dot>,
+    pub(crate) reference: Vec<[f32; 2]>,
     /// `NEIGHBOR_STRIDE` neighbour indices per marker, `NONE`-padded.
-    pub neighbors: Vec<u32>,
+    pub(crate) neighbors: Vec<u32>,
     /// Markers whose dot touches the image border (cut dots, biased centroids).
-    pub edge: Vec<bool>,
-    /// Dot diameter and lattice spacing, input px.
-    pub dot_diameter_px: f32,
+    pub(crate) edge: Vec<bool>,
+    /// Dot diameter, input px.
+    pub(crate) dot_diameter_px: f32,
     /// Nearest-neighbour distance of the marker lattice, input px.
-    pub spacing_px: f32,
+    pub(crate) spacing_px: f32,
 }
 
 impl Calibration {
@@ -199,6 +199,43 @@ impl Calibration {
     pub fn to_input(&self, v: f32) -> f32 {
         let f = self.params.downscale as f32;
         (v + 0.5) * f - 0.5
+    }
+
+    /// The reference markers' positions, working px (see [`Calibration::to_input`]), in the
+    /// order of every result's markers.
+    pub fn reference(&self) -> &[[f32; 2]] {
+        &self.reference
+    }
+
+    /// Per reference marker: its dot touches the image border (a cut dot, a biased centroid).
+    pub fn edge(&self) -> &[bool] {
+        &self.edge
+    }
+
+    /// The reference dots' diameter, input px.
+    pub fn dot_diameter_px(&self) -> f32 {
+        self.dot_diameter_px
+    }
+
+    /// The nearest-neighbour distance of the marker lattice, input px.
+    pub fn spacing_px(&self) -> f32 {
+        self.spacing_px
+    }
+
+    /// The factor the stages downscale frames by (1: full size).
+    pub fn downscale(&self) -> u32 {
+        self.params.downscale
+    }
+
+    /// Width and height of the frames the stages work on, working px (the input size divided by
+    /// [`Calibration::downscale`]).
+    pub fn working_size(&self) -> (u32, u32) {
+        (self.params.width, self.params.height)
+    }
+
+    /// Width and height every frame must have (the reference's), input px.
+    pub fn input_size(&self) -> (u32, u32) {
+        (self.params.input_width, self.params.input_height)
     }
 
     /// Calibrates from an RGB8 reference frame.
@@ -339,7 +376,6 @@ impl Calibration {
             params: p,
             weights,
             reference,
-            reference_dots: dots,
             neighbors,
             edge,
             dot_diameter_px: d_in,

@@ -8,11 +8,11 @@
 //! (reference markers to dots), `field` (per-marker displacement gradient, curl, divergence) and
 //! `reduce` (frame means). Each stage is a WGSL compute shader (`shaders/<stage>.wgsl`, the
 //! `gpu` feature, on by default) with a CPU twin of the same name; the CPU backend needs no GPU.
-//! Units and sign conventions are stated in [`tracker`]; two sensors give Diff through
+//! Units and sign conventions are stated below; two sensors give Diff through
 //! [`pair_features`]; [`SensorScale`] turns px into mm on the gel.
 //!
 //! ```
-//! use tacflow::{synth::SyntheticGel, MarkerTracker, TrackerConfig};
+//! use tacflow::{SyntheticGel, MarkerTracker, TrackerConfig};
 //!
 //! // A synthetic gel and the same gel shifted 2 px right (image x) and 1 px down (image y).
 //! let gel = SyntheticGel::default();
@@ -28,40 +28,78 @@
 //! # Ok::<(), tacflow::TacflowError>(())
 //! ```
 //!
+//! # Units and sign conventions
+//! - Image coordinates: x right, y down, pixels of the *input* frame, pixel centres at integers.
+//!   Marker positions ([`Marker::reference_px`], [`Marker::position_px`]) use them.
+//! - Tactile features use the sensor frame: x right, z up (the image y axis flipped).
+//!   [`Marker::displacement_px`] and [`TactileFrame::mean_displacement_px`] are `[dx, dz]` in px.
+//! - Curl = dAz/dx - dAx/dz and divergence = dAx/dx + dAz/dz of the displacement field A in the
+//!   sensor frame, dimensionless (px per px). A counter-clockwise rotation of the marker pattern
+//!   as displayed by a small angle theta (rad) gives curl about +2 theta and divergence about 0;
+//!   a uniform dilation by s gives divergence about 2 s.
+//!
+//! # Public surface
+//! The modules are private; everything public is re-exported here, at the crate root. The
+//! non-default `bench-internals` feature adds the GPU pipeline's raw API that benchmarks use
+//! (`GpuPipeline` with its submissions and readbacks, the per-stage prefix runs, the raw
+//! per-marker and per-frame result structs) and the benchmark frames; it is no stable API.
+//!
 //! The rest of tacflow builds on this crate: `tacflow-control` (the placing controller),
 //! `tacflow-annotate` (drawing), `tacflow-sim` (the placing simulator) and `tacflow-cli` (the
 //! `tacflow` program).
 #![warn(missing_docs)]
 
 mod backend;
-pub mod calibrate;
+mod calibrate;
 mod cpu;
-pub mod error;
+mod error;
 pub mod frame;
 #[cfg(feature = "gpu")]
-pub mod gpu;
-pub mod pair;
-pub mod params;
+mod gpu;
+mod pair;
+mod params;
 #[cfg(feature = "serde")]
-pub mod record;
-pub mod scale;
-pub mod synth;
-pub mod timing;
-pub mod tracker;
+mod record;
+mod scale;
+mod stage;
+mod synth;
+mod tactile;
+mod timing;
+mod tracker;
 
-pub use calibrate::{Calibration, CalibrationConfig};
+pub use calibrate::{Calibration, CalibrationConfig, MIN_MARKERS, MIN_WORKING_SIDE};
 pub use cpu::{simd_level, with_simd_level, SimdLevel};
 pub use error::{Result, TacflowError};
 #[cfg(feature = "gpu")]
-pub use gpu::{AdapterPolicy, GpuContext, GpuCounters, GpuPipeline};
+pub use gpu::{
+    default_batch_capacity, AdapterPolicy, GpuContext, GpuCounters, DEFAULT_BATCH_CAPACITY,
+    DEFAULT_BATCH_UPLOAD_BYTES, REQUIRED_STORAGE_BUFFERS_PER_STAGE,
+};
 /// The image types that appear in tacflow's signatures.
 pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};
 #[cfg(feature = "serde")]
-pub use record::FeatureRecord;
-pub use scale::SensorScale;
+pub use record::{FeatureRecord, MarkerRecord};
+pub use scale::{SensorScale, GELSIGHT_MINI_WIDTH_MM, SENSOR_PRESETS};
+pub use synth::{
+    bilinear, press_twist_slide, warp, AffineMap, GelDot, Layout, SplitMix64, SyntheticGel,
+    RANDOM_MIN_DISTANCE_SPACINGS,
+};
+pub use tactile::{BackendKind, FrameFlags, Marker, MarkerState, TactileFrame};
 pub use timing::StageTimings;
 pub use tracker::{
-    BackendChoice, BackendKind, FrameFlags, Marker, MarkerState, MarkerTracker, TactileFrame,
-    TrackerConfig, FOREIGN_PAIR_SPACINGS, HALF_LATTICE_STEP, JUMP_SPACINGS,
+    BackendChoice, MarkerTracker, TrackerConfig, FOREIGN_PAIR_SPACINGS, HALF_LATTICE_STEP,
+    JUMP_SPACINGS,
 };
+
+// The benchmarks' API (feature `bench-internals`, not stable): the GPU pipeline run directly,
+// frames in flight, per-stage prefixes, the raw results, and the benchmark frames.
+#[cfg(all(feature = "bench-internals", feature = "gpu"))]
+pub use gpu::{GpuPipeline, InFlight, FRAMES_IN_FLIGHT};
+#[cfg(feature = "bench-internals")]
+pub use params::{FrameSums, MarkerOut};
+/// The per-frame stages in pipeline order, as [`GpuPipeline::run_stage_prefix`] takes them.
+#[cfg(all(feature = "bench-internals", feature = "gpu"))]
+pub use stage::Stage as GpuStage;
+#[cfg(feature = "bench-internals")]
+pub use synth::{bench_frames, BenchFrames};

@@ -6,7 +6,7 @@
 //! sign of its curl) is flipped into sensor 1's frame. z (up, towards the desk normal) is shared,
 //! so Diff is unaffected by mirroring.
 
-use crate::tracker::TactileFrame;
+use crate::tactile::TactileFrame;
 
 /// Two-sensor features, in sensor 1's tactile frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -4,8 +4,8 @@
 use serde::Serialize;
 
 use crate::scale::SensorScale;
+use crate::tactile::{Marker, TactileFrame};
 use crate::timing::StageTimings;
-use crate::tracker::{Marker, TactileFrame};
 
 /// One frame's features as `tacflow features` writes them (one JSON object a line). Units as on
 /// [`TactileFrame`]: px in the sensor frame (x right, z up) for displacements, curl and

@@ -21,7 +21,7 @@
 
 use crate::error::{Result, TacflowError};
 use crate::pair::PairFeatures;
-use crate::tracker::TactileFrame;
+use crate::tactile::TactileFrame;
 
 /// Width of the GelSight Mini's gel area seen by its camera, mm (GelSight's specification:
 /// an 18.6 x 14.3 mm sensing area), which fills the width of its (cropped) frame.

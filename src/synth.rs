@@ -7,6 +7,7 @@
 //!   dots (square, hexagonal or random [`Layout`]; even or uneven sizes; some worn off) moved by
 //!   a displacement field, gel texture and sensor noise. It is deterministic for a seed.
 
+#[cfg(feature = "bench-internals")]
 use std::path::Path;
 
 use image::{Rgb, RgbImage};
@@ -407,6 +408,7 @@ pub fn press_twist_slide(
 }
 
 /// Frames to benchmark: a reference and a sequence, all of one size.
+#[cfg(feature = "bench-internals")]
 pub struct BenchFrames {
     /// The no-contact frame.
     pub reference: RgbImage,
@@ -419,6 +421,7 @@ pub struct BenchFrames {
 /// Real GelSight Mini frames from `samples_dir` (reference frame_0000 and `count` frames spread
 /// over the press and slide) scaled to `width` x `height`; the synthetic gel when no samples
 /// folder is given. [`BenchFrames::source`] says which.
+#[cfg(feature = "bench-internals")]
 pub fn bench_frames(
     samples_dir: Option<&Path>,
     width: u32,
@@ -461,10 +464,12 @@ pub fn bench_frames(
     })
 }
 
+#[cfg(feature = "bench-internals")]
 fn short(p: &Path) -> String {
     p.display().to_string()
 }
 
+#[cfg(feature = "bench-internals")]
 fn scale(img: &RgbImage, width: u32, height: u32) -> RgbImage {
     if img.dimensions() == (width, height) {
         return img.clone();

@@ -1,41 +1,14 @@
-//! [`MarkerTracker`]: the public entry point of the tactile pipeline.
-//!
-//! # Units and sign conventions
-//! - Image coordinates: x right, y down, pixels of the *input* frame, pixel centres at integers.
-//!   Marker positions ([`Marker::reference_px`], [`Marker::position_px`]) use them.
-//! - Tactile features use the sensor frame: x right, z up (the image y axis flipped).
-//!   [`Marker::displacement_px`] and [`TactileFrame::mean_displacement_px`] are `[dx, dz]` in px.
-//! - Curl = dAz/dx - dAx/dz and divergence = dAx/dx + dAz/dz of the displacement field A in the
-//!   sensor frame, dimensionless (px per px). A counter-clockwise rotation of the marker pattern
-//!   as displayed by a small angle theta (rad) gives curl about +2 theta and divergence about 0;
-//!   a uniform dilation by s gives divergence about 2 s.
-//!
-//! # Sequences and lone frames
-//! With [`TrackerConfig::track_sequence`] (the default) each frame is matched around the
-//! markers' positions in the *previous* frame; without it (`--no-tracking`), around their
-//! reference positions, every frame on its own. Both find the same result while a marker's
-//! displacement from its prediction stays well inside the match radius (0.4 lattice spacings,
-//! [`crate::CalibrationConfig::match_radius_spacings`]):
-//! - **Track a sequence** when you feed *every* frame of a camera stream in order: markers are
-//!   followed through slides of several spacings, which a lone frame cannot match. On the
-//!   GelSight Mini sample (219 frames, 30.6 px spacing) both modes agree on frames 0-192; on
-//!   frames 193-203, a slide at its largest, lone frames match one marker fewer and their Curl
-//!   differs by up to 0.014 (frame 196: -0.0219 lone, -0.0076 tracked).
-//! - **Use lone frames** for frames that are not consecutive: a sampled subset, a camera that
-//!   drops frames under load, images from different presses. Skipping frames in sequence mode
-//!   makes the prediction stale: frame 100 tracked after frames 0, 60 and 80 only has 68 matched
-//!   markers and 2 inferred, Curl -0.0155, where the full sequence (and frame 100 alone) has 70
-//!   matched, Curl -0.0141: between frames 80 and 100 the mean displacement changed by 8.6 px
-//!   (0.28 spacings), single markers' by more, so frame 80's positions are a worse prediction
-//!   for frame 100 than the reference.
-//!   [`MarkerTracker::reset_tracking`] starts a sequence afresh after a gap.
+//! [`MarkerTracker`]: the public entry point of the tactile pipeline, and how it is built
+//! ([`TrackerConfig`], [`BackendChoice`]). Units and sign conventions are in the crate's docs.
 
 use std::time::Instant;
 
-use crate::backend::{Backend, CpuPipeline};
+use crate::backend::Backend;
 use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
+use crate::cpu::CpuPipeline;
 use crate::error::{Result, TacflowError};
 use crate::params::{state, FrameSums, MarkerOut, NONE};
+use crate::tactile::{BackendKind, FrameFlags, Marker, MarkerState, TactileFrame};
 use crate::timing::StageTimings;
 
 /// Which backend runs the per-frame stages.
@@ -56,30 +29,6 @@ pub enum BackendChoice {
     /// runs the pipeline tens of times slower than the CPU backend, so `Auto` takes it only
     /// when `WGPU_ADAPTER_NAME` names it; [`BackendChoice::Gpu`] takes any adapter.
     Auto,
-}
-
-/// The backend that actually ran a frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize),
-    serde(rename_all = "lowercase")
-)]
-pub enum BackendKind {
-    /// The CPU twins.
-    Cpu,
-    /// The WGSL stages on a wgpu adapter.
-    Gpu,
-}
-
-impl BackendKind {
-    /// `"cpu"` or `"gpu"`, as in the JSON output.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            BackendKind::Cpu => "cpu",
-            BackendKind::Gpu => "gpu",
-        }
-    }
 }
 
 /// How a tracker is built.
@@ -103,147 +52,31 @@ impl Default for TrackerConfig {
     }
 }
 
-/// Match state of one marker in one frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize),
-    serde(rename_all = "lowercase")
-)]
-pub enum MarkerState {
-    /// Matched to a dot detected in this frame.
-    Matched,
-    /// Not detected; position inferred from the motion of matched lattice neighbours.
-    Inferred,
-    /// Not detected and nothing to infer from (torn gel, off the edge, occluded).
-    Missing,
-}
-
-/// One reference marker in one frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize))]
-pub struct Marker {
-    /// Position in the reference frame, input px, image axes (x right, y down).
-    pub reference_px: [f32; 2],
-    /// Position in this frame, input px, image axes. For `Missing` markers it is a prediction.
-    pub position_px: [f32; 2],
-    /// Displacement `[dx, dz]`, input px, sensor frame (x right, z up).
-    pub displacement_px: [f32; 2],
-    /// Whether the marker was matched, inferred or missing.
-    pub state: MarkerState,
-    /// The dot touches the image border in the reference (cut dot; its centroid is biased).
-    pub edge: bool,
-    /// Local curl (dimensionless, sensor frame). `None` when the marker or too few of its
-    /// lattice neighbours were matched for a least-squares gradient (a torn or occluded gel, the
-    /// frame edge): a number there would be a guess.
-    pub curl: Option<f32>,
-    /// Local divergence (dimensionless, sensor frame); `None` as for `curl`.
-    pub divergence: Option<f32>,
-}
-
-/// What is wrong with a frame's result, if anything. A flagged frame still carries every number
-/// that could be computed; a controller should not act on it.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize))]
-pub struct FrameFlags {
-    /// No marker was matched (black, white, blank or marker-free frame).
-    pub no_markers: bool,
-    /// Fewer than half of the reference markers were matched (occlusion, tearing, a wrong frame).
-    pub low_match: bool,
-    /// No marker had enough matched neighbours for curl and divergence.
-    pub no_field: bool,
-    /// More dot candidates than the dot list holds; some were not considered.
-    pub dot_overflow: bool,
-    /// The marker assignment failed the slip checks: two matched lattice neighbours disagree
-    /// by half a lattice step ([`HALF_LATTICE_STEP`]) beyond what the local displacement
-    /// gradient explains, or (sequence tracking) the markers jumped [`JUMP_SPACINGS`] from the
-    /// last trusted frame. A sequence tracker predicts only from clear frames: after a bad frame
-    /// it matches from the last clear one and, when that is not clear either, once more
-    /// anchored on the reference; every frame stays flagged until one passes.
-    pub tracking_lost: bool,
-    /// The dots do not form the reference's lattice (another sensor's frame, a resized or
-    /// foreign image): the median matched neighbour pair moved apart by
-    /// [`FOREIGN_PAIR_SPACINGS`], or most accepted dots match no marker while most markers
-    /// found none.
-    pub foreign_pattern: bool,
-}
-
-impl FrameFlags {
-    /// True when no flag is set.
-    pub fn is_clear(&self) -> bool {
-        !(self.no_markers
-            || self.low_match
-            || self.no_field
-            || self.dot_overflow
-            || self.tracking_lost
-            || self.foreign_pattern)
-    }
-
-    /// The names of the set flags.
-    pub fn names(&self) -> Vec<&'static str> {
-        let mut v = Vec::new();
-        for (on, name) in [
-            (self.no_markers, "no_markers"),
-            (self.low_match, "low_match"),
-            (self.no_field, "no_field"),
-            (self.dot_overflow, "dot_overflow"),
-            (self.tracking_lost, "tracking_lost"),
-            (self.foreign_pattern, "foreign_pattern"),
-        ] {
-            if on {
-                v.push(name);
-            }
-        }
-        v
-    }
-}
-
-/// The tactile features of one frame.
-#[derive(Clone, Debug, Default, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize))]
-pub struct TactileFrame {
-    /// 0-based index of the frame since the tracker was made (or reset).
-    pub index: u64,
-    /// One entry per reference marker, in the reference's order.
-    pub markers: Vec<Marker>,
-    /// Markers found in the reference frame.
-    pub markers_reference: usize,
-    /// Dots accepted by detection in this frame.
-    pub markers_detected: usize,
-    /// Dot candidates before filtering.
-    pub candidates: usize,
-    /// Candidates lost to the dot list's capacity.
-    pub dot_overflow: usize,
-    /// Markers matched to a dot of this frame.
-    pub matched: usize,
-    /// Markers not detected, placed by their matched neighbours' motion.
-    pub inferred: usize,
-    /// Markers neither matched nor inferred.
-    pub missing: usize,
-    /// Markers with a valid local curl and divergence.
-    pub field_markers: usize,
-    /// Mean displacement of matched markers, `[dx, dz]`, input px, sensor frame.
-    pub mean_displacement_px: Option<[f32; 2]>,
-    /// Mean curl over markers with a valid field (the paper's Curl), dimensionless. `None` when
-    /// no marker had a valid field (see [`FrameFlags::no_field`]): there is no Curl to act on.
-    pub curl: Option<f32>,
-    /// Mean divergence over markers with a valid field, dimensionless.
-    pub divergence: Option<f32>,
-    /// What is wrong with this frame, if anything; act only on clear frames.
-    pub flags: FrameFlags,
-    /// Wall time per stage, ms.
-    pub timings: StageTimings,
-    /// The backend that ran the frame.
-    pub backend: Option<BackendKind>,
-    /// Name of the GPU adapter that ran the frame (GPU backend only).
-    pub adapter: Option<String>,
-}
-
 /// Tracks the markers of one tactile sensor against its reference (no-contact) frame.
 ///
 /// Build it once from the reference frame; call [`MarkerTracker::process`] for every frame.
 /// All buffers are made once, so the CPU backend allocates nothing in
 /// [`MarkerTracker::process_into`] once the output has been filled once.
+///
+/// # Sequences and lone frames
+/// With [`TrackerConfig::track_sequence`] (the default) each frame is matched around the
+/// markers' positions in the *previous* frame; without it (`--no-tracking`), around their
+/// reference positions, every frame on its own. Both find the same result while a marker's
+/// displacement from its prediction stays well inside the match radius (0.4 lattice spacings,
+/// [`crate::CalibrationConfig::match_radius_spacings`]):
+/// - **Track a sequence** when you feed *every* frame of a camera stream in order: markers are
+///   followed through slides of several spacings, which a lone frame cannot match. On the
+///   GelSight Mini sample (219 frames, 30.6 px spacing) both modes agree on frames 0-192; on
+///   frames 193-203, a slide at its largest, lone frames match one marker fewer and their Curl
+///   differs by up to 0.014 (frame 196: -0.0219 lone, -0.0076 tracked).
+/// - **Use lone frames** for frames that are not consecutive: a sampled subset, a camera that
+///   drops frames under load, images from different presses. Skipping frames in sequence mode
+///   makes the prediction stale: frame 100 tracked after frames 0, 60 and 80 only has 68 matched
+///   markers and 2 inferred, Curl -0.0155, where the full sequence (and frame 100 alone) has 70
+///   matched, Curl -0.0141: between frames 80 and 100 the mean displacement changed by 8.6 px
+///   (0.28 spacings), single markers' by more, so frame 80's positions are a worse prediction
+///   for frame 100 than the reference.
+///   [`MarkerTracker::reset_tracking`] starts a sequence afresh after a gap.
 pub struct MarkerTracker {
     cal: Calibration,
     engine: Box<dyn Backend>,
@@ -431,7 +264,7 @@ impl MarkerTracker {
     /// the same way.
     ///
     /// ```
-    /// use tacflow::{synth::SyntheticGel, MarkerTracker, TactileFrame, TrackerConfig};
+    /// use tacflow::{SyntheticGel, MarkerTracker, TactileFrame, TrackerConfig};
     ///
     /// // Stand-ins for a camera's buffers: a synthetic gel, then the same gel moved 1.5 px right.
     /// let gel = SyntheticGel::default();
@@ -463,9 +296,8 @@ impl MarkerTracker {
     /// calibration, with `config`'s backend and tracking mode; `config.calibration` is not
     /// used. No calibration runs: several trackers of one reference (frames matched on several
     /// threads) cost their buffers and their backend only, and give the same features as a
-    /// tracker made from the reference with [`MarkerTracker::new`]. It takes a tracker, not a
-    /// [`Calibration`], because a calibration's public fields can be edited into one that no
-    /// reference gives.
+    /// tracker made from the reference with [`MarkerTracker::new`]. A [`Calibration`] comes only
+    /// from a reference ([`Calibration::from_reference`]; its fields are read-only).
     pub fn with_same_calibration(&self, config: &TrackerConfig) -> Result<Self> {
         Self::from_calibration(self.cal.clone(), config)
     }
@@ -653,7 +485,7 @@ impl MarkerTracker {
     /// - Lone frames (`track_sequence: false`): every frame is matched against the reference,
     ///   so no frame needs another's result. The GPU backend runs the whole batch in one
     ///   submission and one readback per batch capacity (32 frames at 320 x 240, see
-    ///   `tacflow::gpu::default_batch_capacity`); this is where batching pays (see the README's
+    ///   `tacflow::default_batch_capacity`); this is where batching pays (see the README's
     ///   batch table). The CPU backend runs them one by one.
     /// - Sequences (`track_sequence: true`): frame k is matched from the positions of the last
     ///   frame that passed every check, and whether frame k - 1 passed is decided on the host

@@ -3,7 +3,7 @@
 //! adapter. Its own test binary because it sets `WGPU_ADAPTER_NAME` for the process.
 //! Needs an adapter (lavapipe in CI); fails without one unless TACFLOW_ALLOW_NO_GPU=1.
 
-use tacflow::synth::SyntheticGel;
+use tacflow::SyntheticGel;
 use tacflow::{BackendChoice, BackendKind, GpuContext, MarkerTracker};
 use tacflow_test_support::{config, gpu_available};
 

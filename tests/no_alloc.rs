@@ -109,7 +109,7 @@ fn steady_state_gpu_frames_and_batches_create_no_gpu_resource() {
             .process_into(320, 240, frames[round].as_raw(), &mut one)
             .unwrap();
     }
-    let cap = tacflow::gpu::default_batch_capacity(320 * 240 * 3);
+    let cap = tacflow::default_batch_capacity(320 * 240 * 3);
     let long: Vec<&[u8]> = frames
         .iter()
         .cycle()

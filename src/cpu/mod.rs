@@ -1,5 +1,5 @@
-//! The CPU twins of the WGSL stages (the CPU backend that runs them is
-//! [`crate::backend::CpuPipeline`]).
+//! The CPU twins of the WGSL stages and the CPU backend that runs them, [`CpuPipeline`]
+//! (`pipeline.rs`, beside `src/gpu/pipeline.rs`).
 //!
 //! Each module here has the name of a shader in `shaders/` and reads like it: the same passes,
 //! the same arithmetic in f32, the same tie-breaking. The twins are the oracle of the GPU tests
@@ -10,8 +10,10 @@ pub mod detect;
 pub mod field;
 pub mod lsq;
 pub mod match_dots;
+mod pipeline;
 pub mod preprocess;
 pub mod reduce;
 mod simd;
 
+pub(crate) use pipeline::CpuPipeline;
 pub use simd::{simd_level, with_simd_level, SimdLevel};

@@ -69,12 +69,14 @@ pub enum AdapterPolicy {
 }
 
 /// The wgpu device and everything made once per tracker. Every resource the backend creates
-/// goes through the `create_*` methods here, which count it.
+/// goes through the crate's counting resource factory here ([`GpuContext::counters`] reports
+/// it); the device and the factory are the crate's own. A context can be shared by the trackers
+/// of one process.
 pub struct GpuContext {
     /// The device; create resources through the counting `create_*` methods.
-    pub device: wgpu::Device,
+    pub(crate) device: wgpu::Device,
     /// The device's queue.
-    pub queue: wgpu::Queue,
+    pub(crate) queue: wgpu::Queue,
     adapter_info: wgpu::AdapterInfo,
     counters: AtomicCounters,
     /// Errors no error scope caught (reported by `on_uncaptured_error`).
@@ -234,7 +236,12 @@ impl GpuContext {
     }
 
     /// Creates a zeroed buffer (counted).
-    pub fn create_buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+    pub(crate) fn create_buffer(
+        &self,
+        label: &str,
+        size: u64,
+        usage: wgpu::BufferUsages,
+    ) -> wgpu::Buffer {
         bump(&self.counters.buffers);
         // Sizes are rounded up to 4 bytes (wgpu's copy alignment); never zero.
         let size = size.max(4).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
@@ -247,7 +254,7 @@ impl GpuContext {
     }
 
     /// A buffer holding `data` (uploaded through the queue, before the first submission).
-    pub fn create_buffer_with(
+    pub(crate) fn create_buffer_with(
         &self,
         label: &str,
         data: &[u8],
@@ -269,13 +276,16 @@ impl GpuContext {
     }
 
     /// Creates a bind group (counted).
-    pub fn create_bind_group(&self, desc: &wgpu::BindGroupDescriptor<'_>) -> wgpu::BindGroup {
+    pub(crate) fn create_bind_group(
+        &self,
+        desc: &wgpu::BindGroupDescriptor<'_>,
+    ) -> wgpu::BindGroup {
         bump(&self.counters.bind_groups);
         self.device.create_bind_group(desc)
     }
 
     /// Creates a bind group layout (counted).
-    pub fn create_bind_group_layout(
+    pub(crate) fn create_bind_group_layout(
         &self,
         desc: &wgpu::BindGroupLayoutDescriptor<'_>,
     ) -> wgpu::BindGroupLayout {
@@ -284,7 +294,7 @@ impl GpuContext {
     }
 
     /// Creates a pipeline layout (counted).
-    pub fn create_pipeline_layout(
+    pub(crate) fn create_pipeline_layout(
         &self,
         desc: &wgpu::PipelineLayoutDescriptor<'_>,
     ) -> wgpu::PipelineLayout {
@@ -293,7 +303,7 @@ impl GpuContext {
     }
 
     /// Creates a compute pipeline (counted).
-    pub fn create_compute_pipeline(
+    pub(crate) fn create_compute_pipeline(
         &self,
         desc: &wgpu::ComputePipelineDescriptor<'_>,
     ) -> wgpu::ComputePipeline {
@@ -302,7 +312,7 @@ impl GpuContext {
     }
 
     /// Creates a shader module from WGSL source (counted).
-    pub fn create_shader_module(&self, label: &str, wgsl: &str) -> wgpu::ShaderModule {
+    pub(crate) fn create_shader_module(&self, label: &str, wgsl: &str) -> wgpu::ShaderModule {
         bump(&self.counters.shader_modules);
         self.device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -313,7 +323,7 @@ impl GpuContext {
 
     /// Runs `f` inside validation and out-of-memory error scopes and turns a captured error, a
     /// lost device or an uncaptured error into [`TacflowError::Gpu`].
-    pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> T) -> Result<T> {
+    pub(crate) fn scoped<T>(&self, what: &str, f: impl FnOnce() -> T) -> Result<T> {
         self.check()?;
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -328,7 +338,7 @@ impl GpuContext {
     }
 
     /// Fails when the device was lost or reported an error outside every scope.
-    pub fn check(&self) -> Result<()> {
+    pub(crate) fn check(&self) -> Result<()> {
         if let Some(msg) = self.lost.lock().ok().and_then(|s| s.clone()) {
             return Err(TacflowError::Gpu(msg));
         }

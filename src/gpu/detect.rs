@@ -3,8 +3,7 @@
 
 use super::context::GpuContext;
 use super::kernels::{Bound, Kernels, STORAGE};
-use super::layout::{groups, DetectCounts, WG_1D, WG_2D};
-use super::pipeline::Constants;
+use super::layout::{groups, Constants, DetectCounts, WG_1D, WG_2D};
 use super::preprocess::PreprocessStage;
 use super::shaders::{self, entry::detect as ep};
 use crate::calibrate::Calibration;

@@ -4,9 +4,8 @@
 use super::context::GpuContext;
 use super::detect::DetectStage;
 use super::kernels::{Bound, Kernels, STORAGE};
-use super::layout::{groups, WG_1D};
+use super::layout::{groups, Constants, WG_1D};
 use super::match_dots::MatchStage;
-use super::pipeline::Constants;
 use super::shaders::{self, entry::field as ep};
 use crate::calibrate::Calibration;
 use crate::error::Result;

@@ -1,5 +1,7 @@
-//! GPU-only POD structs and the workgroup sizes the host dispatches by. Keep in sync with
-//! `shaders/common.wgsl` (the single-workgroup passes' `WG_REDUCE` never reaches the host).
+//! What every GPU stage shares, below the stages and their orchestration
+//! (`src/gpu/pipeline.rs`): the per-tracker constant buffers, the GPU-only POD structs and the
+//! workgroup sizes the host dispatches by. Keep in sync with `shaders/common.wgsl` (the
+//! single-workgroup passes' `WG_REDUCE` never reaches the host).
 
 use bytemuck::{Pod, Zeroable};
 
@@ -24,6 +26,14 @@ pub struct DetectCounts {
 }
 
 const _: () = assert!(std::mem::size_of::<DetectCounts>() == 16);
+
+/// Per-tracker constants on the GPU: the stage parameters, the reference markers and their
+/// neighbour table. Made once by the pipeline, bound by every stage.
+pub(crate) struct Constants {
+    pub(crate) params: wgpu::Buffer,
+    pub(crate) reference: wgpu::Buffer,
+    pub(crate) neighbors: wgpu::Buffer,
+}
 
 /// Number of workgroups that cover `n` items in groups of `size`.
 pub fn groups(n: u32, size: u32) -> u32 {

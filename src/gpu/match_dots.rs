@@ -4,8 +4,7 @@
 use super::context::GpuContext;
 use super::detect::DetectStage;
 use super::kernels::{Bound, Kernels, STORAGE};
-use super::layout::{groups, WG_1D};
-use super::pipeline::Constants;
+use super::layout::{groups, Constants, WG_1D};
 use super::shaders::{self, entry::match_dots as ep};
 use crate::calibrate::Calibration;
 use crate::error::Result;

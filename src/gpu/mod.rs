@@ -4,12 +4,12 @@
 //! Each stage has three files of one name: `shaders/<stage>.wgsl`, its host code
 //! `src/gpu/<stage>.rs` (buffers, bind group, dispatches) and its CPU twin `src/cpu/<stage>.rs`.
 //! The shader registry (`src/gpu/shaders.rs`) names every entry point and binding once;
-//! [`context::GpuContext`] holds the device and counts every resource it creates;
+//! [`GpuContext`] holds the device and counts every resource it creates;
 //! [`GpuPipeline`] makes the stages once per tracker and runs a frame, or a batch of up to
 //! [`GpuPipeline::batch_capacity`] frames, in one submission and one small readback (per frame
-//! the frame sums and one [`crate::params::MarkerOut`] per marker).
+//! the frame sums and one `MarkerOut` per marker).
 
-pub mod context;
+mod context;
 mod detect;
 mod field;
 mod kernels;
@@ -22,8 +22,9 @@ pub(crate) mod shaders;
 #[cfg(test)]
 mod tests;
 
-pub use context::{AdapterPolicy, GpuContext, GpuCounters};
+pub use context::{AdapterPolicy, GpuContext, GpuCounters, REQUIRED_STORAGE_BUFFERS_PER_STAGE};
 pub use pipeline::{
-    default_batch_capacity, GpuPipeline, GpuStage, InFlight, DEFAULT_BATCH_CAPACITY,
-    DEFAULT_BATCH_UPLOAD_BYTES, FRAMES_IN_FLIGHT,
+    default_batch_capacity, GpuPipeline, DEFAULT_BATCH_CAPACITY, DEFAULT_BATCH_UPLOAD_BYTES,
 };
+#[cfg(any(test, feature = "bench-internals"))]
+pub use pipeline::{InFlight, FRAMES_IN_FLIGHT};

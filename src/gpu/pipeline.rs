@@ -30,24 +30,19 @@ use bytemuck::{bytes_of, cast_slice};
 use super::context::{GpuContext, Readback};
 use super::detect::DetectStage;
 use super::field::FieldStage;
+use super::layout::Constants;
 use super::match_dots::MatchStage;
 use super::preprocess::PreprocessStage;
 use super::reduce::ReduceStage;
-use crate::backend::BatchFrames;
+use crate::backend::{Backend, BatchFrames};
 use crate::calibrate::Calibration;
 use crate::error::{Result, TacflowError};
 use crate::params::{FrameSums, MarkerOut};
+use crate::stage::Stage;
+use crate::tactile::BackendKind;
 use crate::timing::StageTimings;
 
 use wgpu::BufferUsages as U;
-
-/// Per-tracker constants on the GPU: the stage parameters, the reference markers and their
-/// neighbour table.
-pub(crate) struct Constants {
-    pub(crate) params: wgpu::Buffer,
-    pub(crate) reference: wgpu::Buffer,
-    pub(crate) neighbors: wgpu::Buffer,
-}
 
 /// The GPU backend of one tracker. Everything is made in [`GpuPipeline::new`]; a frame or a
 /// batch creates no GPU resource (see [`GpuContext::counters`]).
@@ -67,19 +62,6 @@ pub struct GpuPipeline {
     markers: usize,
     /// Bytes of one RGB8 frame of the calibration's size.
     frame_bytes: usize,
-}
-
-/// The GPU stages in pipeline order, for [`GpuPipeline::run_stage_prefix`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum GpuStage {
-    /// Background subtraction and smoothing.
-    Preprocess,
-    /// Dot candidates and centroids.
-    Detect,
-    /// Marker-to-dot matching.
-    Match,
-    /// Field and reduce, the last stages.
-    Reduce,
 }
 
 /// Submissions a pipeline can have in flight at once: one readback buffer each.
@@ -112,6 +94,7 @@ pub struct InFlight {
 }
 
 impl InFlight {
+    #[cfg(any(test, feature = "bench-internals"))]
     /// Frames in the submission.
     pub fn frames(&self) -> usize {
         self.frames
@@ -129,6 +112,7 @@ impl std::fmt::Debug for GpuPipeline {
 }
 
 impl GpuPipeline {
+    #[cfg(any(test, feature = "bench-internals"))]
     /// Opens a device (see [`GpuContext::new`]) and builds the pipeline for `cal`, with the
     /// default batch capacity ([`default_batch_capacity`]).
     pub fn new(cal: &Calibration) -> Result<Self> {
@@ -210,6 +194,7 @@ impl GpuPipeline {
         &self.ctx
     }
 
+    #[cfg(any(test, feature = "bench-internals"))]
     /// Frames one submission holds: [`GpuPipeline::run_batch`] splits longer batches into
     /// submissions of this many frames.
     pub fn batch_capacity(&self) -> usize {
@@ -285,6 +270,7 @@ impl GpuPipeline {
         Ok(())
     }
 
+    #[cfg(any(test, feature = "bench-internals"))]
     /// Uploads a frame and submits all its stages without waiting: the GPU works on it while the
     /// host goes on. `slot` (0 to [`FRAMES_IN_FLIGHT`] - 1) picks the readback buffer; frames in
     /// flight at the same time need different slots. Queue order serialises the frames on the
@@ -294,6 +280,7 @@ impl GpuPipeline {
         self.submit_batch(&[rgb], pred, slot)
     }
 
+    #[cfg(any(test, feature = "bench-internals"))]
     /// Uploads up to [`GpuPipeline::batch_capacity`] frames and submits all their stages in one
     /// submission without waiting. `pred` as in [`GpuPipeline::run_batch`]; `slot` (0 to
     /// [`FRAMES_IN_FLIGHT`] - 1) picks the readback buffer, as in
@@ -334,8 +321,8 @@ impl GpuPipeline {
             len,
             pred,
             slot,
-            GpuStage::Preprocess,
-            GpuStage::Reduce,
+            Stage::Preprocess,
+            Stage::Reduce,
         )?;
         Ok(InFlight {
             slot,
@@ -371,7 +358,7 @@ impl GpuPipeline {
 
     /// Uploads the frames into batch slots 0, 1, ..., encodes the stages `from..=last` for each
     /// frame in turn, copies each frame's sums and markers into readback buffer `slot`, and
-    /// submits: one submission. From [`GpuStage::Match`] on, no frame is uploaded: the match
+    /// submits: one submission. From [`Stage::Match`] on, no frame is uploaded: the match
     /// runs on the dots the detect stage's buffers hold (the last frame's).
     #[allow(clippy::too_many_arguments)]
     fn encode_and_submit(
@@ -381,16 +368,15 @@ impl GpuPipeline {
         len: usize,
         pred: &[[f32; 2]],
         slot: usize,
-        from: GpuStage,
-        last: GpuStage,
+        from: Stage,
+        last: Stage,
     ) -> Result<wgpu::SubmissionIndex> {
         let ctx = &*self.ctx;
         let readback = &self.readbacks[slot];
         let m = self.markers;
-        let stage = |s: GpuStage| from <= s && s <= last;
         ctx.scoped("running a batch", || {
             for k in 0..len {
-                if stage(GpuStage::Preprocess) {
+                if from == Stage::Preprocess {
                     self.pre.upload(ctx, k, frames.frame(first + k));
                 }
                 let p = if pred.len() == m {
@@ -412,18 +398,14 @@ impl GpuPipeline {
                     timestamp_writes: None,
                 });
                 for k in 0..len {
-                    if stage(GpuStage::Preprocess) {
-                        self.pre.encode(&mut pass, k);
-                    }
-                    if stage(GpuStage::Detect) {
-                        self.det.encode(&mut pass);
-                    }
-                    if stage(GpuStage::Match) {
-                        self.mat.encode(&mut pass, &self.det, k);
-                    }
-                    if stage(GpuStage::Reduce) {
-                        self.fld.encode(&mut pass, k);
-                        self.red.encode(&mut pass, k);
+                    for stage in Stage::range(from, last) {
+                        match stage {
+                            Stage::Preprocess => self.pre.encode(&mut pass, k),
+                            Stage::Detect => self.det.encode(&mut pass),
+                            Stage::Match => self.mat.encode(&mut pass, &self.det, k),
+                            Stage::Field => self.fld.encode(&mut pass, k),
+                            Stage::Reduce => self.red.encode(&mut pass, k),
+                        }
                     }
                 }
             }
@@ -435,15 +417,11 @@ impl GpuPipeline {
         })
     }
 
+    #[cfg(any(test, feature = "bench-internals"))]
     /// Runs only the stages up to and including `last` on a frame and waits for them, for
     /// per-stage benchmarks (the differences of successive prefixes are the stages' costs).
     /// Upload, submission and the readback are included, as in a real frame.
-    pub fn run_stage_prefix(
-        &mut self,
-        rgb: &[u8],
-        pred: &[[f32; 2]],
-        last: GpuStage,
-    ) -> Result<()> {
+    pub fn run_stage_prefix(&mut self, rgb: &[u8], pred: &[[f32; 2]], last: Stage) -> Result<()> {
         if pred.len() != self.markers {
             return Err(TacflowError::Config(format!(
                 "{} predictions for {} markers",
@@ -453,7 +431,7 @@ impl GpuPipeline {
         }
         self.check_frame(rgb)?;
         let submission =
-            self.encode_and_submit(&[rgb].as_slice(), 0, 1, pred, 0, GpuStage::Preprocess, last)?;
+            self.encode_and_submit(&[rgb].as_slice(), 0, 1, pred, 0, Stage::Preprocess, last)?;
         self.readbacks[0].read(&self.ctx, submission, |_| ())
     }
 
@@ -479,8 +457,8 @@ impl GpuPipeline {
             1,
             pred,
             0,
-            GpuStage::Match,
-            GpuStage::Reduce,
+            Stage::Match,
+            Stage::Reduce,
         )?;
         let mut sums = [FrameSums::default()];
         self.read_batch(
@@ -495,6 +473,7 @@ impl GpuPipeline {
         Ok(sums[0])
     }
 
+    #[cfg(any(test, feature = "bench-internals"))]
     /// Waits for a submitted frame and reads its results: one [`MarkerOut`] per marker into
     /// `out`, and the frame sums.
     pub fn read_frame(&mut self, frame: InFlight, out: &mut [MarkerOut]) -> Result<FrameSums> {
@@ -536,11 +515,9 @@ impl GpuPipeline {
     }
 }
 
-use crate::backend::Backend;
-
 impl Backend for GpuPipeline {
-    fn kind(&self) -> crate::tracker::BackendKind {
-        crate::tracker::BackendKind::Gpu
+    fn kind(&self) -> BackendKind {
+        BackendKind::Gpu
     }
 
     /// The per-stage fields of `timings` are left at 0: the stages run in one submission and

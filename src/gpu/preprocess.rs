@@ -5,8 +5,7 @@ use bytemuck::cast_slice;
 
 use super::context::GpuContext;
 use super::kernels::{Bound, Kernels, STORAGE};
-use super::layout::{groups, WG_2D};
-use super::pipeline::Constants;
+use super::layout::{groups, Constants, WG_2D};
 use super::shaders;
 use crate::calibrate::Calibration;
 use crate::error::Result;

@@ -5,7 +5,7 @@ use super::context::GpuContext;
 use super::detect::DetectStage;
 use super::field::FieldStage;
 use super::kernels::{Bound, Kernels, STORAGE};
-use super::pipeline::Constants;
+use super::layout::Constants;
 use super::shaders::{self, entry::reduce as ep};
 use crate::error::Result;
 use crate::params::FrameSums;

@@ -13,10 +13,12 @@ use tacflow_test_support::{
 
 use super::context::{GpuContext, Readback};
 use super::layout::DetectCounts;
-use super::{GpuPipeline, GpuStage, FRAMES_IN_FLIGHT};
-use crate::backend::CpuPipeline;
+use super::{GpuPipeline, FRAMES_IN_FLIGHT};
 use crate::calibrate::{Calibration, CalibrationConfig};
+use crate::cpu::CpuPipeline;
+use crate::error::TacflowError;
 use crate::params::{Affine, Dot, FrameSums, MarkerOut};
+use crate::stage::Stage;
 use crate::timing::StageTimings;
 
 /// Float images of the preprocess stage: a few f32 roundings apart at most (the shader's scales
@@ -126,7 +128,7 @@ fn preprocess_images_equal_the_cpu() {
         let n = p.width as u64 * p.height as u64 * 4;
         for (k, f) in frames.iter().enumerate() {
             let label = format!("{case} frame {k}");
-            gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Preprocess)
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, Stage::Preprocess)
                 .expect("GPU preprocess");
             crate::cpu::preprocess::preprocess(p, &cal.weights, f.as_raw(), &mut cpu.pre);
             let b = &gpu.pre.bound[0];
@@ -235,7 +237,7 @@ fn detect_candidates_counts_and_dots_equal_the_cpu() {
         let mut t = StageTimings::default();
         for (k, f) in frames.iter().enumerate() {
             let label = format!("{case} frame {k}");
-            gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Detect)
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, Stage::Detect)
                 .expect("GPU detect");
             let sums = cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut out, &mut t);
             let (counts, _, _) = gpu_detect(&gpu, &cal);
@@ -269,7 +271,7 @@ fn detect_overflow_keeps_the_first_candidates_in_raster_order() {
             &mut out,
             &mut StageTimings::default(),
         );
-        gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Detect)
+        gpu.run_stage_prefix(f.as_raw(), &cal.reference, Stage::Detect)
             .expect("GPU detect");
         let (counts, _, _) = gpu_detect(&gpu, &cal);
         assert!(counts.found > cap, "cap {cap}: only {} found", counts.found);
@@ -295,7 +297,7 @@ fn match_assignment_and_pass_2_predictions_equal_the_cpu() {
         let mut t = StageTimings::default();
         for (k, f) in frames.iter().enumerate() {
             let label = format!("{case} frame {k}");
-            gpu.run_stage_prefix(f.as_raw(), &cal.reference, GpuStage::Match)
+            gpu.run_stage_prefix(f.as_raw(), &cal.reference, Stage::Match)
                 .expect("GPU match");
             cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut out, &mut t);
             let b = &gpu.mat.bound[0];
@@ -510,7 +512,7 @@ fn wrong_sizes_are_errors_not_panics() {
         .submit_frame(raw, &cal.reference, FRAMES_IN_FLIGHT)
         .is_err());
     assert!(gpu
-        .run_stage_prefix(&raw[3..], &cal.reference, GpuStage::Detect)
+        .run_stage_prefix(&raw[3..], &cal.reference, Stage::Detect)
         .is_err());
     // The pipeline still runs a good frame.
     assert!(gpu.run(raw, &cal.reference, &mut out).unwrap().matched > 0);
@@ -585,4 +587,60 @@ fn a_rematch_equals_a_full_run_from_the_same_predictions() {
     let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
     let mut out = vec![MarkerOut::default(); cal.reference.len()];
     assert!(gpu.rematch(&cal.reference[1..], &mut out).is_err());
+}
+
+/// The GPU factory turns shader and buffer errors into one-line `TacflowError::Gpu` errors
+/// (moved from `tests/gpu_backend.rs`: the factory is the crate's own).
+#[test]
+fn shader_and_buffer_errors_become_plain_gpu_errors() {
+    let test = "gpu_errors";
+    if !gpu_available(test) {
+        return;
+    }
+    let ctx = GpuContext::new().expect("context");
+    let bad = ctx.scoped("compiling a broken shader", || {
+        ctx.create_shader_module("broken", "fn broken( {")
+    });
+    match bad {
+        Err(TacflowError::Gpu(msg)) => {
+            assert!(msg.starts_with("compiling a broken shader: "), "{msg}");
+            assert!(!msg.contains('\n'), "one-line message: {msg}");
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("a broken shader was accepted"),
+    }
+    let huge = ctx.scoped("a 1 TiB buffer", || {
+        ctx.create_buffer("huge", 1 << 40, wgpu::BufferUsages::STORAGE)
+    });
+    assert!(matches!(huge, Err(TacflowError::Gpu(_))), "{huge:?}");
+    // The context still works after captured errors.
+    ctx.scoped("a small buffer", || {
+        ctx.create_buffer("small", 16, wgpu::BufferUsages::STORAGE)
+    })
+    .expect("small buffer after errors");
+}
+
+/// A destroyed device gives an error, not a panic (moved from `tests/gpu_backend.rs`: the
+/// device is the crate's own).
+#[test]
+fn a_lost_device_is_a_clean_error_not_a_panic() {
+    let test = "device_lost";
+    if !gpu_available(test) {
+        return;
+    }
+    let reference = load(&samples_dir().join("gsmini-press-slide/frame_0000.png"));
+    let cal = calibrate(&reference);
+    let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+    let mut out = vec![MarkerOut::default(); cal.reference.len()];
+    gpu.run(reference.as_raw(), &cal.reference, &mut out)
+        .expect("frame before the loss");
+    gpu.context().device.destroy();
+    let r = gpu.run(reference.as_raw(), &cal.reference, &mut out);
+    match r {
+        Err(TacflowError::Gpu(msg)) | Err(TacflowError::Readback(msg)) => {
+            eprintln!("{test}: {msg}");
+            assert!(!msg.is_empty() && !msg.contains('\n'), "{msg:?}");
+        }
+        other => panic!("a frame on a destroyed device gave {other:?}"),
+    }
 }

@@ -3,7 +3,7 @@
 use tacflow_test_support as common;
 
 use image::{Rgb, RgbImage};
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow::{MarkerTracker, TacflowError, TrackerConfig};
 
 fn tracker() -> (MarkerTracker, RgbImage) {

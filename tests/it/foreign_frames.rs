@@ -106,7 +106,7 @@ fn real_frames_are_not_foreign_and_do_not_lose_tracking() {
     let spacing = MarkerTracker::from_image(&mini[0], &tacflow::TrackerConfig::default())
         .unwrap()
         .calibration()
-        .spacing_px;
+        .spacing_px();
     let worst = seq
         .windows(2)
         .map(|w| {

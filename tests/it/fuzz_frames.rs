@@ -21,7 +21,7 @@ fn fuzz(backend: BackendChoice, frames: usize, seed: u64) -> Tally {
     };
     let mut sequence = make(true);
     let mut lone = make(false);
-    let spacing = sequence.calibration().spacing_px as f64;
+    let spacing = sequence.calibration().spacing_px() as f64;
     let mut fuzzer = FrameFuzzer::new(real, &other, spacing, 3, seed);
     let mut tally = Tally::default();
     let mut img = RgbImage::new(1, 1);

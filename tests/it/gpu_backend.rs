@@ -1,11 +1,12 @@
-//! The GPU backend's resource discipline, error paths and CLI: steady-state frames create no GPU
-//! resources; shader and buffer errors become `TacflowError::Gpu`.
+//! The GPU backend's resource discipline: steady-state frames create no GPU resources; the
+//! CPU/GPU comparator of the tests. (Shader, buffer and lost-device errors need the crate's
+//! own GPU factory: they are tested in `src/gpu/tests.rs`.)
 //! Without an adapter the GPU tests fail, unless TACFLOW_ALLOW_NO_GPU=1 (loud skip).
 
 use tacflow_test_support as gpu_common;
 
 use gpu_common::*;
-use tacflow::{BackendChoice, GpuContext, MarkerTracker, TacflowError};
+use tacflow::{BackendChoice, GpuContext, MarkerTracker};
 
 #[test]
 fn trackers_and_pipelines_stay_send() {
@@ -30,7 +31,7 @@ fn steady_state_frames_create_no_gpu_resources() {
     // 5 stages: detect's one bind group, and one per batch slot for each of the other four
     // (they name the slot's upload, predictions or results); 19 entry points, one pipeline
     // each (the two passes of match_dots share their three).
-    let slots = tacflow::gpu::default_batch_capacity(320 * 240 * 3) as u64;
+    let slots = tacflow::default_batch_capacity(320 * 240 * 3) as u64;
     assert_eq!(slots, 32, "batch slots at 320 x 240");
     assert_eq!(built.bind_groups, 1 + 4 * slots, "{built:?}");
     assert_eq!(built.pipelines, 19, "{built:?}");
@@ -51,35 +52,6 @@ fn steady_state_frames_create_no_gpu_resources() {
     assert!(out.matched > 0);
     let cpu = MarkerTracker::from_image(&reference, &config(BackendChoice::Cpu, true)).unwrap();
     assert!(cpu.gpu_counters().is_none() && cpu.adapter_name().is_none());
-}
-
-#[test]
-fn shader_and_buffer_errors_become_plain_gpu_errors() {
-    let test = "gpu_errors";
-    if !gpu_available(test) {
-        return;
-    }
-    let ctx = GpuContext::new().expect("context");
-    let bad = ctx.scoped("compiling a broken shader", || {
-        ctx.create_shader_module("broken", "fn broken( {")
-    });
-    match bad {
-        Err(TacflowError::Gpu(msg)) => {
-            assert!(msg.starts_with("compiling a broken shader: "), "{msg}");
-            assert!(!msg.contains('\n'), "one-line message: {msg}");
-        }
-        Err(e) => panic!("wrong error {e}"),
-        Ok(_) => panic!("a broken shader was accepted"),
-    }
-    let huge = ctx.scoped("a 1 TiB buffer", || {
-        ctx.create_buffer("huge", 1 << 40, wgpu::BufferUsages::STORAGE)
-    });
-    assert!(matches!(huge, Err(TacflowError::Gpu(_))), "{huge:?}");
-    // The context still works after captured errors.
-    ctx.scoped("a small buffer", || {
-        ctx.create_buffer("small", 16, wgpu::BufferUsages::STORAGE)
-    })
-    .expect("small buffer after errors");
 }
 
 /// The comparator itself (no GPU needed): it passes equal results, flags differences beyond the
@@ -116,33 +88,4 @@ fn the_cpu_gpu_comparator_catches_differences_and_writes_them() {
         assert!(dir.join(f).is_file(), "{f} not written");
     }
     std::fs::remove_dir_all(dir.parent().unwrap()).ok();
-}
-
-#[test]
-fn a_lost_device_is_a_clean_error_not_a_panic() {
-    let test = "device_lost";
-    if !gpu_available(test) {
-        return;
-    }
-    let reference = load(&samples_dir().join("gsmini-press-slide/frame_0000.png"));
-    let cal = tacflow::Calibration::from_reference(
-        reference.width(),
-        reference.height(),
-        reference.as_raw(),
-        &tacflow::CalibrationConfig::default(),
-    )
-    .unwrap();
-    let mut gpu = tacflow::GpuPipeline::new(&cal).expect("GPU pipeline");
-    let mut out = vec![tacflow::params::MarkerOut::default(); cal.reference.len()];
-    gpu.run(reference.as_raw(), &cal.reference, &mut out)
-        .expect("frame before the loss");
-    gpu.context().device.destroy();
-    let r = gpu.run(reference.as_raw(), &cal.reference, &mut out);
-    match r {
-        Err(TacflowError::Gpu(msg)) | Err(TacflowError::Readback(msg)) => {
-            eprintln!("{test}: {msg}");
-            assert!(!msg.is_empty() && !msg.contains('\n'), "{msg:?}");
-        }
-        other => panic!("a frame on a destroyed device gave {other:?}"),
-    }
 }

@@ -7,11 +7,11 @@
 
 use std::sync::Arc;
 
-use tacflow::gpu::{GpuPipeline, FRAMES_IN_FLIGHT};
-use tacflow::params::{FrameSums, MarkerOut};
 use tacflow::{
     BackendChoice, GpuContext, MarkerTracker, RgbImage, StageTimings, TactileFrame, TrackerConfig,
 };
+use tacflow::{FrameSums, MarkerOut};
+use tacflow::{GpuPipeline, FRAMES_IN_FLIGHT};
 use tacflow_test_support::{self as common, assert_equal, config, gpu_available, load};
 
 /// A result without its wall times: what must be equal between a batch and single frames.
@@ -153,7 +153,7 @@ fn pipeline_batches_beyond_the_capacity_equal_single_frames() {
     let (reference, frames) = gsmini_frames();
     let tracker = MarkerTracker::from_image(&reference, &TrackerConfig::default()).unwrap();
     let cal = tracker.calibration().clone();
-    let m = cal.reference.len();
+    let m = cal.reference().len();
     let ctx = Arc::new(GpuContext::new().expect("GPU"));
     let mut gpu = GpuPipeline::with_batch_capacity(ctx, &cal, 3).expect("pipeline");
     assert_eq!(gpu.batch_capacity(), 3);
@@ -161,7 +161,7 @@ fn pipeline_batches_beyond_the_capacity_equal_single_frames() {
     let pred: Vec<[f32; 2]> = (0..frames.len())
         .flat_map(|k| {
             let d = 0.3 * k as f32;
-            cal.reference.iter().map(move |r| [r[0] + d, r[1] - d])
+            cal.reference().iter().map(move |r| [r[0] + d, r[1] - d])
         })
         .collect();
     let mut out = vec![MarkerOut::default(); frames.len() * m];
@@ -178,7 +178,7 @@ fn pipeline_batches_beyond_the_capacity_equal_single_frames() {
         assert!(s.matched > 0, "frame {k}: matched");
     }
     // Two batches in flight at once, read in order, equal the same frames run one by one.
-    let shared = &cal.reference;
+    let shared = cal.reference();
     let a = gpu.submit_batch(&frames[..3], shared, 0).unwrap();
     let b = gpu
         .submit_batch(&frames[3..5], shared, 1 % FRAMES_IN_FLIGHT)
@@ -233,26 +233,26 @@ fn bad_batches_are_errors_and_change_nothing() {
     assert!(out.is_empty());
     // The pipeline refuses wrong shapes.
     let cal = tracker.calibration().clone();
-    let m = cal.reference.len();
+    let m = cal.reference().len();
     let mut gpu = GpuPipeline::new(&cal).unwrap();
     let mut o = vec![MarkerOut::default(); 2 * m];
     let mut s = vec![FrameSums::default(); 2];
     assert!(gpu
-        .run_batch(&frames[..2], &cal.reference[1..], &mut o, &mut s)
+        .run_batch(&frames[..2], &cal.reference()[1..], &mut o, &mut s)
         .is_err());
     assert!(gpu
-        .run_batch(&frames[..2], &cal.reference, &mut o[1..], &mut s)
+        .run_batch(&frames[..2], cal.reference(), &mut o[1..], &mut s)
         .is_err());
     let too_many = vec![frames[0].clone(); gpu.batch_capacity() + 1];
-    assert!(gpu.submit_batch(&too_many, &cal.reference, 0).is_err());
+    assert!(gpu.submit_batch(&too_many, cal.reference(), 0).is_err());
     assert!(gpu
-        .submit_batch(&frames[..1], &cal.reference, FRAMES_IN_FLIGHT)
+        .submit_batch(&frames[..1], cal.reference(), FRAMES_IN_FLIGHT)
         .is_err());
-    let a = gpu.submit_batch(&frames[..2], &cal.reference, 0).unwrap();
+    let a = gpu.submit_batch(&frames[..2], cal.reference(), 0).unwrap();
     let mut one = vec![MarkerOut::default(); m];
     assert!(gpu.read_frame(a, &mut one).is_err());
     // Still runs a good batch.
-    gpu.run_batch(&frames[..2], &cal.reference, &mut o, &mut s)
+    gpu.run_batch(&frames[..2], cal.reference(), &mut o, &mut s)
         .unwrap();
     assert!(s.iter().all(|s| s.matched > 0));
 }

@@ -5,7 +5,7 @@
 use tacflow_test_support as gpu_common;
 
 use gpu_common::*;
-use tacflow::synth::{press_twist_slide, AffineMap, SyntheticGel};
+use tacflow::{press_twist_slide, AffineMap, SyntheticGel};
 use tacflow::{BackendChoice, MarkerTracker, TacflowError};
 
 #[test]
@@ -178,14 +178,12 @@ fn frame_sizes_that_are_not_multiples_of_the_workgroup_work() {
     for gel in [odd_size_gel(), gel_of_size(250, 170, 34.0, 5.0)] {
         let (w, h) = (gel.width, gel.height);
         let gpu = check_gel(&format!("{test}_{w}x{h}"), &gel);
-        let p = &gpu.calibration().params;
+        let (width, height) = gpu.calibration().working_size();
         // The per-pixel passes run in 16 x 16 workgroups (`WG_2D` of common.wgsl): this case
         // must leave partial ones.
         assert!(
-            !p.width.is_multiple_of(16) || !p.height.is_multiple_of(16),
-            "{w}x{h}: working size {}x{} is a multiple of 16",
-            p.width,
-            p.height
+            !width.is_multiple_of(16) || !height.is_multiple_of(16),
+            "{w}x{h}: working size {width}x{height} is a multiple of 16"
         );
     }
 }
@@ -197,13 +195,12 @@ fn a_1280x960_frame_works() {
         return;
     }
     let gpu = check_gel(test, &gel_of_size(1280, 960, 80.0, 12.0));
-    let p = &gpu.calibration().params;
-    assert_eq!((p.input_width, p.input_height), (1280, 960));
+    let cal = gpu.calibration();
+    assert_eq!(cal.input_size(), (1280, 960));
+    let (width, height) = cal.working_size();
     eprintln!(
-        "{test}: working {}x{} px (downscale {}), {} markers",
-        p.width,
-        p.height,
-        p.downscale,
+        "{test}: working {width}x{height} px (downscale {}), {} markers",
+        cal.downscale(),
         gpu.marker_count()
     );
 }
@@ -231,8 +228,7 @@ fn a_tiny_8x8_frame_works_and_smaller_is_a_clean_error() {
     // 4 lattice dots (calibration tuning may add a faint rim candidate).
     assert!(gpu.marker_count() >= 4, "{} markers", gpu.marker_count());
     assert_eq!(gpu.marker_count(), cpu.marker_count());
-    let p = &gpu.calibration().params;
-    assert_eq!((p.width, p.height), (8, 8));
+    assert_eq!(gpu.calibration().working_size(), (8, 8));
     for k in 0..3u64 {
         let frame = gel.render(k + 1, |_, _| (0.3 * k as f64, -0.2 * k as f64));
         let g = check_frame(test, &format!("frame_{k}"), &mut cpu, &mut gpu, &frame);
@@ -259,7 +255,7 @@ fn uneven_dots_on_a_worn_hex_gel_equal_cpu() {
         return;
     }
     let gel = SyntheticGel {
-        layout: tacflow::synth::Layout::Hex,
+        layout: tacflow::Layout::Hex,
         dot_area_spread: 0.4,
         large_dot_fraction: 0.15,
         missing_fraction: 0.1,

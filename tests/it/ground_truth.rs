@@ -2,7 +2,7 @@
 
 use tacflow_test_support as common;
 
-use tacflow::synth::AffineMap;
+use tacflow::AffineMap;
 use tacflow::{BackendChoice, MarkerState, MarkerTracker, TrackerConfig};
 
 fn lone_frame_config() -> TrackerConfig {
@@ -23,7 +23,7 @@ fn displacement_error(
     let warped = map.warp(reference);
     let f = tracker.process(&warped).expect("process");
     let (w, h) = (reference.width() as f64, reference.height() as f64);
-    let margin = tracker.calibration().dot_diameter_px as f64;
+    let margin = tracker.calibration().dot_diameter_px() as f64;
     let (mut err, mut n) = (0.0, 0);
     for m in &f.markers {
         if m.state != MarkerState::Matched || m.edge {
@@ -168,7 +168,7 @@ fn dilation_gives_divergence_2_s() {
 // The gel is drawn from scratch with each dot moved exactly by the map, so the truth is exact
 // for every dot (no resampling of a real frame).
 
-use tacflow::synth::{GelDot, Layout, SyntheticGel};
+use tacflow::{GelDot, Layout, SyntheticGel};
 
 /// The gels of issue 16: layouts, uneven dots (with some of 2 to 4 times the median area) and
 /// worn gels with 5 % and 20 % of the dots gone.
@@ -253,7 +253,7 @@ fn calibrate_gel(name: &str, gel: &SyntheticGel) -> (MarkerTracker, Vec<GelDot>,
         .unwrap_or_else(|e| panic!("{name}: calibration: {e}"));
     let mut owner = vec![usize::MAX; dots.len()];
     let mut which = Vec::new();
-    for (i, p) in t.calibration().reference.iter().enumerate() {
+    for (i, p) in t.calibration().reference().iter().enumerate() {
         let p = [
             t.calibration().to_input(p[0]),
             t.calibration().to_input(p[1]),

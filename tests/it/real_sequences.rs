@@ -10,24 +10,24 @@ fn gsmini_reference_has_the_70_full_markers_and_no_spurious_dot() {
     let t = MarkerTracker::from_image(&reference, &TrackerConfig::default()).unwrap();
     let cal = t.calibration();
     let full: Vec<_> = cal
-        .reference
+        .reference()
         .iter()
-        .zip(&cal.edge)
+        .zip(cal.edge())
         .filter(|(_, e)| !**e)
         .collect();
     println!(
         "gsmini: {} markers, {} not at the edge, dot {:.1} px, spacing {:.1} px",
-        cal.reference.len(),
+        cal.reference().len(),
         full.len(),
-        cal.dot_diameter_px,
-        cal.spacing_px
+        cal.dot_diameter_px(),
+        cal.spacing_px()
     );
     // The lattice: 7 full rows of 10 below a top row cut in half by the image edge.
     let mut edge_top = 0;
-    for (p, e) in cal.reference.iter().zip(&cal.edge) {
+    for (p, e) in cal.reference().iter().zip(cal.edge()) {
         if *e {
             assert!(
-                p[1] < 0.5 * cal.spacing_px,
+                p[1] < 0.5 * cal.spacing_px(),
                 "edge marker away from the top edge at {p:?}"
             );
             edge_top += 1;
@@ -39,28 +39,28 @@ fn gsmini_reference_has_the_70_full_markers_and_no_spurious_dot() {
         "{edge_top} edge markers: more than the 10 cut dots"
     );
     // No spurious dot: every marker has lattice neighbours at the spacing.
-    for (i, p) in cal.reference.iter().enumerate() {
+    for (i, p) in cal.reference().iter().enumerate() {
         let nearest = cal
-            .reference
+            .reference()
             .iter()
             .enumerate()
             .filter(|&(j, _)| j != i)
             .map(|(_, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt())
             .fold(f32::MAX, f32::min);
         assert!(
-            (nearest - cal.spacing_px).abs() < 0.25 * cal.spacing_px,
+            (nearest - cal.spacing_px()).abs() < 0.25 * cal.spacing_px(),
             "marker {i} at {p:?} has its nearest neighbour {nearest} px away"
         );
     }
     assert!(
-        (cal.spacing_px - 31.0).abs() < 2.0,
+        (cal.spacing_px() - 31.0).abs() < 2.0,
         "spacing {}",
-        cal.spacing_px
+        cal.spacing_px()
     );
     assert!(
-        (cal.dot_diameter_px - 11.0).abs() < 3.0,
+        (cal.dot_diameter_px() - 11.0).abs() < 3.0,
         "dot {}",
-        cal.dot_diameter_px
+        cal.dot_diameter_px()
     );
 }
 
@@ -68,7 +68,7 @@ fn gsmini_reference_has_the_70_full_markers_and_no_spurious_dot() {
 fn gsmini_sequence_tracks_without_jumps_and_returns_to_rest() {
     let reference = common::load(&common::gsmini(0));
     let mut t = MarkerTracker::from_image(&reference, &TrackerConfig::default()).unwrap();
-    let spacing = t.calibration().spacing_px;
+    let spacing = t.calibration().spacing_px();
     let mut prev: Option<Vec<[f32; 2]>> = None;
     let mut worst_jump = 0.0f32;
     let mut max_mean = 0.0f32;
@@ -122,12 +122,12 @@ fn gelslim_reference_dots_and_all_samples() {
     let cal = t.calibration().clone();
     println!(
         "gelslim: {} markers ({} at the edge), dot {:.1} px, spacing {:.1} px",
-        cal.reference.len(),
-        cal.edge.iter().filter(|e| **e).count(),
-        cal.dot_diameter_px,
-        cal.spacing_px
+        cal.reference().len(),
+        cal.edge().iter().filter(|e| **e).count(),
+        cal.dot_diameter_px(),
+        cal.spacing_px()
     );
-    let n = cal.reference.len();
+    let n = cal.reference().len();
     assert!((200..=280).contains(&n), "{n} gelslim markers");
     let mut flagged_markers = 0;
     for p in common::gelslim_samples() {
@@ -145,7 +145,7 @@ fn gelslim_reference_dots_and_all_samples() {
                 let e = (m.displacement_px[0].powi(2) + m.displacement_px[1].powi(2)).sqrt();
                 // A ball press moves markers a few px; a larger jump would be a wrong dot.
                 assert!(
-                    e < 0.4 * cal.spacing_px + 0.5,
+                    e < 0.4 * cal.spacing_px() + 0.5,
                     "{}: marker moved {e} px",
                     p.display()
                 );

@@ -8,8 +8,7 @@
 use tacflow_test_support as common;
 
 use tacflow::{
-    synth::SyntheticGel, with_simd_level, MarkerTracker, RgbImage, SimdLevel, TactileFrame,
-    TrackerConfig,
+    with_simd_level, MarkerTracker, RgbImage, SimdLevel, SyntheticGel, TactileFrame, TrackerConfig,
 };
 
 const LEVELS: [SimdLevel; 3] = [SimdLevel::Portable, SimdLevel::Avx2, SimdLevel::Avx512];

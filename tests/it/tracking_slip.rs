@@ -5,7 +5,7 @@
 //! clean frame.
 
 use image::RgbImage;
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow::{BackendChoice, MarkerState, MarkerTracker, TactileFrame};
 use tacflow_test_support as common;
 use tacflow_test_support::fuzz::{glitch, Glitch, GLITCHES};
@@ -78,7 +78,7 @@ fn run(
         other,
     } = scene;
     let mut t = MarkerTracker::from_image(&frames[0], &common::config(backend, true)).unwrap();
-    let spacing = t.calibration().spacing_px as f64;
+    let spacing = t.calibration().spacing_px() as f64;
     let mut rng = SplitMix64(seed);
     let mut o = Outcome {
         glitches: 0,

@@ -2,7 +2,7 @@
 //! and touching pairs, which are split or rejected but never given one centroid between them.
 
 use image::{Rgb, RgbImage};
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow::{BackendChoice, MarkerTracker, TrackerConfig};
 
 /// An elliptic dot: centre (px), semi-axes (px) and the angle of the first axis (rad).
@@ -23,7 +23,7 @@ impl Blob {
     }
 
     /// Soft coverage in [0, 1] at (x, y): the edge blurred over about 1.5 px, as in
-    /// `tacflow::synth::SyntheticGel`.
+    /// `tacflow::SyntheticGel`.
     fn cover(&self, x: f64, y: f64) -> f64 {
         let (s, c) = self.angle.sin_cos();
         let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
@@ -92,7 +92,7 @@ fn markers(img: &RgbImage) -> Vec<[f32; 2]> {
     )
     .expect("calibration");
     let cal = t.calibration();
-    cal.reference
+    cal.reference()
         .iter()
         .map(|p| [cal.to_input(p[0]), cal.to_input(p[1])])
         .collect()

@@ -3,7 +3,7 @@
 //! this).
 //!
 //! ```
-//! use tacflow::{synth::SyntheticGel, MarkerTracker, TrackerConfig};
+//! use tacflow::{SyntheticGel, MarkerTracker, TrackerConfig};
 //! use tacflow_annotate::{lattice_arrow_scale, longest_displacement_px, AnnotateStyle, Annotator};
 //!
 //! let gel = SyntheticGel::default();
@@ -13,7 +13,7 @@
 //! let features = tracker.process(&frame)?;
 //!
 //! // Arrows scaled so that the longest is about one lattice spacing.
-//! let spacing = tracker.calibration().spacing_px;
+//! let spacing = tracker.calibration().spacing_px();
 //! let longest = longest_displacement_px(&features).expect("markers matched");
 //! let style = AnnotateStyle {
 //!     arrow_scale: lattice_arrow_scale(spacing, longest),
@@ -45,7 +45,7 @@
 //!   matched / reference, inferred and missing counts, the arrow scale, and the frame's flags if
 //!   any are set. For two sensors each image gets its part of the band, and a last line shows
 //!   Diff (px, and mm with a scale) and the combined Curl, the mean of the two sensors' curls
-//!   ([`tacflow::pair`]).
+//!   ([`tacflow::pair_features`]).
 
 #![warn(missing_docs)]
 
@@ -54,32 +54,12 @@ mod text;
 
 use image::{Rgb, RgbImage};
 
-pub use raster::{draw_arrow, draw_cross, shade_rect, ArrowPen};
+pub use raster::{draw_arrow, draw_cross, shade_rect, ArrowPen, Rect};
 pub use text::{MonoFont, TextMetrics};
 
 use tacflow::Result;
 use tacflow::{MarkerState, TactileFrame};
 use tacflow::{PairFeatures, SensorScale};
-
-/// A rectangle of pixels: `x..x + width`, `y..y + height`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Rect {
-    /// Left column, px.
-    pub x: u32,
-    /// Top row, px.
-    pub y: u32,
-    /// Width, px.
-    pub width: u32,
-    /// Height, px.
-    pub height: u32,
-}
-
-impl Rect {
-    /// True when the pixel `(x, y)` is inside.
-    pub fn contains(&self, x: u32, y: u32) -> bool {
-        x >= self.x && y >= self.y && x < self.x + self.width && y < self.y + self.height
-    }
-}
 
 /// The arrow scale of the paper's figures (8x), the largest [`lattice_arrow_scale`] picks: a
 /// nearly still sequence keeps its noise-sized arrows short.

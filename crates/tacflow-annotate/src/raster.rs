@@ -8,6 +8,26 @@
 
 use image::{Rgb, RgbImage};
 
+/// A rectangle of pixels: `x..x + width`, `y..y + height`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Rect {
+    /// Left column, px.
+    pub x: u32,
+    /// Top row, px.
+    pub y: u32,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+}
+
+impl Rect {
+    /// True when the pixel `(x, y)` is inside.
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x && y >= self.y && x < self.x + self.width && y < self.y + self.height
+    }
+}
+
 /// Blends `color` into the pixel at `(x, y)` with opacity `a` (0..=1); outside pixels are
 /// ignored.
 #[inline]
@@ -158,7 +178,7 @@ fn paint_distance_field(
 }
 
 /// Blends `color` with opacity `alpha` over the pixels of `rect` (clipped to the image).
-pub fn shade_rect(img: &mut RgbImage, rect: super::Rect, color: Rgb<u8>, alpha: f32) {
+pub fn shade_rect(img: &mut RgbImage, rect: Rect, color: Rgb<u8>, alpha: f32) {
     let x1 = (rect.x + rect.width).min(img.width());
     let y1 = (rect.y + rect.height).min(img.height());
     for y in rect.y..y1 {

@@ -956,7 +956,7 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
 
     let spacing = trackers
         .iter()
-        .map(|t| t.calibration().spacing_px)
+        .map(|t| t.calibration().spacing_px())
         .fold(f32::INFINITY, f32::min);
     let arrows = match (cfg.arrow_scale, scanned) {
         (Some(s), _) => ArrowScaleChoice::Given(s),

@@ -8,7 +8,7 @@ use crate::bench_frames::{cpu_name, LatencyStats};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde_json::json;
-use tacflow::synth::bench_frames;
+use tacflow::bench_frames;
 use tacflow::{BackendChoice, TactileFrame, TrackerConfig};
 
 #[derive(Debug, Args)]
@@ -219,8 +219,8 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                 "field": stage(&stages[3]),
             },
             "markers": tracker.marker_count(),
-            "downscale": cal.params.downscale,
-            "working_size": [cal.params.width, cal.params.height],
+            "downscale": cal.downscale(),
+            "working_size": cal.working_size(),
         }));
     }
     let report = json!({
@@ -252,22 +252,22 @@ fn pipelined_throughput(
     count: usize,
 ) -> Result<serde_json::Value> {
     use std::collections::VecDeque;
-    use tacflow::gpu::{GpuPipeline, FRAMES_IN_FLIGHT};
-    use tacflow::params::MarkerOut;
+    use tacflow::MarkerOut;
+    use tacflow::{GpuPipeline, FRAMES_IN_FLIGHT};
     let mut gpu = GpuPipeline::with_context(ctx.clone(), cal)?;
-    let mut out = vec![MarkerOut::default(); cal.reference.len()];
+    let mut out = vec![MarkerOut::default(); cal.reference().len()];
     let mut pending = VecDeque::with_capacity(FRAMES_IN_FLIGHT);
     let mut latency = Vec::with_capacity(count);
     let t0 = Instant::now();
     for (k, f) in frames.iter().cycle().take(count).enumerate() {
         if pending.len() == FRAMES_IN_FLIGHT {
-            let (frame, t): (tacflow::gpu::InFlight, Instant) = pending.pop_front().unwrap();
+            let (frame, t): (tacflow::InFlight, Instant) = pending.pop_front().unwrap();
             gpu.read_frame(frame, &mut out)?;
             latency.push(t.elapsed().as_secs_f64() * 1e3);
         }
         let t = Instant::now();
         pending.push_back((
-            gpu.submit_frame(f.as_raw(), &cal.reference, k % FRAMES_IN_FLIGHT)?,
+            gpu.submit_frame(f.as_raw(), cal.reference(), k % FRAMES_IN_FLIGHT)?,
             t,
         ));
     }
@@ -295,9 +295,9 @@ fn batched_throughput(
     count: usize,
     batches: &[usize],
 ) -> Result<Vec<serde_json::Value>> {
-    use tacflow::gpu::GpuPipeline;
-    use tacflow::params::{FrameSums, MarkerOut};
-    let m = cal.reference.len();
+    use tacflow::GpuPipeline;
+    use tacflow::{FrameSums, MarkerOut};
+    let m = cal.reference().len();
     let mut rows = Vec::with_capacity(batches.len());
     for &n in batches {
         let mut gpu = GpuPipeline::with_batch_capacity(ctx.clone(), cal, n)?;
@@ -310,13 +310,13 @@ fn batched_throughput(
         let mut out = vec![MarkerOut::default(); n * m];
         let mut sums = vec![FrameSums::default(); n];
         // Warm-up: the first submission pages the buffers in.
-        gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
+        gpu.run_batch(&batch, cal.reference(), &mut out, &mut sums)?;
         let runs = count.div_ceil(n);
         let mut t = Vec::with_capacity(runs);
         let t0 = Instant::now();
         for _ in 0..runs {
             let t1 = Instant::now();
-            gpu.run_batch(&batch, &cal.reference, &mut out, &mut sums)?;
+            gpu.run_batch(&batch, cal.reference(), &mut out, &mut sums)?;
             t.push(t1.elapsed().as_secs_f64() * 1e3);
         }
         let wall = t0.elapsed().as_secs_f64();
@@ -361,7 +361,7 @@ fn stage_prefixes(
     frames: &[image::RgbImage],
     count: usize,
 ) -> Result<serde_json::Value> {
-    use tacflow::gpu::{GpuPipeline, GpuStage};
+    use tacflow::{GpuPipeline, GpuStage};
     let mut gpu = GpuPipeline::with_context(ctx.clone(), cal)?;
     let mut v = serde_json::Map::new();
     for (name, last) in [
@@ -373,7 +373,7 @@ fn stage_prefixes(
         let mut t = Vec::with_capacity(count);
         for f in frames.iter().cycle().take(count.max(1)) {
             let t0 = Instant::now();
-            gpu.run_stage_prefix(f.as_raw(), &cal.reference, last)?;
+            gpu.run_stage_prefix(f.as_raw(), cal.reference(), last)?;
             t.push(t0.elapsed().as_secs_f64() * 1e3);
         }
         v.insert(name.into(), json!(LatencyStats::of(&t).median_ms));

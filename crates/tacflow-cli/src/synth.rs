@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde_json::json;
-use tacflow::synth::{press_twist_slide, Layout, SyntheticGel};
+use tacflow::{press_twist_slide, Layout, SyntheticGel};
 
 /// `--layout`: where the dots sit.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]

@@ -8,7 +8,8 @@
 //! - [`Base`]: the robot base. Origin at the base of the arm, z up (against gravity, along the
 //!   desk normal). The descend motion is along -z of this frame.
 //! - [`Ee`]: the end-effector frame. Origin at the *force application point*, the middle of the
-//!   two fingertip contacts. Its axes are anchored to tactile sensor 1 (see [`tacflow::pair`]):
+//!   two fingertip contacts. Its axes are anchored to tactile sensor 1 (see
+//!   [`tacflow::pair_features`]):
 //!   - +x: sensor 1's image x (right), along the fingertip pad, parallel to the tactile x axis;
 //!   - +z: sensor 1's image up (the tactile sensor frame's z), along the fingers towards the
 //!     wrist, so it points up when the gripper points down at the desk;
@@ -185,7 +186,7 @@ impl<F: Frame> Mul<f64> for V3<F> {
 pub struct Rot<To, From> {
     /// The rotation as a quaternion. Meant to be unit: [`crate::PlacingController::step`]
     /// refuses a `ee_in_base` whose norm is off by more than
-    /// [`crate::placing::UNIT_QUATERNION_TOLERANCE`] (nalgebra's `new_unchecked` can build one).
+    /// [`crate::validate::UNIT_QUATERNION_TOLERANCE`] (nalgebra's `new_unchecked` can build one).
     pub q: UnitQuaternion<f64>,
     frames: PhantomData<fn() -> (To, From)>,
 }

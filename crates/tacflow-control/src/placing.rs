@@ -27,14 +27,11 @@
 
 use super::admittance::AdmittanceConfig;
 use super::frames::{integrate_rotation, tilt_from_vertical, Base, Ee, Rot, Twist, V3};
+use super::stop::StopReason;
 use super::validate::{non_negative, positive, ConfigError, SampleRefusal};
 use super::wrench::{StepInputs, WrenchEstimate, WrenchSource};
-use super::StopReason;
 
-/// `| |q| - 1 |` above this is not a rotation: refused. 1e-6 admits quaternions renormalised
-/// in f32 by a robot driver (rounding about 1e-7) and refuses a scale that would change speeds
-/// by more than a millionth.
-pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
+pub use super::validate::UNIT_QUATERNION_TOLERANCE;
 
 /// Relative slack of the command guard over the configured speed limits (rounding of the clamp
 /// and of the frame rotation, about 1e-16, never a real excess).

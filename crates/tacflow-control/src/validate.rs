@@ -1,6 +1,11 @@
 //! Checks shared by the controller and the sources: configuration errors, refused input
 //! samples, and the outlier-robust mean used for every reference taken in Hold.
 
+/// `| |q| - 1 |` above this is not a rotation: refused. 1e-6 admits quaternions renormalised
+/// in f32 by a robot driver (rounding about 1e-7) and refuses a scale that would change speeds
+/// by more than a millionth.
+pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
+
 /// A configuration value the controller cannot run with (returned by
 /// [`crate::PlacingController::new`]); nothing is clamped or fixed up silently.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]

@@ -13,11 +13,11 @@
 use nalgebra::Vector3;
 
 use super::frames::{tactile_to_ee, Base, Ee, FtSensor, Rot, Tactile, Wrench, V3};
+use super::stop::StopReason;
 use super::validate::{
     finite, non_negative, positive, robust_mean, ConfigError, SampleRefusal, MAX_REFERENCE_SAMPLES,
 };
-use super::StopReason;
-use tacflow::pair::{pair_features, PairFeatures};
+use tacflow::{pair_features, PairFeatures};
 use tacflow::{SensorScale, TactileFrame};
 
 /// How the wrist F/T sensor sits relative to the EE frame: the constants `R` and `d` of paper
@@ -70,7 +70,7 @@ impl FtMount {
         crate::validate::check(
             "ft.mount.ee_from_ft",
             norm,
-            (norm - 1.0).abs() <= crate::placing::UNIT_QUATERNION_TOLERANCE,
+            (norm - 1.0).abs() <= crate::validate::UNIT_QUATERNION_TOLERANCE,
             "a finite unit quaternion",
         )?;
         for c in self.sensor_origin_in_ee_m.v.iter() {
@@ -628,7 +628,7 @@ impl Default for TactileGainsMm {
         TactileGainsMm {
             curl_to_torque_nm: px.curl_to_torque_nm,
             diff_to_torque_nm_per_mm: px.diff_to_torque_nm_per_px * 320.0
-                / tacflow::scale::GELSIGHT_MINI_WIDTH_MM,
+                / tacflow::GELSIGHT_MINI_WIDTH_MM,
         }
     }
 }

@@ -155,7 +155,7 @@ impl PyMarkerTracker {
             .py_err()?;
         let cal = tracker.calibration();
         let reference_px = cal
-            .reference
+            .reference()
             .iter()
             .map(|r| [cal.to_input(r[0]), cal.to_input(r[1])])
             .collect();
@@ -163,9 +163,9 @@ impl PyMarkerTracker {
             width: w,
             height: h,
             marker_count: tracker.marker_count(),
-            dot_diameter_px: cal.dot_diameter_px,
-            spacing_px: cal.spacing_px,
-            downscale: cal.params.downscale,
+            dot_diameter_px: cal.dot_diameter_px(),
+            spacing_px: cal.spacing_px(),
+            downscale: cal.downscale(),
             backend: tracker.backend().as_str(),
             backend_notice: tracker.backend_notice().map(str::to_owned),
             adapter: tracker.adapter_name().map(str::to_owned),

@@ -22,7 +22,7 @@
 //! `tacflow reproduce --ft-noise-sweep` and `--ft-cable-sweep` show how the outcome depends on
 //! them.
 
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow_control::{Base, Ee, FtMount, FtSensor, Rot, Wrench, V3};
 
 /// Rated torque, N m (the paper, section V-A).

@@ -8,7 +8,7 @@
 
 use std::fmt::Write as _;
 
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 
 use super::ft::FtNoise;
 use super::objects::{large_rectangular, small_rectangular, table2_objects, ObjectSpec};

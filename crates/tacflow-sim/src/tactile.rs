@@ -20,7 +20,7 @@
 
 use image::RgbImage;
 
-use tacflow::synth::{warp, SplitMix64, SyntheticGel};
+use tacflow::{warp, SplitMix64, SyntheticGel};
 use tacflow::{MarkerTracker, TactileFrame, TrackerConfig};
 
 use super::world::Gel;
@@ -64,7 +64,7 @@ impl ReferenceFrame {
     pub fn synthetic() -> Self {
         Self {
             image: SyntheticGel::default().render(0, |_, _| (0.0, 0.0)),
-            source: "synthetic gel (tacflow::synth::SyntheticGel)".into(),
+            source: "synthetic gel (tacflow::SyntheticGel)".into(),
         }
     }
 }

@@ -23,7 +23,7 @@
 use rapier3d_f64::math::{Pose, Rotation, Vector};
 use serde::Serialize;
 
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow_control::{
     Base, Ee, FtConfig, FtWrenchSource, PlacingConfig, PlacingController, PlacingState, StepInputs,
     TactileConfig, TactileSample, TactileWrenchSource, Wrench, V3,

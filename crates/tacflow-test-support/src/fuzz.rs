@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use std::fmt;
 
 use image::{imageops, Rgb, RgbImage};
-use tacflow::synth::{AffineMap, SplitMix64};
 use tacflow::TactileFrame;
+use tacflow::{AffineMap, SplitMix64};
 
 /// A bad frame made from a clean one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]

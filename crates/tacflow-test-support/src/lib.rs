@@ -8,7 +8,7 @@ use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
-use tacflow::synth::{press_twist_slide, SyntheticGel};
+use tacflow::{press_twist_slide, SyntheticGel};
 use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
 
 /// The folder of the real GelSight samples: `TACFLOW_SAMPLES`, else `../shared/samples` beside
@@ -463,7 +463,7 @@ pub fn odd_size_gel() -> SyntheticGel {
 }
 
 /// `gel` at rest (the reference), then frames `1..=frames` of a press, twist and slide over
-/// `steps` steps ([`tacflow::synth::press_twist_slide`]), frame `k` rendered with noise seed `k`.
+/// `steps` steps ([`tacflow::press_twist_slide`]), frame `k` rendered with noise seed `k`.
 pub fn press_twist_slide_frames(
     gel: &SyntheticGel,
     frames: u32,

@@ -27,7 +27,6 @@ fn frame(name: &str) -> PathBuf {
     samples().join(format!("{name}.png"))
 }
 
-
 macro_rules! args {
     ($($a:expr),* $(,)?) => {{
         let mut v: Vec<std::ffi::OsString> = Vec::new();

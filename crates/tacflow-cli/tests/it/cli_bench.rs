@@ -1,6 +1,5 @@
 //! `tacflow bench`, run as the real binary.
 
-
 #[test]
 fn bench_json_reports_latency_stages_and_the_machine() {
     let out = crate::tacflow()

@@ -2,7 +2,6 @@
 
 use tacflow_test_support as common;
 
-
 use crate::tacflow;
 
 fn lines(out: &[u8]) -> Vec<serde_json::Value> {

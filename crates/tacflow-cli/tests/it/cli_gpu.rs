@@ -1,6 +1,5 @@
 //! `--backend gpu|auto` through the real binary.
 
-
 use gpu_common::*;
 use tacflow_test_support as gpu_common;
 

@@ -1,6 +1,5 @@
 //! `tacflow place` through the real binary.
 
-
 use crate::run as tacflow;
 
 #[test]

@@ -22,10 +22,6 @@ fn tacflow() -> Command {
 }
 
 /// Runs `tacflow` with `args` to its end, its output captured.
-fn run<I, S>(args: I) -> Output
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<OsStr>,
-{
+fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
     tacflow_test_support::output(tacflow().args(args))
 }

@@ -84,8 +84,9 @@ fn synthetic_sequence_matches_its_ground_truth() {
 #[test]
 fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
     for layout in ["hex", "random", "square"] {
-        let out_guard = tacflow_test_support::TempDir::new(&format!("tacflow-synth-{layout}"), "run");
-    let out = out_guard.join("out");
+        let out_guard =
+            tacflow_test_support::TempDir::new(&format!("tacflow-synth-{layout}"), "run");
+        let out = out_guard.join("out");
         let status = crate::tacflow()
             .args(["synth", "--frames", "2", "--layout", layout])
             .args(["--dot-size-spread", "0.3", "--large-dot-fraction", "0.1"])
@@ -143,7 +144,7 @@ fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
         ("--large-dot-fraction=2", "--large-dot-fraction"),
     ] {
         let out_guard = tacflow_test_support::TempDir::new("tacflow-synth-bad", "run");
-    let out = out_guard.join("out");
+        let out = out_guard.join("out");
         let o = crate::tacflow()
             .args(["synth", "--out"])
             .arg(&out)

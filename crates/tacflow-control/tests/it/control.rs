@@ -22,8 +22,8 @@
 //!   statements on the model itself.
 
 use nalgebra::Vector3;
-use tacflow::synth::SplitMix64;
-use tacflow::tracker::TactileFrame;
+use tacflow::SplitMix64;
+use tacflow::TactileFrame;
 use tacflow_control::{
     tactile_to_ee, tilt_from_vertical, Base, Command, Ee, FtConfig, FtMount, FtSensor,
     FtWrenchSource, PlacingConfig, PlacingController, PlacingState, Rot, StepInputs, StopReason,

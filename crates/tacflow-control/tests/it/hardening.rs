@@ -6,7 +6,7 @@
 //! stamped on one clock that advances 5 ms a step.
 
 use nalgebra::{Quaternion, UnitQuaternion};
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow_control::{
     Command, ConfigError, FtConfig, FtSensor, FtWrenchSource, PlacingConfig, PlacingController,
     PlacingState, Rot, SampleRefusal, StepInputs, StopReason, TactileConfig, TactileSample,

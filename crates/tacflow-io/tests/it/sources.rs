@@ -277,7 +277,7 @@ fn folders_are_read_in_natural_order_without_the_reference() {
         exclude: Some(d.join("ref.png")),
         ..OpenOptions::default()
     };
-    let (f, _) = frames_of(open(&[SourceArg::Path(d.clone())], &opts).unwrap());
+    let (f, _) = frames_of(open(&[SourceArg::Path(d.to_path_buf())], &opts).unwrap());
     let names: Vec<String> = f
         .iter()
         .map(|f| {

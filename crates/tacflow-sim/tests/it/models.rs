@@ -3,7 +3,7 @@
 //! (quantisation, the cable torque's sign).
 
 use rapier3d_f64::math::{Rotation, Vector};
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow_control::{Base, Ee, FtConfig, Rot, Wrench, V3};
 use tacflow_sim::ft::{EePose, FtNoise, FtSensorModel, RATED_FORCE_N, RATED_TORQUE_NM, RESOLUTION};
 use tacflow_sim::tactile::{Patch, ReferenceFrame, TactileSensor, PX_PER_M};
@@ -73,7 +73,7 @@ fn a_known_twist_gives_the_curl_of_the_warp_on_both_sensors() {
         (c2 - 2.0 * theta).abs() < 0.2 * 2.0 * theta,
         "sensor 2 curl {c2}"
     );
-    let pair = tacflow::pair::pair_features(&first, &second, true);
+    let pair = tacflow::pair_features(&first, &second, true);
     let c = pair.curl.expect("pair curl") as f64;
     assert!((c + 2.0 * theta).abs() < 0.2 * 2.0 * theta, "pair curl {c}");
 }
@@ -108,7 +108,7 @@ fn a_known_shear_gives_the_diff_and_the_mirror_leaves_it() {
         "sensor 2 z {z2}"
     );
     for mirror in [true, false] {
-        let d = tacflow::pair::pair_features(&first, &second, mirror)
+        let d = tacflow::pair_features(&first, &second, mirror)
             .diff_px
             .expect("diff") as f64;
         assert!(

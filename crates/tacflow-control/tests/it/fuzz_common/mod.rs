@@ -18,7 +18,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use tacflow::synth::SplitMix64;
+use tacflow::SplitMix64;
 use tacflow_control::{
     integrate_rotation, Base, Command, Ee, FtConfig, FtSensor, FtWrenchSource, PlacingConfig,
     PlacingController, PlacingState, Rot, StepInputs, StopReason, TactileConfig, TactileSample,

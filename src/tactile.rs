@@ -1,0 +1,171 @@
+//! The results of the per-frame stages: [`TactileFrame`] (one frame's features), its
+//! [`Marker`]s and [`FrameFlags`], and which backend ran it ([`BackendKind`]). The bottom of the
+//! crate beside the stage parameters: the tracker fills these, the backends name their kind,
+//! and nothing here depends on either.
+
+use crate::timing::StageTimings;
+
+/// The backend that actually ran a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize),
+    serde(rename_all = "lowercase")
+)]
+pub enum BackendKind {
+    /// The CPU twins.
+    Cpu,
+    /// The WGSL stages on a wgpu adapter.
+    Gpu,
+}
+
+impl BackendKind {
+    /// `"cpu"` or `"gpu"`, as in the JSON output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BackendKind::Cpu => "cpu",
+            BackendKind::Gpu => "gpu",
+        }
+    }
+}
+
+/// Match state of one marker in one frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize),
+    serde(rename_all = "lowercase")
+)]
+pub enum MarkerState {
+    /// Matched to a dot detected in this frame.
+    Matched,
+    /// Not detected; position inferred from the motion of matched lattice neighbours.
+    Inferred,
+    /// Not detected and nothing to infer from (torn gel, off the edge, occluded).
+    Missing,
+}
+
+/// One reference marker in one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct Marker {
+    /// Position in the reference frame, input px, image axes (x right, y down).
+    pub reference_px: [f32; 2],
+    /// Position in this frame, input px, image axes. For `Missing` markers it is a prediction.
+    pub position_px: [f32; 2],
+    /// Displacement `[dx, dz]`, input px, sensor frame (x right, z up).
+    pub displacement_px: [f32; 2],
+    /// Whether the marker was matched, inferred or missing.
+    pub state: MarkerState,
+    /// The dot touches the image border in the reference (cut dot; its centroid is biased).
+    pub edge: bool,
+    /// Local curl (dimensionless, sensor frame). `None` when the marker or too few of its
+    /// lattice neighbours were matched for a least-squares gradient (a torn or occluded gel, the
+    /// frame edge): a number there would be a guess.
+    pub curl: Option<f32>,
+    /// Local divergence (dimensionless, sensor frame); `None` as for `curl`.
+    pub divergence: Option<f32>,
+}
+
+/// What is wrong with a frame's result, if anything. A flagged frame still carries every number
+/// that could be computed; a controller should not act on it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct FrameFlags {
+    /// No marker was matched (black, white, blank or marker-free frame).
+    pub no_markers: bool,
+    /// Fewer than half of the reference markers were matched (occlusion, tearing, a wrong frame).
+    pub low_match: bool,
+    /// No marker had enough matched neighbours for curl and divergence.
+    pub no_field: bool,
+    /// More dot candidates than the dot list holds; some were not considered.
+    pub dot_overflow: bool,
+    /// The marker assignment failed the slip checks: two matched lattice neighbours disagree
+    /// by half a lattice step ([`HALF_LATTICE_STEP`]) beyond what the local displacement
+    /// gradient explains, or (sequence tracking) the markers jumped [`JUMP_SPACINGS`] from the
+    /// last trusted frame. A sequence tracker predicts only from clear frames: after a bad frame
+    /// it matches from the last clear one and, when that is not clear either, once more
+    /// anchored on the reference; every frame stays flagged until one passes.
+    ///
+    /// [`HALF_LATTICE_STEP`]: crate::HALF_LATTICE_STEP
+    /// [`JUMP_SPACINGS`]: crate::JUMP_SPACINGS
+    pub tracking_lost: bool,
+    /// The dots do not form the reference's lattice (another sensor's frame, a resized or
+    /// foreign image): the median matched neighbour pair moved apart by
+    /// [`FOREIGN_PAIR_SPACINGS`], or most accepted dots match no marker while most markers
+    /// found none.
+    ///
+    /// [`FOREIGN_PAIR_SPACINGS`]: crate::FOREIGN_PAIR_SPACINGS
+    pub foreign_pattern: bool,
+}
+
+impl FrameFlags {
+    /// True when no flag is set.
+    pub fn is_clear(&self) -> bool {
+        !(self.no_markers
+            || self.low_match
+            || self.no_field
+            || self.dot_overflow
+            || self.tracking_lost
+            || self.foreign_pattern)
+    }
+
+    /// The names of the set flags.
+    pub fn names(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        for (on, name) in [
+            (self.no_markers, "no_markers"),
+            (self.low_match, "low_match"),
+            (self.no_field, "no_field"),
+            (self.dot_overflow, "dot_overflow"),
+            (self.tracking_lost, "tracking_lost"),
+            (self.foreign_pattern, "foreign_pattern"),
+        ] {
+            if on {
+                v.push(name);
+            }
+        }
+        v
+    }
+}
+
+/// The tactile features of one frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct TactileFrame {
+    /// 0-based index of the frame since the tracker was made (or reset).
+    pub index: u64,
+    /// One entry per reference marker, in the reference's order.
+    pub markers: Vec<Marker>,
+    /// Markers found in the reference frame.
+    pub markers_reference: usize,
+    /// Dots accepted by detection in this frame.
+    pub markers_detected: usize,
+    /// Dot candidates before filtering.
+    pub candidates: usize,
+    /// Candidates lost to the dot list's capacity.
+    pub dot_overflow: usize,
+    /// Markers matched to a dot of this frame.
+    pub matched: usize,
+    /// Markers not detected, placed by their matched neighbours' motion.
+    pub inferred: usize,
+    /// Markers neither matched nor inferred.
+    pub missing: usize,
+    /// Markers with a valid local curl and divergence.
+    pub field_markers: usize,
+    /// Mean displacement of matched markers, `[dx, dz]`, input px, sensor frame.
+    pub mean_displacement_px: Option<[f32; 2]>,
+    /// Mean curl over markers with a valid field (the paper's Curl), dimensionless. `None` when
+    /// no marker had a valid field (see [`FrameFlags::no_field`]): there is no Curl to act on.
+    pub curl: Option<f32>,
+    /// Mean divergence over markers with a valid field, dimensionless.
+    pub divergence: Option<f32>,
+    /// What is wrong with this frame, if anything; act only on clear frames.
+    pub flags: FrameFlags,
+    /// Wall time per stage, ms.
+    pub timings: StageTimings,
+    /// The backend that ran the frame.
+    pub backend: Option<BackendKind>,
+    /// Name of the GPU adapter that ran the frame (GPU backend only).
+    pub adapter: Option<String>,
+}
