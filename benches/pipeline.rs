@@ -189,5 +189,11 @@ fn batches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages, whole_pipeline, batches);
+// criterion_group! makes an undocumented `pub fn benches`: the group of the three benchmarks.
+#[allow(missing_docs)]
+mod group {
+    use super::*;
+    criterion_group!(benches, stages, whole_pipeline, batches);
+}
+use group::benches;
 criterion_main!(benches);

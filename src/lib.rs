@@ -47,7 +47,6 @@
 //! The rest of tacflow builds on this crate: `tacflow-control` (the placing controller),
 //! `tacflow-annotate` (drawing), `tacflow-sim` (the placing simulator) and `tacflow-cli` (the
 //! `tacflow` program).
-#![warn(missing_docs)]
 
 mod backend;
 mod calibrate;

@@ -47,8 +47,6 @@
 //!   Diff (px, and mm with a scale) and the combined Curl, the mean of the two sensors' curls
 //!   ([`tacflow::pair_features`]).
 
-#![warn(missing_docs)]
-
 mod raster;
 mod text;
 

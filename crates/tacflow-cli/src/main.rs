@@ -1,6 +1,5 @@
 //! The `tacflow` command line. Thin by design: arguments, a validated config, then `run()`.
 //! Every subcommand lives in its own module.
-#![warn(missing_docs)]
 
 use std::process::ExitCode;
 

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Stable-placing control (paper sections III-B and IV): turn the tactile Curl and Diff, or a
 //! wrist F/T sensor's wrench for the baseline, into end-effector velocity commands that set a
 //! grasped, tilted object down flat.

@@ -42,7 +42,6 @@
 //! # Ok(())
 //! # }
 //! ```
-#![warn(missing_docs)]
 
 pub mod avi;
 pub mod camera;

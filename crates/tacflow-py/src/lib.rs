@@ -14,7 +14,6 @@
 //! This crate is tested from Python (`crates/tacflow-py/tests`, pytest against the installed
 //! wheel): a Rust test binary would embed the interpreter, and the extension module leaves
 //! linking libpython to the interpreter that imports it.
-#![warn(missing_docs)]
 
 mod annotate;
 mod arrays;

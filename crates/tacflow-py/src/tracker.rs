@@ -372,7 +372,8 @@ impl PyTactileFrame {
         self.inner.field_markers
     }
     /// Names of what is wrong with this frame: "no_markers", "low_match", "no_field",
-    /// "dot_overflow". Empty when the frame can be acted on.
+    /// "dot_overflow", "tracking_lost", "foreign_pattern". Empty when the frame can be acted
+    /// on.
     #[getter]
     fn flags(&self) -> Vec<&'static str> {
         self.inner.flags.names()

@@ -31,7 +31,6 @@
 //! println!("roll error {:.2} deg, pitch error {:.2} deg", result.final_roll_error_deg, result.final_pitch_error_deg);
 //! # Ok::<(), tacflow::TacflowError>(())
 //! ```
-#![warn(missing_docs)]
 
 pub mod ft;
 pub mod objects;

@@ -1,7 +1,6 @@
 //! Helpers shared by the integration tests and benches of every tacflow crate: where the real
 //! samples are, loading frames, opening a GPU or failing loudly, and comparing the GPU backend
 //! with its CPU twin. Not published.
-#![warn(missing_docs)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

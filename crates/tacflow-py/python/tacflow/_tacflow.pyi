@@ -98,7 +98,9 @@ class TactileFrame:
     def field_markers(self) -> int: ...
     @property
     def flags(self) -> list[str]:
-        """Subset of "no_markers", "low_match", "no_field", "dot_overflow"."""
+        """Names of what is wrong with this frame, a subset of "no_markers", "low_match",
+        "no_field", "dot_overflow", "tracking_lost", "foreign_pattern"; empty when the frame
+        can be acted on."""
     @property
     def is_clear(self) -> bool: ...
     @property
