@@ -114,7 +114,8 @@ pub struct MarkerOut {
     pub y: f32,
     /// Index of the matched dot, or `u32::MAX`.
     pub dot: u32,
-    /// One of [`state`]'s constants.
+    /// Match state: 0 matched, 1 inferred, 2 missing (the `state` constants of this crate, the
+    /// `STATE_*` ones of `shaders/common.wgsl`).
     pub state: u32,
     /// Displacement-gradient entries d(ux)/dx, d(ux)/dy, d(uy)/dx, d(uy)/dy, image axes, dimensionless.
     pub grad: [f32; 4],

@@ -107,7 +107,7 @@ pub const HALF_LATTICE_STEP: f32 = 0.5;
 
 /// A sequence frame whose matched markers moved this many lattice spacings (median) from the
 /// last trusted frame is not trusted: half of [`HALF_LATTICE_STEP`]. A gel moves far less
-/// between camera frames (see `tests/foreign_frames.rs` for the GelSight Mini press and
+/// between camera frames (see `tests/it/foreign_frames.rs` for the GelSight Mini press and
 /// slide's largest frame-to-frame median motion); a bad frame
 /// that the matcher snaps onto nearby dots moves up to the match radius (0.4 spacings), and
 /// trusting a few of those in a row walks the assignment a whole step away.

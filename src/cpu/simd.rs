@@ -21,7 +21,7 @@
 //! without these instructions run, and which the tests compare them with) and the shader.
 //!
 //! [`with_simd_level`] limits one thread to a lower [`SimdLevel`], so that one machine runs
-//! and compares every copy (`tests/simd_levels.rs`), or times them side by side.
+//! and compares every copy (`tests/it/simd_levels.rs`), or times them side by side.
 
 /// Defines `fn NAME(ARGS) -> RET` whose body is compiled twice on x86-64, for the baseline and
 /// for AVX2, and runs the AVX2 copy when the CPU has it (checked once and cached by `std`).

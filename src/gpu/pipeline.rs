@@ -67,8 +67,8 @@ pub struct GpuPipeline {
 /// Submissions a pipeline can have in flight at once: one readback buffer each.
 pub const FRAMES_IN_FLIGHT: usize = 3;
 
-/// The most frames one submission holds by default ([`GpuPipeline::with_batch_capacity`] asks
-/// for more): past 32 frames at 320 x 240 the fixed cost of a submission is already under a
+/// The most frames one submission of the GPU backend holds by default (the bench API's
+/// `GpuPipeline::with_batch_capacity` asks for more): past 32 frames at 320 x 240 the fixed cost of a submission is already under a
 /// tenth of a frame's work on lavapipe (see the README's batch table), so more slots would only
 /// hold memory.
 pub const DEFAULT_BATCH_CAPACITY: usize = 32;

@@ -590,7 +590,7 @@ fn a_rematch_equals_a_full_run_from_the_same_predictions() {
 }
 
 /// The GPU factory turns shader and buffer errors into one-line `TacflowError::Gpu` errors
-/// (moved from `tests/gpu_backend.rs`: the factory is the crate's own).
+/// (moved from `tests/it/gpu_backend.rs`: the factory is the crate's own).
 #[test]
 fn shader_and_buffer_errors_become_plain_gpu_errors() {
     let test = "gpu_errors";
@@ -620,7 +620,7 @@ fn shader_and_buffer_errors_become_plain_gpu_errors() {
     .expect("small buffer after errors");
 }
 
-/// A destroyed device gives an error, not a panic (moved from `tests/gpu_backend.rs`: the
+/// A destroyed device gives an error, not a panic (moved from `tests/it/gpu_backend.rs`: the
 /// device is the crate's own).
 #[test]
 fn a_lost_device_is_a_clean_error_not_a_panic() {

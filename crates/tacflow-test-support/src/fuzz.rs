@@ -1,5 +1,5 @@
-//! Frame fuzzing shared by the seeded property test (`tests/fuzz_frames.rs`), the glitch test
-//! (`tests/tracking_slip.rs`) and the long run (`cargo run --release --example fuzz_frames`):
+//! Frame fuzzing shared by the seeded property test (`tests/it/fuzz_frames.rs`), the glitch test
+//! (`tests/it/tracking_slip.rs`) and the long run (`cargo run --release --example fuzz_frames`):
 //! glitch frames made from real ones, cheap random mutations, random frames, and the
 //! invariants every result must keep.
 
