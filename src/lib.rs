@@ -53,6 +53,7 @@ mod calibrate;
 mod cpu;
 mod error;
 pub mod frame;
+mod frame_info;
 #[cfg(feature = "gpu")]
 mod gpu;
 mod pair;
@@ -69,6 +70,7 @@ mod tracker;
 pub use calibrate::{Calibration, CalibrationConfig, MIN_MARKERS, MIN_WORKING_SIDE};
 pub use cpu::{simd_level, with_simd_level, SimdLevel};
 pub use error::{Result, TacflowError};
+pub use frame_info::FrameInfo;
 #[cfg(feature = "gpu")]
 pub use gpu::{
     default_batch_capacity, AdapterPolicy, GpuContext, GpuCounters, DEFAULT_BATCH_CAPACITY,
@@ -78,7 +80,7 @@ pub use gpu::{
 pub use image::{self, RgbImage};
 pub use pair::{pair_features, PairFeatures};
 #[cfg(feature = "serde")]
-pub use record::{FeatureRecord, MarkerRecord};
+pub use record::{FeatureRecord, MarkerRecord, SourceRecord};
 pub use scale::{SensorScale, GELSIGHT_MINI_WIDTH_MM, SENSOR_PRESETS};
 pub use synth::{
     bilinear, press_twist_slide, warp, AffineMap, GelDot, Layout, SplitMix64, SyntheticGel,
