@@ -14,8 +14,8 @@ use tacflow_test_support as common;
 
 use std::time::Duration;
 
-use tacflow::gpu::{GpuPipeline, GpuStage};
 use tacflow::{BackendChoice, MarkerTracker, StageTimings, TactileFrame, TrackerConfig};
+use tacflow::{GpuPipeline, GpuStage};
 
 /// A GPU pipeline, or `None` (with a loud notice) when no adapter opens and
 /// `TACFLOW_ALLOW_NO_GPU=1` says that is expected; otherwise no adapter is a failure.
@@ -86,7 +86,7 @@ fn stages(c: &mut Criterion) {
             ] {
                 g.bench_function(name, |b| {
                     b.iter(|| {
-                        gpu.run_stage_prefix(frame.as_raw(), &cal.reference, last)
+                        gpu.run_stage_prefix(frame.as_raw(), cal.reference(), last)
                             .unwrap()
                     })
                 });
@@ -154,7 +154,7 @@ fn batches(c: &mut Criterion) {
     };
     let mut cpu = MarkerTracker::from_image(&src.reference, &lone).unwrap();
     let cal = cpu.calibration().clone();
-    let m = cal.reference.len();
+    let m = cal.reference().len();
     // The device is made here, once, outside the timed loops.
     let ctx = gpu_pipeline(&cal).map(|g| g.context().clone());
     let mut g = c.benchmark_group(format!("batches_{w}x{h}"));
@@ -174,11 +174,11 @@ fn batches(c: &mut Criterion) {
         });
         if let Some(ctx) = &ctx {
             let mut gpu = GpuPipeline::with_batch_capacity(ctx.clone(), &cal, n).unwrap();
-            let mut markers = vec![tacflow::params::MarkerOut::default(); n * m];
-            let mut sums = vec![tacflow::params::FrameSums::default(); n];
+            let mut markers = vec![tacflow::MarkerOut::default(); n * m];
+            let mut sums = vec![tacflow::FrameSums::default(); n];
             g.bench_with_input(BenchmarkId::new("gpu", n), &frames, |b, frames| {
                 b.iter(|| {
-                    gpu.run_batch(frames, &cal.reference, &mut markers, &mut sums)
+                    gpu.run_batch(frames, cal.reference(), &mut markers, &mut sums)
                         .unwrap()
                 })
             });
@@ -187,5 +187,11 @@ fn batches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages, whole_pipeline, batches);
+// criterion_group! makes an undocumented `pub fn benches`: the group of the three benchmarks.
+#[allow(missing_docs)]
+mod group {
+    use super::*;
+    criterion_group!(benches, stages, whole_pipeline, batches);
+}
+use group::benches;
 criterion_main!(benches);

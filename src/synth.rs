@@ -405,6 +405,7 @@ pub fn press_twist_slide(
 }
 
 /// Frames to benchmark: a reference and a sequence, all of one size.
+#[cfg(feature = "bench-internals")]
 pub struct BenchFrames {
     /// The no-contact frame.
     pub reference: RgbImage,
@@ -416,6 +417,7 @@ pub struct BenchFrames {
 
 /// Where [`bench_frames`] takes real frames from: the GelSight Mini sample sequence
 /// (`gsmini-press-slide`), each frame decoded by the caller (the core reads no files).
+#[cfg(feature = "bench-internals")]
 pub struct BenchSamples<'a, E> {
     /// Frame `i` of the sequence (`frame_{i:04}.png`).
     pub load: &'a dyn Fn(usize) -> Result<RgbImage, E>,
@@ -426,6 +428,7 @@ pub struct BenchSamples<'a, E> {
 /// Real GelSight Mini frames from `samples` (reference frame 0 and `count` frames spread over
 /// the press and slide) scaled to `width` x `height`; the synthetic gel without samples.
 /// [`BenchFrames::source`] says which.
+#[cfg(feature = "bench-internals")]
 pub fn bench_frames<E>(
     samples: Option<BenchSamples<'_, E>>,
     width: u32,
@@ -465,6 +468,7 @@ pub fn bench_frames<E>(
     })
 }
 
+#[cfg(feature = "bench-internals")]
 fn scale(img: &RgbImage, width: u32, height: u32) -> RgbImage {
     if img.dimensions() == (width, height) {
         return img.clone();

@@ -916,7 +916,11 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         if i == 0 {
             scale = cfg.scale_args.scale(reference.width())?;
         }
-        trackers.push(crate::backend::open_tracker(&reference, &from, &cfg.tracker)?);
+        trackers.push(crate::backend::open_tracker(
+            &reference,
+            &from,
+            &cfg.tracker,
+        )?);
         feeds.push(feed);
     }
     let markers: Vec<usize> = trackers.iter().map(|t| t.marker_count()).collect();
@@ -925,7 +929,7 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
 
     let spacing = trackers
         .iter()
-        .map(|t| t.calibration().spacing_px)
+        .map(|t| t.calibration().spacing_px())
         .fold(f32::INFINITY, f32::min);
     let arrows = match (cfg.arrow_scale, scanned) {
         (Some(s), _) => ArrowScaleChoice::Given(s),

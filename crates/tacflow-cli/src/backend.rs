@@ -45,4 +45,3 @@ pub fn prepare_gpu_environment() {
         }
     }
 }
-

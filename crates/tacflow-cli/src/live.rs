@@ -227,7 +227,11 @@ fn sensor_loop(
             if pending.len() >= reference_frames {
                 let imgs: Vec<&RgbImage> = pending.iter().map(|f| &f.image).collect();
                 let from = format!("the first {} frame(s)", pending.len());
-                tracker = Some(crate::backend::open_tracker(&mean_image(&imgs), &from, config)?);
+                tracker = Some(crate::backend::open_tracker(
+                    &mean_image(&imgs),
+                    &from,
+                    config,
+                )?);
             }
             continue;
         };

@@ -13,14 +13,7 @@ use image::ImageDecoder;
 
 use crate::error::{IoError, Result};
 use crate::jpeg::{extent, Extent};
-
-/// Largest width or height of a frame file the loaders decode, px. Four times a 4K camera's
-/// width: no tactile camera comes near it, and it bounds what a forged header can ask for.
-pub const MAX_FRAME_SIDE: u32 = 16_384;
-
-/// Most memory a decoder may hold for one frame, bytes. An 8K RGBA frame (133 MB) fits; a
-/// 13000 x 13000 decompression bomb (507 MB as RGB) does not.
-pub const MAX_DECODE_BYTES: u64 = 256 << 20;
+use crate::limits::{MAX_DECODE_BYTES, MAX_FRAME_SIDE};
 
 /// Loads an image file (PNG or JPEG) as RGB8.
 ///

@@ -290,14 +290,14 @@ pub fn strip_huffman_tables(data: &[u8]) -> Result<Vec<u8>> {
 /// Refuses a `w` x `h` px frame before the decoder allocates it (a decompression bomb), with
 /// the core file loader's limits.
 fn check_decode_limit(w: u32, h: u32) -> Result<()> {
-    if w > crate::image_file::MAX_FRAME_SIDE
-        || h > crate::image_file::MAX_FRAME_SIDE
-        || u64::from(w) * u64::from(h) * 3 > crate::image_file::MAX_DECODE_BYTES
+    if w > crate::limits::MAX_FRAME_SIDE
+        || h > crate::limits::MAX_FRAME_SIDE
+        || u64::from(w) * u64::from(h) * 3 > crate::limits::MAX_DECODE_BYTES
     {
         return Err(IoError::Jpeg(format!(
             "a {w}x{h} px frame is larger than the decode limits ({} px a side, {} MiB)",
-            crate::image_file::MAX_FRAME_SIDE,
-            crate::image_file::MAX_DECODE_BYTES >> 20
+            crate::limits::MAX_FRAME_SIDE,
+            crate::limits::MAX_DECODE_BYTES >> 20
         )));
     }
     Ok(())
@@ -308,8 +308,8 @@ fn check_decode_limit(w: u32, h: u32) -> Result<()> {
 fn zune_options() -> zune_jpeg::zune_core::options::DecoderOptions {
     zune_jpeg::zune_core::options::DecoderOptions::default()
         .set_strict_mode(false)
-        .set_max_width(crate::image_file::MAX_FRAME_SIDE as usize)
-        .set_max_height(crate::image_file::MAX_FRAME_SIDE as usize)
+        .set_max_width(crate::limits::MAX_FRAME_SIDE as usize)
+        .set_max_height(crate::limits::MAX_FRAME_SIDE as usize)
         .jpeg_set_out_colorspace(zune_jpeg::zune_core::colorspace::ColorSpace::RGB)
 }
 

@@ -18,7 +18,7 @@
 //! // A synthetic gel and the same gel shifted by 1.5 px: two PNG frames in a folder.
 //! let dir = std::env::temp_dir().join(format!("tacflow-run-doc-{}", std::process::id()));
 //! std::fs::create_dir_all(&dir)?;
-//! let gel = tacflow::synth::SyntheticGel::default();
+//! let gel = tacflow::SyntheticGel::default();
 //! gel.render(0, |_, _| (0.0, 0.0)).save(dir.join("f0.png"))?;
 //! gel.render(1, |_, _| (1.5, 0.0)).save(dir.join("f1.png"))?;
 //!
@@ -37,8 +37,6 @@
 //! # Ok(())
 //! # }
 //! ```
-#![warn(missing_docs)]
-#![forbid(unsafe_code)]
 
 mod error;
 mod losses;

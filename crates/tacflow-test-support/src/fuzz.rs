@@ -1,5 +1,5 @@
-//! Frame fuzzing shared by the seeded property test (`tests/fuzz_frames.rs`), the glitch test
-//! (`tests/tracking_slip.rs`) and the long run (`cargo run --release --example fuzz_frames`):
+//! Frame fuzzing shared by the seeded property test (`tests/it/fuzz_frames.rs`), the glitch test
+//! (`tests/it/tracking_slip.rs`) and the long run (`cargo run --release --example fuzz_frames`):
 //! glitch frames made from real ones, cheap random mutations, random frames, and the
 //! invariants every result must keep.
 
@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use std::fmt;
 
 use image::{imageops, Rgb, RgbImage};
-use tacflow::synth::{AffineMap, SplitMix64};
 use tacflow::TactileFrame;
+use tacflow::{AffineMap, SplitMix64};
 
 /// A bad frame made from a clean one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]

@@ -1,14 +1,13 @@
 //! Helpers shared by the integration tests and benches of every tacflow crate: where the real
 //! samples are, loading frames, opening a GPU or failing loudly, and comparing the GPU backend
 //! with its CPU twin. Not published.
-#![warn(missing_docs)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
-use tacflow::synth::{press_twist_slide, SyntheticGel};
+use tacflow::{press_twist_slide, SyntheticGel};
 use tacflow::{BackendChoice, MarkerTracker, TactileFrame, TrackerConfig};
 
 /// The folder of the real GelSight samples: `TACFLOW_SAMPLES`, else `../shared/samples` beside
@@ -28,16 +27,16 @@ pub fn samples_dir() -> PathBuf {
     dir
 }
 
-/// `tacflow::synth::bench_frames` of the real GelSight Mini samples, scaled to `width` x
+/// `tacflow::bench_frames` of the real GelSight Mini samples, scaled to `width` x
 /// `height`: the reference and `count` frames of the press and slide.
-pub fn bench_frames(width: u32, height: u32, count: usize) -> tacflow::synth::BenchFrames {
+pub fn bench_frames(width: u32, height: u32, count: usize) -> tacflow::BenchFrames {
     let dir = samples_dir().join("gsmini-press-slide");
     let load = |i: usize| tacflow_io::load_rgb(&gsmini(i));
-    let samples = tacflow::synth::BenchSamples {
+    let samples = tacflow::BenchSamples {
         load: &load,
         origin: dir.display().to_string(),
     };
-    tacflow::synth::bench_frames(Some(samples), width, height, count)
+    tacflow::bench_frames(Some(samples), width, height, count)
         .unwrap_or_else(|e| panic!("bench frames: {e}"))
 }
 
@@ -476,7 +475,7 @@ pub fn odd_size_gel() -> SyntheticGel {
 }
 
 /// `gel` at rest (the reference), then frames `1..=frames` of a press, twist and slide over
-/// `steps` steps ([`tacflow::synth::press_twist_slide`]), frame `k` rendered with noise seed `k`.
+/// `steps` steps ([`tacflow::press_twist_slide`]), frame `k` rendered with noise seed `k`.
 pub fn press_twist_slide_frames(
     gel: &SyntheticGel,
     frames: u32,

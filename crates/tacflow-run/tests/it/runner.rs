@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use tacflow::synth::SyntheticGel;
+use tacflow::SyntheticGel;
 use tacflow_run::{run, Event, ReferenceSpec, RowFormat, RowOptions, RunConfig, SourceSpec};
 
 /// A folder of `n` frames of the synthetic gel, shifted by 0.2 px more each frame, and one
