@@ -48,8 +48,8 @@ pub mod camera;
 pub mod error;
 pub mod files;
 pub mod image_file;
-mod limits;
 pub mod jpeg;
+mod limits;
 pub mod mjpeg;
 pub mod readers;
 pub mod recording;
@@ -60,8 +60,8 @@ use std::path::{Path, PathBuf};
 pub use camera::{CameraRequest, FormatOffer};
 pub use error::{IoError, Result};
 pub use image_file::{image_dimensions, load_rgb, load_rgb_expecting};
-pub use limits::{MAX_DECODE_BYTES, MAX_FRAME_SIDE};
 pub use jpeg::{DctScale, JpegDecoder};
+pub use limits::{MAX_DECODE_BYTES, MAX_FRAME_SIDE};
 pub use readers::Pace;
 pub use source::{
     monotonic_s, Crop, DecodeOptions, Frame, Item, RawSource, Shared, SharedDecoder, SharedSource,
