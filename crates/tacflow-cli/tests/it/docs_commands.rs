@@ -284,8 +284,9 @@ fn copy_tree(from: &Path, to: &Path) {
     }
 }
 
-/// The folder a page runs in: W (returned) under a fresh root that holds `shared/samples`.
-fn workspace(name: &str) -> PathBuf {
+/// The folder a page runs in: W (returned) under a fresh root that holds `shared/samples`; the
+/// root is removed when the returned guard drops.
+fn workspace(name: &str) -> (tacflow_test_support::TempDir, PathBuf) {
     let samples = tacflow_test_support::samples_dir().canonicalize().unwrap();
     let root = tacflow_test_support::fresh_dir("tacflow-docs", name);
     std::fs::create_dir_all(root.join("shared")).unwrap();
@@ -305,7 +306,7 @@ fn workspace(name: &str) -> PathBuf {
     .unwrap();
     std::fs::create_dir_all(root.join("bin")).unwrap();
     std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_tacflow"), root.join("bin/tacflow")).unwrap();
-    w
+    (root, w)
 }
 
 /// Runs every `sh` block of `page` (relative to the repository root) that carries no `no-run`
@@ -313,7 +314,7 @@ fn workspace(name: &str) -> PathBuf {
 fn run_page(page: &str) -> usize {
     let text = std::fs::read_to_string(repo().join(page)).unwrap();
     let name = page.replace(['/', '.'], "-");
-    let dir = workspace(&name);
+    let (_root, dir) = workspace(&name);
     let bin_dir = dir.parent().unwrap().join("bin");
     let path = format!(
         "{}:{}",
