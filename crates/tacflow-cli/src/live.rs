@@ -19,8 +19,8 @@ use serde_json::{json, Value};
 use tacflow::{pair_features, FeatureRecord, TactileFrame, TrackerConfig};
 use tacflow_annotate::{AnnotateStyle, Annotator, SensorView};
 use tacflow_io::{avi::AviWriter, Item, SourceArg};
-use tacflow_run::loss_note;
-use tacflow_run::reference::{load_reference_file, mean_image};
+use tacflow_run::reference::{acquire, load_reference_file, Reference, ReferenceSource};
+use tacflow_run::{loss_note, Losses, RunError};
 
 use crate::args::{DecodeArgs, TrackArgs};
 
@@ -173,7 +173,7 @@ fn start_sensor(
     let fps = source.fps();
     let description = source.description().to_string();
     let config = config.clone();
-    let reference_frames = a.reference_frames as usize;
+    let reference_frames = a.reference_frames;
     std::thread::Builder::new()
         .name(format!("tacflow live {spec}"))
         .spawn(move || {
@@ -197,47 +197,62 @@ fn start_sensor(
 fn sensor_loop(
     mut source: tacflow_io::Source,
     reference: Option<RgbImage>,
-    reference_frames: usize,
+    reference_frames: u32,
     config: &TrackerConfig,
     tx: &SyncSender<Msg>,
 ) -> Result<()> {
-    let mut tracker = reference
-        .map(|r| crate::backend::open_tracker(&r, "the reference", config))
-        .transpose()?;
-    let mut pending: VecDeque<tacflow_io::Frame> = VecDeque::new();
-    loop {
-        let frame = match tracker.as_ref().and_then(|_| pending.pop_front()) {
-            Some(f) => f,
-            None => match source.next() {
-                None => break,
-                Some(Err(e)) => return Err(e.into()),
-                Some(Ok(Item::Frame(f))) => f,
-                Some(Ok(item)) => {
-                    let skipped = matches!(item, Item::Skipped { .. });
-                    let text = loss_note(&item).unwrap_or_default();
-                    if tx.send(Msg::Note { skipped, text }).is_err() {
-                        return Ok(());
-                    }
-                    continue;
-                }
-            },
+    let reference = match reference {
+        Some(image) => ReferenceSource::Image {
+            image,
+            name: "the reference".into(),
+        },
+        None => ReferenceSource::FirstFrames(reference_frames),
+    };
+    let description = source.description().to_string();
+    // Each loss goes to the pairing as it comes; a pairing that has gone ends the thread.
+    let gone = std::cell::Cell::new(false);
+    let mut on_loss = |item: &Item| {
+        let msg = Msg::Note {
+            skipped: matches!(item, Item::Skipped { .. }),
+            text: loss_note(item).unwrap_or_default(),
         };
-        let Some(t) = tracker.as_mut() else {
-            pending.push_back(frame);
-            if pending.len() >= reference_frames {
-                let imgs: Vec<&RgbImage> = pending.iter().map(|f| &f.image).collect();
-                let from = format!("the first {} frame(s)", pending.len());
-                tracker = Some(crate::backend::open_tracker(
-                    &mean_image(&imgs),
-                    &from,
-                    config,
-                )?);
-            }
-            continue;
+        tx.send(msg).map_err(|_| {
+            gone.set(true);
+            RunError::Spec("the pairing has ended".into())
+        })
+    };
+    let mut losses = Losses::default();
+    let Reference {
+        image,
+        name,
+        mut frames,
+        ..
+    } = match acquire(
+        &reference,
+        &mut source,
+        &description,
+        &mut losses,
+        &mut on_loss,
+    ) {
+        Ok(r) => r,
+        Err(_) if gone.get() => return Ok(()),
+        Err(e) => return Err(e.into()),
+    };
+    let mut tracker = crate::backend::open_tracker(&image, &name, config)?;
+    loop {
+        let frame = match frames.pop_front() {
+            Some(f) => f,
+            None => match losses.next_frame(&mut source, &mut on_loss) {
+                Ok(Some(f)) => f,
+                Ok(None) => break,
+                Err(_) if gone.get() => return Ok(()),
+                Err(e) => return Err(e.into()),
+            },
         };
         let mut result = TactileFrame::default();
         let img = &frame.image;
-        t.process_into(img.width(), img.height(), img.as_raw(), &mut result)
+        tracker
+            .process_into(img.width(), img.height(), img.as_raw(), &mut result)
             .with_context(|| format!("processing {}", frame.info.name))?;
         let latency_ms = frame.info.latency_ms(tacflow_io::monotonic_s());
         let msg = Msg::Frame(Box::new(Tracked {
@@ -248,12 +263,6 @@ fn sensor_loop(
         if tx.send(msg).is_err() {
             return Ok(());
         }
-    }
-    if tracker.is_none() {
-        bail!(
-            "{} frame(s) came, fewer than the {reference_frames} reference frame(s) needed",
-            pending.len()
-        );
     }
     Ok(())
 }

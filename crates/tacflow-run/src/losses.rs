@@ -26,12 +26,12 @@ impl Losses {
         loss_note(item)
     }
 
-    /// The next frame of `source`; skipped frames and gaps before it are counted and their
-    /// notes go to `note`. None at the end of the stream.
+    /// The next frame of `source`; skipped frames and gaps before it are counted and handed to
+    /// `on_loss` (a skipped frame or a gap, never a frame). None at the end of the stream.
     pub fn next_frame(
         &mut self,
         source: &mut dyn Iterator<Item = tacflow_io::Result<Item>>,
-        note: &mut dyn FnMut(String) -> Result<()>,
+        on_loss: &mut dyn FnMut(&Item) -> Result<()>,
     ) -> Result<Option<Frame>> {
         loop {
             match source.next() {
@@ -39,9 +39,8 @@ impl Losses {
                 Some(Err(e)) => return Err(e.into()),
                 Some(Ok(Item::Frame(f))) => return Ok(Some(f)),
                 Some(Ok(item)) => {
-                    if let Some(n) = self.count(&item) {
-                        note(n)?;
-                    }
+                    self.count(&item);
+                    on_loss(&item)?;
                 }
             }
         }

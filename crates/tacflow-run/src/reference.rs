@@ -106,13 +106,13 @@ pub fn mean_image(frames: &[&RgbImage]) -> RgbImage {
 
 /// The reference of a sequence: the image of `reference` when it has one, else the mean of
 /// the first N frames of `source`, which are kept in [`Reference::frames`]. Skipped frames
-/// and gaps on the way are counted in `losses` and reported through `note`.
+/// and gaps on the way are counted in `losses` and handed to `on_loss`.
 pub fn acquire(
     reference: &ReferenceSource,
     source: &mut dyn Iterator<Item = tacflow_io::Result<Item>>,
     description: &str,
     losses: &mut Losses,
-    note: &mut dyn FnMut(String) -> Result<()>,
+    on_loss: &mut dyn FnMut(&Item) -> Result<()>,
 ) -> Result<Reference> {
     let needed = match reference {
         ReferenceSource::Image { image, name } => {
@@ -126,7 +126,7 @@ pub fn acquire(
     };
     let mut frames = VecDeque::with_capacity(needed);
     while frames.len() < needed {
-        match losses.next_frame(source, note)? {
+        match losses.next_frame(source, on_loss)? {
             Some(f) => frames.push_back(f),
             None => {
                 return Err(RunError::TooFewReferenceFrames {

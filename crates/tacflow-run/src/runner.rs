@@ -166,7 +166,8 @@ struct Calibrated {
 }
 
 impl Run<'_> {
-    /// The tracker of a sequence, from its reference; a backend notice goes to `note`.
+    /// The tracker of a sequence, from its reference; the notes of losses on the way and a
+    /// backend notice go to `note`.
     fn calibrate(
         &self,
         source: &mut dyn Iterator<Item = tacflow_io::Result<tacflow_io::Item>>,
@@ -174,7 +175,9 @@ impl Run<'_> {
         losses: &mut Losses,
         note: &mut dyn FnMut(String) -> Result<()>,
     ) -> Result<Calibrated> {
-        let reference = acquire(&self.reference, source, description, losses, note)?;
+        let reference = acquire(&self.reference, source, description, losses, &mut |item| {
+            note(loss_note(item).unwrap_or_default())
+        })?;
         let tracker = open_tracker(&reference.image, &reference.name, &self.config.tracker)?;
         if let Some(notice) = tracker.backend_notice() {
             note(format!("notice: {notice}"))?;
@@ -236,7 +239,9 @@ impl Run<'_> {
         loop {
             let frame = match pending.pop_front() {
                 Some(f) => f,
-                None => match losses.next_frame(&mut source, &mut |n| emit(Event::Note(n)))? {
+                None => match losses.next_frame(&mut source, &mut |item| {
+                    emit(Event::Note(loss_note(item).unwrap_or_default()))
+                })? {
                     Some(f) => f,
                     None => break,
                 },
