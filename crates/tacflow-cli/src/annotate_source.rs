@@ -11,6 +11,9 @@ use tacflow::FrameInfo;
 use tacflow_io::load_rgb;
 use tacflow_io::{Item, PathKind, SourceArg};
 
+use tacflow_run::reference::{acquire, load_reference_file, Reference, ReferenceSource};
+use tacflow_run::{loss_note, Losses, RunError};
+
 use crate::args::DecodeArgs;
 
 /// One sensor's frames.
@@ -139,32 +142,44 @@ impl Feed {
                 .unwrap_or_else(|| "frame".into()),
             SourceArg::Camera(_) => "camera".into(),
         };
-        let mut feed = Feed::Stream {
+        // The reference: the file (decoded as the frames are), else the stream's first frame,
+        // which is annotated too; losses before it are reported as they come.
+        let reference = match &input.reference {
+            Some(p) => ReferenceSource::Image {
+                image: load_reference_file(p, spec.decode_options())
+                    .with_context(|| format!("reading the reference {}", p.display()))?,
+                name: p.display().to_string(),
+            },
+            None => ReferenceSource::FirstFrames(1),
+        };
+        let mut source = source;
+        let description = source.description().to_string();
+        let Reference {
+            image, mut frames, ..
+        } = acquire(
+            &reference,
+            &mut source,
+            &description,
+            &mut Losses::default(),
+            &mut |item| {
+                eprintln!(
+                    "tacflow: {description}: {}",
+                    loss_note(item).unwrap_or_default()
+                );
+                Ok(())
+            },
+        )
+        .map_err(|e| match e {
+            // A read error of the source names it; the others already do.
+            RunError::Io(_) => anyhow::Error::from(e).context(description.clone()),
+            other => other.into(),
+        })?;
+        let feed = Feed::Stream {
             source,
-            first: None,
+            first: frames.pop_front(),
             stem,
         };
-        let reference = match &input.reference {
-            Some(p) => tacflow_run::reference::load_reference_file(p, spec.decode_options())
-                .with_context(|| format!("reading the reference {}", p.display()))?,
-            None => loop {
-                match feed.next() {
-                    None => anyhow::bail!("{} gave no frame", feed.description()),
-                    Some(Ok(Fed::Frame(f))) => {
-                        let img = f.image.clone();
-                        if let Feed::Stream { first, .. } = &mut feed {
-                            *first = Some(f);
-                        }
-                        break img;
-                    }
-                    Some(Ok(Fed::Unreadable { name, error, .. })) => {
-                        eprintln!("tacflow: skipping {}: {error:#}", name.display())
-                    }
-                    Some(Ok(Fed::Note(n))) => eprintln!("tacflow: {n}"),
-                    Some(Err(e)) => return Err(e),
-                }
-            },
-        };
+        let reference = image;
         Ok((feed, reference))
     }
 
