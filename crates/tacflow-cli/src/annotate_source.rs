@@ -9,10 +9,10 @@ use anyhow::{Context, Result};
 use image::RgbImage;
 use tacflow::FrameInfo;
 use tacflow_io::load_rgb;
-use tacflow_io::{Item, PathKind, SourceArg};
+use tacflow_io::{Item, SourceArg};
 
 use tacflow_run::reference::{acquire, load_reference_file, Reference, ReferenceSource};
-use tacflow_run::{loss_note, Losses, RunError};
+use tacflow_run::{loss_note, Losses, RunError, SourceSpec};
 
 use crate::args::DecodeArgs;
 
@@ -44,10 +44,7 @@ impl SensorInput {
                 frames: SensorFrames::Stream(SourceArg::Camera(c.to_string())),
             });
         }
-        let stream = args
-            .iter()
-            .any(|p| tacflow_io::path_kind(p) != PathKind::Images);
-        if stream {
+        let Some(frames) = SourceSpec::paths(args.iter().cloned()).image_files()? else {
             anyhow::ensure!(
                 args.len() == 1,
                 "a video, stream or stdin must be the only frames of a sensor (images may be \
@@ -57,8 +54,7 @@ impl SensorInput {
                 reference,
                 frames: SensorFrames::Stream(SourceArg::Path(args[0].clone())),
             });
-        }
-        let frames = tacflow_io::files::expand_image_args(args, None)?;
+        };
         anyhow::ensure!(!frames.is_empty(), "no frames given");
         let reference = Some(reference.unwrap_or_else(|| frames[0].clone()));
         Ok(Self {

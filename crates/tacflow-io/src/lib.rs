@@ -243,6 +243,17 @@ pub fn path_kind(p: &Path) -> PathKind {
     }
 }
 
+/// The paths of `args` when every one is an image file, folder or pattern (one sequence of
+/// stills, listed together); `None` when one is a video, stream, stdin or camera.
+pub fn image_paths(args: &[SourceArg]) -> Option<Vec<PathBuf>> {
+    args.iter()
+        .map(|a| match a {
+            SourceArg::Path(p) if path_kind(p) == PathKind::Images => Some(p.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
 /// Opens the raw reader for `args` without starting a worker (for tests and tools that decode
 /// themselves). Returns the reader, the decode options to use, and a description.
 pub fn open_raw(
@@ -250,21 +261,10 @@ pub fn open_raw(
     opts: &OpenOptions,
 ) -> Result<(Box<dyn RawSource>, DecodeOptions, String)> {
     let mut decode = opts.decode;
-    let all_images = args.iter().all(|a| match a {
-        SourceArg::Path(p) => path_kind(p) == PathKind::Images,
-        SourceArg::Camera(_) => false,
-    });
     if args.is_empty() {
         return Err(IoError::Spec("no source given".into()));
     }
-    if all_images {
-        let paths: Vec<PathBuf> = args
-            .iter()
-            .filter_map(|a| match a {
-                SourceArg::Path(p) => Some(p.clone()),
-                SourceArg::Camera(_) => None,
-            })
-            .collect();
+    if let Some(paths) = image_paths(args) {
         let list = files::expand_image_args(&paths, opts.exclude.as_deref())?;
         if list.is_empty() {
             return Err(IoError::Spec("the sources name no image".into()));

@@ -16,14 +16,13 @@ pub struct Losses {
 }
 
 impl Losses {
-    /// Counts `item` when it is a loss; returns its note (None for a frame).
-    pub fn count(&mut self, item: &Item) -> Option<String> {
+    /// Counts `item` when it is a loss (a frame counts nothing).
+    pub fn count(&mut self, item: &Item) {
         match item {
             Item::Skipped { .. } => self.skipped += 1,
             Item::Gap { .. } => self.gaps += 1,
             Item::Frame(_) => {}
         }
-        loss_note(item)
     }
 
     /// The next frame of `source`; skipped frames and gaps before it are counted and handed to
@@ -77,16 +76,18 @@ mod tests {
             sequence: 3,
             reason: "truncated".into(),
         };
+        l.count(&skipped);
         assert_eq!(
-            l.count(&skipped).as_deref(),
+            loss_note(&skipped).as_deref(),
             Some("frame 3 skipped: truncated")
         );
         let gap = Item::Gap {
             gap_s: 1.234,
             reason: "unplugged".into(),
         };
+        l.count(&gap);
         assert_eq!(
-            l.count(&gap).as_deref(),
+            loss_note(&gap).as_deref(),
             Some("no frames for 1.23 s: unplugged")
         );
         assert_eq!(

@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use tacflow_io::{
-    DctScale, DecodeOptions, OpenOptions, Pace, PathKind, Preset, RawSource, SharedSource, Source,
-    SourceArg, StdinFormat,
+    DctScale, DecodeOptions, OpenOptions, Pace, Preset, RawSource, SharedSource, Source, SourceArg,
+    StdinFormat,
 };
 
 use crate::error::{Result, RunError};
@@ -141,10 +141,7 @@ impl SourceSpec {
 
     /// Whether every input is an image file, folder or pattern (one sequence of stills).
     pub fn is_images(&self) -> bool {
-        self.inputs.iter().all(|a| match a {
-            SourceArg::Path(p) => tacflow_io::path_kind(p) == PathKind::Images,
-            SourceArg::Camera(_) => false,
-        })
+        tacflow_io::image_paths(&self.inputs).is_some()
     }
 
     /// Whether the frames come as they are captured: a camera or stdin.
@@ -158,17 +155,9 @@ impl SourceSpec {
     /// The image files this spec lists, in the order they are read, when every input is an
     /// image file, folder or pattern; `None` otherwise.
     pub fn image_files(&self) -> Result<Option<Vec<PathBuf>>> {
-        if !self.is_images() {
+        let Some(paths) = tacflow_io::image_paths(&self.inputs) else {
             return Ok(None);
-        }
-        let paths: Vec<PathBuf> = self
-            .inputs
-            .iter()
-            .filter_map(|a| match a {
-                SourceArg::Path(p) => Some(p.clone()),
-                SourceArg::Camera(_) => None,
-            })
-            .collect();
+        };
         Ok(Some(tacflow_io::files::expand_image_args(
             &paths,
             self.exclude.as_deref(),
