@@ -323,8 +323,12 @@ struct QueueState {
     items: VecDeque<Result<Item>>,
     /// Frames dropped since the consumer last took one.
     dropped: u64,
+    /// Every producer has ended: nothing more comes.
     done: bool,
+    /// The consumer has gone: producers stop.
     stop: bool,
+    /// Producer threads still running ([`ProducerGuard`]).
+    producers: usize,
 }
 
 struct Queue {
@@ -335,6 +339,19 @@ struct Queue {
 }
 
 impl Queue {
+    /// A queue of `capacity` frames for `producers` threads.
+    fn new(capacity: usize, live: bool, producers: usize) -> Self {
+        Self {
+            state: Mutex::new(QueueState {
+                producers,
+                ..QueueState::default()
+            }),
+            changed: Condvar::new(),
+            capacity,
+            live,
+        }
+    }
+
     /// Adds an item; a live queue drops its oldest frame when full, a file queue waits.
     /// Returns false when the consumer has gone.
     fn push(&self, item: Result<Item>) -> bool {
@@ -400,9 +417,10 @@ pub fn default_decode_workers() -> usize {
 /// A frame source decoded on worker threads. Iterate it to get [`Item`]s in order.
 ///
 /// A live source (a camera) has one worker and a queue of [`QUEUE_FRAMES`] that drops the
-/// oldest frame for the newest. Files, videos and recordings may have several workers that
-/// decode frames ahead of the consumer in parallel, every frame kept and delivered in stream
-/// order, at most [`QUEUE_FRAMES`] plus one per worker decoded ahead.
+/// oldest frame for the newest. Files, videos and recordings are a [`SharedSource`] that this
+/// source's workers (or, with none, the consumer's thread) read and decode, every frame kept
+/// and delivered in stream order, at most [`SHARED_READ_AHEAD`] plus [`QUEUE_FRAMES`] decoded
+/// ahead: one ordered decode engine for every file source.
 pub struct Source {
     inner: Inner,
     description: String,
@@ -411,135 +429,42 @@ pub struct Source {
 }
 
 enum Inner {
-    /// Decoded on the consumer's thread, one frame per `next` (no worker).
+    /// Decoded on the consumer's thread, one item per `next` (no worker).
     Inline {
-        raw: Box<dyn RawSource>,
         /// Boxed to keep a `Source` small.
-        stage: Box<DecodeStage>,
-        strict: bool,
-        /// An error was delivered: the stream has ended.
-        ended: bool,
+        shared: Box<SharedSource>,
+        decoder: Box<SharedDecoder>,
     },
-    Single {
+    /// Decoded by workers into a queue: a camera's one worker, or a file's workers sharing
+    /// its [`SharedSource`] (which they stop when the consumer goes).
+    Queued {
         queue: Arc<Queue>,
+        /// The camera's worker, joined on drop when it has finished.
         worker: Option<JoinHandle<()>>,
-    },
-    Parallel {
-        shared: Arc<Parallel>,
-        /// The in-order half of decoding (size check, frames lost before each); boxed to keep
-        /// a `Source` small.
-        stage: Box<DecodeStage>,
-        strict: bool,
-        /// An error was delivered: the stream has ended.
-        ended: bool,
+        shared: Option<Arc<SharedSource>>,
     },
 }
 
-/// What the parallel workers share.
-struct Parallel {
-    /// The raw reader, taken by one worker at a time (reading is cheap; decoding is not).
-    reader: Mutex<ReaderState>,
-    out: Mutex<Reorder>,
-    changed: Condvar,
-    /// How many items may be read ahead of the consumer.
-    window: u64,
-}
+/// Counts a producer of `queue` out when its thread ends, however it ends: the last one marks
+/// the queue done, and one that panicked leaves an error for the consumer (which would
+/// otherwise take the shortened stream for the whole one).
+struct ProducerGuard(Arc<Queue>);
 
-struct ReaderState {
-    raw: Box<dyn RawSource>,
-    /// Stream position of the next item read.
-    next_index: u64,
-    finished: bool,
-}
-
-/// Items decoded out of order, waiting for their turn.
-struct Reorder {
-    /// `slots[k]` is item `base + k`, `None` while a worker decodes it.
-    slots: VecDeque<Option<Result<Step>>>,
-    /// Stream position of `slots[0]`: the next item the consumer takes.
-    base: u64,
-    /// Stream length, known once the reader has finished.
-    total: Option<u64>,
-    /// Workers still running (a panicking one counts down too).
-    running: usize,
-    stop: bool,
-}
-
-/// Counts a worker out when it ends, however it ends.
-struct WorkerGuard(Arc<Parallel>);
-
-impl Drop for WorkerGuard {
+impl Drop for ProducerGuard {
     fn drop(&mut self) {
-        if let Ok(mut o) = self.0.out.lock() {
-            o.running -= 1;
+        let mut s = self.0.state.lock().unwrap_or_else(|p| p.into_inner());
+        if std::thread::panicking() && !s.done {
+            s.items.push_back(Err(IoError::Worker(
+                "a decode worker stopped before the end of the stream".into(),
+            )));
+            s.done = true;
         }
+        s.producers = s.producers.saturating_sub(1);
+        if s.producers == 0 {
+            s.done = true;
+        }
+        drop(s);
         self.0.changed.notify_all();
-    }
-}
-
-impl Parallel {
-    /// One worker: take the next raw item (once the window has room), decode its pixels,
-    /// file the result at its stream position.
-    fn work(self: &Arc<Self>, opts: DecodeOptions) {
-        let _guard = WorkerGuard(Arc::clone(self));
-        let mut stage = DecodeStage::new(opts);
-        loop {
-            let (index, raw) = {
-                let Ok(mut r) = self.reader.lock() else {
-                    return;
-                };
-                if r.finished {
-                    return;
-                }
-                // Wait for room (the consumer never takes the reader lock: no deadlock).
-                {
-                    let Ok(mut o) = self.out.lock() else {
-                        return;
-                    };
-                    while !o.stop && r.next_index >= o.base + self.window {
-                        o = match self.changed.wait(o) {
-                            Ok(o) => o,
-                            Err(_) => return,
-                        };
-                    }
-                    if o.stop {
-                        return;
-                    }
-                }
-                let index = r.next_index;
-                let next = r.raw.next_raw();
-                // The end, or a read error (which ends the stream after it).
-                if !matches!(next, Some(Ok(_))) {
-                    r.finished = true;
-                }
-                let total = match next {
-                    None => Some(index),
-                    Some(Err(_)) => Some(index + 1),
-                    Some(Ok(_)) => None,
-                };
-                let Ok(mut o) = self.out.lock() else {
-                    return;
-                };
-                if let Some(t) = total {
-                    o.total = Some(t);
-                }
-                let Some(next) = next else {
-                    self.changed.notify_all();
-                    return;
-                };
-                r.next_index += 1;
-                // Reserve the slot so that the consumer waits for it.
-                o.slots.push_back(None);
-                (index, next)
-            };
-            let step = raw.map(|it| stage.decode_pixels(it));
-            let Ok(mut o) = self.out.lock() else {
-                return;
-            };
-            let k = (index - o.base) as usize;
-            o.slots[k] = Some(step);
-            self.changed.notify_all();
-        }
     }
 }
 
@@ -562,82 +487,73 @@ impl Source {
     ) -> Self {
         let live = raw.is_live();
         let fps = raw.fps();
-        if !live && workers == 0 {
-            return Self {
-                inner: Inner::Inline {
-                    strict: raw.skip_is_error(),
-                    raw,
-                    stage: Box::new(DecodeStage::new(opts)),
-                    ended: false,
-                },
-                description,
-                live,
-                fps,
-            };
-        }
-        if live || workers <= 1 {
-            return Self::spawn_single(raw, opts, description);
-        }
-        let strict = raw.skip_is_error();
-        let shared = Arc::new(Parallel {
-            reader: Mutex::new(ReaderState {
-                raw,
-                next_index: 0,
-                finished: false,
-            }),
-            out: Mutex::new(Reorder {
-                slots: VecDeque::new(),
-                base: 0,
-                total: None,
-                running: workers,
-                stop: false,
-            }),
-            changed: Condvar::new(),
-            window: (QUEUE_FRAMES + workers) as u64,
-        });
-        for k in 0..workers {
-            let sh = Arc::clone(&shared);
-            let started = std::thread::Builder::new()
-                .name(format!("tacflow-io decode {k}"))
-                .spawn(move || sh.work(opts));
-            if started.is_err() {
-                // Fewer workers than asked; the ones running finish the stream. The closure
-                // (and its share) is dropped, so count it out here.
-                if let Ok(mut o) = shared.out.lock() {
-                    o.running -= 1;
-                }
+        let inner = if live {
+            Self::spawn_camera(raw, opts)
+        } else if workers == 0 {
+            let shared = SharedSource::sharing(raw, opts, description.clone());
+            Inner::Inline {
+                decoder: Box::new(shared.decoder()),
+                shared: Box::new(shared),
             }
-        }
+        } else {
+            Self::spawn_file_workers(
+                Arc::new(SharedSource::sharing(raw, opts, description.clone())),
+                workers,
+            )
+        };
         Self {
-            inner: Inner::Parallel {
-                shared,
-                stage: Box::new(DecodeStage::new(opts)),
-                strict,
-                ended: false,
-            },
+            inner,
             description,
             live,
             fps,
         }
     }
 
-    fn spawn_single(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Self {
-        let live = raw.is_live();
-        let fps = raw.fps();
+    /// `workers` threads that take items from `shared` and queue them in stream order (the
+    /// shared source hands them over under its order lock).
+    fn spawn_file_workers(shared: Arc<SharedSource>, workers: usize) -> Inner {
+        let queue = Arc::new(Queue::new(QUEUE_FRAMES, false, workers));
+        for k in 0..workers {
+            let (sh, q) = (Arc::clone(&shared), Arc::clone(&queue));
+            let started = std::thread::Builder::new()
+                .name(format!("tacflow-io decode {k}"))
+                .spawn(move || {
+                    let _guard = ProducerGuard(Arc::clone(&q));
+                    let mut dec = sh.decoder();
+                    while sh.next_into(&mut dec, &mut |next| match next {
+                        Shared::Item { item, .. } => {
+                            let failed = item.is_err();
+                            q.push(item) && !failed
+                        }
+                        Shared::End { .. } => false,
+                    }) {}
+                });
+            if started.is_err() {
+                // Fewer workers than asked; the ones running finish the stream. The closure
+                // (and its guard) never ran, so count it out here.
+                drop(ProducerGuard(Arc::clone(&queue)));
+            }
+        }
+        Inner::Queued {
+            queue,
+            worker: None,
+            shared: Some(shared),
+        }
+    }
+
+    /// A camera's one worker: decodes every frame it reads and queues it, the oldest frame
+    /// dropped for the newest when the consumer is behind.
+    fn spawn_camera(raw: Box<dyn RawSource>, opts: DecodeOptions) -> Inner {
         let strict = raw.skip_is_error();
-        let queue = Arc::new(Queue {
-            state: Mutex::new(QueueState::default()),
-            changed: Condvar::new(),
-            capacity: QUEUE_FRAMES,
-            live,
-        });
+        let queue = Arc::new(Queue::new(QUEUE_FRAMES, true, 1));
         let q = Arc::clone(&queue);
         let worker = std::thread::Builder::new()
             .name("tacflow-io decode".into())
             .spawn(move || {
+                let _guard = ProducerGuard(Arc::clone(&q));
                 let mut raw = raw;
                 let mut stage = DecodeStage::new(opts);
-                stage.live = live;
+                stage.live = true;
                 while let Some(r) = raw.next_raw() {
                     let r = strictly(r.map(|it| stage.decode(it)), strict);
                     let failed = r.is_err();
@@ -645,27 +561,21 @@ impl Source {
                         break;
                     }
                 }
-                if let Ok(mut s) = q.state.lock() {
-                    s.done = true;
-                }
-                q.changed.notify_all();
             });
         let worker = match worker {
             Ok(h) => Some(h),
             Err(e) => {
-                if let Ok(mut s) = queue.state.lock() {
-                    s.items
-                        .push_back(Err(IoError::Worker(format!("cannot start: {e}"))));
-                    s.done = true;
-                }
+                let mut s = queue.state.lock().unwrap_or_else(|p| p.into_inner());
+                s.items
+                    .push_back(Err(IoError::Worker(format!("cannot start: {e}"))));
+                s.done = true;
                 None
             }
         };
-        Self {
-            inner: Inner::Single { queue, worker },
-            description,
-            live,
-            fps,
+        Inner::Queued {
+            queue,
+            worker,
+            shared: None,
         }
     }
 
@@ -690,23 +600,11 @@ impl Iterator for Source {
 
     fn next(&mut self) -> Option<Result<Item>> {
         match &mut self.inner {
-            Inner::Inline {
-                raw,
-                stage,
-                strict,
-                ended,
-            } => {
-                if *ended {
-                    return None;
-                }
-                // What the single worker's loop does, one item at a time.
-                let item = strictly(raw.next_raw()?.map(|it| stage.decode(it)), *strict);
-                if item.is_err() {
-                    *ended = true;
-                }
-                Some(item)
-            }
-            Inner::Single { queue, .. } => {
+            Inner::Inline { shared, decoder } => match shared.next(decoder)? {
+                Shared::Item { item, .. } => Some(item),
+                Shared::End { .. } => None,
+            },
+            Inner::Queued { queue, .. } => {
                 let mut s = queue.state.lock().ok()?;
                 loop {
                     if let Some(mut it) = s.items.pop_front() {
@@ -722,74 +620,33 @@ impl Iterator for Source {
                     s = queue.changed.wait(s).ok()?;
                 }
             }
-            Inner::Parallel {
-                shared,
-                stage,
-                strict,
-                ended,
-            } => {
-                if *ended {
-                    return None;
-                }
-                let step = {
-                    let mut o = shared.out.lock().ok()?;
-                    loop {
-                        if matches!(o.slots.front(), Some(Some(_))) {
-                            let step = o.slots.pop_front().flatten();
-                            o.base += 1;
-                            shared.changed.notify_all();
-                            break step?;
-                        }
-                        if o.total == Some(o.base) {
-                            return None;
-                        }
-                        if o.running == 0 {
-                            *ended = true;
-                            return Some(Err(IoError::Worker(
-                                "the decode workers stopped before the end of the stream".into(),
-                            )));
-                        }
-                        o = shared.changed.wait(o).ok()?;
-                    }
-                };
-                let item = step.map(|s| match s {
-                    Step::Done(item) => item,
-                    Step::Decoded(f) => stage.finish(f),
-                });
-                let item = strictly(item, *strict);
-                if item.is_err() {
-                    *ended = true;
-                }
-                Some(item)
-            }
         }
     }
 }
 
 impl Drop for Source {
     fn drop(&mut self) {
-        match &mut self.inner {
-            Inner::Inline { .. } => {}
-            Inner::Single { queue, worker } => {
-                if let Ok(mut s) = queue.state.lock() {
-                    s.stop = true;
-                }
-                queue.changed.notify_all();
-                // A worker blocked on a camera or pipe read ends when that read returns; do
-                // not wait.
-                if let Some(h) = worker.take() {
-                    if h.is_finished() {
-                        let _ = h.join();
-                    }
-                }
+        if let Inner::Queued {
+            queue,
+            worker,
+            shared,
+        } = &mut self.inner
+        {
+            if let Ok(mut s) = queue.state.lock() {
+                s.stop = true;
             }
-            Inner::Parallel { shared, .. } => {
-                if let Ok(mut o) = shared.out.lock() {
-                    o.stop = true;
+            queue.changed.notify_all();
+            // File workers waiting for their turn end now; one blocked in a queue push ends
+            // on the stop above.
+            if let Some(sh) = shared {
+                sh.stop();
+            }
+            // A worker blocked on a camera or pipe read ends when that read returns; do
+            // not wait.
+            if let Some(h) = worker.take() {
+                if h.is_finished() {
+                    let _ = h.join();
                 }
-                // The workers end at their next look at the window; a pipe read may hold one
-                // until it returns, as above.
-                shared.changed.notify_all();
             }
         }
     }
@@ -872,14 +729,20 @@ pub enum Shared {
 }
 
 impl SharedSource {
-    /// Shares `raw`, decoded with `opts`; `description` names it in messages.
+    /// Shares `raw`, decoded with `opts`; `description` names it in messages. A live source
+    /// is refused: its newest-frame policy needs one reader ([`Source`]).
     pub fn new(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Result<Self> {
         if raw.is_live() {
             return Err(IoError::Spec(format!(
                 "{description} is live: a camera is read by one consumer"
             )));
         }
-        Ok(Self {
+        Ok(Self::sharing(raw, opts, description))
+    }
+
+    /// [`Self::new`] for a source known not to be live.
+    fn sharing(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Self {
+        Self {
             strict: raw.skip_is_error(),
             reader: Mutex::new(SharedReader {
                 raw,
@@ -899,7 +762,7 @@ impl SharedSource {
             turn: Condvar::new(),
             opts,
             description,
-        })
+        }
     }
 
     /// What this source reads, for messages.
@@ -919,27 +782,47 @@ impl SharedSource {
     /// read-ahead is full or the stream has been read to its end. None once the stream has
     /// ended (for another consumer, or after [`Shared::End`] or an error was delivered).
     pub fn next(&self, dec: &mut SharedDecoder) -> Option<Shared> {
+        let mut out = None;
+        self.next_into(dec, &mut |next| {
+            out = Some(next);
+            true
+        });
+        out
+    }
+
+    /// [`Self::next`] handing the item to `deliver` under the order lock, so that items reach
+    /// it in stream order whichever thread took them (a [`Source`]'s workers queue them so).
+    /// `deliver` returns whether the stream goes on (false: its consumer has gone, and the
+    /// stream ends for every thread). Returns false once the stream has ended.
+    fn next_into(&self, dec: &mut SharedDecoder, deliver: &mut dyn FnMut(Shared) -> bool) -> bool {
         loop {
             {
-                let mut o = self.order.lock().ok()?;
+                let Ok(mut o) = self.order.lock() else {
+                    return false;
+                };
                 loop {
                     if o.ended {
-                        return None;
+                        return false;
                     }
                     let next = o.next;
                     if let Some(step) = o.ahead.remove(&next) {
-                        return self.finish(o, next, step);
+                        return self.finish(o, next, step, deliver);
                     }
                     // Read on while there is room and something to read; else wait for the
                     // consumer decoding the next position (it finishes it itself).
                     if o.ahead.len() < SHARED_READ_AHEAD && !o.read_to_end {
                         break;
                     }
-                    o = self.turn.wait(o).ok()?;
+                    o = match self.turn.wait(o) {
+                        Ok(o) => o,
+                        Err(_) => return false,
+                    };
                 }
             }
             let (position, raw) = {
-                let mut r = self.reader.lock().ok()?;
+                let Ok(mut r) = self.reader.lock() else {
+                    return false;
+                };
                 if r.finished {
                     // Another consumer read the last item meanwhile.
                     if let Ok(mut o) = self.order.lock() {
@@ -965,12 +848,14 @@ impl SharedSource {
                     .map_err(|_| IoError::Worker("the frame decoder panicked".into()))
                 })
             });
-            let mut o = self.order.lock().ok()?;
+            let Ok(mut o) = self.order.lock() else {
+                return false;
+            };
             if step.as_ref().is_none_or(|s| s.is_err()) {
                 o.read_to_end = true;
             }
             if o.next == position && !o.ended {
-                return self.finish(o, position, step);
+                return self.finish(o, position, step, deliver);
             }
             o.ahead.insert(position, step);
             drop(o);
@@ -980,13 +865,15 @@ impl SharedSource {
     }
 
     /// Finishes the item at `position`, the next in stream order, with the order lock held:
-    /// the in-order half of decoding and the stream's counts.
+    /// the in-order half of decoding and the stream's counts; hands it to `deliver` before the
+    /// lock is let go. Returns whether the stream goes on.
     fn finish(
         &self,
         mut o: std::sync::MutexGuard<'_, SharedOrder>,
         position: u64,
         step: Option<Result<Step>>,
-    ) -> Option<Shared> {
+        deliver: &mut dyn FnMut(Shared) -> bool,
+    ) -> bool {
         o.next += 1;
         let out = match step {
             None => {
@@ -1019,6 +906,9 @@ impl SharedSource {
                 }
             }
         };
+        if !deliver(out) {
+            o.ended = true;
+        }
         let ended = o.ended;
         if ended {
             // Nothing after the end or an error is delivered: the read-ahead is dropped.
@@ -1032,7 +922,17 @@ impl SharedSource {
                 r.finished = true;
             }
         }
-        Some(out)
+        !ended
+    }
+
+    /// Ends the stream for every consumer (a [`Source`] whose consumer has gone): those
+    /// waiting for their turn return at once, the others at their next look.
+    fn stop(&self) {
+        let mut o = self.order.lock().unwrap_or_else(|p| p.into_inner());
+        o.ended = true;
+        o.ahead.clear();
+        drop(o);
+        self.turn.notify_all();
     }
 
     /// Stream position of the next raw item (the number of items taken so far).

@@ -1,0 +1,123 @@
+//! [`FrameStream`]: a source's frames one at a time, with what was lost before each, for the
+//! faces that hand frames on themselves (Python's `tacflow.open`, a ROS 2 sensor node) rather
+//! than running the tracker here.
+
+use tacflow_io::{Frame, Item, Source};
+
+use crate::error::Result;
+use crate::losses::Losses;
+use crate::spec::SourceSpec;
+
+/// A frame that a [`FrameStream`] gives, with the frames skipped right before it.
+#[derive(Debug)]
+pub struct StreamFrame {
+    /// The frame.
+    pub frame: Frame,
+    /// `(sequence, reason)` of each frame skipped right before this one (unreadable,
+    /// truncated, of another size; never half-decoded).
+    pub skipped_before: Vec<(u64, String)>,
+}
+
+/// An opened [`SourceSpec`], read frame by frame, its losses recorded. An error ends it (as
+/// tacflow-io ends a source after one), and so does [`FrameStream::close`].
+pub struct FrameStream {
+    source: Option<Source>,
+    description: String,
+    live: bool,
+    fps: Option<f64>,
+    losses: Losses,
+    skipped: Vec<(u64, String)>,
+    gaps: Vec<(f64, String)>,
+    left: Option<usize>,
+}
+
+impl FrameStream {
+    /// Opens `spec`: every path checked first ([`SourceSpec::check_paths_exist`]), image
+    /// folders and patterns listed so that the stream knows its length.
+    pub fn open(mut spec: SourceSpec) -> Result<Self> {
+        spec.validate()?;
+        spec.check_paths_exist()?;
+        let left = spec.list_images()?;
+        let source = spec.open()?;
+        Ok(Self {
+            description: source.description().to_string(),
+            live: source.is_live(),
+            fps: source.fps(),
+            source: Some(source),
+            losses: Losses::default(),
+            skipped: Vec::new(),
+            gaps: Vec::new(),
+            left,
+        })
+    }
+
+    /// The next frame; None at the end, after an error or after [`Self::close`].
+    pub fn next_frame(&mut self) -> Option<Result<StreamFrame>> {
+        let source = self.source.as_mut()?;
+        let (skipped, gaps) = (&mut self.skipped, &mut self.gaps);
+        let mut skipped_before = Vec::new();
+        let next = self.losses.next_frame(source, &mut |item| {
+            match item {
+                Item::Skipped { sequence, reason } => {
+                    skipped.push((*sequence, reason.clone()));
+                    skipped_before.push((*sequence, reason.clone()));
+                }
+                Item::Gap { gap_s, reason } => gaps.push((*gap_s, reason.clone())),
+                Item::Frame(_) => {}
+            }
+            Ok(())
+        });
+        match next {
+            Ok(Some(frame)) => {
+                self.left = self.left.map(|n| n.saturating_sub(1));
+                Some(Ok(StreamFrame {
+                    frame,
+                    skipped_before,
+                }))
+            }
+            Ok(None) => {
+                self.close();
+                None
+            }
+            Err(e) => {
+                self.close();
+                Some(Err(e))
+            }
+        }
+    }
+
+    /// Stops the source now (ends an `ffmpeg` process, releases a camera).
+    pub fn close(&mut self) {
+        self.source = None;
+    }
+
+    /// `(sequence, reason)` of every frame skipped so far.
+    pub fn skipped(&self) -> &[(u64, String)] {
+        &self.skipped
+    }
+
+    /// `(gap_s, reason)` of every interruption so far (a camera away and back), gap in s.
+    pub fn gaps(&self) -> &[(f64, String)] {
+        &self.gaps
+    }
+
+    /// Frames left, when the source knows (image files).
+    pub fn left(&self) -> Option<usize> {
+        self.left
+    }
+
+    /// What the source reads, for messages.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    /// Whether frames come from a live camera.
+    pub fn is_live(&self) -> bool {
+        self.live
+    }
+
+    /// Nominal frame rate, frames/s, when the source states one.
+    pub fn fps(&self) -> Option<f64> {
+        self.fps
+    }
+}
