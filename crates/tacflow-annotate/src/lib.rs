@@ -33,11 +33,12 @@
 //!   displacement`, with the displacement turned back from the sensor frame (x right, z up) into
 //!   image axes (image dy = -dz). [`lattice_arrow_scale`] picks the scale that draws the longest
 //!   displacement of a sequence as one lattice spacing, so that arrows do not cross each other.
-//!   Arrows shorter than [`AnnotateStyle::min_arrow_px`] after scaling are not drawn, so a
-//!   still frame stays clean.
+//!   An arrow shorter than [`AnnotateStyle::min_arrow_px`] after scaling is not drawn; a
+//!   matched marker gets a dot there instead, so that every marker the tracker matched shows.
 //! - Colours: [`MarkerState::Matched`] yellow, [`MarkerState::Inferred`] white,
-//!   [`MarkerState::Missing`] red (missing markers also get a small cross at their predicted
-//!   position, kept inside the frame). Every stroke has an opaque black outline, so it reads on
+//!   [`MarkerState::Missing`] red. A missing marker also gets a small cross at its predicted
+//!   position (kept inside the frame), or a ring when its dot is cut by the frame's edge
+//!   ([`tacflow::Marker::edge`]): a marker half outside the picture, not a torn one. Every stroke has an opaque black outline, so it reads on
 //!   bright, dark and coloured (cyan, purple, green) gels alike.
 //! - A band under the frame (nothing of the frame is covered): the file name, backend and
 //!   tracking time (ms), mean Curl, mean Divergence (dimensionless), mean displacement
@@ -52,7 +53,7 @@ mod text;
 
 use image::{Rgb, RgbImage};
 
-pub use raster::{draw_arrow, draw_cross, shade_rect, ArrowPen, Rect};
+pub use raster::{draw_arrow, draw_cross, draw_dot, draw_ring, shade_rect, ArrowPen, Rect};
 pub use text::{MonoFont, TextMetrics};
 
 use tacflow::Result;
@@ -62,6 +63,10 @@ use tacflow::{PairFeatures, SensorScale};
 /// The arrow scale of the paper's figures (8x), the largest [`lattice_arrow_scale`] picks: a
 /// nearly still sequence keeps its noise-sized arrows short.
 pub const MAX_LATTICE_ARROW_SCALE: f32 = 8.0;
+/// Radius of a still matched marker's dot, in stroke widths: as wide as an arrow's head, so
+/// that it reads as a marker and not as a speck.
+const DOT_RADIUS_STROKES: f32 = 1.0;
+
 /// Width of the opaque outline around arrows and crosses, px: wide enough to separate a stroke
 /// from a gel of its own colour, narrow enough not to hide the dots.
 pub const OUTLINE_PX: f32 = 1.25;
@@ -269,7 +274,8 @@ impl Annotator {
         (r, [r[0] + s * d[0], r[1] - s * d[1]])
     }
 
-    /// Draws the arrows (and the crosses of missing markers) of `frame` onto `img`, the
+    /// Draws the arrows (dots for matched markers too still for one, crosses or rings for
+    /// missing markers) of `frame` onto `img`, the
     /// sensor's frame itself; strokes are clipped to it.
     pub fn draw_markers(&self, img: &mut RgbImage, frame: &TactileFrame) {
         let width = Self::stroke_px(img.height());
@@ -291,11 +297,17 @@ impl Annotator {
                 let len = (to[0] - from[0]).hypot(to[1] - from[1]);
                 if len >= self.style.min_arrow_px {
                     draw_arrow(img, from, to, &pen);
+                } else if pass == MarkerState::Matched {
+                    draw_dot(img, m.position_px, DOT_RADIUS_STROKES * width, &pen);
                 }
                 if pass == MarkerState::Missing {
                     let r = 1.5 * width + 1.0;
                     let c = Self::inside(img, m.position_px, r + 0.5 * width + pen.outline);
-                    draw_cross(img, c, r, &pen);
+                    if m.edge {
+                        draw_ring(img, c, r, &pen);
+                    } else {
+                        draw_cross(img, c, r, &pen);
+                    }
                 }
             }
         }
@@ -588,16 +600,43 @@ mod tests {
         let layout = a.band_layout(320, 240, FRAME_PANEL_MAX_LINES);
         assert_eq!((layout.columns, layout.rows), (2, 5), "{layout:?}");
         assert!(band < 90, "band {band} px");
+        // Only the still marker's dot is drawn on the frame.
+        let dot_reach = 8.0;
         for (x, y, p) in out.enumerate_pixels() {
-            if y < 240 {
+            let near_dot = (x as f32 - 12.05).hypot(y as f32 - 12.04) < dot_reach;
+            if y < 240 && !near_dot {
                 assert_eq!(p, input.get_pixel(x, y), "frame pixel {x},{y} changed");
             }
         }
+        assert_eq!(*out.get_pixel(12, 12), a.style().matched, "no dot");
         let lit = (240..240 + band)
             .flat_map(|y| (0..320).map(move |x| (x, y)))
             .filter(|&(x, y)| out.get_pixel(x, y).0[0] > 150)
             .count();
         assert!(lit > 400, "the band holds no text ({lit} px)");
+    }
+
+    #[test]
+    fn a_matched_marker_too_still_for_an_arrow_gets_a_dot_and_an_edge_marker_a_ring() {
+        let a = Annotator::new(AnnotateStyle::default()).unwrap();
+        let input = RgbImage::from_pixel(320, 240, Rgb([90, 60, 120]));
+        // 0.06 px x 8: under the shortest arrow.
+        let still = frame_with([0.06, 0.0], MarkerState::Matched);
+        let out = a.annotate(&input, &still, "x.png");
+        assert_eq!(*out.get_pixel(150, 150), a.style().matched);
+        // A still inferred marker gets nothing: its position is an estimate.
+        let inferred = frame_with([0.06, 0.0], MarkerState::Inferred);
+        let out = a.annotate(&input, &inferred, "x.png");
+        assert_eq!(out.get_pixel(150, 150), input.get_pixel(150, 150));
+        // Missing: a torn marker's cross covers its centre; an edge marker's ring leaves it.
+        let mut torn = frame_with([0.0, 0.0], MarkerState::Missing);
+        let cross = a.annotate(&input, &torn, "x.png");
+        torn.markers[0].edge = true;
+        let ring = a.annotate(&input, &torn, "x.png");
+        assert_eq!(*cross.get_pixel(150, 150), a.style().missing);
+        assert_eq!(ring.get_pixel(150, 150), input.get_pixel(150, 150));
+        let red = |img: &RgbImage| img.pixels().filter(|p| **p == a.style().missing).count();
+        assert!(red(&ring) > 8, "no ring: {} px", red(&ring));
     }
 
     #[test]

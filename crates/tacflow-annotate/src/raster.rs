@@ -139,6 +139,26 @@ pub fn draw_cross(img: &mut RgbImage, c: [f32; 2], r: f32, pen: &ArrowPen) {
     });
 }
 
+/// Draws a filled dot of radius `r` px centred on `c`, with the pen's outline.
+pub fn draw_dot(img: &mut RgbImage, c: [f32; 2], r: f32, pen: &ArrowPen) {
+    let reach = r + pen.outline + 1.5;
+    let lo = [c[0] - reach, c[1] - reach];
+    let hi = [c[0] + reach, c[1] + reach];
+    paint_distance_field(img, lo, hi, pen, |p| (p[0] - c[0]).hypot(p[1] - c[1]) - r);
+}
+
+/// Draws a ring (a circle's stroke of the pen's width) of radius `r` px centred on `c`, with the
+/// pen's outline; its centre is left as it was.
+pub fn draw_ring(img: &mut RgbImage, c: [f32; 2], r: f32, pen: &ArrowPen) {
+    let half = 0.5 * pen.width;
+    let reach = r + half + pen.outline + 1.5;
+    let lo = [c[0] - reach, c[1] - reach];
+    let hi = [c[0] + reach, c[1] + reach];
+    paint_distance_field(img, lo, hi, pen, |p| {
+        ((p[0] - c[0]).hypot(p[1] - c[1]) - r).abs() - half
+    });
+}
+
 /// Paints a shape given by its signed distance `d(p)` (px, negative inside) over the box
 /// `lo..hi` (clipped to the image): the pen's outline where `d < outline`, then its colour where
 /// `d < 0`, each blended once per pixel with a one-pixel antialiased edge.

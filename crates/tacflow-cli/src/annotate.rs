@@ -115,6 +115,8 @@ struct AnnotateConfig {
     stream: DecodeArgs,
     mirror_right: bool,
     out_dir: PathBuf,
+    /// This run created `out_dir` (so it removes it again when it stops before writing to it).
+    created_out_dir: bool,
     /// The PNG written for step `k` of image files (streams name theirs as they come).
     png_paths: Vec<PathBuf>,
     gif: Option<(PathBuf, u32)>,
@@ -316,13 +318,15 @@ impl AnnotateConfig {
                 p.display()
             );
         }
-        if !out_dir.exists() {
+        let created_out_dir = !out_dir.exists();
+        if created_out_dir {
             std::fs::create_dir_all(&out_dir)
                 .with_context(|| format!("creating {}", out_dir.display()))?;
         }
         Ok(Self {
             mirror_right: a.mirror_right,
             out_dir,
+            created_out_dir,
             png_paths,
             gif: a.gif.map(|g| (g, a.fps)),
             features,
@@ -780,7 +784,7 @@ fn next_frame(
                 error,
                 in_stream: true,
             }) => {
-                let reason = format!("{error:#}");
+                let reason = tacflow_run::error_chain(error.as_ref());
                 bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", name.display()));
                 skipped.push((name, reason));
             }
@@ -1062,7 +1066,7 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         }
         if let Some((name, e)) = unreadable {
             if cfg.keep_going {
-                let reason = format!("{e:#}");
+                let reason = tacflow_run::error_chain(e.as_ref());
                 bar.suspend(|| eprintln!("tacflow: skipping {}: {reason}", name.display()));
                 skipped.push((name, reason));
                 bar.inc(1);
@@ -1150,19 +1154,30 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         });
 
     if let Some(e) = failure {
-        eprintln!(
-            "tacflow: stopped after {written}{} frames; the {written} annotated PNGs in {} {}are complete",
-            steps.map(|n| format!(" of {n}")).unwrap_or_default(),
-            cfg.out_dir.display(),
-            match (&gif_path, &features_path) {
-                (None, None) => String::new(),
-                _ => "and the GIF / features file hold them ".into(),
-            }
-        );
+        // The cause first, then what is left of the output.
+        eprintln!("tacflow: error: {}", tacflow_run::error_chain(e.as_ref()));
         for fe in finish_errors {
-            eprintln!("tacflow: error: {fe:#}");
+            eprintln!("tacflow: error: {}", tacflow_run::error_chain(fe.as_ref()));
         }
-        return Err(e);
+        // remove_dir keeps a folder that holds anything (a GIF or features file of this run).
+        if written == 0 && cfg.created_out_dir && std::fs::remove_dir(&cfg.out_dir).is_ok() {
+            eprintln!(
+                "tacflow: stopped before the first frame; {} was not kept (nothing was written)",
+                cfg.out_dir.display()
+            );
+        } else {
+            eprintln!(
+                "tacflow: stopped after {written}{} frames; the {written} annotated PNGs in {} {}are complete",
+                steps.map(|n| format!(" of {n}")).unwrap_or_default(),
+                cfg.out_dir.display(),
+                match (&gif_path, &features_path) {
+                    (None, None) => String::new(),
+                    _ => "and the GIF / features file hold them ".into(),
+                }
+            );
+        }
+        // Reported above: the exit status says the rest.
+        return Ok(ExitCode::FAILURE);
     }
     if let Some(e) = finish_errors.into_iter().next() {
         return Err(e);

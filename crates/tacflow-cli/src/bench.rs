@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde_json::json;
 use tacflow::{bench_frames, BenchSamples};
-use tacflow::{BackendChoice, TactileFrame, TrackerConfig};
+use tacflow::{BackendChoice, SimdLevel, TactileFrame, TrackerConfig};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -35,6 +35,37 @@ pub struct BenchArgs {
     /// and the fit batch time = fixed + per_frame * N (1 to 256 each).
     #[arg(long, value_delimiter = ',')]
     batch: Vec<usize>,
+    /// The widest vector instructions the CPU backend may use (`tacflow::with_simd_level`):
+    /// portable, avx2 or avx512; default the widest this CPU has. Every level gives the same
+    /// results bit for bit, so one machine times them all side by side.
+    #[arg(long, value_enum)]
+    simd: Option<SimdArg>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum SimdArg {
+    Portable,
+    Avx2,
+    Avx512,
+}
+
+impl SimdArg {
+    fn level(self) -> SimdLevel {
+        match self {
+            SimdArg::Portable => SimdLevel::Portable,
+            SimdArg::Avx2 => SimdLevel::Avx2,
+            SimdArg::Avx512 => SimdLevel::Avx512,
+        }
+    }
+}
+
+/// The name of a SIMD level, as `--simd` takes it and the reports print it.
+fn simd_name(level: SimdLevel) -> &'static str {
+    match level {
+        SimdLevel::Portable => "portable",
+        SimdLevel::Avx2 => "avx2",
+        SimdLevel::Avx512 => "avx512",
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -53,6 +84,8 @@ struct BenchConfig {
     json: bool,
     markdown: bool,
     batches: Vec<usize>,
+    /// The CPU backend's SIMD limit.
+    simd: SimdLevel,
 }
 
 /// The largest batch `--batch` measures: 256 frames at 320 x 240 are 59 MB of uploads; the
@@ -113,6 +146,15 @@ impl TryFrom<BenchArgs> for BenchConfig {
         if !a.batch.is_empty() && !backends.contains(&BackendChoice::Gpu) {
             bail!("--batch measures the GPU backend: add --backend gpu or --backend both");
         }
+        let widest = tacflow::simd_level();
+        let simd = a.simd.map_or(widest, SimdArg::level);
+        if simd > widest {
+            bail!(
+                "--simd {}: this CPU has at most {}",
+                simd_name(simd),
+                simd_name(widest)
+            );
+        }
         Ok(Self {
             width,
             height,
@@ -121,6 +163,7 @@ impl TryFrom<BenchArgs> for BenchConfig {
             json: a.json,
             markdown: a.markdown,
             batches: a.batch,
+            simd,
         })
     }
 }
@@ -131,6 +174,12 @@ const BENCH_FRAMES: usize = 16;
 
 pub fn run(a: BenchArgs) -> Result<ExitCode> {
     let cfg = BenchConfig::try_from(a)?;
+    // The CPU backend's stages run on this thread: the limit holds for all of them.
+    tacflow::with_simd_level(cfg.simd, || measure(&cfg))
+}
+
+fn measure(cfg: &BenchConfig) -> Result<ExitCode> {
+    let simd = simd_name(tacflow::simd_level());
     let samples = crate::samples::samples_dir(None)?;
     let src = match samples.as_deref() {
         Some(dir) => {
@@ -181,10 +230,11 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         let wall = t0.elapsed().as_secs_f64();
         let cal = tracker.calibration();
         let gpu = tracker.backend() == tacflow::BackendKind::Gpu;
+        // The CPU backend's device names its SIMD level, so that the tables say it.
         let device = tracker
             .adapter_name()
             .map(str::to_owned)
-            .unwrap_or_else(cpu_name);
+            .unwrap_or_else(|| format!("{}, {simd}", cpu_name()));
         // The GPU runs all stages in one submission: they are not timed one by one.
         let stage = |v: &[f64]| {
             if gpu {
@@ -248,6 +298,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         "size": [cfg.width, cfg.height],
         "source": src.source,
         "cpu": cpu_name(),
+        "simd": simd,
         "results": results,
     });
     let text = if cfg.json {
@@ -411,7 +462,12 @@ fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
         r["size"][1],
         r["source"].as_str().unwrap_or("")
     )?;
-    writeln!(s, "cpu: {}", r["cpu"].as_str().unwrap_or(""))?;
+    writeln!(
+        s,
+        "cpu: {}, SIMD level {}",
+        r["cpu"].as_str().unwrap_or(""),
+        r["simd"].as_str().unwrap_or("")
+    )?;
     for b in r["results"].as_array().into_iter().flatten() {
         let l = &b["latency"];
         writeln!(

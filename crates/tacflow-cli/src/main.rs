@@ -14,8 +14,10 @@ mod bench_frames;
 mod features;
 mod live;
 mod output;
+#[cfg(feature = "sim")]
 mod place;
 mod record;
+#[cfg(feature = "sim")]
 mod reproduce;
 mod samples;
 mod synth;
@@ -45,8 +47,10 @@ enum Command {
     /// Write the synthetic sample sequence (frames and ground truth) to a folder.
     Synth(synth::SynthArgs),
     /// Simulate one stable-placing trial (physics, sensors, controller in the loop).
+    #[cfg(feature = "sim")]
     Place(place::PlaceArgs),
     /// Run the paper's Table I or II in the simulator, beside the paper's figures.
+    #[cfg(feature = "sim")]
     Reproduce(reproduce::ReproduceArgs),
 }
 
@@ -59,7 +63,9 @@ fn main() -> ExitCode {
         Command::Record(a) => record::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),
+        #[cfg(feature = "sim")]
         Command::Place(a) => place::run(a),
+        #[cfg(feature = "sim")]
         Command::Reproduce(a) => reproduce::run(a),
     };
     match result {
@@ -74,7 +80,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("tacflow: error: {e:#}");
+            eprintln!("tacflow: error: {}", tacflow_run::error_chain(e.as_ref()));
             ExitCode::from(1)
         }
     }

@@ -2,8 +2,11 @@
 //! paths checked before any work is done.
 
 use std::io::{self, Write};
+// The output-file checks are the simulator commands' (`place --trace`, `reproduce --csv`).
+#[cfg(feature = "sim")]
 use std::path::Path;
 
+#[cfg(feature = "sim")]
 use anyhow::{bail, Context, Result};
 
 /// Standard output that stops quietly at a closed pipe (`tacflow place --list | head -1`).
@@ -27,6 +30,7 @@ impl Printer {
     }
 
     /// Writes `args` and a newline; a broken pipe is remembered, any other error returned.
+    #[cfg(feature = "sim")]
     pub fn line(&mut self, args: std::fmt::Arguments<'_>) -> io::Result<()> {
         self.write(format_args!("{args}\n"))
     }
@@ -57,6 +61,7 @@ impl Printer {
     }
 }
 
+#[cfg(feature = "sim")]
 /// Checks an output file before the work that produces it: its folder must exist, the path must
 /// not be a folder, an existing file needs `force`, and the extension must be one of `exts`
 /// (lower case, without the dot; empty: any). `flag` names the option in messages.
@@ -100,6 +105,7 @@ pub fn check_output_file(flag: &str, path: &Path, exts: &[&str], force: bool) ->
     Ok(())
 }
 
+#[cfg(feature = "sim")]
 /// Writes `bytes` to `path`, naming the file in any error (a full disk included).
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     let mut f =
@@ -109,6 +115,7 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
+#[cfg(feature = "sim")]
 /// `sync_all` on a character device (`/dev/full`, `/dev/stdout`) fails with EINVAL; the data
 /// was written (or its error reported by `write_all`), so that is not an error.
 fn ignore_unsupported_sync(e: io::Error) -> io::Result<()> {
@@ -119,7 +126,7 @@ fn ignore_unsupported_sync(e: io::Error) -> io::Result<()> {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "sim"))]
 mod tests {
     use super::*;
 

@@ -27,7 +27,29 @@ pub struct RecordArgs {
     /// Stop after this many frames per camera (a camera records until interrupted otherwise).
     #[arg(long)]
     frames: Option<u64>,
+    /// Frame rate of image files, frames/s: frame k is stamped k / FPS s and the AVI states
+    /// this rate (images carry no capture time). Videos, recordings and cameras keep their own
+    /// rate and times.
+    #[arg(long, value_parser = parse_fps)]
+    fps: Option<f64>,
 }
+
+/// Frame rate of image files recorded without `--fps`, frames/s: the GelSight Mini's (and the
+/// shared samples') 25 frames/s.
+const DEFAULT_IMAGE_FPS: f64 = 25.0;
+
+/// A frame rate: finite and > 0, at most [`MAX_FPS`].
+fn parse_fps(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(f) if f.is_finite() && f > 0.0 && f <= MAX_FPS => Ok(f),
+        _ => Err(format!(
+            "a frame rate in frames/s, > 0 and at most {MAX_FPS}, not {s:?}"
+        )),
+    }
+}
+
+/// Highest `--fps`: the AVI header states the rate as whole microseconds per frame.
+const MAX_FPS: f64 = 1e6;
 
 /// JPEG quality for frames that arrive as pixels (image files, ffmpeg): MJPEG sources are
 /// copied unchanged and never re-encoded.
@@ -47,7 +69,15 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
     } else {
         a.camera.iter().map(|c| SourceSpec::camera(c)).collect()
     };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    for s in &sources {
+        s.validate()?;
+    }
+    let images = sources.len() == 1 && sources[0].is_images();
+    ensure!(
+        a.fps.is_none() || images,
+        "--fps is the rate of image files; videos, recordings and cameras keep their own"
+    );
+    let image_fps = images.then(|| a.fps.unwrap_or(DEFAULT_IMAGE_FPS));
     let paths: Vec<PathBuf> = (0..sources.len())
         .map(|i| a.out.join(format!("cam{i}.avi")))
         .collect();
@@ -61,7 +91,9 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
             );
         }
     }
-    let opened: Vec<tacflow_io::Source> = sources
+    let created = !a.out.exists();
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let opened: std::result::Result<Vec<tacflow_io::Source>, _> = sources
         .into_iter()
         .map(|s| {
             SourceSpec {
@@ -70,13 +102,23 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
             }
             .open()
         })
-        .collect::<std::result::Result<_, _>>()?;
+        .collect();
+    let opened = match opened {
+        Ok(o) => o,
+        Err(e) => {
+            // Leave no empty folder behind a refused source (remove_dir keeps a non-empty one).
+            if created {
+                let _ = std::fs::remove_dir(&a.out);
+            }
+            return Err(e.into());
+        }
+    };
     let max = a.frames;
     let results: Vec<Result<Recorded>> = std::thread::scope(|scope| {
         let handles: Vec<_> = opened
             .into_iter()
             .zip(&paths)
-            .map(|(source, path)| scope.spawn(move || record_one(source, path, max)))
+            .map(|(source, path)| scope.spawn(move || record_one(source, path, max, image_fps)))
             .collect();
         handles
             .into_iter()
@@ -97,7 +139,7 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
                 r.skipped
             ),
             Err(e) => {
-                eprintln!("tacflow: error: {e:#}");
+                eprintln!("tacflow: error: {}", tacflow_run::error_chain(e.as_ref()));
                 first_error.get_or_insert(e);
             }
         }
@@ -108,15 +150,25 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
     }
 }
 
-/// Records `source` to `path` (and its sidecar) until it ends or `max` frames.
-fn record_one(source: tacflow_io::Source, path: &Path, max: Option<u64>) -> Result<Recorded> {
-    let fps = source.fps().unwrap_or(25.0);
+/// Records `source` to `path` (and its sidecar) until it ends or `max` frames. `image_fps`:
+/// the source is image files, stamped at this rate (frames/s) instead of their read times.
+fn record_one(
+    source: tacflow_io::Source,
+    path: &Path,
+    max: Option<u64>,
+    image_fps: Option<f64>,
+) -> Result<Recorded> {
+    let fps = image_fps.or(source.fps()).unwrap_or(DEFAULT_IMAGE_FPS);
     let description = source.description().to_string();
     let mut rec: Option<Recorder> = None;
     let (mut n, mut skipped) = (0u64, 0u64);
     for item in source {
         match item.with_context(|| description.clone())? {
-            Item::Frame(f) => {
+            Item::Frame(mut f) => {
+                if let Some(rate) = image_fps {
+                    // The frame's index in the recording (a skipped file leaves a hole).
+                    f.info.timestamp_s = f.info.sequence as f64 / rate;
+                }
                 if rec.is_none() {
                     rec = Some(Recorder::create(
                         path,

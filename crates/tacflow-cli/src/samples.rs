@@ -4,10 +4,8 @@
 //! the folder as an argument.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use anyhow::{Context, Result};
-use tacflow_sim::ReferenceFrame;
+use anyhow::Result;
 
 /// The folder checked for when no folder is named.
 const DEFAULT_SAMPLES: &str = "../shared/samples";
@@ -23,23 +21,27 @@ pub fn samples_dir(named: Option<&Path>) -> Result<Option<PathBuf>> {
         .map(PathBuf::from)
         .into_iter()
         .chain([PathBuf::from(DEFAULT_SAMPLES)])
-        .find(|d| d.join(ReferenceFrame::GSMINI_REFERENCE).is_file());
+        .find(|d| gsmini_frame(d, 0).is_file());
     Ok(found)
 }
 
 /// The simulator's reference frame: the real GelSight Mini frame from the samples folder, else
 /// the synthetic gel. Says on stderr which one it uses (stdout stays machine-readable).
-pub fn sim_reference(named: Option<&Path>) -> Result<Arc<ReferenceFrame>> {
+#[cfg(feature = "sim")]
+pub fn sim_reference(named: Option<&Path>) -> Result<std::sync::Arc<tacflow_sim::ReferenceFrame>> {
+    use anyhow::Context;
+    use tacflow_sim::ReferenceFrame;
     let reference = match samples_dir(named)? {
         Some(dir) => ReferenceFrame::from_samples(&dir)
             .with_context(|| format!("reading the reference frame from {}", dir.display()))?,
         None => ReferenceFrame::synthetic(),
     };
     eprintln!("tacflow: reference frame: {}", reference.source);
-    Ok(Arc::new(reference))
+    Ok(std::sync::Arc::new(reference))
 }
 
-/// The GelSight Mini sample sequence's folder in the samples folder.
+/// The GelSight Mini sample sequence's folder in the samples folder (its frame 0 is the
+/// simulator's `ReferenceFrame::GSMINI_REFERENCE`).
 pub const GSMINI_SEQUENCE: &str = "gsmini-press-slide";
 
 /// Frame `i` (0-218) of the GelSight Mini sample sequence in the samples folder `dir`.

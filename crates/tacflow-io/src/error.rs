@@ -85,6 +85,14 @@ pub enum IoError {
         /// `ffmpeg` or `ffprobe`.
         program: &'static str,
     },
+    /// A file given as a frame source that is neither an image nor a video (a text file).
+    #[error("{path} is not an image or a video: {what}")]
+    NotMedia {
+        /// The file.
+        path: PathBuf,
+        /// Why, in words.
+        what: &'static str,
+    },
     /// ffmpeg or ffprobe ran and failed.
     #[error("{path}: ffmpeg failed: {message}")]
     Ffmpeg {

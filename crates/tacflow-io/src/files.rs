@@ -86,9 +86,11 @@ pub fn is_image_set(arg: &Path) -> bool {
 /// Expands arguments into image paths: a folder gives its PNG/JPEG files, a pattern with `*` or
 /// `?` in its file name matches within its folder (both in natural order), anything else is a
 /// file. A path equal to `exclude` (the reference frame) is left out of folders and patterns.
+/// Arguments that list no image at all (empty folders) are an error naming them.
 pub fn expand_image_args(args: &[PathBuf], exclude: Option<&Path>) -> Result<Vec<PathBuf>> {
     let exclude = exclude.and_then(|p| std::fs::canonicalize(p).ok());
     let mut out = Vec::new();
+    let mut excluded = false;
     for a in args {
         let mut listed = if a.is_dir() {
             list_images(a, |_| true)?
@@ -114,9 +116,25 @@ pub fn expand_image_args(args: &[PathBuf], exclude: Option<&Path>) -> Result<Vec
             continue;
         };
         if let Some(ex) = &exclude {
+            let n = listed.len();
             listed.retain(|p| std::fs::canonicalize(p).ok().as_ref() != Some(ex));
+            excluded |= listed.len() < n;
         }
         out.append(&mut listed);
+    }
+    if out.is_empty() {
+        return Err(IoError::Spec(format!(
+            "no PNG or JPEG file {}in {}",
+            if excluded {
+                "besides the reference "
+            } else {
+                ""
+            },
+            args.iter()
+                .map(|a| a.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
     }
     Ok(out)
 }

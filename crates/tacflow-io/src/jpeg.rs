@@ -35,6 +35,13 @@ impl DctScale {
         }
     }
 
+    /// The scale of a divisor of width and height: 1, 2, 4 or 8.
+    pub fn from_divisor(divisor: u32) -> Option<Self> {
+        [Self::Full, Self::Half, Self::Quarter, Self::Eighth]
+            .into_iter()
+            .find(|s| s.divisor() == divisor)
+    }
+
     /// Parses `1`, `1/2`, `1/4` or `1/8`.
     pub fn parse(s: &str) -> Option<Self> {
         match s.trim() {

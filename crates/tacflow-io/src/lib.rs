@@ -266,9 +266,6 @@ pub fn open_raw(
     }
     if let Some(paths) = image_paths(args) {
         let list = files::expand_image_args(&paths, opts.exclude.as_deref())?;
-        if list.is_empty() {
-            return Err(IoError::Spec("the sources name no image".into()));
-        }
         let desc = format!("{} image files", list.len());
         return Ok((Box::new(readers::ImageFiles::new(list)), decode, desc));
     }

@@ -324,6 +324,46 @@ pub struct FfmpegVideo {
     finished: bool,
 }
 
+/// Bytes of a file's start that [`refuse_text`] looks at: every video container and image
+/// format puts binary magic or header fields well inside them.
+const SNIFF_BYTES: usize = 4096;
+
+/// Refuses a text file (a README, a CSV) given as a video: ffmpeg's `tty` demuxer would render
+/// it as frames of text. Text here: its first [`SNIFF_BYTES`] are UTF-8 without control
+/// characters other than tab, line feed, form feed and carriage return.
+fn refuse_text(path: &Path) -> Result<()> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(SNIFF_BYTES);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(SNIFF_BYTES as u64).read_to_end(&mut head))
+        .map_err(|source| IoError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    // A multi-byte character cut at the end of the sniffed bytes is still text.
+    let text = match std::str::from_utf8(&head) {
+        Ok(t) => t,
+        Err(e) if e.error_len().is_none() => {
+            std::str::from_utf8(&head[..e.valid_up_to()]).unwrap_or_default()
+        }
+        Err(_) => return Ok(()),
+    };
+    let plain = text
+        .chars()
+        .all(|c| !c.is_control() || matches!(c, '\t' | '\n' | '\r' | '\x0c'));
+    if plain {
+        return Err(IoError::NotMedia {
+            path: path.to_path_buf(),
+            what: if head.is_empty() {
+                "the file is empty"
+            } else {
+                "it holds text"
+            },
+        });
+    }
+    Ok(())
+}
+
 fn run_probe(path: &Path) -> Result<(u32, u32, Option<f64>)> {
     let out = Command::new("ffprobe")
         .args([
@@ -387,6 +427,7 @@ impl FfmpegVideo {
                 source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
             });
         }
+        refuse_text(path)?;
         let (w, h, fps) = run_probe(path)?;
         let mut child = Command::new("ffmpeg")
             .args(["-nostdin", "-v", "error", "-i"])

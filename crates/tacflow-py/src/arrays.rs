@@ -19,6 +19,18 @@ pub fn image_array<'py>(
             type_name(obj)
         ))
     })?;
+    // A masked array is an ndarray whose mask the pixels would silently drop.
+    let masked = obj
+        .py()
+        .import("numpy.ma")
+        .and_then(|ma| ma.getattr("MaskedArray"))
+        .and_then(|cls| obj.is_instance(&cls))?;
+    if masked {
+        return Err(invalid(format!(
+            "{what} is a masked array; its mask would be ignored: pass `a.filled(value)` or \
+             `a.data`"
+        )));
+    }
     let shape = untyped.shape().to_vec();
     if shape.len() != 3 || shape[2] != 3 {
         return Err(invalid(format!(

@@ -25,20 +25,10 @@ pub enum Kind {
     Source,
 }
 
-/// The message of `e` followed by its source chain, `": "`-separated (as `anyhow`'s `{:#}`).
-pub fn chain(e: &dyn std::error::Error) -> String {
-    let mut msg = e.to_string();
-    let mut cur = e.source();
-    while let Some(s) = cur {
-        let text = s.to_string();
-        // Some errors repeat their source's text in their own; do not say it twice.
-        if !msg.ends_with(&text) {
-            msg.push_str(": ");
-            msg.push_str(&text);
-        }
-        cur = s.source();
-    }
-    msg
+/// The message of `e` followed by its source chain, each cause said once (the run layer's
+/// wording, as the CLI's).
+pub fn chain(e: &(dyn std::error::Error + 'static)) -> String {
+    tacflow_run::error_chain(e)
 }
 
 /// A Python exception of `kind` with `msg`.
@@ -117,6 +107,7 @@ pub fn io_kind(e: &IoError) -> Kind {
         | IoError::Avi { .. }
         | IoError::Spec(_)
         | IoError::UnknownPreset { .. }
+        | IoError::NotMedia { .. }
         | IoError::FrameSize { .. } => Kind::InvalidInput,
         _ => Kind::Runtime,
     }

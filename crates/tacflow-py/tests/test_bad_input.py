@@ -36,6 +36,17 @@ def test_wrong_arrays_are_value_errors(tracker, bad, words):
     assert words in str(e.value)
 
 
+def test_a_masked_array_is_refused_not_read_without_its_mask(tracker, gsmini_press):
+    masked = np.ma.masked_array(gsmini_press, mask=np.zeros_like(gsmini_press, bool))
+    masked.mask[:10] = True
+    with pytest.raises(tacflow.InvalidInputError, match="masked array"):
+        tracker.process(masked)
+    with pytest.raises(tacflow.InvalidInputError, match="masked array"):
+        tacflow.MarkerTracker(masked)
+    # Its data is a plain array, read as usual.
+    assert tracker.process(masked.data).marker_count > 0
+
+
 def test_wrong_size_names_both_sizes(tracker, gsmini_press):
     with pytest.raises(tacflow.InvalidInputError) as e:
         tracker.process(np.ascontiguousarray(gsmini_press[:200, :300]))

@@ -62,8 +62,14 @@ def test_missing_and_unreadable(tmp_path):
         tacflow.open(tmp_path / "nothing.png")
     empty = tmp_path / "empty"
     empty.mkdir()
-    with pytest.raises(ValueError, match="no PNG or JPEG"):
+    with pytest.raises(ValueError, match="no PNG or JPEG") as e:
         tacflow.open(empty)
+    assert str(empty) in str(e.value)
+    # A text file is neither an image nor a video (ffmpeg would render it as frames).
+    notes = tmp_path / "readme.txt"
+    notes.write_text("not a video\n")
+    with pytest.raises(ValueError, match="is not an image or a video"):
+        tacflow.open(notes)
     with pytest.raises(ValueError, match="pattern matches no"):
         tacflow.open(tmp_path / "*.png")
     # A truncated PNG in the middle of a folder: the frames before it, then an error naming it.

@@ -71,8 +71,49 @@ pub enum RunError {
 /// A run's result.
 pub type Result<T, E = RunError> = std::result::Result<T, E>;
 
+/// The message of `error` followed by its sources, `": "`-separated (as `anyhow`'s `{:#}`), each
+/// said once: a source whose text the message already ends with (an error that quotes its
+/// cause, as `tacflow_io::IoError::Read` does the OS's words) is not said again. Every face
+/// words errors with it.
+pub fn error_chain(error: &(dyn std::error::Error + 'static)) -> String {
+    let mut msg = error.to_string();
+    for cause in std::iter::successors(error.source(), |e| e.source()) {
+        let text = cause.to_string();
+        if !msg.ends_with(&text) {
+            msg.push_str(": ");
+            msg.push_str(&text);
+        }
+    }
+    msg
+}
+
 impl From<IoError> for RunError {
     fn from(e: IoError) -> Self {
         RunError::Io(Box::new(e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_error_that_quotes_its_cause_says_it_once() {
+        let e = RunError::from(IoError::Read {
+            path: "missing.avi".into(),
+            source: std::io::Error::from(std::io::ErrorKind::NotFound),
+        });
+        let msg = error_chain(&e);
+        let os = std::io::Error::from(std::io::ErrorKind::NotFound).to_string();
+        assert_eq!(msg, format!("cannot read missing.avi: {os}"));
+        // A cause that is not quoted is appended.
+        let e = RunError::Output(std::io::Error::from(std::io::ErrorKind::StorageFull));
+        assert_eq!(
+            error_chain(&e),
+            format!(
+                "writing the output: {}",
+                std::io::Error::from(std::io::ErrorKind::StorageFull)
+            )
+        );
     }
 }

@@ -9,6 +9,8 @@
 //!   the mean of its first frames ([`reference::acquire`]).
 //! - [`run`]: the ordered parallel runner: N trackers of one calibration, events in stream
 //!   order, losses (skipped frames, gaps) counted and worded once ([`Losses`]).
+//! - [`FrameStream`]: a source's frames one at a time with what was lost before each, for
+//!   faces that hand frames on (Python's `tacflow.open`).
 //! - [`row`]: one frame's [`tacflow::FeatureRecord`] as a JSON line or a CSV row, both from the
 //!   typed record.
 //!
@@ -39,6 +41,7 @@
 //! ```
 
 mod error;
+mod frames;
 mod losses;
 pub mod reference;
 pub mod row;
@@ -46,7 +49,8 @@ mod runner;
 mod scale;
 mod spec;
 
-pub use error::{Result, RunError};
+pub use error::{error_chain, Result, RunError};
+pub use frames::{FrameStream, StreamFrame};
 pub use losses::{loss_note, Losses};
 pub use reference::{ReferenceSource, ReferenceSpec};
 pub use row::{RowFormat, RowOptions, CSV_COLUMNS};

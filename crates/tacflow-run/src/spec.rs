@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use tacflow_io::{
-    DctScale, DecodeOptions, OpenOptions, Pace, Preset, RawSource, SharedSource, Source, SourceArg,
-    StdinFormat,
+    DctScale, DecodeOptions, IoError, OpenOptions, Pace, Preset, RawSource, SharedSource, Source,
+    SourceArg, StdinFormat,
 };
 
 use crate::error::{Result, RunError};
@@ -50,6 +50,19 @@ impl SourceSpec {
         Self::new(paths.into_iter().map(SourceArg::Path).collect())
     }
 
+    /// A face's sources: `paths` (files, folders, patterns, `-`) or one `camera` (a device, a
+    /// `/dev/v4l/by-id` name or part of one, a preset), never both and never neither.
+    pub fn paths_or_camera(paths: Vec<PathBuf>, camera: Option<String>) -> Result<Self> {
+        match (camera, paths.is_empty()) {
+            (Some(_), false) => Err(RunError::Spec(
+                "give either paths or a camera, not both".into(),
+            )),
+            (Some(c), true) => Ok(Self::new(vec![SourceArg::Camera(c)])),
+            (None, true) => Err(RunError::Spec("no path given".into())),
+            (None, false) => Ok(Self::paths(paths)),
+        }
+    }
+
     /// One camera-style value ([`SourceArg::camera_or_path`]: an existing file or folder
     /// stands in for the camera).
     pub fn camera(spec: &str) -> Self {
@@ -73,6 +86,31 @@ impl SourceSpec {
                 return Err(RunError::Spec(format!(
                     "raw RGB stdin frames of {w}x{h} px: both sides must be > 0"
                 )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that every path is there (a pattern or `-` aside) before anything is read: for a
+    /// face that refuses a missing file at once (`tacflow.open`). A run checks each file as it
+    /// comes to it instead, so that the frames before a missing one are still processed.
+    pub fn check_paths_exist(&self) -> Result<()> {
+        for input in &self.inputs {
+            if let SourceArg::Path(p) = input {
+                let pattern = p
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.contains(['*', '?']));
+                if p.as_os_str() != "-" && !pattern && !p.exists() {
+                    return Err(IoError::Read {
+                        path: p.clone(),
+                        source: std::io::Error::new(
+                            std::io::ErrorKind::NotFound,
+                            "no such file or folder",
+                        ),
+                    }
+                    .into());
+                }
             }
         }
         Ok(())
@@ -164,6 +202,18 @@ impl SourceSpec {
         )?))
     }
 
+    /// Replaces image folders and patterns by the files they list (natural order, the
+    /// reference left out), so that the source knows its length; returns that length, or
+    /// None (and changes nothing) when an input is not an image.
+    pub fn list_images(&mut self) -> Result<Option<usize>> {
+        let Some(files) = self.image_files()? else {
+            return Ok(None);
+        };
+        let n = files.len();
+        self.inputs = files.into_iter().map(SourceArg::Path).collect();
+        Ok(Some(n))
+    }
+
     /// The sequences of a run, each tracked from its own reference: image arguments together
     /// are one (each its own with `per_source`); each video, stream, recording or camera is
     /// one.
@@ -191,7 +241,8 @@ mod tests {
 
     #[test]
     fn a_dct_scale_beside_a_preset_is_refused_and_the_preset_decodes() {
-        let mut spec = SourceSpec::paths([PathBuf::from("clip.avi")]);
+        // stdin: a source that needs no file.
+        let mut spec = SourceSpec::paths([PathBuf::from("-")]);
         spec.preset = Some(tacflow_io::gelsight_mini());
         assert_eq!(spec.decode_options(), tacflow_io::gelsight_mini().decode);
         assert!(spec.validate().is_ok());
@@ -213,6 +264,17 @@ mod tests {
     #[test]
     fn nothing_to_read_and_a_zero_stdin_size_are_refused() {
         assert!(SourceSpec::default().validate().is_err());
+        assert!(SourceSpec::paths_or_camera(Vec::new(), None).is_err());
+        assert!(SourceSpec::paths_or_camera(vec!["a.avi".into()], Some("video0".into())).is_err());
+        let missing = SourceSpec::paths([PathBuf::from("no-such-clip.avi")]).check_paths_exist();
+        assert!(
+            matches!(&missing, Err(RunError::Io(e)) if matches!(**e, IoError::Read { .. })),
+            "{missing:?}"
+        );
+        // A pattern is listed when opened, not checked here.
+        assert!(SourceSpec::paths([PathBuf::from("no-such-folder/*.png")])
+            .check_paths_exist()
+            .is_ok());
         let mut spec = SourceSpec::paths([PathBuf::from("-")]);
         spec.stdin_rgb = Some((0, 240));
         assert!(spec.validate().is_err());

@@ -127,7 +127,7 @@ fn pixel_differs(a: &image::RgbImage, b: &image::RgbImage, x: u32, y: u32) -> bo
 }
 
 #[test]
-fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
+fn arrows_appear_where_markers_moved_and_dots_on_still_frames() {
     let out = TempDir::new("tacflow-annotate", "arrows");
     let frames: Vec<PathBuf> = STILL.iter().chain(MOVING).map(|n| frame(n)).collect();
     let o = run(&args![
@@ -189,14 +189,40 @@ fn arrows_appear_where_markers_moved_and_not_on_still_frames() {
         );
         let stem = path.file_stem().unwrap().to_str().unwrap();
         if STILL.contains(&stem) {
-            // No contact: every pixel of the frame is the input's (the text is in the band).
-            let changed = annotated
+            // No contact: no arrow, only a dot on each matched marker (the text is in the
+            // band); every other pixel of the frame is the input's.
+            let dots: Vec<[f32; 2]> = feat["markers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|m| m["state"] == "matched")
+                .map(|m| {
+                    let p = &m["position_px"];
+                    [p[0].as_f64().unwrap() as f32, p[1].as_f64().unwrap() as f32]
+                })
+                .collect();
+            assert!(!dots.is_empty(), "{name:?}: no matched marker");
+            // A dot's radius plus its outline and antialiasing, px.
+            const DOT_REACH_PX: f32 = 5.0;
+            let near_a_dot = |x: u32, y: u32| {
+                dots.iter()
+                    .any(|d| (x as f32 - d[0]).hypot(y as f32 - d[1]) <= DOT_REACH_PX)
+            };
+            let stray = annotated
                 .enumerate_pixels()
-                .filter(|(x, y, p)| *y < h && *p != input.get_pixel(*x, *y))
+                .filter(|(x, y, p)| *y < h && *p != input.get_pixel(*x, *y) && !near_a_dot(*x, *y))
+                .count();
+            assert_eq!(stray, 0, "{name:?}: {stray} px changed away from the dots");
+            let undotted = dots
+                .iter()
+                .filter(|d| {
+                    let (x, y) = (d[0].round() as u32, d[1].round() as u32);
+                    x >= w || y >= h || annotated.get_pixel(x, y) == input.get_pixel(x, y)
+                })
                 .count();
             assert_eq!(
-                changed, 0,
-                "{name:?}: {changed} px changed on a still frame"
+                undotted, 0,
+                "{name:?}: {undotted} matched marker(s) without a dot"
             );
             continue;
         }

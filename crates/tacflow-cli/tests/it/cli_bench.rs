@@ -93,3 +93,40 @@ fn bench_batch_reports_rows_per_batch_size_and_the_fixed_cost() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--backend gpu"));
 }
+
+/// `--simd` limits the CPU backend's vector instructions, and every report names the level it
+/// ran at: the default is the widest this CPU has; a level above it is refused.
+#[test]
+fn bench_reports_the_simd_level_it_ran_at() {
+    let run = |extra: &[&str]| {
+        let out = crate::tacflow()
+            .args(["bench", "--frames", "5", "--json"])
+            .args(extra)
+            .output()
+            .unwrap();
+        (out.status.success(), out)
+    };
+    let (ok, out) = run(&[]);
+    assert!(ok, "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let widest = v["simd"].as_str().unwrap().to_string();
+    let levels = ["portable", "avx2", "avx512"];
+    let top = levels
+        .iter()
+        .position(|l| *l == widest)
+        .unwrap_or_else(|| panic!("unknown level {widest}"));
+    for level in &levels[..=top] {
+        let (ok, out) = run(&["--simd", level]);
+        assert!(ok, "{level}: {}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["simd"], *level);
+        let device = v["results"][0]["device"].as_str().unwrap();
+        assert!(device.ends_with(&format!(", {level}")), "{device}");
+    }
+    for level in &levels[top + 1..] {
+        let (ok, out) = run(&["--simd", level]);
+        assert!(!ok, "--simd {level} above the CPU's {widest} ran");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains("this CPU has at most"), "{e}");
+    }
+}

@@ -13,8 +13,9 @@
 //!   - `<!-- docs-test: replace "FROM" "TO" -->`: long runs at a smaller size. Every FROM in the
 //!     block becomes TO before it runs; a FROM that matches nothing fails, so a marker cannot
 //!     outlive its command.
-//! - **Fixed rewrites.** `cargo run --release -p tacflow-cli --` and `cargo run --profile test
-//!   -p tacflow-cli --` become `tacflow`; a line that is exactly `cargo build --release -p
+//! - **Fixed rewrites.** `cargo run --release -p tacflow-cli [--no-default-features] --` and
+//!   `cargo run --profile test -p tacflow-cli --` become `tacflow` (CI's clippy builds the
+//!   command line without default features); a line that is exactly `cargo build --release -p
 //!   tacflow-cli` is satisfied by the binary cargo built for this test and is not run.
 //! - **Where.** Each page runs in a fresh folder W, its blocks in page order, one logical line
 //!   at a time (`\` continues a line; blank and `#` comment lines are skipped) with
@@ -183,8 +184,12 @@ fn rewrite(line: &str) -> Option<String> {
         return None; // the binary of this test is that build
     }
     Some(
-        line.replace("cargo run --release -p tacflow-cli --", "tacflow")
-            .replace("cargo run --profile test -p tacflow-cli --", "tacflow"),
+        line.replace(
+            "cargo run --release -p tacflow-cli --no-default-features --",
+            "tacflow",
+        )
+        .replace("cargo run --release -p tacflow-cli --", "tacflow")
+        .replace("cargo run --profile test -p tacflow-cli --", "tacflow"),
     )
 }
 

@@ -8,6 +8,7 @@ mod cli_gpu;
 mod cli_hardening;
 mod cli_jobs;
 mod cli_live;
+mod cli_newcomer;
 mod cli_sim;
 mod cli_sources;
 mod docs_commands;

@@ -291,6 +291,42 @@ fn folders_are_read_in_natural_order_without_the_reference() {
     assert_eq!(names, ["sample_3.png", "sample_29.png", "sample_100.png"]);
 }
 
+/// A text file (or an empty one) given as a video is refused by name before ffmpeg sees it
+/// (ffmpeg's `tty` demuxer would render the text as frames); a folder without images is named.
+#[test]
+fn a_text_file_is_not_a_video_and_an_empty_folder_is_named() {
+    let d = tmp("not-media");
+    let text = d.join("readme.txt");
+    std::fs::write(&text, "tacflow: tactile features\nline two, caf\u{e9}\n").unwrap();
+    let empty = d.join("empty.log");
+    std::fs::write(&empty, b"").unwrap();
+    for (p, why) in [(&text, "it holds text"), (&empty, "the file is empty")] {
+        let err = open(&[SourceArg::Path(p.clone())], &OpenOptions::default())
+            .err()
+            .unwrap_or_else(|| panic!("{} opened as a video", p.display()));
+        assert!(
+            matches!(&err, tacflow_io::IoError::NotMedia { path, .. } if path == p),
+            "{err:?}"
+        );
+        let msg = err.to_string();
+        assert!(
+            msg.contains("is not an image or a video") && msg.contains(why),
+            "{msg}"
+        );
+    }
+    let folder = d.join("no-images");
+    std::fs::create_dir(&folder).unwrap();
+    std::fs::write(folder.join("notes.txt"), "x").unwrap();
+    let err = open(&[SourceArg::Path(folder.clone())], &OpenOptions::default())
+        .err()
+        .expect("a folder without images opened");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("no PNG or JPEG file") && msg.contains(&*folder.to_string_lossy()),
+        "{msg}"
+    );
+}
+
 #[test]
 fn a_recording_replays_its_timestamps_at_the_recorded_rate() {
     let d = tmp("rec");

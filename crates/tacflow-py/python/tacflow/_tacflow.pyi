@@ -16,7 +16,13 @@ INFERRED: int
 MISSING: int
 
 ImageArray = npt.NDArray[np.uint8]
-"""An (H, W, 3) uint8 frame, RGB (or BGR where ``bgr=True``)."""
+"""An (H, W, 3) uint8 frame, RGB (or BGR where ``bgr=True``): what tacflow returns."""
+
+ImageInput = npt.ArrayLike
+"""A frame tacflow takes, as the stubs type it: an array-like, so that OpenCV's ``cv2.Mat`` /
+``MatLike`` and ``ndarray[integer]`` pass mypy. At run time it must be a numpy array (a
+``cv2.Mat`` is one) of shape (H, W, 3) and dtype uint8, not masked: anything else raises
+InvalidInputError, as the stubs cannot state a dtype."""
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -31,13 +37,13 @@ class MarkerTracker:
 
     def __init__(
         self,
-        reference: ImageArray,
+        reference: ImageInput,
         backend: str = "cpu",
         track: bool = True,
         bgr: bool = False,
     ) -> None: ...
     def process(
-        self, frame: ImageArray, meta: Optional[Mapping[str, Any]] = None
+        self, frame: ImageInput, meta: Optional[Mapping[str, Any]] = None
     ) -> TactileFrame:
         """One frame of the reference's size and channel order; releases the GIL."""
     def reset(self) -> None:
@@ -156,7 +162,7 @@ def pair_features(
     first: TactileFrame, second: TactileFrame, mirror_second: bool = True
 ) -> PairFeatures: ...
 def annotate(
-    frame: ImageArray,
+    frame: ImageInput,
     features: TactileFrame,
     *,
     name: str = "",
@@ -166,9 +172,9 @@ def annotate(
     """The CLI's drawing (arrows on the frame, features and name in a band below it) as a new
     (H + band, W, 3) uint8 array; its top H rows are the frame with the arrows."""
 def annotate_pair(
-    left: ImageArray,
+    left: ImageInput,
     left_features: TactileFrame,
-    right: ImageArray,
+    right: ImageInput,
     right_features: TactileFrame,
     pair: PairFeatures,
     *,
