@@ -44,7 +44,7 @@ def test_a_masked_array_is_refused_not_read_without_its_mask(tracker, gsmini_pre
     with pytest.raises(tacflow.InvalidInputError, match="masked array"):
         tacflow.MarkerTracker(masked)
     # Its data is a plain array, read as usual.
-    assert tracker.process(masked.data).marker_count > 0
+    assert tracker.process(masked.data).matched > 0
 
 
 def test_wrong_size_names_both_sizes(tracker, gsmini_press):

@@ -23,7 +23,7 @@ USE = textwrap.dedent(
         result = tracker.process(frame)
         picture = tacflow.annotate(ref, result, bgr=True)
         out: npt.NDArray[np.uint8] = picture
-        return result.curl + float(out.shape[0])
+        return (result.curl or 0.0) + float(out.shape[0])
     """
 )
 
