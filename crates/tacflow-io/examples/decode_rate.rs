@@ -1,10 +1,16 @@
-//! Decoding speed of an MJPEG AVI's frames, with the image crate's own loading path beside it
-//! (same run, same frames, so the comparison holds on a busy machine).
+//! Decoding speed of an MJPEG AVI's frames, the decoders side by side in one run on the same
+//! frames (so the comparison holds on a busy machine): tacflow-io's `JpegDecoder` and
+//!
+//! - at full size, the image crate's own loading path (zune-jpeg);
+//! - at a DCT scale, `jpeg-decoder`'s scaled decode (which tacflow-io used for every scale
+//!   before its 1/8 DC decoder), and at 1/8 also zune-jpeg's full-size decode box-averaged by 8
+//!   (zune-jpeg has no DCT scaling).
 //!
 //! usage: `cargo run --release -p tacflow-io --example decode_rate -- FILE.avi [PASSES] [SCALE]`
 //!
 //! Prints, per decoder, the best pass's time per frame (ms) over PASSES passes (default 5);
-//! SCALE is 1, 1/2, 1/4 or 1/8 (default 1).
+//! SCALE is 1, 1/2, 1/4 or 1/8 (default 1). "PIXELS DIFFER" marks a decoder whose pixels are not
+//! tacflow-io's (by a checksum of every frame).
 
 use std::time::Instant;
 
@@ -41,11 +47,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         (best, check)
     };
+    let checksum = |px: &[u8]| {
+        px.iter()
+            .fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(u64::from(b)))
+    };
     let mut dec = JpegDecoder::new(scale);
-    let (ms, a) = best(&mut |j| {
-        let img = dec.decode(j).expect("decodes");
-        u64::from(img.as_raw()[img.as_raw().len() / 2])
-    });
+    let (ms, a) = best(&mut |j| checksum(dec.decode(j).expect("decodes").as_raw()));
     println!(
         "tacflow-io JpegDecoder at 1/{}: {ms:.3} ms/frame ({:.0} frames/s), {} frames",
         scale.divisor(),
@@ -57,12 +64,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let img = image::load_from_memory_with_format(j, image::ImageFormat::Jpeg)
                 .expect("decodes")
                 .to_rgb8();
-            u64::from(img.as_raw()[img.as_raw().len() / 2])
+            checksum(img.as_raw())
         });
         println!(
             "image::load_from_memory + to_rgb8: {ms:.3} ms/frame ({:.0} frames/s){}",
             1e3 / ms,
             if a == b { "" } else { " PIXELS DIFFER" }
+        );
+        return Ok(());
+    }
+    let (ms, b) = best(&mut |j| {
+        let mut d = jpeg_decoder::Decoder::new(j);
+        d.read_info().expect("a header");
+        let info = d.info().expect("a header");
+        let (w, h) = scale.apply(u32::from(info.width), u32::from(info.height));
+        d.scale(w as u16, h as u16).expect("scales");
+        checksum(&d.decode().expect("decodes"))
+    });
+    println!(
+        "jpeg-decoder at 1/{}: {ms:.3} ms/frame ({:.0} frames/s){}",
+        scale.divisor(),
+        1e3 / ms,
+        if a == b { "" } else { " PIXELS DIFFER" }
+    );
+    if scale == DctScale::Eighth {
+        let (ms, _) = best(&mut |j| {
+            let img = image::load_from_memory_with_format(j, image::ImageFormat::Jpeg)
+                .expect("decodes")
+                .to_rgb8();
+            let (w, h) = img.dimensions();
+            let small =
+                image::imageops::resize(&img, w / 8, h / 8, image::imageops::FilterType::Triangle);
+            checksum(small.as_raw())
+        });
+        println!(
+            "zune-jpeg (image) at full size, then resized to 1/8: {ms:.3} ms/frame ({:.0} frames/s; other pixels by design)",
+            1e3 / ms
         );
     }
     Ok(())

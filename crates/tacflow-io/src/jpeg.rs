@@ -296,7 +296,7 @@ pub fn strip_huffman_tables(data: &[u8]) -> Result<Vec<u8>> {
 
 /// Refuses a `w` x `h` px frame before the decoder allocates it (a decompression bomb), with
 /// the core file loader's limits.
-fn check_decode_limit(w: u32, h: u32) -> Result<()> {
+pub(crate) fn check_decode_limit(w: u32, h: u32) -> Result<()> {
     if w > crate::limits::MAX_FRAME_SIDE
         || h > crate::limits::MAX_FRAME_SIDE
         || u64::from(w) * u64::from(h) * 3 > crate::limits::MAX_DECODE_BYTES
@@ -397,38 +397,49 @@ impl JpegDecoder {
         if self.scale == DctScale::Full {
             return decode_full(bytes);
         }
-        let mut dec = jpeg_decoder::Decoder::new(bytes);
-        dec.read_info().map_err(|e| IoError::Jpeg(e.to_string()))?;
-        let info = dec
-            .info()
-            .ok_or_else(|| IoError::Jpeg("no frame header".into()))?;
-        let (w, h) = self
-            .scale
-            .apply(u32::from(info.width), u32::from(info.height));
-        check_decode_limit(w, h)?;
-        let (ow, oh) = dec
-            .scale(w as u16, h as u16)
-            .map_err(|e| IoError::Jpeg(e.to_string()))?;
-        let px = dec.decode().map_err(|e| IoError::Jpeg(e.to_string()))?;
-        let (ow, oh) = (u32::from(ow), u32::from(oh));
-        let n = ow as usize * oh as usize;
-        let rgb = match info.pixel_format {
-            jpeg_decoder::PixelFormat::RGB24 => px,
-            jpeg_decoder::PixelFormat::L8 => px.iter().flat_map(|&g| [g, g, g]).collect(),
-            other => {
-                return Err(IoError::Jpeg(format!(
-                    "pixel format {other:?} is not supported (RGB or grey only)"
-                )))
+        if self.scale == DctScale::Eighth {
+            // The DC coefficients alone, the same pixels as the general decoder below, which
+            // takes the frames this one leaves to it.
+            if let Some(img) = crate::jpeg_dc::decode_eighth(bytes) {
+                return Ok(img);
             }
-        };
-        if rgb.len() != n * 3 {
-            return Err(IoError::Jpeg(format!(
-                "decoder returned {} bytes for {ow}x{oh}",
-                rgb.len()
-            )));
         }
-        RgbImage::from_raw(ow, oh, rgb).ok_or_else(|| IoError::Jpeg("bad buffer size".into()))
+        decode_scaled(bytes, self.scale)
     }
+}
+
+/// `jpeg-decoder`'s DCT-scaled decode (1/2, 1/4, 1/8), RGB8; grey frames repeated into the
+/// three channels.
+pub(crate) fn decode_scaled(bytes: &[u8], scale: DctScale) -> Result<RgbImage> {
+    let mut dec = jpeg_decoder::Decoder::new(bytes);
+    dec.read_info().map_err(|e| IoError::Jpeg(e.to_string()))?;
+    let info = dec
+        .info()
+        .ok_or_else(|| IoError::Jpeg("no frame header".into()))?;
+    let (w, h) = scale.apply(u32::from(info.width), u32::from(info.height));
+    check_decode_limit(w, h)?;
+    let (ow, oh) = dec
+        .scale(w as u16, h as u16)
+        .map_err(|e| IoError::Jpeg(e.to_string()))?;
+    let px = dec.decode().map_err(|e| IoError::Jpeg(e.to_string()))?;
+    let (ow, oh) = (u32::from(ow), u32::from(oh));
+    let n = ow as usize * oh as usize;
+    let rgb = match info.pixel_format {
+        jpeg_decoder::PixelFormat::RGB24 => px,
+        jpeg_decoder::PixelFormat::L8 => px.iter().flat_map(|&g| [g, g, g]).collect(),
+        other => {
+            return Err(IoError::Jpeg(format!(
+                "pixel format {other:?} is not supported (RGB or grey only)"
+            )))
+        }
+    };
+    if rgb.len() != n * 3 {
+        return Err(IoError::Jpeg(format!(
+            "decoder returned {} bytes for {ow}x{oh}",
+            rgb.len()
+        )));
+    }
+    RgbImage::from_raw(ow, oh, rgb).ok_or_else(|| IoError::Jpeg("bad buffer size".into()))
 }
 
 #[cfg(test)]

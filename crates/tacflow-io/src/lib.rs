@@ -49,6 +49,7 @@ pub mod error;
 pub mod files;
 pub mod image_file;
 pub mod jpeg;
+mod jpeg_dc;
 mod limits;
 pub mod mjpeg;
 pub mod readers;

@@ -1,0 +1,824 @@
+//! JPEG decoding at 1/8 size from the DC coefficients alone.
+//!
+//! At 1/8 each 8x8 block becomes one pixel, and the 1x1 inverse DCT of a block is its DC
+//! coefficient: `clamp((DC * Q0 + 1024) / 8)`. The AC coefficients change nothing, so this
+//! decoder walks them without computing them: a Huffman lookup gives each one's code length and
+//! size, and it skips both in one step (no value, no dequantisation, no IDCT). The chroma
+//! upsampling and the colour conversion then follow the general decoder's (`jpeg-decoder`, which
+//! the 1/8 scale used before) step for step, so that the pixels, and every feature computed
+//! from them, are the same bit for bit (`tests`: real and synthetic frames of every sampling):
+//!
+//! - upsampling: H1V1 copies; H2V1, H1V2 and H2V2 are its triangle filters, rows paired as it
+//!   pairs them;
+//! - YCbCr to RGB: on x86 with SSSE3 its 16-bit vector formula for the first
+//!   `8 * (width / 8 - 1)` pixels of a row and its 20-bit scalar formula for the rest (it runs
+//!   those two on such CPUs), else the scalar formula throughout (as it does on ARM); on wasm
+//!   with SIMD, whose vector formula differs again, the general decoder decodes.
+//!
+//! It takes baseline and extended 8-bit Huffman frames with one component (grey, 1x1 sampling) or
+//! three (YCbCr, sampling factors 1 or 2), in one interleaved scan, with or without restart
+//! intervals: what MJPEG cameras and ffmpeg write. Anything else (progressive or arithmetic
+//! coding, 12-bit samples, other samplings, Adobe or RGB colour, several scans) and anything
+//! unexpected in the data (an invalid code, a marker inside the scan, data after it) returns
+//! `None`, and the general decoder decodes the frame or reports its error, as before.
+
+use image::RgbImage;
+
+/// Bits looked up at once in a Huffman table: most codes of camera JPEGs are shorter.
+const LOOKAHEAD_BITS: u32 = 9;
+
+/// [`Huffman::skip`] where the code is longer than [`LOOKAHEAD_BITS`].
+const SKIP_LONG_CODE: u16 = u16::MAX;
+/// [`Huffman::skip`]'s step for an end-of-band run (progressive coding only).
+const SKIP_INVALID: u16 = 31;
+
+/// How a block's AC symbol `sym` of a `len`-bit code is skipped ([`Huffman::skip`]).
+fn skip_entry(len: u16, sym: u8) -> u16 {
+    let (run, size) = (u16::from(sym >> 4), u16::from(sym & 15));
+    let step = match (run, size) {
+        (0, 0) => 0,
+        (15, 0) => 16,
+        (_, 0) => SKIP_INVALID,
+        _ => run + 1,
+    };
+    (len + size) | step << 5
+}
+
+/// A Huffman table: a lookahead table for the short codes, canonical code ranges for the rest.
+struct Huffman {
+    /// `code_len << 8 | symbol` by the next [`LOOKAHEAD_BITS`] bits; 0 where the code is longer.
+    lookup: Vec<u16>,
+    /// For AC use, by the same bits: how to skip the coefficient that starts there, `bits |
+    /// step << 5` (bits: the code's and its value's; step: the coefficients it covers, 0 for
+    /// the end of block, [`SKIP_INVALID`] for a symbol baseline does not have);
+    /// [`SKIP_LONG_CODE`] where the code is longer than the lookahead.
+    skip: Vec<u16>,
+    /// Largest code of each length, -1 when there is none (index: length 1-16).
+    max_code: [i32; 17],
+    /// Index in `symbols` of the first code of each length, minus that code.
+    offset: [i32; 17],
+    symbols: Vec<u8>,
+}
+
+impl Huffman {
+    /// A table from a DHT segment's 16 code counts and its symbols; None when they do not form
+    /// a prefix code.
+    fn new(counts: &[u8; 16], symbols: &[u8]) -> Option<Self> {
+        let mut lookup = vec![0u16; 1 << LOOKAHEAD_BITS];
+        let mut max_code = [-1i32; 17];
+        let mut offset = [0i32; 17];
+        let (mut code, mut k) = (0i32, 0usize);
+        for len in 1..=16u32 {
+            let n = usize::from(counts[len as usize - 1]);
+            offset[len as usize] = k as i32 - code;
+            for _ in 0..n {
+                let sym = *symbols.get(k)?;
+                if len <= LOOKAHEAD_BITS {
+                    let shift = LOOKAHEAD_BITS - len;
+                    let first = (code as usize) << shift;
+                    for e in &mut lookup[first..first + (1 << shift)] {
+                        *e = (len as u16) << 8 | u16::from(sym);
+                    }
+                }
+                code += 1;
+                k += 1;
+            }
+            if n > 0 {
+                max_code[len as usize] = code - 1;
+            }
+            // A prefix code of this length cannot have more codes than the length allows.
+            if code > 1 << len {
+                return None;
+            }
+            code <<= 1;
+        }
+        let skip = lookup
+            .iter()
+            .map(|&e| match e {
+                0 => SKIP_LONG_CODE,
+                _ => skip_entry(e >> 8, e as u8),
+            })
+            .collect();
+        Some(Self {
+            lookup,
+            skip,
+            max_code,
+            offset,
+            symbols: symbols[..k].to_vec(),
+        })
+    }
+}
+
+/// The entropy-coded data, read with byte stuffing (`FF 00`) undone. The buffer holds `count`
+/// real bits at its top; at a marker or the data's end it stops filling, and what is read past
+/// them is zeros and flagged.
+struct Bits<'a> {
+    data: &'a [u8],
+    pos: usize,
+    buf: u64,
+    count: u32,
+    /// The next bytes are a marker (or the end): nothing more is loaded.
+    at_marker: bool,
+    /// More bits were consumed than the data held.
+    overrun: bool,
+}
+
+impl<'a> Bits<'a> {
+    fn new(data: &'a [u8], pos: usize) -> Self {
+        Self {
+            data,
+            pos,
+            buf: 0,
+            count: 0,
+            at_marker: false,
+            overrun: false,
+        }
+    }
+
+    #[inline(always)]
+    fn refill(&mut self) {
+        // Eight bytes at once while they hold no 0xFF (stuffing or a marker): the bytes that
+        // fit below the buffer's bits.
+        if let Some(word) = self.data.get(self.pos..self.pos + 8) {
+            let word = u64::from_be_bytes(word.try_into().unwrap_or_default());
+            // A byte is 0xFF where !word has a zero byte.
+            let inv = !word;
+            let has_ff = inv.wrapping_sub(0x0101_0101_0101_0101) & !inv & 0x8080_8080_8080_8080;
+            if has_ff == 0 && self.count <= 56 {
+                let take = (64 - self.count) / 8;
+                self.buf |= (word >> (64 - 8 * take)) << (64 - self.count - 8 * take);
+                self.count += 8 * take;
+                self.pos += take as usize;
+                return;
+            }
+        }
+        self.refill_bytes();
+    }
+
+    /// [`Self::refill`] a byte at a time, undoing stuffing and stopping at a marker.
+    #[inline(never)]
+    fn refill_bytes(&mut self) {
+        while self.count <= 56 && !self.at_marker {
+            let Some(&b) = self.data.get(self.pos) else {
+                self.at_marker = true;
+                break;
+            };
+            if b == 0xFF {
+                if self.data.get(self.pos + 1) != Some(&0) {
+                    self.at_marker = true;
+                    break;
+                }
+                self.pos += 2;
+            } else {
+                self.pos += 1;
+            }
+            self.buf |= u64::from(b) << (56 - self.count);
+            self.count += 8;
+        }
+    }
+
+    /// The next `n` bits (1-32), not consumed.
+    #[inline(always)]
+    fn peek(&self, n: u32) -> u32 {
+        (self.buf >> (64 - n)) as u32
+    }
+
+    #[inline(always)]
+    fn consume(&mut self, n: u32) {
+        if n > self.count {
+            self.overrun = true;
+        }
+        self.buf <<= n;
+        self.count = self.count.saturating_sub(n);
+    }
+
+    /// The next Huffman symbol and the value bits after it (`size`, the symbol's low 4 bits)
+    /// in the buffer: at least 27 bits are loaded first (16 of code, 11 of value), unless the
+    /// data ends. None for a code the table does not have.
+    #[inline(always)]
+    fn symbol(&mut self, h: &Huffman) -> Option<u8> {
+        if self.count < 27 {
+            self.refill();
+        }
+        let e = h.lookup[self.peek(LOOKAHEAD_BITS) as usize];
+        if e != 0 {
+            self.consume(u32::from(e >> 8));
+            return Some(e as u8);
+        }
+        self.long_symbol(h)
+    }
+
+    /// [`Self::symbol`] for a code longer than [`LOOKAHEAD_BITS`].
+    #[inline(never)]
+    fn long_symbol(&mut self, h: &Huffman) -> Option<u8> {
+        let bits = self.peek(16) as i32;
+        for len in LOOKAHEAD_BITS + 1..=16 {
+            let code = bits >> (16 - len);
+            if code <= h.max_code[len as usize] {
+                self.consume(len);
+                return h
+                    .symbols
+                    .get((h.offset[len as usize] + code) as usize)
+                    .copied();
+            }
+        }
+        None
+    }
+
+    /// A DC difference of `size` bits (JPEG's EXTEND), in the general decoder's i16 arithmetic;
+    /// the bits are in the buffer ([`Self::symbol`]).
+    #[inline(always)]
+    fn difference(&mut self, size: u8) -> i16 {
+        if size == 0 {
+            return 0;
+        }
+        let v = self.peek(u32::from(size)) as u16;
+        self.consume(u32::from(size));
+        if v < 1 << (size - 1) {
+            v as i16 + (-1i16 << size) + 1
+        } else {
+            v as i16
+        }
+    }
+}
+
+/// One component of the frame.
+#[derive(Clone, Copy)]
+struct Component {
+    id: u8,
+    h: u8,
+    v: u8,
+    quant: usize,
+    dc_table: usize,
+    ac_table: usize,
+}
+
+/// Decodes a complete JPEG (SOI to EOI, Huffman tables present) at 1/8 of its width and height
+/// (rounded up), equal bit for bit to `jpeg-decoder`'s 1/8 decode; None when the frame is one
+/// this decoder leaves to the general one (module docs).
+pub(crate) fn decode_eighth(data: &[u8]) -> Option<RgbImage> {
+    // wasm's vector colour conversion is one more formula: left to the general decoder.
+    if cfg!(all(target_arch = "wasm32", target_feature = "simd128"))
+        || data.get(..2) != Some(&[0xFF, 0xD8])
+    {
+        return None;
+    }
+    let mut quant = [None::<u16>; 4];
+    let mut dc_tables: [Option<Huffman>; 4] = Default::default();
+    let mut ac_tables: [Option<Huffman>; 4] = Default::default();
+    let mut frame: Option<(u16, u16, Vec<Component>)> = None;
+    let mut restart_interval = 0u16;
+    let mut pos = 2;
+    loop {
+        // The next marker, after any fill bytes.
+        if *data.get(pos)? != 0xFF {
+            return None;
+        }
+        while *data.get(pos + 1)? == 0xFF {
+            pos += 1;
+        }
+        let marker = *data.get(pos + 1)?;
+        let len = usize::from(u16::from_be_bytes([
+            *data.get(pos + 2)?,
+            *data.get(pos + 3)?,
+        ]));
+        let seg = data.get(pos + 4..pos + 2 + len)?;
+        match marker {
+            // Baseline and extended sequential Huffman.
+            0xC0 | 0xC1 => {
+                if seg.len() < 6 || seg[0] != 8 || frame.is_some() {
+                    return None;
+                }
+                let height = u16::from_be_bytes([seg[1], seg[2]]);
+                let width = u16::from_be_bytes([seg[3], seg[4]]);
+                let n = usize::from(seg[5]);
+                if width == 0 || height == 0 || !(n == 1 || n == 3) || seg.len() < 6 + 3 * n {
+                    return None;
+                }
+                let comps: Vec<Component> = seg[6..6 + 3 * n]
+                    .chunks_exact(3)
+                    .map(|c| Component {
+                        id: c[0],
+                        h: c[1] >> 4,
+                        v: c[1] & 15,
+                        quant: usize::from(c[2]),
+                        dc_table: 0,
+                        ac_table: 0,
+                    })
+                    .collect();
+                frame = Some((width, height, comps));
+            }
+            // Other frame types: progressive, lossless, arithmetic, hierarchical.
+            0xC2 | 0xC3 | 0xC5..=0xC7 | 0xC9..=0xCB | 0xCD..=0xCF => return None,
+            0xC4 => {
+                let mut s = seg;
+                while !s.is_empty() {
+                    let (class, id) = (s[0] >> 4, usize::from(s[0] & 15));
+                    let counts: &[u8; 16] = s.get(1..17)?.try_into().ok()?;
+                    let total: usize = counts.iter().map(|&c| usize::from(c)).sum();
+                    let table = Huffman::new(counts, s.get(17..17 + total)?)?;
+                    match (class, id) {
+                        (0, 0..=3) => dc_tables[id] = Some(table),
+                        (1, 0..=3) => ac_tables[id] = Some(table),
+                        _ => return None,
+                    }
+                    s = &s[17 + total..];
+                }
+            }
+            0xDB => {
+                let mut s = seg;
+                while !s.is_empty() {
+                    let (precision, id) = (s[0] >> 4, usize::from(s[0] & 15));
+                    let size = match precision {
+                        0 => 64,
+                        1 => 128,
+                        _ => return None,
+                    };
+                    let table = s.get(1..1 + size)?;
+                    let q0 = match precision {
+                        0 => u16::from(table[0]),
+                        _ => u16::from_be_bytes([table[0], table[1]]),
+                    };
+                    *quant.get_mut(id)? = Some(q0);
+                    s = &s[1 + size..];
+                }
+            }
+            0xDD => restart_interval = u16::from_be_bytes([*seg.first()?, *seg.get(1)?]),
+            // Adobe's APP14 changes how the general decoder reads the colours: leave it to it.
+            0xEE if seg.starts_with(b"Adobe") => return None,
+            0xDA => {
+                let (width, height, mut comps) = frame?;
+                let n = usize::from(*seg.first()?);
+                if n != comps.len() || seg.len() < 1 + 2 * n + 3 {
+                    return None;
+                }
+                for (c, s) in comps.iter_mut().zip(seg[1..1 + 2 * n].chunks_exact(2)) {
+                    if s[0] != c.id {
+                        return None;
+                    }
+                    c.dc_table = usize::from(s[1] >> 4);
+                    c.ac_table = usize::from(s[1] & 15);
+                }
+                let (ss, se, a) = (seg[1 + 2 * n], seg[2 + 2 * n], seg[3 + 2 * n]);
+                if ss != 0 || se != 63 || a != 0 {
+                    return None;
+                }
+                let scan = Scan {
+                    width,
+                    height,
+                    comps: &comps,
+                    quant: &quant,
+                    dc_tables: &dc_tables,
+                    ac_tables: &ac_tables,
+                    restart_interval,
+                };
+                return scan.decode(data, pos + 2 + len);
+            }
+            // EOI before any scan, or a marker without a length where one is expected.
+            0xD8 | 0xD9 | 0x01 | 0xD0..=0xD7 => return None,
+            // APPn, COM, DNL and the rest: skipped.
+            _ => {}
+        }
+        pos += 2 + len;
+    }
+}
+
+/// A frame's one scan and what decoding it needs.
+struct Scan<'a> {
+    width: u16,
+    height: u16,
+    comps: &'a [Component],
+    quant: &'a [Option<u16>; 4],
+    dc_tables: &'a [Option<Huffman>; 4],
+    ac_tables: &'a [Option<Huffman>; 4],
+    restart_interval: u16,
+}
+
+impl Scan<'_> {
+    /// Decodes the entropy-coded data from `start`: one DC sample a block into each component's
+    /// plane, then upsampling and colour conversion.
+    fn decode(&self, data: &[u8], start: usize) -> Option<RgbImage> {
+        let comps = self.comps;
+        let h_max = comps.iter().map(|c| c.h).max()?;
+        let v_max = comps.iter().map(|c| c.v).max()?;
+        let sampling_ok = |c: &Component| {
+            (1..=2).contains(&c.h) && (1..=2).contains(&c.v) && h_max % c.h == 0 && v_max % c.v == 0
+        };
+        if !comps.iter().all(sampling_ok) || (comps.len() == 1 && (h_max, v_max) != (1, 1)) {
+            return None;
+        }
+        // The general decoder's colour rules for three components: these IDs name RGB or
+        // big-gamut YCC, which it reads otherwise.
+        if comps.len() == 3
+            && matches!(
+                (comps[0].id, comps[1].id, comps[2].id),
+                (1, 34, 35) | (82, 71, 66) | (114, 103, 98)
+            )
+        {
+            return None;
+        }
+        let (w, hgt) = (u32::from(self.width), u32::from(self.height));
+        // The general decoder refuses what its limits refuse, and says why.
+        crate::jpeg::check_decode_limit(w.div_ceil(8), hgt.div_ceil(8)).ok()?;
+        let mcus_x = w.div_ceil(8 * u32::from(h_max)) as usize;
+        let mcus_y = hgt.div_ceil(8 * u32::from(v_max)) as usize;
+        let mut tables = Vec::with_capacity(comps.len());
+        for c in comps {
+            let q0 = (*self.quant.get(c.quant)?)?;
+            let dc = self.dc_tables.get(c.dc_table)?.as_ref()?;
+            let ac = self.ac_tables.get(c.ac_table)?.as_ref()?;
+            tables.push((q0, dc, ac));
+        }
+        // Each component's plane: one sample a block, rows of `mcus_x * h` blocks.
+        let mut planes: Vec<Vec<u8>> = comps
+            .iter()
+            .map(|c| vec![0u8; mcus_x * usize::from(c.h) * mcus_y * usize::from(c.v)])
+            .collect();
+        let mut bits = Bits::new(data, start);
+        let mut predictors = [0i16; 3];
+        let mut mcus_left = self.restart_interval;
+        let mut expected_rst = 0u8;
+        for mcu_y in 0..mcus_y {
+            // Data that ran out (a frame claiming more blocks than its bytes hold) ends it
+            // within a row of blocks.
+            if bits.overrun {
+                return None;
+            }
+            for mcu_x in 0..mcus_x {
+                if self.restart_interval > 0 {
+                    if mcus_left == 0 {
+                        bits.refill();
+                        // Only the padding of the last byte may be left before the marker.
+                        if !bits.at_marker || bits.count >= 8 || bits.overrun {
+                            return None;
+                        }
+                        if data.get(bits.pos..bits.pos + 2) != Some(&[0xFF, 0xD0 + expected_rst]) {
+                            return None;
+                        }
+                        bits = Bits::new(data, bits.pos + 2);
+                        predictors = [0; 3];
+                        expected_rst = (expected_rst + 1) % 8;
+                        mcus_left = self.restart_interval;
+                    }
+                    mcus_left -= 1;
+                }
+                for (i, (c, &(q0, dc, ac))) in comps.iter().zip(&tables).enumerate() {
+                    let stride = mcus_x * usize::from(c.h);
+                    for v in 0..usize::from(c.v) {
+                        for h in 0..usize::from(c.h) {
+                            let size = bits.symbol(dc)?;
+                            if size > 11 {
+                                return None;
+                            }
+                            predictors[i] = predictors[i].wrapping_add(bits.difference(size));
+                            skip_ac(&mut bits, ac)?;
+                            let y = mcu_y * usize::from(c.v) + v;
+                            let x = mcu_x * usize::from(c.h) + h;
+                            // The 1x1 inverse DCT, in the general decoder's arithmetic.
+                            let s = (i32::from(predictors[i]) * i32::from(q0) + 1024) / 8;
+                            planes[i][y * stride + x] = s.clamp(0, 255) as u8;
+                        }
+                    }
+                }
+            }
+        }
+        // The scan must end here: its last byte's padding, then EOI.
+        bits.refill();
+        if !bits.at_marker || bits.count >= 8 || bits.overrun {
+            return None;
+        }
+        let mut p = bits.pos;
+        while data.get(p + 1) == Some(&0xFF) {
+            p += 1;
+        }
+        if data.get(p..p + 2) != Some(&[0xFF, 0xD9]) {
+            return None;
+        }
+        Some(self.to_rgb(&planes, mcus_x))
+    }
+
+    /// Upsamples the planes and converts them to RGB, as the general decoder does at 1/8.
+    fn to_rgb(&self, planes: &[Vec<u8>], mcus_x: usize) -> RgbImage {
+        let comps = self.comps;
+        let out_w = usize::from(self.width).div_ceil(8);
+        let out_h = usize::from(self.height).div_ceil(8);
+        let h_max = comps.iter().map(|c| c.h).max().unwrap_or(1);
+        let v_max = comps.iter().map(|c| c.v).max().unwrap_or(1);
+        let mut img = RgbImage::new(out_w as u32, out_h as u32);
+        let mut lines: Vec<Vec<u8>> = comps.iter().map(|_| vec![0u8; 2 * out_w + 2]).collect();
+        // The scaled size of each component (the general decoder's `size`), samples.
+        let size = |c: &Component| {
+            (
+                (usize::from(self.width) * usize::from(c.h)).div_ceil(usize::from(h_max) * 8),
+                (usize::from(self.height) * usize::from(c.v)).div_ceil(usize::from(v_max) * 8),
+            )
+        };
+        let vector_px = vector_pixels(out_w);
+        for (row, out) in img.chunks_exact_mut(out_w * 3).enumerate() {
+            for ((c, plane), line) in comps.iter().zip(planes).zip(&mut lines) {
+                let stride = mcus_x * usize::from(c.h);
+                let (in_w, in_h) = size(c);
+                let h2 = c.h != h_max && out_w != 1;
+                let v2 = c.v != v_max && out_h != 1;
+                upsample_row(plane, stride, in_w, in_h, row, out_w, h2, v2, line);
+            }
+            if comps.len() == 1 {
+                for (px, &g) in out.chunks_exact_mut(3).zip(&lines[0][..out_w]) {
+                    px.copy_from_slice(&[g, g, g]);
+                }
+                continue;
+            }
+            let (y, cb, cr) = (&lines[0][..out_w], &lines[1][..out_w], &lines[2][..out_w]);
+            let (vector, scalar) = out.split_at_mut(vector_px * 3);
+            for (k, px) in vector.chunks_exact_mut(3).enumerate() {
+                px.copy_from_slice(&ycbcr_to_rgb_ssse3(y[k], cb[k], cr[k]));
+            }
+            for (k, px) in scalar.chunks_exact_mut(3).enumerate() {
+                let k = vector_px + k;
+                px.copy_from_slice(&ycbcr_to_rgb(y[k], cb[k], cr[k]));
+            }
+        }
+        img
+    }
+}
+
+/// Skips one block's AC coefficients: each code and its value bits in one step. None for an
+/// invalid code, an end-of-band run (progressive only) or a run past the block's end, which
+/// the general decoder treats in ways of its own.
+#[inline(always)]
+fn skip_ac(bits: &mut Bits<'_>, ac: &Huffman) -> Option<()> {
+    let mut k = 1u16;
+    while k < 64 {
+        if bits.count < 27 {
+            bits.refill();
+        }
+        let mut e = ac.skip[bits.peek(LOOKAHEAD_BITS) as usize];
+        if e == SKIP_LONG_CODE {
+            // long_symbol consumes the code: what is left to skip is the value's bits.
+            e = skip_entry(0, bits.long_symbol(ac)?);
+        }
+        let (skip_bits, step) = (u32::from(e & 31), e >> 5);
+        match step {
+            0 => {
+                bits.consume(skip_bits);
+                return Some(());
+            }
+            SKIP_INVALID => return None,
+            // A run past the block's end (the zero run of 16 may end it exactly).
+            _ if step != 16 && k + step > 64 => return None,
+            _ => {
+                bits.consume(skip_bits);
+                k += step;
+            }
+        }
+    }
+    Some(())
+}
+
+/// One output row of a component, upsampled to full resolution into `out` (`h2`: horizontally
+/// by 2, `v2`: vertically by 2), with the general decoder's filters and row pairing.
+#[allow(clippy::too_many_arguments)]
+fn upsample_row(
+    plane: &[u8],
+    stride: usize,
+    in_w: usize,
+    in_h: usize,
+    row: usize,
+    out_w: usize,
+    h2: bool,
+    v2: bool,
+    out: &mut [u8],
+) {
+    if !v2 {
+        let input = &plane[row * stride..];
+        if !h2 {
+            out[..out_w].copy_from_slice(&input[..out_w]);
+            return;
+        }
+        if in_w == 1 {
+            out[..2].copy_from_slice(&[input[0], input[0]]);
+            return;
+        }
+        let tri = |near: u8, far: u8| ((u32::from(near) * 3 + u32::from(far) + 2) >> 2) as u8;
+        out[0] = input[0];
+        out[1] = tri(input[0], input[1]);
+        for i in 1..in_w - 1 {
+            out[2 * i] = tri(input[i], input[i - 1]);
+            out[2 * i + 1] = tri(input[i], input[i + 1]);
+        }
+        out[2 * (in_w - 1)] = tri(input[in_w - 1], input[in_w - 2]);
+        out[2 * (in_w - 1) + 1] = input[in_w - 1];
+        return;
+    }
+    // Output row 2k pairs input row k with row k - 1 (k itself at the top), row 2k + 1 with
+    // row k + 1 (k at the bottom).
+    let near_row = row / 2;
+    let far_row = if row % 2 == 0 {
+        near_row.saturating_sub(1)
+    } else {
+        (near_row + 1).min(in_h - 1)
+    };
+    let near = &plane[near_row * stride..];
+    let far = &plane[far_row * stride..];
+    let col = |i: usize| 3 * u32::from(near[i]) + u32::from(far[i]);
+    if !h2 {
+        for (i, o) in out[..out_w].iter_mut().enumerate() {
+            *o = ((col(i) + 2) >> 2) as u8;
+        }
+        return;
+    }
+    if in_w == 1 {
+        let v = ((col(0) + 2) >> 2) as u8;
+        out[..2].copy_from_slice(&[v, v]);
+        return;
+    }
+    let mut t1 = col(0);
+    out[0] = ((t1 + 2) >> 2) as u8;
+    for i in 1..in_w {
+        let t0 = t1;
+        t1 = col(i);
+        out[2 * i - 1] = ((3 * t0 + t1 + 8) >> 4) as u8;
+        out[2 * i] = ((3 * t1 + t0 + 8) >> 4) as u8;
+    }
+    out[2 * in_w - 1] = ((t1 + 2) >> 2) as u8;
+}
+
+/// Pixels of a row of `width` that the general decoder converts with its SSSE3 formula: whole
+/// vectors of 8, less one (it keeps a vector of border for its 16-byte loads); none without
+/// SSSE3.
+fn vector_pixels(width: usize) -> usize {
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    {
+        if std::is_x86_feature_detected!("ssse3") {
+            return (width / 8).saturating_sub(1) * 8;
+        }
+    }
+    let _ = width;
+    0
+}
+
+/// Bits of the scalar YCbCr formula's fixed point.
+const FIXED_POINT_BITS: i32 = 20;
+
+/// `x` in the scalar formula's fixed point, rounded as the general decoder rounds it (in f32).
+const fn fixed(x: f32) -> i32 {
+    (x * (1 << FIXED_POINT_BITS) as f32 + 0.5) as i32
+}
+
+/// JFIF YCbCr to RGB in the general decoder's scalar fixed point.
+#[inline(always)]
+fn ycbcr_to_rgb(y: u8, cb: u8, cr: u8) -> [u8; 3] {
+    const R_CR: i32 = fixed(1.40200);
+    const G_CB: i32 = fixed(0.34414);
+    const G_CR: i32 = fixed(0.71414);
+    const B_CB: i32 = fixed(1.77200);
+    let clamp = |v: i32| (v >> FIXED_POINT_BITS).clamp(0, 255) as u8;
+    let y = i32::from(y) * (1 << FIXED_POINT_BITS) + (1 << FIXED_POINT_BITS) / 2;
+    let (cb, cr) = (i32::from(cb) - 128, i32::from(cr) - 128);
+    [
+        clamp(y + R_CR * cr),
+        clamp(y - G_CB * cb - G_CR * cr),
+        clamp(y + B_CB * cb),
+    ]
+}
+
+/// JFIF YCbCr to RGB in the general decoder's SSSE3 arithmetic, one lane: 16-bit values with 6
+/// fraction bits, saturating adds, and `mulhrs` (a product's rounded top half) by the
+/// constants' 15-bit fractions.
+#[inline(always)]
+fn ycbcr_to_rgb_ssse3(y: u8, cb: u8, cr: u8) -> [u8; 3] {
+    const SHIFT: u32 = 6;
+    let mulhrs = |a: i16, b: i16| ((i32::from(a) * i32::from(b) + (1 << 14)) >> 15) as i16;
+    let y = (i16::from(y) << SHIFT).saturating_add((1 << SHIFT) >> 1);
+    let cb = (i16::from(cb) << SHIFT).saturating_sub(128 << SHIFT);
+    let cr = (i16::from(cr) << SHIFT).saturating_sub(128 << SHIFT);
+    let cr_1402 = mulhrs(cr, 13173).saturating_add(cr);
+    let cb_0344 = mulhrs(cb, 11276);
+    let cr_0714 = mulhrs(cr, 23401);
+    let cb_1772 = mulhrs(cb, 25297).saturating_add(cb);
+    let pack = |v: i16| (v >> SHIFT).clamp(0, 255) as u8;
+    [
+        pack(y.saturating_add(cr_1402)),
+        pack(y.saturating_sub(cb_0344.saturating_add(cr_0714))),
+        pack(y.saturating_add(cb_1772)),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::jpeg::{decode_scaled, DctScale};
+
+    fn fixtures() -> Vec<(String, Vec<u8>)> {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/jpeg-dc");
+        let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .map(|e| {
+                let p = e.unwrap().path();
+                (
+                    p.file_name().unwrap().to_string_lossy().into_owned(),
+                    std::fs::read(&p).unwrap(),
+                )
+            })
+            .collect();
+        out.sort();
+        out
+    }
+
+    fn jpeg_of(img: &RgbImage, quality: u8) -> Vec<u8> {
+        let mut buf = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, quality)
+            .encode_image(img)
+            .unwrap();
+        buf
+    }
+
+    /// The general decoder's 1/8 image, which the DC decoder must equal.
+    fn general(bytes: &[u8]) -> RgbImage {
+        decode_scaled(bytes, DctScale::Eighth).unwrap()
+    }
+
+    /// Every sampling a camera writes (4:4:4, 4:2:2, 4:2:0, 4:4:0), grey, restart intervals of 1,
+    /// 2 and 3 blocks, and sizes that are no multiple of a block (down to one output pixel):
+    /// decoded here, equal to the general decoder bit for bit; a progressive frame is left to it.
+    #[test]
+    fn fixtures_of_every_sampling_and_restart_interval_equal_the_general_decoder() {
+        let all = fixtures();
+        assert!(all.len() >= 70, "{} fixtures", all.len());
+        for (name, bytes) in &all {
+            let fast = decode_eighth(bytes);
+            if name.contains("progressive") {
+                assert!(
+                    fast.is_none(),
+                    "{name}: a progressive frame was decoded here"
+                );
+                continue;
+            }
+            let fast = fast.unwrap_or_else(|| panic!("{name}: left to the general decoder"));
+            let want = general(bytes);
+            assert_eq!(fast.dimensions(), want.dimensions(), "{name}");
+            assert!(
+                fast == want,
+                "{name}: pixels differ from the general decoder"
+            );
+        }
+    }
+
+    /// Real GelSight Mini frames, at 320x240 and as the preset's 3280x2464 stream (upscaled):
+    /// the same pixels as the general decoder.
+    #[test]
+    fn real_gelsight_frames_equal_the_general_decoder() {
+        for i in [0, 100, 150] {
+            let frame = crate::load_rgb(&tacflow_test_support::gsmini(i)).unwrap();
+            for q in [75, 95] {
+                let j = jpeg_of(&frame, q);
+                assert_eq!(
+                    decode_eighth(&j).expect("decoded here"),
+                    general(&j),
+                    "{i} q{q}"
+                );
+            }
+        }
+        let frame = crate::load_rgb(&tacflow_test_support::gsmini(100)).unwrap();
+        let big =
+            image::imageops::resize(&frame, 3280, 2464, image::imageops::FilterType::Triangle);
+        let j = jpeg_of(&big, 90);
+        let fast = decode_eighth(&j).expect("decoded here");
+        assert_eq!(fast.dimensions(), (410, 308));
+        assert!(fast == general(&j), "3280x2464 differs");
+    }
+
+    /// A damaged frame (a byte of its scan changed, or its scan cut short and closed with EOI)
+    /// is never decoded here into anything the general decoder would not give: either it is
+    /// left to the general decoder (which decodes it or reports its error), or the pixels are
+    /// the general decoder's.
+    #[test]
+    fn damaged_frames_are_left_to_the_general_decoder_or_decoded_the_same() {
+        let frame = crate::load_rgb(&tacflow_test_support::gsmini(100)).unwrap();
+        let j = jpeg_of(&frame, 90);
+        let scan = j.windows(2).rposition(|w| w == [0xFF, 0xDA]).unwrap() + 20;
+        let (mut decoded, mut left) = (0, 0);
+        for k in 0..400 {
+            let mut bad = j.clone();
+            let at = scan + (k * 7919) % (j.len() - 2 - scan);
+            if k % 2 == 0 {
+                bad[at] ^= 1 << (k % 8);
+            } else {
+                bad.truncate(at);
+                bad.extend_from_slice(&[0xFF, 0xD9]);
+            }
+            match decode_eighth(&bad) {
+                Some(img) => {
+                    decoded += 1;
+                    let want = decode_scaled(&bad, DctScale::Eighth).unwrap_or_else(|e| {
+                        panic!("mutation {k}: decoded here, refused there: {e}")
+                    });
+                    assert!(img == want, "mutation {k}: pixels differ");
+                }
+                None => left += 1,
+            }
+        }
+        // Flipped bits mostly keep a valid code stream; cut scans never end at EOI properly.
+        assert!(decoded > 0 && left > 0, "decoded {decoded}, left {left}");
+    }
+}
