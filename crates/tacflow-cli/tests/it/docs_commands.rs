@@ -446,6 +446,7 @@ fn the_exemptions_are_the_listed_ones() {
             "README.md",                   // GelSight Mini cameras
             "docs/sources-and-cameras.md", // a GelSight Mini camera
             "docs/sources-and-cameras.md", // two GelSight Mini cameras
+            "docs/sources-and-cameras.md", // the decoders side by side (a cargo example)
             "docs/annotate.md",            // a GelSight Mini camera, until Ctrl-C
             "docs/annotate.md",            // pngquant
             "docs/simulator.md",           // Table II, 540 trials
