@@ -24,8 +24,9 @@ pub struct RecordArgs {
     /// overwritten).
     #[arg(long)]
     out: PathBuf,
-    /// Stop after this many frames per camera (a camera records until interrupted otherwise).
-    #[arg(long)]
+    /// Stop after this many frames per camera, at least 1 (a camera records until interrupted
+    /// otherwise).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     frames: Option<u64>,
     /// Frame rate of image files, frames/s: frame k is stamped k / FPS s and the AVI states
     /// this rate (images carry no capture time). Videos, recordings and cameras keep their own

@@ -613,7 +613,7 @@ fn upsample_row(
     // Output row 2k pairs input row k with row k - 1 (k itself at the top), row 2k + 1 with
     // row k + 1 (k at the bottom).
     let near_row = row / 2;
-    let far_row = if row % 2 == 0 {
+    let far_row = if row.is_multiple_of(2) {
         near_row.saturating_sub(1)
     } else {
         (near_row + 1).min(in_h - 1)

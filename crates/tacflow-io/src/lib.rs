@@ -307,11 +307,14 @@ pub fn open_raw(
                         decode,
                         "JPEG images on stdin".into(),
                     ),
-                    StdinFormat::Rgb24(w, h) => (
-                        Box::new(readers::RawRgbStream::new(stdin, w, h, "stdin".into())),
-                        decode,
-                        format!("{w}x{h} RGB frames on stdin"),
-                    ),
+                    StdinFormat::Rgb24(w, h) => {
+                        limits::check_raw_rgb_size(w, h)?;
+                        (
+                            Box::new(readers::RawRgbStream::new(stdin, w, h, "stdin".into())),
+                            decode,
+                            format!("{w}x{h} RGB frames on stdin"),
+                        )
+                    }
                 })
             }
             PathKind::Mjpeg => {

@@ -35,6 +35,11 @@ impl Pace {
 }
 
 /// Sleeps until `t_s` seconds after `start` on the recording's own clock.
+/// The longest wait for one frame of a replay, s ([`Pacer::wait`]): longer than any pause a
+/// camera's recording holds between two frames (a camera away and back within it), short
+/// enough that a broken timestamp does not stall a run.
+const MAX_REPLAY_WAIT_S: f64 = 10.0;
+
 struct Pacer {
     pace: Pace,
     start: Option<(Instant, f64)>,
@@ -45,15 +50,21 @@ impl Pacer {
         Self { pace, start: None }
     }
 
+    /// Waits until the frame stamped `t_s` is due on the replay's schedule (the first frame is
+    /// due at once). A frame due more than [`MAX_REPLAY_WAIT_S`] ahead (a clock reset or a
+    /// damaged sidecar: 1e9 s would sleep 31 years) is not waited for: the schedule starts
+    /// again from it. An earlier stamp than the last is due at once.
     fn wait(&mut self, t_s: f64) {
         if self.pace != Pace::Recorded || !t_s.is_finite() {
             return;
         }
-        let (t0, s0) = *self.start.get_or_insert((Instant::now(), t_s));
-        let due = t0 + Duration::from_secs_f64((t_s - s0).max(0.0));
         let now = Instant::now();
-        if due > now {
-            std::thread::sleep(due - now);
+        let (t0, s0) = *self.start.get_or_insert((now, t_s));
+        let ahead_s = (t_s - s0) - now.duration_since(t0).as_secs_f64();
+        if ahead_s.is_nan() || ahead_s > MAX_REPLAY_WAIT_S {
+            self.start = Some((now, t_s));
+        } else if ahead_s > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(ahead_s));
         }
     }
 }

@@ -254,7 +254,8 @@ impl DecodeStage {
         f.info.dropped_before = self
             .next_sequence
             .map_or(0, |n| f.info.sequence.saturating_sub(n));
-        self.next_sequence = Some(f.info.sequence + 1);
+        // The last sequence number there is has no next: a later frame counts no loss.
+        self.next_sequence = f.info.sequence.checked_add(1);
         Item::Frame(f)
     }
 }

@@ -70,9 +70,14 @@ impl PyFrameSource {
     }
 
     /// Frames left, when the source knows (image files do); else TypeError as for any
-    /// iterator without a length.
+    /// iterator without a length; InvalidInputError (a ValueError, as for a closed file) once
+    /// `close` was called.
     fn __len__(&self) -> PyResult<usize> {
-        self.lock().left().ok_or_else(|| {
+        let stream = self.lock();
+        if stream.is_closed() {
+            return Err(invalid("the source is closed: it has no length"));
+        }
+        stream.left().ok_or_else(|| {
             pyo3::exceptions::PyTypeError::new_err("this source does not know its length")
         })
     }

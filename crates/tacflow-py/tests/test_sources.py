@@ -79,3 +79,22 @@ def test_missing_and_unreadable(tmp_path):
     next(it)
     with pytest.raises(tacflow.InvalidInputError, match="b.png"):
         next(it)
+
+
+def test_len_after_close_does_not_answer(tmp_path):
+    for i in range(3):
+        shutil.copy(gsmini(i), tmp_path / f"f{i}.png")
+    src = tacflow.open(tmp_path)
+    assert len(src) == 3
+    next(src)
+    assert len(src) == 2
+    src.close()
+    with pytest.raises(ValueError, match="closed"):
+        len(src)
+    assert next(src, None) is None
+
+
+def test_an_impossible_raw_stdin_size_is_refused_before_anything_is_allocated():
+    for size in [(100000, 100000), (65535, 65535), (2**32 - 1, 2**32 - 1)]:
+        with pytest.raises((ValueError, OverflowError)):
+            tacflow.open("-", stdin_rgb=size)

@@ -29,6 +29,8 @@ pub struct FrameStream {
     skipped: Vec<(u64, String)>,
     gaps: Vec<(f64, String)>,
     left: Option<usize>,
+    /// [`FrameStream::close`] was called (an ended stream is not closed).
+    closed: bool,
 }
 
 impl FrameStream {
@@ -48,6 +50,7 @@ impl FrameStream {
             skipped: Vec::new(),
             gaps: Vec::new(),
             left,
+            closed: false,
         })
     }
 
@@ -76,19 +79,26 @@ impl FrameStream {
                 }))
             }
             Ok(None) => {
-                self.close();
+                self.source = None;
                 None
             }
             Err(e) => {
-                self.close();
+                self.source = None;
                 Some(Err(e))
             }
         }
     }
 
-    /// Stops the source now (ends an `ffmpeg` process, releases a camera).
+    /// Stops the source now (ends an `ffmpeg` process, releases a camera); the stream is
+    /// closed ([`Self::is_closed`]).
     pub fn close(&mut self) {
         self.source = None;
+        self.closed = true;
+    }
+
+    /// Whether [`Self::close`] was called.
+    pub fn is_closed(&self) -> bool {
+        self.closed
     }
 
     /// `(sequence, reason)` of every frame skipped so far.

@@ -327,6 +327,53 @@ fn a_text_file_is_not_a_video_and_an_empty_folder_is_named() {
     );
 }
 
+/// A recording whose timestamps jump by 1e9 s and then to 1.8e19 s (a clock reset, a damaged
+/// sidecar) replays at its recorded rate without sleeping through the jumps or panicking, and
+/// the largest sequence number there is counts no wrapped loss.
+#[test]
+fn a_replay_does_not_sleep_through_a_timestamp_jump_and_the_last_sequence_does_not_wrap() {
+    let d = tmp("rec-jump");
+    let path = d.join("cam0.avi");
+    let mut rec = Recorder::create(&path, 320, 240, 25.0).unwrap();
+    let mut stage = DecodeStage::new(DecodeOptions {
+        keep_jpeg: true,
+        ..DecodeOptions::default()
+    });
+    let stamps = [
+        (0u64, 0.0),
+        (1, 0.04),
+        (2, 1e9),
+        (3, 1e9 + 0.04),
+        (4, 1.8e19),
+        (u64::MAX, 1.8e19 + 1.0),
+    ];
+    for (k, &(sequence, timestamp_s)) in stamps.iter().enumerate() {
+        let raw = RawItem::Frame(RawFrame {
+            sequence,
+            timestamp_s,
+            name: "cam".into(),
+            payload: Payload::Jpeg(jpeg_of(&real_frame(k * 10))),
+        });
+        let Item::Frame(f) = stage.decode(raw) else {
+            panic!("decodes")
+        };
+        rec.write(&f, None).unwrap();
+    }
+    rec.finish().unwrap();
+    let opts = OpenOptions {
+        pace: Pace::Recorded,
+        ..OpenOptions::default()
+    };
+    let t0 = std::time::Instant::now();
+    let (f, _) = frames_of(open(&[SourceArg::Path(path)], &opts).unwrap());
+    let took = t0.elapsed().as_secs_f64();
+    assert_eq!(f.len(), stamps.len());
+    // The two 40 ms steps are kept; the jumps are not waited for.
+    assert!((0.07..5.0).contains(&took), "took {took} s");
+    assert_eq!(f[5].info.sequence, u64::MAX);
+    assert_eq!(f[5].info.dropped_before, u64::MAX - 5);
+}
+
 #[test]
 fn a_recording_replays_its_timestamps_at_the_recorded_rate() {
     let d = tmp("rec");
