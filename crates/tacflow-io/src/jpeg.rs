@@ -294,22 +294,6 @@ pub fn strip_huffman_tables(data: &[u8]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// Refuses a `w` x `h` px frame before the decoder allocates it (a decompression bomb), with
-/// the core file loader's limits.
-pub(crate) fn check_decode_limit(w: u32, h: u32) -> Result<()> {
-    if w > crate::limits::MAX_FRAME_SIDE
-        || h > crate::limits::MAX_FRAME_SIDE
-        || u64::from(w) * u64::from(h) * 3 > crate::limits::MAX_DECODE_BYTES
-    {
-        return Err(IoError::Jpeg(format!(
-            "a {w}x{h} px frame is larger than the decode limits ({} px a side, {} MiB)",
-            crate::limits::MAX_FRAME_SIDE,
-            crate::limits::MAX_DECODE_BYTES >> 20
-        )));
-    }
-    Ok(())
-}
-
 /// Options of the image crate's zune-jpeg decoder as `crate::load_rgb` sets them
 /// (image 0.25's `new_zune_decoder`: lenient mode, the loader's side limit), with RGB output.
 fn zune_options() -> zune_jpeg::zune_core::options::DecoderOptions {
@@ -337,7 +321,7 @@ fn decode_full(bytes: &[u8]) -> Result<RgbImage> {
         .dimensions()
         .ok_or_else(|| IoError::Jpeg("no frame header".into()))?;
     let (w, h) = (w as u32, h as u32);
-    check_decode_limit(w, h)?;
+    crate::limits::check_decode_limit(w, h)?;
     let input = dec
         .input_colorspace()
         .ok_or_else(|| IoError::Jpeg("no frame header".into()))?;
@@ -417,7 +401,7 @@ pub(crate) fn decode_scaled(bytes: &[u8], scale: DctScale) -> Result<RgbImage> {
         .info()
         .ok_or_else(|| IoError::Jpeg("no frame header".into()))?;
     let (w, h) = scale.apply(u32::from(info.width), u32::from(info.height));
-    check_decode_limit(w, h)?;
+    crate::limits::check_decode_limit(w, h)?;
     let (ow, oh) = dec
         .scale(w as u16, h as u16)
         .map_err(|e| IoError::Jpeg(e.to_string()))?;
@@ -492,5 +476,125 @@ mod tests {
         assert_eq!(img.dimensions(), (8, 6));
         let img = JpegDecoder::new(DctScale::Half).decode(&j).unwrap();
         assert_eq!(img.dimensions(), (32, 24));
+    }
+}
+
+#[cfg(test)]
+mod dc_tests {
+    //! The 1/8 DC decoder (`crate::jpeg_dc`) against the general decoder it must equal.
+    use super::*;
+    use crate::jpeg_dc::decode_eighth;
+
+    fn fixtures() -> Vec<(String, Vec<u8>)> {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/jpeg-dc");
+        let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .map(|e| {
+                let p = e.unwrap().path();
+                (
+                    p.file_name().unwrap().to_string_lossy().into_owned(),
+                    std::fs::read(&p).unwrap(),
+                )
+            })
+            .collect();
+        out.sort();
+        out
+    }
+
+    fn jpeg_of(img: &RgbImage, quality: u8) -> Vec<u8> {
+        let mut buf = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, quality)
+            .encode_image(img)
+            .unwrap();
+        buf
+    }
+
+    /// The general decoder's 1/8 image, which the DC decoder must equal.
+    fn general(bytes: &[u8]) -> RgbImage {
+        decode_scaled(bytes, DctScale::Eighth).unwrap()
+    }
+
+    /// Every sampling a camera writes (4:4:4, 4:2:2, 4:2:0, 4:4:0), grey, restart intervals of 1,
+    /// 2 and 3 blocks, and sizes that are no multiple of a block (down to one output pixel):
+    /// decoded here, equal to the general decoder bit for bit; a progressive frame is left to it.
+    #[test]
+    fn fixtures_of_every_sampling_and_restart_interval_equal_the_general_decoder() {
+        let all = fixtures();
+        assert!(all.len() >= 70, "{} fixtures", all.len());
+        for (name, bytes) in &all {
+            let fast = decode_eighth(bytes);
+            if name.contains("progressive") {
+                assert!(
+                    fast.is_none(),
+                    "{name}: a progressive frame was decoded here"
+                );
+                continue;
+            }
+            let fast = fast.unwrap_or_else(|| panic!("{name}: left to the general decoder"));
+            let want = general(bytes);
+            assert_eq!(fast.dimensions(), want.dimensions(), "{name}");
+            assert!(
+                fast == want,
+                "{name}: pixels differ from the general decoder"
+            );
+        }
+    }
+
+    /// Real GelSight Mini frames, at 320x240 and as the preset's 3280x2464 stream (upscaled):
+    /// the same pixels as the general decoder.
+    #[test]
+    fn real_gelsight_frames_equal_the_general_decoder() {
+        for i in [0, 100, 150] {
+            let frame = crate::load_rgb(&tacflow_test_support::gsmini(i)).unwrap();
+            for q in [75, 95] {
+                let j = jpeg_of(&frame, q);
+                assert_eq!(
+                    decode_eighth(&j).expect("decoded here"),
+                    general(&j),
+                    "{i} q{q}"
+                );
+            }
+        }
+        let frame = crate::load_rgb(&tacflow_test_support::gsmini(100)).unwrap();
+        let big =
+            image::imageops::resize(&frame, 3280, 2464, image::imageops::FilterType::Triangle);
+        let j = jpeg_of(&big, 90);
+        let fast = decode_eighth(&j).expect("decoded here");
+        assert_eq!(fast.dimensions(), (410, 308));
+        assert!(fast == general(&j), "3280x2464 differs");
+    }
+
+    /// A damaged frame (a byte of its scan changed, or its scan cut short and closed with EOI)
+    /// is never decoded here into anything the general decoder would not give: either it is
+    /// left to the general decoder (which decodes it or reports its error), or the pixels are
+    /// the general decoder's.
+    #[test]
+    fn damaged_frames_are_left_to_the_general_decoder_or_decoded_the_same() {
+        let frame = crate::load_rgb(&tacflow_test_support::gsmini(100)).unwrap();
+        let j = jpeg_of(&frame, 90);
+        let scan = j.windows(2).rposition(|w| w == [0xFF, 0xDA]).unwrap() + 20;
+        let (mut decoded, mut left) = (0, 0);
+        for k in 0..400 {
+            let mut bad = j.clone();
+            let at = scan + (k * 7919) % (j.len() - 2 - scan);
+            if k % 2 == 0 {
+                bad[at] ^= 1 << (k % 8);
+            } else {
+                bad.truncate(at);
+                bad.extend_from_slice(&[0xFF, 0xD9]);
+            }
+            match decode_eighth(&bad) {
+                Some(img) => {
+                    decoded += 1;
+                    let want = decode_scaled(&bad, DctScale::Eighth).unwrap_or_else(|e| {
+                        panic!("mutation {k}: decoded here, refused there: {e}")
+                    });
+                    assert!(img == want, "mutation {k}: pixels differ");
+                }
+                None => left += 1,
+            }
+        }
+        // Flipped bits mostly keep a valid code stream; cut scans never end at EOI properly.
+        assert!(decoded > 0 && left > 0, "decoded {decoded}, left {left}");
     }
 }

@@ -29,3 +29,19 @@ pub(crate) fn check_raw_rgb_size(width: u32, height: u32) -> crate::error::Resul
     }
     Ok(())
 }
+
+/// Refuses a `w` x `h` px frame before the decoder allocates it (a decompression bomb), with
+/// the core file loader's limits.
+pub(crate) fn check_decode_limit(w: u32, h: u32) -> crate::error::Result<()> {
+    if w > MAX_FRAME_SIDE
+        || h > MAX_FRAME_SIDE
+        || u64::from(w) * u64::from(h) * 3 > MAX_DECODE_BYTES
+    {
+        return Err(crate::error::IoError::Jpeg(format!(
+            "a {w}x{h} px frame is larger than the decode limits ({} px a side, {} MiB)",
+            MAX_FRAME_SIDE,
+            MAX_DECODE_BYTES >> 20
+        )));
+    }
+    Ok(())
+}
