@@ -70,12 +70,15 @@ impl PyFrameSource {
     }
 
     /// Frames left, when the source knows (image files do); else TypeError as for any
-    /// iterator without a length; InvalidInputError (a ValueError, as for a closed file) once
-    /// `close` was called.
+    /// iterator without a length, also once `close` was called.
     fn __len__(&self) -> PyResult<usize> {
         let stream = self.lock();
         if stream.is_closed() {
-            return Err(invalid("the source is closed: it has no length"));
+            // TypeError, as for any iterator without a length, so that `list(src)` (which asks
+            // for a length hint) still gives the empty rest.
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "the source is closed: it has no length",
+            ));
         }
         stream.left().ok_or_else(|| {
             pyo3::exceptions::PyTypeError::new_err("this source does not know its length")

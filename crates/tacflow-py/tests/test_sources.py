@@ -89,9 +89,10 @@ def test_len_after_close_does_not_answer(tmp_path):
     next(src)
     assert len(src) == 2
     src.close()
-    with pytest.raises(ValueError, match="closed"):
+    with pytest.raises(TypeError, match="closed"):
         len(src)
     assert next(src, None) is None
+    assert list(src) == []
 
 
 def test_an_impossible_raw_stdin_size_is_refused_before_anything_is_allocated():

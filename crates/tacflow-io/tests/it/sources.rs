@@ -327,26 +327,13 @@ fn a_text_file_is_not_a_video_and_an_empty_folder_is_named() {
     );
 }
 
-/// A recording whose timestamps jump by 1e9 s and then to 1.8e19 s (a clock reset, a damaged
-/// sidecar) replays at its recorded rate without sleeping through the jumps or panicking, and
-/// the largest sequence number there is counts no wrapped loss.
-#[test]
-fn a_replay_does_not_sleep_through_a_timestamp_jump_and_the_last_sequence_does_not_wrap() {
-    let d = tmp("rec-jump");
-    let path = d.join("cam0.avi");
-    let mut rec = Recorder::create(&path, 320, 240, 25.0).unwrap();
+/// Records real frames stamped `(sequence, timestamp_s)` to `path` (and its sidecar).
+fn record_stamped(path: &Path, stamps: &[(u64, f64)]) {
+    let mut rec = Recorder::create(path, 320, 240, 25.0).unwrap();
     let mut stage = DecodeStage::new(DecodeOptions {
         keep_jpeg: true,
         ..DecodeOptions::default()
     });
-    let stamps = [
-        (0u64, 0.0),
-        (1, 0.04),
-        (2, 1e9),
-        (3, 1e9 + 0.04),
-        (4, 1.8e19),
-        (u64::MAX, 1.8e19 + 1.0),
-    ];
     for (k, &(sequence, timestamp_s)) in stamps.iter().enumerate() {
         let raw = RawItem::Frame(RawFrame {
             sequence,
@@ -360,13 +347,36 @@ fn a_replay_does_not_sleep_through_a_timestamp_jump_and_the_last_sequence_does_n
         rec.write(&f, None).unwrap();
     }
     rec.finish().unwrap();
+}
+
+/// Replays the recording at `path` at its recorded rate: its frames and the seconds it took.
+fn replay(path: &Path) -> (Vec<tacflow_io::Frame>, f64) {
     let opts = OpenOptions {
         pace: Pace::Recorded,
         ..OpenOptions::default()
     };
     let t0 = std::time::Instant::now();
-    let (f, _) = frames_of(open(&[SourceArg::Path(path)], &opts).unwrap());
-    let took = t0.elapsed().as_secs_f64();
+    let (f, _) = frames_of(open(&[SourceArg::Path(path.to_path_buf())], &opts).unwrap());
+    (f, t0.elapsed().as_secs_f64())
+}
+
+/// A recording whose timestamps jump by 1e9 s and then to 1.8e19 s (a clock reset, a damaged
+/// sidecar) replays at its recorded rate without sleeping through the jumps or panicking, and
+/// the largest sequence number there is counts no wrapped loss.
+#[test]
+fn a_replay_does_not_sleep_through_a_timestamp_jump_and_the_last_sequence_does_not_wrap() {
+    let d = tmp("rec-jump");
+    let path = d.join("cam0.avi");
+    let stamps = [
+        (0u64, 0.0),
+        (1, 0.04),
+        (2, 1e9),
+        (3, 1e9 + 0.04),
+        (4, 1.8e19),
+        (u64::MAX, 1.8e19 + 1.0),
+    ];
+    record_stamped(&path, &stamps);
+    let (f, took) = replay(&path);
     assert_eq!(f.len(), stamps.len());
     // The two 40 ms steps are kept; the jumps are not waited for.
     assert!((0.07..5.0).contains(&took), "took {took} s");
@@ -378,35 +388,16 @@ fn a_replay_does_not_sleep_through_a_timestamp_jump_and_the_last_sequence_does_n
 fn a_recording_replays_its_timestamps_at_the_recorded_rate() {
     let d = tmp("rec");
     let path = d.join("cam0.avi");
-    let mut rec = Recorder::create(&path, 320, 240, 25.0).unwrap();
-    let mut stage = DecodeStage::new(DecodeOptions {
-        keep_jpeg: true,
-        ..DecodeOptions::default()
-    });
-    for (k, seq) in [0u64, 1, 2, 5, 6].iter().enumerate() {
-        let raw = RawItem::Frame(RawFrame {
-            sequence: *seq,
-            timestamp_s: 100.0 + 0.04 * *seq as f64,
-            name: "cam".into(),
-            payload: Payload::Jpeg(jpeg_of(&real_frame(k * 10))),
-        });
-        let Item::Frame(f) = stage.decode(raw) else {
-            panic!("decodes")
-        };
-        rec.write(&f, None).unwrap();
-    }
-    rec.finish().unwrap();
+    let stamps: Vec<(u64, f64)> = [0u64, 1, 2, 5, 6]
+        .iter()
+        .map(|&seq| (seq, 100.0 + 0.04 * seq as f64))
+        .collect();
+    record_stamped(&path, &stamps);
     assert!(
         Recorder::create(&path, 320, 240, 25.0).is_err(),
         "never overwrites"
     );
-    let opts = OpenOptions {
-        pace: Pace::Recorded,
-        ..OpenOptions::default()
-    };
-    let t0 = std::time::Instant::now();
-    let (f, _) = frames_of(open(&[SourceArg::Path(path)], &opts).unwrap());
-    let took = t0.elapsed().as_secs_f64();
+    let (f, took) = replay(&path);
     assert_eq!(
         f.iter().map(|f| f.info.sequence).collect::<Vec<_>>(),
         [0, 1, 2, 5, 6]

@@ -303,8 +303,7 @@ class FrameSource:
     def __iter__(self) -> FrameSource: ...
     def __next__(self) -> Tuple[ImageArray, dict[str, Any]]: ...
     def __len__(self) -> int:
-        """Frames left (image files only; TypeError for other sources; InvalidInputError once
-        closed)."""
+        """Frames left (image files only; TypeError for other sources and once closed)."""
     @property
     def skipped(self) -> list[Tuple[int, str]]:
         """``(sequence, reason)`` of every frame skipped so far (corrupt, truncated, resized)."""
