@@ -88,13 +88,18 @@ impl<R: Read> MjpegSplitter<R> {
                     self.start += end;
                     return Ok(Some(Piece::Jpeg(img)));
                 }
-                Extent::NeedMore => {
+                // Read on until the new bytes hold an EOI marker: only then can the image be
+                // complete, so it is walked again only then (walking it after every read made a
+                // long image quadratic: 60 MB took minutes).
+                Extent::NeedMore => loop {
                     if self.buf.len() - self.start > MAX_FRAME_BYTES {
                         self.start += 2;
                         return Ok(Some(Piece::Corrupt(format!(
                             "no end of image within {MAX_FRAME_BYTES} bytes"
                         ))));
                     }
+                    // Relative to the image's start, which `fill` may move.
+                    let seen = self.buf.len() - self.start;
                     if !self.fill()? {
                         let n = self.buf.len() - self.start;
                         self.start = self.buf.len();
@@ -102,12 +107,49 @@ impl<R: Read> MjpegSplitter<R> {
                             "the stream ends inside an image ({n} bytes, no EOI marker)"
                         ))));
                     }
-                }
+                    let new = &self.buf[self.start + seen.saturating_sub(1)..];
+                    if new.windows(2).any(|w| w == [0xFF, 0xD9]) {
+                        break;
+                    }
+                },
                 Extent::Corrupt { reason, resume_at } => {
                     self.start += resume_at.max(1);
                     return Ok(Some(Piece::Corrupt(reason)));
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A JPEG whose scan never ends (its EOI cut off, tens of MB of scan bytes after it) is read
+    /// in linear time: the image is walked again only when new bytes hold an EOI marker.
+    #[test]
+    fn a_long_image_without_its_end_is_split_in_linear_time() {
+        let img =
+            image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([x as u8 * 4, y as u8 * 5, 90]));
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
+            .encode_image(&img)
+            .unwrap();
+        let mut stream = jpeg.clone();
+        stream.truncate(stream.len() - 2);
+        stream.resize(stream.len() + (48 << 20), 0x55);
+        // A whole image after it is still found.
+        stream.extend_from_slice(&jpeg);
+        let t = std::time::Instant::now();
+        let mut split = MjpegSplitter::new(std::io::Cursor::new(stream));
+        let first = split.next_piece().unwrap().unwrap();
+        let second = split.next_piece().unwrap().unwrap();
+        let took = t.elapsed();
+        assert!(matches!(first, Piece::Corrupt(_)), "{first:?}");
+        assert!(
+            matches!(second, Piece::Jpeg(ref j) if *j == jpeg),
+            "{second:?}"
+        );
+        assert!(took < std::time::Duration::from_secs(5), "took {took:?}");
     }
 }
