@@ -43,6 +43,37 @@ pub fn image_dimensions(path: &Path) -> Result<(u32, u32)> {
     })
 }
 
+/// The bytes of an image file, read only when it is a regular file and at most
+/// [`MAX_DECODE_BYTES`] long (a compressed frame is never larger than the decoder may allocate
+/// for its pixels): `/dev/zero`, a FIFO or a file that grows while it is read is refused
+/// instead of read without end.
+pub fn read_image_bytes(path: &Path) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|source| read_error(path, source))?;
+    let meta = file.metadata().map_err(|source| read_error(path, source))?;
+    if !meta.is_file() {
+        return Err(IoError::NotMedia {
+            path: path.to_path_buf(),
+            what: "it is not a regular file (a device, a FIFO or a socket)",
+        });
+    }
+    let too_large = || IoError::Image {
+        path: path.to_path_buf(),
+        source: limit_error(),
+    };
+    if meta.len() > MAX_DECODE_BYTES {
+        return Err(too_large());
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(MAX_DECODE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|source| read_error(path, source))?;
+    if bytes.len() as u64 > MAX_DECODE_BYTES {
+        return Err(too_large());
+    }
+    Ok(bytes)
+}
+
 fn read_error(path: &Path, source: std::io::Error) -> IoError {
     IoError::Read {
         path: path.to_path_buf(),
@@ -55,14 +86,7 @@ fn load(path: &Path, expect: Option<(u32, u32)>) -> Result<image::RgbImage> {
         path: path.to_path_buf(),
         source,
     };
-    // A compressed frame is never larger than the decoder may allocate for its pixels.
-    let len = std::fs::metadata(path)
-        .map_err(|source| read_error(path, source))?
-        .len();
-    if len > MAX_DECODE_BYTES {
-        return Err(decode(limit_error()));
-    }
-    let bytes = std::fs::read(path).map_err(|source| read_error(path, source))?;
+    let bytes = read_image_bytes(path)?;
     let format = image::guess_format(&bytes).map_err(decode)?;
     let truncated = |reason: String| IoError::TruncatedImage {
         path: path.to_path_buf(),

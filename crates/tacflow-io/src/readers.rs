@@ -87,10 +87,7 @@ impl ImageFiles {
 
 /// Reads an image file as RGB8; JPEG files keep their bytes so they decode at the DCT scale.
 pub fn read_image_file(path: &Path) -> Result<Payload> {
-    let bytes = std::fs::read(path).map_err(|e| IoError::Read {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
+    let bytes = crate::image_file::read_image_bytes(path)?;
     if bytes.starts_with(&[0xFF, 0xD8]) {
         return Ok(Payload::Jpeg(bytes));
     }

@@ -1,6 +1,6 @@
 //! Sizes and times the input claims are bounded, through the real binary: an impossible raw
-//! stdin frame size is refused before anything is read or allocated, and `record --frames 0`
-//! is refused instead of recording a frame.
+//! stdin frame size is refused before anything is read or allocated, `/dev/zero` is not read
+//! as a frame without end, and `record --frames 0` is refused instead of recording a frame.
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -47,4 +47,23 @@ fn record_frames_0_is_refused_and_writes_nothing() {
     assert!(!o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("--frames"), "{}", stderr(&o));
     assert!(!out.exists(), "a refused record left {}", out.display());
+}
+
+/// `/dev/zero` given as a frame (a path without an extension reads as an image) is refused at
+/// once as not a regular file, instead of read without end.
+#[test]
+fn dev_zero_as_a_frame_is_refused_not_read_without_end() {
+    assert!(
+        std::path::Path::new("/dev/zero").exists(),
+        "/dev/zero is missing: this test needs a Linux /dev"
+    );
+    let t = Instant::now();
+    let o = tacflow(&["features", "/dev/zero"]);
+    let e = stderr(&o);
+    assert!(!o.status.success(), "{e}");
+    assert!(
+        e.contains("/dev/zero") && e.contains("not a regular file"),
+        "{e}"
+    );
+    assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
 }
