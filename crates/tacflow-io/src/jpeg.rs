@@ -564,6 +564,26 @@ mod dc_tests {
         assert!(fast == general(&j), "3280x2464 differs");
     }
 
+    /// A Huffman table whose counts claim more codes than their lengths allow (one count byte of
+    /// a DHT changed) is refused, never indexed past: the frame goes to the general decoder.
+    #[test]
+    fn an_over_full_huffman_table_is_refused_without_a_panic() {
+        let frame = crate::load_rgb(&tacflow_test_support::gsmini(100)).unwrap();
+        let j = jpeg_of(&frame, 90);
+        let dht = j.windows(2).position(|w| w == [0xFF, 0xC4]).unwrap();
+        // The 16 counts follow the marker, the length and the class/id byte.
+        for (i, count) in [(0usize, 2u8), (1, 4), (8, 255), (15, 255)] {
+            let mut bad = j.clone();
+            bad[dht + 5 + i] = count;
+            let fast = decode_eighth(&bad);
+            if let Some(img) = &fast {
+                let want =
+                    decode_scaled(&bad, DctScale::Eighth).expect("decoded here, refused there");
+                assert!(*img == want, "count {i} = {count}: pixels differ");
+            }
+        }
+    }
+
     /// A damaged frame (a byte of its scan changed, or its scan cut short and closed with EOI)
     /// is never decoded here into anything the general decoder would not give: either it is
     /// left to the general decoder (which decodes it or reports its error), or the pixels are

@@ -73,6 +73,11 @@ impl Huffman {
             offset[len as usize] = k as i32 - code;
             for _ in 0..n {
                 let sym = *symbols.get(k)?;
+                // A prefix code of this length has at most 2^len codes: more (a damaged
+                // DHT) would index past the lookahead table.
+                if code >= 1 << len {
+                    return None;
+                }
                 if len <= LOOKAHEAD_BITS {
                     let shift = LOOKAHEAD_BITS - len;
                     let first = (code as usize) << shift;
@@ -85,10 +90,6 @@ impl Huffman {
             }
             if n > 0 {
                 max_code[len as usize] = code - 1;
-            }
-            // A prefix code of this length cannot have more codes than the length allows.
-            if code > 1 << len {
-                return None;
             }
             code <<= 1;
         }
@@ -702,4 +703,27 @@ fn ycbcr_to_rgb_ssse3(y: u8, cb: u8, cr: u8) -> [u8; 3] {
         pack(y.saturating_sub(cb_0344.saturating_add(cr_0714))),
         pack(y.saturating_add(cb_1772)),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Code counts that overfill a length's code space are refused, never indexed past the
+    /// lookahead table; a full but valid code is taken. (The frames themselves are compared
+    /// with the general decoder in `crate::jpeg`'s tests.)
+    #[test]
+    fn an_over_full_code_length_is_refused() {
+        let mut counts = [0u8; 16];
+        // Two codes of length 1 fill the code space: a third is one too many.
+        counts[0] = 3;
+        assert!(Huffman::new(&counts, &[1, 2, 3]).is_none());
+        counts[0] = 2;
+        assert!(Huffman::new(&counts, &[1, 2]).is_some());
+        // 255 codes of length 9 (512 fit) after 255 of length 8 (256 fit): too many.
+        let mut counts = [0u8; 16];
+        counts[7] = 255;
+        counts[8] = 255;
+        assert!(Huffman::new(&counts, &[0u8; 510]).is_none());
+    }
 }
