@@ -347,6 +347,8 @@ pub struct JpegDecoder {
     /// The IDCT reduction applied to every frame.
     pub scale: DctScale,
     scratch: Vec<u8>,
+    /// The 1/8 DC decoder's buffers, kept from frame to frame.
+    dc: crate::jpeg_dc::Scratch,
 }
 
 impl JpegDecoder {
@@ -355,6 +357,7 @@ impl JpegDecoder {
         Self {
             scale,
             scratch: Vec::new(),
+            dc: crate::jpeg_dc::Scratch::default(),
         }
     }
 
@@ -384,7 +387,7 @@ impl JpegDecoder {
         if self.scale == DctScale::Eighth {
             // The DC coefficients alone, the same pixels as the general decoder below, which
             // takes the frames this one leaves to it.
-            if let Some(img) = crate::jpeg_dc::decode_eighth(bytes) {
+            if let Some(img) = crate::jpeg_dc::decode_eighth(bytes, &mut self.dc) {
                 return Ok(img);
             }
         }
@@ -483,7 +486,12 @@ mod tests {
 mod dc_tests {
     //! The 1/8 DC decoder (`crate::jpeg_dc`) against the general decoder it must equal.
     use super::*;
-    use crate::jpeg_dc::decode_eighth;
+    use crate::jpeg_dc::Scratch;
+
+    /// The DC decoder on `bytes` with buffers of its own.
+    fn decode_eighth(bytes: &[u8]) -> Option<RgbImage> {
+        crate::jpeg_dc::decode_eighth(bytes, &mut Scratch::default())
+    }
 
     fn fixtures() -> Vec<(String, Vec<u8>)> {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/jpeg-dc");
@@ -521,8 +529,11 @@ mod dc_tests {
     fn fixtures_of_every_sampling_and_restart_interval_equal_the_general_decoder() {
         let all = fixtures();
         assert!(all.len() >= 70, "{} fixtures", all.len());
+        // One decoder's buffers for every fixture, of every size and sampling in turn, as a
+        // stream's frames reuse them.
+        let mut scratch = Scratch::default();
         for (name, bytes) in &all {
-            let fast = decode_eighth(bytes);
+            let fast = crate::jpeg_dc::decode_eighth(bytes, &mut scratch);
             if name.contains("progressive") {
                 assert!(
                     fast.is_none(),

@@ -254,10 +254,19 @@ struct Component {
     ac_table: usize,
 }
 
+/// The decoder's buffers, kept from frame to frame (a decoder's own, as
+/// [`crate::JpegDecoder`] keeps it): each component's plane of DC samples and its upsampled row.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    planes: [Vec<u8>; 3],
+    lines: [Vec<u8>; 3],
+}
+
 /// Decodes a complete JPEG (SOI to EOI, Huffman tables present) at 1/8 of its width and height
 /// (rounded up), equal bit for bit to `jpeg-decoder`'s 1/8 decode; None when the frame is one
-/// this decoder leaves to the general one (module docs).
-pub(crate) fn decode_eighth(data: &[u8]) -> Option<RgbImage> {
+/// this decoder leaves to the general one (module docs). `scratch` holds the buffers, which
+/// only grow.
+pub(crate) fn decode_eighth(data: &[u8], scratch: &mut Scratch) -> Option<RgbImage> {
     // wasm's vector colour conversion is one more formula: left to the general decoder.
     if cfg!(all(target_arch = "wasm32", target_feature = "simd128"))
         || data.get(..2) != Some(&[0xFF, 0xD8])
@@ -373,7 +382,7 @@ pub(crate) fn decode_eighth(data: &[u8]) -> Option<RgbImage> {
                     ac_tables: &ac_tables,
                     restart_interval,
                 };
-                return scan.decode(data, pos + 2 + len);
+                return scan.decode(data, pos + 2 + len, scratch);
             }
             // EOI before any scan, or a marker without a length where one is expected.
             0xD8 | 0xD9 | 0x01 | 0xD0..=0xD7 => return None,
@@ -398,7 +407,7 @@ struct Scan<'a> {
 impl Scan<'_> {
     /// Decodes the entropy-coded data from `start`: one DC sample a block into each component's
     /// plane, then upsampling and colour conversion.
-    fn decode(&self, data: &[u8], start: usize) -> Option<RgbImage> {
+    fn decode(&self, data: &[u8], start: usize, scratch: &mut Scratch) -> Option<RgbImage> {
         let comps = self.comps;
         let h_max = comps.iter().map(|c| c.h).max()?;
         let v_max = comps.iter().map(|c| c.v).max()?;
@@ -430,11 +439,13 @@ impl Scan<'_> {
             let ac = self.ac_tables.get(c.ac_table)?.as_ref()?;
             tables.push((q0, dc, ac));
         }
-        // Each component's plane: one sample a block, rows of `mcus_x * h` blocks.
-        let mut planes: Vec<Vec<u8>> = comps
-            .iter()
-            .map(|c| vec![0u8; mcus_x * usize::from(c.h) * mcus_y * usize::from(c.v)])
-            .collect();
+        // Each component's plane: one sample a block, rows of `mcus_x * h` blocks (every sample
+        // is written below).
+        for (plane, c) in scratch.planes.iter_mut().zip(comps) {
+            plane.clear();
+            plane.resize(mcus_x * usize::from(c.h) * mcus_y * usize::from(c.v), 0);
+        }
+        let planes = &mut scratch.planes;
         let mut bits = Bits::new(data, start);
         let mut predictors = [0i16; 3];
         let mut mcus_left = self.restart_interval;
@@ -495,18 +506,21 @@ impl Scan<'_> {
         if data.get(p..p + 2) != Some(&[0xFF, 0xD9]) {
             return None;
         }
-        Some(self.to_rgb(&planes, mcus_x))
+        Some(self.to_rgb(scratch, mcus_x, h_max, v_max))
     }
 
     /// Upsamples the planes and converts them to RGB, as the general decoder does at 1/8.
-    fn to_rgb(&self, planes: &[Vec<u8>], mcus_x: usize) -> RgbImage {
+    /// `h_max`, `v_max`: the frame's largest sampling factors.
+    fn to_rgb(&self, scratch: &mut Scratch, mcus_x: usize, h_max: u8, v_max: u8) -> RgbImage {
         let comps = self.comps;
         let out_w = usize::from(self.width).div_ceil(8);
         let out_h = usize::from(self.height).div_ceil(8);
-        let h_max = comps.iter().map(|c| c.h).max().unwrap_or(1);
-        let v_max = comps.iter().map(|c| c.v).max().unwrap_or(1);
         let mut img = RgbImage::new(out_w as u32, out_h as u32);
-        let mut lines: Vec<Vec<u8>> = comps.iter().map(|_| vec![0u8; 2 * out_w + 2]).collect();
+        let Scratch { planes, lines } = scratch;
+        // An upsampled row: twice a half-width plane's samples, which may pass `out_w` by one.
+        for line in lines.iter_mut() {
+            line.resize(line.len().max(2 * out_w + 2), 0);
+        }
         // The scaled size of each component (the general decoder's `size`), samples.
         let size = |c: &Component| {
             (
@@ -516,7 +530,7 @@ impl Scan<'_> {
         };
         let vector_px = vector_pixels(out_w);
         for (row, out) in img.chunks_exact_mut(out_w * 3).enumerate() {
-            for ((c, plane), line) in comps.iter().zip(planes).zip(&mut lines) {
+            for ((c, plane), line) in comps.iter().zip(planes.iter()).zip(lines.iter_mut()) {
                 let stride = mcus_x * usize::from(c.h);
                 let (in_w, in_h) = size(c);
                 let h2 = c.h != h_max && out_w != 1;
