@@ -76,11 +76,14 @@ pub fn glob_match(pat: &str, name: &str) -> bool {
 
 /// Whether an argument is a folder or a `*`/`?` pattern of image files.
 pub fn is_image_set(arg: &Path) -> bool {
-    arg.is_dir()
-        || arg
-            .file_name()
-            .and_then(|n| n.to_str())
-            .is_some_and(|n| n.contains(['*', '?']))
+    arg.is_dir() || is_pattern(arg)
+}
+
+/// Whether an argument's file name is a `*`/`?` pattern (matched within its folder).
+pub fn is_pattern(arg: &Path) -> bool {
+    arg.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.contains(['*', '?']))
 }
 
 /// Expands arguments into image paths: a folder gives its PNG/JPEG files, a pattern with `*` or

@@ -97,11 +97,7 @@ impl SourceSpec {
     pub fn check_paths_exist(&self) -> Result<()> {
         for input in &self.inputs {
             if let SourceArg::Path(p) = input {
-                let pattern = p
-                    .file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.contains(['*', '?']));
-                if p.as_os_str() != "-" && !pattern && !p.exists() {
+                if p.as_os_str() != "-" && !tacflow_io::files::is_pattern(p) && !p.exists() {
                     return Err(IoError::Read {
                         path: p.clone(),
                         source: std::io::Error::new(
