@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MarkerField.msg"
   "msg/PairFeatures.msg"
   "msg/PlacingState.msg"
+  "msg/NodeState.msg"
   DEPENDENCIES std_msgs
 )
 

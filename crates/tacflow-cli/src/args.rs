@@ -71,6 +71,10 @@ pub struct DecodeArgs {
     /// Replay recordings and video files at their recorded rate instead of as fast as possible.
     #[arg(long)]
     pub realtime: bool,
+    /// The image topic of an MCAP recording (a `sensor_msgs/msg/CompressedImage` or `Image`
+    /// topic); needed when the file has more than one.
+    #[arg(long)]
+    pub topic: Option<String>,
 }
 
 impl DecodeArgs {
@@ -80,6 +84,7 @@ impl DecodeArgs {
             dct_scale: self.dct_scale,
             preset: self.preset.clone(),
             realtime: self.realtime,
+            topic: self.topic.clone(),
             ..SourceSpec::new(inputs)
         }
     }

@@ -74,6 +74,35 @@ pub enum IoError {
         /// What is wrong.
         reason: String,
     },
+    /// A file is not a readable MCAP recording of images.
+    #[error("{path}: not a readable MCAP image recording: {reason}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The MCAP reader failed inside a file (a damaged record, a compression tacflow does not
+    /// read).
+    #[cfg(feature = "mcap")]
+    #[error("{path}: reading the MCAP file failed")]
+    McapRead {
+        /// The file.
+        path: PathBuf,
+        /// What the reader said.
+        #[source]
+        source: mcap::McapError,
+    },
+    /// Writing an MCAP recording failed.
+    #[cfg(feature = "mcap")]
+    #[error("cannot write {path}")]
+    McapWrite {
+        /// The file.
+        path: PathBuf,
+        /// What the writer said.
+        #[source]
+        source: mcap::McapError,
+    },
     /// The `ffmpeg`/`ffprobe` programs are needed and not on PATH.
     #[error(
         "{path}: reading this format needs the `{program}` program, which is not on PATH \

@@ -51,6 +51,8 @@ pub mod image_file;
 pub mod jpeg;
 mod jpeg_dc;
 mod limits;
+#[cfg(feature = "mcap")]
+pub mod mcap;
 pub mod mjpeg;
 pub mod readers;
 pub mod recording;
@@ -145,6 +147,8 @@ pub struct OpenOptions {
     pub camera: CameraRequest,
     /// A file to leave out of folders and patterns (the reference frame).
     pub exclude: Option<PathBuf>,
+    /// The image topic of an MCAP file (`None`: its only one).
+    pub topic: Option<String>,
 }
 
 /// A named camera setup.
@@ -216,6 +220,8 @@ pub enum PathKind {
     Avi,
     /// A raw MJPEG stream (`.mjpg`, `.mjpeg`).
     Mjpeg,
+    /// An MCAP recording (`.mcap`; read with the `mcap` feature).
+    Mcap,
     /// Another video container, through ffmpeg.
     Video,
     /// stdin.
@@ -238,6 +244,7 @@ pub fn path_kind(p: &Path) -> PathKind {
     match ext.as_str() {
         "avi" => PathKind::Avi,
         "mjpg" | "mjpeg" => PathKind::Mjpeg,
+        "mcap" => PathKind::Mcap,
         "png" | "jpg" | "jpeg" => PathKind::Images,
         _ if p.is_file() && !ext.is_empty() => PathKind::Video,
         _ => PathKind::Images,
@@ -352,6 +359,17 @@ pub fn open_raw(
                 }
                 Err(e) => Err(e),
             },
+            #[cfg(feature = "mcap")]
+            PathKind::Mcap => {
+                let m = mcap::McapFile::open(p, opts.topic.as_deref(), opts.pace)?;
+                let desc = format!("MCAP {} ({})", p.display(), m.channel().topic);
+                Ok((Box::new(m), decode, desc))
+            }
+            #[cfg(not(feature = "mcap"))]
+            PathKind::Mcap => Err(IoError::Mcap {
+                path: p.clone(),
+                reason: "this build of tacflow-io reads MCAP only with its `mcap` feature".into(),
+            }),
             PathKind::Video => {
                 let v = readers::FfmpegVideo::open(p, opts.pace)?;
                 Ok((

@@ -40,13 +40,13 @@ impl Pace {
 /// enough that a broken timestamp does not stall a run.
 const MAX_REPLAY_WAIT_S: f64 = 10.0;
 
-struct Pacer {
+pub(crate) struct Pacer {
     pace: Pace,
     start: Option<(Instant, f64)>,
 }
 
 impl Pacer {
-    fn new(pace: Pace) -> Self {
+    pub(crate) fn new(pace: Pace) -> Self {
         Self { pace, start: None }
     }
 
@@ -54,7 +54,7 @@ impl Pacer {
     /// due at once). A frame due more than [`MAX_REPLAY_WAIT_S`] ahead (a clock reset or a
     /// damaged sidecar: 1e9 s would sleep 31 years) is not waited for: the schedule starts
     /// again from it. An earlier stamp than the last is due at once.
-    fn wait(&mut self, t_s: f64) {
+    pub(crate) fn wait(&mut self, t_s: f64) {
         if self.pace != Pace::Recorded || !t_s.is_finite() {
             return;
         }

@@ -42,9 +42,10 @@ impl Time {
         })
     }
 
-    /// The time in seconds.
+    /// The time in seconds: the nanoseconds divided once, so that a time stamped from
+    /// seconds with at most 9 decimals ([`Time::from_seconds`]) gives back the same `f64`.
     pub fn seconds(&self) -> f64 {
-        f64::from(self.sec) + f64::from(self.nanosec) / NS_PER_S
+        self.nanoseconds() as f64 / NS_PER_S
     }
 
     /// The time in nanoseconds (negative before 0), as MCAP's log times hold them when
@@ -92,10 +93,15 @@ mod tests {
 
     #[test]
     fn seconds_round_trip_to_the_nanosecond() {
-        for s in [0.0, 0.04, 12.5, 86_400.123_456_789, 2e9] {
+        for s in [0.0, 0.04, 1.36, 1.64, 12.5, 86_400.123_456_789, 2e9] {
             let t = Time::from_seconds(s).unwrap();
             assert!(t.nanosec < 1_000_000_000);
-            assert!((t.seconds() - s).abs() < 1e-9 * s.max(1.0), "{s}: {t:?}");
+            assert_eq!(t.seconds(), s, "{t:?}");
+        }
+        // Every frame time of a 25 frames/s recording comes back exactly.
+        for k in 0..100_000u32 {
+            let s = f64::from(k) / 25.0;
+            assert_eq!(Time::from_seconds(s).unwrap().seconds(), s);
         }
         assert_eq!(
             Time::from_seconds(1.999_999_999_9),

@@ -158,3 +158,29 @@ message!(
     "../../ros/tacflow_msgs/msg/PlacingState.msg",
     [Header]
 );
+
+/// `tacflow_msgs/msg/NodeState`: a node's counters of what it took, published and could not
+/// use.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NodeState {
+    /// stamp: when the state was taken.
+    pub header: Header,
+    /// "sensor" or "pair".
+    pub node: String,
+    /// Frames or messages taken in.
+    pub taken: u64,
+    /// Messages published on the main topic.
+    pub published: u64,
+    /// The kinds of input that could not be used.
+    pub problem_kinds: Vec<String>,
+    /// How many of each kind, as `problem_kinds`.
+    pub problem_counts: Vec<u64>,
+    /// The newest problem, in words.
+    pub last_problem: String,
+}
+message!(
+    NodeState,
+    "tacflow_msgs/msg/NodeState",
+    "../../ros/tacflow_msgs/msg/NodeState.msg",
+    [Header]
+);

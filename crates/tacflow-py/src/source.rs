@@ -150,7 +150,7 @@ pub fn is_camera_name(spec: &str) -> bool {
 /// `tacflow.open` calls this.
 #[pyfunction]
 #[pyo3(signature = (paths, camera = None, bgr = false, scale = 1, preset = None,
-                    realtime = false, exclude = None, stdin_rgb = None))]
+                    realtime = false, exclude = None, stdin_rgb = None, topic = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn open_source(
     py: Python<'_>,
@@ -162,6 +162,7 @@ pub fn open_source(
     realtime: bool,
     exclude: Option<PathBuf>,
     stdin_rgb: Option<(u32, u32)>,
+    topic: Option<String>,
 ) -> PyResult<PyFrameSource> {
     let mut spec = SourceSpec::paths_or_camera(paths, camera).map_err(|e| run_err(&e))?;
     spec.dct_scale = DctScale::from_divisor(scale).ok_or_else(|| {
@@ -176,6 +177,7 @@ pub fn open_source(
     spec.stdin_rgb = stdin_rgb;
     spec.realtime = realtime;
     spec.exclude = exclude;
+    spec.topic = topic;
     // Opening lists image files (so that the source knows its length) and probes files and
     // devices (ffprobe, V4L2 ioctls): no GIL needed.
     let stream = py

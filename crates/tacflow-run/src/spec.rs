@@ -34,6 +34,8 @@ pub struct SourceSpec {
     pub exclude: Option<PathBuf>,
     /// Keep each JPEG frame's bytes on the decoded frame (for recording them unchanged).
     pub keep_jpeg: bool,
+    /// The image topic of an MCAP recording (`None`: its only one).
+    pub topic: Option<String>,
 }
 
 impl SourceSpec {
@@ -137,6 +139,7 @@ impl SourceSpec {
                 .map(|p| p.request.clone())
                 .unwrap_or_default(),
             exclude: self.exclude.clone(),
+            topic: self.topic.clone(),
             pace: Pace::recorded_if(self.realtime),
             stdin: StdinFormat::rgb_or_jpeg(self.stdin_rgb),
         }

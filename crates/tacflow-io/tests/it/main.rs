@@ -2,4 +2,6 @@
 //! subject.
 
 mod image_files;
+#[cfg(feature = "mcap")]
+mod mcap;
 mod sources;

@@ -102,6 +102,7 @@ fn traced() -> BTreeMap<String, ContainerFormat> {
     tracer.trace_simple_type::<tactile::MarkerField>().unwrap();
     tracer.trace_simple_type::<tactile::PairFeatures>().unwrap();
     tracer.trace_simple_type::<tactile::PlacingState>().unwrap();
+    tracer.trace_simple_type::<tactile::NodeState>().unwrap();
     tracer
         .trace_simple_type::<sensor_msgs::CompressedImage>()
         .unwrap();

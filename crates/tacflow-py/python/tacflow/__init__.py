@@ -81,6 +81,7 @@ def open(
     realtime: bool = False,
     exclude: PathLike | None = None,
     stdin_rgb: tuple[int, int] | None = None,
+    topic: str | None = None,
 ) -> FrameSource:
     """Opens frames for ``for frame, meta in tacflow.open(source)`` (the CLI's frame sources).
 
@@ -92,6 +93,10 @@ def open(
       ``NAME.timestamps.csv`` beside it, replays its recorded sequence numbers and timestamps),
       a raw MJPEG stream (``.mjpg``, ``.mjpeg``), or any other video (MP4, ...) through the
       ``ffmpeg`` program (a :class:`SourceError` says what to install when it is missing);
+    - a ROS 2 MCAP recording (``.mcap``: ``tacflow record --out NAME.mcap``, or a bag of a
+      ``sensor_msgs/msg/CompressedImage`` or ``Image`` topic written by another tool;
+      ``topic=`` picks the topic when it has several), each frame stamped with its message's
+      header stamp;
     - ``"-"``: JPEG images on stdin (or raw RGB frames of ``stdin_rgb=(width, height)`` px);
     - a camera: a device path (``/dev/video0``, ``/dev/v4l/by-id/...``), ``videoN``, or a
       preset (``"gelsight-mini"`` or ``"gelsight-mini=/dev/video2"``: 3280 x 2464 MJPEG at
@@ -103,7 +108,7 @@ def open(
     decodes any source as that camera does (its scale and crop; excludes ``scale``);
     ``realtime`` replays recordings and videos at their recorded rate instead of as fast as
     they are read; ``exclude`` leaves that file (the reference frame) out of folders and
-    patterns.
+    patterns; ``topic`` is the image topic of an MCAP recording.
 
     Each item is ``(frame, meta)``: ``frame`` an ``(H, W, 3)`` ``uint8`` array, ``meta`` a dict
     with ``name`` (the file, or ``SOURCE#SEQUENCE``), ``sequence`` (from 0), ``timestamp_s``
@@ -119,7 +124,7 @@ def open(
     if camera is not None:
         if source is not None:
             raise InvalidInputError("give either a source or camera=..., not both")
-        return _open_source([], camera, bgr, scale, preset, realtime, _fs(exclude), stdin_rgb)
+        return _open_source([], camera, bgr, scale, preset, realtime, _fs(exclude), stdin_rgb, topic)
     if source is None:
         raise InvalidInputError("no source given (a path, a list of paths, or camera=...)")
     if isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
@@ -127,8 +132,8 @@ def open(
     else:
         paths = [_fs(p) for p in source]
     if len(paths) == 1 and _is_camera_name(paths[0]):
-        return _open_source([], paths[0], bgr, scale, preset, realtime, _fs(exclude), stdin_rgb)
-    return _open_source(paths, None, bgr, scale, preset, realtime, _fs(exclude), stdin_rgb)
+        return _open_source([], paths[0], bgr, scale, preset, realtime, _fs(exclude), stdin_rgb, topic)
+    return _open_source(paths, None, bgr, scale, preset, realtime, _fs(exclude), stdin_rgb, topic)
 
 
 def _fs(p):

@@ -35,6 +35,7 @@ def open(
     realtime: bool = False,
     exclude: Optional[PathLike] = None,
     stdin_rgb: Optional[Tuple[int, int]] = None,
+    topic: Optional[str] = None,
 ) -> FrameSource:
     """Frames of image files, folders, patterns, videos (MJPEG AVI, raw MJPEG, MP4 and more
-    through ffmpeg), tacflow recordings, stdin or a camera: ``for frame, meta in open(...)``."""
+    through ffmpeg), tacflow recordings, ROS 2 MCAP recordings, stdin or a camera: ``for frame, meta in open(...)``."""

@@ -336,6 +336,7 @@ def open_source(
     realtime: bool = False,
     exclude: Optional[Union[str, os.PathLike[str]]] = None,
     stdin_rgb: Optional[Tuple[int, int]] = None,
+    topic: Optional[str] = None,
 ) -> FrameSource: ...
 def is_camera_name(spec: str) -> bool:
     """Whether a positional source names a camera (a ``/dev/`` path, ``videoN`` or a preset
