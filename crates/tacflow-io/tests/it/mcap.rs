@@ -42,8 +42,11 @@ fn frame(sequence: u64, t: f64) -> Frame {
     }
 }
 
-/// `(sequence, timestamp_s, jpeg)` of each frame of `path`, and the reasons of skipped ones.
-fn read_all(path: &Path) -> (Vec<(u64, f64, Vec<u8>)>, Vec<String>) {
+/// `(sequence, timestamp_s, jpeg)` of a frame.
+type ReadFrame = (u64, f64, Vec<u8>);
+
+/// Each frame of `path`, and the reasons of skipped ones.
+fn read_all(path: &Path) -> (Vec<ReadFrame>, Vec<String>) {
     let mut src = McapFile::open(path, None, Pace::AsFast).unwrap();
     let (mut frames, mut skipped) = (Vec::new(), Vec::new());
     while let Some(item) = src.next_raw() {
