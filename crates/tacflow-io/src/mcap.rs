@@ -611,16 +611,11 @@ impl McapFile {
     ) -> std::result::Result<(Payload, f64), String> {
         let (header, payload) = if self.channel.schema == CompressedImage::NAME {
             let m: CompressedImage = tacflow_msgs::decode(data).map_err(|e| e.to_string())?;
-            let payload = match compressed_codec(&m.format) {
-                Some("jpeg") => Payload::Jpeg(m.data),
-                Some(_) => Payload::Rgb(decode_png(&m.data)?),
-                None => return Err(format!("its format {:?} is neither JPEG nor PNG", m.format)),
-            };
-            (m.header, payload)
+            let header = m.header.clone();
+            (header, payload_of_compressed(m)?)
         } else {
             let m: Image = tacflow_msgs::decode(data).map_err(|e| e.to_string())?;
-            let rgb = raw_image(&m)?;
-            (m.header, Payload::Rgb(rgb))
+            (m.header.clone(), payload_of_image(&m)?)
         };
         // An unstamped message (stamp 0) is placed at its log time.
         let t = if header.stamp == Time::default() {
@@ -630,6 +625,23 @@ impl McapFile {
         };
         Ok((payload, t))
     }
+}
+
+/// The frame a `CompressedImage` holds: its JPEG bytes for the decoder (at the source's DCT
+/// scale), or a PNG's pixels; an error in words for any other format. The MCAP reader and the
+/// ROS 2 sensor node's subscription use it, so both decode a message alike.
+pub fn payload_of_compressed(m: CompressedImage) -> std::result::Result<Payload, String> {
+    match compressed_codec(&m.format) {
+        Some("jpeg") => Ok(Payload::Jpeg(m.data)),
+        Some(_) => Ok(Payload::Rgb(decode_png(&m.data)?)),
+        None => Err(format!("its format {:?} is neither JPEG nor PNG", m.format)),
+    }
+}
+
+/// The frame an `rgb8` or `bgr8` `Image` holds; an error in words for another encoding or a
+/// size its bytes do not hold.
+pub fn payload_of_image(m: &Image) -> std::result::Result<Payload, String> {
+    raw_image(m).map(Payload::Rgb)
 }
 
 /// A PNG frame's pixels as RGB8, within the decode limits.
