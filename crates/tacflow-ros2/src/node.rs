@@ -307,6 +307,10 @@ impl Problems {
 #[derive(Debug, Default)]
 pub struct Latencies(Vec<f64>);
 
+/// Messages left out of the steady-state figures: the first second at 25 frames/s, which
+/// holds the reference's calibration and the frames queued behind it.
+pub const WARM_UP_MESSAGES: usize = 25;
+
 impl Latencies {
     /// Adds one, ms.
     pub fn push(&mut self, ms: f64) {
@@ -315,19 +319,29 @@ impl Latencies {
         }
     }
 
-    /// `p50 and p99 of N` in ms, or `no message`.
-    pub fn summary(&mut self) -> String {
-        if self.0.is_empty() {
-            return "no message".into();
+    /// `p50, p99 and max of N` in ms over every message, then over those after the first
+    /// [`WARM_UP_MESSAGES`]; or `no message`.
+    pub fn summary(&self) -> String {
+        let stats = |v: &[f64]| {
+            let mut v = v.to_vec();
+            v.sort_by(f64::total_cmp);
+            let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+            format!(
+                "p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {} messages",
+                at(0.5),
+                at(0.99),
+                v[v.len() - 1],
+                v.len()
+            )
+        };
+        match self.0.len() {
+            0 => "no message".into(),
+            n if n > WARM_UP_MESSAGES => format!(
+                "{}; after the first {WARM_UP_MESSAGES}: {}",
+                stats(&self.0),
+                stats(&self.0[WARM_UP_MESSAGES..])
+            ),
+            _ => stats(&self.0),
         }
-        self.0.sort_by(f64::total_cmp);
-        let at = |q: f64| self.0[((self.0.len() - 1) as f64 * q).round() as usize];
-        format!(
-            "p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {} messages",
-            at(0.5),
-            at(0.99),
-            self.0[self.0.len() - 1],
-            self.0.len()
-        )
     }
 }

@@ -387,7 +387,7 @@ fn run_page(page: &str) -> usize {
 }
 
 /// The pages this file tests, one test each below.
-const PAGES: [&str; 13] = [
+const PAGES: [&str; 14] = [
     "README.md",
     "docs/output-fields.md",
     "docs/conventions.md",
@@ -401,6 +401,7 @@ const PAGES: [&str; 13] = [
     "docs/benchmarks.md",
     "docs/accuracy.md",
     "docs/uneven-dots.md",
+    "docs/ros2.md",
 ];
 
 /// A new page in docs/ needs its test here (and its doctest include in tacflow-control).
@@ -453,6 +454,11 @@ fn the_exemptions_are_the_listed_ones() {
             "docs/python.md",              // pip install
             "docs/benchmarks.md",          // valgrind
             "docs/benchmarks.md",          // cold release builds
+            "docs/ros2.md",                // colcon
+            "docs/ros2.md",                // a GelSight Mini camera and ros2 topic echo
+            "docs/ros2.md",                // ros2 bag
+            "docs/ros2.md",                // a network namespace (root) and the test venv
+            "docs/ros2.md",                // the latency script: a network namespace, cyclonedds
         ]
     );
 }
@@ -544,4 +550,5 @@ page_tests! {
     docs_benchmarks => "docs/benchmarks.md",
     docs_accuracy => "docs/accuracy.md",
     docs_uneven_dots => "docs/uneven-dots.md",
+    docs_ros2 => "docs/ros2.md",
 }
