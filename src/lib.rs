@@ -44,6 +44,11 @@
 //! (`GpuPipeline` with its submissions and readbacks, the per-stage prefix runs, the raw
 //! per-marker and per-frame result structs) and the benchmark frames; it is no stable API.
 //!
+//! The non-default `depth` feature adds shape from shading: [`DepthCalibration`] (a lookup table
+//! from colour change to surface gradient, calibrated with presses of a ball of known size) and
+//! [`DepthEstimator`] (per frame a height map in mm, normals and a contact mask, the Poisson
+//! solve on the CPU or as `shaders/poisson.wgsl`); see `docs/depth.md`.
+//!
 //! The rest of tacflow builds on this crate: `tacflow-control` (the placing controller),
 //! `tacflow-annotate` (drawing), `tacflow-sim` (the placing simulator) and `tacflow-cli` (the
 //! `tacflow` program).
@@ -51,6 +56,8 @@
 mod backend;
 mod calibrate;
 mod cpu;
+#[cfg(feature = "depth")]
+mod depth;
 mod error;
 mod frame_info;
 #[cfg(feature = "gpu")]
@@ -68,6 +75,13 @@ mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig, MIN_MARKERS, MIN_WORKING_SIDE};
 pub use cpu::{simd_level, with_simd_level, SimdLevel};
+#[cfg(feature = "depth")]
+pub use depth::{
+    fit_sphere, BallPress, DepthBackendKind, DepthCalibration, DepthCalibrationConfig, DepthError,
+    DepthEstimator, DepthMap, Indenter, PressRefusal, PressReport, ShadedGel, SphereFit,
+    DEFAULT_LUT_BINS, DEPTH_FILE_MAGIC, DEPTH_FORMAT_VERSION, DEPTH_MIN_SIDE_PX, LUT_BINS_RANGE,
+    SPHERE_FIT_MIN_HEIGHT_FRACTION,
+};
 pub use error::{Result, TacflowError};
 pub use frame_info::FrameInfo;
 #[cfg(feature = "gpu")]

@@ -4,13 +4,16 @@
 //! Each module here has the name of a shader in `shaders/` and reads like it: the same passes,
 //! the same arithmetic in f32, the same tie-breaking. The twins are the oracle of the GPU tests
 //! and the `cpu` backend for machines without a GPU. [`lsq`] is the twin of the least-squares
-//! solve in `shaders/common.wgsl`.
+//! solve in `shaders/common.wgsl`. [`poisson`] (feature `depth`) is the twin of
+//! `shaders/poisson.wgsl`, the height map's Poisson solve.
 
 pub mod detect;
 pub mod field;
 pub mod lsq;
 pub mod match_dots;
 mod pipeline;
+#[cfg(feature = "depth")]
+pub mod poisson;
 pub mod preprocess;
 pub mod reduce;
 mod simd;

@@ -16,6 +16,8 @@ mod kernels;
 pub(crate) mod layout;
 mod match_dots;
 mod pipeline;
+#[cfg(feature = "depth")]
+pub(crate) mod poisson;
 mod preprocess;
 mod reduce;
 pub(crate) mod shaders;

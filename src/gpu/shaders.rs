@@ -152,6 +152,21 @@ pub mod entry {
         pub const FIELD: &str = "field";
     }
 
+    /// `shaders/poisson.wgsl` (the depth module's solver, feature `depth`).
+    #[cfg(feature = "depth")]
+    pub mod poisson {
+        /// The right-hand side from the gradients.
+        pub const DIVERGENCE: &str = "divergence";
+        /// DCT-II along rows.
+        pub const ROWS_FORWARD: &str = "rows_forward";
+        /// DCT-II along columns and the division by the eigenvalues.
+        pub const COLS_FORWARD_SOLVE: &str = "cols_forward_solve";
+        /// Inverse DCT along columns.
+        pub const COLS_INVERSE: &str = "cols_inverse";
+        /// Inverse DCT along rows: the height.
+        pub const ROWS_INVERSE: &str = "rows_inverse";
+    }
+
     /// `shaders/reduce.wgsl`.
     pub mod reduce {
         /// Frame counts and means (one workgroup).
@@ -272,6 +287,32 @@ pub const REDUCE: ShaderStage = ShaderStage {
         read(4, "dots"),
         read_write(5, "sums"),
     ],
+};
+
+/// `shaders/poisson.wgsl`: the depth module's Poisson solve (not a tracker stage, so not in
+/// [`ALL`]; it binds fewer storage buffers than the largest stage).
+#[cfg(feature = "depth")]
+pub const POISSON: ShaderStage = {
+    use entry::poisson::*;
+    ShaderStage {
+        name: "poisson",
+        source: include_str!("../../shaders/poisson.wgsl"),
+        entry_points: &[
+            DIVERGENCE,
+            ROWS_FORWARD,
+            COLS_FORWARD_SOLVE,
+            COLS_INVERSE,
+            ROWS_INVERSE,
+        ],
+        bindings: &[
+            uniform(0, "pp"),
+            read(1, "grad"),
+            read(2, "basis"),
+            read_write(3, "work_a"),
+            read_write(4, "work_b"),
+            read_write(5, "height"),
+        ],
+    }
 };
 
 /// Every stage, in pipeline order.

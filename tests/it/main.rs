@@ -5,6 +5,10 @@
 //! GPU adapter opened beside it would read.
 
 mod bad_input;
+mod depth_bad_input;
+mod depth_gpu;
+mod depth_ground_truth;
+mod depth_real;
 mod foreign_frames;
 mod fuzz_frames;
 mod gpu_backend;

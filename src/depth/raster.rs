@@ -1,0 +1,268 @@
+//! Raster helpers of the depth module: box sums, normalised (masked) box means, the marker
+//! mask, connected components. Row-major `f32` planes, `w` x `h`.
+
+/// Box sums of `v` over the `(2r + 1)^2` window around each pixel, clipped at the frame's
+/// edges, into `out`; `tmp` is scratch of the same length. Running sums: O(1) per pixel.
+pub(crate) fn box_sum(v: &[f32], w: usize, h: usize, r: usize, tmp: &mut [f32], out: &mut [f32]) {
+    for y in 0..h {
+        let row = &v[y * w..(y + 1) * w];
+        let dst = &mut tmp[y * w..(y + 1) * w];
+        let mut s: f32 = row[..(r + 1).min(w)].iter().sum();
+        for x in 0..w {
+            dst[x] = s;
+            if x + r + 1 < w {
+                s += row[x + r + 1];
+            }
+            if x >= r {
+                s -= row[x - r];
+            }
+        }
+    }
+    // Columns: one running sum per column, all columns of a row at once (cache friendly).
+    let mut acc = vec![0.0f32; w];
+    for y in 0..(r + 1).min(h) {
+        for (a, t) in acc.iter_mut().zip(&tmp[y * w..(y + 1) * w]) {
+            *a += t;
+        }
+    }
+    for y in 0..h {
+        out[y * w..(y + 1) * w].copy_from_slice(&acc);
+        if y + r + 1 < h {
+            let add = &tmp[(y + r + 1) * w..(y + r + 2) * w];
+            for (a, t) in acc.iter_mut().zip(add) {
+                *a += t;
+            }
+        }
+        if y >= r {
+            let sub = &tmp[(y - r) * w..(y - r + 1) * w];
+            for (a, t) in acc.iter_mut().zip(sub) {
+                *a -= t;
+            }
+        }
+    }
+}
+
+/// Scratch planes of [`fill_masked`], made once per frame size.
+#[derive(Debug, Clone)]
+pub(crate) struct FillScratch {
+    weight: Vec<f32>,
+    weight_sum: Vec<f32>,
+    value: Vec<f32>,
+    value_sum: Vec<f32>,
+    tmp: Vec<f32>,
+}
+
+impl FillScratch {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            weight: vec![0.0; n],
+            weight_sum: vec![0.0; n],
+            value: vec![0.0; n],
+            value_sum: vec![0.0; n],
+            tmp: vec![0.0; n],
+        }
+    }
+}
+
+/// Fills the pixels of each plane in `planes` where `known` is false with the mean of the known
+/// pixels in the `(2r + 1)^2` window around them (normalised box filter); a pixel without a
+/// known neighbour in its window gets `empty`. Known pixels are left as they are.
+pub(crate) fn fill_masked(
+    planes: &mut [&mut [f32]],
+    known: &[bool],
+    w: usize,
+    h: usize,
+    r: usize,
+    empty: f32,
+    s: &mut FillScratch,
+) {
+    if known.iter().all(|&k| k) {
+        return;
+    }
+    for (wt, &k) in s.weight.iter_mut().zip(known) {
+        *wt = if k { 1.0 } else { 0.0 };
+    }
+    box_sum(&s.weight, w, h, r, &mut s.tmp, &mut s.weight_sum);
+    for plane in planes.iter_mut() {
+        for ((v, &p), &k) in s.value.iter_mut().zip(plane.iter()).zip(known) {
+            *v = if k { p } else { 0.0 };
+        }
+        box_sum(&s.value, w, h, r, &mut s.tmp, &mut s.value_sum);
+        for i in 0..w * h {
+            if !known[i] {
+                // Sums of 0/1 weights are whole numbers; half a pixel tells none from some.
+                plane[i] = if s.weight_sum[i] > 0.5 {
+                    s.value_sum[i] / s.weight_sum[i]
+                } else {
+                    empty
+                };
+            }
+        }
+    }
+}
+
+/// Grows `mask` (true = set) by one pixel in the 8-neighbourhood (a 3 x 3 square), into
+/// `out`: a row pass, then a column pass.
+pub(crate) fn dilate(mask: &[bool], w: usize, h: usize, out: &mut [bool]) {
+    for y in 0..h {
+        let row = &mask[y * w..(y + 1) * w];
+        let dst = &mut out[y * w..(y + 1) * w];
+        for x in 0..w {
+            dst[x] = row[x] || (x > 0 && row[x - 1]) || (x + 1 < w && row[x + 1]);
+        }
+    }
+    // Columns in place, one row of the pass's previous values kept.
+    let mut prev = vec![false; w];
+    for y in 0..h {
+        let (head, tail) = out.split_at_mut((y + 1) * w);
+        let cur = &mut head[y * w..];
+        let next = tail.get(..w);
+        for x in 0..w {
+            let c = cur[x];
+            let grown = c || prev[x] || next.is_some_and(|n| n[x]);
+            prev[x] = c;
+            cur[x] = grown;
+        }
+    }
+}
+
+/// One 4-connected component of a mask.
+#[derive(Debug, Clone)]
+pub(crate) struct Component {
+    /// Its pixels' indices (row-major).
+    pub(crate) pixels: Vec<usize>,
+}
+
+/// The 4-connected components of `mask`, largest first.
+pub(crate) fn components(mask: &[bool], w: usize, h: usize) -> Vec<Component> {
+    let mut seen = vec![false; w * h];
+    let mut out = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..w * h {
+        if !mask[start] || seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        let mut pixels = Vec::new();
+        while let Some(i) = stack.pop() {
+            pixels.push(i);
+            let (x, y) = (i % w, i / w);
+            let mut visit = |j: usize| {
+                if mask[j] && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            };
+            if x > 0 {
+                visit(i - 1);
+            }
+            if x + 1 < w {
+                visit(i + 1);
+            }
+            if y > 0 {
+                visit(i - w);
+            }
+            if y + 1 < h {
+                visit(i + w);
+            }
+        }
+        out.push(Component { pixels });
+    }
+    out.sort_by_key(|c| std::cmp::Reverse(c.pixels.len()));
+    out
+}
+
+/// `region` with its holes filled: every pixel not reachable from the frame's border through
+/// pixels outside `region` joins it.
+pub(crate) fn fill_holes(region: &[bool], w: usize, h: usize) -> Vec<bool> {
+    let mut outside = vec![false; w * h];
+    let mut stack = Vec::new();
+    let seed = |i: usize, outside: &mut [bool], stack: &mut Vec<usize>| {
+        if !region[i] && !outside[i] {
+            outside[i] = true;
+            stack.push(i);
+        }
+    };
+    for x in 0..w {
+        seed(x, &mut outside, &mut stack);
+        seed((h - 1) * w + x, &mut outside, &mut stack);
+    }
+    for y in 0..h {
+        seed(y * w, &mut outside, &mut stack);
+        seed(y * w + w - 1, &mut outside, &mut stack);
+    }
+    while let Some(i) = stack.pop() {
+        let (x, y) = (i % w, i / w);
+        if x > 0 {
+            seed(i - 1, &mut outside, &mut stack);
+        }
+        if x + 1 < w {
+            seed(i + 1, &mut outside, &mut stack);
+        }
+        if y > 0 {
+            seed(i - w, &mut outside, &mut stack);
+        }
+        if y + 1 < h {
+            seed(i + w, &mut outside, &mut stack);
+        }
+    }
+    outside.iter().map(|&o| !o).collect()
+}
+
+/// The `q`-quantile (0 to 1) of `v` (reorders `v`); NaN for an empty slice.
+pub(crate) fn quantile(v: &mut [f32], q: f64) -> f32 {
+    if v.is_empty() {
+        return f32::NAN;
+    }
+    let k = ((v.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
+    let (_, x, _) = v.select_nth_unstable_by(k, f32::total_cmp);
+    *x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_sums_equal_the_brute_force_sums() {
+        let (w, h, r) = (13, 9, 2);
+        let v: Vec<f32> = (0..w * h).map(|i| (i % 7) as f32 - 2.0).collect();
+        let mut tmp = vec![0.0; w * h];
+        let mut out = vec![0.0; w * h];
+        box_sum(&v, w, h, r, &mut tmp, &mut out);
+        for y in 0..h {
+            for x in 0..w {
+                let mut s = 0.0;
+                for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
+                    for xx in x.saturating_sub(r)..=(x + r).min(w - 1) {
+                        s += v[yy * w + xx];
+                    }
+                }
+                assert!((out[y * w + x] - s).abs() < 1e-4, "({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn holes_are_filled_and_components_counted() {
+        let (w, h) = (9, 7);
+        let mut ring = vec![false; w * h];
+        for y in 1..6 {
+            for x in 1..6 {
+                ring[y * w + x] = !(2..5).contains(&x) || !(2..5).contains(&y);
+            }
+        }
+        ring[3 * w + 7] = true;
+        let mut grown = vec![false; w * h];
+        dilate(&ring, w, h, &mut grown);
+        assert!(!grown[8] && grown[3 * w + 8] && !grown[3 * w + 3] && grown[2 * w + 2]);
+        assert!(grown[0] && !ring[0]);
+        let comps = components(&ring, w, h);
+        assert_eq!(comps.len(), 2);
+        assert_eq!(comps[0].pixels.len(), 16);
+        let filled = fill_holes(&ring, w, h);
+        assert!(filled[3 * w + 3]);
+        assert!(!filled[0]);
+    }
+}
