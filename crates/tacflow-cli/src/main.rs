@@ -11,6 +11,8 @@ mod args;
 mod backend;
 mod bench;
 mod bench_frames;
+mod calibrate_depth;
+mod depth;
 mod features;
 mod live;
 mod output;
@@ -46,6 +48,10 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Write the synthetic sample sequence (frames and ground truth) to a folder.
     Synth(synth::SynthArgs),
+    /// Calibrate shape from shading from a reference frame and presses of a ball of known size.
+    CalibrateDepth(calibrate_depth::CalibrateDepthArgs),
+    /// Height maps (16-bit PNG, .npy) of frames from a depth calibration.
+    Depth(depth::DepthArgs),
     /// Simulate one stable-placing trial (physics, sensors, controller in the loop).
     #[cfg(feature = "sim")]
     Place(place::PlaceArgs),
@@ -62,6 +68,8 @@ fn main() -> ExitCode {
         Command::Live(a) => live::run(a),
         Command::Record(a) => record::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::CalibrateDepth(a) => calibrate_depth::run(a),
+        Command::Depth(a) => depth::run(a),
         Command::Bench(a) => bench::run(a),
         #[cfg(feature = "sim")]
         Command::Place(a) => place::run(a),

@@ -125,4 +125,6 @@ mod docs_doctests {
     mod accuracy {}
     #[doc = include_str!("../../../docs/uneven-dots.md")]
     mod uneven_dots {}
+    #[doc = include_str!("../../../docs/depth.md")]
+    mod depth {}
 }

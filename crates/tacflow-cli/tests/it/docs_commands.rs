@@ -387,7 +387,7 @@ fn run_page(page: &str) -> usize {
 }
 
 /// The pages this file tests, one test each below.
-const PAGES: [&str; 13] = [
+const PAGES: [&str; 14] = [
     "README.md",
     "docs/output-fields.md",
     "docs/conventions.md",
@@ -401,6 +401,7 @@ const PAGES: [&str; 13] = [
     "docs/benchmarks.md",
     "docs/accuracy.md",
     "docs/uneven-dots.md",
+    "docs/depth.md",
 ];
 
 /// A new page in docs/ needs its test here (and its doctest include in tacflow-control).
@@ -544,4 +545,5 @@ page_tests! {
     docs_benchmarks => "docs/benchmarks.md",
     docs_accuracy => "docs/accuracy.md",
     docs_uneven_dots => "docs/uneven-dots.md",
+    docs_depth => "docs/depth.md",
 }

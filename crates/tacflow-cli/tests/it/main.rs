@@ -4,6 +4,7 @@
 mod cli_annotate;
 mod cli_bench;
 mod cli_bounds;
+mod cli_depth;
 mod cli_features;
 mod cli_gpu;
 mod cli_hardening;
