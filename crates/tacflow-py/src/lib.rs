@@ -18,6 +18,7 @@
 mod annotate;
 mod arrays;
 mod control;
+mod depth;
 mod errors;
 mod json;
 mod source;
@@ -43,6 +44,9 @@ fn _tacflow(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(annotate::annotate_pair, m)?)?;
     m.add_class::<control::PyPlacingController>()?;
     m.add_class::<control::PyCommand>()?;
+    m.add_class::<depth::PyDepthCalibration>()?;
+    m.add_class::<depth::PyDepthEstimator>()?;
+    m.add_function(wrap_pyfunction!(depth::calibrate_depth, m)?)?;
     m.add_class::<source::PyFrameSource>()?;
     m.add_function(wrap_pyfunction!(source::open_source, m)?)?;
     m.add_function(wrap_pyfunction!(source::is_camera_name, m)?)?;

@@ -29,6 +29,8 @@ from ._tacflow import (
     MISSING,
     PRESETS,
     Command,
+    DepthCalibration,
+    DepthEstimator,
     FrameSource,
     MarkerTracker,
     PairFeatures,
@@ -37,6 +39,7 @@ from ._tacflow import (
     __version__,
     annotate,
     annotate_pair,
+    calibrate_depth,
     monotonic_s,
     pair_features,
 )
@@ -45,6 +48,8 @@ from ._tacflow import open_source as _open_source
 
 __all__ = [
     "Command",
+    "DepthCalibration",
+    "DepthEstimator",
     "FrameSource",
     "INFERRED",
     "InvalidInputError",
@@ -60,6 +65,7 @@ __all__ = [
     "__version__",
     "annotate",
     "annotate_pair",
+    "calibrate_depth",
     "monotonic_s",
     "open",
     "pair_features",

@@ -11,6 +11,8 @@ from ._tacflow import MATCHED as MATCHED
 from ._tacflow import MISSING as MISSING
 from ._tacflow import PRESETS as PRESETS
 from ._tacflow import Command as Command
+from ._tacflow import DepthCalibration as DepthCalibration
+from ._tacflow import DepthEstimator as DepthEstimator
 from ._tacflow import FrameSource as FrameSource
 from ._tacflow import MarkerTracker as MarkerTracker
 from ._tacflow import PairFeatures as PairFeatures
@@ -19,6 +21,7 @@ from ._tacflow import TactileFrame as TactileFrame
 from ._tacflow import __version__ as __version__
 from ._tacflow import annotate as annotate
 from ._tacflow import annotate_pair as annotate_pair
+from ._tacflow import calibrate_depth as calibrate_depth
 from ._tacflow import monotonic_s as monotonic_s
 from ._tacflow import pair_features as pair_features
 

@@ -343,3 +343,56 @@ def is_camera_name(spec: str) -> bool:
     exists."""
 def monotonic_s() -> float:
     """Seconds on tacflow's monotonic clock (CLOCK_MONOTONIC since its first use)."""
+
+class DepthCalibration:
+    """A depth calibration: the lookup table from colour change to surface gradient of one
+    sensor. Made by ``calibrate_depth``, ``DepthCalibration.load`` or ``from_bytes``."""
+
+    @staticmethod
+    def load(path: Union[str, os.PathLike[str]]) -> DepthCalibration:
+        """Reads a ``.tfdepth`` file; other format versions and damaged files raise
+        InvalidInputError, an unreadable file SourceError."""
+    @staticmethod
+    def from_bytes(data: bytes) -> DepthCalibration: ...
+    def save(self, path: Union[str, os.PathLike[str]]) -> None:
+        """Writes the calibration (replacing a file there)."""
+    def to_bytes(self) -> bytes: ...
+    @property
+    def width(self) -> int:
+        """Frame width, px."""
+    @property
+    def height(self) -> int:
+        """Frame height, px."""
+    @property
+    def mm_per_px(self) -> float: ...
+    @property
+    def ball_diameter_mm(self) -> float: ...
+    @property
+    def presses(self) -> list[dict[str, Any]]:
+        """The fitted presses: ``center_px`` (x, y), ``contact_radius_px``, ``depth_mm``."""
+
+def calibrate_depth(
+    reference: ImageInput,
+    presses: Sequence[ImageInput],
+    ball_diameter_mm: float,
+    mm_per_px: float,
+    lut_bins: int = 32,
+    bgr: bool = False,
+) -> Tuple[DepthCalibration, list[dict[str, Any]]]:
+    """Calibrates depth from a reference frame and ball presses; returns the calibration and
+    one report dict per press (``fitted`` True with ``center_px``, ``contact_radius_px``,
+    ``depth_mm``, or False with ``refused``: the reason)."""
+
+class DepthEstimator:
+    """Height maps of frames of a calibrated sensor (the Poisson solve on ``backend``)."""
+
+    def __init__(
+        self, calibration: DepthCalibration, backend: str = "cpu", bgr: bool = False
+    ) -> None: ...
+    def process(self, frame: ImageInput) -> dict[str, Any]:
+        """``height_mm`` (H, W) float32 mm (positive into the gel), ``normals`` (H, W, 3)
+        float32 (camera frame x right, y down, z into the gel; toward the camera),
+        ``contact`` (H, W) bool, ``max_height_mm``, ``noise_mm``, ``contact_px``,
+        ``backend``."""
+    @property
+    def backend_notice(self) -> Optional[str]: ...
