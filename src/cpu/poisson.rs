@@ -64,7 +64,8 @@ pub struct PoissonSolver {
     scratch: Vec<f32>,
     /// The frame transposed (`w` rows of `h`).
     transposed: Vec<f32>,
-    /// `1 / (lambda_kx + lambda_ky)` in the transposed layout (index `kx * h + ky`), 0 at (0, 0).
+    /// `4 / (W H) / (lambda_kx + lambda_ky)` in the transposed layout (index `kx * h + ky`), 0
+    /// at (0, 0).
     inverse_eigen: Vec<f32>,
 }
 
@@ -84,12 +85,15 @@ impl PoissonSolver {
         let rows = planner.plan_dct2(w);
         let cols = planner.plan_dct2(h);
         let scratch_len = rows.get_scratch_len().max(cols.get_scratch_len());
+        // rustdct's DCT3 of a DCT2 is N / 2 times the input per axis: the 4 / (W H) that undoes
+        // it is folded in here, so the solve has no scaling pass.
+        let scale = 4.0 / (w * h) as f32;
         let mut inverse_eigen = vec![0.0; w * h];
         for kx in 0..w {
             let lx = eigenvalue(kx, w);
             for ky in 0..h {
                 let l = lx + eigenvalue(ky, h);
-                inverse_eigen[kx * h + ky] = if kx == 0 && ky == 0 { 0.0 } else { 1.0 / l };
+                inverse_eigen[kx * h + ky] = if kx == 0 && ky == 0 { 0.0 } else { scale / l };
             }
         }
         Self {
@@ -123,13 +127,8 @@ impl PoissonSolver {
             self.cols.process_dct3_with_scratch(col, &mut self.scratch);
         }
         transpose(&self.transposed, b, h, w);
-        // rustdct's DCT3 of a DCT2 is N / 2 times the input, per axis.
-        let scale = 4.0 / (w * h) as f32;
         for row in b.chunks_exact_mut(w) {
             self.rows.process_dct3_with_scratch(row, &mut self.scratch);
-            for v in row.iter_mut() {
-                *v *= scale;
-            }
         }
     }
 

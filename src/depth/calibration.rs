@@ -17,6 +17,10 @@ use super::error::{DepthError, PressRefusal};
 use super::lut::{Lut, Sample};
 use super::raster::{box_sum, components, dilate, fill_holes, fill_masked, quantile, FillScratch};
 
+/// Smallest frame side depth accepts, px: the marker background box and the contact search need
+/// a few dozen pixels.
+pub const DEPTH_MIN_SIDE_PX: u32 = 32;
+
 /// Default cells per colour channel of the lookup table: 32^3 cells of about 3 % relative
 /// colour change each, fine enough for the gradient and few enough that a handful of presses
 /// fill most cells along the colour surface they span.
@@ -616,7 +620,7 @@ impl DepthCalibration {
     ) -> Result<(Self, Vec<PressReport>), DepthError> {
         config.validate()?;
         let (w, h) = (reference.width() as usize, reference.height() as usize);
-        let min_side = super::DEPTH_MIN_SIDE_PX as usize;
+        let min_side = DEPTH_MIN_SIDE_PX as usize;
         if w < min_side || h < min_side {
             return Err(DepthError::Config(format!(
                 "frames of {w}x{h} px are too small for depth (at least {min_side}x{min_side} px)"

@@ -17,7 +17,7 @@
 //! (the fitted presses: `center_px` [x, y], `contact_radius_px`, `depth_mm`) and `written_by`.
 //! Readers refuse other versions; a new version is written whenever a field's meaning changes.
 
-use super::calibration::{BallPress, DepthCalibration};
+use super::calibration::{BallPress, DepthCalibration, DEPTH_MIN_SIDE_PX, LUT_BINS_RANGE};
 use super::error::DepthError;
 use super::lut::Lut;
 
@@ -128,11 +128,11 @@ impl DepthCalibration {
         let width = num(&header, "width")?;
         let height = num(&header, "height")?;
         let bins = num(&header, "lut_bins")?;
-        let side = super::DEPTH_MIN_SIDE_PX as f64;
+        let side = DEPTH_MIN_SIDE_PX as f64;
         if !(side..=65536.0).contains(&width) || !(side..=65536.0).contains(&height) {
             return Err(DepthError::Corrupt(format!("frame size {width}x{height}")));
         }
-        let (lo_bins, hi_bins) = super::LUT_BINS_RANGE;
+        let (lo_bins, hi_bins) = LUT_BINS_RANGE;
         if !(lo_bins as f64..=hi_bins as f64).contains(&bins) || bins.fract() != 0.0 {
             return Err(DepthError::Corrupt(format!("lut_bins {bins}")));
         }
@@ -221,12 +221,7 @@ impl DepthCalibration {
             marker_ratio,
             fill_radius_px: fill_radius_px as u32,
             untouched_change,
-            lut: Lut {
-                bins: b,
-                lo: num3(&header, "key_lo")?,
-                step,
-                cells,
-            },
+            lut: Lut::new(b, num3(&header, "key_lo")?, step, cells),
             presses,
         })
     }

@@ -25,6 +25,8 @@ pub(crate) struct Lut {
     pub(crate) lo: [f32; 3],
     /// Cell width per channel.
     pub(crate) step: [f32; 3],
+    /// `1 / step` (derived; a multiplication per channel instead of a division per lookup).
+    pub(crate) inv_step: [f32; 3],
     /// `(gx, gy)` per cell, index `(r * bins + g) * bins + b`.
     pub(crate) cells: Vec<[f32; 2]>,
 }
@@ -65,12 +67,7 @@ impl Lut {
         let n = bins * bins * bins;
         let mut sum = vec![[0.0f64; 2]; n];
         let mut count = vec![0.0f64; n];
-        let mut lut = Self {
-            bins,
-            lo,
-            step,
-            cells: vec![[0.0; 2]; n],
-        };
+        let mut lut = Self::new(bins, lo, step, vec![[0.0; 2]; n]);
         for s in samples {
             let i = lut.cell_of(s.key);
             sum[i][0] += s.gradient[0] as f64;
@@ -161,6 +158,17 @@ impl Lut {
         lut
     }
 
+    /// A table from its parts.
+    pub(crate) fn new(bins: usize, lo: [f32; 3], step: [f32; 3], cells: Vec<[f32; 2]>) -> Self {
+        Self {
+            bins,
+            lo,
+            step,
+            inv_step: step.map(|s| 1.0 / s),
+            cells,
+        }
+    }
+
     /// The cell holding `key` (clamped into the cube).
     fn cell_of(&self, key: [f32; 3]) -> usize {
         let mut idx = [0usize; 3];
@@ -180,7 +188,7 @@ impl Lut {
         let mut f = [0.0f32; 3];
         for c in 0..3 {
             // Cell centres sit at lo + (k + 1/2) step.
-            let t = ((key[c] - self.lo[c]) / self.step[c] - 0.5).clamp(0.0, (b - 1) as f32);
+            let t = ((key[c] - self.lo[c]) * self.inv_step[c] - 0.5).clamp(0.0, (b - 1) as f32);
             let k = (t as usize).min(b - 2);
             i0[c] = k;
             f[c] = t - k as f32;

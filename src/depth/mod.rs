@@ -26,7 +26,7 @@ mod render;
 
 pub use calibration::{
     BallPress, DepthCalibration, DepthCalibrationConfig, PressReport, DEFAULT_LUT_BINS,
-    LUT_BINS_RANGE,
+    DEPTH_MIN_SIDE_PX, LUT_BINS_RANGE,
 };
 pub use error::{DepthError, PressRefusal};
 pub use estimate::{
@@ -35,7 +35,3 @@ pub use estimate::{
 };
 pub use format::{DEPTH_FILE_MAGIC, DEPTH_FORMAT_VERSION};
 pub use render::{Indenter, ShadedGel};
-
-/// Smallest frame side depth accepts, px: the marker background box and the contact search need
-/// a few dozen pixels.
-pub const DEPTH_MIN_SIDE_PX: u32 = 32;

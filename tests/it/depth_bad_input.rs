@@ -159,7 +159,7 @@ fn a_press_of_another_size_and_bad_settings_are_refused() {
     for (d, s) in [(0.0, 0.05), (4.0, f64::NAN), (-1.0, 0.05)] {
         let e = DepthCalibration::from_presses(
             &reference,
-            &[reference.clone()],
+            std::slice::from_ref(&reference),
             &DepthCalibrationConfig::new(d, s),
         )
         .unwrap_err();
