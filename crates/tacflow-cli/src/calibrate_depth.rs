@@ -42,6 +42,12 @@ pub fn run(a: CalibrateDepthArgs) -> Result<ExitCode> {
     if a.out.exists() && !a.force {
         bail!("{} exists; use --force to overwrite it", a.out.display());
     }
+    // Checked before the work, like every output.
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            bail!("the folder of --out {} does not exist", a.out.display());
+        }
+    }
     let config = DepthCalibrationConfig {
         ball_diameter_mm: a.ball_diameter_mm,
         mm_per_px: a.mm_per_px,
@@ -55,11 +61,6 @@ pub fn run(a: CalibrateDepthArgs) -> Result<ExitCode> {
         .collect::<Result<Vec<_>>>()?;
     let (cal, reports) = DepthCalibration::from_presses(&reference, &presses, &config)
         .with_context(|| format!("calibrating depth from {} presses", presses.len()))?;
-    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            bail!("the folder of --out {} does not exist", a.out.display());
-        }
-    }
     cal.save(&a.out)?;
     let mut out = Printer::new();
     for r in &reports {
