@@ -127,4 +127,6 @@ mod docs_doctests {
     mod uneven_dots {}
     #[doc = include_str!("../../../docs/ros2.md")]
     mod ros2 {}
+    #[doc = include_str!("../../../docs/depth.md")]
+    mod depth {}
 }

@@ -387,7 +387,7 @@ fn run_page(page: &str) -> usize {
 }
 
 /// The pages this file tests, one test each below.
-const PAGES: [&str; 14] = [
+const PAGES: [&str; 15] = [
     "README.md",
     "docs/output-fields.md",
     "docs/conventions.md",
@@ -402,6 +402,7 @@ const PAGES: [&str; 14] = [
     "docs/accuracy.md",
     "docs/uneven-dots.md",
     "docs/ros2.md",
+    "docs/depth.md",
 ];
 
 /// A new page in docs/ needs its test here (and its doctest include in tacflow-control).
@@ -551,4 +552,5 @@ page_tests! {
     docs_accuracy => "docs/accuracy.md",
     docs_uneven_dots => "docs/uneven-dots.md",
     docs_ros2 => "docs/ros2.md",
+    docs_depth => "docs/depth.md",
 }
