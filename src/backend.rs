@@ -6,7 +6,7 @@
 
 use crate::calibrate::Calibration;
 use crate::error::Result;
-use crate::params::{FrameSums, MarkerOut};
+use crate::params::{ContactOut, FrameSums, MarkerOut};
 use crate::tactile::BackendKind;
 use crate::timing::StageTimings;
 
@@ -16,9 +16,25 @@ pub trait Backend: Send {
     fn kind(&self) -> BackendKind;
 
     /// Runs all stages on one RGB8 frame (already checked for size). `pred` holds one
-    /// prediction per marker (working px), `out` receives one [`MarkerOut`] per marker; on
-    /// error `out` is left unchanged.
+    /// prediction per marker (working px), `out` receives one [`MarkerOut`] per marker and
+    /// `contact` the contact stage's result (its mask already sized by the caller); on error
+    /// `out` and `contact` are left unchanged.
     fn run(
+        &mut self,
+        cal: &Calibration,
+        rgb: &[u8],
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        contact: &mut ContactOut,
+        timings: &mut StageTimings,
+    ) -> Result<FrameSums>;
+
+    /// Matches the frame of the last [`Backend::run`] (`rgb`, the same frame) again from other
+    /// predictions `pred`, as [`Backend::run`] on it would: the tracker's second try, anchored on
+    /// the reference, after a frame matched from the last one fails its checks. Both backends
+    /// keep the frame's dots and run only the match, field and reduce stages again (the
+    /// contact stage does not depend on the match).
+    fn rematch(
         &mut self,
         cal: &Calibration,
         rgb: &[u8],
@@ -27,28 +43,13 @@ pub trait Backend: Send {
         timings: &mut StageTimings,
     ) -> Result<FrameSums>;
 
-    /// Matches the frame of the last [`Backend::run`] (`rgb`, the same frame) again from other
-    /// predictions `pred`, as [`Backend::run`] on it would: the tracker's second try, anchored on
-    /// the reference, after a frame matched from the last one fails its checks. Both backends
-    /// keep the frame's dots and run only the match, field and reduce stages again; the
-    /// default runs every stage.
-    fn rematch(
-        &mut self,
-        cal: &Calibration,
-        rgb: &[u8],
-        pred: &[[f32; 2]],
-        out: &mut [MarkerOut],
-        timings: &mut StageTimings,
-    ) -> Result<FrameSums> {
-        self.run(cal, rgb, pred, out, timings)
-    }
-
     /// Runs all stages on every frame of `frames` (each already checked for size), all with the
     /// same predictions `pred` (one per marker, working px): frame k's [`MarkerOut`]s go to
-    /// `out[k * markers..(k + 1) * markers]`, its sums to `sums[k]`, its stage times to
-    /// `timings[k]`. The results equal [`Backend::run`] on each frame. The CPU backend runs
+    /// `out[k * markers..(k + 1) * markers]`, its sums to `sums[k]`, its contact result to
+    /// `contact[k]`, its stage times to `timings[k]`. The results equal [`Backend::run`] on each frame. The CPU backend runs
     /// the frames one by one; the GPU backend submits them in batches. On error `out`, `sums`
     /// and `timings` may hold some of the frames.
+    #[allow(clippy::too_many_arguments)]
     fn run_batch(
         &mut self,
         cal: &Calibration,
@@ -56,17 +57,19 @@ pub trait Backend: Send {
         pred: &[[f32; 2]],
         out: &mut [MarkerOut],
         sums: &mut [FrameSums],
+        contact: &mut [ContactOut],
         timings: &mut [StageTimings],
     ) -> Result<()> {
         let m = pred.len();
-        for (k, ((o, s), t)) in out
+        for (k, (((o, s), c), t)) in out
             .chunks_exact_mut(m)
             .zip(sums.iter_mut())
+            .zip(contact.iter_mut())
             .zip(timings.iter_mut())
             .enumerate()
             .take(frames.count())
         {
-            *s = self.run(cal, frames.frame(k), pred, o, t)?;
+            *s = self.run(cal, frames.frame(k), pred, o, c, t)?;
         }
         Ok(())
     }

@@ -9,6 +9,7 @@
 //! set from these scales, the reference is run through the real preprocess and detect stages, and
 //! its accepted dots become the markers.
 
+use crate::contact_noise::{ContactCalibration, ContactNoise};
 use crate::cpu::{detect, preprocess};
 use crate::error::{Result, TacflowError};
 use crate::params::{Dot, StageParams, NONE};
@@ -192,6 +193,8 @@ pub struct Calibration {
     pub(crate) dot_diameter_px: f32,
     /// Nearest-neighbour distance of the marker lattice, input px.
     pub(crate) spacing_px: f32,
+    /// The contact stage's constants, the reference's pixels and its dot mask.
+    pub(crate) contact: ContactCalibration,
 }
 
 impl Calibration {
@@ -238,11 +241,34 @@ impl Calibration {
         (self.params.input_width, self.params.input_height)
     }
 
-    /// Calibrates from an RGB8 reference frame.
+    /// The noise the contact threshold was taken from (see [`Calibration::from_references`]).
+    pub fn contact_noise(&self) -> ContactNoise {
+        self.contact.noise
+    }
+
+    /// Calibrates from an RGB8 reference frame. The contact threshold comes from the
+    /// reference's own pixel noise; [`Calibration::from_references`] takes it from more
+    /// frames without contact too.
     pub fn from_reference(
         width: u32,
         height: u32,
         rgb: &[u8],
+        cfg: &CalibrationConfig,
+    ) -> Result<Self> {
+        Self::from_references(width, height, rgb, &[], cfg)
+    }
+
+    /// Calibrates from an RGB8 reference frame and `noise_frames`, more frames of the same
+    /// size without contact (e.g. the frames of a camera right after the reference): the
+    /// contact threshold is [`crate::CONTACT_THRESHOLD_NOISE`] times the larger of the
+    /// reference's pixel noise and the RMS shading change of these frames against the
+    /// reference ([`ContactNoise`]), which holds the camera's frame-to-frame flicker and
+    /// compression noise that one frame cannot show.
+    pub fn from_references(
+        width: u32,
+        height: u32,
+        rgb: &[u8],
+        noise_frames: &[&[u8]],
         cfg: &CalibrationConfig,
     ) -> Result<Self> {
         check_buffer(width, height, rgb)?;
@@ -372,6 +398,7 @@ impl Calibration {
                 neighbors[i * NEIGHBOR_STRIDE..(i + 1) * NEIGHBOR_STRIDE].fill(NONE);
             }
         }
+        let contact = ContactCalibration::new(&p, &weights, rgb, &bufs, d, noise_frames)?;
         Ok(Self {
             params: p,
             weights,
@@ -380,6 +407,7 @@ impl Calibration {
             edge,
             dot_diameter_px: d_in,
             spacing_px: s_in,
+            contact,
         })
     }
 }

@@ -50,6 +50,8 @@
 
 mod backend;
 mod calibrate;
+mod contact;
+mod contact_noise;
 mod cpu;
 mod error;
 mod frame_info;
@@ -67,6 +69,11 @@ mod timing;
 mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig, MIN_MARKERS, MIN_WORKING_SIDE};
+pub use contact::{
+    CONTACT_OFF_LATTICE_CELLS, CONTACT_ON_LATTICE_CELLS, GLOBAL_CHANGE_FRACTION,
+    GROSS_SLIP_SPACINGS, MIN_CONTACT_MARKERS, PARTIAL_SLIP_STICK_RATIO, STICK_TOLERANCE_SPACINGS,
+};
+pub use contact_noise::{ContactNoise, CONTACT_THRESHOLD_NOISE};
 pub use cpu::{simd_level, with_simd_level, SimdLevel};
 pub use error::{Result, TacflowError};
 pub use frame_info::FrameInfo;
@@ -82,10 +89,12 @@ pub use pair::{pair_features, PairFeatures};
 pub use record::{FeatureRecord, MarkerRecord, SourceRecord};
 pub use scale::{SensorScale, GELSIGHT_MINI_WIDTH_MM, SENSOR_PRESETS};
 pub use synth::{
-    bilinear, press_twist_slide, warp, AffineMap, GelDot, Layout, SplitMix64, SyntheticGel,
-    RANDOM_MIN_DISTANCE_SPACINGS,
+    bilinear, press_twist_slide, warp, AffineMap, GelDot, Layout, Press, PressedShape, SplitMix64,
+    SyntheticGel, RANDOM_MIN_DISTANCE_SPACINGS,
 };
-pub use tactile::{BackendKind, FrameFlags, Marker, MarkerState, TactileFrame};
+pub use tactile::{
+    BackendKind, ContactFrame, ContactMask, FrameFlags, Marker, MarkerState, TactileFrame,
+};
 pub use timing::StageTimings;
 pub use tracker::{
     BackendChoice, MarkerTracker, TrackerConfig, FOREIGN_PAIR_SPACINGS, HALF_LATTICE_STEP,

@@ -199,3 +199,92 @@ const _: () = assert!(std::mem::size_of::<Dot>() == 16);
 const _: () = assert!(std::mem::size_of::<MarkerOut>() == 48);
 const _: () = assert!(std::mem::size_of::<FrameSums>() == 48);
 const _: () = assert!(std::mem::size_of::<Affine>() == 32);
+
+/// Per-tracker constants of the contact stage, derived once from the reference frame (and its
+/// noise) by calibration. Cells are squares of `cell` x `cell` working px in raster order,
+/// `cells_x` x `cells_y` of them (a partial cell at the right or bottom edge is left out).
+/// Keep in sync with `struct ContactParams` in `shaders/contact.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct ContactParams {
+    /// Cell edge, working px.
+    pub cell: u32,
+    /// Cells per row.
+    pub cells_x: u32,
+    /// Cell rows.
+    pub cells_y: u32,
+    /// Words of the packed contact mask: 32 cells a word, cell `i` at bit `i % 32` of word
+    /// `i / 32`.
+    pub mask_words: u32,
+    /// Sample step inside a cell, working px: the cell is read at working pixels
+    /// `cell * c + step * k + step / 2` on both axes (every `step`-th pixel; the gel's shading is
+    /// smooth over a cell, so fewer samples cost less and change little but the noise).
+    pub step: u32,
+    /// A cell is measured when at least this many of its samples are off the dots.
+    pub min_bare_px: u32,
+    /// Half-width of the vote window, cells: a cell is in the mask when at least half of the
+    /// measured cells of its (2 r + 1)^2 window pass (which fills the cells under a dot and
+    /// removes lone specks).
+    pub vote_radius: u32,
+    /// Padding to 16 bytes.
+    pub _pad: u32,
+    /// A working pixel whose smoothed darkness reaches this, in the frame or the reference, is a
+    /// marker dot (or its rim) and left out, intensity levels.
+    pub dot_level: f32,
+    /// A cell passes when its shading change reaches this, intensity levels (0-255 scale).
+    pub threshold: f32,
+    /// Padding to 16 bytes.
+    pub _pad2: [f32; 2],
+}
+
+/// The contact stage's frame result: integer moment sums of the mask's cells (exact on both
+/// backends) and the shading sum. Cell coordinates are the cell's column and row index.
+/// Keep in sync with `struct ContactSums` in `shaders/contact.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ContactSums {
+    /// Cells in the mask.
+    pub cells: u32,
+    /// Sum of the mask cells' column indices.
+    pub sum_x: u32,
+    /// Sum of their row indices.
+    pub sum_y: u32,
+    /// Sum of column index squared.
+    pub sum_xx: u32,
+    /// Sum of column times row index.
+    pub sum_xy: u32,
+    /// Sum of row index squared.
+    pub sum_yy: u32,
+    /// Cells that were measured (enough bare gel).
+    pub measured: u32,
+    /// Measured cells whose shading change passed the threshold (before the window vote).
+    pub passed: u32,
+    /// Mask cells that were measured (the ones with a shading change of their own).
+    pub shaded: u32,
+    /// Sum of the shaded mask cells' shading change, intensity levels.
+    pub shading_sum: f32,
+    /// Padding to 16 bytes.
+    pub _pad: [u32; 2],
+}
+
+/// What a backend hands back of the contact stage for one frame: its sums and the packed mask.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ContactOut {
+    /// The stage's sums.
+    pub sums: ContactSums,
+    /// The packed mask, [`ContactParams::mask_words`] words.
+    pub mask: Vec<u32>,
+}
+
+impl ContactOut {
+    /// Copies `other` into `self`, reusing the mask's capacity (no allocation once sized).
+    #[cfg_attr(not(feature = "gpu"), allow(dead_code))]
+    pub fn copy_from(&mut self, other: &ContactOut) {
+        self.sums = other.sums;
+        self.mask.clear();
+        self.mask.extend_from_slice(&other.mask);
+    }
+}
+
+const _: () = assert!(std::mem::size_of::<ContactParams>() == 48);
+const _: () = assert!(std::mem::size_of::<ContactSums>() == 48);

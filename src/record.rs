@@ -39,6 +39,36 @@ pub struct FeatureRecord<'a> {
     pub divergence: Option<f32>,
     /// Names of the set [`crate::FrameFlags`].
     pub flags: Vec<&'static str>,
+    /// Something touches the gel ([`crate::ContactFrame::in_contact`]).
+    pub in_contact: bool,
+    /// Area of the contact mask, px^2 of the frame.
+    pub contact_area_px2: f32,
+    /// The same in mm^2 of gel; `None` without a scale.
+    pub contact_area_mm2: Option<f64>,
+    /// Centroid of the contact, px, image axes (x right, y down).
+    pub contact_centroid_px: Option<[f32; 2]>,
+    /// Semi-axes `[major, minor]` of the contact's ellipse, px.
+    pub contact_axes_px: Option<[f32; 2]>,
+    /// Direction of its major axis, rad, counter-clockwise from +x (sensor frame).
+    pub contact_orientation_rad: Option<f32>,
+    /// Mean shading change inside the contact, intensity levels (0-255).
+    pub contact_shading: Option<f32>,
+    /// Matched markers inside the contact.
+    pub contact_markers: usize,
+    /// Fraction of the contact's markers that follow its stick motion.
+    pub stick_ratio: Option<f32>,
+    /// RMS residual of the contact's markers from the stick motion, lattice spacings.
+    pub slip_score: Option<f32>,
+    /// The contact's motion against the gel since it began, px (sequences).
+    pub slip_px: Option<f32>,
+    /// The stick ratio is below [`crate::PARTIAL_SLIP_STICK_RATIO`].
+    pub partial_slip: bool,
+    /// The contact moved [`crate::GROSS_SLIP_SPACINGS`] lattice spacings against the gel.
+    pub gross_slip: bool,
+    /// Mean curl of the contact's markers, dimensionless.
+    pub contact_curl: Option<f32>,
+    /// Mean divergence of the contact's markers, dimensionless.
+    pub contact_divergence: Option<f32>,
     /// `"cpu"` or `"gpu"`.
     pub backend: Option<&'static str>,
     /// The GPU adapter's name (GPU backend only).
@@ -116,6 +146,21 @@ impl<'a> FeatureRecord<'a> {
             curl: f.curl,
             divergence: f.divergence,
             flags: f.flags.names(),
+            in_contact: f.contact.in_contact,
+            contact_area_px2: f.contact.area_px2,
+            contact_area_mm2: None,
+            contact_centroid_px: f.contact.centroid_px,
+            contact_axes_px: f.contact.axes_px,
+            contact_orientation_rad: f.contact.orientation_rad,
+            contact_shading: f.contact.shading,
+            contact_markers: f.contact.contact_markers,
+            stick_ratio: f.contact.stick_ratio,
+            slip_score: f.contact.slip_score,
+            slip_px: f.contact.slip_px,
+            partial_slip: f.contact.partial_slip,
+            gross_slip: f.contact.gross_slip,
+            contact_curl: f.contact.curl,
+            contact_divergence: f.contact.divergence,
             backend: f.backend.map(|b| b.as_str()),
             adapter: f.adapter.as_deref(),
             elapsed_ms: f.timings.total_ms,
@@ -147,13 +192,14 @@ impl<'a> FeatureRecord<'a> {
         }
     }
 
-    /// Adds the mm figures of `scale` (`mean_displacement_mm`, `mm_per_px`, each marker's
-    /// `displacement_mm`), computed from `frame`, the frame this record was made from; no
+    /// Adds the mm figures of `scale` (`mean_displacement_mm`, `contact_area_mm2`, `mm_per_px`,
+    /// each marker's `displacement_mm`), computed from `frame`, the frame this record was made from; no
     /// change with `None`.
     pub fn with_scale(mut self, frame: &TactileFrame, scale: Option<&SensorScale>) -> Self {
         let Some(scale) = scale else { return self };
         self.mean_displacement_mm = scale.mean_displacement_mm(frame);
         self.mm_per_px = Some(scale.mm_per_px());
+        self.contact_area_mm2 = Some(frame.contact.area_px2 as f64 * scale.mm_per_px().powi(2));
         if let Some(markers) = &mut self.markers {
             for m in markers {
                 m.displacement_mm = Some(scale.vec_to_mm(m.marker.displacement_px));

@@ -17,17 +17,25 @@ pub enum Stage {
     Field,
     /// The frame means and counts (`reduce`).
     Reduce,
+    /// The contact mask and its moments (`contact`): reads the frame and the preprocess
+    /// stage's smoothed darkness, independent of the markers, so a second match of a frame
+    /// (which ends at [`Stage::Reduce`]) keeps it.
+    Contact,
 }
 
 impl Stage {
     /// Every stage, in pipeline order.
-    pub const ALL: [Stage; 5] = [
+    pub const ALL: [Stage; 6] = [
         Stage::Preprocess,
         Stage::Detect,
         Stage::Match,
         Stage::Field,
         Stage::Reduce,
+        Stage::Contact,
     ];
+
+    /// The last stage of a full run.
+    pub const LAST: Stage = Stage::Contact;
 
     /// The stages from `first` to `last`, both included, in pipeline order.
     pub(crate) fn range(first: Stage, last: Stage) -> impl Iterator<Item = Stage> {

@@ -315,6 +315,18 @@ impl SyntheticGel {
     /// Renders the gel with each drawn marker at `position + displacement(position)` (image px).
     /// `frame` varies the noise from frame to frame.
     pub fn render(&self, frame: u64, displacement: impl Fn(f64, f64) -> (f64, f64)) -> RgbImage {
+        self.render_pressed(frame, displacement, |_, _| [0.0; 3])
+    }
+
+    /// [`SyntheticGel::render`] with a shading change: `shading(x, y)` intensity levels added
+    /// to the gel's R, G and B at image point (x, y) (not on the dots, which stay dark), as a
+    /// pressed object changes the light the gel reflects. [`Press::render`] draws a press.
+    pub fn render_pressed(
+        &self,
+        frame: u64,
+        displacement: impl Fn(f64, f64) -> (f64, f64),
+        shading: impl Fn(f64, f64) -> [f64; 3],
+    ) -> RgbImage {
         let (w, h) = (self.width as f64, self.height as f64);
         let dots: Vec<([f64; 2], f64)> = self
             .dots()
@@ -367,13 +379,170 @@ impl SyntheticGel {
                 }
             }
             let dot_level = [25.0, 28.0, 35.0];
+            let shade = shading(xf, yf);
             for c in 0..3 {
-                let bg = base[c] + ripple;
+                let bg = base[c] + ripple + shade[c];
                 let val = bg * (1.0 - cover) + dot_level[c] * cover + self.noise * rng.normal();
                 px[c] = val.round().clamp(0.0, 255.0) as u8;
             }
         }
         img
+    }
+}
+
+/// The shape of a synthetic contact, image px (x right, y down).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PressedShape {
+    /// A disc of `radius` around `centre`.
+    Disc {
+        /// Centre, px.
+        centre: [f64; 2],
+        /// Radius, px.
+        radius: f64,
+    },
+    /// An ellipse of semi-axes `axes` (major, minor) around `centre`, its major axis at
+    /// `angle` rad counter-clockwise from +x as displayed (the sensor frame's sense).
+    Ellipse {
+        /// Centre, px.
+        centre: [f64; 2],
+        /// Semi-axes, major then minor, px.
+        axes: [f64; 2],
+        /// Direction of the major axis, rad, counter-clockwise as displayed.
+        angle: f64,
+    },
+    /// An annulus between radii `radii` (inner, outer) around `centre` (a cup's rim).
+    Ring {
+        /// Centre, px.
+        centre: [f64; 2],
+        /// Inner and outer radius, px.
+        radii: [f64; 2],
+    },
+}
+
+impl PressedShape {
+    /// The centre, px.
+    pub fn centre(&self) -> [f64; 2] {
+        match *self {
+            PressedShape::Disc { centre, .. }
+            | PressedShape::Ellipse { centre, .. }
+            | PressedShape::Ring { centre, .. } => centre,
+        }
+    }
+
+    /// Area, px^2.
+    pub fn area(&self) -> f64 {
+        use std::f64::consts::PI;
+        match *self {
+            PressedShape::Disc { radius, .. } => PI * radius * radius,
+            PressedShape::Ellipse { axes, .. } => PI * axes[0] * axes[1],
+            PressedShape::Ring { radii, .. } => PI * (radii[1].powi(2) - radii[0].powi(2)),
+        }
+    }
+
+    /// Where (x, y) lies across the shape: 0 on its middle line (the centre of a disc or an
+    /// ellipse, the mid-radius of a ring), 1 on its edge, above 1 outside.
+    pub fn depth(&self, x: f64, y: f64) -> f64 {
+        let c = self.centre();
+        let (dx, dy) = (x - c[0], y - c[1]);
+        match *self {
+            PressedShape::Disc { radius, .. } => (dx * dx + dy * dy).sqrt() / radius,
+            PressedShape::Ellipse { axes, angle, .. } => {
+                // Into the ellipse's frame; image y is down, so the angle turns the other way.
+                let (s, co) = angle.sin_cos();
+                let u = co * dx - s * dy;
+                let v = s * dx + co * dy;
+                ((u / axes[0]).powi(2) + (v / axes[1]).powi(2)).sqrt()
+            }
+            PressedShape::Ring { radii, .. } => {
+                let r = (dx * dx + dy * dy).sqrt();
+                let (mid, half) = (0.5 * (radii[0] + radii[1]), 0.5 * (radii[1] - radii[0]));
+                (r - mid).abs() / half
+            }
+        }
+    }
+
+    /// Whether (x, y) is inside.
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        self.depth(x, y) <= 1.0
+    }
+}
+
+/// A synthetic press with partial slip: an object touches the gel on `shape` (where the press
+/// began, in the reference's coordinates) and moves by `shift` px (image axes), dragging the
+/// gel: the stick core (reference points of depth up to `stick_depth`, see
+/// [`PressedShape::depth`]) moves with it, rigidly by `shift`, the slipping annulus around it by
+/// less and less out to the edge (a linear fall from `shift` to 0), the gel outside not at all.
+/// The frame shows the object's footprint, `shape` moved by `shift`, with the gel's shading
+/// changed by `shading` levels (R, G, B) inside it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Press {
+    /// Where the object touches.
+    pub shape: PressedShape,
+    /// Shading change inside, intensity levels (R, G, B).
+    pub shading: [f64; 3],
+    /// Displacement of the stick core, px, image axes.
+    pub shift: [f64; 2],
+    /// Depth of the stick core's edge, 0 to 1.
+    pub stick_depth: f64,
+}
+
+impl Press {
+    /// The displacement at reference point (x, y), px, image axes.
+    pub fn displacement(&self, x: f64, y: f64) -> (f64, f64) {
+        let d = self.shape.depth(x, y);
+        let k = if d <= self.stick_depth {
+            1.0
+        } else if d >= 1.0 {
+            0.0
+        } else {
+            (1.0 - d) / (1.0 - self.stick_depth)
+        };
+        (k * self.shift[0], k * self.shift[1])
+    }
+
+    /// Whether image point (x, y) of the frame lies in the footprint (`shape` moved by
+    /// `shift`).
+    pub fn in_footprint(&self, x: f64, y: f64) -> bool {
+        self.shape.contains(x - self.shift[0], y - self.shift[1])
+    }
+
+    /// The footprint's centre in the frame, px.
+    pub fn footprint_centre(&self) -> [f64; 2] {
+        let c = self.shape.centre();
+        [c[0] + self.shift[0], c[1] + self.shift[1]]
+    }
+
+    /// The frame of `gel` with this press (frame number `frame` for the noise).
+    pub fn render(&self, gel: &SyntheticGel, frame: u64) -> RgbImage {
+        let shading = self.shading;
+        gel.render_pressed(
+            frame,
+            |x, y| self.displacement(x, y),
+            |x, y| {
+                if self.in_footprint(x, y) {
+                    shading
+                } else {
+                    [0.0; 3]
+                }
+            },
+        )
+    }
+
+    /// Of the drawn markers now inside the footprint, the fraction whose displacement is within
+    /// `tolerance` px of the stick core's (the stick ratio a tracker should report).
+    pub fn stick_ratio(&self, gel: &SyntheticGel, tolerance: f64) -> Option<f64> {
+        let (mut inside, mut stick) = (0usize, 0usize);
+        for dot in gel.dots().into_iter().filter(|d| d.drawn) {
+            let [x, y] = dot.position;
+            let (dx, dy) = self.displacement(x, y);
+            if !self.in_footprint(x + dx, y + dy) {
+                continue;
+            }
+            inside += 1;
+            let e = ((dx - self.shift[0]).powi(2) + (dy - self.shift[1]).powi(2)).sqrt();
+            stick += (e < tolerance) as usize;
+        }
+        (inside > 0).then(|| stick as f64 / inside as f64)
     }
 }
 

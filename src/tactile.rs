@@ -97,6 +97,12 @@ pub struct FrameFlags {
     ///
     /// [`FOREIGN_PAIR_SPACINGS`]: crate::FOREIGN_PAIR_SPACINGS
     pub foreign_pattern: bool,
+    /// The whole gel's shading changed: more than [`GLOBAL_CHANGE_FRACTION`] of the contact
+    /// stage's measured cells differ from the reference (lighting, exposure, a frame of another
+    /// gel). Such a frame is never in contact.
+    ///
+    /// [`GLOBAL_CHANGE_FRACTION`]: crate::GLOBAL_CHANGE_FRACTION
+    pub shading_changed: bool,
 }
 
 impl FrameFlags {
@@ -107,7 +113,8 @@ impl FrameFlags {
             || self.no_field
             || self.dot_overflow
             || self.tracking_lost
-            || self.foreign_pattern)
+            || self.foreign_pattern
+            || self.shading_changed)
     }
 
     /// The names of the set flags.
@@ -120,6 +127,7 @@ impl FrameFlags {
             (self.dot_overflow, "dot_overflow"),
             (self.tracking_lost, "tracking_lost"),
             (self.foreign_pattern, "foreign_pattern"),
+            (self.shading_changed, "shading_changed"),
         ] {
             if on {
                 v.push(name);
@@ -162,10 +170,110 @@ pub struct TactileFrame {
     pub divergence: Option<f32>,
     /// What is wrong with this frame, if anything; act only on clear frames.
     pub flags: FrameFlags,
+    /// Where the object touches the gel, how large the contact is, and whether it slips.
+    pub contact: ContactFrame,
     /// Wall time per stage, ms.
     pub timings: StageTimings,
     /// The backend that ran the frame.
     pub backend: Option<BackendKind>,
     /// Name of the GPU adapter that ran the frame (GPU backend only).
     pub adapter: Option<String>,
+}
+
+/// The contact cells of one frame: a grid of `cells_x` x `cells_y` square cells of `cell_px`
+/// input px from the top-left corner of the frame, cell (x, y) at bit `i % 32` of word
+/// `i / 32`, `i = y * cells_x + x`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct ContactMask {
+    /// Cells per row.
+    pub cells_x: u32,
+    /// Cell rows.
+    pub cells_y: u32,
+    /// Cell edge, input px.
+    pub cell_px: u32,
+    /// The packed cells.
+    pub words: Vec<u32>,
+}
+
+impl ContactMask {
+    /// Whether cell (`x`, `y`) is in the contact (false outside the grid).
+    pub fn get(&self, x: u32, y: u32) -> bool {
+        if x >= self.cells_x || y >= self.cells_y {
+            return false;
+        }
+        let i = (y * self.cells_x + x) as usize;
+        self.words
+            .get(i >> 5)
+            .is_some_and(|w| (w >> (i & 31)) & 1 != 0)
+    }
+}
+
+/// Contact and slip of one frame (see the crate's docs for units and axes).
+///
+/// The contact is where the frame's shading differs from the reference's, the marker dots
+/// left out, by more than a threshold taken from the reference frames' noise
+/// ([`crate::ContactNoise`]). Its geometry is that of the mask's cells even when the frame is
+/// not `in_contact` (a mask smaller than [`CONTACT_ON_LATTICE_CELLS`], or a flagged frame).
+///
+/// [`CONTACT_ON_LATTICE_CELLS`]: crate::CONTACT_ON_LATTICE_CELLS
+#[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct ContactFrame {
+    /// Something touches the gel: the mask covers [`CONTACT_ON_LATTICE_CELLS`] lattice cells
+    /// (spacing^2) and the frame carries none of the flags `no_markers`, `low_match`,
+    /// `dot_overflow`, `foreign_pattern`, `shading_changed`. In a sequence it stays set until
+    /// the mask falls below [`CONTACT_OFF_LATTICE_CELLS`] (hysteresis).
+    ///
+    /// [`CONTACT_ON_LATTICE_CELLS`]: crate::CONTACT_ON_LATTICE_CELLS
+    /// [`CONTACT_OFF_LATTICE_CELLS`]: crate::CONTACT_OFF_LATTICE_CELLS
+    pub in_contact: bool,
+    /// Area of the contact mask, input px^2.
+    pub area_px2: f32,
+    /// Centroid of the mask, input px, image axes (x right, y down).
+    pub centroid_px: Option<[f32; 2]>,
+    /// Semi-axes `[major, minor]` of the ellipse with the mask's second moments, input px.
+    pub axes_px: Option<[f32; 2]>,
+    /// Direction of the major axis, rad, sensor frame (counter-clockwise from +x as displayed),
+    /// in (-pi/2, pi/2]; `None` for a mask without a direction (a circle).
+    pub orientation_rad: Option<f32>,
+    /// Mean shading change over the mask's measured cells (RMS over R, G, B of the mean
+    /// difference to the reference), intensity levels (0-255): a proxy of the indentation's
+    /// depth and slope.
+    pub shading: Option<f32>,
+    /// Matched markers whose position lies in the mask.
+    pub contact_markers: usize,
+    /// Fraction of the contact's markers that follow the stick motion (the rigid motion most
+    /// of them follow) within [`STICK_TOLERANCE_SPACINGS`] lattice spacings; `None` with fewer
+    /// than [`MIN_CONTACT_MARKERS`] contact markers.
+    ///
+    /// [`STICK_TOLERANCE_SPACINGS`]: crate::STICK_TOLERANCE_SPACINGS
+    /// [`MIN_CONTACT_MARKERS`]: crate::MIN_CONTACT_MARKERS
+    pub stick_ratio: Option<f32>,
+    /// RMS residual of the contact's markers from the stick motion, lattice spacings
+    /// (dimensionless): 0 for a contact that sticks, growing with slip.
+    pub slip_score: Option<f32>,
+    /// Rotation of the stick motion, rad, sensor frame (counter-clockwise positive).
+    pub stick_rotation_rad: Option<f32>,
+    /// Displacement of the stick motion at the contact's centroid, `[dx, dz]`, input px, sensor
+    /// frame.
+    pub stick_translation_px: Option<[f32; 2]>,
+    /// How far the contact's centroid moved against the gel since the contact began (its
+    /// position less where the gel under it at the start went by the stick motion), input px;
+    /// sequences only.
+    pub slip_px: Option<f32>,
+    /// The stick ratio is below [`PARTIAL_SLIP_STICK_RATIO`].
+    ///
+    /// [`PARTIAL_SLIP_STICK_RATIO`]: crate::PARTIAL_SLIP_STICK_RATIO
+    pub partial_slip: bool,
+    /// The contact moved [`GROSS_SLIP_SPACINGS`] lattice spacings against the gel (`slip_px`).
+    ///
+    /// [`GROSS_SLIP_SPACINGS`]: crate::GROSS_SLIP_SPACINGS
+    pub gross_slip: bool,
+    /// Mean curl of the contact's markers with a valid field (dimensionless, sensor frame).
+    pub curl: Option<f32>,
+    /// Mean divergence of the contact's markers with a valid field (dimensionless).
+    pub divergence: Option<f32>,
+    /// The contact cells.
+    pub mask: ContactMask,
 }

@@ -16,6 +16,8 @@ pub struct StageTimings {
     pub match_ms: f64,
     /// Displacement gradient, curl, divergence and the frame means, ms.
     pub field_ms: f64,
+    /// The contact mask and its moments (the shear and slip analysis is in `total_ms` only), ms.
+    pub contact_ms: f64,
     /// The whole frame as the caller sees it (checks, stages, conversion of the result), ms.
     pub total_ms: f64,
 }
@@ -38,6 +40,7 @@ impl StageTimings {
             Stage::Detect => &mut self.detect_ms,
             Stage::Match => &mut self.match_ms,
             Stage::Field | Stage::Reduce => &mut self.field_ms,
+            Stage::Contact => &mut self.contact_ms,
         }
     }
 }

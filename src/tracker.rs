@@ -5,9 +5,10 @@ use std::time::Instant;
 
 use crate::backend::Backend;
 use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
+use crate::contact::{self, ContactState, SlipScratch};
 use crate::cpu::CpuPipeline;
 use crate::error::{Result, TacflowError};
-use crate::params::{state, FrameSums, MarkerOut, NONE};
+use crate::params::{state, ContactOut, ContactSums, FrameSums, MarkerOut, NONE};
 use crate::tactile::{BackendKind, FrameFlags, Marker, MarkerState, TactileFrame};
 use crate::timing::StageTimings;
 
@@ -96,6 +97,12 @@ pub struct MarkerTracker {
     batch_out: Vec<MarkerOut>,
     batch_sums: Vec<FrameSums>,
     batch_timings: Vec<StageTimings>,
+    /// The backend's contact results of the last frame, and of the last batch (one per frame).
+    contact_out: ContactOut,
+    batch_contact: Vec<ContactOut>,
+    /// The contact state of the sequence (hysteresis, where the contact began).
+    contact_state: ContactState,
+    slip_scratch: SlipScratch,
     next_index: u64,
 }
 
@@ -169,6 +176,8 @@ fn frame_flags(
         dot_overflow: sums.dot_overflow > 0,
         tracking_lost: check.slipped() || (judge_jump && check.jumped(spacing)),
         foreign_pattern: check.foreign(spacing) || foreign_dots(sums, markers),
+        // Set by the caller from the contact stage's result.
+        shading_changed: false,
     }
 }
 
@@ -292,6 +301,27 @@ impl MarkerTracker {
         Self::from_calibration(cal, config)
     }
 
+    /// [`MarkerTracker::new`] with more frames without contact, `noise_frames` (each of the
+    /// reference's size and layout), whose variation against the reference sets the contact
+    /// threshold ([`Calibration::from_references`]): the camera's flicker and compression noise,
+    /// which one reference frame cannot show. The frames are not processed.
+    pub fn with_noise_frames(
+        width: u32,
+        height: u32,
+        reference_rgb: &[u8],
+        noise_frames: &[&[u8]],
+        config: &TrackerConfig,
+    ) -> Result<Self> {
+        let cal = Calibration::from_references(
+            width,
+            height,
+            reference_rgb,
+            noise_frames,
+            &config.calibration,
+        )?;
+        Self::from_calibration(cal, config)
+    }
+
     /// A fresh tracker (frame index 0, predictions at the reference) of this tracker's
     /// calibration, with `config`'s backend and tracking mode; `config.calibration` is not
     /// used. No calibration runs: several trackers of one reference (frames matched on several
@@ -312,6 +342,11 @@ impl MarkerTracker {
             jumps: Vec::with_capacity(cal.reference.len()),
             pair_err: Vec::with_capacity(cal.neighbors.len()),
         };
+        let contact_out = ContactOut {
+            sums: ContactSums::default(),
+            mask: vec![0; cal.contact.params.mask_words as usize],
+        };
+        let slip_scratch = SlipScratch::new(cal.reference.len());
         Ok(Self {
             cal,
             engine,
@@ -324,6 +359,10 @@ impl MarkerTracker {
             batch_out: Vec::new(),
             batch_sums: Vec::new(),
             batch_timings: Vec::new(),
+            contact_out,
+            batch_contact: Vec::new(),
+            contact_state: ContactState::default(),
+            slip_scratch,
             next_index: 0,
         })
     }
@@ -380,6 +419,7 @@ impl MarkerTracker {
     /// Forgets the sequence: the next frame is matched against the reference alone.
     pub fn reset_tracking(&mut self) {
         self.pred.copy_from_slice(&self.cal.reference);
+        self.contact_state = ContactState::default();
         self.next_index = 0;
     }
 
@@ -407,9 +447,14 @@ impl MarkerTracker {
             self.pred.copy_from_slice(&self.cal.reference);
         }
         // On error nothing was written: the markers, the prediction and `out` are untouched.
-        let mut sums = self
-            .engine
-            .run(&self.cal, rgb, &self.pred, &mut self.out, &mut timings)?;
+        let mut sums = self.engine.run(
+            &self.cal,
+            rgb,
+            &self.pred,
+            &mut self.out,
+            &mut self.contact_out,
+            &mut timings,
+        )?;
         let spacing = self.cal.params.spacing;
         let n = self.out.len();
         let check = agreement(&self.cal, &self.out, &self.pred, &mut self.scratch);
@@ -436,7 +481,7 @@ impl MarkerTracker {
                 flags = flags2;
             }
         }
-        timings.total_ms = crate::timing::ms(t0.elapsed());
+        flags.shading_changed = contact::shading_changed(&self.contact_out.sums);
 
         // Next prediction: where each marker is now, when every check passed; otherwise the last
         // trusted frame stays the prediction, so a bad frame cannot drag the assignment away.
@@ -446,6 +491,19 @@ impl MarkerTracker {
             }
         }
 
+        if !self.track_sequence {
+            self.contact_state = ContactState::default();
+        }
+        contact::analyse(
+            &self.cal,
+            &self.contact_out,
+            &self.out,
+            &flags,
+            &mut self.contact_state,
+            &mut self.slip_scratch,
+            &mut out.contact,
+        );
+        timings.total_ms = crate::timing::ms(t0.elapsed());
         fill_frame(
             &self.cal,
             &*self.engine,
@@ -531,6 +589,7 @@ impl MarkerTracker {
         self.batch_out.resize(n * m, MarkerOut::default());
         self.batch_sums.resize(n, FrameSums::default());
         self.batch_timings.resize(n, StageTimings::default());
+        self.batch_contact.resize(n, self.contact_out.clone());
         // Lone frames: the prediction is the reference, for every frame.
         self.engine.run_batch(
             &self.cal,
@@ -538,6 +597,7 @@ impl MarkerTracker {
             &self.cal.reference,
             &mut self.batch_out[..n * m],
             &mut self.batch_sums[..n],
+            &mut self.batch_contact[..n],
             &mut self.batch_timings[..n],
         )?;
         let share_ms = crate::timing::ms(t0.elapsed()) / n.max(1) as f64;
@@ -546,7 +606,20 @@ impl MarkerTracker {
             let markers = &self.batch_out[k * m..(k + 1) * m];
             let check = agreement(&self.cal, markers, &self.cal.reference, &mut self.scratch);
             let sums = self.batch_sums[k];
-            let flags = frame_flags(&sums, &check, m, spacing, false);
+            let mut flags = frame_flags(&sums, &check, m, spacing, false);
+            let raw = &self.batch_contact[k];
+            flags.shading_changed = contact::shading_changed(&raw.sums);
+            // Lone frames: no hysteresis, no slip against the gel.
+            let mut lone = ContactState::default();
+            contact::analyse(
+                &self.cal,
+                raw,
+                markers,
+                &flags,
+                &mut lone,
+                &mut self.slip_scratch,
+                &mut frame.contact,
+            );
             let mut timings = self.batch_timings[k];
             timings.total_ms = share_ms;
             fill_frame(

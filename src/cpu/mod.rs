@@ -6,6 +6,7 @@
 //! and the `cpu` backend for machines without a GPU. [`lsq`] is the twin of the least-squares
 //! solve in `shaders/common.wgsl`.
 
+pub mod contact;
 pub mod detect;
 pub mod field;
 pub mod lsq;

@@ -4,11 +4,11 @@
 
 use std::time::Instant;
 
-use super::{detect, field, match_dots, preprocess, reduce};
+use super::{contact, detect, field, match_dots, preprocess, reduce};
 use crate::backend::Backend;
 use crate::calibrate::Calibration;
 use crate::error::Result;
-use crate::params::{Dot, FrameSums, MarkerOut};
+use crate::params::{ContactOut, Dot, FrameSums, MarkerOut};
 use crate::stage::Stage;
 use crate::tactile::BackendKind;
 use crate::timing::{ms, StageTimings};
@@ -26,6 +26,10 @@ pub struct CpuPipeline {
     pub(crate) matching: match_dots::MatchBuffers,
     /// Candidate and dot counts of the last frame.
     detected: DetectedCounts,
+    /// Contact cells of the last frame.
+    pub(crate) contact: contact::ContactBuffers,
+    /// The contact stage's sums of the last frame.
+    contact_sums: crate::params::ContactSums,
 }
 
 impl CpuPipeline {
@@ -39,30 +43,43 @@ impl CpuPipeline {
             dots: Vec::with_capacity(cap),
             matching: match_dots::MatchBuffers::new(cal.reference.len(), cap),
             detected: DetectedCounts::default(),
+            contact: contact::ContactBuffers::new(
+                p,
+                &cal.contact.params,
+                &cal.contact.reference_dots,
+            ),
+            contact_sums: Default::default(),
         }
     }
 
     /// Runs all stages on one RGB8 frame (already checked for size). `pred` is one prediction per
-    /// marker in working px; `out` receives one [`MarkerOut`] per marker. Infallible: every
-    /// buffer was sized at construction.
+    /// marker in working px; `out` receives one [`MarkerOut`] per marker, `contact` the
+    /// contact stage's sums and mask. Infallible: every buffer was sized at construction.
     pub fn run_frame(
         &mut self,
         cal: &Calibration,
         rgb: &[u8],
         pred: &[[f32; 2]],
         out: &mut [MarkerOut],
+        contact: &mut ContactOut,
         timings: &mut StageTimings,
     ) -> FrameSums {
-        self.run_stages(Stage::Preprocess, cal, rgb, pred, out, timings)
+        let sums = self.run_stages(Stage::Preprocess, Stage::LAST, cal, rgb, pred, out, timings);
+        contact.sums = self.contact_sums;
+        contact.mask.clear();
+        contact.mask.extend_from_slice(&self.contact.mask);
+        sums
     }
 
-    /// Runs the stages from `first` to the last, in [`Stage::ALL`]'s order, each timed into
-    /// `timings` (the fields of the stages before `first` are left alone). From
-    /// [`Stage::Match`] on, `rgb` is not read: the match runs on the dots of the last frame
-    /// that was detected.
+    /// Runs the stages from `first` to `last`, in [`Stage::ALL`]'s order, each timed into
+    /// `timings` (the fields of the other stages are left alone). From [`Stage::Match`] to
+    /// [`Stage::Reduce`], `rgb` is not read: the match runs on the dots of the last frame that
+    /// was detected.
+    #[allow(clippy::too_many_arguments)]
     fn run_stages(
         &mut self,
         first: Stage,
+        last: Stage,
         cal: &Calibration,
         rgb: &[u8],
         pred: &[[f32; 2]],
@@ -71,10 +88,10 @@ impl CpuPipeline {
     ) -> FrameSums {
         let p = &cal.params;
         let mut sums = FrameSums::default();
-        for stage in Stage::range(first, Stage::Reduce) {
+        for stage in Stage::range(first, last) {
             timings.reset(stage);
         }
-        for stage in Stage::range(first, Stage::Reduce) {
+        for stage in Stage::range(first, last) {
             let t = Instant::now();
             match stage {
                 Stage::Preprocess => {
@@ -113,6 +130,16 @@ impl CpuPipeline {
                     sums.dot_overflow = self.detected.dot_overflow;
                     sums.dots_valid = self.detected.dots_valid;
                 }
+                Stage::Contact => {
+                    let c = &cal.contact;
+                    self.contact_sums = contact::contact(
+                        &c.params,
+                        rgb,
+                        &c.reference_rgb,
+                        &self.pre.smooth,
+                        &mut self.contact,
+                    );
+                }
             }
             timings.add(stage, ms(t.elapsed()));
         }
@@ -139,9 +166,10 @@ impl Backend for CpuPipeline {
         rgb: &[u8],
         pred: &[[f32; 2]],
         out: &mut [MarkerOut],
+        contact: &mut ContactOut,
         timings: &mut StageTimings,
     ) -> Result<FrameSums> {
-        Ok(self.run_frame(cal, rgb, pred, out, timings))
+        Ok(self.run_frame(cal, rgb, pred, out, contact, timings))
     }
 
     fn rematch(
@@ -152,7 +180,7 @@ impl Backend for CpuPipeline {
         out: &mut [MarkerOut],
         timings: &mut StageTimings,
     ) -> Result<FrameSums> {
-        Ok(self.run_stages(Stage::Match, cal, &[], pred, out, timings))
+        Ok(self.run_stages(Stage::Match, Stage::Reduce, cal, &[], pred, out, timings))
     }
 }
 
@@ -186,7 +214,8 @@ mod tests {
         let mut cpu = CpuPipeline::new(&cal);
         let mut t = StageTimings::default();
         let mut first = vec![MarkerOut::default(); n];
-        cpu.run_frame(&cal, frame.as_raw(), &off, &mut first, &mut t);
+        let mut contact = ContactOut::default();
+        cpu.run_frame(&cal, frame.as_raw(), &off, &mut first, &mut contact, &mut t);
         let mut again = vec![MarkerOut::default(); n];
         let mut t = StageTimings::default();
         let rematched = cpu
@@ -199,7 +228,14 @@ mod tests {
         );
         let mut fresh = CpuPipeline::new(&cal);
         let mut full = vec![MarkerOut::default(); n];
-        let sums = fresh.run_frame(&cal, frame.as_raw(), &cal.reference, &mut full, &mut t);
+        let sums = fresh.run_frame(
+            &cal,
+            frame.as_raw(),
+            &cal.reference,
+            &mut full,
+            &mut contact,
+            &mut t,
+        );
         // Bytes, so that NaN fields (a missing marker's) compare too.
         assert!(bytemuck::bytes_of(&rematched) == bytemuck::bytes_of(&sums));
         let bytes = |m: &[MarkerOut]| bytemuck::cast_slice::<MarkerOut, u8>(m).to_vec();

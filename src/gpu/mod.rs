@@ -9,6 +9,7 @@
 //! [`GpuPipeline::batch_capacity`] frames, in one submission and one small readback (per frame
 //! the frame sums and one `MarkerOut` per marker).
 
+mod contact;
 mod context;
 mod detect;
 mod field;

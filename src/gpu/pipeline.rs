@@ -11,10 +11,13 @@
 //!              ► pred2 = affine(pred[k]) ► the same mutual pass again
 //!  field:      reference, neighbors, dots, assign, pred2 ► markers[k] (MarkerOut)
 //!  reduce:     markers[k], counts, dots ► sums[k] (FrameSums)
+//!  contact:    rgb_words[k], reference, smoothed ► cell_state, cell_shading ► cell_in
+//!              ► contact_mask[k], contact_sums[k] (ContactSums)
 //!  ── the same for frame k + 1, ..., in the same compute pass (wgpu orders the dispatches:
 //!     frame k + 1 overwrites the shared working buffers only after frame k read them) ──
 //!  ── end of the compute pass ──
-//!  readback:   sums[k] (48 B) + markers[k] (48 B each) for every k, one mapped buffer
+//!  readback:   sums[k] (48 B) + markers[k] (48 B each) + contact_sums[k] (48 B)
+//!              + contact_mask[k] (a bit per cell) for every k, one mapped buffer
 //! ```
 //!
 //! A batch slot `k` owns what differs between the frames of one submission: the RGB upload,
@@ -27,6 +30,7 @@ use std::sync::Arc;
 
 use bytemuck::{bytes_of, cast_slice};
 
+use super::contact::ContactStage;
 use super::context::{GpuContext, Readback};
 use super::detect::DetectStage;
 use super::field::FieldStage;
@@ -37,7 +41,7 @@ use super::reduce::ReduceStage;
 use crate::backend::{Backend, BatchFrames};
 use crate::calibrate::Calibration;
 use crate::error::{Result, TacflowError};
-use crate::params::{FrameSums, MarkerOut};
+use crate::params::{ContactOut, ContactSums, FrameSums, MarkerOut};
 use crate::stage::Stage;
 use crate::tactile::BackendKind;
 use crate::timing::StageTimings;
@@ -54,9 +58,13 @@ pub struct GpuPipeline {
     pub(super) mat: MatchStage,
     pub(super) fld: FieldStage,
     pub(super) red: ReduceStage,
+    pub(super) con: ContactStage,
     /// One readback buffer per submission in flight (see [`GpuPipeline::submit_batch`]), each
-    /// with room for a whole batch: segment 2 k holds frame k's sums, 2 k + 1 its markers.
+    /// with room for a whole batch: segment 4 k holds frame k's sums, 4 k + 1 its markers,
+    /// 4 k + 2 its contact sums and 4 k + 3 its contact mask.
     readbacks: Vec<Readback>,
+    /// The contact results of the last batch read back, one per batch slot (masks sized once).
+    contact_out: Vec<ContactOut>,
     /// Frames one submission holds (batch slots).
     capacity: usize,
     markers: usize,
@@ -92,6 +100,8 @@ pub struct InFlight {
     slot: usize,
     frames: usize,
     submission: wgpu::SubmissionIndex,
+    /// The submission ran the contact stage (not a rematch).
+    contact: bool,
 }
 
 impl InFlight {
@@ -161,12 +171,16 @@ impl GpuPipeline {
         let mat = MatchStage::new(c, cal, &constants, &det, capacity)?;
         let fld = FieldStage::new(c, cal, &constants, &det, &mat, capacity)?;
         let red = ReduceStage::new(c, &constants, &det, &fld)?;
+        let con = ContactStage::new(c, cal, &constants, &pre)?;
         let m = cal.reference.len();
+        let words = cal.contact.params.mask_words as usize;
         let segments: Vec<u64> = (0..capacity)
             .flat_map(|_| {
                 [
                     std::mem::size_of::<FrameSums>() as u64,
                     (m * std::mem::size_of::<MarkerOut>()) as u64,
+                    std::mem::size_of::<ContactSums>() as u64,
+                    (words * 4) as u64,
                 ]
             })
             .collect();
@@ -183,7 +197,15 @@ impl GpuPipeline {
             mat,
             fld,
             red,
+            con,
             readbacks,
+            contact_out: vec![
+                ContactOut {
+                    sums: ContactSums::default(),
+                    mask: vec![0; words],
+                };
+                capacity
+            ],
             capacity,
             markers: m,
             frame_bytes: p.input_width as usize * p.input_height as usize * 3,
@@ -243,6 +265,19 @@ impl GpuPipeline {
         out: &mut [MarkerOut],
         sums: &mut [FrameSums],
     ) -> Result<()> {
+        self.run_frames_with_contact(frames, pred, out, sums, &mut [])
+    }
+
+    /// [`GpuPipeline::run_frames`], with frame k's contact result copied into `contact[k]`
+    /// (when `contact` holds that many).
+    fn run_frames_with_contact(
+        &mut self,
+        frames: &dyn BatchFrames,
+        pred: &[[f32; 2]],
+        out: &mut [MarkerOut],
+        sums: &mut [FrameSums],
+        contact: &mut [ContactOut],
+    ) -> Result<()> {
         let (n, m) = (frames.count(), self.markers);
         if out.len() != n * m || sums.len() != n {
             return Err(TacflowError::Config(format!(
@@ -266,6 +301,14 @@ impl GpuPipeline {
                 &mut out[first * m..(first + len) * m],
                 &mut sums[first..first + len],
             )?;
+            for (dst, src) in contact
+                .iter_mut()
+                .skip(first)
+                .take(len)
+                .zip(&self.contact_out)
+            {
+                dst.copy_from(src);
+            }
             first += len;
         }
         Ok(())
@@ -323,12 +366,13 @@ impl GpuPipeline {
             pred,
             slot,
             Stage::Preprocess,
-            Stage::Reduce,
+            Stage::LAST,
         )?;
         Ok(InFlight {
             slot,
             frames: len,
             submission,
+            contact: true,
         })
     }
 
@@ -406,13 +450,18 @@ impl GpuPipeline {
                             Stage::Match => self.mat.encode(&mut pass, &self.det, k),
                             Stage::Field => self.fld.encode(&mut pass, k),
                             Stage::Reduce => self.red.encode(&mut pass, k),
+                            Stage::Contact => self.con.encode(&mut pass, k),
                         }
                     }
                 }
             }
             for k in 0..len {
-                readback.copy_into(&mut encoder, 2 * k, &self.red.sums[k]);
-                readback.copy_into(&mut encoder, 2 * k + 1, &self.fld.markers[k]);
+                readback.copy_into(&mut encoder, 4 * k, &self.red.sums[k]);
+                readback.copy_into(&mut encoder, 4 * k + 1, &self.fld.markers[k]);
+                if last >= Stage::Contact {
+                    readback.copy_into(&mut encoder, 4 * k + 2, &self.con.sums[k]);
+                    readback.copy_into(&mut encoder, 4 * k + 3, &self.con.mask[k]);
+                }
             }
             ctx.queue.submit([encoder.finish()])
         })
@@ -467,6 +516,7 @@ impl GpuPipeline {
                 slot: 0,
                 frames: 1,
                 submission,
+                contact: false,
             },
             out,
             &mut sums,
@@ -507,10 +557,17 @@ impl GpuPipeline {
             )));
         }
         let ctx = &*self.ctx;
+        let contact = &mut self.contact_out;
         self.readbacks[batch.slot].read(ctx, batch.submission, |seg| {
             for (k, (o, s)) in out.chunks_exact_mut(m).zip(sums.iter_mut()).enumerate() {
-                bytemuck::cast_slice_mut::<MarkerOut, u8>(o).copy_from_slice(seg.get(2 * k + 1));
-                *s = bytemuck::pod_read_unaligned::<FrameSums>(seg.get(2 * k));
+                bytemuck::cast_slice_mut::<MarkerOut, u8>(o).copy_from_slice(seg.get(4 * k + 1));
+                *s = bytemuck::pod_read_unaligned::<FrameSums>(seg.get(4 * k));
+                if batch.contact {
+                    let c = &mut contact[k];
+                    c.sums = bytemuck::pod_read_unaligned::<ContactSums>(seg.get(4 * k + 2));
+                    bytemuck::cast_slice_mut::<u32, u8>(&mut c.mask)
+                        .copy_from_slice(seg.get(4 * k + 3));
+                }
             }
         })
     }
@@ -529,10 +586,13 @@ impl Backend for GpuPipeline {
         rgb: &[u8],
         pred: &[[f32; 2]],
         out: &mut [MarkerOut],
+        contact: &mut ContactOut,
         timings: &mut StageTimings,
     ) -> Result<FrameSums> {
         *timings = StageTimings::default();
-        GpuPipeline::run(self, rgb, pred, out)
+        let sums = GpuPipeline::run(self, rgb, pred, out)?;
+        contact.copy_from(&self.contact_out[0]);
+        Ok(sums)
     }
 
     /// The match, field and reduce passes only, on the frame's dots still on the GPU
@@ -551,6 +611,7 @@ impl Backend for GpuPipeline {
 
     /// One submission and one readback per [`GpuPipeline::batch_capacity`] frames; the
     /// per-stage fields of `timings` are left at 0, as in [`Backend::run`].
+    #[allow(clippy::too_many_arguments)]
     fn run_batch(
         &mut self,
         _cal: &Calibration,
@@ -558,10 +619,11 @@ impl Backend for GpuPipeline {
         pred: &[[f32; 2]],
         out: &mut [MarkerOut],
         sums: &mut [FrameSums],
+        contact: &mut [ContactOut],
         timings: &mut [StageTimings],
     ) -> Result<()> {
         timings.fill(StageTimings::default());
-        self.run_frames(frames, pred, out, sums)
+        self.run_frames_with_contact(frames, pred, out, sums, contact)
     }
 
     fn adapter_name(&self) -> Option<&str> {

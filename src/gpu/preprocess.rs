@@ -82,6 +82,16 @@ impl PreprocessStage {
         })
     }
 
+    /// Batch slots (one RGB upload buffer each).
+    pub(crate) fn slots(&self) -> usize {
+        self.rgb_words.len()
+    }
+
+    /// Batch slot `slot`'s RGB upload buffer.
+    pub(crate) fn rgb(&self, slot: usize) -> &wgpu::Buffer {
+        &self.rgb_words[slot]
+    }
+
     /// Uploads the frame as little-endian u32 words into batch slot `slot`'s buffer (made
     /// once).
     pub(crate) fn upload(&self, ctx: &GpuContext, slot: usize, rgb: &[u8]) {

@@ -157,6 +157,16 @@ pub mod entry {
         /// Frame counts and means (one workgroup).
         pub const REDUCE: &str = "reduce";
     }
+
+    /// `shaders/contact.wgsl`.
+    pub mod contact {
+        /// Per-cell shading change against the reference, dots left out.
+        pub const MEASURE_CELLS: &str = "measure_cells";
+        /// Per-cell window vote: the mask.
+        pub const VOTE_CELLS: &str = "vote_cells";
+        /// The packed mask and its moment sums (one workgroup).
+        pub const REDUCE_CONTACT: &str = "reduce_contact";
+    }
 }
 
 /// `shaders/preprocess.wgsl`.
@@ -274,8 +284,31 @@ pub const REDUCE: ShaderStage = ShaderStage {
     ],
 };
 
+/// `shaders/contact.wgsl`.
+pub const CONTACT: ShaderStage = {
+    use entry::contact::*;
+    ShaderStage {
+        name: "contact",
+        source: include_str!("../../shaders/contact.wgsl"),
+        entry_points: &[MEASURE_CELLS, VOTE_CELLS, REDUCE_CONTACT],
+        bindings: &[
+            uniform(0, "params"),
+            uniform(1, "contact"),
+            read(2, "rgb_words"),
+            read(3, "reference_words"),
+            read(4, "reference_dots"),
+            read(5, "smoothed"),
+            read_write(6, "cell_state"),
+            read_write(7, "cell_shading"),
+            read_write(8, "cell_in"),
+            read_write(9, "mask"),
+            read_write(10, "sums"),
+        ],
+    }
+};
+
 /// Every stage, in pipeline order.
-pub const ALL: [ShaderStage; 5] = [PREPROCESS, DETECT, MATCH_DOTS, FIELD, REDUCE];
+pub const ALL: [ShaderStage; 6] = [PREPROCESS, DETECT, MATCH_DOTS, FIELD, REDUCE, CONTACT];
 
 /// The most storage buffers any stage binds: the per-stage limit a device must offer.
 pub const MAX_STORAGE_BUFFERS_PER_STAGE: u32 = {

@@ -17,7 +17,7 @@ use super::{GpuPipeline, FRAMES_IN_FLIGHT};
 use crate::calibrate::{Calibration, CalibrationConfig};
 use crate::cpu::CpuPipeline;
 use crate::error::TacflowError;
-use crate::params::{Affine, Dot, FrameSums, MarkerOut};
+use crate::params::{Affine, ContactOut, Dot, FrameSums, MarkerOut};
 use crate::stage::Stage;
 use crate::timing::StageTimings;
 
@@ -239,7 +239,14 @@ fn detect_candidates_counts_and_dots_equal_the_cpu() {
             let label = format!("{case} frame {k}");
             gpu.run_stage_prefix(f.as_raw(), &cal.reference, Stage::Detect)
                 .expect("GPU detect");
-            let sums = cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut out, &mut t);
+            let sums = cpu.run_frame(
+                &cal,
+                f.as_raw(),
+                &cal.reference,
+                &mut out,
+                &mut ContactOut::default(),
+                &mut t,
+            );
             let (counts, _, _) = gpu_detect(&gpu, &cal);
             assert_eq!(
                 (counts.found, counts.overflow),
@@ -269,6 +276,7 @@ fn detect_overflow_keeps_the_first_candidates_in_raster_order() {
             f.as_raw(),
             &cal.reference,
             &mut out,
+            &mut ContactOut::default(),
             &mut StageTimings::default(),
         );
         gpu.run_stage_prefix(f.as_raw(), &cal.reference, Stage::Detect)
@@ -299,7 +307,14 @@ fn match_assignment_and_pass_2_predictions_equal_the_cpu() {
             let label = format!("{case} frame {k}");
             gpu.run_stage_prefix(f.as_raw(), &cal.reference, Stage::Match)
                 .expect("GPU match");
-            cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut out, &mut t);
+            cpu.run_frame(
+                &cal,
+                f.as_raw(),
+                &cal.reference,
+                &mut out,
+                &mut ContactOut::default(),
+                &mut t,
+            );
             let b = &gpu.mat.bound[0];
             let got = read_back(
                 gpu.context(),
@@ -335,7 +350,14 @@ fn run_both(
     let mut gpu = GpuPipeline::new(cal).expect("GPU pipeline");
     let mut t = StageTimings::default();
     let (mut co, mut go) = (vec![MarkerOut::default(); m], vec![MarkerOut::default(); m]);
-    let cs = cpu.run_frame(cal, rgb, &cal.reference, &mut co, &mut t);
+    let cs = cpu.run_frame(
+        cal,
+        rgb,
+        &cal.reference,
+        &mut co,
+        &mut ContactOut::default(),
+        &mut t,
+    );
     let gs = gpu.run(rgb, &cal.reference, &mut go).expect("GPU frame");
     ((cs, co), (gs, go))
 }
@@ -487,7 +509,14 @@ fn frames_in_flight_give_the_same_results_as_one_at_a_time() {
     assert_eq!(results.len(), frames.len());
     for (k, (f, g)) in frames.iter().zip(&results).enumerate() {
         let mut co = vec![MarkerOut::default(); m];
-        let cs = cpu.run_frame(&cal, f.as_raw(), &cal.reference, &mut co, &mut t);
+        let cs = cpu.run_frame(
+            &cal,
+            f.as_raw(),
+            &cal.reference,
+            &mut co,
+            &mut ContactOut::default(),
+            &mut t,
+        );
         assert_outputs_equal(&format!("in-flight frame {k}"), &(cs, co), g);
     }
 }
@@ -555,7 +584,14 @@ fn a_rematch_equals_a_full_run_from_the_same_predictions() {
                 cast_slice::<MarkerOut, u8>(&again) == cast_slice::<MarkerOut, u8>(&full),
                 "{label}: markers"
             );
-            cpu.run_frame(&cal, f.as_raw(), &off, &mut first, &mut t);
+            cpu.run_frame(
+                &cal,
+                f.as_raw(),
+                &off,
+                &mut first,
+                &mut ContactOut::default(),
+                &mut t,
+            );
             let mut on_cpu = vec![MarkerOut::default(); n];
             let cpu_sums = crate::backend::Backend::rematch(
                 &mut cpu,
@@ -643,4 +679,71 @@ fn a_lost_device_is_a_clean_error_not_a_panic() {
         }
         other => panic!("a frame on a destroyed device gave {other:?}"),
     }
+}
+
+/// The contact stage on both backends: the same cell states' outcome (the packed mask), the
+/// same integer moment sums and counts, the shading sum within rounding (a tree sum on the GPU,
+/// a sequential one here). Real frames with and without contact and the odd-sized gel.
+#[test]
+fn contact_masks_and_moments_equal_the_cpu() {
+    if !gpu_available("contact_stage") {
+        return;
+    }
+    use crate::backend::Backend;
+    let mut in_contact = 0;
+    for (label, cal, frames) in stage_cases() {
+        let m = cal.reference.len();
+        let mut cpu = CpuPipeline::new(&cal);
+        let mut gpu = GpuPipeline::new(&cal).expect("GPU pipeline");
+        for (k, f) in frames.iter().enumerate() {
+            let label = format!("{label} frame {k}");
+            let mut t = StageTimings::default();
+            let (mut co, mut go) = (vec![MarkerOut::default(); m], vec![MarkerOut::default(); m]);
+            let (mut cc, mut gc) = (ContactOut::default(), ContactOut::default());
+            Backend::run(
+                &mut cpu,
+                &cal,
+                f.as_raw(),
+                &cal.reference,
+                &mut co,
+                &mut cc,
+                &mut t,
+            )
+            .expect("CPU frame");
+            Backend::run(
+                &mut gpu,
+                &cal,
+                f.as_raw(),
+                &cal.reference,
+                &mut go,
+                &mut gc,
+                &mut t,
+            )
+            .expect("GPU frame");
+            assert_eq!(
+                cc.mask.len(),
+                cal.contact.params.mask_words as usize,
+                "{label}: mask words"
+            );
+            assert!(cc.mask == gc.mask, "{label}: masks differ");
+            let (a, b) = (cc.sums, gc.sums);
+            let ints = |s: &crate::params::ContactSums| {
+                [
+                    s.cells, s.sum_x, s.sum_y, s.sum_xx, s.sum_xy, s.sum_yy, s.measured, s.passed,
+                    s.shaded,
+                ]
+            };
+            assert_eq!(ints(&a), ints(&b), "{label}: contact sums");
+            assert!(
+                (a.shading_sum - b.shading_sum).abs() <= 1e-4 * a.shading_sum.abs().max(1.0),
+                "{label}: shading sum cpu {} gpu {}",
+                a.shading_sum,
+                b.shading_sum
+            );
+            assert!(a.measured > 0, "{label}: no cell measured");
+            in_contact += (a.cells > 0) as usize;
+        }
+    }
+    // Frames 120 and 190 of the press and slide and the GelSlim press have a contact.
+    assert!(in_contact >= 3, "{in_contact} frames with a contact mask");
 }

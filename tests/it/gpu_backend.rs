@@ -28,14 +28,14 @@ fn steady_state_frames_create_no_gpu_resources() {
     let mut gpu = MarkerTracker::from_image(&reference, &config(BackendChoice::Gpu, true))
         .expect("GPU tracker");
     let built = gpu.gpu_counters().expect("GPU tracker has counters");
-    // 5 stages: detect's one bind group, and one per batch slot for each of the other four
-    // (they name the slot's upload, predictions or results); 19 entry points, one pipeline
+    // 6 stages: detect's one bind group, and one per batch slot for each of the other five
+    // (they name the slot's upload, predictions or results); 22 entry points, one pipeline
     // each (the two passes of match_dots share their three).
     let slots = tacflow::default_batch_capacity(320 * 240 * 3) as u64;
     assert_eq!(slots, 32, "batch slots at 320 x 240");
-    assert_eq!(built.bind_groups, 1 + 4 * slots, "{built:?}");
-    assert_eq!(built.pipelines, 19, "{built:?}");
-    assert_eq!(built.shader_modules, 5, "{built:?}");
+    assert_eq!(built.bind_groups, 1 + 5 * slots, "{built:?}");
+    assert_eq!(built.pipelines, 22, "{built:?}");
+    assert_eq!(built.shader_modules, 6, "{built:?}");
     assert!(built.buffers >= 25, "{built:?}");
     let mut out = tacflow::TactileFrame::default();
     for (k, p) in paths.iter().step_by(20).enumerate() {

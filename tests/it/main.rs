@@ -5,6 +5,7 @@
 //! GPU adapter opened beside it would read.
 
 mod bad_input;
+mod contact;
 mod foreign_frames;
 mod fuzz_frames;
 mod gpu_backend;

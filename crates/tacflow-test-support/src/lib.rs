@@ -220,6 +220,35 @@ pub fn differences(cpu: &TactileFrame, gpu: &TactileFrame) -> Vec<String> {
         (None, None) => {}
         (c, g) => d.push(format!("mean displacement cpu {c:?}, gpu {g:?}")),
     }
+    // Contact: the mask and the decisions exactly (integer moment sums on both backends), the
+    // numbers from them within the marker tolerances (the slip analysis reads the positions).
+    let (c, g) = (&cpu.contact, &gpu.contact);
+    if c.mask != g.mask || c.in_contact != g.in_contact || c.area_px2 != g.area_px2 {
+        d.push(format!(
+            "contact mask: cpu in_contact {} area {}, gpu in_contact {} area {}",
+            c.in_contact, c.area_px2, g.in_contact, g.area_px2
+        ));
+    }
+    if c.centroid_px != g.centroid_px || c.axes_px != g.axes_px {
+        d.push(format!(
+            "contact ellipse: cpu {:?} {:?}, gpu {:?} {:?}",
+            c.centroid_px, c.axes_px, g.centroid_px, g.axes_px
+        ));
+    }
+    if c.contact_markers != g.contact_markers
+        || c.partial_slip != g.partial_slip
+        || c.gross_slip != g.gross_slip
+        || !close_opt(c.stick_ratio, g.stick_ratio, 1e-6)
+        || !close_opt(c.shading, g.shading, 1e-3)
+        || !close_opt(c.curl, g.curl, MEAN_TOL)
+        || !close_opt(c.divergence, g.divergence, MEAN_TOL)
+    {
+        d.push(format!(
+            "contact slip: cpu markers {} stick {:?} slip {}/{} shading {:?}, gpu markers {} stick {:?} slip {}/{} shading {:?}",
+            c.contact_markers, c.stick_ratio, c.partial_slip, c.gross_slip, c.shading,
+            g.contact_markers, g.stick_ratio, g.partial_slip, g.gross_slip, g.shading
+        ));
+    }
     d
 }
 

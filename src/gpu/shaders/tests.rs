@@ -6,7 +6,9 @@
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 
 use super::{Access, Binding, ShaderStage, ALL, COMMON, MAX_STORAGE_BUFFERS_PER_STAGE};
-use crate::params::{state, Affine, Dot, FrameSums, MarkerOut, StageParams};
+use crate::params::{
+    state, Affine, ContactParams, ContactSums, Dot, FrameSums, MarkerOut, StageParams,
+};
 
 fn parse_and_validate(stage: &ShaderStage) -> naga::Module {
     let src = stage.compose();
@@ -31,7 +33,7 @@ fn parse_and_validate(stage: &ShaderStage) -> naga::Module {
 
 #[test]
 fn every_stage_shader_validates_with_naga() {
-    assert_eq!(ALL.len(), 5);
+    assert_eq!(ALL.len(), crate::stage::Stage::ALL.len());
     for stage in &ALL {
         let module = parse_and_validate(stage);
         for ep in stage.entry_points {
@@ -127,7 +129,10 @@ fn a_binding_mismatch_is_caught() {
 
 #[test]
 fn the_storage_limit_is_the_largest_stage() {
-    assert_eq!(MAX_STORAGE_BUFFERS_PER_STAGE, 9, "match_dots binds 9");
+    assert_eq!(
+        MAX_STORAGE_BUFFERS_PER_STAGE, 9,
+        "match_dots and contact bind 9"
+    );
     for stage in &ALL {
         assert!(stage.storage_buffers() <= MAX_STORAGE_BUFFERS_PER_STAGE);
     }
@@ -177,6 +182,21 @@ fn wgsl_struct_mirrors_have_the_rust_sizes() {
             .unwrap_or_else(|| panic!("common.wgsl has no struct {name}"));
         assert_eq!(layouter[handle].size as usize, size, "size of {name}");
     }
+    // The contact stage's own structs, declared in its file.
+    let module = parse_and_validate(&super::CONTACT);
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    for (name, size) in [
+        ("ContactParams", std::mem::size_of::<ContactParams>()),
+        ("ContactSums", std::mem::size_of::<ContactSums>()),
+    ] {
+        let (handle, _) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("contact.wgsl has no struct {name}"));
+        assert_eq!(layouter[handle].size as usize, size, "size of {name}");
+    }
 }
 
 /// `const NAME: T = V;` appears in `src`.
@@ -214,6 +234,17 @@ fn shared_constants_match_the_rust_ones() {
         has_const(field, "FIELD_MIN_NEIGHBORS", "u32", &format!("{min_nb}u")),
         "FIELD_MIN_NEIGHBORS is not {min_nb} in field.wgsl"
     );
+    let contact = super::CONTACT.source;
+    for (name, v) in [
+        ("CELL_MEASURED", crate::cpu::contact::cell::MEASURED),
+        ("CELL_PASSED", crate::cpu::contact::cell::PASSED),
+        ("CELL_BARE_SHIFT", crate::cpu::contact::cell::BARE_SHIFT),
+    ] {
+        assert!(
+            has_const(contact, name, "u32", &format!("{v}u")),
+            "{name} is not {v} in contact.wgsl"
+        );
+    }
     let matching = super::MATCH_DOTS.source;
     let min_pairs = crate::cpu::match_dots::AFFINE_MIN_PAIRS;
     assert!(

@@ -1,0 +1,352 @@
+//! Contact and slip per frame: the contact geometry from the contact stage's integer moment
+//! sums, and the shear and slip analysis of the markers inside the contact (its calibration is
+//! `src/contact_noise.rs`). The per-pixel work is
+//! the `contact` stage (`shaders/contact.wgsl`, twin `src/cpu/contact.rs`); everything here
+//! runs on the host on a few hundred numbers per frame, the same for both backends.
+//!
+//! Units: input px (x right, y down) for positions and areas in the image, the sensor frame
+//! (x right, z up) for displacements and angles; shading in intensity levels (0-255 scale).
+
+use crate::params::{state, ContactSums, MarkerOut};
+use crate::tactile::{ContactFrame, ContactMask};
+
+/// A frame is in contact once its mask covers this many lattice cells (spacing^2): a touch
+/// smaller than one lattice cell moves one marker at most and is not told from noise.
+pub const CONTACT_ON_LATTICE_CELLS: f32 = 1.0;
+/// ...and stays in contact (sequence hysteresis) until the mask falls below this many.
+pub const CONTACT_OFF_LATTICE_CELLS: f32 = 0.5;
+/// More than this fraction of the measured cells above the threshold is a change of the whole
+/// gel's shading (lighting, exposure, another sensor), not a contact: flagged, never a contact.
+pub const GLOBAL_CHANGE_FRACTION: f32 = 0.8;
+/// A marker follows the contact's rigid (stick) motion when its residual is under this many
+/// lattice spacings: well above the tracker's sub-pixel noise, far below the half lattice step
+/// at which an assignment becomes ambiguous.
+pub const STICK_TOLERANCE_SPACINGS: f32 = 0.1;
+/// `partial_slip` is set when the stick ratio falls below this: less than 70 % of the contact's
+/// markers follow one rigid motion.
+pub const PARTIAL_SLIP_STICK_RATIO: f32 = 0.7;
+/// `gross_slip` is set when the contact's centroid moved this many lattice spacings against
+/// the gel (its motion since the contact began, less the stick motion of the gel at the
+/// centroid): half a lattice step, more than a contact's growth shifts it.
+pub const GROSS_SLIP_SPACINGS: f32 = 0.5;
+/// Fewest matched markers inside the contact for a stick ratio and a rigid fit.
+pub const MIN_CONTACT_MARKERS: usize = 4;
+
+/// The frame's contact geometry from the stage's sums: input px, image axes for positions,
+/// the sensor frame for the orientation. `cell_px` is the cell edge in input px.
+pub(crate) fn geometry(sums: &ContactSums, cell_px: f64, out: &mut ContactFrame) {
+    let n = sums.cells as f64;
+    out.area_px2 = (n * cell_px * cell_px) as f32;
+    out.shading = (sums.shaded > 0).then(|| sums.shading_sum / sums.shaded as f32);
+    if sums.cells == 0 {
+        out.centroid_px = None;
+        out.axes_px = None;
+        out.orientation_rad = None;
+        return;
+    }
+    let (mx, my) = (sums.sum_x as f64 / n, sums.sum_y as f64 / n);
+    // Cell units; a cell's own extent adds 1/12 to each variance (a uniform square).
+    let cxx = sums.sum_xx as f64 / n - mx * mx + 1.0 / 12.0;
+    let cyy = sums.sum_yy as f64 / n - my * my + 1.0 / 12.0;
+    let cxy = sums.sum_xy as f64 / n - mx * my;
+    let half_tr = 0.5 * (cxx + cyy);
+    let root = (0.25 * (cxx - cyy).powi(2) + cxy * cxy).sqrt();
+    // A uniform ellipse of semi-axes a, b has variances a^2 / 4 and b^2 / 4 along its axes.
+    let major = 2.0 * (half_tr + root).max(0.0).sqrt() * cell_px;
+    let minor = 2.0 * (half_tr - root).max(0.0).sqrt() * cell_px;
+    out.centroid_px = Some([
+        ((mx + 0.5) * cell_px - 0.5) as f32,
+        ((my + 0.5) * cell_px - 0.5) as f32,
+    ]);
+    out.axes_px = Some([major as f32, minor as f32]);
+    // Image axes (y down) give the major axis at 0.5 atan2(2 cxy, cxx - cyy) clockwise as
+    // displayed; the sensor frame (z up) counts counter-clockwise: the sign flips.
+    let theta_img = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+    out.orientation_rad = (root > 0.0).then_some(-theta_img as f32);
+}
+
+/// Whether cell (`cx`, `cy`) of `mask` is in the contact.
+pub(crate) fn in_mask(mask: &ContactMask, x_px: f32, y_px: f32) -> bool {
+    let l = mask.cell_px as f32;
+    if x_px < -0.5 || y_px < -0.5 {
+        return false;
+    }
+    let (cx, cy) = (
+        ((x_px + 0.5) / l).floor() as u32,
+        ((y_px + 0.5) / l).floor() as u32,
+    );
+    if cx >= mask.cells_x || cy >= mask.cells_y {
+        return false;
+    }
+    let i = (cy * mask.cells_x + cx) as usize;
+    mask.words
+        .get(i >> 5)
+        .is_some_and(|w| (w >> (i & 31)) & 1 != 0)
+}
+
+/// Scratch space of [`slip`], one entry per marker (no allocation once sized).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SlipScratch {
+    /// Reference and current position of the matched markers inside the contact, input px.
+    pairs: Vec<([f64; 2], [f64; 2])>,
+    /// Whether each pair is an inlier of the best rigid motion.
+    inlier: Vec<bool>,
+}
+
+impl SlipScratch {
+    pub(crate) fn new(markers: usize) -> Self {
+        Self {
+            pairs: Vec::with_capacity(markers),
+            inlier: Vec::with_capacity(markers),
+        }
+    }
+}
+
+/// A rigid motion q = R(theta) p + t, input px, image axes.
+#[derive(Clone, Copy, Debug)]
+struct Rigid {
+    cos: f64,
+    sin: f64,
+    t: [f64; 2],
+}
+
+impl Rigid {
+    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        [
+            self.cos * p[0] - self.sin * p[1] + self.t[0],
+            self.sin * p[0] + self.cos * p[1] + self.t[1],
+        ]
+    }
+
+    /// The point p with `apply(p) = q`.
+    fn invert(&self, q: [f64; 2]) -> [f64; 2] {
+        let (x, y) = (q[0] - self.t[0], q[1] - self.t[1]);
+        [self.cos * x + self.sin * y, -self.sin * x + self.cos * y]
+    }
+
+    /// The least-squares rigid motion (2-D Procrustes) of the pairs `use_pair` selects.
+    fn fit(pairs: &[([f64; 2], [f64; 2])], use_pair: impl Fn(usize) -> bool) -> Option<Self> {
+        let (mut n, mut sp, mut sq) = (0.0, [0.0; 2], [0.0; 2]);
+        for (i, (p, q)) in pairs.iter().enumerate() {
+            if use_pair(i) {
+                n += 1.0;
+                sp = [sp[0] + p[0], sp[1] + p[1]];
+                sq = [sq[0] + q[0], sq[1] + q[1]];
+            }
+        }
+        if n < 2.0 {
+            return None;
+        }
+        let (mp, mq) = ([sp[0] / n, sp[1] / n], [sq[0] / n, sq[1] / n]);
+        let (mut a, mut b) = (0.0, 0.0);
+        for (i, (p, q)) in pairs.iter().enumerate() {
+            if use_pair(i) {
+                let (px, py) = (p[0] - mp[0], p[1] - mp[1]);
+                let (qx, qy) = (q[0] - mq[0], q[1] - mq[1]);
+                a += px * qx + py * qy;
+                b += px * qy - py * qx;
+            }
+        }
+        let theta = b.atan2(a);
+        let (sin, cos) = theta.sin_cos();
+        let t = [
+            mq[0] - (cos * mp[0] - sin * mp[1]),
+            mq[1] - (sin * mp[0] + cos * mp[1]),
+        ];
+        Some(Self { cos, sin, t })
+    }
+}
+
+/// The shear and slip analysis of one frame, into `out`: the matched markers (`markers`,
+/// working px, `reference` their reference positions) whose current position lies in the
+/// contact mask, the rigid motion most of them follow (the largest group moving together,
+/// fitted as a rigid motion by least squares), the stick
+/// ratio, the slip score, `partial_slip`, and the contact region's mean curl and divergence.
+/// `to_input` turns working px into input px; `spacing_px` is the lattice spacing, input px.
+fn slip(
+    markers: &[MarkerOut],
+    reference: &[[f32; 2]],
+    to_input: impl Fn(f32) -> f32,
+    spacing_px: f32,
+    scratch: &mut SlipScratch,
+    out: &mut ContactFrame,
+) -> Option<Rigid> {
+    let tol = (STICK_TOLERANCE_SPACINGS * spacing_px) as f64;
+    scratch.pairs.clear();
+    let (mut curl, mut div, mut field) = (0.0f32, 0.0f32, 0u32);
+    let mut contact_markers = 0usize;
+    for (m, r) in markers.iter().zip(reference) {
+        if m.state != state::MATCHED {
+            continue;
+        }
+        let q = [to_input(m.x), to_input(m.y)];
+        if !in_mask(&out.mask, q[0], q[1]) {
+            continue;
+        }
+        contact_markers += 1;
+        scratch.pairs.push((
+            [to_input(r[0]) as f64, to_input(r[1]) as f64],
+            [q[0] as f64, q[1] as f64],
+        ));
+        if m.field_valid != 0 {
+            field += 1;
+            curl += m.curl;
+            div += m.divergence;
+        }
+    }
+    out.contact_markers = contact_markers;
+    out.curl = (field > 0).then(|| curl / field as f32);
+    out.divergence = (field > 0).then(|| div / field as f32);
+    out.stick_ratio = None;
+    out.slip_score = None;
+    out.stick_rotation_rad = None;
+    out.stick_translation_px = None;
+    out.partial_slip = false;
+    let pairs = &scratch.pairs;
+    let n = pairs.len();
+    if n < MIN_CONTACT_MARKERS {
+        return None;
+    }
+    let residual = |m: &Rigid, (p, q): &([f64; 2], [f64; 2])| {
+        let e = m.apply(*p);
+        ((e[0] - q[0]).powi(2) + (e[1] - q[1]).powi(2)).sqrt()
+    };
+    // The stick motion: the largest group of markers that move together, each within half the
+    // tolerance of one of them (so within the tolerance of each other; a wider group would let
+    // one compromise motion explain a slip that spreads the markers' motion over twice the
+    // tolerance), ties to the smaller sum of differences; then the rigid motion of that group
+    // by least squares. The group's displacements are translations: a rotation of the stick
+    // region by theta over a contact of radius R spreads them by theta R, so the rigid fit takes
+    // up only rotations under half the tolerance over the radius. n^2 differences.
+    let half = 0.5 * tol;
+    let disp = |(p, q): &([f64; 2], [f64; 2])| [q[0] - p[0], q[1] - p[1]];
+    let near = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    let mut best: Option<(usize, f64, usize)> = None;
+    for (i, pi) in pairs.iter().enumerate() {
+        let di = disp(pi);
+        let (mut k, mut s) = (0usize, 0.0);
+        for pq in pairs {
+            let r = near(disp(pq), di);
+            if r < half {
+                k += 1;
+                s += r;
+            }
+        }
+        if best.is_none_or(|(bk, bs, _)| k > bk || (k == bk && s < bs)) {
+            best = Some((k, s, i));
+        }
+    }
+    let (_, _, seed) = best?;
+    let ds = disp(&pairs[seed]);
+    scratch.inlier.clear();
+    scratch
+        .inlier
+        .extend(pairs.iter().map(|pq| near(disp(pq), ds) < half));
+    let inlier = &scratch.inlier;
+    let stick = Rigid::fit(pairs, |k| inlier[k]).unwrap_or(Rigid {
+        cos: 1.0,
+        sin: 0.0,
+        t: ds,
+    });
+    let (mut k, mut ss) = (0usize, 0.0);
+    for pq in pairs {
+        let r = residual(&stick, pq);
+        k += (r < tol) as usize;
+        ss += r * r;
+    }
+    let ratio = k as f32 / n as f32;
+    out.stick_ratio = Some(ratio);
+    out.slip_score = Some(((ss / n as f64).sqrt() / spacing_px as f64) as f32);
+    // Image axes: R(theta) with y down turns clockwise as displayed; the sensor frame's angle
+    // is counter-clockwise.
+    out.stick_rotation_rad = Some(-(stick.sin.atan2(stick.cos)) as f32);
+    // The stick motion's translation at the contact's centroid, sensor frame.
+    if let Some(c) = out.centroid_px {
+        let c = [c[0] as f64, c[1] as f64];
+        let e = stick.apply(c);
+        out.stick_translation_px = Some([(e[0] - c[0]) as f32, -(e[1] - c[1]) as f32]);
+    }
+    out.partial_slip = ratio < PARTIAL_SLIP_STICK_RATIO;
+    Some(stick)
+}
+
+/// The contact state a sequence carries from frame to frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct ContactState {
+    /// The last frame was in contact (hysteresis).
+    in_contact: bool,
+    /// Where the contact's centroid was at its start, taken back to the reference by the stick
+    /// motion of that frame: the point of the gel the contact began on, input px.
+    anchor: Option<[f64; 2]>,
+}
+
+/// The whole contact result of one frame into `out`: the backend's mask and sums `raw`, the
+/// frame's markers (`markers`, working px) and flags, and the sequence's `state` (a fresh
+/// default for a lone frame: no hysteresis, no slip against the gel).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn analyse(
+    cal: &crate::calibrate::Calibration,
+    raw: &crate::params::ContactOut,
+    markers: &[MarkerOut],
+    flags: &crate::tactile::FrameFlags,
+    state: &mut ContactState,
+    scratch: &mut SlipScratch,
+    out: &mut ContactFrame,
+) {
+    let c = &cal.contact.params;
+    let cell_px = c.cell * cal.params.downscale;
+    out.mask.cells_x = c.cells_x;
+    out.mask.cells_y = c.cells_y;
+    out.mask.cell_px = cell_px;
+    out.mask.words.clear();
+    out.mask.words.extend_from_slice(&raw.mask);
+    geometry(&raw.sums, cell_px as f64, out);
+    let spacing = cal.spacing_px;
+    let lattice_cell = spacing * spacing;
+    let trusted = !(flags.no_markers
+        || flags.low_match
+        || flags.dot_overflow
+        || flags.foreign_pattern
+        || flags.shading_changed);
+    let on_area = if state.in_contact {
+        CONTACT_OFF_LATTICE_CELLS
+    } else {
+        CONTACT_ON_LATTICE_CELLS
+    } * lattice_cell;
+    out.in_contact = trusted && out.area_px2 >= on_area;
+    let stick = slip(
+        markers,
+        &cal.reference,
+        |v| cal.to_input(v),
+        spacing,
+        scratch,
+        out,
+    );
+    out.slip_px = None;
+    out.gross_slip = false;
+    if !out.in_contact {
+        *state = ContactState::default();
+        out.partial_slip = false;
+        return;
+    }
+    state.in_contact = true;
+    let Some(centroid) = out.centroid_px.map(|c| [c[0] as f64, c[1] as f64]) else {
+        return;
+    };
+    match (state.anchor, stick) {
+        (None, Some(s)) => state.anchor = Some(s.invert(centroid)),
+        (None, None) => state.anchor = Some(centroid),
+        (Some(anchor), Some(s)) => {
+            let g = s.apply(anchor);
+            let d = ((centroid[0] - g[0]).powi(2) + (centroid[1] - g[1]).powi(2)).sqrt();
+            out.slip_px = Some(d as f32);
+            out.gross_slip = d >= (GROSS_SLIP_SPACINGS * spacing) as f64;
+        }
+        (Some(_), None) => {}
+    }
+}
+
+/// Whether the frame's shading changed all over the gel (see [`GLOBAL_CHANGE_FRACTION`]).
+pub(crate) fn shading_changed(sums: &ContactSums) -> bool {
+    sums.measured > 0 && sums.passed as f32 > GLOBAL_CHANGE_FRACTION * sums.measured as f32
+}
