@@ -66,7 +66,7 @@ struct FrameSums {
     matched: u32,
     inferred: u32,
     field_valid: u32,
-    _pad0: u32,
+    mean_dot_contrast: f32,
     _pad1: u32,
     mean_ux: f32,
     mean_uy: f32,

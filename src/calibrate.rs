@@ -195,6 +195,8 @@ pub struct Calibration {
     pub(crate) spacing_px: f32,
     /// The contact stage's constants, the reference's pixels and its dot mask.
     pub(crate) contact: ContactCalibration,
+    /// Mean contrast of the reference's markers' dots, intensity levels.
+    pub(crate) dot_contrast: f32,
 }
 
 impl Calibration {
@@ -376,6 +378,8 @@ impl Calibration {
         )?;
 
         let reference: Vec<[f32; 2]> = dots.iter().map(|d| [d.x, d.y]).collect();
+        // As the reduce stage measures a frame's dots.
+        let dot_contrast = dots.iter().map(|d| d.contrast).sum::<f32>() / dots.len() as f32;
         p.marker_count = reference.len() as u32;
         let mut neighbors = neighbor_table(&reference, NEIGHBOR_RADIUS_SPACINGS * s);
         // Dots that touch the border are cut: their centroids are biased, so they are tracked
@@ -408,6 +412,7 @@ impl Calibration {
             dot_diameter_px: d_in,
             spacing_px: s_in,
             contact,
+            dot_contrast,
         })
     }
 }

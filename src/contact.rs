@@ -307,7 +307,8 @@ pub(crate) fn analyse(
         || flags.low_match
         || flags.dot_overflow
         || flags.foreign_pattern
-        || flags.shading_changed);
+        || flags.shading_changed
+        || flags.faint_dots);
     let on_area = if state.in_contact {
         CONTACT_OFF_LATTICE_CELLS
     } else {

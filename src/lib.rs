@@ -97,8 +97,8 @@ pub use tactile::{
 };
 pub use timing::StageTimings;
 pub use tracker::{
-    BackendChoice, MarkerTracker, TrackerConfig, FOREIGN_PAIR_SPACINGS, HALF_LATTICE_STEP,
-    JUMP_SPACINGS,
+    BackendChoice, MarkerTracker, TrackerConfig, BLUR_CONTRAST_FRACTION, FOREIGN_PAIR_SPACINGS,
+    HALF_LATTICE_STEP, JUMP_SPACINGS,
 };
 
 // The benchmarks' API (feature `bench-internals`, not stable): the GPU pipeline run directly,

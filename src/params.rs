@@ -146,8 +146,11 @@ pub struct FrameSums {
     pub inferred: u32,
     /// Markers with a valid field estimate.
     pub field_valid: u32,
+    /// Mean contrast of the accepted dots, intensity levels (0 without dots): a blurred frame's
+    /// dots are fainter.
+    pub mean_dot_contrast: f32,
     /// Padding to the WGSL struct's 16-byte alignment.
-    pub _pad: [u32; 2],
+    pub _pad: u32,
     /// Mean x displacement of matched markers, working px, image axes (x right).
     pub mean_ux: f32,
     /// Mean y displacement of matched markers, working px, image axes (y down).

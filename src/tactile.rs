@@ -103,6 +103,11 @@ pub struct FrameFlags {
     ///
     /// [`GLOBAL_CHANGE_FRACTION`]: crate::GLOBAL_CHANGE_FRACTION
     pub shading_changed: bool,
+    /// The dots are faint: their mean contrast is under [`BLUR_CONTRAST_FRACTION`] of the
+    /// reference's (a blurred, out-of-focus or fogged frame). Never a contact.
+    ///
+    /// [`BLUR_CONTRAST_FRACTION`]: crate::BLUR_CONTRAST_FRACTION
+    pub faint_dots: bool,
 }
 
 impl FrameFlags {
@@ -114,7 +119,8 @@ impl FrameFlags {
             || self.dot_overflow
             || self.tracking_lost
             || self.foreign_pattern
-            || self.shading_changed)
+            || self.shading_changed
+            || self.faint_dots)
     }
 
     /// The names of the set flags.
@@ -128,6 +134,7 @@ impl FrameFlags {
             (self.tracking_lost, "tracking_lost"),
             (self.foreign_pattern, "foreign_pattern"),
             (self.shading_changed, "shading_changed"),
+            (self.faint_dots, "faint_dots"),
         ] {
             if on {
                 v.push(name);
@@ -222,7 +229,7 @@ impl ContactMask {
 pub struct ContactFrame {
     /// Something touches the gel: the mask covers [`CONTACT_ON_LATTICE_CELLS`] lattice cells
     /// (spacing^2) and the frame carries none of the flags `no_markers`, `low_match`,
-    /// `dot_overflow`, `foreign_pattern`, `shading_changed`. In a sequence it stays set until
+    /// `dot_overflow`, `foreign_pattern`, `shading_changed`, `faint_dots`. In a sequence it stays set until
     /// the mask falls below [`CONTACT_OFF_LATTICE_CELLS`] (hysteresis).
     ///
     /// [`CONTACT_ON_LATTICE_CELLS`]: crate::CONTACT_ON_LATTICE_CELLS

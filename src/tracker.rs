@@ -178,7 +178,19 @@ fn frame_flags(
         foreign_pattern: check.foreign(spacing) || foreign_dots(sums, markers),
         // Set by the caller from the contact stage's result.
         shading_changed: false,
+        faint_dots: false,
     }
+}
+
+/// A frame whose accepted dots have under this fraction of the reference's mean contrast is
+/// blurred (out of focus, fogged, moving fast): a sharp gel's dots keep their contrast under a
+/// press, blur spreads each dot's darkness over a wider disc and halves its peak within a dot
+/// diameter of blur.
+pub const BLUR_CONTRAST_FRACTION: f32 = 0.5;
+
+/// The frame's dots are faint (see [`BLUR_CONTRAST_FRACTION`]).
+fn faint_dots(sums: &FrameSums, cal: &Calibration) -> bool {
+    sums.dots_valid > 0 && sums.mean_dot_contrast < BLUR_CONTRAST_FRACTION * cal.dot_contrast
 }
 
 /// Most accepted dots of the frame match no marker while most markers found no dot: the
@@ -482,6 +494,7 @@ impl MarkerTracker {
             }
         }
         flags.shading_changed = contact::shading_changed(&self.contact_out.sums);
+        flags.faint_dots = faint_dots(&sums, &self.cal);
 
         // Next prediction: where each marker is now, when every check passed; otherwise the last
         // trusted frame stays the prediction, so a bad frame cannot drag the assignment away.
@@ -609,6 +622,7 @@ impl MarkerTracker {
             let mut flags = frame_flags(&sums, &check, m, spacing, false);
             let raw = &self.batch_contact[k];
             flags.shading_changed = contact::shading_changed(&raw.sums);
+            flags.faint_dots = faint_dots(&sums, &self.cal);
             // Lone frames: no hysteresis, no slip against the gel.
             let mut lone = ContactState::default();
             contact::analyse(

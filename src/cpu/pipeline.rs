@@ -129,6 +129,7 @@ impl CpuPipeline {
                     sums.candidates = self.detected.candidates;
                     sums.dot_overflow = self.detected.dot_overflow;
                     sums.dots_valid = self.detected.dots_valid;
+                    sums.mean_dot_contrast = reduce::mean_dot_contrast(&self.dots);
                 }
                 Stage::Contact => {
                     let c = &cal.contact;

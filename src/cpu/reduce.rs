@@ -5,7 +5,24 @@
 //! mean curl and divergence over markers with a valid field (the paper's Curl is this mean).
 //! Means of empty sets are 0 and are reported as absent by the tracker.
 
-use crate::params::{state, FrameSums, MarkerOut};
+use crate::params::{state, Dot, FrameSums, MarkerOut};
+
+/// The mean contrast of the accepted dots (contrast above 0), intensity levels; 0 without any
+/// (the shader's tree sum differs from this sequential one by rounding).
+pub fn mean_dot_contrast(dots: &[Dot]) -> f32 {
+    let (mut sum, mut n) = (0.0f32, 0u32);
+    for d in dots {
+        if d.contrast > 0.0 {
+            sum += d.contrast;
+            n += 1;
+        }
+    }
+    if n > 0 {
+        sum / n as f32
+    } else {
+        0.0
+    }
+}
 
 /// Reduces per-marker results to frame sums. Detection counts are filled in by the caller.
 pub fn reduce(reference: &[[f32; 2]], markers: &[MarkerOut]) -> FrameSums {

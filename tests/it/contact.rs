@@ -382,3 +382,64 @@ fn gelslim_ball_presses_are_in_contact_and_near_circular() {
     );
     assert!(median >= 0.8, "median axis ratio {median:.2}");
 }
+
+/// Bad frames never give a contact, and say why through their flags: over-exposed, dark,
+/// blurred (by a dot diameter), another sensor's frame, noise. A no-contact frame of the GelSight Mini sample
+/// (frame 30) is made bad in each way and given to a tracker of its frame 0 (lone frames).
+#[test]
+fn bad_frames_give_flags_never_a_contact() {
+    let dir = common::samples_dir().join("gsmini-press-slide");
+    let reference = common::load(&dir.join("frame_0000.png"));
+    let good = common::load(&dir.join("frame_0030.png"));
+    let (w, h) = reference.dimensions();
+    let map = |f: &dyn Fn(u8) -> u8| {
+        let mut img = good.clone();
+        for p in img.pixels_mut() {
+            p.0 = p.0.map(f);
+        }
+        img
+    };
+    let gelslim = common::load(
+        &common::samples_dir()
+            .join("gelslim-ball-press")
+            .join("ref.jpg"),
+    );
+    let mut rng = tacflow::SplitMix64(3);
+    let noise = image::RgbImage::from_fn(w, h, |_, _| {
+        image::Rgb([0; 3].map(|_: u8| (rng.next_u64() & 0xff) as u8))
+    });
+    let cases: Vec<(&str, image::RgbImage)> = vec![
+        ("over-exposed", map(&|v| v.saturating_mul(3))),
+        ("white", map(&|_| 255)),
+        ("dark", map(&|v| v / 8)),
+        ("black", map(&|_| 0)),
+        // Blurred by 5 px (half a dot diameter): the dots fade (`faint_dots`) and many are
+        // lost; by 11 px (a dot diameter) they vanish. A milder blur (4 px) keeps their
+        // contrast above half, is not flagged and reads as a contact of about 21 000 px^2 (a
+        // known gap, stated in the closing note).
+        ("blurred by 5 px", image::imageops::blur(&good, 5.0)),
+        ("blurred by 11 px", image::imageops::blur(&good, 11.0)),
+        (
+            "another sensor's frame",
+            image::imageops::resize(&gelslim, w, h, image::imageops::FilterType::Triangle),
+        ),
+        ("noise", noise),
+    ];
+    let mut tracker = MarkerTracker::from_image(&reference, &lone()).expect("calibration");
+    let ok = tracker.process(&good).expect("good frame");
+    assert!(
+        ok.flags.is_clear() && !ok.contact.in_contact,
+        "{:?}",
+        ok.flags.names()
+    );
+    for (name, frame) in cases {
+        let f = tracker.process(&frame).expect("process");
+        eprintln!(
+            "{name}: flags {:?}, contact mask {} px^2",
+            f.flags.names(),
+            f.contact.area_px2
+        );
+        assert!(!f.contact.in_contact, "{name}: in contact");
+        assert!(!f.flags.is_clear(), "{name}: no flag");
+    }
+}
