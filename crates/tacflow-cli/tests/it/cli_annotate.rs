@@ -335,6 +335,10 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
             "mean_displacement_dz_px" => "/mean_displacement_px/1".into(),
             "mean_displacement_dx_mm" => "/mean_displacement_mm/0".into(),
             "mean_displacement_dz_mm" => "/mean_displacement_mm/1".into(),
+            "contact_centroid_x_px" => "/contact_centroid_px/0".into(),
+            "contact_centroid_y_px" => "/contact_centroid_px/1".into(),
+            "contact_major_px" => "/contact_axes_px/0".into(),
+            "contact_minor_px" => "/contact_axes_px/1".into(),
             c => format!("/{c}"),
         }
     };
@@ -342,12 +346,21 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
     for (row, w) in rows.iter().zip(&want) {
         assert_eq!(row.len(), header.len());
         for (col, cell) in header.iter().zip(row) {
-            // Without a scale the mm pair is null as a whole: its columns are empty.
+            // Without a scale the mm pair is null as a whole: its columns are empty (so are
+            // the contact's centroid and axes without a contact mask).
             let p = match ptr(col) {
                 p if p.starts_with("/mean_displacement_mm/")
                     && w["mean_displacement_mm"].is_null() =>
                 {
                     "/mean_displacement_mm".to_string()
+                }
+                p if p.starts_with("/contact_centroid_px/")
+                    && w["contact_centroid_px"].is_null() =>
+                {
+                    "/contact_centroid_px".to_string()
+                }
+                p if p.starts_with("/contact_axes_px/") && w["contact_axes_px"].is_null() => {
+                    "/contact_axes_px".to_string()
                 }
                 p => p,
             };
@@ -372,6 +385,7 @@ fn features_file_equals_tacflow_features_in_json_lines_and_csv() {
                     let names: Vec<&str> = a.iter().map(|x| x.as_str().unwrap()).collect();
                     assert_eq!(*cell, names.join(" "), "{col}");
                 }
+                Value::Bool(b) => assert_eq!(*cell, b.to_string(), "{col}"),
                 other => panic!("{col}: unexpected {other}"),
             }
             compared += 1;

@@ -153,7 +153,7 @@ fn untracked_frames_in_parallel_give_the_output_of_one_job_in_stream_order() {
                     .filter(|(_, h)| h.ends_with("_ms"))
                     .map(|(i, _)| i)
                     .collect();
-                assert_eq!(timing.len(), 7, "{header:?}");
+                assert_eq!(timing.len(), 8, "{header:?}");
                 std::iter::once(header.join(","))
                     .chain(rows.map(|r: Vec<String>| {
                         r.iter()

@@ -85,7 +85,7 @@ fn features_of_an_avi_with_the_first_frame_as_reference_and_timestamps() {
     let rows: Vec<&str> = text.lines().collect();
     assert_eq!(rows.len(), 1 + PICKS.len());
     assert!(
-        rows[0].ends_with("sequence,timestamp_s,dropped_before,latency_ms"),
+        rows[0].contains("sequence,timestamp_s,dropped_before,latency_ms"),
         "{}",
         rows[0]
     );
