@@ -3,10 +3,11 @@
 //! Marker tracking for vision-based tactile sensors (GelSight-style gels with black marker
 //! dots), and the Curl/Diff features of stable placing.
 //!
-//! [`MarkerTracker`] calibrates on a reference (no-contact) frame, then runs five stages on every
+//! [`MarkerTracker`] calibrates on a reference (no-contact) frame, then runs six stages on every
 //! frame: `preprocess` (background-subtracted darkness), `detect` (dot centroids), `match_dots`
-//! (reference markers to dots), `field` (per-marker displacement gradient, curl, divergence) and
-//! `reduce` (frame means). Each stage is a WGSL compute shader (`shaders/<stage>.wgsl`, the
+//! (reference markers to dots), `field` (per-marker displacement gradient, curl, divergence),
+//! `reduce` (frame means) and `contact` (where the frame's shading differs from the reference's:
+//! the contact mask and its moments; [`ContactFrame`] adds the stick ratio and slip flags). Each stage is a WGSL compute shader (`shaders/<stage>.wgsl`, the
 //! `gpu` feature, on by default) with a CPU twin of the same name; the CPU backend needs no GPU.
 //! Units and sign conventions are stated below; two sensors give Diff through
 //! [`pair_features`]; [`SensorScale`] turns px into mm on the gel.
