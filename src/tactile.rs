@@ -274,6 +274,7 @@ pub struct ContactFrame {
     /// [`PARTIAL_SLIP_STICK_RATIO`]: crate::PARTIAL_SLIP_STICK_RATIO
     pub partial_slip: bool,
     /// The contact moved [`GROSS_SLIP_SPACINGS`] lattice spacings against the gel (`slip_px`).
+    /// A contact that grows to one side moves its centroid as well and counts too.
     ///
     /// [`GROSS_SLIP_SPACINGS`]: crate::GROSS_SLIP_SPACINGS
     pub gross_slip: bool,
