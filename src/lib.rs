@@ -3,10 +3,11 @@
 //! Marker tracking for vision-based tactile sensors (GelSight-style gels with black marker
 //! dots), and the Curl/Diff features of stable placing.
 //!
-//! [`MarkerTracker`] calibrates on a reference (no-contact) frame, then runs five stages on every
+//! [`MarkerTracker`] calibrates on a reference (no-contact) frame, then runs six stages on every
 //! frame: `preprocess` (background-subtracted darkness), `detect` (dot centroids), `match_dots`
-//! (reference markers to dots), `field` (per-marker displacement gradient, curl, divergence) and
-//! `reduce` (frame means). Each stage is a WGSL compute shader (`shaders/<stage>.wgsl`, the
+//! (reference markers to dots), `field` (per-marker displacement gradient, curl, divergence),
+//! `reduce` (frame means) and `contact` (where the frame's shading differs from the reference's:
+//! the contact mask and its moments; [`ContactFrame`] adds the stick ratio and slip flags). Each stage is a WGSL compute shader (`shaders/<stage>.wgsl`, the
 //! `gpu` feature, on by default) with a CPU twin of the same name; the CPU backend needs no GPU.
 //! Units and sign conventions are stated below; two sensors give Diff through
 //! [`pair_features`]; [`SensorScale`] turns px into mm on the gel.
@@ -55,6 +56,8 @@
 
 mod backend;
 mod calibrate;
+mod contact;
+mod contact_noise;
 mod cpu;
 #[cfg(feature = "depth")]
 mod depth;
@@ -74,6 +77,11 @@ mod timing;
 mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig, MIN_MARKERS, MIN_WORKING_SIDE};
+pub use contact::{
+    CONTACT_OFF_LATTICE_CELLS, CONTACT_ON_LATTICE_CELLS, GLOBAL_CHANGE_FRACTION,
+    GROSS_SLIP_SPACINGS, MIN_CONTACT_MARKERS, PARTIAL_SLIP_STICK_RATIO, STICK_TOLERANCE_SPACINGS,
+};
+pub use contact_noise::{ContactNoise, CONTACT_THRESHOLD_NOISE};
 pub use cpu::{simd_level, with_simd_level, SimdLevel};
 #[cfg(feature = "depth")]
 pub use depth::{
@@ -96,14 +104,16 @@ pub use pair::{pair_features, PairFeatures};
 pub use record::{FeatureRecord, MarkerRecord, SourceRecord};
 pub use scale::{SensorScale, GELSIGHT_MINI_WIDTH_MM, SENSOR_PRESETS};
 pub use synth::{
-    bilinear, press_twist_slide, warp, AffineMap, GelDot, Layout, SplitMix64, SyntheticGel,
-    RANDOM_MIN_DISTANCE_SPACINGS,
+    bilinear, press_twist_slide, warp, AffineMap, GelDot, Layout, Press, PressedShape, SplitMix64,
+    SyntheticGel, RANDOM_MIN_DISTANCE_SPACINGS,
 };
-pub use tactile::{BackendKind, FrameFlags, Marker, MarkerState, TactileFrame};
+pub use tactile::{
+    BackendKind, ContactFrame, ContactMask, FrameFlags, Marker, MarkerState, TactileFrame,
+};
 pub use timing::StageTimings;
 pub use tracker::{
-    BackendChoice, MarkerTracker, TrackerConfig, FOREIGN_PAIR_SPACINGS, HALF_LATTICE_STEP,
-    JUMP_SPACINGS,
+    BackendChoice, MarkerTracker, TrackerConfig, BLUR_CONTRAST_FRACTION, FOREIGN_PAIR_SPACINGS,
+    HALF_LATTICE_STEP, JUMP_SPACINGS,
 };
 
 // The benchmarks' API (feature `bench-internals`, not stable): the GPU pipeline run directly,

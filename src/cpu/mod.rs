@@ -7,6 +7,7 @@
 //! solve in `shaders/common.wgsl`. [`poisson`] (feature `depth`) is the twin of
 //! `shaders/poisson.wgsl`, the height map's Poisson solve.
 
+pub mod contact;
 pub mod detect;
 pub mod field;
 pub mod lsq;

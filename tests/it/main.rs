@@ -5,6 +5,7 @@
 //! GPU adapter opened beside it would read.
 
 mod bad_input;
+mod contact;
 mod depth_bad_input;
 mod depth_gpu;
 mod depth_ground_truth;
