@@ -63,6 +63,24 @@ class TactileFeatures(IdlStruct, typename="tacflow_msgs::msg::dds_::TactileFeatu
 
 
 @dataclass
+class Marker(IdlStruct, typename="tacflow_msgs::msg::dds_::Marker_"):
+    reference_px: array[float32, 2]
+    position_px: array[float32, 2]
+    displacement_px: array[float32, 2]
+    state: uint8
+    edge: bool
+    curl: float32
+    divergence: float32
+
+
+@dataclass
+class MarkerField(IdlStruct, typename="tacflow_msgs::msg::dds_::MarkerField_"):
+    header: Header
+    sequence: uint64
+    markers: sequence[Marker]
+
+
+@dataclass
 class PairFeatures(IdlStruct, typename="tacflow_msgs::msg::dds_::PairFeatures_"):
     header: Header
     diff_px: float32

@@ -160,15 +160,40 @@ def test_sensor_node_publishes_what_tacflow_features_computes(
     avi = recordings["left"]
     feats = reader(dp, "/tacflow/left/features", T.TactileFeatures)
     states = reader(dp, "/tacflow/left/state", T.NodeState)
+    fields = reader(dp, "/tacflow/left/markers", T.MarkerField)
+    drawn = reader(dp, "/tacflow/left/annotated/compressed", T.CompressedImage, BEST_EFFORT)
     p = node("sensor", avi, "--namespace", "/tacflow/left", "--stamps", "source",
-             "--wait-subscribers", 1)
+             "--wait-subscribers", 1, "--markers", "--annotated-hz", 1000)
     got: list = []
+    marker_fields: list = []
+    images: list = []
     end = time.time() + 60
     while p.poll() is None and time.time() < end:
         drain(feats, time.time() + 0.2, got)
+        marker_fields.extend(take(fields))
+        images.extend(take(drawn))
     drain(feats, time.time() + 1.0, got)
+    marker_fields.extend(take(fields))
+    images.extend(take(drawn))
     err = stop(p)
     assert_features_equal(got, features_rows(avi))
+    # Every marker of every frame: their matched displacements average to the frame's mean.
+    assert [f.sequence for f in marker_fields] == [m.sequence for m in got]
+    for f, m in zip(marker_fields, got):
+        assert len(f.markers) == m.markers_reference
+        matched = [k for k in f.markers if k.state == 0]
+        assert len(matched) == m.matched
+        for axis in (0, 1):
+            mean = sum(k.displacement_px[axis] for k in matched) / len(matched)
+            assert mean == pytest.approx(m.mean_displacement_px[axis], abs=1e-4)
+    # The annotate drawing, as JPEG frames of the sensor's size (best effort: most arrive).
+    import cv2
+    import numpy as np
+
+    assert len(images) > 20
+    for im in images[:3]:
+        frame = cv2.imdecode(np.frombuffer(bytes(im.data), np.uint8), cv2.IMREAD_COLOR)
+        assert im.format == "jpeg" and frame.shape[:2] == (240, 320)
     # Stamped with the recording's times (--stamps source), framed by the namespace's name.
     assert [stamp_s(m.header) for m in got] == pytest.approx([k / FPS for k in range(40)])
     assert {m.header.frame_id for m in got} == {"left"}
