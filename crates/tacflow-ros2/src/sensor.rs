@@ -92,8 +92,8 @@ pub struct SensorArgs {
     /// Match every frame against the reference alone instead of tracking the sequence.
     #[arg(long)]
     no_tracking: bool,
-    /// The clock of the messages' stamps.
-    #[arg(long, value_enum, default_value_t)]
+    /// The clock of the messages' stamps (a subscribed frame keeps its publisher's stamp).
+    #[arg(long, value_enum, default_value_t, conflicts_with = "subscribe")]
     stamps: StampClock,
     /// Before the first frame, wait until NS/features has this many subscribers (at most
     /// [`WAIT_SUBSCRIBERS_MAX`]): a replay into a graph whose consumers are still starting.
@@ -346,52 +346,70 @@ fn subscribe(
     decode: tacflow_io::DecodeOptions,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<()> {
-    let name = topic_name("", topic.trim_start_matches('/'))?;
     eprintln!("tacflow-ros2 sensor: {topic} -> features");
-    let mut stage = DecodeStage::new(decode);
-    let mut sequence = 0u64;
     // A subscribed frame's stamp is on its publisher's clock already: passed on as it is.
     sensor.stamps = Stamps::new(StampClock::Source);
+    let mut frames = Frames {
+        topic,
+        stage: DecodeStage::new(decode),
+        sequence: 0,
+    };
     match kind {
         ImageType::Compressed => {
-            let sub = ros.checked_subscription::<CompressedImage>(&name, &sensor_data_qos())?;
-            while !stopped(stop) {
-                match sub.take_seed(CheckedSeed::default()) {
-                    Ok(Some((Checked(Err(e)), _))) => {
-                        sensor.problems.note("malformed", format!("{topic}: {e}"))
-                    }
-                    Ok(Some((Checked(Ok(m)), _))) => {
-                        let t = m.header.stamp.seconds();
-                        let payload = tacflow_io::mcap::payload_of_compressed(m);
-                        deliver(sensor, &mut stage, topic, &mut sequence, t, payload)?;
-                    }
-                    Ok(None) => {
-                        sensor.state_now(false)?;
-                        std::thread::sleep(IDLE_WAIT);
-                    }
-                    Err(e) => sensor.problems.note("malformed", format!("{topic}: {e:?}")),
-                }
-            }
+            take_frames::<CompressedImage>(ros, sensor, &mut frames, stop, |m| {
+                (
+                    m.header.stamp.seconds(),
+                    tacflow_io::mcap::payload_of_compressed(m),
+                )
+            })
         }
-        ImageType::Raw => {
-            let sub = ros.checked_subscription::<Image>(&name, &sensor_data_qos())?;
-            while !stopped(stop) {
-                match sub.take_seed(CheckedSeed::default()) {
-                    Ok(Some((Checked(Err(e)), _))) => {
-                        sensor.problems.note("malformed", format!("{topic}: {e}"))
-                    }
-                    Ok(Some((Checked(Ok(m)), _))) => {
-                        let t = m.header.stamp.seconds();
-                        let payload = tacflow_io::mcap::payload_of_image(&m);
-                        deliver(sensor, &mut stage, topic, &mut sequence, t, payload)?;
-                    }
-                    Ok(None) => {
-                        sensor.state_now(false)?;
-                        std::thread::sleep(IDLE_WAIT);
-                    }
-                    Err(e) => sensor.problems.note("malformed", format!("{topic}: {e:?}")),
-                }
+        ImageType::Raw => take_frames::<Image>(ros, sensor, &mut frames, stop, |m| {
+            (
+                m.header.stamp.seconds(),
+                tacflow_io::mcap::payload_of_image(&m),
+            )
+        }),
+    }
+}
+
+/// A subscribed topic's frames: its decode stage and the next frame's sequence number.
+struct Frames<'a> {
+    topic: &'a str,
+    stage: DecodeStage,
+    sequence: u64,
+}
+
+/// Takes `M` messages from `frames.topic` until stopped; `payload_of` gives each one's stamp
+/// (s) and frame.
+fn take_frames<M: tacflow_msgs::Message + serde::de::DeserializeOwned + 'static>(
+    ros: &mut RosNode,
+    sensor: &mut Sensor,
+    frames: &mut Frames<'_>,
+    stop: &std::sync::atomic::AtomicBool,
+    payload_of: impl Fn(
+        M,
+    ) -> (
+        f64,
+        std::result::Result<tacflow_io::source::Payload, String>,
+    ),
+) -> Result<()> {
+    let topic = frames.topic;
+    let name = topic_name("", topic.trim_start_matches('/'))?;
+    let sub = ros.checked_subscription::<M>(&name, &sensor_data_qos())?;
+    while !stopped(stop) {
+        match sub.take_seed(CheckedSeed::default()) {
+            Ok(Some((Checked(Ok(m)), _))) => {
+                let (t, payload) = payload_of(m);
+                deliver(sensor, frames, t, payload)?;
             }
+            Ok(Some((Checked(Err(e)), _))) => {
+                sensor.problems.note("malformed", format!("{topic}: {e}"))
+            }
+            Ok(None) => {
+                sensor.state_now(false)?;
+                std::thread::sleep(IDLE_WAIT);
+            }
+            Err(e) => sensor.problems.note("malformed", format!("{topic}: {e:?}")),
         }
     }
     Ok(())
@@ -400,15 +418,14 @@ fn subscribe(
 /// Decodes one subscribed frame (the sources' own decoder and size check) and tracks it.
 fn deliver(
     sensor: &mut Sensor,
-    stage: &mut DecodeStage,
-    topic: &str,
-    sequence: &mut u64,
+    frames: &mut Frames<'_>,
     stamp_s: f64,
     payload: std::result::Result<tacflow_io::source::Payload, String>,
 ) -> Result<()> {
     let received = tacflow_io::monotonic_s();
-    let s = *sequence;
-    *sequence += 1;
+    let topic = frames.topic;
+    let s = frames.sequence;
+    frames.sequence += 1;
     let payload = match payload {
         Ok(p) => p,
         Err(reason) => {
@@ -424,7 +441,7 @@ fn deliver(
         name: format!("{topic}#{s}"),
         payload,
     };
-    match stage.decode(Item::Frame(raw)) {
+    match frames.stage.decode(Item::Frame(raw)) {
         Item::Frame(mut f) => {
             f.info.received_s = received;
             sensor.frame(f.info, &f.image)
