@@ -1,4 +1,4 @@
-//! The `tacflow-ros2` program's refusals, run as the real binary built by Cargo: each bad
+//! The tests of the `tacflow-ros2` program: its refusals, run as the real binary built by Cargo: each bad
 //! flag, parameter file or source ends the program with a clear message and a failing exit
 //! status before a node appears on the network, never with a panic. (The nodes' traffic is
 //! tested against a ROS 2 peer by `tests/test_nodes.py`, in a private network namespace.)
