@@ -341,22 +341,21 @@ impl AnnotateConfig {
     }
 }
 
-/// A temporary file next to `dest`, renamed onto it when complete.
+/// A temporary file next to `dest`, renamed onto it when complete (so that `--force` never
+/// loses the old file before the new one is whole); removed if the program ends on a signal.
 struct AtomicFile {
     tmp: PathBuf,
     dest: PathBuf,
+    _registered: crate::signals::TempFile,
 }
 
 impl AtomicFile {
     fn new(dest: &Path) -> Self {
-        let name = dest
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let tmp = dest.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+        let registered = crate::signals::TempFile::beside(dest);
         Self {
-            tmp,
+            tmp: registered.path().to_path_buf(),
             dest: dest.to_path_buf(),
+            _registered: registered,
         }
     }
 

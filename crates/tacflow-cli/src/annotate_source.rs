@@ -150,6 +150,9 @@ impl Feed {
         };
         let mut source = source;
         let description = source.description().to_string();
+        for n in source.notes() {
+            eprintln!("tacflow: {description}: {n}");
+        }
         let Reference {
             image, mut frames, ..
         } = acquire(

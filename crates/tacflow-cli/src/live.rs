@@ -221,6 +221,12 @@ fn sensor_loop(
             RunError::Spec("the pairing has ended".into())
         })
     };
+    for note in source.notes() {
+        let text = note.clone();
+        if tx.send(Msg::Note { skipped: false, text }).is_err() {
+            return Ok(());
+        }
+    }
     let mut losses = Losses::default();
     let Reference {
         image,
@@ -271,15 +277,22 @@ fn sensor_loop(
 /// last one at or before it and the first after it. Drops sensor-2 frames no later sensor-1
 /// frame can pair with (the sensor-1 frames come in time order). Returns the index in `buf`.
 fn nearest(buf: &mut VecDeque<Box<Tracked>>, t1_s: f64) -> Option<usize> {
-    while buf.len() >= 2 && buf[1].frame.info.timestamp_s <= t1_s {
-        buf.pop_front();
-    }
+    drop_unpairable(buf, t1_s);
     let dist = |i: usize| (buf[i].frame.info.timestamp_s - t1_s).abs();
     match buf.len() {
         0 => None,
         1 => Some(0),
         // Ties go to the earlier frame, which has already been captured.
         _ => Some(if dist(1) < dist(0) { 1 } else { 0 }),
+    }
+}
+
+/// Drops the sensor-2 frames before `t1_s` that a later one at or before it replaces: none of
+/// them can be the nearest to this or any later sensor-1 frame. Run as sensor 2 is read, it
+/// keeps the buffer at a frame or two however far sensor 2's clock lags.
+fn drop_unpairable(buf: &mut VecDeque<Box<Tracked>>, t1_s: f64) {
+    while buf.len() >= 2 && buf[1].frame.info.timestamp_s <= t1_s {
+        buf.pop_front();
     }
 }
 
@@ -291,8 +304,20 @@ fn brackets(buf: &VecDeque<Box<Tracked>>, t1_s: f64) -> bool {
 /// Where annotated frames go.
 enum AnnotatedOut {
     Folder(PathBuf),
-    /// The path, the frame rate, and the writer once the first frame gives the size.
-    Avi(PathBuf, f64, Option<AviWriter>),
+    Avi(AnnotatedAvi),
+}
+
+/// An annotated AVI: written where it goes, readable at every frame; or, replacing a file
+/// (`--force`), written beside it and renamed onto it when finished, so that the old file is
+/// kept until the new one is whole.
+struct AnnotatedAvi {
+    dest: PathBuf,
+    /// The temporary file of a replacement.
+    replacing: Option<crate::signals::TempFile>,
+    /// Frame rate, frames/s.
+    fps: f64,
+    /// The writer, once the first frame gives the size.
+    writer: Option<AviWriter>,
 }
 
 impl AnnotatedOut {
@@ -302,16 +327,26 @@ impl AnnotatedOut {
             .and_then(|e| e.to_str())
             .is_some_and(|e| e.eq_ignore_ascii_case("avi"));
         if is_avi {
-            if path.exists() {
-                ensure!(
-                    force && path.is_file(),
-                    "--annotate-out {} exists; use --force to replace it",
-                    path.display()
-                );
-                std::fs::remove_file(path)
-                    .with_context(|| format!("removing {}", path.display()))?;
-            }
-            return Ok(Self::Avi(path.to_path_buf(), fps, None));
+            let replacing = match path.exists() {
+                true => {
+                    ensure!(
+                        force && path.is_file(),
+                        "--annotate-out {} exists; use --force to replace it",
+                        path.display()
+                    );
+                    let tmp = crate::signals::TempFile::beside(path);
+                    // A temporary file of an earlier run of this process id is stale.
+                    let _ = std::fs::remove_file(tmp.path());
+                    Some(tmp)
+                }
+                false => None,
+            };
+            return Ok(Self::Avi(AnnotatedAvi {
+                dest: path.to_path_buf(),
+                replacing,
+                fps,
+                writer: None,
+            }));
         }
         if path.exists() {
             ensure!(
@@ -341,9 +376,10 @@ impl AnnotatedOut {
                 img.save(&p)
                     .with_context(|| format!("writing {}", p.display()))?;
             }
-            Self::Avi(path, fps, w) => {
-                if w.is_none() {
-                    *w = Some(AviWriter::create(path, img.width(), img.height(), *fps)?);
+            Self::Avi(avi) => {
+                if avi.writer.is_none() {
+                    let path = avi.replacing.as_ref().map_or(&avi.dest, |t| t.path());
+                    avi.writer = Some(AviWriter::create(path, img.width(), img.height(), avi.fps)?);
                 }
                 let mut jpeg = Vec::new();
                 image::codecs::jpeg::JpegEncoder::new_with_quality(
@@ -352,15 +388,24 @@ impl AnnotatedOut {
                 )
                 .encode_image(img)
                 .context("encoding an annotated frame")?;
-                w.as_mut().expect("created above").write_jpeg(&jpeg)?;
+                avi.writer.as_mut().expect("created above").write_jpeg(&jpeg)?;
             }
         }
         Ok(())
     }
 
     fn finish(self) -> Result<()> {
-        if let Self::Avi(_, _, Some(w)) = self {
-            w.finish()?;
+        let Self::Avi(avi) = self else {
+            return Ok(());
+        };
+        let Some(w) = avi.writer else {
+            return Ok(()); // no frame: nothing written, an old file kept
+        };
+        w.finish()?;
+        if let Some(tmp) = &avi.replacing {
+            std::fs::rename(tmp.path(), &avi.dest).with_context(|| {
+                format!("renaming {} to {}", tmp.path().display(), avi.dest.display())
+            })?;
         }
         Ok(())
     }
@@ -382,6 +427,7 @@ fn sensor_json(t: &Tracked, markers: bool) -> Value {
 }
 
 pub fn run(a: LiveArgs) -> Result<ExitCode> {
+    crate::signals::stop_cleanly();
     ensure!(
         a.max_skew_ms.is_finite() && a.max_skew_ms >= 0.0,
         "--max-skew-ms must be a non-negative number of ms, got {}",
@@ -407,7 +453,8 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
     let mut buf2: VecDeque<Box<Tracked>> = VecDeque::new();
     let mut lines = 0u64;
     let result = (|| -> Result<()> {
-        while a.frames.is_none_or(|n| lines < n) {
+        // A signal (Ctrl-C, SIGTERM) ends the loop after the frame in hand.
+        while a.frames.is_none_or(|n| lines < n) && !crate::signals::stopped() {
             let Some(t1) = s1.next("sensor 1", None)? else {
                 break;
             };
@@ -419,7 +466,10 @@ pub fn run(a: LiveArgs) -> Result<ExitCode> {
                 while !brackets(&buf2, t1_s) {
                     let wait = s2.live.then_some(LIVE_PAIR_WAIT);
                     match s2.next("sensor 2", wait)? {
-                        Some(t2) => buf2.push_back(t2),
+                        Some(t2) => {
+                            buf2.push_back(t2);
+                            drop_unpairable(&mut buf2, t1_s);
+                        }
                         None => break,
                     }
                 }
@@ -526,5 +576,20 @@ mod tests {
         let i = nearest(&mut buf, 0.2).unwrap();
         assert_eq!(buf[i].frame.info.timestamp_s, 0.1);
         assert!(nearest(&mut VecDeque::new(), 0.0).is_none());
+    }
+
+    #[test]
+    fn a_lagging_sensor_two_is_read_through_with_a_frame_or_two_kept() {
+        // Sensor 2's clock 1000 s behind: every frame it has is before sensor 1's first. As
+        // the pairing reads them, the buffer never holds more than two.
+        let mut buf = VecDeque::new();
+        let t1 = 1000.0;
+        for k in 0..10_000 {
+            buf.push_back(at(k as f64 * 0.04));
+            drop_unpairable(&mut buf, t1);
+            assert!(buf.len() <= 2, "{} frames held", buf.len());
+        }
+        let i = nearest(&mut buf, t1).unwrap();
+        assert!((buf[i].frame.info.timestamp_s - 399.96).abs() < 1e-9);
     }
 }

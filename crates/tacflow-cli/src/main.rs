@@ -22,6 +22,7 @@ mod record;
 #[cfg(feature = "sim")]
 mod reproduce;
 mod samples;
+mod signals;
 mod synth;
 
 /// Marker tracking and Curl/Diff features for GelSight-style tactile sensors.
@@ -62,6 +63,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = signals::install() {
+        eprintln!("tacflow: error: {e:#}");
+        return ExitCode::from(1);
+    }
     let result = match cli.command {
         Command::Annotate(a) => annotate::run(a),
         Command::Features(a) => features::run(a),

@@ -75,6 +75,8 @@ struct Recorded {
 }
 
 pub fn run(a: RecordArgs) -> Result<ExitCode> {
+    // Ctrl-C and SIGTERM stop each camera after the frame in hand; its file is finished.
+    crate::signals::stop_cleanly();
     let sources: Vec<SourceSpec> = if a.camera.is_empty() {
         vec![SourceSpec::paths(a.source.iter().cloned())]
     } else {
@@ -339,6 +341,9 @@ fn record_one(
 ) -> Result<Recorded> {
     let description = source.description().to_string();
     let (mut n, mut skipped) = (0u64, 0u64);
+    for note in source.notes() {
+        eprintln!("tacflow: {description}: {note}");
+    }
     for item in source {
         match item.with_context(|| description.clone())? {
             Item::Frame(mut f) => {
@@ -367,6 +372,10 @@ fn record_one(
                 sink.frame(&f, jpeg)?;
                 n += 1;
                 if max.is_some_and(|max| n >= max) {
+                    break;
+                }
+                if crate::signals::stopped() {
+                    eprintln!("tacflow: {description}: stopped by a signal after {n} frame(s)");
                     break;
                 }
             }

@@ -2,7 +2,7 @@
 //! is missing or damaged) and a writer that stores JPEG bytes unchanged.
 
 use std::fs::File;
-use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use crate::error::{IoError, Result};
@@ -21,10 +21,21 @@ pub struct ChunkRef {
 pub enum IndexUse {
     /// The `idx1` index was read and every entry checked.
     Index,
-    /// There was no index.
+    /// There was no index (a recording that was not finished, or a writer that writes none).
     ScannedNoIndex,
-    /// The index was damaged (entries outside the file or not naming a video chunk).
+    /// The index was damaged (entries outside the file, out of file order, or not naming a
+    /// video chunk).
     ScannedDamagedIndex,
+}
+
+/// A frame of the file that cannot be read: the stream reports it as a skipped frame, in its
+/// place, and it counts in the sequence numbers (they count what the file held).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LostFrame {
+    /// How many readable frames come before it.
+    pub before: usize,
+    /// What happened to it.
+    pub reason: String,
 }
 
 /// An opened MJPEG AVI.
@@ -38,10 +49,16 @@ pub struct AviReader {
     pub height: u32,
     /// Nominal frame rate, frames/s (0 when the header gives none).
     pub fps: f64,
-    /// The video frames in order.
+    /// The readable video frames in order.
     pub frames: Vec<ChunkRef>,
+    /// Frames the file held that cannot be read (a damaged chunk header, a chunk cut by the
+    /// file's end), in file order.
+    pub lost: Vec<LostFrame>,
     /// How the frames were found.
     pub index_use: IndexUse,
+    /// Remarks for the user on how the file was read (a fallback to scanning and why, a
+    /// header that disagrees with the index); empty for a whole, indexed file.
+    pub notes: Vec<String>,
 }
 
 fn avi_err(path: &Path, reason: impl Into<String>) -> IoError {
@@ -55,9 +72,51 @@ fn u32le(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// Video chunk ids: `NNdc` (compressed) or `NNdb` (uncompressed) of stream 0.
-fn is_video_chunk(id: &[u8]) -> bool {
-    id.len() == 4 && &id[..2] == b"00" && (&id[2..] == b"dc" || &id[2..] == b"db")
+/// The largest `hdrl` list read: stream headers are a few hundred bytes, an OpenDML
+/// super-index a few KiB; a larger claimed size is damage, and reading it would allocate
+/// whatever the file claims.
+const MAX_HDRL_BYTES: u64 = 1 << 20;
+
+/// The chunk ids of one video stream: `NNdc` (compressed) and `NNdb` (uncompressed), `NN` the
+/// stream's number in the header (two decimal digits).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct VideoIds {
+    digits: [u8; 2],
+}
+
+impl VideoIds {
+    fn new(stream: usize) -> Self {
+        let n = stream.min(99) as u8;
+        Self {
+            digits: [b'0' + n / 10, b'0' + n % 10],
+        }
+    }
+
+    fn matches(&self, id: &[u8]) -> bool {
+        id.len() == 4 && id[..2] == self.digits && (&id[2..] == b"dc" || &id[2..] == b"db")
+    }
+}
+
+/// What a chunk id of a well-formed RIFF file looks like: four letters, digits or spaces.
+/// Anything else where a chunk should start is damage, and the scan resynchronises.
+fn is_plausible_id(id: &[u8]) -> bool {
+    id.len() == 4 && id.iter().all(|&b| b.is_ascii_alphanumeric() || b == b' ')
+}
+
+/// What the header lists tell.
+#[derive(Debug, Default)]
+struct Header {
+    width: u32,
+    height: u32,
+    fps: f64,
+    /// The video stream's number (its `strl` list's place), once one is found.
+    video: Option<usize>,
+    /// The video stream header's handler fourcc.
+    handler: [u8; 4],
+    /// The video stream format's compression fourcc (`biCompression`), when it has one.
+    compression: Option<[u8; 4]>,
+    /// Frames the main header states (`avih` total frames).
+    frames: u32,
 }
 
 impl AviReader {
@@ -75,10 +134,11 @@ impl AviReader {
         if &head[..4] != b"RIFF" || &head[8..12] != b"AVI " {
             return Err(avi_err(path, "no RIFF 'AVI ' header"));
         }
-        let (mut width, mut height, mut fps) = (0u32, 0u32, 0f64);
-        let mut handler = [0u8; 4];
+        let mut header = Header::default();
         let mut movi: Option<(u64, u64)> = None; // (offset of 'movi' fourcc, end)
-        let mut idx1: Option<(u64, u32)> = None;
+        // The `movi` lists of OpenDML's 'AVIX' extensions, in file order.
+        let mut extension_movis: Vec<(u64, u64)> = Vec::new();
+        let mut idx1: Option<(u64, u64, bool)> = None; // (offset, length, cut short)
         // Top-level chunks.
         let mut pos = 12u64;
         while pos + 8 <= file_len {
@@ -91,61 +151,156 @@ impl AviReader {
             let size = u64::from(u32le(&ch, 4));
             let body = pos + 8;
             let end = (body + size).min(file_len);
+            if &ch[..4] == b"RIFF" && got >= 12 && &ch[8..12] == b"AVIX" {
+                // OpenDML: each further gigabyte is a RIFF 'AVIX' of its own `movi` list.
+                pos = body + 4;
+                continue;
+            }
             if &ch[..4] == b"LIST" && got >= 12 {
                 match &ch[8..12] {
-                    b"hdrl" => {
-                        let len = (end - body) as usize;
+                    b"hdrl" if header.width == 0 => {
+                        let len = (end - body).min(MAX_HDRL_BYTES) as usize;
                         let mut hdrl = vec![0u8; len];
                         file.seek(SeekFrom::Start(body)).map_err(read_err)?;
                         file.read_exact(&mut hdrl).map_err(read_err)?;
-                        parse_hdrl(&hdrl, &mut width, &mut height, &mut fps, &mut handler);
+                        parse_hdrl(&hdrl, &mut header);
                     }
-                    b"movi" => movi = Some((body, end)),
+                    b"movi" if movi.is_none() => movi = Some((body, end)),
+                    b"movi" => extension_movis.push((body, end)),
                     _ => {}
                 }
             } else if &ch[..4] == b"idx1" {
-                idx1 = Some((body, (end - body) as u32));
+                idx1 = Some((body, end - body, body + size > file_len));
+            }
+            let is_first_movi = &ch[..4] == b"LIST"
+                && got >= 12
+                && &ch[8..12] == b"movi"
+                && extension_movis.is_empty()
+                && movi.is_some_and(|(at, _)| at == body);
+            if is_first_movi && size <= 4 {
+                // A `movi` list that claims no chunks (a recording stopped before its sizes
+                // were written): its chunks follow, and the scan below walks them.
+                break;
             }
             pos = body + size + (size & 1);
         }
-        if width == 0 || height == 0 {
+        if header.width == 0 || header.height == 0 {
             return Err(avi_err(path, "no video stream header (avih/strh)"));
         }
-        if !(handler == *b"MJPG" || handler == *b"mjpg" || handler == [0; 4]) {
+        let Some(stream) = header.video else {
+            return Err(avi_err(path, "no video stream (no strh of type 'vids')"));
+        };
+        // The codec is the stream format's compression field; the stream header's handler
+        // only when the format has none (writers put `DIB `, `0000` or the codec there).
+        let codec = header.compression.unwrap_or(header.handler);
+        if !(codec == *b"MJPG" || codec == *b"mjpg" || codec == [0; 4]) {
             return Err(avi_err(
                 path,
                 format!(
                     "the video codec is {:?}, not MJPEG",
-                    String::from_utf8_lossy(&handler)
+                    String::from_utf8_lossy(&codec)
                 ),
             ));
         }
+        let ids = VideoIds::new(stream);
         let (movi_at, movi_end) = movi.ok_or_else(|| avi_err(path, "no 'movi' list"))?;
-        let mut frames = Vec::new();
+        let mut notes = Vec::new();
         let mut index_use = IndexUse::ScannedNoIndex;
-        if let Some((at, len)) = idx1 {
+        let mut found = None;
+        if let Some((at, len, cut)) = idx1 {
+            // The index is bounded by the file (its size was cut at the file's end above).
             let mut idx = vec![0u8; len as usize];
             file.seek(SeekFrom::Start(at)).map_err(read_err)?;
             file.read_exact(&mut idx).map_err(read_err)?;
-            match read_index(&mut file, &idx, movi_at, file_len) {
-                Some(f) if !f.is_empty() => {
-                    frames = f;
+            let checked = if cut {
+                Err("it is cut short by the file's end".to_string())
+            } else {
+                read_index(&mut file, &idx, movi_at, file_len, ids)
+            };
+            match checked {
+                Ok(f) => {
+                    found = Some(f);
                     index_use = IndexUse::Index;
                 }
-                _ => index_use = IndexUse::ScannedDamagedIndex,
+                Err(why) => {
+                    index_use = IndexUse::ScannedDamagedIndex;
+                    notes.push(format!(
+                        "the index is damaged ({why}); the frames were found by scanning the file"
+                    ));
+                }
             }
         }
-        if index_use != IndexUse::Index {
-            frames = scan_movi(&mut file, movi_at + 4, movi_end).map_err(read_err)?;
+        // An index that disagrees with the header's frame count may have lost entries: the
+        // file is scanned too, and the scan wins when it finds more.
+        if let Some(f) = found.take_if(|f| header.frames != 0 && f.len() != header.frames as usize) {
+            let scan = scan_movi(&mut file, movi_at + 4, movi_end, ids).map_err(read_err)?;
+            let (listed, scanned) = (f.len(), scan.frames.len());
+            if scanned > listed {
+                index_use = IndexUse::ScannedDamagedIndex;
+                notes.push(format!(
+                    "the index lists {listed} frame(s), the header states {}: the {scanned} frame(s) found by scanning the file are read",
+                    header.frames
+                ));
+            } else {
+                notes.push(format!(
+                    "the index lists {listed} frame(s), the header states {}",
+                    header.frames
+                ));
+                found = Some(f);
+            }
+        }
+        let (frames, lost) = match found {
+            Some(f) => (f, Vec::new()),
+            None => {
+                // Without a usable index the `movi` list's stated end is not trusted either (a
+                // recording that was stopped states less than it holds): the scan walks to the
+                // file's end, and stops at the index or another top-level list.
+                let end = if index_use == IndexUse::ScannedNoIndex {
+                    file_len
+                } else {
+                    movi_end
+                };
+                let scan = scan_movi(&mut file, movi_at + 4, end, ids).map_err(read_err)?;
+                if index_use == IndexUse::ScannedNoIndex {
+                    notes.push(format!(
+                        "no index (a recording that was not finished, or one cut short): {} whole frame(s) found by scanning",
+                        scan.frames.len()
+                    ));
+                }
+                notes.extend(scan.notes);
+                (scan.frames, scan.lost)
+            }
+        };
+        let (mut frames, mut lost) = (frames, lost);
+        if !extension_movis.is_empty() {
+            // `idx1` covers the first part only (OpenDML's `indx`/`ix##` indexes are not read):
+            // the extensions are scanned.
+            for &(at, end) in &extension_movis {
+                let scan = scan_movi(&mut file, at + 4, end, ids).map_err(read_err)?;
+                let before = frames.len();
+                lost.extend(scan.lost.into_iter().map(|l| LostFrame {
+                    before: l.before + before,
+                    ..l
+                }));
+                frames.extend(scan.frames);
+                notes.extend(scan.notes);
+            }
+            notes.push(format!(
+                "an OpenDML file of {} parts: {} frame(s) in all",
+                extension_movis.len() + 1,
+                frames.len()
+            ));
         }
         Ok(Self {
             path: path.to_path_buf(),
             file,
-            width,
-            height,
-            fps,
+            width: header.width,
+            height: header.height,
+            fps: header.fps,
             frames,
+            lost,
             index_use,
+            notes,
         })
     }
 
@@ -174,114 +329,259 @@ fn read_up_to(f: &mut File, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(n)
 }
 
-fn parse_hdrl(b: &[u8], w: &mut u32, h: &mut u32, fps: &mut f64, handler: &mut [u8; 4]) {
+fn parse_hdrl(b: &[u8], h: &mut Header) {
     let mut pos = 4; // after 'hdrl'
+    let mut streams = 0usize;
     while pos + 8 <= b.len() {
         let id = &b[pos..pos + 4];
         let size = u32le(b, pos + 4) as usize;
         let body = pos + 8;
-        let end = (body + size).min(b.len());
+        let end = body.saturating_add(size).min(b.len());
         match id {
             b"avih" if end - body >= 40 => {
                 let us_per_frame = u32le(b, body);
-                if us_per_frame > 0 && *fps == 0.0 {
-                    *fps = 1e6 / f64::from(us_per_frame);
+                if us_per_frame > 0 && h.fps == 0.0 {
+                    h.fps = 1e6 / f64::from(us_per_frame);
                 }
-                *w = u32le(b, body + 32);
-                *h = u32le(b, body + 36);
+                h.frames = u32le(b, body + 16);
+                h.width = u32le(b, body + 32);
+                h.height = u32le(b, body + 36);
             }
             b"LIST" if end - body >= 4 && &b[body..body + 4] == b"strl" => {
-                // strh: fccType, fccHandler, flags, priority/language, initialFrames, scale, rate
-                let mut p = body + 4;
-                while p + 8 <= end {
-                    let sid = &b[p..p + 4];
-                    let ssize = u32le(b, p + 4) as usize;
-                    let sb = p + 8;
-                    if sid == b"strh" && sb + 28 <= end && &b[sb..sb + 4] == b"vids" {
-                        handler.copy_from_slice(&b[sb + 4..sb + 8]);
-                        let scale = u32le(b, sb + 20);
-                        let rate = u32le(b, sb + 24);
-                        if scale > 0 && rate > 0 {
-                            *fps = f64::from(rate) / f64::from(scale);
-                        }
-                    }
-                    p = sb + ssize + (ssize & 1);
-                }
+                parse_strl(&b[body + 4..end], streams, h);
+                streams += 1;
             }
             _ => {}
         }
-        pos = body + size + (size & 1);
+        pos = body.saturating_add(size).saturating_add(size & 1);
     }
 }
 
-/// Reads `idx1` entries and checks each against the file; `None` when any video entry is wrong.
-fn read_index(file: &mut File, idx: &[u8], movi_at: u64, file_len: u64) -> Option<Vec<ChunkRef>> {
+/// One stream's `strl` list (after its 'strl' fourcc): the first video stream's handler,
+/// rate and format.
+fn parse_strl(b: &[u8], stream: usize, h: &mut Header) {
+    let mut p = 0;
+    let mut video = false;
+    while p + 8 <= b.len() {
+        let sid = &b[p..p + 4];
+        let ssize = u32le(b, p + 4) as usize;
+        let sb = p + 8;
+        let se = sb.saturating_add(ssize).min(b.len());
+        // strh: fccType, fccHandler, flags, priority/language, initialFrames, scale, rate
+        if sid == b"strh" && sb + 28 <= se && &b[sb..sb + 4] == b"vids" && h.video.is_none() {
+            video = true;
+            h.video = Some(stream);
+            h.handler.copy_from_slice(&b[sb + 4..sb + 8]);
+            let scale = u32le(b, sb + 20);
+            let rate = u32le(b, sb + 24);
+            if scale > 0 && rate > 0 {
+                h.fps = f64::from(rate) / f64::from(scale);
+            }
+        }
+        // strf of a video stream: BITMAPINFOHEADER, biCompression at byte 16.
+        if sid == b"strf" && video && sb + 20 <= se {
+            let mut c = [0u8; 4];
+            c.copy_from_slice(&b[sb + 16..sb + 20]);
+            h.compression = Some(c);
+        }
+        p = sb.saturating_add(ssize).saturating_add(ssize & 1);
+    }
+}
+
+/// Reads `idx1` entries and checks each against the file: every video entry must name a
+/// video chunk of its size inside the file, in file order.
+fn read_index(
+    file: &mut File,
+    idx: &[u8],
+    movi_at: u64,
+    file_len: u64,
+    ids: VideoIds,
+) -> std::result::Result<Vec<ChunkRef>, String> {
     let entries: Vec<(&[u8], u64, u32)> = idx
         .chunks_exact(16)
         .map(|e| (&e[..4], u64::from(u32le(e, 8)), u32le(e, 12)))
-        .filter(|(id, _, _)| is_video_chunk(id))
+        .filter(|(id, _, _)| ids.matches(id))
         .collect();
-    let first = entries.first()?;
+    let first = entries.first().ok_or("it lists no video frame")?;
     // Offsets are relative to the 'movi' fourcc (usual) or absolute (some writers).
     let mut hdr = [0u8; 8];
     let check = |file: &mut File, base: u64, off: u64, hdr: &mut [u8; 8]| -> Option<u32> {
         let at = base + off;
         file.seek(SeekFrom::Start(at)).ok()?;
         file.read_exact(hdr).ok()?;
-        is_video_chunk(&hdr[..4]).then(|| u32le(hdr, 4))
+        ids.matches(&hdr[..4]).then(|| u32le(hdr, 4))
     };
     let base = if check(file, movi_at, first.1, &mut hdr).is_some() {
         movi_at
     } else if check(file, 0, first.1, &mut hdr).is_some() {
         0
     } else {
-        return None;
+        return Err("its first entry names no video chunk".into());
     };
-    let mut out = Vec::with_capacity(entries.len());
-    for (_, off, len) in entries {
-        let size = check(file, base, off, &mut hdr)?;
+    let mut out: Vec<ChunkRef> = Vec::with_capacity(entries.len());
+    for (i, (_, off, len)) in entries.into_iter().enumerate() {
         let data = base + off + 8;
+        if out.last().is_some_and(|prev| data <= prev.offset) {
+            return Err(format!("entry {i} is not in file order"));
+        }
+        let size = check(file, base, off, &mut hdr)
+            .ok_or_else(|| format!("entry {i} names no video chunk"))?;
         if size != len || data + u64::from(len) > file_len {
-            return None;
+            return Err(format!("entry {i}'s size disagrees with its chunk"));
         }
         out.push(ChunkRef { offset: data, len });
     }
-    Some(out)
+    Ok(out)
 }
 
-/// Walks the chunks of the `movi` list (and nested `rec ` lists) from `pos` to `end`.
-fn scan_movi(file: &mut File, mut pos: u64, end: u64) -> std::io::Result<Vec<ChunkRef>> {
-    let mut out = Vec::new();
+/// Bytes read at a time while searching for the next chunk after damage.
+const RESYNC_BLOCK: usize = 1 << 16;
+
+/// What a scan of the `movi` list found.
+#[derive(Debug, Default)]
+struct Scan {
+    frames: Vec<ChunkRef>,
+    lost: Vec<LostFrame>,
+    notes: Vec<String>,
+}
+
+/// Walks the chunks of the `movi` list (and nested `rec ` lists) from `pos` to `end`: the
+/// video frames in order and the frames lost on the way.
+///
+/// Where a chunk header is damaged (an id that is no chunk id, or a size past the end while
+/// more chunks follow), it searches forward for the next video chunk, from just after the
+/// last good chunk's header, so that a size that was off is mended (the last frame ends where
+/// the next chunk starts) and a damaged stretch between is reported as one lost frame. A
+/// chunk cut by the end is reported as lost. The search reads the file in blocks, so a
+/// damaged or zero-filled tail costs time linear in its length.
+fn scan_movi(file: &mut File, mut pos: u64, end: u64, ids: VideoIds) -> std::io::Result<Scan> {
+    let mut scan = Scan::default();
     let mut hdr = [0u8; 12];
     while pos + 8 <= end {
         file.seek(SeekFrom::Start(pos))?;
         if read_up_to(file, &mut hdr)? < 8 {
             break;
         }
+        let id = &hdr[..4];
         let size = u32le(&hdr, 4);
-        if &hdr[..4] == b"LIST" {
+        if id == b"LIST" && &hdr[8..12] == b"rec " {
             pos += 12; // descend into 'rec ' lists
             continue;
         }
+        if id == b"idx1" || id == b"LIST" || id == b"RIFF" {
+            break; // the end of this `movi` list (an index, or an AVIX list that follows)
+        }
         let data = pos + 8;
-        if data + u64::from(size) > end {
-            break; // truncated last chunk
+        let fits = data + u64::from(size) <= end;
+        if is_plausible_id(id) && fits {
+            if ids.matches(id) {
+                scan.frames.push(ChunkRef {
+                    offset: data,
+                    len: size,
+                });
+            }
+            pos = data + u64::from(size) + u64::from(size & 1);
+            continue;
         }
-        if is_video_chunk(&hdr[..4]) {
-            out.push(ChunkRef {
-                offset: data,
-                len: size,
-            });
+        // Damage, or the file's end inside a chunk: is there a video chunk further on? Search
+        // from just after the last frame's header: its size may be what was damaged.
+        let from = scan.frames.last().map_or(pos + 1, |c| c.offset);
+        match find_video_chunk(file, from, end, ids)? {
+            Some(next) => {
+                let last = scan.frames.last_mut().filter(|c| next < c.offset + u64::from(c.len) + 1);
+                match last {
+                    Some(c) => {
+                        let real = (next - c.offset) as u32;
+                        scan.notes.push(format!(
+                            "frame chunk at byte {} states {} bytes but the next chunk starts after {real}: read as {real} bytes",
+                            c.offset - 8,
+                            c.len
+                        ));
+                        c.len = real;
+                    }
+                    None => scan.lost.push(LostFrame {
+                        before: scan.frames.len(),
+                        reason: format!(
+                            "bytes {pos}..{next} are not a whole chunk (a damaged chunk header): resynchronised at the next video chunk"
+                        ),
+                    }),
+                }
+                pos = next;
+            }
+            None => {
+                if is_plausible_id(id) && !fits {
+                    scan.lost.push(LostFrame {
+                        before: scan.frames.len(),
+                        reason: format!(
+                            "the file ends {} byte(s) into a chunk of {size} bytes (a recording cut short)",
+                            end.saturating_sub(data)
+                        ),
+                    });
+                } else if end - pos >= 8 {
+                    scan.notes.push(format!(
+                        "the last {} bytes hold no chunk (damaged or zero-filled)",
+                        end - pos
+                    ));
+                }
+                break;
+            }
         }
-        pos = data + u64::from(size) + u64::from(size & 1);
     }
-    Ok(out)
+    Ok(scan)
+}
+
+/// The offset of the next video chunk header after `from` whose data fits before `end` and,
+/// when it is long enough to tell, starts as a JPEG does (FF D8): the id alone can occur in
+/// compressed data.
+fn find_video_chunk(
+    file: &mut File,
+    from: u64,
+    end: u64,
+    ids: VideoIds,
+) -> std::io::Result<Option<u64>> {
+    /// Bytes a candidate needs in the block: its header and the JPEG's SOI.
+    const CANDIDATE: usize = 10;
+    let mut block = vec![0u8; RESYNC_BLOCK + CANDIDATE];
+    let mut at = from;
+    while at + 8 <= end {
+        file.seek(SeekFrom::Start(at))?;
+        let want = ((end - at) as usize).min(block.len());
+        let got = read_up_to(file, &mut block[..want])?;
+        if got < 8 {
+            return Ok(None);
+        }
+        for i in 0..=got - 8 {
+            if block[i + 2] != b'd' || !ids.matches(&block[i..i + 4]) {
+                continue;
+            }
+            let size = u64::from(u32le(&block, i + 4));
+            let start = at + i as u64;
+            let soi = i + CANDIDATE > got || size < 2 || block[i + 8..i + 10] == [0xFF, 0xD8];
+            if start + 8 + size <= end && soi {
+                return Ok(Some(start));
+            }
+        }
+        if got < want || at + got as u64 >= end {
+            return Ok(None);
+        }
+        // Overlap so that a candidate across two blocks is seen whole.
+        at += (got - CANDIDATE) as u64;
+    }
+    Ok(None)
 }
 
 /// Writes an MJPEG AVI: JPEG bytes are stored as given, never re-encoded.
+///
+/// The file is readable at every moment, so that a recording stopped by a signal, a kill, a
+/// full disk or a power cut keeps every frame it had finished: each frame goes to the file as
+/// one chunk when it is written (no buffering in the process), and then the header's sizes
+/// (RIFF, `movi`) and frame counts are rewritten to cover it. Until [`AviWriter::finish`]
+/// writes the `idx1` index (and sets the header's has-index flag), the file is a valid AVI
+/// without an index, which readers (tacflow's, ffmpeg's) walk chunk by chunk. A write that
+/// fails part way (a full disk) is cut back to the last whole frame.
 pub struct AviWriter {
     path: PathBuf,
-    out: BufWriter<File>,
+    file: File,
     width: u32,
     height: u32,
     fps: f64,
@@ -293,11 +593,25 @@ pub struct AviWriter {
 /// RIFF sizes are 32-bit; this writer stops before a file would pass them.
 const RIFF_LIMIT: u64 = u32::MAX as u64 - (1 << 20);
 
-/// Byte offsets in the header written by [`AviWriter::create`], patched by `finish`.
-const RIFF_SIZE_AT: u64 = 4;
-const AVIH_FRAMES_AT: u64 = 48;
-const STRH_LENGTH_AT: u64 = 140;
-const MOVI_SIZE_AT: u64 = 216;
+/// The length of the header written by [`AviWriter::create`]; the `movi` list's first chunk
+/// starts here.
+const HEADER_LEN: usize = 224;
+
+/// `avih` flag: the file has an `idx1` index (set by `finish` once the index is written).
+const AVIF_HASINDEX: u32 = 0x10;
+
+/// What the header states, rewritten after every frame.
+#[derive(Clone, Copy)]
+struct HeaderState {
+    /// Frames in the file.
+    frames: u32,
+    /// The RIFF chunk's size: the file's length less 8, bytes.
+    riff_size: u32,
+    /// The `movi` list's size ('movi' fourcc and its chunks), bytes.
+    movi_size: u32,
+    /// Whether the `idx1` index follows the `movi` list.
+    has_index: bool,
+}
 
 impl AviWriter {
     /// Creates `path` (it must not exist) for frames of `width` x `height` px at `fps`.
@@ -313,7 +627,7 @@ impl AviWriter {
             .map_err(werr)?;
         let mut w = Self {
             path: path.to_path_buf(),
-            out: BufWriter::new(file),
+            file,
             width,
             height,
             fps: if fps.is_finite() && fps > 0.0 {
@@ -322,29 +636,38 @@ impl AviWriter {
                 25.0
             },
             index: Vec::new(),
-            movi_pos: 0,
-            pos: 0,
+            movi_pos: HEADER_LEN as u64 - 4,
+            pos: HEADER_LEN as u64,
         };
-        let header = w.header(0);
-        w.out.write_all(&header).map_err(werr)?;
-        w.pos = header.len() as u64;
-        w.movi_pos = w.pos - 4;
+        let header = w.header(w.state(false));
+        w.file.write_all(&header).map_err(werr)?;
         Ok(w)
     }
 
-    fn header(&self, frames: u32) -> Vec<u8> {
+    /// The header's sizes for what has been written so far.
+    fn state(&self, has_index: bool) -> HeaderState {
+        HeaderState {
+            frames: self.index.len() as u32,
+            riff_size: (self.pos - 8) as u32,
+            movi_size: (self.pos - self.movi_pos) as u32,
+            has_index,
+        }
+    }
+
+    fn header(&self, st: HeaderState) -> Vec<u8> {
         let us = (1e6 / self.fps).round() as u32;
         // Rate/scale as a fraction with millisecond-per-frame precision.
         let (rate, scale) = ((self.fps * 1000.0).round() as u32, 1000u32);
-        let mut h = Vec::with_capacity(224);
+        let flags = if st.has_index { AVIF_HASINDEX } else { 0 };
+        let mut h = Vec::with_capacity(HEADER_LEN);
         let p32 = |h: &mut Vec<u8>, v: u32| h.extend_from_slice(&v.to_le_bytes());
         h.extend_from_slice(b"RIFF");
-        p32(&mut h, 0);
+        p32(&mut h, st.riff_size);
         h.extend_from_slice(b"AVI LIST");
         p32(&mut h, 192); // hdrl list size: 'hdrl' + avih(64) + strl list(124)
         h.extend_from_slice(b"hdrlavih");
         p32(&mut h, 56);
-        for v in [us, 0, 0, 0x10 /* AVIF_HASINDEX */, frames, 0, 1, 0] {
+        for v in [us, 0, 0, flags, st.frames, 0, 1, 0] {
             p32(&mut h, v);
         }
         p32(&mut h, self.width);
@@ -357,7 +680,7 @@ impl AviWriter {
         h.extend_from_slice(b"strlstrh");
         p32(&mut h, 56);
         h.extend_from_slice(b"vidsMJPG");
-        for v in [0, 0, 0, scale, rate, 0, frames, 0, u32::MAX, 0] {
+        for v in [0, 0, 0, scale, rate, 0, st.frames, 0, u32::MAX, 0] {
             p32(&mut h, v);
         }
         h.extend_from_slice(&[0u8; 8]); // rcFrame
@@ -374,13 +697,36 @@ impl AviWriter {
             p32(&mut h, 0);
         }
         h.extend_from_slice(b"LIST");
-        p32(&mut h, 4);
+        p32(&mut h, st.movi_size);
         h.extend_from_slice(b"movi");
-        debug_assert_eq!(h.len(), 224);
+        debug_assert_eq!(h.len(), HEADER_LEN);
         h
     }
 
-    /// Appends one JPEG frame.
+    fn write_err(&self, e: std::io::Error) -> IoError {
+        IoError::Write {
+            path: self.path.clone(),
+            source: e,
+        }
+    }
+
+    /// Rewrites the header in one write at the file's start, then returns to its end.
+    fn rewrite_header(&mut self, st: HeaderState) -> std::io::Result<()> {
+        let header = self.header(st);
+        self.file.seek(SeekFrom::Start(0))?;
+        self.file.write_all(&header)?;
+        self.file.seek(SeekFrom::Start(self.pos)).map(drop)
+    }
+
+    /// Cuts a part-written chunk off (best effort: the disk may be gone), so that the file
+    /// ends at its last whole frame.
+    fn cut_back(&mut self) {
+        let _ = self.file.set_len(self.pos);
+        let _ = self.file.seek(SeekFrom::Start(self.pos));
+    }
+
+    /// Appends one JPEG frame: when this returns Ok, the frame is in the file and the header
+    /// covers it.
     pub fn write_jpeg(&mut self, jpeg: &[u8]) -> Result<()> {
         let len = jpeg.len() as u64;
         if self.pos + len + 16 * (self.index.len() as u64 + 2) + 16 > RIFF_LIMIT {
@@ -389,22 +735,24 @@ impl AviWriter {
                 source: std::io::Error::other("the AVI would pass 4 GiB; start a new recording"),
             });
         }
-        let werr = |e| IoError::Write {
-            path: self.path.clone(),
-            source: e,
-        };
+        let mut chunk = Vec::with_capacity(8);
+        chunk.extend_from_slice(b"00dc");
+        chunk.extend_from_slice(&(jpeg.len() as u32).to_le_bytes());
+        let pad: &[u8] = if len & 1 == 1 { &[0] } else { &[] };
+        let written = self
+            .file
+            .write_all(&chunk)
+            .and_then(|_| self.file.write_all(jpeg))
+            .and_then(|_| self.file.write_all(pad));
+        if let Err(e) = written {
+            self.cut_back();
+            return Err(self.write_err(e));
+        }
         self.index
             .push(((self.pos - self.movi_pos) as u32, jpeg.len() as u32));
-        self.out.write_all(b"00dc").map_err(werr)?;
-        self.out
-            .write_all(&(jpeg.len() as u32).to_le_bytes())
-            .map_err(werr)?;
-        self.out.write_all(jpeg).map_err(werr)?;
-        if len & 1 == 1 {
-            self.out.write_all(&[0]).map_err(werr)?;
-        }
         self.pos += 8 + len + (len & 1);
-        Ok(())
+        let st = self.state(false);
+        self.rewrite_header(st).map_err(|e| self.write_err(e))
     }
 
     /// Frames written so far.
@@ -412,14 +760,10 @@ impl AviWriter {
         self.index.len()
     }
 
-    /// Writes the index and the final sizes, and flushes.
+    /// Writes the index and the final sizes, and syncs the file to the disk. When the index
+    /// cannot be written (a full disk), the file is left as it was before, every frame
+    /// readable without an index, and the error says so.
     pub fn finish(mut self) -> Result<()> {
-        let path = self.path.clone();
-        let werr = |e| IoError::Write {
-            path: path.clone(),
-            source: e,
-        };
-        let movi_size = (self.pos - self.movi_pos) as u32;
         let mut idx = Vec::with_capacity(8 + 16 * self.index.len());
         idx.extend_from_slice(b"idx1");
         idx.extend_from_slice(&((16 * self.index.len()) as u32).to_le_bytes());
@@ -429,19 +773,23 @@ impl AviWriter {
             idx.extend_from_slice(&off.to_le_bytes());
             idx.extend_from_slice(&size.to_le_bytes());
         }
-        self.out.write_all(&idx).map_err(werr)?;
-        let total = self.pos + idx.len() as u64;
-        let n = self.index.len() as u32;
-        let mut f = self.out.into_inner().map_err(|e| werr(e.into_error()))?;
-        for (at, v) in [
-            (RIFF_SIZE_AT, (total - 8) as u32),
-            (AVIH_FRAMES_AT, n),
-            (STRH_LENGTH_AT, n),
-            (MOVI_SIZE_AT, movi_size),
-        ] {
-            f.seek(SeekFrom::Start(at)).map_err(werr)?;
-            f.write_all(&v.to_le_bytes()).map_err(werr)?;
+        let movi = self.state(false);
+        if let Err(e) = self.file.write_all(&idx) {
+            self.cut_back();
+            let n = self.index.len();
+            return Err(self.write_err(std::io::Error::new(
+                e.kind(),
+                format!("{e}; its {n} frame(s) stay readable without an index"),
+            )));
         }
-        f.sync_all().map_err(werr)
+        let st = HeaderState {
+            riff_size: (self.pos + idx.len() as u64 - 8) as u32,
+            has_index: true,
+            ..movi
+        };
+        self.pos += idx.len() as u64;
+        self.rewrite_header(st)
+            .and_then(|_| self.file.sync_all())
+            .map_err(|e| self.write_err(e))
     }
 }

@@ -50,7 +50,7 @@ pub mod files;
 pub mod image_file;
 pub mod jpeg;
 mod jpeg_dc;
-mod limits;
+pub mod limits;
 #[cfg(feature = "mcap")]
 pub mod mcap;
 pub mod mjpeg;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use image::RgbImage;
 
-use crate::avi::AviReader;
+use crate::avi::{AviReader, IndexUse};
 use crate::error::{IoError, Result};
 use crate::mjpeg::{MjpegSplitter, Piece};
 use crate::recording::read_timestamps;
@@ -119,33 +119,71 @@ impl RawSource for ImageFiles {
 }
 
 /// An MJPEG AVI, with the timestamps of its sidecar when it has one (a tacflow recording).
+///
+/// The frames the file held come in file order: each readable one as a frame, each lost one
+/// (a damaged chunk, one cut by the file's end, one without its sidecar row) as a skipped
+/// frame in its place. Sequence numbers count what the file held: the sidecar's, else the
+/// place in the file.
 pub struct AviFile {
     reader: AviReader,
     name: String,
+    /// What the file held, in order.
+    held: Vec<Held>,
     next: usize,
-    /// `(sequence, timestamp_s)` per frame, from the sidecar.
+    /// `(sequence, timestamp_s)` per frame held, from the sidecar.
     stamps: Option<Vec<(u64, f64)>>,
+    notes: Vec<String>,
     pacer: Pacer,
     buf: Vec<u8>,
+}
+
+/// One frame of the file: readable (its index among the reader's frames) or lost (why).
+enum Held {
+    Frame(usize),
+    Lost(String),
 }
 
 impl AviFile {
     /// Opens `path`; a `NAME.timestamps.csv` beside it gives the recorded times.
     pub fn open(path: &Path, pace: Pace) -> Result<Self> {
         let reader = AviReader::open(path)?;
+        let mut held = Vec::with_capacity(reader.frames.len() + reader.lost.len());
+        let mut lost = reader.lost.iter().peekable();
+        for i in 0..=reader.frames.len() {
+            while let Some(l) = lost.next_if(|l| l.before == i) {
+                held.push(Held::Lost(l.reason.clone()));
+            }
+            if i < reader.frames.len() {
+                held.push(Held::Frame(i));
+            }
+        }
+        let mut notes = reader.notes.clone();
         let side = crate::recording::sidecar_path(path);
         let stamps = if side.exists() {
             let s = read_timestamps(&side)?;
-            if s.len() != reader.frames.len() {
+            // A finished recording has a row per frame. One that was stopped (no index) may
+            // lack the last frame's row: the frame is written before its row.
+            let unfinished = reader.index_use != IndexUse::Index;
+            let short_by = held.len().saturating_sub(s.len());
+            if s.len() > held.len() || short_by > usize::from(unfinished) {
                 return Err(IoError::Avi {
                     path: path.to_path_buf(),
                     reason: format!(
                         "{} lists {} frames, the AVI holds {}",
                         side.display(),
                         s.len(),
-                        reader.frames.len()
+                        held.len()
                     ),
                 });
+            }
+            if short_by > 0 {
+                notes.push(format!(
+                    "{} has no row for the last frame (the recording was stopped before it was written)",
+                    side.display()
+                ));
+                if let Some(last) = held.last_mut() {
+                    *last = Held::Lost("no timestamp row in the sidecar".into());
+                }
             }
             Some(s)
         } else {
@@ -154,8 +192,10 @@ impl AviFile {
         Ok(Self {
             reader,
             name: path.display().to_string(),
+            held,
             next: 0,
             stamps,
+            notes,
             pacer: Pacer::new(pace),
             buf: Vec::new(),
         })
@@ -169,21 +209,28 @@ impl AviFile {
 
 impl RawSource for AviFile {
     fn next_raw(&mut self) -> Option<Result<RawItem>> {
-        let i = self.next;
-        if i >= self.reader.frames.len() {
-            return None;
-        }
+        let k = self.next;
+        let held = self.held.get(k)?;
         self.next += 1;
         let (sequence, t) = match &self.stamps {
-            Some(s) => s[i],
-            None => (
-                i as u64,
+            Some(s) if k < s.len() => s[k],
+            _ => (
+                k as u64,
                 if self.reader.fps > 0.0 {
-                    i as f64 / self.reader.fps
+                    k as f64 / self.reader.fps
                 } else {
                     f64::NAN
                 },
             ),
+        };
+        let i = match held {
+            Held::Frame(i) => *i,
+            Held::Lost(reason) => {
+                return Some(Ok(RawItem::Skipped {
+                    sequence,
+                    reason: reason.clone(),
+                }))
+            }
         };
         self.pacer.wait(t);
         if let Err(e) = self.reader.read_frame(i, &mut self.buf) {
@@ -199,6 +246,10 @@ impl RawSource for AviFile {
 
     fn fps(&self) -> Option<f64> {
         (self.reader.fps > 0.0).then_some(self.reader.fps)
+    }
+
+    fn notes(&self) -> Vec<String> {
+        self.notes.clone()
     }
 }
 

@@ -16,6 +16,12 @@ pub fn sidecar_path(avi: &Path) -> PathBuf {
 const HEADER: &str = "sequence,timestamp_s,dropped_before";
 
 /// Reads a sidecar: `(sequence, timestamp_s)` per frame.
+///
+/// Sequences must increase and timestamps must be finite, at least 0 and never decrease (a
+/// monotonic clock): a sidecar that breaks this is refused, naming the line, rather than
+/// replayed with impossible times. A last row cut short (no line end: the recording was
+/// stopped while writing it) and an empty file (stopped before its header) are what a
+/// stopped recording leaves, and read as the rows before.
 pub fn read_timestamps(path: &Path) -> Result<Vec<(u64, f64)>> {
     let text = std::fs::read_to_string(path).map_err(|e| IoError::Read {
         path: path.to_path_buf(),
@@ -25,10 +31,13 @@ pub fn read_timestamps(path: &Path) -> Result<Vec<(u64, f64)>> {
         path: path.to_path_buf(),
         reason: format!("line {line}: {what}"),
     };
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
+    let mut out: Vec<(u64, f64)> = Vec::new();
+    let cut_last = !text.is_empty() && !text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    for (i, line) in lines.iter().enumerate() {
+        let last_cut = cut_last && i + 1 == lines.len();
         if i == 0 {
-            if line.trim() != HEADER {
+            if line.trim() != HEADER && !(last_cut && HEADER.starts_with(line.trim())) {
                 return Err(bad(1, &format!("expected the header `{HEADER}`")));
             }
             continue;
@@ -39,10 +48,29 @@ pub fn read_timestamps(path: &Path) -> Result<Vec<(u64, f64)>> {
         let mut it = line.split(',');
         let seq = it.next().and_then(|s| s.trim().parse::<u64>().ok());
         let t = it.next().and_then(|s| s.trim().parse::<f64>().ok());
-        match (seq, t) {
-            (Some(s), Some(t)) if t.is_finite() => out.push((s, t)),
-            _ => return Err(bad(i + 1, "expected `sequence,timestamp_s,dropped_before`")),
+        let dropped = it.next().and_then(|s| s.trim().parse::<u64>().ok());
+        let (s, t) = match (seq, t, dropped) {
+            (Some(s), Some(t), Some(_)) if t.is_finite() && t >= 0.0 => (s, t),
+            _ if last_cut => break,
+            _ => {
+                return Err(bad(
+                    i + 1,
+                    "expected `sequence,timestamp_s,dropped_before` (whole numbers and a finite time >= 0 s)",
+                ))
+            }
+        };
+        if let Some(&(ps, pt)) = out.last() {
+            if s <= ps {
+                return Err(bad(i + 1, &format!("sequence {s} after {ps}: sequences must increase")));
+            }
+            if t < pt {
+                return Err(bad(
+                    i + 1,
+                    &format!("timestamp {t} s after {pt} s: a recording's clock never goes back"),
+                ));
+            }
         }
+        out.push((s, t));
     }
     Ok(out)
 }
@@ -68,7 +96,9 @@ impl Recorder {
             })?;
         let avi = AviWriter::create(avi, width, height, fps)?;
         let mut side = BufWriter::new(f);
-        writeln!(side, "{HEADER}").map_err(|e| IoError::Write {
+        writeln!(side, "{HEADER}")
+            .and_then(|_| side.flush())
+            .map_err(|e| IoError::Write {
             path: side_path.clone(),
             source: e,
         })?;
@@ -87,12 +117,16 @@ impl Recorder {
             .as_deref()
             .or(encoded)
             .ok_or_else(|| IoError::Spec("a frame without JPEG bytes to record".into()))?;
+        // The frame first, then its row, each on disk when this returns: a recording stopped
+        // at any moment has a row for every frame but at most the last (which the reader
+        // then reports as lost).
         self.avi.write_jpeg(bytes)?;
         writeln!(
             self.side,
             "{},{},{}",
             frame.info.sequence, frame.info.timestamp_s, frame.info.dropped_before
         )
+        .and_then(|_| self.side.flush())
         .map_err(|e| IoError::Write {
             path: self.side_path.clone(),
             source: e,

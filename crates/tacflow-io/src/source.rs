@@ -70,6 +70,11 @@ pub trait RawSource: Send {
     fn skip_is_error(&self) -> bool {
         false
     }
+    /// Remarks on how the source was read, known when it was opened (a recording without its
+    /// index, found by scanning; a header that disagrees with the index), for the user.
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// A decoded frame.
@@ -425,6 +430,7 @@ pub fn default_decode_workers() -> usize {
 pub struct Source {
     inner: Inner,
     description: String,
+    notes: Vec<String>,
     live: bool,
     fps: Option<f64>,
 }
@@ -488,6 +494,7 @@ impl Source {
     ) -> Self {
         let live = raw.is_live();
         let fps = raw.fps();
+        let notes = raw.notes();
         let inner = if live {
             Self::spawn_camera(raw, opts)
         } else if workers == 0 {
@@ -505,6 +512,7 @@ impl Source {
         Self {
             inner,
             description,
+            notes,
             live,
             fps,
         }
@@ -583,6 +591,12 @@ impl Source {
     /// What this source reads, for messages.
     pub fn description(&self) -> &str {
         &self.description
+    }
+
+    /// Remarks on how the source was read, known when it was opened
+    /// ([`RawSource::notes`]): for the user, before its frames.
+    pub fn notes(&self) -> &[String] {
+        &self.notes
     }
 
     /// Whether frames come from a live camera.
@@ -668,6 +682,7 @@ pub struct SharedSource {
     opts: DecodeOptions,
     strict: bool,
     description: String,
+    notes: Vec<String>,
 }
 
 struct SharedReader {
@@ -745,6 +760,7 @@ impl SharedSource {
     fn sharing(raw: Box<dyn RawSource>, opts: DecodeOptions, description: String) -> Self {
         Self {
             strict: raw.skip_is_error(),
+            notes: raw.notes(),
             reader: Mutex::new(SharedReader {
                 raw,
                 next: 0,
@@ -769,6 +785,12 @@ impl SharedSource {
     /// What this source reads, for messages.
     pub fn description(&self) -> &str {
         &self.description
+    }
+
+    /// Remarks on how the source was read, known when it was opened
+    /// ([`RawSource::notes`]): for the user, before its frames.
+    pub fn notes(&self) -> &[String] {
+        &self.notes
     }
 
     /// A decoder for one consumer thread.

@@ -50,8 +50,17 @@ pub fn image_array<'py>(
     if shape[0] == 0 || shape[1] == 0 {
         return Err(invalid(format!("{what} is empty: shape {shape:?}")));
     }
-    if u32::try_from(shape[0]).is_err() || u32::try_from(shape[1]).is_err() {
-        return Err(invalid(format!("{what} is too large: shape {shape:?}")));
+    // The frame limits of every other input (image files, JPEG, raw stdin), checked before
+    // anything is copied: a zero-stride view can claim 100000 x 100000 px in a few bytes.
+    use tacflow_io::limits::{MAX_DECODE_BYTES, MAX_FRAME_SIDE};
+    let side = MAX_FRAME_SIDE as usize;
+    let bytes = (shape[0] as u128) * (shape[1] as u128) * 3;
+    if shape[0] > side || shape[1] > side || bytes > u128::from(MAX_DECODE_BYTES) {
+        return Err(invalid(format!(
+            "{what} is too large: shape {shape:?} (at most {MAX_FRAME_SIDE} px a side and {} \
+             MiB a frame)",
+            MAX_DECODE_BYTES >> 20
+        )));
     }
     arr.try_readonly()
         .map_err(|e| invalid(format!("{what} cannot be read: {e}")))

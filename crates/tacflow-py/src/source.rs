@@ -39,6 +39,7 @@ pub struct PyFrameSource {
     bgr: bool,
     /// Copied out of the stream, so that reading them never waits for a blocked `next`.
     description: String,
+    notes: Vec<String>,
     live: bool,
     fps: Option<f64>,
 }
@@ -71,16 +72,21 @@ impl PyFrameSource {
 
     /// Frames left, when the source knows (image files do); else TypeError as for any
     /// iterator without a length, also once `close` was called.
-    fn __len__(&self) -> PyResult<usize> {
-        let stream = self.lock();
-        if stream.is_closed() {
+    fn __len__(&self, py: Python<'_>) -> PyResult<usize> {
+        // Waiting for a `next` blocked in another thread, without the GIL (it would freeze
+        // the interpreter).
+        let (closed, left) = py.detach(|| {
+            let stream = self.lock();
+            (stream.is_closed(), stream.left())
+        });
+        if closed {
             // TypeError, as for any iterator without a length, so that `list(src)` (which asks
             // for a length hint) still gives the empty rest.
             return Err(pyo3::exceptions::PyTypeError::new_err(
                 "the source is closed: it has no length",
             ));
         }
-        stream.left().ok_or_else(|| {
+        left.ok_or_else(|| {
             pyo3::exceptions::PyTypeError::new_err("this source does not know its length")
         })
     }
@@ -88,21 +94,29 @@ impl PyFrameSource {
     /// Every frame skipped so far (corrupt, truncated or of another size; never half-decoded):
     /// a list of `(sequence, reason)`.
     #[getter]
-    fn skipped(&self) -> Vec<(u64, String)> {
-        self.lock().skipped().to_vec()
+    fn skipped(&self, py: Python<'_>) -> Vec<(u64, String)> {
+        py.detach(|| self.lock().skipped().to_vec())
     }
 
     /// Every interruption so far (a camera that went away and came back): a list of
     /// `(gap_s, reason)`, gap in s.
     #[getter]
-    fn gaps(&self) -> Vec<(f64, String)> {
-        self.lock().gaps().to_vec()
+    fn gaps(&self, py: Python<'_>) -> Vec<(f64, String)> {
+        py.detach(|| self.lock().gaps().to_vec())
     }
 
     /// What the source reads, e.g. "MJPEG AVI clip.avi (40 frames, 320x240)".
     #[getter]
     fn description(&self) -> &str {
         &self.description
+    }
+
+    /// Remarks on how the source was read, known when it was opened: a recording without its
+    /// index (stopped before it was finished) read by scanning, and how many whole frames that
+    /// found; a damaged index; a header that disagrees with the index. Empty for a whole file.
+    #[getter]
+    fn notes(&self) -> Vec<String> {
+        self.notes.clone()
     }
 
     /// Whether frames come from a live camera (a slow consumer gets the newest frame; older
@@ -119,8 +133,8 @@ impl PyFrameSource {
     }
 
     /// Stops the source now (ends an `ffmpeg` process, releases a camera); iteration ends.
-    fn close(&self) {
-        self.lock().close();
+    fn close(&self, py: Python<'_>) {
+        py.detach(|| self.lock().close());
     }
 
     fn __enter__(slf: PyRef<'_, Self>) -> PyRef<'_, Self> {
@@ -128,8 +142,8 @@ impl PyFrameSource {
     }
 
     #[pyo3(signature = (*_args))]
-    fn __exit__(&self, _args: &Bound<'_, PyTuple>) {
-        self.close();
+    fn __exit__(&self, py: Python<'_>, _args: &Bound<'_, PyTuple>) {
+        self.close(py);
     }
 
     fn __repr__(&self) -> String {
@@ -185,6 +199,7 @@ pub fn open_source(
         .map_err(|e| run_err(&e))?;
     Ok(PyFrameSource {
         description: stream.description().to_string(),
+        notes: stream.notes().to_vec(),
         live: stream.is_live(),
         fps: stream.fps(),
         stream: Mutex::new(stream),

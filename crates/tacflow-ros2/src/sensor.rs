@@ -307,6 +307,9 @@ pub fn run(a: SensorArgs) -> Result<()> {
                 stream.description(),
                 a.namespace
             );
+            for note in stream.notes() {
+                eprintln!("tacflow-ros2 sensor: {}: {note}", stream.description());
+            }
             while !stopped(&stop) {
                 let Some(next) = stream.next_frame() else {
                     break;

@@ -23,6 +23,7 @@ pub struct StreamFrame {
 pub struct FrameStream {
     source: Option<Source>,
     description: String,
+    notes: Vec<String>,
     live: bool,
     fps: Option<f64>,
     losses: Losses,
@@ -43,6 +44,7 @@ impl FrameStream {
         let source = spec.open()?;
         Ok(Self {
             description: source.description().to_string(),
+            notes: source.notes().to_vec(),
             live: source.is_live(),
             fps: source.fps(),
             source: Some(source),
@@ -119,6 +121,12 @@ impl FrameStream {
     /// What the source reads, for messages.
     pub fn description(&self) -> &str {
         &self.description
+    }
+
+    /// Remarks on how the source was read, known when it was opened (a recording without its
+    /// index, found by scanning; a header that disagrees with the index).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
     }
 
     /// Whether frames come from a live camera.

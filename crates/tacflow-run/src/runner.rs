@@ -227,6 +227,9 @@ impl Run<'_> {
     ) -> Result<()> {
         let mut source = spec.open_with_workers(decode_workers)?;
         let description = source.description().to_string();
+        for n in source.notes() {
+            emit(Event::Note(format!("{description}: {n}")))?;
+        }
         let mut losses = Losses::default();
         let Calibrated {
             mut tracker,
@@ -266,6 +269,9 @@ impl Run<'_> {
     ) -> Result<()> {
         let source = spec.open_shared()?;
         let description = source.description().to_string();
+        for n in source.notes() {
+            sink(Event::Note(format!("{description}: {n}")))?;
+        }
         // Calibration's own count is not used: the shared source counts every loss, those
         // before the reference frames included, for the closing note.
         let mut calibration_losses = Losses::default();

@@ -314,6 +314,10 @@ class FrameSource:
     def description(self) -> str:
         """What the source reads."""
     @property
+    def notes(self) -> list[str]:
+        """How the source was read (a recording without its index read by scanning, a damaged
+        index); empty for a whole file."""
+    @property
     def is_live(self) -> bool:
         """Whether frames come from a live camera."""
     @property
