@@ -27,6 +27,12 @@ use image::RgbImage;
 /// Bits looked up at once in a Huffman table: most codes of camera JPEGs are shorter.
 const LOOKAHEAD_BITS: u32 = 9;
 
+/// Bits looked up at once for a whole block without AC coefficients (its DC code, difference
+/// and the end-of-block code): most blocks of a gel's smooth image are such blocks, and up to
+/// 12 bits take the DC codes of small differences with the end of block (4 bits in the
+/// standard luminance table, 2 in the chrominance one); the table (4096 entries) stays in L1.
+const BLOCK_BITS: u32 = 12;
+
 /// [`Huffman::skip`] where the code is longer than [`LOOKAHEAD_BITS`].
 const SKIP_LONG_CODE: u16 = u16::MAX;
 /// [`Huffman::skip`]'s step for an end-of-band run (progressive coding only).
@@ -58,6 +64,8 @@ struct Huffman {
     /// Index in `symbols` of the first code of each length, minus that code.
     offset: [i32; 17],
     symbols: Vec<u8>,
+    /// The codes of at most [`BLOCK_BITS`] bits: `(code, length, symbol)`.
+    short_codes: Vec<(u16, u32, u8)>,
 }
 
 impl Huffman {
@@ -68,6 +76,7 @@ impl Huffman {
         let mut max_code = [-1i32; 17];
         let mut offset = [0i32; 17];
         let (mut code, mut k) = (0i32, 0usize);
+        let mut short_codes = Vec::new();
         for len in 1..=16u32 {
             let n = usize::from(counts[len as usize - 1]);
             offset[len as usize] = k as i32 - code;
@@ -77,6 +86,9 @@ impl Huffman {
                 // DHT) would index past the lookahead table.
                 if code >= 1 << len {
                     return None;
+                }
+                if len <= BLOCK_BITS {
+                    short_codes.push((code as u16, len, sym));
                 }
                 if len <= LOOKAHEAD_BITS {
                     let shift = LOOKAHEAD_BITS - len;
@@ -106,7 +118,49 @@ impl Huffman {
             max_code,
             offset,
             symbols: symbols[..k].to_vec(),
+            short_codes,
         })
+    }
+}
+
+/// Fills `table` (by the next [`BLOCK_BITS`] bits) with the blocks that are a DC code of `dc`,
+/// its difference and `ac`'s end of block, all within those bits: `bits << 16 | difference as
+/// u16` (bits: all three's); 0 elsewhere (a longer block, or one with AC coefficients, is
+/// decoded symbol by symbol).
+fn fill_empty_blocks(dc: &Huffman, ac: &Huffman, table: &mut Vec<u32>) {
+    table.clear();
+    table.resize(1 << BLOCK_BITS, 0);
+    let Some(&(eob, eob_len, _)) = ac.short_codes.iter().find(|c| c.2 == 0) else {
+        return;
+    };
+    for &(code, len, size) in &dc.short_codes {
+        let size_bits = u32::from(size);
+        // Sizes over 11 are refused by the symbol path.
+        if size > 11 || len + size_bits + eob_len > BLOCK_BITS {
+            continue;
+        }
+        let total = len + size_bits + eob_len;
+        let shift = BLOCK_BITS - total;
+        for v in 0..1u32 << size_bits {
+            let bits = ((u32::from(code) << size_bits | v) << eob_len) | u32::from(eob);
+            let diff = extend(v as u16, size);
+            let entry = total << 16 | u32::from(diff as u16);
+            let first = (bits << shift) as usize;
+            table[first..first + (1 << shift)].fill(entry);
+        }
+    }
+}
+
+/// JPEG's EXTEND of a `size`-bit value `v` (a DC difference), in the general decoder's i16
+/// arithmetic.
+#[inline(always)]
+fn extend(v: u16, size: u8) -> i16 {
+    if size == 0 {
+        0
+    } else if v < 1 << (size - 1) {
+        v as i16 + (-1i16 << size) + 1
+    } else {
+        v as i16
     }
 }
 
@@ -235,11 +289,7 @@ impl<'a> Bits<'a> {
         }
         let v = self.peek(u32::from(size)) as u16;
         self.consume(u32::from(size));
-        if v < 1 << (size - 1) {
-            v as i16 + (-1i16 << size) + 1
-        } else {
-            v as i16
-        }
+        extend(v, size)
     }
 }
 
@@ -260,6 +310,8 @@ struct Component {
 pub(crate) struct Scratch {
     planes: [Vec<u8>; 3],
     lines: [Vec<u8>; 3],
+    /// Each component's empty-block table ([`fill_empty_blocks`]).
+    empty_blocks: [Vec<u32>; 3],
 }
 
 /// Decodes a complete JPEG (SOI to EOI, Huffman tables present) at 1/8 of its width and height
@@ -445,7 +497,20 @@ impl Scan<'_> {
             plane.clear();
             plane.resize(mcus_x * usize::from(c.h) * mcus_y * usize::from(c.v), 0);
         }
-        let planes = &mut scratch.planes;
+        for (i, &(_, dc, ac)) in tables.iter().enumerate() {
+            // Components with the same tables (Cb and Cr, mostly) share the first one's.
+            let same = (0..i).find(|&k| {
+                (comps[k].dc_table, comps[k].ac_table) == (comps[i].dc_table, comps[i].ac_table)
+            });
+            match same {
+                Some(k) => {
+                    let (done, rest) = scratch.empty_blocks.split_at_mut(i);
+                    rest[0].clone_from(&done[k]);
+                }
+                None => fill_empty_blocks(dc, ac, &mut scratch.empty_blocks[i]),
+            }
+        }
+        let (planes, empty_blocks) = (&mut scratch.planes, &scratch.empty_blocks);
         let mut bits = Bits::new(data, start);
         let mut predictors = [0i16; 3];
         let mut mcus_left = self.restart_interval;
@@ -476,14 +541,26 @@ impl Scan<'_> {
                 }
                 for (i, (c, &(q0, dc, ac))) in comps.iter().zip(&tables).enumerate() {
                     let stride = mcus_x * usize::from(c.h);
+                    let empty_block = &empty_blocks[i];
                     for v in 0..usize::from(c.v) {
                         for h in 0..usize::from(c.h) {
-                            let size = bits.symbol(dc)?;
-                            if size > 11 {
-                                return None;
+                            if bits.count < 27 {
+                                bits.refill();
                             }
-                            predictors[i] = predictors[i].wrapping_add(bits.difference(size));
-                            skip_ac(&mut bits, ac)?;
+                            // A block without AC coefficients in one lookup, else symbol by
+                            // symbol: the same bits consumed and the same difference.
+                            let e = empty_block[bits.peek(BLOCK_BITS) as usize];
+                            if e != 0 {
+                                bits.consume(e >> 16);
+                                predictors[i] = predictors[i].wrapping_add(e as u16 as i16);
+                            } else {
+                                let size = bits.symbol(dc)?;
+                                if size > 11 {
+                                    return None;
+                                }
+                                predictors[i] = predictors[i].wrapping_add(bits.difference(size));
+                                skip_ac(&mut bits, ac)?;
+                            }
                             let y = mcu_y * usize::from(c.v) + v;
                             let x = mcu_x * usize::from(c.h) + h;
                             // The 1x1 inverse DCT, in the general decoder's arithmetic.
@@ -516,7 +593,7 @@ impl Scan<'_> {
         let out_w = usize::from(self.width).div_ceil(8);
         let out_h = usize::from(self.height).div_ceil(8);
         let mut img = RgbImage::new(out_w as u32, out_h as u32);
-        let Scratch { planes, lines } = scratch;
+        let Scratch { planes, lines, .. } = scratch;
         // An upsampled row: twice a half-width plane's samples, which may pass `out_w` by one.
         for line in lines.iter_mut() {
             line.resize(line.len().max(2 * out_w + 2), 0);
@@ -722,6 +799,42 @@ fn ycbcr_to_rgb_ssse3(y: u8, cb: u8, cr: u8) -> [u8; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The four tables of the standard DHT segment (JPEG Annex K.3): luminance DC, chrominance
+    /// DC, luminance AC, chrominance AC.
+    fn standard_tables() -> Vec<Huffman> {
+        let seg = crate::jpeg::standard_dht_segment();
+        let mut s = &seg[4..];
+        let mut out = Vec::new();
+        while !s.is_empty() {
+            let counts: &[u8; 16] = s[1..17].try_into().unwrap();
+            let total: usize = counts.iter().map(|&c| usize::from(c)).sum();
+            out.push(Huffman::new(counts, &s[17..17 + total]).unwrap());
+            s = &s[17 + total..];
+        }
+        out
+    }
+
+    /// With the standard luminance tables, a block of DC difference 0 (code `00`) and at once
+    /// the end of block (`1010`) is 6 bits in one lookup, difference -1 (`010`, value `0`) 8
+    /// bits; a block whose first AC symbol is not the end of block (`00` then `00`: a 1 of
+    /// size 1) is left to the symbol path.
+    #[test]
+    fn an_empty_block_is_one_lookup() {
+        let t = standard_tables();
+        let mut table = Vec::new();
+        fill_empty_blocks(&t[0], &t[2], &mut table);
+        let at = |bits: u32, len: u32| table[(bits << (BLOCK_BITS - len)) as usize];
+        // 00 (size 0), 1010 (end of block).
+        assert_eq!(at(0b001010, 6), 6 << 16);
+        // 010 (size 1), 0 (-1) or 1 (+1), 1010.
+        assert_eq!(at(0b01001010, 8), 8 << 16 | u32::from(-1i16 as u16));
+        assert_eq!(at(0b01011010, 8), 8 << 16 | 1);
+        // 00 (size 0), 00 (run 0, size 1: an AC coefficient).
+        assert_eq!(at(0b0000, 4), 0);
+        let filled = table.iter().filter(|&&e| e != 0).count();
+        assert!(filled > 0 && filled < table.len(), "{filled}");
+    }
 
     /// Code counts that overfill a length's code space are refused, never indexed past the
     /// lookahead table; a full but valid code is taken. (The frames themselves are compared
