@@ -17,7 +17,7 @@ mod pipeline;
 pub mod poisson;
 pub mod preprocess;
 pub mod reduce;
-mod simd;
+pub(crate) mod simd;
 
 pub(crate) use pipeline::CpuPipeline;
 pub use simd::{simd_level, with_simd_level, SimdLevel};

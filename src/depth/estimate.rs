@@ -5,19 +5,19 @@ use std::sync::Arc;
 
 use image::RgbImage;
 
-use super::calibration::{key_scale, DepthCalibration};
+use super::calibration::DepthCalibration;
 use super::error::DepthError;
+use super::keys::{key_gradients, KeyPlanes, KeyToTable, PixelKeys, FOREIGN_CHANGE};
+use super::lut::CornerTable;
 use super::raster::{dilate, fill_masked, FillScratch};
 use crate::cpu::poisson::PoissonSolver;
+use crate::cpu::simd::multiversion;
 use crate::BackendChoice;
 
 /// A frame where more than this fraction of the pixels change colour by more than
-/// [`FOREIGN_CHANGE`] is not of the calibrated sensor: a ball or finger changes a few
+/// [`FOREIGN_CHANGE`] (relative, summed over R, G, B) is not of the calibrated sensor: a ball or finger changes a few
 /// percent of the gel that much, a plate pressed flat changes nothing.
 const FOREIGN_FRACTION: f32 = 0.5;
-/// The change (relative, summed over R, G, B) [`FOREIGN_FRACTION`] counts: 0.6, the change of
-/// a slope of about 1 (45 degrees) on GelSight-style lighting.
-const FOREIGN_CHANGE: f32 = 0.6;
 /// A pixel is in contact where its height exceeds this many times the height noise (RMS over
 /// the untouched pixels).
 const CONTACT_NOISE_MULTIPLE: f32 = 4.0;
@@ -93,12 +93,12 @@ enum Solver {
 /// [`DepthEstimator::process_into`] to reuse that too).
 pub struct DepthEstimator {
     cal: Arc<DepthCalibration>,
-    /// The reference colour, levels.
-    reference: Vec<[f32; 3]>,
-    /// The key's scale per channel ([`key_scale`]).
-    key_scale: Vec<[f32; 3]>,
-    /// `marker_ratio * (R + G + B)` of the reference: darker frame pixels are markers.
-    marker_threshold: Vec<f32>,
+    /// Per pixel: what its key and marker test need.
+    pixels: PixelKeys,
+    /// The lookup table in its per-frame layout.
+    corners: CornerTable,
+    /// Key to table coordinates.
+    key_to_table: KeyToTable,
     dark: Vec<bool>,
     marker: Vec<bool>,
     known: Vec<bool>,
@@ -130,21 +130,17 @@ impl DepthEstimator {
         let (w, h) = calibration.frame_size();
         let n = (w * h) as usize;
         let (solver, backend_notice) = open_solver(w as usize, h as usize, backend)?;
-        let key_scale = calibration
-            .reference
-            .iter()
-            .map(|&r| key_scale(r))
-            .collect();
-        let marker_threshold = calibration
-            .reference
-            .iter()
-            .map(|r| calibration.marker_ratio * (r[0] + r[1] + r[2]))
-            .collect();
+        let pixels = PixelKeys::new(&calibration.reference, calibration.marker_ratio);
+        let lut = &calibration.lut;
+        let key_to_table = KeyToTable {
+            inv_step: lut.inv_step,
+            t_of_zero: [0, 1, 2].map(|c| -lut.lo[c] * lut.inv_step[c] - 0.5),
+        };
         Ok(Self {
-            reference: calibration.reference.clone(),
+            corners: CornerTable::new(lut),
+            key_to_table,
+            pixels,
             cal: calibration,
-            key_scale,
-            marker_threshold,
             dark: vec![false; n],
             marker: vec![false; n],
             known: vec![true; n],
@@ -223,55 +219,21 @@ impl DepthEstimator {
             #[cfg(feature = "gpu")]
             Solver::Gpu(g) => g.solve(&self.gx, &self.gy, &mut self.height_px)?,
         }
-        // Baseline: the untouched pixels sit at 0; with none untouched (a plate over the whole
-        // gel) the shallowest pixel does.
-        let thr = self.cal.untouched_change;
-        let (mut sum, mut cnt) = (0.0f64, 0usize);
-        let mut min = f32::INFINITY;
-        for i in 0..n {
-            let v = self.height_px[i];
-            min = min.min(v);
-            if self.change[i] < thr {
-                sum += v as f64;
-                cnt += 1;
-            }
-        }
-        let baseline = if cnt > 0 {
-            (sum / cnt as f64) as f32
-        } else {
-            min
-        };
         let s = self.cal.mm_per_px as f32;
-        let mut sq = 0.0f64;
         out.width = w;
         out.height = h;
         out.height_mm.resize(n, 0.0);
         out.normals.resize(n, [0.0, 0.0, -1.0]);
         out.contact.resize(n, false);
-        for i in 0..n {
-            let v = (self.height_px[i] - baseline) * s;
-            out.height_mm[i] = v;
-            if self.change[i] < thr {
-                sq += (v as f64) * (v as f64);
-            }
-        }
-        let noise = if cnt > 0 {
-            (sq / cnt as f64).sqrt() as f32
-        } else {
-            0.0
-        };
-        let contact_thr = (CONTACT_NOISE_MULTIPLE * noise).max(MIN_CONTACT_DEPTH_PX * s);
-        let (mut max, mut contact_px) = (0.0f32, 0usize);
-        for i in 0..n {
-            let v = out.height_mm[i];
-            max = max.max(v);
-            let c = v > contact_thr;
-            out.contact[i] = c;
-            contact_px += c as usize;
-            let (p, q) = (self.gx[i], self.gy[i]);
-            let inv = 1.0 / (1.0 + p * p + q * q).sqrt();
-            out.normals[i] = [p * inv, q * inv, -inv];
-        }
+        let (max, contact_px, noise) = shape_planes(
+            &self.height_px,
+            &self.change,
+            &self.gx,
+            &self.gy,
+            self.cal.untouched_change,
+            s,
+            out,
+        );
         out.max_height_mm = max;
         out.contact_px = contact_px;
         out.noise_mm = noise;
@@ -284,25 +246,18 @@ impl DepthEstimator {
     fn gradients(&mut self, frame: &RgbImage) -> Result<(), DepthError> {
         let (w, h) = self.cal.frame_size();
         let (wu, hu) = (w as usize, h as usize);
-        let lut = &self.cal.lut;
-        let raw = frame.as_raw();
-        let mut foreign = 0usize;
-        for (i, px) in raw.chunks_exact(3).enumerate() {
-            let f = [px[0] as f32, px[1] as f32, px[2] as f32];
-            let (r, q) = (self.reference[i], self.key_scale[i]);
-            self.dark[i] = f[0] + f[1] + f[2] < self.marker_threshold[i];
-            let key = [
-                (f[0] - r[0]) * q[0],
-                (f[1] - r[1]) * q[1],
-                (f[2] - r[2]) * q[2],
-            ];
-            let m = key[0].abs() + key[1].abs() + key[2].abs();
-            foreign += (m > FOREIGN_CHANGE) as usize;
-            self.change[i] = m;
-            let g = lut.lookup(key);
-            self.gx[i] = g[0];
-            self.gy[i] = g[1];
-        }
+        let foreign = key_gradients(
+            frame.as_raw(),
+            &self.pixels,
+            &self.corners,
+            self.key_to_table,
+            KeyPlanes {
+                dark: &mut self.dark,
+                change: &mut self.change,
+                gx: &mut self.gx,
+                gy: &mut self.gy,
+            },
+        );
         let n = wu * hu;
         if foreign as f32 > FOREIGN_FRACTION * n as f32 {
             return Err(DepthError::ForeignFrame {
@@ -326,6 +281,87 @@ impl DepthEstimator {
             );
         }
         Ok(())
+    }
+}
+
+/// Pixels per block of [`shape_planes`]' sums: partial sums in f32 lanes over a block, then
+/// added in f64 (a block's f32 sum of heights of a few px keeps about 1e-6 px).
+const SUM_BLOCK: usize = 64;
+
+multiversion! {
+    /// The height map (mm, `(height_px - baseline) * mm_per_px`), normals and contact mask of
+    /// `out` from the solved height (px) and gradients; returns the largest height, the
+    /// pixels in contact and the noise (RMS height of the untouched pixels, those changing by
+    /// less than `untouched_change`), mm. Baseline: the untouched pixels sit at 0; with none
+    /// untouched (a plate over the whole gel) the shallowest pixel does. Lane sums in blocks,
+    /// so that the compiler vectorises them.
+    fn shape_planes(
+        height_px: &[f32],
+        change: &[f32],
+        gx: &[f32],
+        gy: &[f32],
+        untouched_change: f32,
+        mm_per_px: f32,
+        out: &mut DepthMap,
+    ) -> (f32, usize, f32) {
+        const L: usize = 8;
+        let n = height_px.len();
+        // Sum and count of untouched heights, smallest height.
+        let (mut sum, mut cnt) = (0.0f64, 0usize);
+        let mut min = [f32::INFINITY; L];
+        for (hb, cb) in height_px.chunks(SUM_BLOCK).zip(change.chunks(SUM_BLOCK)) {
+            let mut acc = [0.0f32; L];
+            let mut c = [0u32; L];
+            for (hs, cs) in hb.chunks(L).zip(cb.chunks(L)) {
+                for l in 0..hs.len() {
+                    let u = cs[l] < untouched_change;
+                    acc[l] += if u { hs[l] } else { 0.0 };
+                    c[l] += u as u32;
+                    min[l] = if hs[l] < min[l] { hs[l] } else { min[l] };
+                }
+            }
+            sum += acc.iter().map(|&v| v as f64).sum::<f64>();
+            cnt += c.iter().sum::<u32>() as usize;
+        }
+        let min = min.iter().fold(f32::INFINITY, |a, &b| a.min(b));
+        let baseline = if cnt > 0 { (sum / cnt as f64) as f32 } else { min };
+        let mut sq = 0.0f64;
+        for ((hb, cb), ob) in height_px
+            .chunks(SUM_BLOCK)
+            .zip(change.chunks(SUM_BLOCK))
+            .zip(out.height_mm.chunks_mut(SUM_BLOCK))
+        {
+            let mut acc = [0.0f32; L];
+            for ((hs, cs), os) in hb.chunks(L).zip(cb.chunks(L)).zip(ob.chunks_mut(L)) {
+                for l in 0..hs.len() {
+                    let v = (hs[l] - baseline) * mm_per_px;
+                    os[l] = v;
+                    acc[l] += if cs[l] < untouched_change { v * v } else { 0.0 };
+                }
+            }
+            sq += acc.iter().map(|&v| v as f64).sum::<f64>();
+        }
+        let noise = if cnt > 0 { (sq / cnt as f64).sqrt() as f32 } else { 0.0 };
+        let contact_thr = (CONTACT_NOISE_MULTIPLE * noise).max(MIN_CONTACT_DEPTH_PX * mm_per_px);
+        let mut max = [0.0f32; L];
+        let mut contact_px = 0usize;
+        for (i, ((v, c), nrm)) in out
+            .height_mm
+            .iter()
+            .zip(out.contact.iter_mut())
+            .zip(out.normals.iter_mut())
+            .enumerate()
+        {
+            let l = i % L;
+            max[l] = if *v > max[l] { *v } else { max[l] };
+            *c = *v > contact_thr;
+            contact_px += *c as usize;
+            let (p, q) = (gx[i], gy[i]);
+            let inv = 1.0 / (1.0 + p * p + q * q).sqrt();
+            *nrm = [p * inv, q * inv, -inv];
+        }
+        debug_assert_eq!(out.height_mm.len(), n);
+        (max.iter().fold(0.0f32, |a, &b| a.max(b)), contact_px, noise)
     }
 }
 

@@ -208,6 +208,97 @@ impl Lut {
     }
 }
 
+/// The trilinear cells of a [`Lut`] laid out for the per-frame lookup: one 64-byte cache line
+/// per cell between 2 x 2 x 2 table cell centres, holding all eight corners' gradients. A
+/// lookup reads one line instead of four pairs spread over the table, and the three lerps run
+/// on whole corner rows (8, then 4, then 2 floats), which the compiler turns into vector
+/// operations. Corner cell `(i, j, k)` (`0 ..= bins - 2` each) is at `(i (B-1) + j) (B-1) + k`.
+#[derive(Debug, Clone)]
+pub(crate) struct CornerTable {
+    /// `bins - 1`: corner cells per channel.
+    pub(crate) span: usize,
+    /// `bins - 1` as a float: the largest table coordinate.
+    pub(crate) top: f32,
+    /// `bins - 2` as a float: the largest corner cell index.
+    pub(crate) last: f32,
+    pub(crate) cells: Vec<CornerCell>,
+}
+
+/// Eight corners of one trilinear cell, `[gx, gy]` each: `near` at table coordinate `k` of the
+/// blue channel, `far` at `k + 1`, corners in the order (r, g) = (0, 0), (0, 1), (1, 0),
+/// (1, 1).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub(crate) struct CornerCell {
+    pub(crate) near: [f32; 8],
+    pub(crate) far: [f32; 8],
+}
+
+impl CornerTable {
+    /// The corner layout of `lut` (at least 2 bins).
+    pub(crate) fn new(lut: &Lut) -> Self {
+        let b = lut.bins;
+        let span = b - 1;
+        let mut cells = vec![CornerCell::default(); span * span * span];
+        for i in 0..span {
+            for j in 0..span {
+                for k in 0..span {
+                    let cell = &mut cells[(i * span + j) * span + k];
+                    for (c, (dr, dg)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
+                        let at = ((i + dr) * b + j + dg) * b + k;
+                        cell.near[2 * c..2 * c + 2].copy_from_slice(&lut.cells[at]);
+                        cell.far[2 * c..2 * c + 2].copy_from_slice(&lut.cells[at + 1]);
+                    }
+                }
+            }
+        }
+        Self {
+            span,
+            top: span as f32,
+            last: (span - 1) as f32,
+            cells,
+        }
+    }
+
+    /// The gradient `(gx, gy)` at table coordinates `t` (per channel, `(key - lo) / step -
+    /// 1/2`: cell centres at whole numbers), clamped to the table: the same trilinear value as
+    /// [`Lut::lookup`] of the key.
+    // Channels and corners index several arrays together: indices read best.
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    pub(crate) fn lookup(&self, t: [f32; 3]) -> [f32; 2] {
+        // Comparisons rather than `clamp`, `min` and `as usize`: single instructions (`t` is
+        // finite, from 8-bit levels), and the index is formed in f32 (exact: below 2^24) with
+        // one conversion.
+        let mut k = [0.0f32; 3];
+        let mut f = [0.0f32; 3];
+        for c in 0..3 {
+            let lo = if t[c] > 0.0 { t[c] } else { 0.0 };
+            let tc = if lo < self.top { lo } else { self.top };
+            let fl = tc.floor();
+            let kc = if fl < self.last { fl } else { self.last };
+            k[c] = kc;
+            f[c] = tc - kc;
+        }
+        let span = self.span as f32;
+        let index = ((k[0] * span + k[1]) * span + k[2]) as i32 as usize;
+        let cell = &self.cells[index];
+        // Along blue: the four (r, g) corner pairs at once.
+        let mut b = [0.0f32; 8];
+        for i in 0..8 {
+            b[i] = cell.near[i] + (cell.far[i] - cell.near[i]) * f[2];
+        }
+        // Along green: (r 0: g 0 -> g 1), (r 1: g 0 -> g 1).
+        let mut g = [0.0f32; 4];
+        for i in 0..2 {
+            g[i] = b[i] + (b[2 + i] - b[i]) * f[1];
+            g[2 + i] = b[4 + i] + (b[6 + i] - b[4 + i]) * f[1];
+        }
+        // Along red.
+        [g[0] + (g[2] - g[0]) * f[0], g[1] + (g[3] - g[1]) * f[0]]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -235,5 +326,41 @@ mod tests {
         // Far off the sheet: the nearest filled cell, never NaN.
         let far = lut.lookup([0.5, 0.5, 0.5]);
         assert!(far.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn the_corner_table_gives_the_tables_trilinear_values() {
+        let mut rng = crate::SplitMix64(3);
+        let bins = 9;
+        let cells: Vec<[f32; 2]> = (0..bins * bins * bins)
+            .map(|_| [rng.normal() as f32, rng.normal() as f32])
+            .collect();
+        let lut = Lut::new(bins, [-0.3, -0.2, -0.4], [0.07, 0.05, 0.09], cells);
+        let corners = CornerTable::new(&lut);
+        // Inside, on cell centres and faces, and beyond every face of the cube (clamped).
+        for _ in 0..2000 {
+            let key = [0, 1, 2].map(|c| (rng.normal() as f32) * 0.4 + [0.0, 0.02, -0.05][c]);
+            let t = [0, 1, 2].map(|c| (key[c] - lut.lo[c]) * lut.inv_step[c] - 0.5);
+            let (a, b) = (lut.lookup(key), corners.lookup(t));
+            for c in 0..2 {
+                assert!(
+                    (a[c] - b[c]).abs() <= 1e-6 * (1.0 + a[c].abs()),
+                    "{key:?}: {a:?} vs {b:?}"
+                );
+            }
+        }
+        for t in [
+            [0.0, 0.0, 0.0],
+            [8.0, 8.0, 8.0],
+            [7.0, 0.5, 3.0],
+            [-5.0, 99.0, f32::MAX],
+        ] {
+            let key = [0, 1, 2].map(|c| lut.lo[c] + (t[c] + 0.5) * lut.step[c]);
+            let (a, b) = (lut.lookup(key), corners.lookup(t));
+            assert!(
+                (a[0] - b[0]).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-5,
+                "{t:?}"
+            );
+        }
     }
 }

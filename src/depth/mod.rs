@@ -20,6 +20,7 @@ mod calibration;
 mod error;
 mod estimate;
 mod format;
+mod keys;
 mod lut;
 mod raster;
 mod render;

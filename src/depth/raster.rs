@@ -4,69 +4,102 @@
 /// Box sums of `v` over the `(2r + 1)^2` window around each pixel, clipped at the frame's
 /// edges, into `out`; `tmp` is scratch of the same length. Running sums: O(1) per pixel.
 pub(crate) fn box_sum(v: &[f32], w: usize, h: usize, r: usize, tmp: &mut [f32], out: &mut [f32]) {
+    box_sum_lanes::<1>(
+        bytemuck::cast_slice(v),
+        w,
+        h,
+        r,
+        bytemuck::cast_slice_mut(tmp),
+        bytemuck::cast_slice_mut(out),
+    );
+}
+
+/// [`box_sum`] of `L` planes at once, interleaved (`v[i][l]` is pixel `i` of plane `l`): each
+/// lane's sums are the same additions in the same order as one plane's, so they equal
+/// [`box_sum`]'s bit for bit, and a row's `L` lanes share one vector operation.
+pub(crate) fn box_sum_lanes<const L: usize>(
+    v: &[[f32; L]],
+    w: usize,
+    h: usize,
+    r: usize,
+    tmp: &mut [[f32; L]],
+    out: &mut [[f32; L]],
+) {
+    let add = |a: &mut [f32; L], b: &[f32; L]| {
+        for (x, y) in a.iter_mut().zip(b) {
+            *x += y;
+        }
+    };
+    let sub = |a: &mut [f32; L], b: &[f32; L]| {
+        for (x, y) in a.iter_mut().zip(b) {
+            *x -= y;
+        }
+    };
     for y in 0..h {
         let row = &v[y * w..(y + 1) * w];
         let dst = &mut tmp[y * w..(y + 1) * w];
-        let mut s: f32 = row[..(r + 1).min(w)].iter().sum();
+        let mut s = [0.0f32; L];
+        for p in &row[..(r + 1).min(w)] {
+            add(&mut s, p);
+        }
         for x in 0..w {
             dst[x] = s;
             if x + r + 1 < w {
-                s += row[x + r + 1];
+                add(&mut s, &row[x + r + 1]);
             }
             if x >= r {
-                s -= row[x - r];
+                sub(&mut s, &row[x - r]);
             }
         }
     }
     // Columns: one running sum per column, all columns of a row at once (cache friendly).
-    let mut acc = vec![0.0f32; w];
+    let mut acc = vec![[0.0f32; L]; w];
     for y in 0..(r + 1).min(h) {
         for (a, t) in acc.iter_mut().zip(&tmp[y * w..(y + 1) * w]) {
-            *a += t;
+            add(a, t);
         }
     }
     for y in 0..h {
         out[y * w..(y + 1) * w].copy_from_slice(&acc);
         if y + r + 1 < h {
-            let add = &tmp[(y + r + 1) * w..(y + r + 2) * w];
-            for (a, t) in acc.iter_mut().zip(add) {
-                *a += t;
+            for (a, t) in acc.iter_mut().zip(&tmp[(y + r + 1) * w..(y + r + 2) * w]) {
+                add(a, t);
             }
         }
         if y >= r {
-            let sub = &tmp[(y - r) * w..(y - r + 1) * w];
-            for (a, t) in acc.iter_mut().zip(sub) {
-                *a -= t;
+            for (a, t) in acc.iter_mut().zip(&tmp[(y - r) * w..(y - r + 1) * w]) {
+                sub(a, t);
             }
         }
     }
 }
 
-/// Scratch planes of [`fill_masked`], made once per frame size.
+/// Planes [`fill_masked`] fills at once, at most.
+pub(crate) const FILL_PLANES: usize = 3;
+
+/// Scratch planes of [`fill_masked`], made once per frame size: the known weight and up to
+/// [`FILL_PLANES`] masked planes, interleaved, and their box sums.
 #[derive(Debug, Clone)]
 pub(crate) struct FillScratch {
-    weight: Vec<f32>,
-    weight_sum: Vec<f32>,
-    value: Vec<f32>,
-    value_sum: Vec<f32>,
-    tmp: Vec<f32>,
+    packed: Vec<[f32; FILL_PLANES + 1]>,
+    sums: Vec<[f32; FILL_PLANES + 1]>,
+    tmp: Vec<[f32; FILL_PLANES + 1]>,
 }
 
 impl FillScratch {
     pub(crate) fn new(n: usize) -> Self {
         Self {
-            weight: vec![0.0; n],
-            weight_sum: vec![0.0; n],
-            value: vec![0.0; n],
-            value_sum: vec![0.0; n],
-            tmp: vec![0.0; n],
+            packed: vec![[0.0; FILL_PLANES + 1]; n],
+            sums: vec![[0.0; FILL_PLANES + 1]; n],
+            tmp: vec![[0.0; FILL_PLANES + 1]; n],
         }
     }
 }
 
-/// Fills the pixels of each plane in `planes` where `known` is false with the mean of the known
-/// pixels in the `(2r + 1)^2` window around them (normalised box filter); a pixel without a
-/// known neighbour in its window gets `empty`. Known pixels are left as they are.
+/// Fills the pixels of each plane in `planes` (at most [`FILL_PLANES`]) where `known` is false
+/// with the mean of the known pixels in the `(2r + 1)^2` window around them (normalised box
+/// filter); a pixel without a known neighbour in its window gets `empty`. Known pixels are left
+/// as they are. The weight and the planes are summed in one pass of interleaved lanes.
 pub(crate) fn fill_masked(
     planes: &mut [&mut [f32]],
     known: &[bool],
@@ -76,23 +109,25 @@ pub(crate) fn fill_masked(
     empty: f32,
     s: &mut FillScratch,
 ) {
+    assert!(planes.len() <= FILL_PLANES, "fill_masked: too many planes");
     if known.iter().all(|&k| k) {
         return;
     }
-    for (wt, &k) in s.weight.iter_mut().zip(known) {
-        *wt = if k { 1.0 } else { 0.0 };
-    }
-    box_sum(&s.weight, w, h, r, &mut s.tmp, &mut s.weight_sum);
-    for plane in planes.iter_mut() {
-        for ((v, &p), &k) in s.value.iter_mut().zip(plane.iter()).zip(known) {
-            *v = if k { p } else { 0.0 };
+    for (i, (p, &k)) in s.packed.iter_mut().zip(known).enumerate() {
+        let wt = if k { 1.0 } else { 0.0 };
+        p[0] = wt;
+        for (l, plane) in planes.iter().enumerate() {
+            p[l + 1] = if k { plane[i] } else { 0.0 };
         }
-        box_sum(&s.value, w, h, r, &mut s.tmp, &mut s.value_sum);
-        for i in 0..w * h {
-            if !known[i] {
+    }
+    box_sum_lanes(&s.packed, w, h, r, &mut s.tmp, &mut s.sums);
+    for (i, &k) in known.iter().enumerate() {
+        if !k {
+            let sum = &s.sums[i];
+            for (l, plane) in planes.iter_mut().enumerate() {
                 // Sums of 0/1 weights are whole numbers; half a pixel tells none from some.
-                plane[i] = if s.weight_sum[i] > 0.5 {
-                    s.value_sum[i] / s.weight_sum[i]
+                plane[i] = if sum[0] > 0.5 {
+                    sum[l + 1] / sum[0]
                 } else {
                     empty
                 };

@@ -47,12 +47,17 @@
 //!   any are set. For two sensors each image gets its part of the band, and a last line shows
 //!   Diff (px, and mm with a scale) and the combined Curl, the mean of the two sensors' curls
 //!   ([`tacflow::pair_features`]).
+//! - With a height map (shape from shading), [`Annotator::annotate_with_height`] puts a height
+//!   panel beside the frame: the map in the viridis colours from 0 to a full scale in mm, and
+//!   under it the largest height, the contact pixels and the colour bar.
 
+mod height;
 mod raster;
 mod text;
 
 use image::{Rgb, RgbImage};
 
+pub use height::{height_colour, HeightView};
 pub use raster::{draw_arrow, draw_cross, draw_dot, draw_ring, shade_rect, ArrowPen, Rect};
 pub use text::{MonoFont, TextMetrics};
 

@@ -13,6 +13,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::rc::Rc;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, ensure, Context, Result};
@@ -21,9 +22,12 @@ use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{Rgb, RgbImage};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{json, Value};
-use tacflow::{pair_features, PairFeatures, SensorScale, TactileFrame, TrackerConfig};
+use tacflow::{
+    pair_features, DepthCalibration, DepthEstimator, PairFeatures, SensorScale, TactileFrame,
+    TrackerConfig,
+};
 use tacflow_annotate::{
-    lattice_arrow_scale, longest_displacement_px, AnnotateStyle, Annotator, SensorView,
+    lattice_arrow_scale, longest_displacement_px, AnnotateStyle, Annotator, HeightView, SensorView,
 };
 
 use tacflow::{FeatureRecord, FrameInfo};
@@ -89,6 +93,15 @@ pub struct AnnotateArgs {
     track: TrackArgs,
     #[command(flatten)]
     scale: ScaleArgs,
+    /// A depth calibration (`tacflow calibrate-depth`) of this sensor: each picture gets a
+    /// height panel beside the frame (the frame's height map, shape from shading, in mm).
+    /// One sensor only.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["left", "right"])]
+    depth_calibration: Option<PathBuf>,
+    /// The height drawn in the panel's full-scale colour (yellow), mm. Default: the deepest
+    /// press of the depth calibration, so that a press like the calibration's fills the scale.
+    #[arg(long, value_name = "MM", requires = "depth_calibration")]
+    height_scale_mm: Option<f32>,
     /// Write into a non-empty output folder (inputs are still never overwritten).
     #[arg(long)]
     force: bool,
@@ -125,6 +138,8 @@ struct AnnotateConfig {
     /// `--arrow-scale`, when given (else the lattice scale is chosen after tracking).
     arrow_scale: Option<f32>,
     scale_args: ScaleArgs,
+    /// The height panel's estimator and full scale (mm), with `--depth-calibration`.
+    depth: Option<(DepthEstimator, f32)>,
     keep_going: bool,
     quiet: bool,
 }
@@ -219,6 +234,11 @@ impl AnnotateConfig {
             vec![l, r]
         };
         let stream = a.decode.clone();
+        let depth = a
+            .depth_calibration
+            .as_deref()
+            .map(|p| open_depth(p, a.height_scale_mm))
+            .transpose()?;
 
         // The output folder: created when missing (after every other check, so that a refused
         // run leaves nothing behind), refused when it holds anything (unless --force).
@@ -333,12 +353,44 @@ impl AnnotateConfig {
             tracker: a.track.config(),
             arrow_scale: a.arrow_scale,
             scale_args: a.scale,
+            depth,
             keep_going: a.keep_going,
             quiet: a.quiet,
             sensors,
             stream,
         })
     }
+}
+
+/// The height panel's estimator (CPU) and full scale, mm, from `--depth-calibration` and
+/// `--height-scale-mm`.
+fn open_depth(path: &Path, scale_mm: Option<f32>) -> Result<(DepthEstimator, f32)> {
+    let cal = DepthCalibration::load(path)
+        .with_context(|| format!("--depth-calibration {}", path.display()))?;
+    let full = match scale_mm {
+        Some(s) => {
+            ensure!(
+                s.is_finite() && s > 0.0,
+                "--height-scale-mm must be a positive number of mm, got {s}"
+            );
+            s
+        }
+        None => {
+            let deepest = cal
+                .presses()
+                .iter()
+                .map(|p| p.depth_mm)
+                .fold(0.0f32, f32::max);
+            ensure!(
+                deepest > 0.0,
+                "--depth-calibration {} records no press depth; give --height-scale-mm",
+                path.display()
+            );
+            deepest
+        }
+    };
+    let est = DepthEstimator::new(Arc::new(cal), tacflow::BackendChoice::Cpu)?;
+    Ok((est, full))
 }
 
 /// A temporary file next to `dest`, renamed onto it when complete.
@@ -901,7 +953,8 @@ fn scan_longest_displacement(cfg: &AnnotateConfig) -> Result<f32> {
 }
 
 pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
-    let cfg = AnnotateConfig::from_args(a)?;
+    let mut cfg = AnnotateConfig::from_args(a)?;
+    let mut depth = cfg.depth.take();
     // The lattice arrow scale needs the whole run's longest displacement: a source that can
     // be read twice is tracked once before it is drawn.
     let scanned = match cfg.arrow_scale {
@@ -919,6 +972,16 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         };
         if i == 0 {
             scale = cfg.scale_args.scale(reference.width())?;
+            if let Some((est, _)) = &depth {
+                let (w, h) = est.calibration().frame_size();
+                ensure!(
+                    (w, h) == reference.dimensions(),
+                    "--depth-calibration is of {w}x{h} frames, but {from} is {}x{}: calibrate \
+                     the depth of this sensor at its frame size",
+                    reference.width(),
+                    reference.height()
+                );
+            }
         }
         trackers.push(crate::backend::open_tracker(
             &reference,
@@ -1089,9 +1152,44 @@ pub fn run(a: AnnotateArgs) -> Result<ExitCode> {
         let pair =
             (results.len() == 2).then(|| pair_features(&results[0], &results[1], cfg.mirror_right));
         let shown: Vec<String> = paths.iter().map(|p| display_name(p)).collect();
-        let annotated = match &pair {
-            None => annotator.annotate(&images[0], &results[0], &shown[0]),
-            Some(p) => annotator.annotate_pair(
+        let annotated = match (&pair, depth.as_mut()) {
+            (None, Some((est, full_scale_mm))) => {
+                let map = match est.process(&images[0]) {
+                    Ok(m) => m,
+                    Err(e) => {
+                        let e = anyhow::Error::from(e).context(format!("depth of {}", shown[0]));
+                        if cfg.keep_going {
+                            let reason = tacflow_run::error_chain(e.as_ref());
+                            bar.suspend(|| {
+                                eprintln!("tacflow: skipping {}: {reason}", paths[0].display())
+                            });
+                            skipped.push((paths[0].to_path_buf(), reason));
+                            bar.inc(1);
+                            continue 'steps;
+                        }
+                        failure = Some(e);
+                        break 'steps;
+                    }
+                };
+                let view = HeightView {
+                    height_mm: &map.height_mm,
+                    full_scale_mm: *full_scale_mm,
+                    max_height_mm: map.max_height_mm,
+                    contact_px: map.contact_px,
+                };
+                match annotator.annotate_with_height(&images[0], &results[0], &shown[0], &view) {
+                    Some(img) => img,
+                    None => {
+                        failure = Some(anyhow::anyhow!(
+                            "the height map of {} does not fit its frame",
+                            shown[0]
+                        ));
+                        break 'steps;
+                    }
+                }
+            }
+            (None, None) => annotator.annotate(&images[0], &results[0], &shown[0]),
+            (Some(p), _) => annotator.annotate_pair(
                 SensorView {
                     image: &images[0],
                     frame: &results[0],

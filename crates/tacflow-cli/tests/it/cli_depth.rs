@@ -235,3 +235,133 @@ fn bad_input_is_refused_with_a_clear_message() {
     );
     assert!(!dir.path().join("x.tfdepth").exists());
 }
+
+/// Calibrates on the rendered presses of [`write_frames`] (the four fitting ones), into
+/// `dir/gel.tfdepth`.
+fn calibrate(dir: &Path) -> PathBuf {
+    let (reference, presses) = write_frames(dir);
+    let cal = dir.join("gel.tfdepth");
+    let mut args: Vec<String> = vec![
+        "calibrate-depth".into(),
+        "--ball-diameter-mm".into(),
+        "4".into(),
+        "--mm-per-px".into(),
+        (18.6f64 / 320.0).to_string(),
+        "--out".into(),
+        cal.display().to_string(),
+        reference.display().to_string(),
+    ];
+    args.extend(presses[..4].iter().map(|p| p.display().to_string()));
+    assert_success(&run(&args));
+    cal
+}
+
+#[test]
+fn annotate_draws_a_height_panel_beside_the_frame() {
+    let dir = TempDir::new("tacflow-depth", "annotate");
+    let cal = calibrate(dir.path());
+    let (reference, held) = (dir.path().join("ref.png"), dir.path().join("held.png"));
+    let annotate = |out: &Path, extra: &[&str], frame: &Path, reference: &Path| {
+        let mut v: Vec<String> = vec![
+            "annotate".into(),
+            "--quiet".into(),
+            "--reference".into(),
+            reference.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v.push(frame.display().to_string());
+        run(&v)
+    };
+    let plain_dir = dir.path().join("plain");
+    assert_success(&annotate(&plain_dir, &[], &held, &reference));
+    let plain = image::open(plain_dir.join("held.png")).unwrap().into_rgb8();
+
+    let out = dir.path().join("panel");
+    let cal_arg = cal.display().to_string();
+    let o = annotate(&out, &["--depth-calibration", &cal_arg], &held, &reference);
+    assert_success(&o);
+    let img = image::open(out.join("held.png")).unwrap().into_rgb8();
+    // The frame and its band as without the panel, the panel beside them.
+    assert_eq!(img.dimensions(), (2 * 320, plain.height()));
+    for (x, y, p) in plain.enumerate_pixels() {
+        assert_eq!(img.get_pixel(x, y), p, "({x}, {y})");
+    }
+    // The held press (0.5 mm deep at (160, 120)) at the full scale, the deepest calibration
+    // press (0.5 mm): the viridis yellow end; the untouched corner at the purple end.
+    let top = img.get_pixel(320 + 160, 120).0;
+    let want_top = tacflow_annotate::height_colour(0.9).0;
+    assert!(
+        top[1] >= want_top[1] && top[0] >= want_top[0] - 20,
+        "press centre {top:?}, want at least {want_top:?}"
+    );
+    let corner = img.get_pixel(320 + 10, 10).0;
+    let want_corner = tacflow_annotate::height_colour(0.05).0;
+    assert!(
+        corner[1] <= want_corner[1] && corner[0] <= want_corner[0] + 2,
+        "untouched corner {corner:?}, want at most {want_corner:?}"
+    );
+    // The ramp from the centre outward rises to the centre (a cap, not a flat disc).
+    let g = |x: u32| img.get_pixel(320 + x, 120).0[1];
+    assert!(
+        g(130) < g(145) && g(145) < g(160),
+        "{} {} {}",
+        g(130),
+        g(145),
+        g(160)
+    );
+
+    // A given full scale: twice the depth draws the press at mid-scale.
+    let half = dir.path().join("half");
+    let o = annotate(
+        &half,
+        &["--depth-calibration", &cal_arg, "--height-scale-mm", "1.0"],
+        &held,
+        &reference,
+    );
+    assert_success(&o);
+    let img = image::open(half.join("held.png")).unwrap().into_rgb8();
+    let mid = img.get_pixel(320 + 160, 120).0;
+    let (lo, hi) = (
+        tacflow_annotate::height_colour(0.4).0,
+        tacflow_annotate::height_colour(0.6).0,
+    );
+    assert!(
+        mid[1] > lo[1] && mid[1] < hi[1],
+        "{mid:?} not between {lo:?} and {hi:?}"
+    );
+
+    // Frames of another size than the calibration: refused before anything is written.
+    let small = |p: &Path, name: &str| {
+        let img = image::open(p).unwrap().into_rgb8();
+        let q = dir.path().join(name);
+        image::imageops::crop_imm(&img, 0, 0, 200, 150)
+            .to_image()
+            .save(&q)
+            .unwrap();
+        q
+    };
+    let (sr, sh) = (
+        small(&reference, "ref_small.png"),
+        small(&held, "held_small.png"),
+    );
+    let refused = dir.path().join("refused");
+    let o = annotate(&refused, &["--depth-calibration", &cal_arg], &sh, &sr);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("320x240") && stderr(&o).contains("200x150"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!refused.join("held_small.png").exists());
+    // Not a calibration file: named.
+    let o = annotate(
+        &refused,
+        &["--depth-calibration", &sr.display().to_string()],
+        &sh,
+        &sr,
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--depth-calibration"), "{}", stderr(&o));
+}
