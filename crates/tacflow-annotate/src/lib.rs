@@ -57,7 +57,8 @@ mod text;
 
 use image::{Rgb, RgbImage};
 
-pub use height::{height_colour, HeightView};
+use height::draw_colour_bar;
+pub use height::{height_colour, height_picture, HeightView};
 pub use raster::{draw_arrow, draw_cross, draw_dot, draw_ring, shade_rect, ArrowPen, Rect};
 pub use text::{MonoFont, TextMetrics};
 
@@ -477,6 +478,69 @@ impl Annotator {
         img
     }
 
+    /// The band lines of a height panel.
+    pub fn height_panel_lines(&self, view: &HeightView<'_>) -> Vec<PanelLine> {
+        let t = self.style.text;
+        vec![
+            PanelLine::new().push("height (mm, in)", t),
+            PanelLine::new().push(format!("max {:.3}", view.max_height_mm), t),
+            PanelLine::new().push(format!("contact {} px", view.contact_px), t),
+            PanelLine::new().push(format!("scale 0-{:.3}", view.full_scale_mm), t),
+        ]
+    }
+
+    /// [`Annotator::annotate`] with the frame's height map beside it: the annotated frame and
+    /// its band on the left, the height panel ([`height_picture`], the frame's size) on the
+    /// right with its band under it (largest height, contact pixels, and the colour bar from 0
+    /// to the full scale). The result is `2 * input.width()` wide and as high as
+    /// [`Annotator::annotate`]'s. `None` when the map does not fit the frame.
+    pub fn annotate_with_height(
+        &self,
+        input: &RgbImage,
+        frame: &TactileFrame,
+        name: &str,
+        view: &HeightView<'_>,
+    ) -> Option<RgbImage> {
+        let (w, h) = input.dimensions();
+        let panel = height_picture(view, w, h)?;
+        let left = self.annotate(input, frame, name);
+        let mut img = RgbImage::new(2 * w, left.height());
+        image::imageops::replace(&mut img, &left, 0, 0);
+        image::imageops::replace(&mut img, &panel, w as i64, 0);
+        let layout = self.band_layout(w, h, FRAME_PANEL_MAX_LINES);
+        let band = Rect {
+            x: w,
+            y: h,
+            width: w,
+            height: left.height() - h,
+        };
+        let lines = self.height_panel_lines(view);
+        self.draw_band(&mut img, band, &layout, &lines);
+        // The colour bar, 0.6 of a line high: in the first column's next free row when the
+        // lines leave one, else in the first row of the columns the lines leave free.
+        let m = layout.metrics;
+        let pad = layout.padding as u32;
+        let used_columns = lines.len().div_ceil(layout.rows);
+        let (row, x0) = if lines.len() < layout.rows {
+            (lines.len(), 0)
+        } else if used_columns < layout.columns {
+            (0, (used_columns as f32 * layout.column_px).round() as u32)
+        } else {
+            (usize::MAX, 0)
+        };
+        let bar = Rect {
+            x: band.x + pad + x0,
+            y: band.y
+                + (layout.padding + row.min(layout.rows) as f32 * m.line_height).round() as u32,
+            width: band.width.saturating_sub(2 * pad + x0),
+            height: (0.6 * m.line_height).round().max(2.0) as u32,
+        };
+        if row < layout.rows && bar.y + bar.height <= img.height() {
+            draw_colour_bar(&mut img, bar);
+        }
+        Some(img)
+    }
+
     /// The regions of the left and right frames in a side-by-side canvas.
     pub fn pair_regions(left: (u32, u32), right: (u32, u32)) -> (Rect, Rect) {
         (
@@ -797,5 +861,53 @@ mod tests {
             };
             assert!(Annotator::new(style).is_err());
         }
+    }
+
+    #[test]
+    fn a_bump_is_drawn_beside_the_frame_with_its_band() {
+        let (w, h) = (120u32, 90u32);
+        let heights: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32 - 60.0, (i / w) as f32 - 45.0);
+                (0.5 - (x * x + y * y) / 800.0).max(0.0)
+            })
+            .collect();
+        let view = HeightView {
+            height_mm: &heights,
+            full_scale_mm: 0.5,
+            max_height_mm: 0.5,
+            contact_px: 2513,
+        };
+        let a = Annotator::new(AnnotateStyle::default()).unwrap();
+        let input = RgbImage::from_pixel(w, h, Rgb([120, 130, 140]));
+        let frame = tacflow::TactileFrame::default();
+        let img = a
+            .annotate_with_height(&input, &frame, "f.png", &view)
+            .unwrap();
+        let plain = a.annotate(&input, &frame, "f.png");
+        assert_eq!(img.dimensions(), (2 * w, plain.height()));
+        // The left half is the plain annotation.
+        for y in 0..plain.height() {
+            for x in 0..w {
+                assert_eq!(img.get_pixel(x, y), plain.get_pixel(x, y));
+            }
+        }
+        // The bump's top is yellow, the flat corner purple.
+        assert_eq!(img.get_pixel(w + 60, 45).0, [253, 231, 37]);
+        assert_eq!(img.get_pixel(w + 2, 2).0, [68, 1, 84]);
+        // The band under the panel holds the colour bar: both ends of the map appear in it.
+        let band: Vec<[u8; 3]> = (h..img.height())
+            .flat_map(|y| (w..2 * w).map(move |x| (x, y)))
+            .map(|(x, y)| img.get_pixel(x, y).0)
+            .collect();
+        assert!(band.contains(&[68, 1, 84]) && band.contains(&[253, 231, 37]));
+        // A map of another size is refused.
+        let short = HeightView {
+            height_mm: &heights[1..],
+            ..view
+        };
+        assert!(a
+            .annotate_with_height(&input, &frame, "f.png", &short)
+            .is_none());
     }
 }

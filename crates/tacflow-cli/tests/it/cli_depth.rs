@@ -283,9 +283,10 @@ fn annotate_draws_a_height_panel_beside_the_frame() {
     let o = annotate(&out, &["--depth-calibration", &cal_arg], &held, &reference);
     assert_success(&o);
     let img = image::open(out.join("held.png")).unwrap().into_rgb8();
-    // The frame and its band as without the panel, the panel beside them.
+    // The frame as without the panel (its band shows the run's tracking time, so it is not
+    // compared), the panel beside it, as high as frame and band.
     assert_eq!(img.dimensions(), (2 * 320, plain.height()));
-    for (x, y, p) in plain.enumerate_pixels() {
+    for (x, y, p) in plain.enumerate_pixels().filter(|&(_, y, _)| y < 240) {
         assert_eq!(img.get_pixel(x, y), p, "({x}, {y})");
     }
     // The held press (0.5 mm deep at (160, 120)) at the full scale, the deepest calibration
