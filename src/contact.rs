@@ -25,9 +25,9 @@ pub const STICK_TOLERANCE_SPACINGS: f32 = 0.1;
 /// `partial_slip` is set when the stick ratio falls below this: less than 70 % of the contact's
 /// markers follow one rigid motion.
 pub const PARTIAL_SLIP_STICK_RATIO: f32 = 0.7;
-/// `gross_slip` is set when the contact's centroid moved this many lattice spacings against
-/// the gel (its motion since the contact began, less the stick motion of the gel at the
-/// centroid): half a lattice step, more than a contact's growth shifts it.
+/// `gross_slip` is set when the contact's footprint slid this many lattice spacings against
+/// the gel (see [`ContactState`]): half a lattice step, the distance at which a marker is
+/// closer to its neighbour's place than to its own.
 pub const GROSS_SLIP_SPACINGS: f32 = 0.5;
 /// Fewest matched markers inside the contact for a stick ratio and a rigid fit.
 pub const MIN_CONTACT_MARKERS: usize = 4;
@@ -89,6 +89,8 @@ pub(crate) fn in_mask(mask: &ContactMask, x_px: f32, y_px: f32) -> bool {
 pub(crate) struct SlipScratch {
     /// Reference and current position of the matched markers inside the contact, input px.
     pairs: Vec<([f64; 2], [f64; 2])>,
+    /// Each pair's displacement, input px.
+    disp: Vec<[f64; 2]>,
     /// Whether each pair is an inlier of the best rigid motion.
     inlier: Vec<bool>,
 }
@@ -97,6 +99,7 @@ impl SlipScratch {
     pub(crate) fn new(markers: usize) -> Self {
         Self {
             pairs: Vec::with_capacity(markers),
+            disp: Vec::with_capacity(markers),
             inlier: Vec::with_capacity(markers),
         }
     }
@@ -111,6 +114,13 @@ struct Rigid {
 }
 
 impl Rigid {
+    /// No motion.
+    const IDENTITY: Self = Self {
+        cos: 1.0,
+        sin: 0.0,
+        t: [0.0; 2],
+    };
+
     fn apply(&self, p: [f64; 2]) -> [f64; 2] {
         [
             self.cos * p[0] - self.sin * p[1] + self.t[0],
@@ -219,17 +229,21 @@ fn slip(
     // region by theta over a contact of radius R spreads them by theta R, so the rigid fit takes
     // up only rotations under half the tolerance over the radius. n^2 differences.
     let half = 0.5 * tol;
+    let half2 = half * half;
     let disp = |(p, q): &([f64; 2], [f64; 2])| [q[0] - p[0], q[1] - p[1]];
-    let near = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    scratch.disp.clear();
+    scratch.disp.extend(pairs.iter().map(disp));
+    let d = &scratch.disp;
+    let near2 = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
     let mut best: Option<(usize, f64, usize)> = None;
-    for (i, pi) in pairs.iter().enumerate() {
-        let di = disp(pi);
+    for (i, &di) in d.iter().enumerate() {
+        // Squared distances decide; only the group's own are rooted for the tie-break.
         let (mut k, mut s) = (0usize, 0.0);
-        for pq in pairs {
-            let r = near(disp(pq), di);
-            if r < half {
+        for &dj in d {
+            let r2 = near2(dj, di);
+            if r2 < half2 {
                 k += 1;
-                s += r;
+                s += r2.sqrt();
             }
         }
         if best.is_none_or(|(bk, bs, _)| k > bk || (k == bk && s < bs)) {
@@ -237,11 +251,11 @@ fn slip(
         }
     }
     let (_, _, seed) = best?;
-    let ds = disp(&pairs[seed]);
+    let ds = d[seed];
     scratch.inlier.clear();
     scratch
         .inlier
-        .extend(pairs.iter().map(|pq| near(disp(pq), ds) < half));
+        .extend(d.iter().map(|&dj| near2(dj, ds) < half2));
     let inlier = &scratch.inlier;
     let stick = Rigid::fit(pairs, |k| inlier[k]).unwrap_or(Rigid {
         cos: 1.0,
@@ -270,26 +284,125 @@ fn slip(
     Some(stick)
 }
 
-/// The contact state a sequence carries from frame to frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// The contact state a sequence carries from frame to frame: the hysteresis, and the footprint
+/// the slide against the gel is measured from.
+///
+/// Gross slip is the object sliding over the gel: the footprint (the contact mask) moves
+/// against the gel points under it. A contact that grows to one side or shrinks moves its
+/// centroid too, without sliding, so the centroid's motion is no measure of it. Instead the
+/// *anchor*, the footprint of an earlier frame taken back to the gel's rest positions (the
+/// reference) by that frame's stick motion, is carried to the current frame by the current
+/// stick motion (where that gel is now) and compared with the current mask cell by cell:
+/// the anchor's cells the contact left (`lost`) and the contact's cells outside the anchor
+/// (`gained`). Growth only gains and shrinking only loses; a slide gains on its leading side
+/// what it loses on its trailing one. The slide is the part of the change that a translation
+/// explains: `min(gained, lost) (c_gained - c_lost) / max(cells)`, with `c_*` the centroids
+/// of the two sets; for a footprint translated by `d` it is exactly `d` (the centroid's
+/// shift), for growth or shrinking alone it is 0. The anchor is replaced by the current
+/// footprint whenever the contact is larger than the anchor (so a contact that has grown is
+/// measured from its grown footprint, and a slide shows as soon as the trailing edge moves),
+/// the slide measured so far kept; a sequence's slide is that sum plus the slide from the
+/// current anchor.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct ContactState {
     /// The last frame was in contact (hysteresis).
     in_contact: bool,
-    /// Where the contact's centroid was at its start, taken back to the reference by the stick
-    /// motion of that frame: the point of the gel the contact began on, input px.
-    anchor: Option<[f64; 2]>,
+    /// The anchor's cell centres at the gel's rest positions (reference), input px; empty
+    /// before the contact's first frame.
+    anchor: Vec<[f64; 2]>,
+    /// The anchor's mean point, input px (the sum of a rigid motion over the anchor's points is
+    /// the motion of this point times their number).
+    anchor_mean: [f64; 2],
+    /// The slide measured from earlier anchors, input px, image axes.
+    slid: [f64; 2],
+}
+
+impl ContactState {
+    /// A state with room for an anchor of `cells` cells (no allocation per frame).
+    pub(crate) fn with_cells(cells: usize) -> Self {
+        Self {
+            anchor: Vec::with_capacity(cells),
+            ..Self::default()
+        }
+    }
+
+    /// Out of contact: no hysteresis, no anchor (keeping its storage).
+    pub(crate) fn reset(&mut self) {
+        self.in_contact = false;
+        self.anchor.clear();
+        self.slid = [0.0; 2];
+    }
+
+    /// The current footprint (the set cells of `mask`, `out`'s centroid) becomes the anchor,
+    /// taken back to the reference by the stick motion `stick`.
+    fn anchor_on(&mut self, mask: &ContactMask, stick: &Rigid) {
+        self.anchor.clear();
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for_each_cell(mask, |c| {
+            let p = stick.invert(c);
+            sx += p[0];
+            sy += p[1];
+            self.anchor.push(p);
+        });
+        let n = self.anchor.len().max(1) as f64;
+        self.anchor_mean = [sx / n, sy / n];
+    }
+
+    /// The slide of the current footprint (`mask`, its `cells` cells with centroid `centroid`)
+    /// against the anchor carried by `stick`, input px, image axes (see the type's docs).
+    fn slide(&self, mask: &ContactMask, cells: f64, centroid: [f64; 2], stick: &Rigid) -> [f64; 2] {
+        let (mut kept, mut kx, mut ky) = (0usize, 0.0, 0.0);
+        for &p in &self.anchor {
+            let q = stick.apply(p);
+            if in_mask(mask, q[0] as f32, q[1] as f32) {
+                kept += 1;
+                kx += q[0];
+                ky += q[1];
+            }
+        }
+        let na = self.anchor.len() as f64;
+        let k = kept as f64;
+        let lost = na - k;
+        let gained = cells - k;
+        let paired = lost.min(gained);
+        if paired <= 0.0 {
+            return [0.0; 2];
+        }
+        let all = stick.apply(self.anchor_mean);
+        let c_lost = [(na * all[0] - kx) / lost, (na * all[1] - ky) / lost];
+        let c_gained = [
+            (cells * centroid[0] - kx) / gained,
+            (cells * centroid[1] - ky) / gained,
+        ];
+        let w = paired / na.max(cells);
+        [w * (c_gained[0] - c_lost[0]), w * (c_gained[1] - c_lost[1])]
+    }
+}
+
+/// Calls `f` with the centre of each set cell of `mask`, input px.
+fn for_each_cell(mask: &ContactMask, mut f: impl FnMut([f64; 2])) {
+    let l = mask.cell_px as f64;
+    for (j, &w) in mask.words.iter().enumerate() {
+        let mut bits = w;
+        while bits != 0 {
+            let k = (j * 32 + bits.trailing_zeros() as usize) as u32;
+            bits &= bits - 1;
+            let (x, y) = (k % mask.cells_x, k / mask.cells_x);
+            f([(x as f64 + 0.5) * l - 0.5, (y as f64 + 0.5) * l - 0.5]);
+        }
+    }
 }
 
 /// The whole contact result of one frame into `out`: the backend's mask and sums `raw`, the
-/// frame's markers (`markers`, working px) and flags, and the sequence's `state` (a fresh
-/// default for a lone frame: no hysteresis, no slip against the gel).
+/// frame's markers (`markers`, working px) and flags, and the sequence's `state` (`None` for a
+/// lone frame: no hysteresis, no slide against the gel).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn analyse(
     cal: &crate::calibrate::Calibration,
     raw: &crate::params::ContactOut,
     markers: &[MarkerOut],
     flags: &crate::tactile::FrameFlags,
-    state: &mut ContactState,
+    state: Option<&mut ContactState>,
     scratch: &mut SlipScratch,
     out: &mut ContactFrame,
 ) {
@@ -309,7 +422,8 @@ pub(crate) fn analyse(
         || flags.foreign_pattern
         || flags.shading_changed
         || flags.faint_dots);
-    let on_area = if state.in_contact {
+    let held = state.as_ref().is_some_and(|s| s.in_contact);
+    let on_area = if held {
         CONTACT_OFF_LATTICE_CELLS
     } else {
         CONTACT_ON_LATTICE_CELLS
@@ -326,25 +440,39 @@ pub(crate) fn analyse(
     out.slip_px = None;
     out.gross_slip = false;
     if !out.in_contact {
-        *state = ContactState::default();
+        if let Some(state) = state {
+            state.reset();
+        }
         out.partial_slip = false;
         return;
     }
+    let Some(state) = state else {
+        return;
+    };
     state.in_contact = true;
     let Some(centroid) = out.centroid_px.map(|c| [c[0] as f64, c[1] as f64]) else {
         return;
     };
-    match (state.anchor, stick) {
-        (None, Some(s)) => state.anchor = Some(s.invert(centroid)),
-        (None, None) => state.anchor = Some(centroid),
-        (Some(anchor), Some(s)) => {
-            let g = s.apply(anchor);
-            let d = ((centroid[0] - g[0]).powi(2) + (centroid[1] - g[1]).powi(2)).sqrt();
-            out.slip_px = Some(d as f32);
-            out.gross_slip = d >= (GROSS_SLIP_SPACINGS * spacing) as f64;
-        }
-        (Some(_), None) => {}
+    let cells = raw.sums.cells as f64;
+    if state.anchor.is_empty() {
+        // The contact's first frame: its footprint is the anchor. Without a stick motion (too
+        // few markers in it yet) the gel is taken to be at rest under it.
+        state.anchor_on(&out.mask, &stick.unwrap_or(Rigid::IDENTITY));
+        return;
     }
+    // Without a stick motion the gel's motion is unknown: no slide is measured this frame.
+    let Some(s) = stick else {
+        return;
+    };
+    let d = state.slide(&out.mask, cells, centroid, &s);
+    let total = [state.slid[0] + d[0], state.slid[1] + d[1]];
+    if cells > state.anchor.len() as f64 {
+        state.slid = total;
+        state.anchor_on(&out.mask, &s);
+    }
+    let slid = total[0].hypot(total[1]);
+    out.slip_px = Some(slid as f32);
+    out.gross_slip = slid >= (GROSS_SLIP_SPACINGS * spacing) as f64;
 }
 
 /// Whether the frame's shading changed all over the gel (see [`GLOBAL_CHANGE_FRACTION`]).

@@ -191,7 +191,7 @@ fn frames_rms(
         return Ok(None);
     }
     let mut pre = PreprocessBuffers::new(p);
-    let mut bufs = ContactBuffers::new(p, c, dots);
+    let mut bufs = ContactBuffers::new(p, c, dots, reference);
     let (mut ss, mut n) = (0f64, 0u64);
     for (k, f) in frames.iter().enumerate() {
         let want = p.input_width as usize * p.input_height as usize * 3;
@@ -202,7 +202,7 @@ fn frames_rms(
             )));
         }
         preprocess::preprocess(p, weights, f, &mut pre);
-        twin::measure_cells(c, f, reference, &pre.smooth, &mut bufs);
+        twin::measure_cells(c, f, &pre.smooth, &mut bufs);
         for (&s, &st) in bufs.shading.iter().zip(&bufs.state) {
             if st & twin::cell::MEASURED != 0 {
                 let shading = twin::cell_shading(s, st >> twin::cell::BARE_SHIFT);

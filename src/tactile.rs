@@ -265,16 +265,19 @@ pub struct ContactFrame {
     /// Displacement of the stick motion at the contact's centroid, `[dx, dz]`, input px, sensor
     /// frame.
     pub stick_translation_px: Option<[f32; 2]>,
-    /// How far the contact's centroid moved against the gel since the contact began (its
-    /// position less where the gel under it at the start went by the stick motion), input px;
-    /// sequences only.
+    /// How far the contact's footprint slid against the gel since the contact began, input px:
+    /// the part of the mask's change, against its earlier footprint carried by the stick
+    /// motion, that a translation explains (growth and shrinking are no slide; see
+    /// docs/output-fields.md, "Contact and slip"). Sequences only; `None` on a frame without a
+    /// stick motion.
     pub slip_px: Option<f32>,
     /// The stick ratio is below [`PARTIAL_SLIP_STICK_RATIO`].
     ///
     /// [`PARTIAL_SLIP_STICK_RATIO`]: crate::PARTIAL_SLIP_STICK_RATIO
     pub partial_slip: bool,
-    /// The contact moved [`GROSS_SLIP_SPACINGS`] lattice spacings against the gel (`slip_px`).
-    /// A contact that grows to one side moves its centroid as well and counts too.
+    /// The contact slid [`GROSS_SLIP_SPACINGS`] lattice spacings against the gel (`slip_px`):
+    /// the object slides over the gel. A contact that grows or shrinks without sliding does
+    /// not count.
     ///
     /// [`GROSS_SLIP_SPACINGS`]: crate::GROSS_SLIP_SPACINGS
     pub gross_slip: bool,

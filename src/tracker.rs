@@ -183,10 +183,14 @@ fn frame_flags(
 }
 
 /// A frame whose accepted dots have under this fraction of the reference's mean contrast is
-/// blurred (out of focus, fogged, moving fast): a sharp gel's dots keep their contrast under a
-/// press, blur spreads each dot's darkness over a wider disc and halves its peak within a dot
-/// diameter of blur.
-pub const BLUR_CONTRAST_FRACTION: f32 = 0.5;
+/// blurred (out of focus, fogged, moving fast): flagged `faint_dots`, never a contact. Blur
+/// spreads each dot's darkness over a wider disc, lowering its peak, and darkens the bare gel
+/// around it, which the contact stage would read as a shading change. A press leaves the dots
+/// printed on the gel as sharp as they were: their mean contrast stays within a few per cent of
+/// the reference's (at least 0.96 of it over the GelSight Mini press and slide, 0.99 over the
+/// GelSlim ball presses), while a Gaussian blur of a quarter dot diameter (sigma) already
+/// takes about a fifth off it. So a fifth lost is blur.
+pub const BLUR_CONTRAST_FRACTION: f32 = 0.8;
 
 /// The frame's dots are faint (see [`BLUR_CONTRAST_FRACTION`]).
 fn faint_dots(sums: &FrameSums, cal: &Calibration) -> bool {
@@ -359,6 +363,9 @@ impl MarkerTracker {
             mask: vec![0; cal.contact.params.mask_words as usize],
         };
         let slip_scratch = SlipScratch::new(cal.reference.len());
+        let contact_state = ContactState::with_cells(
+            (cal.contact.params.cells_x * cal.contact.params.cells_y) as usize,
+        );
         Ok(Self {
             cal,
             engine,
@@ -373,7 +380,7 @@ impl MarkerTracker {
             batch_timings: Vec::new(),
             contact_out,
             batch_contact: Vec::new(),
-            contact_state: ContactState::default(),
+            contact_state,
             slip_scratch,
             next_index: 0,
         })
@@ -431,7 +438,7 @@ impl MarkerTracker {
     /// Forgets the sequence: the next frame is matched against the reference alone.
     pub fn reset_tracking(&mut self) {
         self.pred.copy_from_slice(&self.cal.reference);
-        self.contact_state = ContactState::default();
+        self.contact_state.reset();
         self.next_index = 0;
     }
 
@@ -504,15 +511,12 @@ impl MarkerTracker {
             }
         }
 
-        if !self.track_sequence {
-            self.contact_state = ContactState::default();
-        }
         contact::analyse(
             &self.cal,
             &self.contact_out,
             &self.out,
             &flags,
-            &mut self.contact_state,
+            self.track_sequence.then_some(&mut self.contact_state),
             &mut self.slip_scratch,
             &mut out.contact,
         );
@@ -623,14 +627,13 @@ impl MarkerTracker {
             let raw = &self.batch_contact[k];
             flags.shading_changed = contact::shading_changed(&raw.sums);
             flags.faint_dots = faint_dots(&sums, &self.cal);
-            // Lone frames: no hysteresis, no slip against the gel.
-            let mut lone = ContactState::default();
+            // Lone frames: no hysteresis, no slide against the gel.
             contact::analyse(
                 &self.cal,
                 raw,
                 markers,
                 &flags,
-                &mut lone,
+                None,
                 &mut self.slip_scratch,
                 &mut frame.contact,
             );

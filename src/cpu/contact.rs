@@ -49,10 +49,15 @@ pub struct ContactBuffers {
     /// The packed mask, 32 cells a word.
     pub mask: Vec<u32>,
     /// Every cell's samples off the reference's dots, cell after cell: the working pixel's
-    /// index and its sample's first input byte.
-    samples: Vec<[u32; 2]>,
+    /// index, its sample's first input byte, and the reference's R, G, B there (bits 0, 8, 16).
+    samples: Vec<[u32; 3]>,
     /// Where cell k's samples start in `samples` (one more entry than cells).
     cell_start: Vec<u32>,
+    /// Per cell: the reference's R, G and B summed over all its samples. A frame subtracts the
+    /// reference over its bare samples only; those are nearly all, so step 1 sums the frame
+    /// over the bare samples and the reference over the others, and takes the second from
+    /// this (the same integers, without reading the reference at every sample).
+    reference_sums: Vec<[i32; 3]>,
     /// Step 2's window counts along the rows, one per cell.
     row_sums: Vec<u32>,
     /// Step 2's window counts of one row of cells, down the columns.
@@ -61,8 +66,14 @@ pub struct ContactBuffers {
 
 impl ContactBuffers {
     /// Buffers for the cell grid of `c`, with each cell's samples off the reference's dots
-    /// (`reference_dots`, one bit per working pixel of `p`).
-    pub fn new(p: &StageParams, c: &ContactParams, reference_dots: &[u32]) -> Self {
+    /// (`reference_dots`, one bit per working pixel of `p`) and the reference's pixels there
+    /// (`reference_rgb`, RGB8, input size).
+    pub fn new(
+        p: &StageParams,
+        c: &ContactParams,
+        reference_dots: &[u32],
+        reference_rgb: &[u8],
+    ) -> Self {
         let n = (c.cells_x * c.cells_y) as usize;
         let (w, f, iw) = (
             p.width as usize,
@@ -72,8 +83,10 @@ impl ContactBuffers {
         let (cell, step) = (c.cell as usize, c.step as usize);
         let mut samples = Vec::new();
         let mut cell_start = Vec::with_capacity(n + 1);
+        let mut reference_sums = Vec::with_capacity(n);
         for k in 0..n {
             cell_start.push(samples.len() as u32);
+            let mut sum = [0i32; 3];
             let (cx, cy) = (k % c.cells_x as usize, k / c.cells_x as usize);
             for y in (cy * cell + step / 2..(cy + 1) * cell).step_by(step) {
                 for x in (cx * cell + step / 2..(cx + 1) * cell).step_by(step) {
@@ -81,10 +94,16 @@ impl ContactBuffers {
                     if !bit(reference_dots, i) {
                         // The sample's input pixel: its block's centre pixel.
                         let o = ((y * f + f / 2) * iw + x * f + f / 2) * 3;
-                        samples.push([i as u32, o as u32]);
+                        let r = &reference_rgb[o..o + 3];
+                        for (s, &v) in sum.iter_mut().zip(r) {
+                            *s += v as i32;
+                        }
+                        let packed = r[0] as u32 | (r[1] as u32) << 8 | (r[2] as u32) << 16;
+                        samples.push([i as u32, o as u32, packed]);
                     }
                 }
             }
+            reference_sums.push(sum);
         }
         cell_start.push(samples.len() as u32);
         Self {
@@ -94,6 +113,7 @@ impl ContactBuffers {
             mask: vec![0; c.mask_words as usize],
             samples,
             cell_start,
+            reference_sums,
             row_sums: vec![0; n],
             col_sums: vec![0; c.cells_x as usize],
         }
@@ -106,47 +126,53 @@ fn bit(words: &[u32], i: usize) -> bool {
     (words[i >> 5] >> (i & 31)) & 1 != 0
 }
 
-/// Runs the whole stage on one frame: `rgb` and `reference_rgb` are the frame and the reference
-/// (RGB8, input size), `smooth` the frame's smoothed darkness (the preprocess stage's); the
-/// reference's dot mask is in `bufs`' sample lists.
+/// Runs the whole stage on one frame: `rgb` is the frame (RGB8, input size), `smooth` its
+/// smoothed darkness (the preprocess stage's); the reference's dot mask and its pixels are in
+/// `bufs`' sample lists.
 pub fn contact(
     c: &ContactParams,
     rgb: &[u8],
-    reference_rgb: &[u8],
     smooth: &[f32],
     bufs: &mut ContactBuffers,
 ) -> ContactSums {
-    measure_cells(c, rgb, reference_rgb, smooth, bufs);
+    measure_cells(c, rgb, smooth, bufs);
     vote_cells(c, bufs);
     reduce_contact(c, bufs)
 }
 
 /// Step 1. The reference's dot mask does not change from frame to frame, so each cell's samples
-/// off the reference's dots are listed once ([`ContactBuffers::new`]); a frame tests only its
-/// own darkness (the same integer sums as the shader's cell-by-cell loop).
-pub fn measure_cells(
-    c: &ContactParams,
-    rgb: &[u8],
-    reference_rgb: &[u8],
-    smooth: &[f32],
-    bufs: &mut ContactBuffers,
-) {
+/// off the reference's dots are listed once, with the reference's pixels there
+/// ([`ContactBuffers::new`]); a frame tests only its own darkness (the same integer sums as the
+/// shader's cell-by-cell loop).
+pub fn measure_cells(c: &ContactParams, rgb: &[u8], smooth: &[f32], bufs: &mut ContactBuffers) {
     let thr3 = 3.0 * c.threshold * c.threshold;
     let level = c.dot_level;
     for (k, (state, shading)) in bufs.state.iter_mut().zip(&mut bufs.shading).enumerate() {
         let list = &bufs.samples[bufs.cell_start[k] as usize..bufs.cell_start[k + 1] as usize];
-        let mut d = [0i32; 3];
+        // The frame over the bare samples, the reference over the others.
+        let mut frame = [0i32; 3];
+        let mut covered = [0u32; 3];
         let mut bare = 0u32;
-        for &[i, o] in list {
+        for &[i, o, r] in list {
             if smooth[i as usize] < level {
                 let o = o as usize;
-                let (pa, pb) = (&rgb[o..o + 3], &reference_rgb[o..o + 3]);
-                d[0] += pa[0] as i32 - pb[0] as i32;
-                d[1] += pa[1] as i32 - pb[1] as i32;
-                d[2] += pa[2] as i32 - pb[2] as i32;
+                let pa = &rgb[o..o + 3];
+                frame[0] += pa[0] as i32;
+                frame[1] += pa[1] as i32;
+                frame[2] += pa[2] as i32;
                 bare += 1;
+            } else {
+                covered[0] += r & 0xff;
+                covered[1] += (r >> 8) & 0xff;
+                covered[2] += r >> 16;
             }
         }
+        let reference = bufs.reference_sums[k];
+        let d = [
+            frame[0] - (reference[0] - covered[0] as i32),
+            frame[1] - (reference[1] - covered[1] as i32),
+            frame[2] - (reference[2] - covered[2] as i32),
+        ];
         if bare < c.min_bare_px {
             *state = 0;
             *shading = 0.0;

@@ -47,6 +47,7 @@ impl CpuPipeline {
                 p,
                 &cal.contact.params,
                 &cal.contact.reference_dots,
+                &cal.contact.reference_rgb,
             ),
             contact_sums: Default::default(),
         }
@@ -133,13 +134,8 @@ impl CpuPipeline {
                 }
                 Stage::Contact => {
                     let c = &cal.contact;
-                    self.contact_sums = contact::contact(
-                        &c.params,
-                        rgb,
-                        &c.reference_rgb,
-                        &self.pre.smooth,
-                        &mut self.contact,
-                    );
+                    self.contact_sums =
+                        contact::contact(&c.params, rgb, &self.pre.smooth, &mut self.contact);
                 }
             }
             timings.add(stage, ms(t.elapsed()));

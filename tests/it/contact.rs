@@ -301,6 +301,102 @@ fn a_contact_sliding_over_the_gel_is_gross_slip() {
     );
 }
 
+/// A contact that grows to one side (its left edge stays on the same gel, its centroid moves
+/// 50 px) while the gel under it is dragged with it does not slide over the gel: never gross
+/// slip. Then the grown contact slides on over the gel (the gel keeps its drag, the footprint
+/// moves 3 px a frame further): gross slip once it has slid half a lattice spacing (10 px),
+/// within the footprint's cell quantisation.
+#[test]
+fn a_contact_that_grows_to_one_side_is_no_slip_until_it_slides() {
+    let gel = dense_gel();
+    let config = TrackerConfig {
+        backend: BackendChoice::Cpu,
+        ..TrackerConfig::default()
+    };
+    let mut tracker = tracker_of(&gel, &config);
+    let spacing = tracker.calibration().spacing_px() as f64;
+    let gross = tacflow::GROSS_SLIP_SPACINGS as f64 * spacing;
+    let (left, y) = (60.0, 120.0);
+    let grown = |k: u64| {
+        let r = 20.0 + 5.0 * k as f64;
+        let drag = (k as f64 / 10.0) * 6.0;
+        Press {
+            shape: PressedShape::Disc {
+                centre: [left + r, y],
+                radius: r,
+            },
+            shading: SHADING,
+            shift: [drag, -0.5 * drag],
+            stick_depth: 1.0,
+        }
+    };
+    let mut first_centroid = None;
+    for k in 0..=10u64 {
+        let f = tracker
+            .process(&grown(k).render(&gel, k + 1))
+            .expect("process");
+        let c = &f.contact;
+        assert!(c.in_contact, "growth frame {k}");
+        let cen = c.centroid_px.expect("a centroid");
+        let start = *first_centroid.get_or_insert(cen);
+        eprintln!(
+            "growth frame {k}: area {:.0} px^2, centroid {cen:?}, slid {:?} px",
+            c.area_px2, c.slip_px
+        );
+        assert!(!c.gross_slip, "growth frame {k}: slid {:?} px", c.slip_px);
+        if k == 10 {
+            // The growth moved the centroid five times the gross-slip distance.
+            assert!(
+                (cen[0] - start[0]) as f64 >= 5.0 * gross,
+                "centroid {cen:?} from {start:?}"
+            );
+        }
+    }
+    // The slide: the gel stays where the grown press put it, the footprint moves on.
+    let held = grown(10);
+    let PressedShape::Disc { centre, radius } = held.shape else {
+        unreachable!()
+    };
+    let mut first_gross = None;
+    for j in 1..=8u64 {
+        let slid = 3.0 * j as f64;
+        let at = [centre[0] + held.shift[0] + slid, centre[1] + held.shift[1]];
+        let frame = gel.render_pressed(
+            20 + j,
+            |px, py| held.displacement(px, py),
+            |px, py| {
+                if (px - at[0]).powi(2) + (py - at[1]).powi(2) <= radius * radius {
+                    SHADING
+                } else {
+                    [0.0; 3]
+                }
+            },
+        );
+        let f = tracker.process(&frame).expect("process");
+        let c = &f.contact;
+        assert!(c.in_contact, "slide frame {j}");
+        eprintln!(
+            "slide frame {j}: slid {slid} px, measured {:?} px",
+            c.slip_px
+        );
+        if slid <= 0.5 * gross {
+            assert!(
+                !c.gross_slip,
+                "slide {slid} px: measured {:?} px",
+                c.slip_px
+            );
+        }
+        if c.gross_slip && first_gross.is_none() {
+            first_gross = Some(slid);
+        }
+    }
+    let at = first_gross.expect("the slide was never gross slip");
+    assert!(
+        at <= 1.5 * gross,
+        "gross slip first at {at} px of slide (threshold {gross} px)"
+    );
+}
+
 /// Real frames: the GelSight Mini press and slide is out of contact on frames 0-55 (before the
 /// indenter arrives) and in contact on frames 70-140; its contact threshold comes from the
 /// reference and the next 10 frames (the camera's flicker).
@@ -326,8 +422,27 @@ fn gsmini_press_slide_contact_where_the_indenter_is() {
         .expect("calibration");
         let mut first = None;
         let mut areas = Vec::new();
+        let mut first_gross = None;
+        let mut spread = None;
         for (k, p) in paths.iter().enumerate().take(141) {
             let f = tracker.process(&common::load(p)).expect("process");
+            if f.contact.gross_slip && first_gross.is_none() {
+                first_gross = Some(k);
+            }
+            // Frames 57-70: the press spreads from a speck to most of the gel, to one side
+            // (its centroid moves tens of px), while the markers move a few px: growth, not
+            // a slide over the gel.
+            if (57..=70).contains(&k) {
+                assert!(
+                    !f.contact.gross_slip,
+                    "{label}: frame {k} gross slip ({:?} px) while the contact grows",
+                    f.contact.slip_px
+                );
+                if let Some(c) = f.contact.centroid_px {
+                    let (from, _) = *spread.get_or_insert((c, c));
+                    spread = Some((from, c));
+                }
+            }
             if k <= 55 {
                 assert!(
                     !f.contact.in_contact,
@@ -344,12 +459,19 @@ fn gsmini_press_slide_contact_where_the_indenter_is() {
             }
         }
         areas.sort_by(f32::total_cmp);
+        let (from, to) = spread.expect("a centroid on frames 57-70");
+        let moved = (to[0] - from[0]).hypot(to[1] - from[1]);
         eprintln!(
-            "gsmini {label}: {:?}; first contact at frame {first:?}; area on frames 70-140 {:.0} to {:.0} px^2",
+            "gsmini {label}: {:?}; first contact at frame {first:?}; area on frames 70-140 {:.0} to {:.0} px^2; \
+             centroid moved {moved:.1} px over the growth; first gross slip at frame {first_gross:?}",
             tracker.calibration().contact_noise(),
             areas[0],
             areas[areas.len() - 1]
         );
+        // The growth moved the centroid well past the gross-slip distance: the test above
+        // would fail for a centroid-based slip.
+        let gross = tacflow::GROSS_SLIP_SPACINGS * tracker.calibration().spacing_px();
+        assert!(moved >= 2.0 * gross, "centroid moved {moved} px");
     }
 }
 
@@ -413,10 +535,11 @@ fn bad_frames_give_flags_never_a_contact() {
         ("white", map(&|_| 255)),
         ("dark", map(&|v| v / 8)),
         ("black", map(&|_| 0)),
-        // Blurred by 5 px (half a dot diameter): the dots fade (`faint_dots`) and many are
-        // lost; by 11 px (a dot diameter) they vanish. A milder blur (4 px) keeps their
-        // contrast above half, is not flagged and reads as a contact of about 21 000 px^2 (a
-        // known gap, stated in the issue's closing note).
+        // Gaussian blurs (sigma) from a quarter dot diameter (3 px) up: the dots fade
+        // (`faint_dots`); by 11 px (a dot diameter) they vanish. A 4 px blur reads as a
+        // contact of about 21 000 px^2 when it is not flagged.
+        ("blurred by 3 px", image::imageops::blur(&good, 3.0)),
+        ("blurred by 4 px", image::imageops::blur(&good, 4.0)),
         ("blurred by 5 px", image::imageops::blur(&good, 5.0)),
         ("blurred by 11 px", image::imageops::blur(&good, 11.0)),
         (
@@ -441,5 +564,20 @@ fn bad_frames_give_flags_never_a_contact() {
         );
         assert!(!f.contact.in_contact, "{name}: in contact");
         assert!(!f.flags.is_clear(), "{name}: no flag");
+    }
+    // Milder blurs (up to 1.5 px) need no flag and do not read as a contact. Between them and
+    // the flagged 3 px lies a known gap: a 2 px blur keeps 0.89 of the dots' contrast (a
+    // press keeps 0.96 or more), is not flagged, and its mask (about 1 000 px^2) just passes
+    // one lattice cell; stated in the issue's closing note.
+    for sigma in [1.0, 1.5] {
+        let f = tracker
+            .process(&image::imageops::blur(&good, sigma))
+            .expect("process");
+        eprintln!(
+            "blurred by {sigma} px: flags {:?}, contact mask {} px^2",
+            f.flags.names(),
+            f.contact.area_px2
+        );
+        assert!(!f.contact.in_contact, "blurred by {sigma} px: in contact");
     }
 }
