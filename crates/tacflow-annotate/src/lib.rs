@@ -47,13 +47,20 @@
 //!   any are set. For two sensors each image gets its part of the band, and a last line shows
 //!   Diff (px, and mm with a scale) and the combined Curl, the mean of the two sensors' curls
 //!   ([`tacflow::pair_features`]).
+//! - The contact ([`tacflow::ContactFrame`]), when the frame is `in_contact`: the outline of
+//!   the ellipse with the contact mask's second moments ([`AnnotateStyle::contact`], cyan), red
+//!   ([`AnnotateStyle::missing`]) on gross slip and orange ([`AnnotateStyle::warning`]) on
+//!   partial slip; the band's contact line gives the area (px^2) and `SLIP` (gross slip) or
+//!   `part` (partial slip), or `no contact`.
 
 mod raster;
 mod text;
 
 use image::{Rgb, RgbImage};
 
-pub use raster::{draw_arrow, draw_cross, draw_dot, draw_ring, shade_rect, ArrowPen, Rect};
+pub use raster::{
+    draw_arrow, draw_cross, draw_dot, draw_ellipse, draw_ring, shade_rect, ArrowPen, Rect,
+};
 pub use text::{MonoFont, TextMetrics};
 
 use tacflow::Result;
@@ -119,6 +126,8 @@ pub struct AnnotateStyle {
     pub warning: Rgb<u8>,
     /// Background of the band under the frame.
     pub band: Rgb<u8>,
+    /// Colour of the contact's outline while it does not slip (cyan).
+    pub contact: Rgb<u8>,
     /// Gel mm per frame px: when set, displacements and Diff are shown in mm as well.
     pub scale: Option<SensorScale>,
 }
@@ -135,6 +144,7 @@ impl Default for AnnotateStyle {
             text: Rgb([235, 235, 235]),
             warning: Rgb([255, 120, 100]),
             band: Rgb([16, 16, 20]),
+            contact: Rgb([0, 230, 255]),
             scale: None,
         }
     }
@@ -187,7 +197,7 @@ pub struct BandLayout {
 pub const PANEL_CHARS: usize = 20;
 /// Most lines one sensor's part of the band has (the last one only when flags are set); the
 /// band is always sized for this many, so every frame of a sequence has the same size.
-pub const FRAME_PANEL_MAX_LINES: usize = 9;
+pub const FRAME_PANEL_MAX_LINES: usize = 10;
 
 /// One sensor's input to [`Annotator::annotate_pair`]: its frame, its features and the name
 /// shown for it.
@@ -313,6 +323,54 @@ impl Annotator {
         }
     }
 
+    /// The colour of `frame`'s contact outline: red on gross slip, orange on partial slip,
+    /// else [`AnnotateStyle::contact`]; `None` when the frame is not in contact or its mask has
+    /// no ellipse.
+    pub fn contact_color(&self, frame: &TactileFrame) -> Option<Rgb<u8>> {
+        let c = &frame.contact;
+        if !c.in_contact || c.centroid_px.is_none() || c.axes_px.is_none() {
+            return None;
+        }
+        Some(if c.gross_slip {
+            self.style.missing
+        } else if c.partial_slip {
+            self.style.warning
+        } else {
+            self.style.contact
+        })
+    }
+
+    /// Draws the outline of `frame`'s contact ellipse onto `img` (see [`Self::contact_color`]);
+    /// nothing when the frame is not in contact.
+    pub fn draw_contact(&self, img: &mut RgbImage, frame: &TactileFrame) {
+        let Some(color) = self.contact_color(frame) else {
+            return;
+        };
+        let c = &frame.contact;
+        let (Some(centre), Some(axes)) = (c.centroid_px, c.axes_px) else {
+            return;
+        };
+        let pen = ArrowPen {
+            color,
+            width: Self::stroke_px(img.height()),
+            outline_color: self.style.outline,
+            outline: OUTLINE_PX,
+            outline_alpha: 1.0,
+        };
+        // The orientation is counter-clockwise in the sensor frame (z up); the image's y axis
+        // points down, so the image angle is its negative. A round mask has none.
+        let angle = -c.orientation_rad.unwrap_or(0.0);
+        // A mask a cell wide still shows as a ring of a stroke's size.
+        let min = pen.width;
+        draw_ellipse(
+            img,
+            centre,
+            [axes[0].max(min), axes[1].max(min)],
+            angle,
+            &pen,
+        );
+    }
+
     /// `p` moved into `img` so that a shape reaching `reach` px around it is not cut by the
     /// frame's edge (a missing marker's prediction is often at or beyond the edge).
     fn inside(img: &RgbImage, p: [f32; 2], reach: f32) -> [f32; 2] {
@@ -359,12 +417,33 @@ impl Annotator {
                 .push("miss ", st.missing)
                 .push(frame.missing.to_string(), t),
             PanelLine::new().push(format!("arrows x{:.2}", st.arrow_scale), t),
+            self.contact_line(frame),
         ];
         let flags = frame.flags.names();
         if !flags.is_empty() {
             lines.push(PanelLine::new().push(format!("! {}", flags.join(" ")), st.warning));
         }
         lines
+    }
+
+    /// The contact line of the band: `touch AREApx2` (px^2) in the outline's colour, then
+    /// `SLIP` (gross slip) or `part` (partial slip); `no contact` otherwise.
+    pub fn contact_line(&self, frame: &TactileFrame) -> PanelLine {
+        let st = &self.style;
+        let c = &frame.contact;
+        let Some(color) = self.contact_color(frame) else {
+            return PanelLine::new().push("no contact", st.text);
+        };
+        let line = PanelLine::new()
+            .push("touch ", color)
+            .push(format!("{:.0}px2", c.area_px2), st.text);
+        if c.gross_slip {
+            line.push(" SLIP", st.missing)
+        } else if c.partial_slip {
+            line.push(" part", st.warning)
+        } else {
+            line
+        }
     }
 
     /// The one line of a sensor pair: Diff (px, and mm with a scale) and the combined Curl,
@@ -455,6 +534,7 @@ impl Annotator {
         let layout = self.band_layout(w, h, FRAME_PANEL_MAX_LINES);
         let mut img = RgbImage::new(w, h + layout.height);
         let mut drawn = input.clone();
+        self.draw_contact(&mut drawn, frame);
         self.draw_markers(&mut drawn, frame);
         image::imageops::replace(&mut img, &drawn, 0, 0);
         let band = Rect {
@@ -511,6 +591,7 @@ impl Annotator {
         // Arrows are clipped to their own frame: draw each into its own image first.
         for (view, region) in [(&left, lr), (&right, rr)] {
             let mut drawn = view.image.clone();
+            self.draw_contact(&mut drawn, view.frame);
             self.draw_markers(&mut drawn, view.frame);
             image::imageops::replace(&mut img, &drawn, region.x as i64, 0);
         }
@@ -781,6 +862,94 @@ mod tests {
         assert_eq!(out.get_pixel(199, 100).0, [10, 10, 10]);
         // Below the shorter left frame and above the band: black.
         assert_eq!(out.get_pixel(100, 155).0, [0, 0, 0]);
+    }
+
+    /// A frame in contact: a 40 x 20 px ellipse at (100, 80), its major axis 0.5 rad
+    /// counter-clockwise (sensor frame), no markers.
+    fn contact_frame(partial: bool, gross: bool) -> TactileFrame {
+        let mut f = TactileFrame::default();
+        f.contact.in_contact = true;
+        f.contact.area_px2 = 2500.0;
+        f.contact.centroid_px = Some([100.0, 80.0]);
+        f.contact.axes_px = Some([40.0, 20.0]);
+        f.contact.orientation_rad = Some(0.5);
+        f.contact.partial_slip = partial;
+        f.contact.gross_slip = gross;
+        f
+    }
+
+    #[test]
+    fn the_contact_outline_is_its_ellipse_coloured_by_slip() {
+        let a = Annotator::new(AnnotateStyle::default()).unwrap();
+        let st = a.style().clone();
+        let grey = Rgb([128, 128, 128]);
+        for (partial, gross, want) in [
+            (false, false, st.contact),
+            (true, false, st.warning),
+            (true, true, st.missing),
+        ] {
+            let f = contact_frame(partial, gross);
+            let mut img = RgbImage::from_pixel(200, 320, grey);
+            a.draw_contact(&mut img, &f);
+            // On the curve: the ends of the major axis, 0.5 rad counter-clockwise as displayed
+            // (image y down: the end right of the centre is above it), and of the minor axis.
+            let (s, c) = 0.5f32.sin_cos();
+            for p in [
+                [100.0 + 40.0 * c, 80.0 - 40.0 * s],
+                [100.0 - 40.0 * c, 80.0 + 40.0 * s],
+                [100.0 + 20.0 * s, 80.0 + 20.0 * c],
+            ] {
+                assert!(has_near(&img, p, want), "at {p:?}, slip {partial} {gross}");
+            }
+            // Inside, and on the unrotated ellipse's major-axis end, the frame is untouched.
+            assert_eq!(*img.get_pixel(100, 80), grey);
+            assert_eq!(*img.get_pixel(140, 80), grey);
+        }
+        // Not in contact: nothing drawn, and the band says so.
+        let mut f = contact_frame(false, false);
+        f.contact.in_contact = false;
+        let mut img = RgbImage::from_pixel(200, 320, grey);
+        a.draw_contact(&mut img, &f);
+        assert!(img.pixels().all(|p| *p == grey));
+        assert_eq!(a.contact_line(&f).text(), "no contact");
+    }
+
+    #[test]
+    fn the_band_gives_the_contact_area_and_marks_slip() {
+        let a = Annotator::new(AnnotateStyle::default()).unwrap();
+        let st = a.style().clone();
+        let line = a.contact_line(&contact_frame(false, false));
+        assert_eq!(line.text(), "touch 2500px2");
+        let line = a.contact_line(&contact_frame(true, false));
+        assert_eq!(line.text(), "touch 2500px2 part");
+        assert_eq!(line.pieces.last().unwrap().1, st.warning);
+        let line = a.contact_line(&contact_frame(true, true));
+        assert_eq!(line.text(), "touch 2500px2 SLIP");
+        assert_eq!(line.pieces.last().unwrap().1, st.missing);
+        let mut f = contact_frame(true, true);
+        f.contact.area_px2 = 76800.0;
+        f.flags.low_match = true;
+        let lines = a.frame_panel_lines(&f, "a_long_frame_name_0012.png");
+        assert!(lines.len() <= FRAME_PANEL_MAX_LINES);
+        assert!(lines
+            .iter()
+            .all(|l| l.text().chars().count() <= PANEL_CHARS));
+        // The whole picture: the outline is drawn into the frame, nothing into the band.
+        let input = RgbImage::from_pixel(200, 320, Rgb([128, 128, 128]));
+        let pic = a.annotate(&input, &contact_frame(false, false), "x");
+        let (s, c) = 0.5f32.sin_cos();
+        assert!(has_near(
+            &pic,
+            [100.0 + 40.0 * c, 80.0 - 40.0 * s],
+            st.contact
+        ));
+    }
+
+    /// Whether a pixel within 1 px of `p` has exactly `color` (the stroke's core).
+    fn has_near(img: &RgbImage, p: [f32; 2], color: Rgb<u8>) -> bool {
+        let (x, y) = (p[0].round() as i64, p[1].round() as i64);
+        (-1..=1)
+            .any(|dy| (-1..=1).any(|dx| *img.get_pixel((x + dx) as u32, (y + dy) as u32) == color))
     }
 
     #[test]

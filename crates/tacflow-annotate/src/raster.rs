@@ -159,6 +159,31 @@ pub fn draw_ring(img: &mut RgbImage, c: [f32; 2], r: f32, pen: &ArrowPen) {
     });
 }
 
+/// Draws the outline (a stroke of the pen's width) of the ellipse centred on `c` with semi-axes
+/// `axes` (`[major, minor]`, px) whose major axis lies at `angle` rad from the image's +x axis
+/// (clockwise as displayed: image y points down), with the pen's outline.
+pub fn draw_ellipse(img: &mut RgbImage, c: [f32; 2], axes: [f32; 2], angle: f32, pen: &ArrowPen) {
+    let [a, b] = axes;
+    if !(a > 0.0 && b > 0.0 && c[0].is_finite() && c[1].is_finite() && angle.is_finite()) {
+        return;
+    }
+    let half = 0.5 * pen.width;
+    let reach = a + half + pen.outline + 1.5;
+    let lo = [c[0] - reach, c[1] - reach];
+    let hi = [c[0] + reach, c[1] + reach];
+    let (sin, cos) = angle.sin_cos();
+    paint_distance_field(img, lo, hi, pen, |p| {
+        // The point in the ellipse's own axes; its distance from the curve to first order:
+        // the implicit function over its gradient's length.
+        let (x, y) = (p[0] - c[0], p[1] - c[1]);
+        let (u, v) = (cos * x + sin * y, -sin * x + cos * y);
+        let f = (u / a).powi(2) + (v / b).powi(2) - 1.0;
+        let g = 2.0 * ((u / (a * a)).powi(2) + (v / (b * b)).powi(2)).sqrt();
+        let d = if g > 0.0 { f / g } else { b };
+        d.abs() - half
+    });
+}
+
 /// Paints a shape given by its signed distance `d(p)` (px, negative inside) over the box
 /// `lo..hi` (clipped to the image): the pen's outline where `d < outline`, then its colour where
 /// `d < 0`, each blended once per pixel with a one-pixel antialiased edge.

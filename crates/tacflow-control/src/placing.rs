@@ -143,6 +143,13 @@ pub struct PlacingConfig {
     pub max_rotation_from_hold_rad: f64,
     /// The EE z axis may tilt at most this far from vertical, rad.
     pub max_tilt_from_vertical_rad: f64,
+    /// Stop (latched Fault, [`StopReason::GrossSlip`]) when a tactile sample arriving in
+    /// Descend or Place reports gross slip on either sensor ([`TactileSample::gross_slip`]):
+    /// the object slides in the grasp. Off by default: the paper's sequence has no such stop,
+    /// and a sequence without contact tracking (lone frames) never reports gross slip.
+    ///
+    /// [`TactileSample::gross_slip`]: crate::TactileSample::gross_slip
+    pub stop_on_gross_slip: bool,
 }
 
 impl Default for PlacingConfig {
@@ -165,6 +172,7 @@ impl Default for PlacingConfig {
             max_torque_nm: 3.0,
             max_rotation_from_hold_rad: 0.6,
             max_tilt_from_vertical_rad: 1.0,
+            stop_on_gross_slip: false,
         }
     }
 }
@@ -493,6 +501,19 @@ impl<S: WrenchSource> PlacingController<S> {
         }
         let est = self.source.update(inputs, self.time_s, dt);
         if let Some(reason) = self.limits(&est) {
+            return self.faulted(reason, &ee, log, Some(est));
+        }
+        // Only a sample that arrives now counts (each is judged once); a flagged one says
+        // nothing.
+        if self.config.stop_on_gross_slip
+            && matches!(self.state, PlacingState::Descend | PlacingState::Place)
+            && inputs
+                .tactile
+                .is_some_and(|t| t.gross_slip && t.frames_clear)
+        {
+            let reason = StopReason::GrossSlip {
+                state: self.state.as_str(),
+            };
             return self.faulted(reason, &ee, log, Some(est));
         }
         self.active_step(inputs, dt, est, log)

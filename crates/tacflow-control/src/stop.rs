@@ -113,6 +113,12 @@ pub enum StopReason {
         /// The angular speed of the refused command, rad/s.
         angular_rad_s: f64,
     },
+    /// A tactile sample reported gross slip (the object slides in the grasp) while
+    /// [`crate::PlacingConfig::stop_on_gross_slip`] is on.
+    GrossSlip {
+        /// The state the slip stopped ("descend" or "place").
+        state: &'static str,
+    },
     /// The EE x axis is vertical, so the tactile frame is undefined.
     DegeneratePose,
     /// No usable tactile sample has arrived yet (watchdog, not latched).
@@ -202,6 +208,9 @@ impl std::fmt::Display for StopReason {
                 f,
                 "command refused by the guard ({linear_m_s} m/s, {angular_rad_s} rad/s)"
             ),
+            StopReason::GrossSlip { state } => {
+                write!(f, "gross slip reported by the tactile sensors in {state}")
+            }
             StopReason::DegeneratePose => write!(f, "EE x axis vertical: tactile frame undefined"),
             StopReason::NoTactile => write!(f, "no usable tactile sample yet"),
             StopReason::StaleTactile { age_s, max_age_s } => write!(

@@ -362,6 +362,10 @@ pub struct TactileSample {
     /// When the frames were captured, s on the controller's monotonic clock (the clock of
     /// [`StepInputs::time_s`]); for two cameras, the older of the two captures.
     pub captured_s: f64,
+    /// Either frame reported gross slip (`ContactFrame::gross_slip`: the contact slid half a
+    /// lattice spacing against the gel); acted on with
+    /// [`PlacingConfig::stop_on_gross_slip`](crate::PlacingConfig::stop_on_gross_slip).
+    pub gross_slip: bool,
 }
 
 impl TactileSample {
@@ -373,6 +377,7 @@ impl TactileSample {
             pair: pair_features(first, second, true),
             frames_clear: first.flags.is_clear() && second.flags.is_clear(),
             captured_s,
+            gross_slip: first.contact.gross_slip || second.contact.gross_slip,
         }
     }
 
@@ -388,6 +393,7 @@ impl TactileSample {
             },
             frames_clear: true,
             captured_s,
+            gross_slip: false,
         }
     }
 

@@ -25,7 +25,9 @@ enum Controller {
 /// Done (or Fault), turning Curl and Diff (`source="tactile"`) or the wrist F/T wrench alone
 /// (`source="ft"`, the baseline) into end-effector velocities. Call `step` once per control
 /// period (nominally `nominal_dt_s`, 200 Hz). Keyword settings left None keep the library's
-/// defaults (the paper's values where it gives them).
+/// defaults (the paper's values where it gives them). `stop_on_gross_slip=True` stops Descend
+/// or Place (a latched fault, kind "GrossSlip") on a `PairFeatures` sample whose frames report
+/// gross slip; off by default.
 ///
 /// Inputs reach the Rust controller as given, never repaired: a quaternion is passed on
 /// unnormalised, a matrix is judged by the same unit-norm tolerance
@@ -206,6 +208,7 @@ fn tactile_sample(obj: &Bound<'_, PyAny>, now_s: f64) -> PyResult<TactileSample>
         pair: p.inner,
         frames_clear: p.frames_clear,
         captured_s,
+        gross_slip: p.gross_slip,
     };
     if let Ok(p) = obj.extract::<PyRef<'_, PyPairFeatures>>() {
         return Ok(pair(&p, now_s));
@@ -242,7 +245,7 @@ impl PyPlacingController {
     #[pyo3(signature = (source = "tactile", *, control_rate_hz = None, hold_duration_s = None,
         descend_speed_m_s = None, contact_force_n = None, target_force_n = None,
         place_timeout_s = None, curl_to_torque_nm = None, diff_to_torque_nm_per_px = None,
-        max_tactile_age_s = None))]
+        max_tactile_age_s = None, stop_on_gross_slip = false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         source: &str,
@@ -255,8 +258,12 @@ impl PyPlacingController {
         curl_to_torque_nm: Option<f64>,
         diff_to_torque_nm_per_px: Option<f64>,
         max_tactile_age_s: Option<f64>,
+        stop_on_gross_slip: bool,
     ) -> PyResult<Self> {
-        let mut cfg = PlacingConfig::default();
+        let mut cfg = PlacingConfig {
+            stop_on_gross_slip,
+            ..PlacingConfig::default()
+        };
         set(
             &mut cfg.control_rate_hz,
             control_rate_hz,

@@ -387,8 +387,8 @@ impl PyTactileFrame {
         self.inner.field_markers
     }
     /// Names of what is wrong with this frame: "no_markers", "low_match", "no_field",
-    /// "dot_overflow", "tracking_lost", "foreign_pattern". Empty when the frame can be acted
-    /// on.
+    /// "dot_overflow", "tracking_lost", "foreign_pattern", "shading_changed", "faint_dots".
+    /// Empty when the frame can be acted on.
     #[getter]
     fn flags(&self) -> Vec<&'static str> {
         self.inner.flags.names()
@@ -467,6 +467,121 @@ impl PyTactileFrame {
         )
     }
 
+    /// Something touches the gel: the contact mask covers a lattice cell (spacing^2) and the
+    /// frame has none of the flags that make a contact untrustworthy; in a sequence it stays
+    /// set until the mask falls below half a lattice cell (hysteresis).
+    #[getter]
+    fn in_contact(&self) -> bool {
+        self.inner.contact.in_contact
+    }
+    /// Area of the contact mask, px^2 (also when not `in_contact`: a smaller or flagged mask).
+    #[getter]
+    fn contact_area_px2(&self) -> f32 {
+        self.inner.contact.area_px2
+    }
+    /// Centroid of the contact mask, (2,) float64 [x, y], px, image axes; None without a mask.
+    #[getter]
+    fn contact_centroid_px<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner
+            .contact
+            .centroid_px
+            .map(|c| per_marker(py, c.iter().map(|&v| v as f64)))
+    }
+    /// Semi-axes [major, minor] of the mask's ellipse, (2,) float64, px; None without a mask.
+    #[getter]
+    fn contact_axes_px<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner
+            .contact
+            .axes_px
+            .map(|c| per_marker(py, c.iter().map(|&v| v as f64)))
+    }
+    /// Direction of the ellipse's major axis, rad, sensor frame (counter-clockwise from +x as
+    /// displayed), in (-pi/2, pi/2]; None for a round mask or none.
+    #[getter]
+    fn contact_orientation_rad(&self) -> Option<f32> {
+        self.inner.contact.orientation_rad
+    }
+    /// Mean shading change inside the mask (RMS over R, G, B of the difference to the
+    /// reference), intensity levels (0-255): a proxy of the indentation; None without a mask.
+    #[getter]
+    fn contact_shading(&self) -> Option<f32> {
+        self.inner.contact.shading
+    }
+    /// Matched markers whose position lies in the contact mask.
+    #[getter]
+    fn contact_markers(&self) -> usize {
+        self.inner.contact.contact_markers
+    }
+    /// Fraction of the contact's markers within 0.1 lattice spacings of the stick motion (the
+    /// rigid motion of the largest group of them moving together); None under 4 of them.
+    #[getter]
+    fn stick_ratio(&self) -> Option<f32> {
+        self.inner.contact.stick_ratio
+    }
+    /// RMS residual of the contact's markers from the stick motion, lattice spacings.
+    #[getter]
+    fn slip_score(&self) -> Option<f32> {
+        self.inner.contact.slip_score
+    }
+    /// Rotation of the stick motion, rad, sensor frame (counter-clockwise positive).
+    #[getter]
+    fn stick_rotation_rad(&self) -> Option<f32> {
+        self.inner.contact.stick_rotation_rad
+    }
+    /// Displacement of the stick motion at the contact's centroid, (2,) float64 [dx, dz], px,
+    /// sensor frame.
+    #[getter]
+    fn stick_translation_px<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner
+            .contact
+            .stick_translation_px
+            .map(|c| per_marker(py, c.iter().map(|&v| v as f64)))
+    }
+    /// How far the contact's footprint slid against the gel since the contact began, px
+    /// (sequences only; None for lone frames and frames without a stick motion).
+    #[getter]
+    fn slip_px(&self) -> Option<f32> {
+        self.inner.contact.slip_px
+    }
+    /// `stick_ratio` under 0.7: part of the contact slips.
+    #[getter]
+    fn partial_slip(&self) -> bool {
+        self.inner.contact.partial_slip
+    }
+    /// `slip_px` of half a lattice spacing or more: the object slides over the gel.
+    #[getter]
+    fn gross_slip(&self) -> bool {
+        self.inner.contact.gross_slip
+    }
+    /// Mean curl of the contact's markers with a valid field (dimensionless), or None.
+    #[getter]
+    fn contact_curl(&self) -> Option<f32> {
+        self.inner.contact.curl
+    }
+    /// Mean divergence of the contact's markers with a valid field (dimensionless), or None.
+    #[getter]
+    fn contact_divergence(&self) -> Option<f32> {
+        self.inner.contact.divergence
+    }
+    /// The contact mask, (rows, columns) bool, one entry per cell of `contact_cell_px` x
+    /// `contact_cell_px` input px (cell (r, c) covers rows r * cell .. (r + 1) * cell).
+    #[getter]
+    fn contact_mask<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<bool>> {
+        let m = &self.inner.contact.mask;
+        let (nx, ny) = (m.cells_x as usize, m.cells_y as usize);
+        let cells: Vec<bool> = (0..ny * nx)
+            .map(|k| m.get((k % nx) as u32, (k / nx) as u32))
+            .collect();
+        Array2::from_shape_vec((ny, nx), cells)
+            .expect("one entry per cell")
+            .into_pyarray(py)
+    }
+    /// Edge of one contact mask cell, input px.
+    #[getter]
+    fn contact_cell_px(&self) -> u32 {
+        self.inner.contact.mask.cell_px
+    }
+
     /// The frame as one line of `tacflow features --markers` (with `markers=False`, as without
     /// `--markers`): the same keys and values. "frame" is `frame` if given, else the name from
     /// the source, else None. Frames from a source also carry "timestamp_s", "sequence" and
@@ -517,6 +632,8 @@ pub struct PyPairFeatures {
     pub(crate) inner: tacflow::PairFeatures,
     /// Both frames had no flags set.
     pub(crate) frames_clear: bool,
+    /// Either frame reported gross slip.
+    pub(crate) gross_slip: bool,
 }
 
 #[pymethods]
@@ -547,6 +664,12 @@ impl PyPairFeatures {
     fn frames_clear(&self) -> bool {
         self.frames_clear
     }
+    /// Either frame reported gross slip (its contact slid against the gel): a controller made
+    /// with `stop_on_gross_slip=True` stops on such a sample.
+    #[getter]
+    fn gross_slip(&self) -> bool {
+        self.gross_slip
+    }
     /// The features as a dict (JSON field names).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let v = serde_json::to_value(self.inner)
@@ -574,5 +697,6 @@ pub fn pair_features(
     PyPairFeatures {
         inner: tacflow::pair_features(&first.inner, &second.inner, mirror_second),
         frames_clear: first.inner.flags.is_clear() && second.inner.flags.is_clear(),
+        gross_slip: first.inner.contact.gross_slip || second.inner.contact.gross_slip,
     }
 }

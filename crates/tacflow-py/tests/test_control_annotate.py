@@ -85,3 +85,52 @@ def test_annotate_pair_side_by_side(gsmini_ref, gsmini_press):
     b = tacflow.MarkerTracker(gsmini_ref).process(gsmini_ref)
     img = tacflow.annotate_pair(gsmini_press, a, gsmini_ref, b, tacflow.pair_features(a, b))
     assert img.shape[1] == 640 and img.shape[0] > 240  # side by side, band below
+
+
+def sliding_contact_frames(ref: np.ndarray, n: int) -> list[np.ndarray]:
+    """The reference with a tinted disc (a press's shading change, levels R, G, B) that slides
+    4 px a frame to the right while the gel (its dots) stays at rest: an object sliding over
+    the gel."""
+    h, w, _ = ref.shape
+    yy, xx = np.mgrid[0:h, 0:w]
+    tint = np.array([24, -16, 12], dtype=np.int16)
+    frames = []
+    for k in range(n):
+        inside = (xx - (110 + 4 * k)) ** 2 + (yy - 120) ** 2 <= 60**2
+        f = ref.astype(np.int16)
+        f[inside] += tint
+        frames.append(np.clip(f, 0, 255).astype(np.uint8))
+    return frames
+
+
+def test_gross_slip_stops_a_placing_when_asked(gsmini_ref):
+    tracker = tacflow.MarkerTracker(gsmini_ref)
+    frames = [tracker.process(f) for f in sliding_contact_frames(gsmini_ref, 8)]
+    assert all(f.in_contact for f in frames)
+    # The footprint slides against a gel at rest: gross slip once it slid half a spacing.
+    assert not frames[0].gross_slip and frames[0].slip_px is None
+    slipping = next(f for f in frames if f.gross_slip)
+    assert slipping.slip_px >= 0.5 * tracker.spacing_px
+    still = tacflow.MarkerTracker(gsmini_ref).process(gsmini_ref)
+    pair = tacflow.pair_features(slipping, still)
+    assert pair.gross_slip and pair.frames_clear
+    assert not tacflow.pair_features(frames[0], still).gross_slip
+
+    def descending(**kw) -> tacflow.PlacingController:
+        c = tacflow.PlacingController("ft", hold_duration_s=0.02, **kw)
+        for _ in range(20):
+            if c.step(IDENTITY_Q, np.zeros(6)).state == "descend":
+                return c
+        raise AssertionError("never left hold")
+
+    # Off by default: the slipping sample changes nothing.
+    c = descending()
+    assert c.step(IDENTITY_Q, np.zeros(6), tactile=pair).state == "descend"
+    # On: a latched fault of kind GrossSlip with zero velocity.
+    c = descending(stop_on_gross_slip=True)
+    cmd = c.step(IDENTITY_Q, np.zeros(6), tactile=(0.0, 0.0))
+    assert cmd.state == "descend"
+    cmd = c.step(IDENTITY_Q, np.zeros(6), tactile=pair)
+    assert cmd.state == "fault" and cmd.is_fault and cmd.stop_kind == "GrossSlip"
+    assert not cmd.twist_ee.any()
+    assert c.step(IDENTITY_Q, np.zeros(6)).state == "fault"

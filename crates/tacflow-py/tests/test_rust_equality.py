@@ -54,6 +54,42 @@ def check_equal(rust: list[dict], py: list[tacflow.TactileFrame]) -> None:
         np.testing.assert_array_equal(p.marker_curl, curl)
         div = [math.nan if m["divergence"] is None else m["divergence"] for m in ms]
         np.testing.assert_array_equal(p.marker_divergence, div)
+        check_contact(r, p)
+
+
+# Contact and slip: each attribute and the CLI key it equals.
+CONTACT_SCALARS = {
+    "in_contact": "in_contact",
+    "contact_area_px2": "contact_area_px2",
+    "contact_orientation_rad": "contact_orientation_rad",
+    "contact_shading": "contact_shading",
+    "contact_markers": "contact_markers",
+    "stick_ratio": "stick_ratio",
+    "slip_score": "slip_score",
+    "slip_px": "slip_px",
+    "partial_slip": "partial_slip",
+    "gross_slip": "gross_slip",
+    "contact_curl": "contact_curl",
+    "contact_divergence": "contact_divergence",
+}
+CONTACT_PAIRS = ("contact_centroid_px", "contact_axes_px")
+
+
+def check_contact(r: dict, p: tacflow.TactileFrame) -> None:
+    """The contact attributes carry the CLI's numbers (as the dict's f32 values widened)."""
+    for attr, key in CONTACT_SCALARS.items():
+        assert getattr(p, attr) == r[key], (r["frame"], attr, getattr(p, attr), r[key])
+    for key in CONTACT_PAIRS:
+        got = getattr(p, key)
+        if r[key] is None:
+            assert got is None, (r["frame"], key)
+        else:
+            assert got.shape == (2,) and got.dtype == np.float64
+            np.testing.assert_array_equal(got, r[key])
+    mask = p.contact_mask
+    assert mask.dtype == np.bool_ and mask.ndim == 2
+    # The mask's cells make up the reported area.
+    assert int(mask.sum()) * p.contact_cell_px**2 == r["contact_area_px2"], r["frame"]
 
 
 def test_gsmini_sequence_equals_rust_tracking():
@@ -64,6 +100,16 @@ def test_gsmini_sequence_equals_rust_tracking():
     # The press is really in there: Curl and motion are not all zero.
     assert max(abs(p.curl) for p in py if p.curl is not None) > 0
     assert max(np.abs(p.mean_displacement_px).max() for p in py) > 2.0
+    # And so is the contact: none before the indenter arrives (frame 55), one on frames 70-140,
+    # centred inside the frame, with its stick analysis.
+    by_index = {i: p for i, p in zip(range(0, 219, 3), py)}
+    assert not any(by_index[i].in_contact for i in range(0, 56, 3))
+    for i in range(72, 141, 3):
+        f = by_index[i]
+        assert f.in_contact and f.contact_area_px2 > 0, i
+        x, y = f.contact_centroid_px
+        assert 0 <= x < 320 and 0 <= y < 240, i
+        assert f.contact_markers >= 4 and f.stick_ratio is not None, i
 
 
 def test_gsmini_without_tracking_equals_rust():

@@ -169,6 +169,8 @@ fn run_with<S: WrenchSource>(a: &PlaceArgs, source: S) -> Result<()> {
                         },
                         frames_clear: m.flags_left.is_empty() && m.flags_right.is_empty(),
                         captured_s: stamps.monotonic_of(m.header.stamp.seconds()),
+                        // The pair message carries no contact fields yet: no slip stop here.
+                        gross_slip: false,
                     });
                 }
                 Ok(None) => break,

@@ -461,7 +461,16 @@ fn into_place<S: WrenchSource>(
     sim: &mut Sim,
     source: impl FnOnce(&Sim) -> S,
 ) -> PlacingController<S> {
-    let mut ctl = PlacingController::new(PlacingConfig::default(), source(sim)).unwrap();
+    into_place_with(sim, source, PlacingConfig::default())
+}
+
+/// [`into_place`] with `config`.
+fn into_place_with<S: WrenchSource>(
+    sim: &mut Sim,
+    source: impl FnOnce(&Sim) -> S,
+    config: PlacingConfig,
+) -> PlacingController<S> {
+    let mut ctl = PlacingController::new(config, source(sim)).unwrap();
     for _ in 0..2000 {
         let inputs = sim.inputs();
         let c = ctl.step(&inputs);
@@ -525,6 +534,82 @@ fn stale_tactile_frame_stops_motion_until_a_fresh_one_arrives() {
     let c = ctl.step(&i);
     assert!(c.stop.is_none() && !c.twist_ee.is_zero(), "{c:?}");
     assert!(c.estimate.unwrap().tactile_age_s.unwrap() < 1e-12);
+}
+
+/// `stop_on_gross_slip`: off by default (a slipping sample changes nothing); on, a clear
+/// sample whose frame reports gross slip stops Place with a latched fault, for either source;
+/// a flagged frame's slip is not acted on.
+#[test]
+fn gross_slip_stops_a_placing_only_when_switched_on() {
+    assert!(!PlacingConfig::default().stop_on_gross_slip);
+    let slipping = |sim: &mut Sim, i: &mut StepInputs, flagged: bool| {
+        let (mut f1, f2) = sim.tactile_frames();
+        f1.contact.in_contact = true;
+        f1.contact.gross_slip = true;
+        f1.flags.low_match = flagged;
+        let t = TactileSample::from_frames(&f1, &f2, i.time_s);
+        assert!(t.gross_slip);
+        i.tactile = Some(t);
+    };
+    // Off: the placing goes on.
+    let mut sim = Sim::new(0.0, TILT, 0.002, 21);
+    let mut ctl = into_place(&mut sim, tactile_source);
+    let mut i = sim.inputs();
+    slipping(&mut sim, &mut i, false);
+    let c = ctl.step(&i);
+    assert!(c.stop.is_none() && c.state == PlacingState::Place, "{c:?}");
+    // On, both sources.
+    let on = PlacingConfig {
+        stop_on_gross_slip: true,
+        ..PlacingConfig::default()
+    };
+    for seed in [22, 23] {
+        let mut sim = Sim::new(0.0, TILT, 0.002, seed);
+        let (c, after) = if seed == 22 {
+            let mut ctl = into_place_with(&mut sim, tactile_source, on);
+            let c = slip_steps(&mut sim, &mut ctl, &slipping);
+            (c, ctl.step(&sim.inputs()))
+        } else {
+            let mut ctl = into_place_with(&mut sim, ft_source, on);
+            let c = slip_steps(&mut sim, &mut ctl, &slipping);
+            (c, ctl.step(&sim.inputs()))
+        };
+        assert_fault(
+            &c,
+            |r| matches!(r, StopReason::GrossSlip { state: "place" }),
+            "gross slip",
+        );
+        assert!(c.twist_ee.is_zero());
+        // Latched: the next step (no slip in it) is still the fault.
+        assert_eq!(after.state, PlacingState::Fault);
+        assert!(after.twist_ee.is_zero());
+    }
+}
+
+/// A few steps without slip (still placing), one with a flagged slipping frame (still
+/// placing), then the step with a clear slipping frame, whose command is returned.
+fn slip_steps<S: WrenchSource>(
+    sim: &mut Sim,
+    ctl: &mut PlacingController<S>,
+    slipping: &impl Fn(&mut Sim, &mut StepInputs, bool),
+) -> Command {
+    for _ in 0..10 {
+        let i = sim.inputs();
+        let c = ctl.step(&i);
+        assert_eq!(c.state, PlacingState::Place);
+        sim.apply(&c);
+    }
+    let mut i = sim.inputs();
+    slipping(sim, &mut i, true);
+    let c = ctl.step(&i);
+    assert_eq!(
+        c.state,
+        PlacingState::Place,
+        "a flagged frame's slip: {c:?}"
+    );
+    let mut i = sim.inputs();
+    slipping(sim, &mut i, false);
+    ctl.step(&i)
 }
 
 fn assert_fault(c: &Command, pred: impl Fn(&StopReason) -> bool, what: &str) {

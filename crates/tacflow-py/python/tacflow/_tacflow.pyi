@@ -105,8 +105,8 @@ class TactileFrame:
     @property
     def flags(self) -> list[str]:
         """Names of what is wrong with this frame, a subset of "no_markers", "low_match",
-        "no_field", "dot_overflow", "tracking_lost", "foreign_pattern"; empty when the frame
-        can be acted on."""
+        "no_field", "dot_overflow", "tracking_lost", "foreign_pattern", "shading_changed",
+        "faint_dots"; empty when the frame can be acted on."""
     @property
     def is_clear(self) -> bool: ...
     @property
@@ -138,6 +138,53 @@ class TactileFrame:
     @property
     def marker_divergence(self) -> FloatArray:
         """(N,) local divergence, NaN where none."""
+    @property
+    def in_contact(self) -> bool:
+        """Something touches the gel (a mask of a lattice cell or more, no bad-frame flag)."""
+    @property
+    def contact_area_px2(self) -> float:
+        """Area of the contact mask, px^2."""
+    @property
+    def contact_centroid_px(self) -> Optional[FloatArray]:
+        """(2,) [x, y] px, image axes; None without a mask."""
+    @property
+    def contact_axes_px(self) -> Optional[FloatArray]:
+        """(2,) [major, minor] semi-axes of the mask's ellipse, px."""
+    @property
+    def contact_orientation_rad(self) -> Optional[float]:
+        """Major axis direction, rad, counter-clockwise (sensor frame); None when round."""
+    @property
+    def contact_shading(self) -> Optional[float]:
+        """Mean shading change inside the mask, intensity levels (0-255)."""
+    @property
+    def contact_markers(self) -> int: ...
+    @property
+    def stick_ratio(self) -> Optional[float]:
+        """Fraction of the contact's markers following the stick motion; None under 4."""
+    @property
+    def slip_score(self) -> Optional[float]:
+        """RMS residual from the stick motion, lattice spacings."""
+    @property
+    def stick_rotation_rad(self) -> Optional[float]: ...
+    @property
+    def stick_translation_px(self) -> Optional[FloatArray]:
+        """(2,) [dx, dz] px, sensor frame, at the contact's centroid."""
+    @property
+    def slip_px(self) -> Optional[float]:
+        """Slide of the contact's footprint against the gel, px (sequences only)."""
+    @property
+    def partial_slip(self) -> bool: ...
+    @property
+    def gross_slip(self) -> bool: ...
+    @property
+    def contact_curl(self) -> Optional[float]: ...
+    @property
+    def contact_divergence(self) -> Optional[float]: ...
+    @property
+    def contact_mask(self) -> npt.NDArray[np.bool_]:
+        """(rows, columns) of cells of ``contact_cell_px`` px."""
+    @property
+    def contact_cell_px(self) -> int: ...
     def to_dict(self, frame: Optional[str] = None, markers: bool = True) -> dict[str, Any]:
         """One line of ``tacflow features --markers`` as a dict."""
     def __len__(self) -> int: ...
@@ -156,6 +203,9 @@ class PairFeatures:
     def curl_second(self) -> Optional[float]: ...
     @property
     def frames_clear(self) -> bool: ...
+    @property
+    def gross_slip(self) -> bool:
+        """Either frame reported gross slip."""
     def to_dict(self) -> dict[str, Optional[float]]: ...
 
 def pair_features(
@@ -248,7 +298,10 @@ class PlacingController:
         curl_to_torque_nm: Optional[float] = None,
         diff_to_torque_nm_per_px: Optional[float] = None,
         max_tactile_age_s: Optional[float] = None,
-    ) -> None: ...
+        stop_on_gross_slip: bool = False,
+    ) -> None:
+        """``stop_on_gross_slip``: a tactile sample (a ``PairFeatures``) whose frames report
+        gross slip stops Descend or Place with a latched fault ("GrossSlip")."""
     def step(
         self,
         ee_in_base: Union[Vector, Sequence[Sequence[float]], npt.NDArray[np.float64]],
