@@ -71,10 +71,9 @@ pub(crate) fn in_mask(mask: &ContactMask, x_px: f32, y_px: f32) -> bool {
     if x_px < -0.5 || y_px < -0.5 {
         return false;
     }
-    let (cx, cy) = (
-        ((x_px + 0.5) / l).floor() as u32,
-        ((y_px + 0.5) / l).floor() as u32,
-    );
+    // Both are at least 0 here, so truncation is the floor (without a call to floorf on
+    // targets without SSE 4.1's rounding).
+    let (cx, cy) = (((x_px + 0.5) / l) as u32, ((y_px + 0.5) / l) as u32);
     if cx >= mask.cells_x || cy >= mask.cells_y {
         return false;
     }
