@@ -223,7 +223,13 @@ fn sensor_loop(
     };
     for note in source.notes() {
         let text = note.clone();
-        if tx.send(Msg::Note { skipped: false, text }).is_err() {
+        if tx
+            .send(Msg::Note {
+                skipped: false,
+                text,
+            })
+            .is_err()
+        {
             return Ok(());
         }
     }
@@ -388,7 +394,10 @@ impl AnnotatedOut {
                 )
                 .encode_image(img)
                 .context("encoding an annotated frame")?;
-                avi.writer.as_mut().expect("created above").write_jpeg(&jpeg)?;
+                avi.writer
+                    .as_mut()
+                    .expect("created above")
+                    .write_jpeg(&jpeg)?;
             }
         }
         Ok(())
@@ -404,7 +413,11 @@ impl AnnotatedOut {
         w.finish()?;
         if let Some(tmp) = &avi.replacing {
             std::fs::rename(tmp.path(), &avi.dest).with_context(|| {
-                format!("renaming {} to {}", tmp.path().display(), avi.dest.display())
+                format!(
+                    "renaming {} to {}",
+                    tmp.path().display(),
+                    avi.dest.display()
+                )
             })?;
         }
         Ok(())

@@ -136,10 +136,10 @@ impl AviReader {
         }
         let mut header = Header::default();
         let mut movi: Option<(u64, u64)> = None; // (offset of 'movi' fourcc, end)
-        // The `movi` lists of OpenDML's 'AVIX' extensions, in file order.
+                                                 // The `movi` lists of OpenDML's 'AVIX' extensions, in file order.
         let mut extension_movis: Vec<(u64, u64)> = Vec::new();
         let mut idx1: Option<(u64, u64, bool)> = None; // (offset, length, cut short)
-        // Top-level chunks.
+                                                       // Top-level chunks.
         let mut pos = 12u64;
         while pos + 8 <= file_len {
             let mut ch = [0u8; 12];
@@ -232,7 +232,8 @@ impl AviReader {
         }
         // An index that disagrees with the header's frame count may have lost entries: the
         // file is scanned too, and the scan wins when it finds more.
-        if let Some(f) = found.take_if(|f| header.frames != 0 && f.len() != header.frames as usize) {
+        if let Some(f) = found.take_if(|f| header.frames != 0 && f.len() != header.frames as usize)
+        {
             let scan = scan_movi(&mut file, movi_at + 4, movi_end, ids).map_err(read_err)?;
             let (listed, scanned) = (f.len(), scan.frames.len());
             if scanned > listed {
@@ -488,7 +489,10 @@ fn scan_movi(file: &mut File, mut pos: u64, end: u64, ids: VideoIds) -> std::io:
         let from = scan.frames.last().map_or(pos + 1, |c| c.offset);
         match find_video_chunk(file, from, end, ids)? {
             Some(next) => {
-                let last = scan.frames.last_mut().filter(|c| next < c.offset + u64::from(c.len) + 1);
+                let last = scan
+                    .frames
+                    .last_mut()
+                    .filter(|c| next < c.offset + u64::from(c.len) + 1);
                 match last {
                     Some(c) => {
                         let real = (next - c.offset) as u32;

@@ -61,7 +61,10 @@ pub fn read_timestamps(path: &Path) -> Result<Vec<(u64, f64)>> {
         };
         if let Some(&(ps, pt)) = out.last() {
             if s <= ps {
-                return Err(bad(i + 1, &format!("sequence {s} after {ps}: sequences must increase")));
+                return Err(bad(
+                    i + 1,
+                    &format!("sequence {s} after {ps}: sequences must increase"),
+                ));
             }
             if t < pt {
                 return Err(bad(
@@ -99,9 +102,9 @@ impl Recorder {
         writeln!(side, "{HEADER}")
             .and_then(|_| side.flush())
             .map_err(|e| IoError::Write {
-            path: side_path.clone(),
-            source: e,
-        })?;
+                path: side_path.clone(),
+                source: e,
+            })?;
         Ok(Self {
             avi,
             side,

@@ -285,7 +285,11 @@ fn an_index_out_of_file_order_or_short_of_the_header_is_not_trusted() {
     std::fs::write(&p, &swapped).unwrap();
     let (r, frames) = read_all(&p).unwrap();
     assert_eq!(r.index_use, IndexUse::ScannedDamagedIndex);
-    assert!(r.notes.iter().any(|n| n.contains("file order")), "{:?}", r.notes);
+    assert!(
+        r.notes.iter().any(|n| n.contains("file order")),
+        "{:?}",
+        r.notes
+    );
     assert_eq!(frames, jpegs, "the frames in file order");
     // An index that lost its last two entries (its size says 4): the header's count of 6
     // sends the reader to scan, which finds all 6.
@@ -329,7 +333,11 @@ fn audio_first_avi(jpegs: &[Vec<u8>]) -> Vec<u8> {
     let mut strh_a = b"auds\x01\0\0\0".to_vec();
     strh_a.extend_from_slice(&le(&[0, 0, 0, 1, 8000, 0, 0, 0, 0, 0, 0, 0]));
     chunk(&mut auds, b"strh", &strh_a);
-    chunk(&mut auds, b"strf", &le(&[0x0001_0001, 8000, 8000, 0x0008_0001]));
+    chunk(
+        &mut auds,
+        b"strf",
+        &le(&[0x0001_0001, 8000, 8000, 0x0008_0001]),
+    );
     let mut vids = Vec::new();
     let mut strh_v = b"vidsDIB ".to_vec();
     strh_v.extend_from_slice(&le(&[0, 0, 0, 1, 25, 0, jpegs.len() as u32, 0, 0, 0, 0, 0]));
@@ -365,7 +373,10 @@ fn the_video_stream_is_found_by_its_type_and_its_codec_by_the_format() {
     std::fs::write(&path, audio_first_avi(&jpegs)).unwrap();
     let (r, frames) = read_all(&path).unwrap();
     assert_eq!((r.width, r.height), (16, 16));
-    assert_eq!(frames, jpegs, "the video chunks (01dc), not the audio (00wb)");
+    assert_eq!(
+        frames, jpegs,
+        "the video chunks (01dc), not the audio (00wb)"
+    );
     assert!((r.fps - 25.0).abs() < 1e-9);
 }
 
@@ -432,5 +443,9 @@ fn an_opendml_file_reads_its_extension_parts() {
     std::fs::write(&path, &bytes).unwrap();
     let (r, frames) = read_all(&path).unwrap();
     assert_eq!(frames, jpegs, "both parts, in order");
-    assert!(r.notes.iter().any(|n| n.contains("OpenDML")), "{:?}", r.notes);
+    assert!(
+        r.notes.iter().any(|n| n.contains("OpenDML")),
+        "{:?}",
+        r.notes
+    );
 }
