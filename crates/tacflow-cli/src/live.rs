@@ -384,7 +384,10 @@ impl AnnotatedOut {
             }
             Self::Avi(avi) => {
                 if avi.writer.is_none() {
-                    let path = avi.replacing.as_ref().map_or(&avi.dest, |t| t.path());
+                    let path = avi
+                        .replacing
+                        .as_ref()
+                        .map_or(avi.dest.as_path(), |t| t.path());
                     avi.writer = Some(AviWriter::create(path, img.width(), img.height(), avi.fps)?);
                 }
                 let mut jpeg = Vec::new();
