@@ -92,7 +92,8 @@ pub enum Feed {
     Files(std::vec::IntoIter<PathBuf>, u64),
     /// A decoded stream; the reference frame taken from it waits here to be annotated first.
     Stream {
-        source: tacflow_io::Source,
+        /// Boxed: a source is large beside a list of files.
+        source: Box<tacflow_io::Source>,
         first: Option<FedFrame>,
         /// The file stem of the PNGs (`STEM_SEQUENCE.png`).
         stem: String,
@@ -174,7 +175,7 @@ impl Feed {
             other => other.into(),
         })?;
         let feed = Feed::Stream {
-            source,
+            source: Box::new(source),
             first: frames.pop_front(),
             stem,
         };
