@@ -230,9 +230,9 @@ fn a_chunk_size_off_by_one_is_mended_and_said() {
             !r.notes.is_empty() || lost == 1,
             "size {delta:+} at frame {victim}: nothing said"
         );
-        for k in victim + 1..40 {
+        for (k, jpeg) in jpegs.iter().enumerate().skip(victim + 1) {
             assert!(
-                frames.contains(&jpegs[k]),
+                frames.contains(jpeg),
                 "size {delta:+} at frame {victim}: frame {k} lost"
             );
         }
