@@ -435,6 +435,9 @@ fn read_index(
     Ok(out)
 }
 
+/// A RIFF chunk header: its id and its size, bytes.
+const CHUNK_HEADER: u64 = 8;
+
 /// Bytes read at a time while searching for the next chunk after damage.
 const RESYNC_BLOCK: usize = 1 << 16;
 
@@ -489,10 +492,12 @@ fn scan_movi(file: &mut File, mut pos: u64, end: u64, ids: VideoIds) -> std::io:
         let from = scan.frames.last().map_or(pos + 1, |c| c.offset);
         match find_video_chunk(file, from, end, ids)? {
             Some(next) => {
+                // Fewer bytes than a chunk header between the last frame's stated end and the
+                // next chunk: no chunk was lost there, the last frame's size was off.
                 let last = scan
                     .frames
                     .last_mut()
-                    .filter(|c| next < c.offset + u64::from(c.len) + 1);
+                    .filter(|c| next < c.offset + u64::from(c.len) + CHUNK_HEADER);
                 match last {
                     Some(c) => {
                         let real = (next - c.offset) as u32;
