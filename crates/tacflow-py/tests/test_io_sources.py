@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import tacflow
-from conftest import cli_path, gsmini
+from conftest import cli_path, gsmini, load
 
 # Frames of the press-and-slide sequence spread over the contact (no contact at 0).
 FRAMES = [0, 40, 80, 100, 120, 160, 200]
@@ -326,3 +326,51 @@ def test_the_gil_is_released_while_the_next_frame_is_awaited(tmp_path):
     t.join()
     assert len(rest) == len(FRAMES) - 1 and waited >= 0.8, waited
     assert counts["during"] > 10_000, counts
+
+
+def test_skipped_len_and_close_wait_for_a_blocked_next_without_the_gil(tmp_path):
+    video = mjpeg_avi(tmp_path)
+    # Frame 1 is due 2 s after frame 0: a reader thread blocks in next() that long.
+    (tmp_path / "clip.timestamps.csv").write_text(
+        "sequence,timestamp_s,dropped_before\n"
+        + "".join(f"{k},{0.0 if k == 0 else 2.0 + k},0\n" for k in range(len(FRAMES)))
+    )
+    src = tacflow.open(video, realtime=True)
+    next(src)
+    reader = threading.Thread(target=lambda: next(src))
+    reader.start()
+    time.sleep(0.2)  # the reader is in next(), holding the stream
+    # While another thread asks for `skipped`, `len()` and then `close()` (each waits for the
+    # blocked next), this thread keeps running: none of them holds the GIL while it waits.
+    ticks = {"n": 0}
+    asked = threading.Event()
+
+    def ask():
+        _ = src.skipped
+        try:
+            len(src)
+        except TypeError:
+            pass  # an AVI replay does not know its length
+        src.close()
+        asked.set()
+
+    asker = threading.Thread(target=ask)
+    asker.start()
+    t0 = time.monotonic()
+    while not asked.is_set() and time.monotonic() - t0 < 10:
+        ticks["n"] += 1
+    asker.join()
+    reader.join()
+    assert asked.is_set()
+    assert ticks["n"] > 10_000, ticks
+    assert list(src) == []  # closed
+
+
+def test_a_huge_zero_stride_view_is_refused_before_any_copy():
+    tracker = tacflow.MarkerTracker(load(gsmini(0)))
+    # 100000 x 100000 x 3 px in three bytes: copying it would need 30 GB.
+    huge = np.lib.stride_tricks.as_strided(
+        np.zeros(3, np.uint8), shape=(100_000, 100_000, 3), strides=(0, 0, 1)
+    )
+    with pytest.raises(ValueError, match="too large"):
+        tracker.process(huge)

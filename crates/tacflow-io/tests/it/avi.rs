@@ -35,6 +35,18 @@ fn small_jpegs(n: usize) -> Vec<Vec<u8>> {
         .collect()
 }
 
+/// Writes `jpegs` as a 16 x 16 px AVI at `path`, finished (with its index) or left as a
+/// stopped recording leaves it (`finish` false).
+fn write_small_avi(path: &Path, jpegs: &[Vec<u8>], finish: bool) {
+    let mut w = AviWriter::create(path, 16, 16, 25.0).unwrap();
+    for j in jpegs {
+        w.write_jpeg(j).unwrap();
+    }
+    if finish {
+        w.finish().unwrap();
+    }
+}
+
 /// The bytes of each readable frame of `path`, or the reader's error.
 fn read_all(path: &Path) -> tacflow_io::Result<(AviReader, Vec<Vec<u8>>)> {
     let mut r = AviReader::open(path)?;
@@ -102,11 +114,7 @@ fn a_finished_recording_cut_at_any_byte_keeps_every_whole_frame() {
     let jpegs = small_jpegs(5);
     let d = tmp("finished");
     let path = d.join("rec.avi");
-    let mut w = AviWriter::create(&path, 16, 16, 25.0).unwrap();
-    for j in &jpegs {
-        w.write_jpeg(j).unwrap();
-    }
-    w.finish().unwrap();
+    write_small_avi(&path, &jpegs, true);
     let bytes = std::fs::read(&path).unwrap();
     let (r, frames) = read_all(&path).unwrap();
     assert_eq!(r.index_use, IndexUse::Index);
@@ -152,11 +160,7 @@ fn the_sidecar_keeps_a_row_per_frame_written_and_a_stopped_recording_replays() {
     let mut rec = Recorder::create(&path, 16, 16, 25.0).unwrap();
     let frames: Vec<tacflow_io::Frame> = {
         let avi = d.join("src.avi");
-        let mut w = AviWriter::create(&avi, 16, 16, 25.0).unwrap();
-        for j in &jpegs {
-            w.write_jpeg(j).unwrap();
-        }
-        w.finish().unwrap();
+        write_small_avi(&avi, &jpegs, true);
         let opts = OpenOptions {
             decode: tacflow_io::DecodeOptions {
                 keep_jpeg: true,
@@ -198,11 +202,7 @@ fn the_sidecar_keeps_a_row_per_frame_written_and_a_stopped_recording_replays() {
 fn unindexed(d: &Path, name: &str) -> (std::path::PathBuf, Vec<Vec<u8>>) {
     let jpegs = small_jpegs(40);
     let path = d.join(name);
-    let mut w = AviWriter::create(&path, 16, 16, 25.0).unwrap();
-    for j in &jpegs {
-        w.write_jpeg(j).unwrap();
-    }
-    drop(w);
+    write_small_avi(&path, &jpegs, false);
     (path, jpegs)
 }
 
@@ -268,11 +268,7 @@ fn an_index_out_of_file_order_or_short_of_the_header_is_not_trusted() {
     let d = tmp("index");
     let jpegs = small_jpegs(6);
     let path = d.join("rec.avi");
-    let mut w = AviWriter::create(&path, 16, 16, 25.0).unwrap();
-    for j in &jpegs {
-        w.write_jpeg(j).unwrap();
-    }
-    w.finish().unwrap();
+    write_small_avi(&path, &jpegs, true);
     let bytes = std::fs::read(&path).unwrap();
     let idx = bytes.len() - 16 * 6;
     // Entries 2 and 3 swapped: every entry names a real chunk, but not in file order.
@@ -417,11 +413,7 @@ fn an_opendml_file_reads_its_extension_parts() {
     let d = tmp("avix");
     let jpegs = small_jpegs(7);
     let path = d.join("odml.avi");
-    let mut w = AviWriter::create(&path, 16, 16, 25.0).unwrap();
-    for j in &jpegs[..4] {
-        w.write_jpeg(j).unwrap();
-    }
-    w.finish().unwrap();
+    write_small_avi(&path, &jpegs[..4], true);
     // A RIFF 'AVIX' part after the first RIFF, its own `movi` list holding the other frames
     // (what OpenDML writers add past each gigabyte).
     let mut movi = b"movi".to_vec();
