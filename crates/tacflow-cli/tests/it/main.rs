@@ -8,6 +8,7 @@ mod cli_depth;
 mod cli_features;
 mod cli_gpu;
 mod cli_hardening;
+mod cli_interrupt;
 mod cli_jobs;
 mod cli_live;
 mod cli_newcomer;
