@@ -96,10 +96,15 @@ pub struct SensorArgs {
     #[arg(long, value_enum, default_value_t, conflicts_with = "subscribe")]
     stamps: StampClock,
     /// Before the first frame, wait until NS/features has this many subscribers (at most
-    /// [`WAIT_SUBSCRIBERS_MAX`]): a replay into a graph whose consumers are still starting.
+    /// [`WAIT_SUBSCRIBERS_MAX`]), then [`DISCOVERY_SETTLE`] for them to match this node: a
+    /// replay into a graph whose consumers are still starting.
     #[arg(long, default_value_t = 0)]
     wait_subscribers: usize,
 }
+
+/// After `--wait-subscribers` is met, how long the subscribers get to discover this node's
+/// writers before the first frame: a few discovery round trips on a loaded host.
+const DISCOVERY_SETTLE: Duration = Duration::from_millis(300);
 
 /// The longest wait for `--wait-subscribers`.
 const WAIT_SUBSCRIBERS_MAX: Duration = Duration::from_secs(30);
@@ -278,6 +283,12 @@ pub fn run(a: SensorArgs) -> Result<()> {
             WAIT_SUBSCRIBERS_MAX.as_secs()
         );
         std::thread::sleep(Duration::from_millis(10));
+    }
+    if a.wait_subscribers > 0 {
+        // Discovery runs both ways: this writer has matched its subscribers, but a volatile
+        // reader that learns of the writer only after the first frame was sent starts after
+        // it (seen with cyclonedds under load: frame 0 lost). Give its side time to match.
+        std::thread::sleep(DISCOVERY_SETTLE);
     }
     let mut sensor = Sensor {
         features,

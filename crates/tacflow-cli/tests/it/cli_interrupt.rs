@@ -66,7 +66,9 @@ fn record_then(dir: &Path, frames: usize, sig: &str) -> (PathBuf, std::process::
         // frame k is recorded once frame k + 1 begins, so the last one waits for the signal's
         // end of the stream or is lost to a kill; count the rows of those before it.
         if k > 0 {
-            wait_for(&format!("frame {} to be recorded", k - 1), || rows(&avi) >= k);
+            wait_for(&format!("frame {} to be recorded", k - 1), || {
+                rows(&avi) >= k
+            });
         }
     }
     signal(&child, sig);
@@ -86,7 +88,11 @@ fn record_stopped_by_a_signal_finishes_its_recording() {
         let (avi, status) = record_then(&d, frames, sig);
         assert!(status.success(), "record after SIG{sig}: {status:?}");
         let r = AviReader::open(&avi).unwrap();
-        assert_eq!(r.index_use, IndexUse::Index, "SIG{sig}: the AVI was finished");
+        assert_eq!(
+            r.index_use,
+            IndexUse::Index,
+            "SIG{sig}: the AVI was finished"
+        );
         // Every frame whose row was on disk before the signal, and at most the one in hand.
         assert!(
             (frames - 1..=frames).contains(&r.frames.len()),
@@ -152,5 +158,9 @@ fn annotate_stopped_by_a_signal_leaves_no_temporary_file_and_keeps_the_old_outpu
     let status = child.wait().unwrap();
     assert!(!status.success(), "annotate was stopped part way");
     assert!(!temp.exists(), "{} was left behind", temp.display());
-    assert_eq!(std::fs::read(&gif).unwrap(), old, "the old GIF was replaced");
+    assert_eq!(
+        std::fs::read(&gif).unwrap(),
+        old,
+        "the old GIF was replaced"
+    );
 }
