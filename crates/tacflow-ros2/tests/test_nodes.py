@@ -32,6 +32,10 @@ REPO = Path(__file__).resolve().parents[3]
 SAMPLES = Path(os.environ.get("TACFLOW_SAMPLES", REPO.parent / "shared" / "samples"))
 RELIABLE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(1000))
 BEST_EFFORT = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10))
+# A best-effort reader that keeps every frame of a 40-frame replay until the test takes them:
+# the node publishes as fast as it tracks, faster than the test polls, and a reader keeping
+# 10 would overwrite all but the last 10 itself.
+BEST_EFFORT_ALL = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(100))
 FPS = 25.0
 
 
@@ -161,7 +165,7 @@ def test_sensor_node_publishes_what_tacflow_features_computes(
     feats = reader(dp, "/tacflow/left/features", T.TactileFeatures)
     states = reader(dp, "/tacflow/left/state", T.NodeState)
     fields = reader(dp, "/tacflow/left/markers", T.MarkerField)
-    drawn = reader(dp, "/tacflow/left/annotated/compressed", T.CompressedImage, BEST_EFFORT)
+    drawn = reader(dp, "/tacflow/left/annotated/compressed", T.CompressedImage, BEST_EFFORT_ALL)
     p = node("sensor", avi, "--namespace", "/tacflow/left", "--stamps", "source",
              "--wait-subscribers", 1, "--markers", "--annotated-hz", 1000)
     got: list = []
