@@ -232,16 +232,18 @@ impl AviReader {
         }
         // An index that disagrees with the header's frame count may have lost entries: the
         // file is scanned too, and the scan wins when it finds more.
+        let mut scanned: Option<Scan> = None;
         if let Some(f) = found.take_if(|f| header.frames != 0 && f.len() != header.frames as usize)
         {
             let scan = scan_movi(&mut file, movi_at + 4, movi_end, ids).map_err(read_err)?;
-            let (listed, scanned) = (f.len(), scan.frames.len());
-            if scanned > listed {
+            let (listed, found_by_scan) = (f.len(), scan.frames.len());
+            if found_by_scan > listed {
                 index_use = IndexUse::ScannedDamagedIndex;
                 notes.push(format!(
-                    "the index lists {listed} frame(s), the header states {}: the {scanned} frame(s) found by scanning the file are read",
+                    "the index lists {listed} frame(s), the header states {}: the {found_by_scan} frame(s) found by scanning the file are read",
                     header.frames
                 ));
+                scanned = Some(scan);
             } else {
                 notes.push(format!(
                     "the index lists {listed} frame(s), the header states {}",
@@ -261,7 +263,10 @@ impl AviReader {
                 } else {
                     movi_end
                 };
-                let scan = scan_movi(&mut file, movi_at + 4, end, ids).map_err(read_err)?;
+                let scan = match scanned {
+                    Some(scan) => scan, // the scan above, done once
+                    None => scan_movi(&mut file, movi_at + 4, end, ids).map_err(read_err)?,
+                };
                 if index_use == IndexUse::ScannedNoIndex {
                     notes.push(format!(
                         "no index (a recording that was not finished, or one cut short): {} whole frame(s) found by scanning",
@@ -744,9 +749,9 @@ impl AviWriter {
                 source: std::io::Error::other("the AVI would pass 4 GiB; start a new recording"),
             });
         }
-        let mut chunk = Vec::with_capacity(8);
-        chunk.extend_from_slice(b"00dc");
-        chunk.extend_from_slice(&(jpeg.len() as u32).to_le_bytes());
+        let mut chunk = [0u8; CHUNK_HEADER as usize];
+        chunk[..4].copy_from_slice(b"00dc");
+        chunk[4..].copy_from_slice(&(jpeg.len() as u32).to_le_bytes());
         let pad: &[u8] = if len & 1 == 1 { &[0] } else { &[] };
         let written = self
             .file

@@ -214,7 +214,10 @@ impl RawSource for AviFile {
         self.next += 1;
         let (sequence, t) = match &self.stamps {
             Some(s) if k < s.len() => s[k],
-            _ => (
+            // The last frame of a stopped recording, without its row: the next sequence after
+            // the rows' (it is reported as lost, never given a time).
+            Some(s) => (s.last().map_or(0, |r| r.0.saturating_add(1)), f64::NAN),
+            None => (
                 k as u64,
                 if self.reader.fps > 0.0 {
                     k as f64 / self.reader.fps

@@ -441,3 +441,34 @@ fn an_opendml_file_reads_its_extension_parts() {
         r.notes
     );
 }
+
+#[test]
+fn a_stopped_recordings_last_frame_without_its_row_is_lost_after_the_rows_sequences() {
+    let d = tmp("no-row");
+    let jpegs = small_jpegs(3);
+    let path = d.join("cam0.avi");
+    write_small_avi(&path, &jpegs, false);
+    // The camera's own sequences; the third frame's row was never written (a kill between
+    // the frame and its row).
+    std::fs::write(
+        sidecar_path(&path),
+        "sequence,timestamp_s,dropped_before\n500,10.0,0\n501,10.04,0\n",
+    )
+    .unwrap();
+    let items: Vec<Item> = open(&[SourceArg::Path(path)], &OpenOptions::default())
+        .unwrap()
+        .map(Result::unwrap)
+        .collect();
+    let seen: Vec<(u64, bool)> = items
+        .iter()
+        .map(|i| match i {
+            Item::Frame(f) => (f.info.sequence, true),
+            Item::Skipped { sequence, reason } => {
+                assert!(reason.contains("no timestamp row"), "{reason}");
+                (*sequence, false)
+            }
+            Item::Gap { .. } => panic!("a file has no gaps"),
+        })
+        .collect();
+    assert_eq!(seen, [(500, true), (501, true), (502, false)]);
+}
