@@ -148,6 +148,12 @@ impl AviReader {
             if got < 8 {
                 break;
             }
+            if !is_plausible_id(&ch[..4]) {
+                // Damage or a zero-filled tail: no top-level chunk starts here, and walking it
+                // 8 bytes at a time would take a syscall per step. The `movi` scan below finds
+                // what frames follow.
+                break;
+            }
             let size = u64::from(u32le(&ch, 4));
             let body = pos + 8;
             let end = (body + size).min(file_len);
