@@ -67,8 +67,8 @@ pub use jpeg::{DctScale, JpegDecoder};
 pub use limits::{MAX_DECODE_BYTES, MAX_FRAME_SIDE};
 pub use readers::Pace;
 pub use source::{
-    monotonic_s, Crop, DecodeOptions, Frame, Item, RawSource, Shared, SharedDecoder, SharedSource,
-    Source,
+    monotonic_s, Crop, DecodeOptions, Frame, Item, Polled, RawSource, Shared, SharedDecoder,
+    SharedSource, Source,
 };
 
 /// One command-line source argument.

@@ -3,7 +3,7 @@
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex, OnceLock};
 use std::thread::JoinHandle;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use image::RgbImage;
 use tacflow::FrameInfo;
@@ -610,31 +610,78 @@ impl Source {
     }
 }
 
+/// What [`Source::next_within`] found.
+#[derive(Debug)]
+pub enum Polled {
+    /// The next item, as [`Iterator::next`] gives it.
+    Item(Result<Item>),
+    /// The stream has ended.
+    End,
+    /// Nothing arrived within the wait: ask again (a camera between frames, a replay waiting
+    /// for a frame's recorded time, a pipe with no data yet).
+    Pending,
+}
+
+impl Source {
+    /// The next item, waiting at most `wait` for the decode workers: [`Polled::Pending`] when
+    /// none came, so that the caller can look at other things (a Ctrl-C, a `close` from another
+    /// thread) between waits. A source decoded on the consumer's thread (0 workers) reads and
+    /// decodes its next frame here and never answers `Pending`.
+    pub fn next_within(&mut self, wait: Duration) -> Polled {
+        let queue = match &mut self.inner {
+            Inner::Inline { shared, decoder } => {
+                return match shared.next(decoder) {
+                    Some(Shared::Item { item, .. }) => Polled::Item(item),
+                    Some(Shared::End { .. }) | None => Polled::End,
+                };
+            }
+            Inner::Queued { queue, .. } => queue,
+        };
+        let deadline = Instant::now().checked_add(wait);
+        let Ok(mut s) = queue.state.lock() else {
+            return Polled::End;
+        };
+        loop {
+            if let Some(mut it) = s.items.pop_front() {
+                if let Ok(Item::Frame(f)) = &mut it {
+                    f.info.dropped_before += std::mem::take(&mut s.dropped);
+                }
+                queue.changed.notify_all();
+                return Polled::Item(it);
+            }
+            if s.done {
+                return Polled::End;
+            }
+            s = match deadline {
+                // A wait too long for the clock to state is a wait without end.
+                None => match queue.changed.wait(s) {
+                    Ok(s) => s,
+                    Err(_) => return Polled::End,
+                },
+                Some(deadline) => {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return Polled::Pending;
+                    }
+                    match queue.changed.wait_timeout(s, left) {
+                        Ok((s, _)) => s,
+                        Err(_) => return Polled::End,
+                    }
+                }
+            };
+        }
+    }
+}
+
 impl Iterator for Source {
     type Item = Result<Item>;
 
     fn next(&mut self) -> Option<Result<Item>> {
-        match &mut self.inner {
-            Inner::Inline { shared, decoder } => match shared.next(decoder)? {
-                Shared::Item { item, .. } => Some(item),
-                Shared::End { .. } => None,
-            },
-            Inner::Queued { queue, .. } => {
-                let mut s = queue.state.lock().ok()?;
-                loop {
-                    if let Some(mut it) = s.items.pop_front() {
-                        if let Ok(Item::Frame(f)) = &mut it {
-                            f.info.dropped_before += std::mem::take(&mut s.dropped);
-                        }
-                        queue.changed.notify_all();
-                        return Some(it);
-                    }
-                    if s.done {
-                        return None;
-                    }
-                    s = queue.changed.wait(s).ok()?;
-                }
-            }
+        match self.next_within(Duration::MAX) {
+            Polled::Item(item) => Some(item),
+            // `Pending` is only answered once the wait has passed, and Duration::MAX never
+            // passes.
+            Polled::End | Polled::Pending => None,
         }
     }
 }

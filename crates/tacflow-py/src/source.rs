@@ -7,15 +7,22 @@
 //! waits for it with the GIL released.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
+use std::time::Duration;
 
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use tacflow_io::{DctScale, SourceArg};
-use tacflow_run::{FrameStream, SourceSpec, StreamFrame};
+use tacflow_run::{FrameStream, SourceSpec, StreamFrame, StreamPoll};
 
 use crate::arrays::image_to_py;
 use crate::errors::{invalid, io_err, run_err};
+
+/// How long `next` waits for a frame before it looks for a Ctrl-C or a `close`, s: short
+/// enough that either is answered at once for a person, long enough that the wake-ups cost
+/// nothing beside a frame.
+const NEXT_WAIT_SLICE: Duration = Duration::from_millis(50);
 
 /// Seconds on tacflow's monotonic clock (`tacflow_io::monotonic_s`: CLOCK_MONOTONIC, counted
 /// from its first use in this process). Frame timestamps of cameras and image files are on this
@@ -36,6 +43,8 @@ pub fn monotonic_s() -> f64 {
 #[pyclass(module = "tacflow", name = "FrameSource", frozen)]
 pub struct PyFrameSource {
     stream: Mutex<FrameStream>,
+    /// `close` was called: a `next` waiting in another thread ends at its next slice.
+    close_asked: AtomicBool,
     bgr: bool,
     /// Copied out of the stream, so that reading them never waits for a blocked `next`.
     description: String,
@@ -57,8 +66,21 @@ impl PyFrameSource {
     }
 
     fn __next__<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyTuple>>> {
-        let Some(next) = py.detach(|| self.lock().next_frame()) else {
-            return Ok(None);
+        // Waits in slices, the stream unlocked and the GIL taken between them: a Ctrl-C (the
+        // interpreter's signal handlers run only when asked, here) raises KeyboardInterrupt
+        // within a slice, and `close`, `len` or `skipped` from another thread get in.
+        let next = loop {
+            let polled = py.detach(|| {
+                if self.close_asked.load(Ordering::Acquire) {
+                    return StreamPoll::End;
+                }
+                self.lock().next_frame_within(NEXT_WAIT_SLICE)
+            });
+            match polled {
+                StreamPoll::Frame(next) => break next,
+                StreamPoll::End => return Ok(None),
+                StreamPoll::Pending => py.check_signals()?,
+            }
         };
         let StreamFrame {
             frame,
@@ -134,6 +156,9 @@ impl PyFrameSource {
 
     /// Stops the source now (ends an `ffmpeg` process, releases a camera); iteration ends.
     fn close(&self, py: Python<'_>) {
+        // Asked first, so that a `next` waiting in another thread stops at its next slice and
+        // lets go of the stream.
+        self.close_asked.store(true, Ordering::Release);
         py.detach(|| self.lock().close());
     }
 
@@ -203,6 +228,7 @@ pub fn open_source(
         live: stream.is_live(),
         fps: stream.fps(),
         stream: Mutex::new(stream),
+        close_asked: AtomicBool::new(false),
         bgr,
     })
 }

@@ -9,7 +9,9 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -328,30 +330,47 @@ def test_the_gil_is_released_while_the_next_frame_is_awaited(tmp_path):
     assert counts["during"] > 10_000, counts
 
 
-def test_skipped_len_and_close_wait_for_a_blocked_next_without_the_gil(tmp_path):
+def blocked_replay(tmp_path):
+    """A paced replay whose frame 1 is due 5 s after frame 0, frame 0 taken: the next `next`
+    blocks that long."""
     video = mjpeg_avi(tmp_path)
-    # Frame 1 is due 2 s after frame 0: a reader thread blocks in next() that long.
     (tmp_path / "clip.timestamps.csv").write_text(
         "sequence,timestamp_s,dropped_before\n"
-        + "".join(f"{k},{0.0 if k == 0 else 2.0 + k},0\n" for k in range(len(FRAMES)))
+        + "".join(f"{k},{0.0 if k == 0 else 5.0 + k},0\n" for k in range(len(FRAMES)))
     )
-    src = tacflow.open(video, realtime=True)
+    return video
+
+
+def test_skipped_len_and_close_do_not_wait_for_a_blocked_next(tmp_path):
+    src = tacflow.open(blocked_replay(tmp_path), realtime=True)
     next(src)
-    reader = threading.Thread(target=lambda: next(src))
+    ended = {}
+
+    def read():
+        t0 = time.monotonic()
+        ended["frames"] = list(src)  # blocked in next() until close() below
+        ended["after_s"] = time.monotonic() - t0
+
+    reader = threading.Thread(target=read)
     reader.start()
-    time.sleep(0.2)  # the reader is in next(), holding the stream
-    # While another thread asks for `skipped`, `len()` and then `close()` (each waits for the
-    # blocked next), this thread keeps running: none of them holds the GIL while it waits.
+    time.sleep(0.2)  # the reader is in next(), waiting for frame 1
+    # While another thread asks for `skipped`, `len()` and then `close()`, this thread keeps
+    # running (none of them holds the GIL), and none waits for the 5 s frame: `next` lets go
+    # of the stream between short waits, and `close` ends the blocked `next`.
     ticks = {"n": 0}
     asked = threading.Event()
+    took = {}
 
     def ask():
+        t0 = time.monotonic()
         _ = src.skipped
         try:
             len(src)
         except TypeError:
             pass  # an AVI replay does not know its length
+        took["skipped_len_s"] = time.monotonic() - t0
         src.close()
+        took["close_s"] = time.monotonic() - t0
         asked.set()
 
     asker = threading.Thread(target=ask)
@@ -362,8 +381,40 @@ def test_skipped_len_and_close_wait_for_a_blocked_next_without_the_gil(tmp_path)
     asker.join()
     reader.join()
     assert asked.is_set()
-    assert ticks["n"] > 10_000, ticks
+    assert ticks["n"] > 1_000, ticks
+    assert took["skipped_len_s"] < 1.0 and took["close_s"] < 1.0, took
+    # The reader's `next` ended on the close, seconds before frame 1 was due.
+    assert ended["frames"] == [] and ended["after_s"] < 2.0, ended
     assert list(src) == []  # closed
+
+
+def test_ctrl_c_interrupts_a_blocked_next(tmp_path):
+    video = blocked_replay(tmp_path)
+    script = tmp_path / "blocked.py"
+    script.write_text(
+        "import sys, tacflow\n"
+        f"src = tacflow.open({str(video)!r}, realtime=True)\n"
+        "next(src)\n"
+        "print('waiting', flush=True)\n"
+        "next(src)\n"
+        "print('frame 1 came', flush=True)\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, str(script)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout.readline().strip() == "waiting"
+    time.sleep(0.2)  # in the second next(), frame 1 due in about 5 s
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    after_s = time.monotonic() - t0
+    assert "KeyboardInterrupt" in err, err
+    assert "frame 1 came" not in out
+    assert proc.returncode != 0
+    assert after_s < 2.0, after_s
 
 
 def test_a_huge_zero_stride_view_is_refused_before_any_copy():

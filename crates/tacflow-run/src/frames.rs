@@ -2,7 +2,9 @@
 //! faces that hand frames on themselves (Python's `tacflow.open`, a ROS 2 sensor node) rather
 //! than running the tracker here.
 
-use tacflow_io::{Frame, Item, Source};
+use std::time::{Duration, Instant};
+
+use tacflow_io::{Frame, Item, Polled, Source};
 
 use crate::error::Result;
 use crate::losses::Losses;
@@ -18,6 +20,17 @@ pub struct StreamFrame {
     pub skipped_before: Vec<(u64, String)>,
 }
 
+/// What [`FrameStream::next_frame_within`] found.
+#[derive(Debug)]
+pub enum StreamPoll {
+    /// The next frame, or the error that ended the stream.
+    Frame(Result<StreamFrame>),
+    /// The stream has ended (or was closed).
+    End,
+    /// No frame within the wait; ask again.
+    Pending,
+}
+
 /// An opened [`SourceSpec`], read frame by frame, its losses recorded. An error ends it (as
 /// tacflow-io ends a source after one), and so does [`FrameStream::close`].
 pub struct FrameStream {
@@ -29,6 +42,8 @@ pub struct FrameStream {
     losses: Losses,
     skipped: Vec<(u64, String)>,
     gaps: Vec<(f64, String)>,
+    /// The frames skipped since the last frame given, for the next one's `skipped_before`.
+    skipped_before: Vec<(u64, String)>,
     left: Option<usize>,
     /// [`FrameStream::close`] was called (an ended stream is not closed).
     closed: bool,
@@ -51,6 +66,7 @@ impl FrameStream {
             losses: Losses::default(),
             skipped: Vec::new(),
             gaps: Vec::new(),
+            skipped_before: Vec::new(),
             left,
             closed: false,
         })
@@ -58,35 +74,52 @@ impl FrameStream {
 
     /// The next frame; None at the end, after an error or after [`Self::close`].
     pub fn next_frame(&mut self) -> Option<Result<StreamFrame>> {
-        let source = self.source.as_mut()?;
-        let (skipped, gaps) = (&mut self.skipped, &mut self.gaps);
-        let mut skipped_before = Vec::new();
-        let next = self.losses.next_frame(source, &mut |item| {
-            match item {
-                Item::Skipped { sequence, reason } => {
-                    skipped.push((*sequence, reason.clone()));
-                    skipped_before.push((*sequence, reason.clone()));
+        match self.next_frame_within(Duration::MAX) {
+            StreamPoll::Frame(frame) => Some(frame),
+            // Duration::MAX never passes, so `Pending` does not come.
+            StreamPoll::End | StreamPoll::Pending => None,
+        }
+    }
+
+    /// The next frame, waiting at most `wait` for it: [`StreamPoll::Pending`] when none came
+    /// (the frames skipped meanwhile are kept for the frame that comes), so that a face can
+    /// answer a Ctrl-C or a `close` from another thread between waits (Python's `next`).
+    pub fn next_frame_within(&mut self, wait: Duration) -> StreamPoll {
+        let Some(source) = self.source.as_mut() else {
+            return StreamPoll::End;
+        };
+        let deadline = Instant::now().checked_add(wait);
+        loop {
+            let left = match deadline {
+                None => Duration::MAX,
+                Some(d) => d.saturating_duration_since(Instant::now()),
+            };
+            let item = match source.next_within(left) {
+                Polled::Pending => return StreamPoll::Pending,
+                Polled::End => {
+                    self.source = None;
+                    return StreamPoll::End;
                 }
-                Item::Gap { gap_s, reason } => gaps.push((*gap_s, reason.clone())),
-                Item::Frame(_) => {}
-            }
-            Ok(())
-        });
-        match next {
-            Ok(Some(frame)) => {
-                self.left = self.left.map(|n| n.saturating_sub(1));
-                Some(Ok(StreamFrame {
-                    frame,
-                    skipped_before,
-                }))
-            }
-            Ok(None) => {
-                self.source = None;
-                None
-            }
-            Err(e) => {
-                self.source = None;
-                Some(Err(e))
+                Polled::Item(Err(e)) => {
+                    self.source = None;
+                    return StreamPoll::Frame(Err(e.into()));
+                }
+                Polled::Item(Ok(item)) => item,
+            };
+            self.losses.count(&item);
+            match item {
+                Item::Frame(frame) => {
+                    self.left = self.left.map(|n| n.saturating_sub(1));
+                    return StreamPoll::Frame(Ok(StreamFrame {
+                        frame,
+                        skipped_before: std::mem::take(&mut self.skipped_before),
+                    }));
+                }
+                Item::Skipped { sequence, reason } => {
+                    self.skipped.push((sequence, reason.clone()));
+                    self.skipped_before.push((sequence, reason));
+                }
+                Item::Gap { gap_s, reason } => self.gaps.push((gap_s, reason)),
             }
         }
     }

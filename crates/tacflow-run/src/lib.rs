@@ -50,7 +50,7 @@ mod scale;
 mod spec;
 
 pub use error::{error_chain, Result, RunError};
-pub use frames::{FrameStream, StreamFrame};
+pub use frames::{FrameStream, StreamFrame, StreamPoll};
 pub use losses::{loss_note, Losses};
 pub use reference::{ReferenceSource, ReferenceSpec};
 pub use row::{RowFormat, RowOptions, CSV_COLUMNS};

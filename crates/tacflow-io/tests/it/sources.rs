@@ -1074,3 +1074,57 @@ fn dropping_a_parallel_source_mid_stream_returns() {
     assert!(matches!(src.next(), Some(Ok(Item::Frame(_)))));
     drop(src);
 }
+
+/// The mixed stream with a pause before its third item: a camera between frames, a paced replay.
+struct Paused {
+    inner: Mixed,
+    given: usize,
+}
+
+/// How long [`Paused`] pauses.
+const PAUSE: Duration = Duration::from_millis(300);
+
+impl RawSource for Paused {
+    fn next_raw(&mut self) -> Option<tacflow_io::Result<RawItem>> {
+        if self.given == 2 {
+            std::thread::sleep(PAUSE);
+        }
+        self.given += 1;
+        self.inner.next_raw()
+    }
+}
+
+/// `Source::next_within` answers `Pending` while the workers wait, and then gives exactly the
+/// items one worker gives in order, nothing lost across the pending answers; decoding on the
+/// consumer's thread it never answers `Pending`.
+#[test]
+fn next_within_answers_pending_during_a_pause_and_loses_nothing() {
+    for workers in [1, 0] {
+        let mut src = tacflow_io::Source::spawn_with_workers(
+            Box::new(Paused {
+                inner: mixed_stream(),
+                given: 0,
+            }),
+            DecodeOptions::default(),
+            "paused".into(),
+            workers,
+        );
+        let (mut items, mut pending) = (Vec::new(), 0);
+        let t0 = std::time::Instant::now();
+        loop {
+            match src.next_within(Duration::from_millis(20)) {
+                tacflow_io::Polled::Item(it) => items.push(describe_item(it)),
+                tacflow_io::Polled::End => break,
+                tacflow_io::Polled::Pending => pending += 1,
+            }
+            assert!(t0.elapsed() < Duration::from_secs(30), "no end");
+        }
+        assert_eq!(items, one_worker_items(), "{workers} worker(s)");
+        if workers == 0 {
+            assert_eq!(pending, 0);
+        } else {
+            // The 300 ms pause is seen as several 20 ms waits that found nothing.
+            assert!(pending >= 5, "{pending} pending answers");
+        }
+    }
+}

@@ -354,7 +354,9 @@ class FrameSource:
     ``dropped_before`` (int), ``skipped_before`` (list of ``(sequence, reason)``)."""
 
     def __iter__(self) -> FrameSource: ...
-    def __next__(self) -> Tuple[ImageArray, dict[str, Any]]: ...
+    def __next__(self) -> Tuple[ImageArray, dict[str, Any]]:
+        """The next frame; waits for it in short slices, so that Ctrl-C raises
+        ``KeyboardInterrupt`` and ``close()`` from another thread ends the wait."""
     def __len__(self) -> int:
         """Frames left (image files only; TypeError for other sources and once closed)."""
     @property
@@ -377,7 +379,8 @@ class FrameSource:
     def fps(self) -> Optional[float]:
         """Nominal frame rate, frames/s, when the source states one."""
     def close(self) -> None:
-        """Stops the source (ends ffmpeg, releases a camera); iteration ends."""
+        """Stops the source (ends ffmpeg, releases a camera); iteration ends, also a ``next``
+        waiting in another thread."""
     def __enter__(self) -> FrameSource: ...
     def __exit__(self, *args: Any) -> None: ...
 
