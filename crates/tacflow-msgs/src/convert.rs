@@ -38,6 +38,14 @@ pub fn features_of_record(record: &FeatureRecord<'_>, frame_id: &str) -> Tactile
         mm_per_px: record.mm_per_px.unwrap_or(f64::NAN),
         curl: record.curl.unwrap_or(UNKNOWN),
         divergence: record.divergence.unwrap_or(UNKNOWN),
+        in_contact: record.in_contact,
+        contact_area_px2: record.contact_area_px2,
+        contact_area_mm2: record.contact_area_mm2.map_or(UNKNOWN, |a| a as f32),
+        contact_centroid_px: pair(record.contact_centroid_px),
+        stick_ratio: record.stick_ratio.unwrap_or(UNKNOWN),
+        slip_px: record.slip_px.unwrap_or(UNKNOWN),
+        partial_slip: record.partial_slip,
+        gross_slip: record.gross_slip,
         flags: record.flags.iter().map(|f| f.to_string()).collect(),
         elapsed_ms: record.elapsed_ms,
         latency_ms: record.source.latency_ms.unwrap_or(f64::NAN),
@@ -109,6 +117,8 @@ pub fn pair_message(
         sequence_right: right.sequence,
         flags_left: left.flags.clone(),
         flags_right: right.flags.clone(),
+        gross_slip_left: left.gross_slip,
+        gross_slip_right: right.gross_slip,
     }
 }
 

@@ -38,6 +38,22 @@ pub struct TactileFeatures {
     pub curl: f32,
     /// Mean divergence, dimensionless; NaN without a field.
     pub divergence: f32,
+    /// Anything touches the gel (with hysteresis over the stream).
+    pub in_contact: bool,
+    /// Contact area, px² of the input frame; 0 without contact.
+    pub contact_area_px2: f32,
+    /// Contact area, mm²; NaN without a scale or a contact.
+    pub contact_area_mm2: f32,
+    /// Contact centroid `[x, y]`, image px (x right, y down); NaN without contact.
+    pub contact_centroid_px: [f32; 2],
+    /// Share of the contact's markers that follow the stick motion, 0 to 1; NaN when unknown.
+    pub stick_ratio: f32,
+    /// The footprint's slide against the gel, px; NaN when unknown.
+    pub slip_px: f32,
+    /// The stick share fell below its threshold.
+    pub partial_slip: bool,
+    /// The contact slides against the gel.
+    pub gross_slip: bool,
     /// The names of the set flags; empty for a clear frame.
     pub flags: Vec<String>,
     /// Wall time of the tracker on this frame, ms.
@@ -128,6 +144,10 @@ pub struct PairFeatures {
     pub flags_left: Vec<String>,
     /// The right frame's flags.
     pub flags_right: Vec<String>,
+    /// The left sensor's contact slides against its gel.
+    pub gross_slip_left: bool,
+    /// The right sensor's contact slides against its gel.
+    pub gross_slip_right: bool,
 }
 message!(
     PairFeatures,

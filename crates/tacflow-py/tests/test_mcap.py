@@ -137,6 +137,13 @@ def test_recorded_features_equal_tacflow_features_on_the_source(
         want = row["mean_displacement_px"] or [None, None]
         assert all(same(a, b) for a, b in zip(m.mean_displacement_px, want))
         assert math.isnan(m.mm_per_px) and all(math.isnan(v) for v in m.mean_displacement_mm)
+        assert (m.in_contact, m.partial_slip, m.gross_slip) == (
+            row["in_contact"], row["partial_slip"], row["gross_slip"]
+        )
+        assert m.contact_area_px2 == pytest.approx(row["contact_area_px2"])
+        want = row["contact_centroid_px"] or [None, None]
+        assert all(same(a, b) for a, b in zip(m.contact_centroid_px, want))
+        assert same(m.stick_ratio, row["stick_ratio"]) and same(m.slip_px, row["slip_px"])
         assert m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 == pytest.approx(
             row["timestamp_s"]
         )

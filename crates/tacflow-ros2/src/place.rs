@@ -63,6 +63,11 @@ pub struct PlaceArgs {
     /// The header frame_id of the commands (the robot's base frame).
     #[arg(long, default_value = "base_link")]
     frame_id: String,
+    /// Stop (a latched fault) when either sensor reports gross slip in Descend or Place: the
+    /// object slides in the grasp (tacflow-control's `stop_on_gross_slip`; off by default, as
+    /// in the paper's sequence).
+    #[arg(long)]
+    stop_on_gross_slip: bool,
 }
 
 fn positive(s: &str) -> std::result::Result<f64, String> {
@@ -99,7 +104,11 @@ fn v3<F: tacflow_control::Frame>(v: &V3<F>) -> Vector3 {
 
 fn run_with<S: WrenchSource>(a: &PlaceArgs, source: S) -> Result<()> {
     let stop = stop_flag()?;
-    let mut controller = PlacingController::new(PlacingConfig::default(), source)?;
+    let config = PlacingConfig {
+        stop_on_gross_slip: a.stop_on_gross_slip,
+        ..PlacingConfig::default()
+    };
+    let mut controller = PlacingController::new(config, source)?;
     let mut ros = RosNode::new(&a.namespace, "tacflow_place")?;
     let ns = &a.namespace;
     let pair_sub = ros.subscription::<PairFeatures>(&topic_name(ns, "pair")?, &reliable_qos())?;
@@ -169,8 +178,7 @@ fn run_with<S: WrenchSource>(a: &PlaceArgs, source: S) -> Result<()> {
                         },
                         frames_clear: m.flags_left.is_empty() && m.flags_right.is_empty(),
                         captured_s: stamps.monotonic_of(m.header.stamp.seconds()),
-                        // The pair message carries no contact fields yet: no slip stop here.
-                        gross_slip: false,
+                        gross_slip: m.gross_slip_left || m.gross_slip_right,
                     });
                 }
                 Ok(None) => break,

@@ -57,6 +57,14 @@ class TactileFeatures(IdlStruct, typename="tacflow_msgs::msg::dds_::TactileFeatu
     mm_per_px: float64
     curl: float32
     divergence: float32
+    in_contact: bool
+    contact_area_px2: float32
+    contact_area_mm2: float32
+    contact_centroid_px: array[float32, 2]
+    stick_ratio: float32
+    slip_px: float32
+    partial_slip: bool
+    gross_slip: bool
     flags: sequence[str]
     elapsed_ms: float64
     latency_ms: float64
@@ -93,6 +101,8 @@ class PairFeatures(IdlStruct, typename="tacflow_msgs::msg::dds_::PairFeatures_")
     sequence_right: uint64
     flags_left: sequence[str]
     flags_right: sequence[str]
+    gross_slip_left: bool
+    gross_slip_right: bool
 
 
 @dataclass

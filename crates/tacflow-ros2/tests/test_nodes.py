@@ -156,6 +156,19 @@ def assert_features_equal(msgs: list, rows: list[dict]) -> None:
         assert same(m.curl, r["curl"]) and same(m.divergence, r["divergence"])
         want = r["mean_displacement_px"] or [None, None]
         assert all(same(a, b) for a, b in zip(m.mean_displacement_px, want))
+        assert_contact_equal(m, r)
+
+
+def assert_contact_equal(m, r: dict) -> None:
+    """The contact and slip fields of a TactileFeatures message equal `tacflow features`' row."""
+    assert (m.in_contact, m.partial_slip, m.gross_slip) == (
+        r["in_contact"], r["partial_slip"], r["gross_slip"]
+    ), r["frame"]
+    assert m.contact_area_px2 == pytest.approx(r["contact_area_px2"])
+    assert same(m.contact_area_mm2, r["contact_area_mm2"])
+    want = r["contact_centroid_px"] or [None, None]
+    assert all(same(a, b) for a, b in zip(m.contact_centroid_px, want))
+    assert same(m.stick_ratio, r["stick_ratio"]) and same(m.slip_px, r["slip_px"])
 
 
 def test_sensor_node_publishes_what_tacflow_features_computes(
@@ -181,6 +194,8 @@ def test_sensor_node_publishes_what_tacflow_features_computes(
     images.extend(take(drawn))
     err = stop(p)
     assert_features_equal(got, features_rows(avi))
+    # Frames 30-69 of the press: the contact fields are exercised, not only their absence.
+    assert 0 < sum(m.in_contact for m in got) < len(got)
     # Every marker of every frame: their matched displacements average to the frame's mean.
     assert [f.sequence for f in marker_fields] == [m.sequence for m in got]
     for f, m in zip(marker_fields, got):
@@ -297,18 +312,22 @@ def test_pair_node_gives_diff_and_curl_of_the_two_sensors(
         assert p.sequence_left == l.sequence == p.sequence_right
         assert p.diff_px == pytest.approx(l.mean_displacement_px[1] - r.mean_displacement_px[1],
                                           abs=1e-6)
+        assert (p.gross_slip_left, p.gross_slip_right) == (l.gross_slip, r.gross_slip)
         # The right sensor faces the left one: its curl mirrored.
         assert p.curl_right == pytest.approx(-r.curl, abs=1e-7)
         assert p.curl == pytest.approx(0.5 * (l.curl - r.curl), abs=1e-6)
         assert abs(p.skew_ms) < 1e-3
 
 
-def place(dp: DomainParticipant, ns: str, seconds: float, publish) -> tuple[list, list, str]:
-    """Runs the controller node for `seconds` while `publish(now)` feeds it every 10 ms; its
-    states and twists."""
+def place(
+    dp: DomainParticipant, ns: str, seconds: float, publish, *flags: str
+) -> tuple[list, list, str]:
+    """Runs the controller node (with `flags`) for `seconds` while `publish(now)` feeds it
+    every 10 ms; its states and twists."""
     states = reader(dp, f"{ns}/state", T.PlacingState)
     twists = reader(dp, f"{ns}/cmd_twist", T.TwistStamped)
-    p = node("place", "--namespace", ns, "--duration-s", seconds, "--input-timeout-s", 0.5)
+    p = node("place", "--namespace", ns, "--duration-s", seconds, "--input-timeout-s", 0.5,
+             *flags)
     st: list = []
     tw: list = []
     end = time.time() + seconds + 5
@@ -328,13 +347,25 @@ def header_at(t: float) -> T.Header:
     return T.Header(stamp=T.Time(int(t), round((t - int(t)) * 1e9)), frame_id="base_link")
 
 
-def feeders(dp: DomainParticipant, ns: str, q: tuple[float, float, float, float], age_s: float):
+def feeders(
+    dp: DomainParticipant,
+    ns: str,
+    q: tuple[float, float, float, float],
+    age_s: float,
+    slip_after_s: float = math.inf,
+):
+    """Feeds pose, wrench and pair messages; the left sensor reports gross slip from
+    `slip_after_s` after the first call on."""
     poses = writer(dp, f"{ns}/ee_pose", T.PoseStamped)
     wrenches = writer(dp, f"{ns}/wrench", T.WrenchStamped)
     pairs = writer(dp, f"{ns}/pair", T.PairFeatures)
     last_pair = [0.0]
+    first = []
 
     def publish(now: float) -> None:
+        if not first:
+            first.append(now)
+        slipping = now - first[0] >= slip_after_s
         x, y, z, w = q
         poses.write(T.PoseStamped(header_at(now), T.Pose(T.Point(0, 0, 0.3),
                                                            T.Quaternion(x, y, z, w))))
@@ -347,7 +378,7 @@ def feeders(dp: DomainParticipant, ns: str, q: tuple[float, float, float, float]
             # The two sensors at 25 frames/s, no contact: Diff and Curl near 0.
             last_pair[0] = now
             pairs.write(T.PairFeatures(header_at(now - age_s), noise, math.nan, 0.01 * noise,
-                                       0.01 * noise, 0.0, 0.0, 0, 0, [], []))
+                                       0.01 * noise, 0.0, 0.0, 0, 0, [], [], slipping, False))
 
     return publish
 
@@ -362,6 +393,21 @@ def test_place_node_moves_on_good_input(dp: DomainParticipant) -> None:
     assert "fault" not in {s.state for s in st}
     # Descend: down along the base's -z.
     assert moving(tw) > 10 and min(t.twist.linear.z for t in tw) < 0
+
+
+def test_place_node_stops_on_gross_slip_only_when_asked(dp: DomainParticipant) -> None:
+    # The left sensor reports gross slip from 1.2 s on, on every pair after: whether that comes
+    # in Hold (where it is no stop) or in Descend, the stop comes in Descend.
+    st, tw, _ = place(dp, "/place_slip", 2.5,
+                      feeders(dp, "/place_slip", (0, 0, 0, 1), 0.0, slip_after_s=1.2),
+                      "--stop-on-gross-slip")
+    assert "descend" in {s.state for s in st}
+    assert st[-1].state == "fault" and "gross slip" in st[-1].fault, st[-1]
+    # Off by default: the same input places on.
+    st, tw, _ = place(dp, "/place_slip_off", 2.5,
+                      feeders(dp, "/place_slip_off", (0, 0, 0, 1), 0.0, slip_after_s=1.2))
+    assert "fault" not in {s.state for s in st}, {(s.state, s.fault) for s in st}
+    assert moving(tw) > 10
 
 
 def test_place_node_refuses_no_input_a_non_unit_pose_and_a_stale_wrench(

@@ -21,3 +21,7 @@ uint64 sequence_right
 # Each frame's flags; both empty for a clear pair.
 string[] flags_left
 string[] flags_right
+# Whether each sensor's contact slides against its gel (gross slip: the object slides in the
+# grasp).
+bool gross_slip_left
+bool gross_slip_right

@@ -36,8 +36,26 @@ float32 curl
 # Mean divergence over the markers with a valid field, dimensionless.
 float32 divergence
 
+# Contact: whether anything touches the gel (with hysteresis over the stream).
+bool in_contact
+# The contact's area, px^2 of the input frame (0 without contact), and mm^2 (NaN without a
+# scale or a contact).
+float32 contact_area_px2
+float32 contact_area_mm2
+# The contact's centroid [x, y], image px (x right, y down); NaN without contact.
+float32[2] contact_centroid_px
+# Slip inside the contact: the share of its markers that follow the stick motion, 0 to 1, and
+# the footprint's slide against the gel, px; NaN when unknown.
+float32 stick_ratio
+float32 slip_px
+# The stick share fell below its threshold (partial slip), and the contact slides against the
+# gel (gross slip).
+bool partial_slip
+bool gross_slip
+
 # The names of the set flags (no_markers, low_match, no_field, dot_overflow, tracking_lost,
-# foreign_pattern); empty for a clear frame.
+# foreign_pattern, shading_changed, faint_dots, ...: docs/output-fields.md); empty for a clear
+# frame.
 string[] flags
 
 # Wall time of the tracker on this frame, ms.
