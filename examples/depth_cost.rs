@@ -1,8 +1,10 @@
 //! The CPU cost of shape from shading on a 320 x 240 frame: calibrates on four rendered ball
 //! presses, then times `DepthEstimator::process_into` on a held-out press.
 //!
-//! `cargo run --release --features depth --example depth_cost -- [FRAMES]` prints the median
-//! and minimum per frame (wall clock). For instruction counts on a shared machine, run it under
+//! `cargo run --release --features depth --example depth_cost -- [FRAMES] [cpu|gpu]` prints the
+//! median and minimum per frame (wall clock) on that backend (default `cpu`; `gpu` needs the
+//! `gpu` feature and an adapter: the whole frame's lookup, fill and solve, its upload and its
+//! readback are timed). For instruction counts on a shared machine, run it under
 //! `valgrind --tool=callgrind` with two frame counts and take the difference per frame.
 
 use std::sync::Arc;
@@ -17,6 +19,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(101);
+    let backend = match std::env::args().nth(2).as_deref() {
+        None | Some("cpu") => BackendChoice::Cpu,
+        Some("gpu") => BackendChoice::Gpu,
+        Some(other) => return Err(format!("backend {other:?}: give cpu or gpu").into()),
+    };
     let g = ShadedGel::default();
     let ball = |c: [f64; 2], seed| {
         g.render(
@@ -40,7 +47,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &presses,
         &DepthCalibrationConfig::new(4.0, g.mm_per_px),
     )?;
-    let mut est = DepthEstimator::new(Arc::new(cal), BackendChoice::Cpu)?;
+    let mut est = DepthEstimator::new(Arc::new(cal), backend)?;
     let frame = ball([160.0, 120.0], 5);
     let mut out = est.process(&frame)?;
     let mut ms = Vec::with_capacity(frames);
@@ -52,7 +59,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ms.sort_by(f64::total_cmp);
     if let (Some(min), Some(median)) = (ms.first(), ms.get(ms.len() / 2)) {
         println!(
-            "depth, CPU, 320x240: {frames} frames, median {median:.3} ms, min {min:.3} ms, max height {:.3} mm",
+            "depth, {:?}, 320x240: {frames} frames, median {median:.3} ms, min {min:.3} ms, max height {:.3} mm",
+            out.backend,
             out.max_height_mm
         );
     }

@@ -24,32 +24,43 @@ use std::sync::Arc;
 
 use rustdct::{DctPlanner, TransformType2And3};
 
+use crate::cpu::simd::multiversion;
+
 /// The DCT eigenvalue of mode `k` of the 1-D Neumann operator on `n` samples.
 pub fn eigenvalue(k: usize, n: usize) -> f32 {
     (2.0 - 2.0 * (std::f64::consts::PI * k as f64 / n as f64).cos()) as f32
 }
 
-/// Step 1: `b` from the gradients at pixel centres (row-major, `w` x `h`).
-pub fn divergence(gx: &[f32], gy: &[f32], w: usize, h: usize, b: &mut [f32]) {
-    debug_assert!(gx.len() == w * h && gy.len() == w * h && b.len() == w * h);
-    for y in 0..h {
-        let row = y * w;
-        for x in 0..w {
-            let i = row + x;
-            let mut s = 0.0f32;
-            if x > 0 {
-                s += 0.5 * (gx[i - 1] + gx[i]);
-            }
-            if x + 1 < w {
-                s -= 0.5 * (gx[i] + gx[i + 1]);
+multiversion! {
+    /// Step 1: `b` from the gradients at pixel centres (row-major, `w` x `h`): per row, the x
+    /// terms (`+ gx[x-1/2] - gx[x+1/2]`), then `+ gy[y-1/2]` and `- gy[y+1/2]`, each a whole-row
+    /// pass (so that the compiler vectorises it); per pixel the same additions in the same order
+    /// as the shader's.
+    pub fn divergence(gx: &[f32], gy: &[f32], w: usize, h: usize, b: &mut [f32]) {
+        assert!(gx.len() == w * h && gy.len() == w * h && b.len() == w * h);
+        for y in 0..h {
+            let r = y * w;
+            let (gxr, gyr) = (&gx[r..r + w], &gy[r..r + w]);
+            let br = &mut b[r..r + w];
+            if w == 1 {
+                br[0] = 0.0;
+            } else {
+                br[0] = 0.0 - 0.5 * (gxr[0] + gxr[1]);
+                for (o, t) in br[1..w - 1].iter_mut().zip(gxr.windows(3)) {
+                    *o = 0.5 * (t[0] + t[1]) - 0.5 * (t[1] + t[2]);
+                }
+                br[w - 1] = 0.5 * (gxr[w - 2] + gxr[w - 1]);
             }
             if y > 0 {
-                s += 0.5 * (gy[i - w] + gy[i]);
+                for ((o, u), g) in br.iter_mut().zip(&gy[r - w..r]).zip(gyr) {
+                    *o += 0.5 * (u + g);
+                }
             }
             if y + 1 < h {
-                s -= 0.5 * (gy[i] + gy[i + w]);
+                for ((o, g), d) in br.iter_mut().zip(gyr).zip(&gy[r + w..r + 2 * w]) {
+                    *o -= 0.5 * (g + d);
+                }
             }
-            b[i] = s;
         }
     }
 }

@@ -7,9 +7,10 @@ use image::RgbImage;
 
 use super::calibration::DepthCalibration;
 use super::error::DepthError;
-use super::keys::{key_gradients, KeyPlanes, KeyToTable, PixelKeys, FOREIGN_CHANGE};
 use super::lut::CornerTable;
-use super::raster::{dilate, fill_masked, FillScratch};
+use crate::cpu::depth_lookup::{
+    fill_markers, key_gradients, KeyPlanes, KeyToTable, MarkerFill, PixelKeys, FOREIGN_CHANGE,
+};
 use crate::cpu::poisson::PoissonSolver;
 use crate::cpu::simd::multiversion;
 use crate::BackendChoice;
@@ -25,12 +26,13 @@ const CONTACT_NOISE_MULTIPLE: f32 = 4.0;
 /// below what the gradients resolve.
 const MIN_CONTACT_DEPTH_PX: f32 = 0.1;
 
-/// Which backend solved a frame's Poisson equation.
+/// Which backend computed a frame's gradients and solved its Poisson equation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DepthBackendKind {
-    /// The CPU (rustdct).
+    /// The CPU (the lookup in `src/cpu/depth_lookup.rs`, the solve by rustdct).
     Cpu,
-    /// A WGSL compute shader.
+    /// WGSL compute shaders (`shaders/depth_lookup.wgsl`, then `shaders/poisson.wgsl`): the
+    /// frame's bytes go up, the height, change and gradient planes come back.
     Gpu,
 }
 
@@ -85,7 +87,7 @@ impl DepthMap {
 enum Solver {
     Cpu(PoissonSolver),
     #[cfg(feature = "gpu")]
-    Gpu(crate::gpu::poisson::GpuPoisson),
+    Gpu(crate::gpu::depth_lookup::GpuDepth),
 }
 
 /// Turns frames of the calibrated sensor into [`DepthMap`]s. Every buffer is made once; a
@@ -100,13 +102,11 @@ pub struct DepthEstimator {
     /// Key to table coordinates.
     key_to_table: KeyToTable,
     dark: Vec<bool>,
-    marker: Vec<bool>,
-    known: Vec<bool>,
     gx: Vec<f32>,
     gy: Vec<f32>,
     change: Vec<f32>,
     height_px: Vec<f32>,
-    fill: FillScratch,
+    fill: MarkerFill,
     solver: Solver,
     backend_notice: Option<String>,
 }
@@ -129,26 +129,26 @@ impl DepthEstimator {
     ) -> Result<Self, DepthError> {
         let (w, h) = calibration.frame_size();
         let n = (w * h) as usize;
-        let (solver, backend_notice) = open_solver(w as usize, h as usize, backend)?;
         let pixels = PixelKeys::new(&calibration.reference, calibration.marker_ratio);
         let lut = &calibration.lut;
         let key_to_table = KeyToTable {
             inv_step: lut.inv_step,
             t_of_zero: [0, 1, 2].map(|c| -lut.lo[c] * lut.inv_step[c] - 0.5),
         };
+        let corners = CornerTable::new(lut);
+        let (solver, backend_notice) =
+            open_solver(&calibration, &pixels, &corners, key_to_table, backend)?;
         Ok(Self {
-            corners: CornerTable::new(lut),
+            corners,
             key_to_table,
             pixels,
             cal: calibration,
             dark: vec![false; n],
-            marker: vec![false; n],
-            known: vec![true; n],
             gx: vec![0.0; n],
             gy: vec![0.0; n],
             change: vec![0.0; n],
             height_px: vec![0.0; n],
-            fill: FillScratch::new(n),
+            fill: MarkerFill::new(n),
             solver,
             backend_notice,
         })
@@ -213,11 +213,24 @@ impl DepthEstimator {
         }
         let (wu, hu) = (w as usize, h as usize);
         let n = wu * hu;
-        self.gradients(frame)?;
+        if matches!(self.solver, Solver::Cpu(_)) {
+            self.gradients(frame)?;
+        }
         match &mut self.solver {
             Solver::Cpu(s) => s.solve(&self.gx, &self.gy, &mut self.height_px),
             #[cfg(feature = "gpu")]
-            Solver::Gpu(g) => g.solve(&self.gx, &self.gy, &mut self.height_px)?,
+            Solver::Gpu(g) => {
+                let foreign = g.process(
+                    frame.as_raw(),
+                    crate::gpu::depth_lookup::DepthPlanes {
+                        height_px: &mut self.height_px,
+                        change: &mut self.change,
+                        gx: &mut self.gx,
+                        gy: &mut self.gy,
+                    },
+                )?;
+                check_foreign(foreign, n)?;
+            }
         }
         let s = self.cal.mm_per_px as f32;
         out.width = w;
@@ -242,7 +255,7 @@ impl DepthEstimator {
         Ok(())
     }
 
-    /// Gradients (px per px) and colour change per pixel, markers filled.
+    /// Gradients (px per px) and colour change per pixel, markers filled (the CPU backend).
     fn gradients(&mut self, frame: &RgbImage) -> Result<(), DepthError> {
         let (w, h) = self.cal.frame_size();
         let (wu, hu) = (w as usize, h as usize);
@@ -258,30 +271,33 @@ impl DepthEstimator {
                 gy: &mut self.gy,
             },
         );
-        let n = wu * hu;
-        if foreign as f32 > FOREIGN_FRACTION * n as f32 {
-            return Err(DepthError::ForeignFrame {
-                changed_percent: 100.0 * foreign as f32 / n as f32,
-                limit: 100.0 * FOREIGN_CHANGE,
-            });
-        }
+        check_foreign(foreign, wu * hu)?;
         if self.cal.marker_ratio > 0.0 {
-            dilate(&self.dark, wu, hu, &mut self.marker);
-            for (k, m) in self.known.iter_mut().zip(&self.marker) {
-                *k = !m;
-            }
-            fill_masked(
-                &mut [&mut self.gx, &mut self.gy, &mut self.change],
-                &self.known,
+            fill_markers(
+                &self.dark,
+                &mut self.gx,
+                &mut self.gy,
+                &mut self.change,
                 wu,
                 hu,
                 self.cal.fill_radius_px as usize,
-                0.0,
                 &mut self.fill,
             );
         }
         Ok(())
     }
+}
+
+/// A frame of `n` pixels of which `foreign` change by more than [`FOREIGN_CHANGE`] is not of
+/// the calibrated sensor when they are more than [`FOREIGN_FRACTION`] of it.
+fn check_foreign(foreign: usize, n: usize) -> Result<(), DepthError> {
+    if foreign as f32 > FOREIGN_FRACTION * n as f32 {
+        return Err(DepthError::ForeignFrame {
+            changed_percent: 100.0 * foreign as f32 / n as f32,
+            limit: 100.0 * FOREIGN_CHANGE,
+        });
+    }
+    Ok(())
 }
 
 /// Pixels per block of [`shape_planes`]' sums: partial sums in f32 lanes over a block, then
@@ -366,29 +382,40 @@ multiversion! {
 }
 
 fn open_solver(
-    w: usize,
-    h: usize,
+    cal: &DepthCalibration,
+    pixels: &PixelKeys,
+    corners: &CornerTable,
+    key_to_table: KeyToTable,
     backend: BackendChoice,
 ) -> Result<(Solver, Option<String>), DepthError> {
+    let (w, h) = cal.frame_size();
+    let cpu = || Solver::Cpu(PoissonSolver::new(w as usize, h as usize));
+    #[cfg(not(feature = "gpu"))]
+    let _ = (pixels, corners, key_to_table);
     match backend {
-        BackendChoice::Cpu => Ok((Solver::Cpu(PoissonSolver::new(w, h)), None)),
+        BackendChoice::Cpu => Ok((cpu(), None)),
         #[cfg(feature = "gpu")]
         BackendChoice::Gpu | BackendChoice::Auto => {
+            use crate::gpu::depth_lookup::{DepthLookupTables, GpuDepth};
             use crate::gpu::{AdapterPolicy, GpuContext};
             let policy = if backend == BackendChoice::Auto {
                 AdapterPolicy::HardwareUnlessNamed
             } else {
                 AdapterPolicy::Any
             };
-            let opened = GpuContext::open(policy).and_then(|ctx| {
-                crate::gpu::poisson::GpuPoisson::new(Arc::new(ctx), w as u32, h as u32)
-            });
+            let tables = DepthLookupTables {
+                pixels,
+                corners,
+                key_to_table,
+                fill_radius: (cal.marker_ratio > 0.0).then_some(cal.fill_radius_px),
+            };
+            let opened =
+                GpuContext::open(policy).and_then(|ctx| GpuDepth::new(Arc::new(ctx), w, h, tables));
             match opened {
                 Ok(g) => Ok((Solver::Gpu(g), None)),
-                Err(e) if backend == BackendChoice::Auto => Ok((
-                    Solver::Cpu(PoissonSolver::new(w, h)),
-                    Some(format!("depth on the CPU: {e}")),
-                )),
+                Err(e) if backend == BackendChoice::Auto => {
+                    Ok((cpu(), Some(format!("depth on the CPU: {e}"))))
+                }
                 Err(e) => Err(e.into()),
             }
         }
@@ -398,7 +425,7 @@ fn open_solver(
         ))),
         #[cfg(not(feature = "gpu"))]
         BackendChoice::Auto => Ok((
-            Solver::Cpu(PoissonSolver::new(w, h)),
+            cpu(),
             Some("depth on the CPU: tacflow was built without its `gpu` feature".into()),
         )),
     }

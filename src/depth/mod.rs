@@ -16,13 +16,12 @@
 //! gel; gradients `dh/dx`, `dh/dy` in mm per mm; normals in the camera frame (x right, y down,
 //! z into the gel), pointing toward the camera.
 
-mod calibration;
+pub(crate) mod calibration;
 mod error;
 mod estimate;
 mod format;
-mod keys;
-mod lut;
-mod raster;
+pub(crate) mod lut;
+pub(crate) mod raster;
 mod render;
 
 pub use calibration::{

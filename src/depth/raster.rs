@@ -52,22 +52,30 @@ pub(crate) fn box_sum_lanes<const L: usize>(
             }
         }
     }
-    // Columns: one running sum per column, all columns of a row at once (cache friendly).
-    let mut acc = vec![[0.0f32; L]; w];
+    // Columns: one running sum per column, all columns of a row at once (cache friendly); the
+    // running sums live in `out` itself (row y + 1 = row y + the row entering - the row
+    // leaving), so that no row buffer is allocated per call.
+    if h == 0 {
+        return;
+    }
+    let first = &mut out[..w];
+    first.fill([0.0f32; L]);
     for y in 0..(r + 1).min(h) {
-        for (a, t) in acc.iter_mut().zip(&tmp[y * w..(y + 1) * w]) {
+        for (a, t) in first.iter_mut().zip(&tmp[y * w..(y + 1) * w]) {
             add(a, t);
         }
     }
-    for y in 0..h {
-        out[y * w..(y + 1) * w].copy_from_slice(&acc);
+    for y in 0..h - 1 {
+        let (done, rest) = out.split_at_mut((y + 1) * w);
+        let (cur, next) = (&done[y * w..], &mut rest[..w]);
+        next.copy_from_slice(cur);
         if y + r + 1 < h {
-            for (a, t) in acc.iter_mut().zip(&tmp[(y + r + 1) * w..(y + r + 2) * w]) {
+            for (a, t) in next.iter_mut().zip(&tmp[(y + r + 1) * w..(y + r + 2) * w]) {
                 add(a, t);
             }
         }
         if y >= r {
-            for (a, t) in acc.iter_mut().zip(&tmp[(y - r) * w..(y - r + 1) * w]) {
+            for (a, t) in next.iter_mut().zip(&tmp[(y - r) * w..(y - r + 1) * w]) {
                 sub(a, t);
             }
         }
@@ -137,26 +145,25 @@ pub(crate) fn fill_masked(
 }
 
 /// Grows `mask` (true = set) by one pixel in the 8-neighbourhood (a 3 x 3 square), into
-/// `out`: a row pass, then a column pass.
+/// `out`: a column pass into `out`, then a row pass in place (the left neighbour's value
+/// before its growth kept in a scalar), with no buffer allocated.
 pub(crate) fn dilate(mask: &[bool], w: usize, h: usize, out: &mut [bool]) {
     for y in 0..h {
-        let row = &mask[y * w..(y + 1) * w];
         let dst = &mut out[y * w..(y + 1) * w];
+        let cur = &mask[y * w..(y + 1) * w];
+        let above = (y > 0).then(|| &mask[(y - 1) * w..y * w]);
+        let below = (y + 1 < h).then(|| &mask[(y + 1) * w..(y + 2) * w]);
         for x in 0..w {
-            dst[x] = row[x] || (x > 0 && row[x - 1]) || (x + 1 < w && row[x + 1]);
+            dst[x] = cur[x] || above.is_some_and(|a| a[x]) || below.is_some_and(|b| b[x]);
         }
     }
-    // Columns in place, one row of the pass's previous values kept.
-    let mut prev = vec![false; w];
     for y in 0..h {
-        let (head, tail) = out.split_at_mut((y + 1) * w);
-        let cur = &mut head[y * w..];
-        let next = tail.get(..w);
+        let row = &mut out[y * w..(y + 1) * w];
+        let mut left = false;
         for x in 0..w {
-            let c = cur[x];
-            let grown = c || prev[x] || next.is_some_and(|n| n[x]);
-            prev[x] = c;
-            cur[x] = grown;
+            let c = row[x];
+            row[x] = c || left || (x + 1 < w && row[x + 1]);
+            left = c;
         }
     }
 }
@@ -275,6 +282,24 @@ mod tests {
                     }
                 }
                 assert!((out[y * w + x] - s).abs() < 1e-4, "({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn dilation_is_the_3x3_square_on_a_random_mask() {
+        let mut rng = crate::SplitMix64(5);
+        for (w, h) in [(17, 11), (1, 6), (7, 1)] {
+            let mask: Vec<bool> = (0..w * h).map(|_| rng.next_u64() % 9 == 0).collect();
+            let mut out = vec![false; w * h];
+            dilate(&mask, w, h, &mut out);
+            for y in 0..h {
+                for x in 0..w {
+                    let want = (y.saturating_sub(1)..=(y + 1).min(h - 1)).any(|yy| {
+                        (x.saturating_sub(1)..=(x + 1).min(w - 1)).any(|xx| mask[yy * w + xx])
+                    });
+                    assert_eq!(out[y * w + x], want, "{w}x{h} ({x}, {y})");
+                }
             }
         }
     }

@@ -11,6 +11,8 @@
 
 mod contact;
 mod context;
+#[cfg(feature = "depth")]
+pub(crate) mod depth_lookup;
 mod detect;
 mod field;
 mod kernels;

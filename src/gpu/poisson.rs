@@ -1,13 +1,13 @@
 //! Host side of `shaders/poisson.wgsl` (twin: `src/cpu/poisson.rs`): the depth module's
-//! Poisson solve. Buffers, cosine tables and the bind group are made once per frame size; a
-//! frame is one upload (the gradients), one submission of five dispatches and one readback (the
-//! height map).
+//! Poisson solve. Buffers, cosine tables and the bind group are made once per frame size; the
+//! gradients come from `shaders/depth_lookup.wgsl` in the same submission
+//! (`src/gpu/depth_lookup.rs` records both and reads the height back).
 
 use std::sync::Arc;
 
 use bytemuck::{Pod, Zeroable};
 
-use super::context::{GpuContext, Readback};
+use super::context::GpuContext;
 use super::kernels::{Bound, Kernels, STORAGE};
 use super::shaders::{self, entry::poisson as ep};
 use crate::error::Result;
@@ -57,21 +57,18 @@ pub(crate) fn basis(w: usize, h: usize) -> Vec<f32> {
 
 /// The GPU Poisson solver of one frame size.
 pub(crate) struct GpuPoisson {
-    ctx: Arc<GpuContext>,
     kernels: Kernels,
     bound: Bound,
     grad: wgpu::Buffer,
     height: wgpu::Buffer,
-    readback: Readback,
-    upload: Vec<[f32; 2]>,
     w: u32,
     h: u32,
 }
 
 impl GpuPoisson {
-    pub(crate) fn new(ctx: Arc<GpuContext>, w: u32, h: u32) -> Result<Self> {
+    pub(crate) fn new(ctx: &Arc<GpuContext>, w: u32, h: u32) -> Result<Self> {
         let n = (w * h) as u64;
-        let kernels = Kernels::new(&ctx, &shaders::POISSON)?;
+        let kernels = Kernels::new(ctx, &shaders::POISSON)?;
         let params = PoissonParams {
             width: w,
             height: h,
@@ -93,7 +90,7 @@ impl GpuPoisson {
         let work_b = ctx.create_buffer("poisson_work_b", 4 * n, STORAGE);
         let height = ctx.create_buffer("poisson_height", 4 * n, STORAGE);
         let bound = kernels.bind(
-            &ctx,
+            ctx,
             &[
                 ("pp", &params),
                 ("grad", &grad),
@@ -103,68 +100,39 @@ impl GpuPoisson {
                 ("height", &height),
             ],
         );
-        let readback = Readback::new(&ctx, "poisson_readback", &[4 * n]);
         Ok(Self {
-            ctx,
             kernels,
             bound,
             grad,
             height,
-            readback,
-            upload: vec![[0.0; 2]; n as usize],
             w,
             h,
         })
     }
 
-    /// The context's resource counts.
-    pub(crate) fn counters(&self) -> super::GpuCounters {
-        self.ctx.counters()
+    /// The gradient buffer (`[gx, gy]` f32 per pixel, px per px) the solve reads.
+    pub(crate) fn grad(&self) -> &wgpu::Buffer {
+        &self.grad
     }
 
-    /// The adapter's name.
-    pub(crate) fn adapter_name(&self) -> &str {
-        self.ctx.adapter_name()
+    /// The height buffer (f32 per pixel, px, zero mean) the solve writes.
+    pub(crate) fn height(&self) -> &wgpu::Buffer {
+        &self.height
     }
 
-    /// The zero-mean least-squares height (px) of `(gx, gy)` (px per px) into `out`.
-    pub(crate) fn solve(&mut self, gx: &[f32], gy: &[f32], out: &mut [f32]) -> Result<()> {
-        for ((u, &x), &y) in self.upload.iter_mut().zip(gx).zip(gy) {
-            *u = [x, y];
+    /// Records the solve's five dispatches into `pass`: the zero-mean least-squares height of
+    /// the gradient buffer into the height buffer.
+    pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>) {
+        pass.set_bind_group(0, &self.bound.group, &[]);
+        let groups = (self.w.div_ceil(WG), self.h.div_ceil(WG));
+        for name in [
+            ep::DIVERGENCE,
+            ep::ROWS_FORWARD,
+            ep::COLS_FORWARD_SOLVE,
+            ep::COLS_INVERSE,
+            ep::ROWS_INVERSE,
+        ] {
+            self.kernels.dispatch(pass, name, groups);
         }
-        let ctx = &self.ctx;
-        let submission = ctx.scoped("the poisson solve", || {
-            ctx.queue
-                .write_buffer(&self.grad, 0, bytemuck::cast_slice(&self.upload));
-            let mut encoder = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("poisson"),
-                });
-            {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("poisson"),
-                    timestamp_writes: None,
-                });
-                pass.set_bind_group(0, &self.bound.group, &[]);
-                let groups = (self.w.div_ceil(WG), self.h.div_ceil(WG));
-                for name in [
-                    ep::DIVERGENCE,
-                    ep::ROWS_FORWARD,
-                    ep::COLS_FORWARD_SOLVE,
-                    ep::COLS_INVERSE,
-                    ep::ROWS_INVERSE,
-                ] {
-                    self.kernels.dispatch(&mut pass, name, groups);
-                }
-            }
-            self.readback.copy_into(&mut encoder, 0, &self.height);
-            ctx.queue.submit([encoder.finish()])
-        })?;
-        self.readback.read(ctx, submission, |seg| {
-            for (o, b) in out.iter_mut().zip(seg.get(0).chunks_exact(4)) {
-                *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-            }
-        })
     }
 }

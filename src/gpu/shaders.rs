@@ -167,6 +167,17 @@ pub mod entry {
         pub const ROWS_INVERSE: &str = "rows_inverse";
     }
 
+    /// `shaders/depth_lookup.wgsl` (the depth module's lookup and marker fill, feature `depth`).
+    #[cfg(feature = "depth")]
+    pub mod depth_lookup {
+        /// Per pixel: marker test, key, change and the table's gradient.
+        pub const KEY_GRADIENTS: &str = "key_gradients";
+        /// The marker pixels grown by one pixel.
+        pub const DILATE_MARKERS: &str = "dilate_markers";
+        /// Marker pixels filled from the known ones around them.
+        pub const FILL_MARKERS: &str = "fill_markers";
+    }
+
     /// `shaders/reduce.wgsl`.
     pub mod reduce {
         /// Frame counts and means (one workgroup).
@@ -321,6 +332,30 @@ pub const POISSON: ShaderStage = {
             read_write(3, "work_a"),
             read_write(4, "work_b"),
             read_write(5, "height"),
+        ],
+    }
+};
+
+/// `shaders/depth_lookup.wgsl`: the depth module's colour change to gradient lookup and marker
+/// fill (not a tracker stage, so not in [`ALL`]; it binds fewer storage buffers than the
+/// largest stage).
+#[cfg(feature = "depth")]
+pub const DEPTH_LOOKUP: ShaderStage = {
+    use entry::depth_lookup::*;
+    ShaderStage {
+        name: "depth_lookup",
+        source: include_str!("../../shaders/depth_lookup.wgsl"),
+        entry_points: &[KEY_GRADIENTS, DILATE_MARKERS, FILL_MARKERS],
+        bindings: &[
+            uniform(0, "dl"),
+            read(1, "frame_words"),
+            read(2, "pixel_planes"),
+            read(3, "corners"),
+            read_write(4, "grad"),
+            read_write(5, "change"),
+            read_write(6, "dark"),
+            read_write(7, "known"),
+            read_write(8, "counts"),
         ],
     }
 };

@@ -1,5 +1,7 @@
-//! The GPU Poisson solve (`shaders/poisson.wgsl`) equals its CPU twin (rustdct) on rendered
-//! and real frames, and steady-state frames create no GPU resource. Runs on any wgpu adapter
+//! The GPU depth path (`shaders/depth_lookup.wgsl`: lookup and marker fill, then
+//! `shaders/poisson.wgsl`) equals its CPU twins (`src/cpu/depth_lookup.rs`, rustdct) on
+//! rendered and real frames: the normals compare the two lookups and fills pixel by pixel, the
+//! heights the whole path; steady-state frames create no GPU resource. Runs on any wgpu adapter
 //! (lavapipe in CI); without one every test fails, unless TACFLOW_ALLOW_NO_GPU=1 (loud skip).
 
 use std::sync::Arc;
@@ -16,7 +18,21 @@ use tacflow_test_support::{gelslim_ref, gelslim_samples, gpu_available, load};
 /// thousandth of the height noise.
 const HEIGHT_TOL_MM: f32 = 1e-4;
 
+/// Largest |GPU - CPU| normal component allowed (unit vectors): the gradients differ by the
+/// rounding of a product and add fused or not (about 1e-7 of a gradient of a few units) and of
+/// the marker fill's window sums (the GPU sums each window, the CPU runs box sums over a row,
+/// about 1e-6), so 1e-4 is a hundred times that and still a thousandth of a degree's change.
+const NORMAL_TOL: f32 = 1e-4;
+
 fn compare(test: &str, cpu: &DepthMap, gpu: &DepthMap) -> f32 {
+    let normal = cpu
+        .normals
+        .iter()
+        .zip(&gpu.normals)
+        .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+        .fold(0.0f32, f32::max);
+    eprintln!("{test}: max |gpu - cpu| normal component {normal:.2e}");
+    assert!(normal <= NORMAL_TOL, "{test}: normals {normal} apart");
     assert_eq!(cpu.backend, DepthBackendKind::Cpu);
     assert_eq!(gpu.backend, DepthBackendKind::Gpu);
     let worst = cpu
@@ -66,7 +82,7 @@ fn rendered_calibration(g: &ShadedGel, ball_radius_mm: f64) -> DepthCalibration 
 }
 
 #[test]
-fn gpu_poisson_equals_cpu_on_rendered_frames_and_makes_no_resource_per_frame() {
+fn gpu_depth_equals_cpu_on_rendered_frames_and_makes_no_resource_per_frame() {
     let test = "depth_gpu_rendered";
     if !gpu_available(test) {
         return;
@@ -110,7 +126,7 @@ fn gpu_poisson_equals_cpu_on_rendered_frames_and_makes_no_resource_per_frame() {
 }
 
 #[test]
-fn gpu_poisson_equals_cpu_on_an_odd_frame_size() {
+fn gpu_depth_equals_cpu_on_an_odd_frame_size() {
     let test = "depth_gpu_odd_size";
     if !gpu_available(test) {
         return;
@@ -138,7 +154,7 @@ fn gpu_poisson_equals_cpu_on_an_odd_frame_size() {
 }
 
 #[test]
-fn gpu_poisson_equals_cpu_on_real_gelslim_presses() {
+fn gpu_depth_equals_cpu_on_real_gelslim_presses() {
     let test = "depth_gpu_gelslim";
     if !gpu_available(test) {
         return;

@@ -297,3 +297,43 @@ fn the_poisson_shader_validates_and_matches_its_registry_entry() {
         std::mem::size_of::<crate::gpu::poisson::PoissonParams>()
     );
 }
+
+/// The depth module's lookup and marker fill: validates, its registry entry is the shader's,
+/// its header names its twin, and its uniform has the size of its Rust mirror.
+#[cfg(feature = "depth")]
+#[test]
+fn the_depth_lookup_shader_validates_and_matches_its_registry_entry() {
+    let stage = &super::DEPTH_LOOKUP;
+    let module = parse_and_validate(stage);
+    let mut eps: Vec<&str> = module
+        .entry_points
+        .iter()
+        .map(|e| e.name.as_str())
+        .collect();
+    eps.sort_unstable();
+    let mut want = stage.entry_points.to_vec();
+    want.sort_unstable();
+    assert_eq!(eps, want, "depth_lookup.wgsl entry points");
+    assert!(module
+        .entry_points
+        .iter()
+        .all(|e| e.stage == naga::ShaderStage::Compute));
+    assert_eq!(
+        shader_bindings(stage, &module),
+        registry_bindings(stage.bindings)
+    );
+    assert!(stage.storage_buffers() <= MAX_STORAGE_BUFFERS_PER_STAGE);
+    assert!(stage.source.starts_with("// depth_lookup.wgsl:"));
+    assert!(stage.source.contains("twin: src/cpu/depth_lookup.rs"));
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    let (handle, _) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("DepthLookupParams"))
+        .expect("struct DepthLookupParams");
+    assert_eq!(
+        layouter[handle].size as usize,
+        std::mem::size_of::<crate::gpu::depth_lookup::DepthLookupParams>()
+    );
+}

@@ -1,24 +1,39 @@
-//! Per frame, per pixel: the key (relative colour change against the reference), its summed
-//! magnitude, the marker test and the lookup table's gradient at the key, in one pass with no
-//! search and no allocation.
+//! Twin of `shaders/depth_lookup.wgsl`: per frame, per pixel, the key (relative colour change
+//! against the reference), its summed magnitude, the marker test and the lookup table's
+//! gradient at the key, in one pass with no search and no allocation ([`key_gradients`]); then
+//! the markers grown by one pixel and their pixels filled from the known ones around them
+//! ([`fill_markers`]).
+//!
+//! Algorithm (keep in sync with the shader's header): `key_gradients`, per pixel: the frame's
+//! levels f (R, G, B) give the marker test dark = f_r + f_g + f_b < threshold (the reference's
+//! sum times the calibration's marker ratio), the key k_c = (f_c - reference_c) * key_scale_c
+//! per channel, its summed magnitude change = |k_r| + |k_g| + |k_b| (a pixel with change >
+//! [`FOREIGN_CHANGE`] counts toward a foreign frame), and the table's trilinear gradient at
+//! table coordinates t_c = k_c * inv_step_c + t_of_zero_c ([`CornerTable::lookup`]: t clamped
+//! to [0, top], corner cell k = min(floor(t), last), blue, then green, then red).
+//! `fill_markers`: known = no dark pixel in the 3 x 3 square around; a pixel that is not known
+//! gets the mean gradient and change of the known pixels in the (2 r + 1)^2 window around it,
+//! clipped at the frame's edges (0 when none is known). The shader sums each window directly;
+//! here running box sums give the same window sums (to f32 rounding) in O(1) per pixel.
 //!
 //! Two copies of the same arithmetic: the portable loop ([`key_gradients_portable`]) and, where
 //! the CPU has AVX2, 8 pixels at a time with gathered table corners ([`x86`]). Both do the same
 //! operations in the same order (a product then an add, never fused), so they give the same
 //! planes bit for bit; `tests` compares them.
 
-use super::calibration::key_scale;
-use super::lut::CornerTable;
+use crate::depth::calibration::key_scale;
+use crate::depth::lut::CornerTable;
+use crate::depth::raster::{dilate, fill_masked, FillScratch};
 
 /// The change (relative, summed over R, G, B) above which a pixel counts toward a frame that
 /// is not of the calibrated sensor: 0.6, the change of a slope of about 1 (45 degrees) on
 /// GelSight-style lighting.
-pub(super) const FOREIGN_CHANGE: f32 = 0.6;
+pub(crate) const FOREIGN_CHANGE: f32 = 0.6;
 
 /// What each pixel's key and marker test need, one plane per quantity (so that 8 pixels are
 /// one vector load each).
 #[derive(Debug, Clone)]
-pub(super) struct PixelKeys {
+pub(crate) struct PixelKeys {
     /// The reference colour per channel, levels.
     reference: [Vec<f32>; 3],
     /// The key's scale per channel ([`key_scale`]).
@@ -29,7 +44,7 @@ pub(super) struct PixelKeys {
 
 impl PixelKeys {
     /// The planes of a calibration's reference colour and marker ratio.
-    pub(super) fn new(reference: &[[f32; 3]], marker_ratio: f32) -> Self {
+    pub(crate) fn new(reference: &[[f32; 3]], marker_ratio: f32) -> Self {
         let plane = |f: &dyn Fn(&[f32; 3]) -> f32| reference.iter().map(f).collect::<Vec<f32>>();
         Self {
             reference: [0, 1, 2].map(|c| plane(&|r| r[c])),
@@ -41,33 +56,93 @@ impl PixelKeys {
     fn len(&self) -> usize {
         self.marker_threshold.len()
     }
+
+    /// The planes in the GPU's layout (`shaders/depth_lookup.wgsl`'s `pixel_planes`): per
+    /// pixel (reference R, G, B, marker threshold), then (key scale R, G, B, 0).
+    #[cfg(feature = "gpu")]
+    pub(crate) fn gpu_planes(&self) -> Vec<[f32; 4]> {
+        let mut v = Vec::with_capacity(2 * self.len());
+        for i in 0..self.len() {
+            let (r, s) = (&self.reference, &self.key_scale);
+            v.push([r[0][i], r[1][i], r[2][i], self.marker_threshold[i]]);
+            v.push([s[0][i], s[1][i], s[2][i], 0.0]);
+        }
+        v
+    }
+}
+
+/// The scratch planes of [`fill_markers`], made once per frame size.
+#[derive(Debug, Clone)]
+pub(crate) struct MarkerFill {
+    marker: Vec<bool>,
+    known: Vec<bool>,
+    fill: FillScratch,
+}
+
+impl MarkerFill {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            marker: vec![false; n],
+            known: vec![true; n],
+            fill: FillScratch::new(n),
+        }
+    }
+}
+
+/// Grows the `dark` pixels (from [`key_gradients`]) by one pixel and fills the gradient and
+/// change planes there from the known pixels in the `(2 radius + 1)^2` window around them (0
+/// where none is known).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fill_markers(
+    dark: &[bool],
+    gx: &mut [f32],
+    gy: &mut [f32],
+    change: &mut [f32],
+    w: usize,
+    h: usize,
+    radius: usize,
+    s: &mut MarkerFill,
+) {
+    dilate(dark, w, h, &mut s.marker);
+    for (k, m) in s.known.iter_mut().zip(&s.marker) {
+        *k = !m;
+    }
+    fill_masked(
+        &mut [gx, gy, change],
+        &s.known,
+        w,
+        h,
+        radius,
+        0.0,
+        &mut s.fill,
+    );
 }
 
 /// The planes [`key_gradients`] writes, one value per pixel.
-pub(super) struct KeyPlanes<'a> {
+pub(crate) struct KeyPlanes<'a> {
     /// Darker than the marker threshold.
-    pub(super) dark: &'a mut [bool],
+    pub(crate) dark: &'a mut [bool],
     /// `|key_r| + |key_g| + |key_b|`.
-    pub(super) change: &'a mut [f32],
+    pub(crate) change: &'a mut [f32],
     /// Table gradient, x.
-    pub(super) gx: &'a mut [f32],
+    pub(crate) gx: &'a mut [f32],
     /// Table gradient, y.
-    pub(super) gy: &'a mut [f32],
+    pub(crate) gy: &'a mut [f32],
 }
 
 /// How the key maps to table coordinates: `t = key * inv_step + t_of_zero` per channel.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct KeyToTable {
+pub(crate) struct KeyToTable {
     /// `1 / step` per channel.
-    pub(super) inv_step: [f32; 3],
+    pub(crate) inv_step: [f32; 3],
     /// Table coordinate of key 0 per channel, `-lo / step - 1/2`.
-    pub(super) t_of_zero: [f32; 3],
+    pub(crate) t_of_zero: [f32; 3],
 }
 
 /// Per pixel of the RGB8 `frame`: the key `(frame - reference) * key_scale` per channel, its
 /// summed magnitude (`change`), the marker test (`dark`) and the table's trilinear gradient at
 /// the key. Returns how many pixels change by more than [`FOREIGN_CHANGE`].
-pub(super) fn key_gradients(
+pub(crate) fn key_gradients(
     frame: &[u8],
     pixels: &PixelKeys,
     table: &CornerTable,
@@ -143,7 +218,7 @@ mod x86 {
     /// The CPU must have AVX2; every plane of `out` and `pixels` must be `n` long and `frame`
     /// `3 n`.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn avx2_key_gradients(
+    pub(crate) unsafe fn avx2_key_gradients(
         frame: &[u8],
         pixels: &PixelKeys,
         table: &CornerTable,
