@@ -87,7 +87,7 @@ impl DepthMap {
 enum Solver {
     Cpu(PoissonSolver),
     #[cfg(feature = "gpu")]
-    Gpu(crate::gpu::depth_lookup::GpuDepth),
+    Gpu(Box<crate::gpu::depth_lookup::GpuDepth>),
 }
 
 /// Turns frames of the calibrated sensor into [`DepthMap`]s. Every buffer is made once; a
@@ -412,7 +412,7 @@ fn open_solver(
             let opened =
                 GpuContext::open(policy).and_then(|ctx| GpuDepth::new(Arc::new(ctx), w, h, tables));
             match opened {
-                Ok(g) => Ok((Solver::Gpu(g), None)),
+                Ok(g) => Ok((Solver::Gpu(Box::new(g)), None)),
                 Err(e) if backend == BackendChoice::Auto => {
                     Ok((cpu(), Some(format!("depth on the CPU: {e}"))))
                 }

@@ -290,7 +290,9 @@ mod tests {
     fn dilation_is_the_3x3_square_on_a_random_mask() {
         let mut rng = crate::SplitMix64(5);
         for (w, h) in [(17, 11), (1, 6), (7, 1)] {
-            let mask: Vec<bool> = (0..w * h).map(|_| rng.next_u64() % 9 == 0).collect();
+            let mask: Vec<bool> = (0..w * h)
+                .map(|_| rng.next_u64().is_multiple_of(9))
+                .collect();
             let mut out = vec![false; w * h];
             dilate(&mask, w, h, &mut out);
             for y in 0..h {

@@ -159,11 +159,11 @@ pub fn calibrate_depth<'py>(
 }
 
 /// Height maps of frames of a calibrated sensor. `backend`: "cpu", "gpu" or "auto" (the
-/// Poisson solve). `process(frame)` returns a dict: `height_mm` (H, W) float32 (mm, positive
-/// into the gel), `normals` (H, W, 3) float32 (unit, camera frame: x right, y down, z into the
-/// gel, pointing toward the camera), `contact` (H, W) bool, and the floats `max_height_mm`,
-/// `noise_mm`, the int `contact_px` and the str `backend`. The GIL is released while a frame
-/// is processed.
+/// per-frame lookup, fill and solve). `process(frame)` returns a dict: `height_mm` (H, W)
+/// float32 (mm, positive into the gel), `normals` (H, W, 3) float32 (unit, camera frame: x
+/// right, y down, z into the gel, pointing toward the camera), `contact` (H, W) bool, and the
+/// floats `max_height_mm`, `noise_mm`, the int `contact_px` and the str `backend`. The GIL is
+/// released while a frame is processed.
 #[pyclass(module = "tacflow", name = "DepthEstimator", frozen)]
 pub struct PyDepthEstimator {
     state: Mutex<(DepthEstimator, Option<DepthMap>)>,

@@ -445,7 +445,7 @@ def calibrate_depth(
     ``depth_mm``, or False with ``refused``: the reason)."""
 
 class DepthEstimator:
-    """Height maps of frames of a calibrated sensor (the Poisson solve on ``backend``)."""
+    """Height maps of frames of a calibrated sensor (all per-frame work on ``backend``)."""
 
     def __init__(
         self, calibration: DepthCalibration, backend: str = "cpu", bgr: bool = False
