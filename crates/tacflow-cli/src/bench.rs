@@ -212,18 +212,24 @@ fn measure(cfg: &BenchConfig) -> Result<ExitCode> {
             tracker.process_into(w, h, f.as_raw(), &mut out)?;
         }
         let mut total = Vec::with_capacity(cfg.frames);
-        let mut stages: [Vec<f64>; 4] = Default::default();
+        // The whole frame less the contact stage (issue 28's, since 04528a1): the tracker's
+        // time as measured before it (the host's contact analysis stays in).
+        let mut without_contact = Vec::with_capacity(cfg.frames);
+        let mut stages: [Vec<f64>; 5] = Default::default();
         let t0 = Instant::now();
         for f in src.frames.iter().cycle().take(cfg.frames) {
             let t = Instant::now();
             tracker.process_into(w, h, f.as_raw(), &mut out)?;
             total.push(t.elapsed().as_secs_f64() * 1e3);
             let s = out.timings;
-            for (v, x) in
-                stages
-                    .iter_mut()
-                    .zip([s.preprocess_ms, s.detect_ms, s.match_ms, s.field_ms])
-            {
+            without_contact.push(total[total.len() - 1] - s.contact_ms);
+            for (v, x) in stages.iter_mut().zip([
+                s.preprocess_ms,
+                s.detect_ms,
+                s.match_ms,
+                s.field_ms,
+                s.contact_ms,
+            ]) {
                 v.push(x);
             }
         }
@@ -283,11 +289,13 @@ fn measure(cfg: &BenchConfig) -> Result<ExitCode> {
             "frames": cfg.frames,
             "frames_per_s": cfg.frames as f64 / wall,
             "latency": LatencyStats::of(&total),
+            "latency_without_contact": stage(&without_contact),
             "stages": {
                 "preprocess": stage(&stages[0]),
                 "detect": stage(&stages[1]),
                 "match": stage(&stages[2]),
                 "field": stage(&stages[3]),
+                "contact": stage(&stages[4]),
             },
             "markers": tracker.marker_count(),
             "downscale": cal.downscale(),
@@ -502,7 +510,7 @@ fn table_text(r: &serde_json::Value) -> Result<String, std::fmt::Error> {
                 st["max_ms"].as_f64().unwrap_or(0.0)
             )
         };
-        for st in ["preprocess", "detect", "match", "field"] {
+        for st in ["preprocess", "detect", "match", "field", "contact"] {
             row(&mut s, st, &b["stages"][st])?;
         }
         row(&mut s, "whole frame", l)?;

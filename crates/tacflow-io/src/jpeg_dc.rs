@@ -151,6 +151,58 @@ fn fill_empty_blocks(dc: &Huffman, ac: &Huffman, table: &mut Vec<u32>) {
     }
 }
 
+/// Bits looked up at once to skip a run of whole AC coefficients (codes and value bits): at
+/// the GelSight Mini's quality most AC codes and their values take 3-6 bits, so 12 bits skip
+/// two or three of them in one lookup; the table (4096 entries of 2 bytes) stays in L1.
+const AC_RUN_BITS: u32 = 12;
+/// [`fill_ac_runs`]'s entries: the low bits hold the bits skipped (at most [`AC_RUN_BITS`]).
+const AC_RUN_LEN_MASK: u16 = 15;
+/// [`fill_ac_runs`]'s flag of an entry that ends with the end of block.
+const AC_RUN_EOB: u16 = 16;
+/// [`fill_ac_runs`]'s entries: the coefficients covered sit above this shift.
+const AC_RUN_STEP_SHIFT: u32 = 5;
+/// Coefficients a block has after its DC: a run covering more never applies, so none is
+/// built longer.
+const AC_COEFFICIENTS: u16 = 63;
+
+/// Fills `table` (by the next [`AC_RUN_BITS`] bits) with the longest run of whole AC symbols of
+/// `ac` (code and value bits) that those bits hold, up to and including an end of block:
+/// `bits | AC_RUN_EOB (when it ends with the end of block) | coefficients << AC_RUN_STEP_SHIFT`
+/// (the end of block covers none); 0 where not even the first fits, or it is a symbol that
+/// baseline does not have, or its code is longer than [`LOOKAHEAD_BITS`]. Skipping a run is
+/// skipping its symbols one by one: [`skip_ac`] takes a run only where each of its symbols
+/// would pass the one-by-one checks, and the bits are the same.
+fn fill_ac_runs(ac: &Huffman, table: &mut Vec<u16>) {
+    table.clear();
+    table.resize(1 << AC_RUN_BITS, 0);
+    for (pattern, entry) in table.iter_mut().enumerate() {
+        let (mut used, mut steps) = (0u32, 0u16);
+        let mut eob = false;
+        while used < AC_RUN_BITS && steps <= AC_COEFFICIENTS {
+            // The next LOOKAHEAD_BITS bits after the `used` ones, zeros past the pattern (a
+            // code reaching into them does not fit, below).
+            let next = ((pattern as u32) << used) & ((1 << AC_RUN_BITS) - 1);
+            let e = ac.skip[(next >> (AC_RUN_BITS - LOOKAHEAD_BITS)) as usize];
+            if e == SKIP_LONG_CODE {
+                break;
+            }
+            let (bits, step) = (u32::from(e & 31), e >> 5);
+            if step == SKIP_INVALID || used + bits > AC_RUN_BITS {
+                break;
+            }
+            used += bits;
+            if step == 0 {
+                eob = true;
+                break;
+            }
+            steps += step;
+        }
+        if used > 0 {
+            *entry = used as u16 | if eob { AC_RUN_EOB } else { 0 } | steps << AC_RUN_STEP_SHIFT;
+        }
+    }
+}
+
 /// JPEG's EXTEND of a `size`-bit value `v` (a DC difference), in the general decoder's i16
 /// arithmetic.
 #[inline(always)]
@@ -312,6 +364,8 @@ pub(crate) struct Scratch {
     lines: [Vec<u8>; 3],
     /// Each component's empty-block table ([`fill_empty_blocks`]).
     empty_blocks: [Vec<u32>; 3],
+    /// Each component's AC run table ([`fill_ac_runs`]).
+    ac_runs: [Vec<u16>; 3],
 }
 
 /// Decodes a complete JPEG (SOI to EOI, Huffman tables present) at 1/8 of its width and height
@@ -506,11 +560,17 @@ impl Scan<'_> {
                 Some(k) => {
                     let (done, rest) = scratch.empty_blocks.split_at_mut(i);
                     rest[0].clone_from(&done[k]);
+                    let (done, rest) = scratch.ac_runs.split_at_mut(i);
+                    rest[0].clone_from(&done[k]);
                 }
-                None => fill_empty_blocks(dc, ac, &mut scratch.empty_blocks[i]),
+                None => {
+                    fill_empty_blocks(dc, ac, &mut scratch.empty_blocks[i]);
+                    fill_ac_runs(ac, &mut scratch.ac_runs[i]);
+                }
             }
         }
-        let (planes, empty_blocks) = (&mut scratch.planes, &scratch.empty_blocks);
+        let (planes, empty_blocks, ac_runs) =
+            (&mut scratch.planes, &scratch.empty_blocks, &scratch.ac_runs);
         let mut bits = Bits::new(data, start);
         let mut predictors = [0i16; 3];
         let mut mcus_left = self.restart_interval;
@@ -541,7 +601,7 @@ impl Scan<'_> {
                 }
                 for (i, (c, &(q0, dc, ac))) in comps.iter().zip(&tables).enumerate() {
                     let stride = mcus_x * usize::from(c.h);
-                    let empty_block = &empty_blocks[i];
+                    let (empty_block, ac_run) = (&empty_blocks[i], &ac_runs[i][..]);
                     for v in 0..usize::from(c.v) {
                         for h in 0..usize::from(c.h) {
                             if bits.count < 27 {
@@ -559,7 +619,7 @@ impl Scan<'_> {
                                     return None;
                                 }
                                 predictors[i] = predictors[i].wrapping_add(bits.difference(size));
-                                skip_ac(&mut bits, ac)?;
+                                skip_ac(&mut bits, ac, ac_run)?;
                             }
                             let y = mcu_y * usize::from(c.v) + v;
                             let x = mcu_x * usize::from(c.h) + h;
@@ -634,15 +694,30 @@ impl Scan<'_> {
     }
 }
 
-/// Skips one block's AC coefficients: each code and its value bits in one step. None for an
-/// invalid code, an end-of-band run (progressive only) or a run past the block's end, which
-/// the general decoder treats in ways of its own.
+/// Skips one block's AC coefficients: a run of whole symbols in one step where `runs` (the
+/// table of [`fill_ac_runs`]) has one that stays inside the block, else each code and its
+/// value bits in one step. None for an invalid code, an end-of-band run (progressive only) or a
+/// run past the block's end, which the general decoder treats in ways of its own.
 #[inline(always)]
-fn skip_ac(bits: &mut Bits<'_>, ac: &Huffman) -> Option<()> {
+fn skip_ac(bits: &mut Bits<'_>, ac: &Huffman, runs: &[u16]) -> Option<()> {
     let mut k = 1u16;
     while k < 64 {
         if bits.count < 27 {
             bits.refill();
+        }
+        // A run: every symbol of it starts before coefficient 64 and ends by it (the one-by-one
+        // checks below pass), and one that ends with the end of block reads it before 64.
+        let run = runs[bits.peek(AC_RUN_BITS) as usize];
+        let (run_bits, run_steps) = (u32::from(run & AC_RUN_LEN_MASK), run >> AC_RUN_STEP_SHIFT);
+        if run & AC_RUN_EOB != 0 {
+            if k + run_steps < 64 {
+                bits.consume(run_bits);
+                return Some(());
+            }
+        } else if run != 0 && k + run_steps <= 64 {
+            bits.consume(run_bits);
+            k += run_steps;
+            continue;
         }
         let mut e = ac.skip[bits.peek(LOOKAHEAD_BITS) as usize];
         if e == SKIP_LONG_CODE {
@@ -834,6 +909,67 @@ mod tests {
         assert_eq!(at(0b0000, 4), 0);
         let filled = table.iter().filter(|&&e| e != 0).count();
         assert!(filled > 0 && filled < table.len(), "{filled}");
+    }
+
+    /// With the standard luminance AC table, `00 0` (run 0, size 1) twice and the end of block
+    /// `1010` are 10 bits, one run of 2 coefficients that ends the block; a code the 12 bits
+    /// cut off ends a run before it.
+    #[test]
+    fn a_run_of_ac_symbols_is_one_lookup() {
+        let t = standard_tables();
+        let mut table = Vec::new();
+        fill_ac_runs(&t[2], &mut table);
+        let at = |bits: u32, len: u32| table[(bits << (AC_RUN_BITS - len)) as usize];
+        assert_eq!(
+            at(0b000_000_1010, 10),
+            10 | AC_RUN_EOB | 2 << AC_RUN_STEP_SHIFT
+        );
+        // 01 01 (run 0, size 2: 4 bits) three times: 12 bits, 3 coefficients, no end of block.
+        assert_eq!(at(0b0101_0101_0101, 12), 12 | 3 << AC_RUN_STEP_SHIFT);
+        // 00 0 then the first 3 bits of a 4-bit symbol: only the first fits.
+        assert_eq!(
+            at(0b000_0101_0101_0, 12) & AC_RUN_LEN_MASK,
+            11,
+            "two symbols of 3 and 4 bits and one more of 4: 11 bits"
+        );
+    }
+
+    /// Skipping blocks with the run table consumes exactly the bits, and gives exactly the
+    /// answers, of skipping them symbol by symbol (an all-zero table), on streams of random
+    /// bits with the standard luminance and chrominance AC tables.
+    #[test]
+    fn runs_skip_the_same_bits_as_symbols_one_by_one() {
+        let t = standard_tables();
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        for ac in [&t[2], &t[3]] {
+            let mut runs = Vec::new();
+            fill_ac_runs(ac, &mut runs);
+            let none = vec![0u16; runs.len()];
+            for _ in 0..200 {
+                // Random bytes (no 0xFF: stuffing is the bit reader's business), mostly zero
+                // bits so that blocks end early, as in a real frame.
+                let data: Vec<u8> = (0..64)
+                    .map(|_| {
+                        state ^= state << 13;
+                        state ^= state >> 7;
+                        state ^= state << 17;
+                        (state as u8 & (state >> 8) as u8).min(0xFE)
+                    })
+                    .collect();
+                let (mut fast, mut slow) = (Bits::new(&data, 0), Bits::new(&data, 0));
+                for _ in 0..8 {
+                    let a = skip_ac(&mut fast, ac, &runs);
+                    let b = skip_ac(&mut slow, ac, &none);
+                    assert_eq!(a, b);
+                    // The bits consumed (when each refills differs, not what it reads).
+                    let consumed = |b: &Bits<'_>| (8 * b.pos as u32 - b.count, b.overrun);
+                    assert_eq!(consumed(&fast), consumed(&slow));
+                    if a.is_none() {
+                        break;
+                    }
+                }
+            }
+        }
     }
 
     /// Code counts that overfill a length's code space are refused, never indexed past the

@@ -128,7 +128,17 @@ impl Crop {
         let (w, h) = img.dimensions();
         let bx = ((w as f32 * self.x) as u32).min(w.saturating_sub(1) / 2);
         let by = ((h as f32 * self.y) as u32).min(h.saturating_sub(1) / 2);
-        image::imageops::crop_imm(&img, bx, by, w - 2 * bx, h - 2 * by).to_image()
+        let (cw, ch) = (w - 2 * bx, h - 2 * by);
+        // In place, row by row (the kept rows only move towards the start): the pixels of
+        // `crop_imm(..).to_image()` without its pixel-by-pixel copy into a new buffer.
+        let (row, kept, skip) = (3 * w as usize, 3 * cw as usize, 3 * bx as usize);
+        let mut buf = img.into_raw();
+        for y in 0..ch as usize {
+            let from = (by as usize + y) * row + skip;
+            buf.copy_within(from..from + kept, y * kept);
+        }
+        buf.truncate(kept * ch as usize);
+        RgbImage::from_raw(cw, ch, buf).unwrap_or_default()
     }
 }
 
@@ -1008,5 +1018,30 @@ impl SharedSource {
     /// Stream position of the next raw item (the number of items taken so far).
     pub fn position(&self) -> u64 {
         self.reader.lock().map_or(0, |r| r.next)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The in-place crop gives `crop_imm`'s pixels, for borders of none, some and the most
+    /// that leave one row or column.
+    #[test]
+    fn the_crop_equals_the_image_crates_crop() {
+        let img = RgbImage::from_fn(41, 29, |x, y| image::Rgb([x as u8, y as u8, (x * y) as u8]));
+        for (x, y) in [
+            (0.0, 0.1),
+            (0.1, 0.0),
+            (0.125, 0.1),
+            (0.3, 0.45),
+            (0.5, 0.5),
+        ] {
+            let (w, h) = img.dimensions();
+            let bx = ((w as f32 * x) as u32).min((w - 1) / 2);
+            let by = ((h as f32 * y) as u32).min((h - 1) / 2);
+            let want = image::imageops::crop_imm(&img, bx, by, w - 2 * bx, h - 2 * by).to_image();
+            assert_eq!(Crop { x, y }.apply(img.clone()), want, "crop {x} {y}");
+        }
     }
 }

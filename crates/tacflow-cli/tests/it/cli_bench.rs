@@ -25,12 +25,15 @@ fn bench_json_reports_latency_stages_and_the_machine() {
     );
     assert!(med > 0.0 && med <= p99 && p99 <= max, "{l}");
     assert!(r["frames_per_s"].as_f64().unwrap() > 0.0);
-    for st in ["preprocess", "detect", "match", "field"] {
+    for st in ["preprocess", "detect", "match", "field", "contact"] {
         assert!(
             r["stages"][st]["median_ms"].as_f64().unwrap() >= 0.0,
             "{st}"
         );
     }
+    // The frame less its contact stage: positive, and at most the whole frame.
+    let bare = r["latency_without_contact"]["median_ms"].as_f64().unwrap();
+    assert!(bare > 0.0 && bare <= med, "{bare} against {med}");
     assert!(
         r["markers"].as_u64().unwrap() > 50,
         "real or synthetic gel markers found at 400x300"
