@@ -912,26 +912,23 @@ mod tests {
     }
 
     /// With the standard luminance AC table, `00 0` (run 0, size 1) twice and the end of block
-    /// `1010` are 10 bits, one run of 2 coefficients that ends the block; a code the 12 bits
-    /// cut off ends a run before it.
+    /// `1010` are 10 bits, one run of 2 coefficients that ends the block; `01 01` (run 0, size
+    /// 2) three times fills the 12 bits; a code the 12 bits cut off ends a run before it.
     #[test]
     fn a_run_of_ac_symbols_is_one_lookup() {
         let t = standard_tables();
         let mut table = Vec::new();
         fill_ac_runs(&t[2], &mut table);
         let at = |bits: u32, len: u32| table[(bits << (AC_RUN_BITS - len)) as usize];
+        // 000 000 1010.
         assert_eq!(
-            at(0b000_000_1010, 10),
+            at(0b0000001010, 10),
             10 | AC_RUN_EOB | 2 << AC_RUN_STEP_SHIFT
         );
-        // 01 01 (run 0, size 2: 4 bits) three times: 12 bits, 3 coefficients, no end of block.
-        assert_eq!(at(0b0101_0101_0101, 12), 12 | 3 << AC_RUN_STEP_SHIFT);
-        // 00 0 then the first 3 bits of a 4-bit symbol: only the first fits.
-        assert_eq!(
-            at(0b000_0101_0101_0, 12) & AC_RUN_LEN_MASK,
-            11,
-            "two symbols of 3 and 4 bits and one more of 4: 11 bits"
-        );
+        // 0101 0101 0101: 12 bits, 3 coefficients, no end of block.
+        assert_eq!(at(0b010101010101, 12), 12 | 3 << AC_RUN_STEP_SHIFT);
+        // 000 0101 0101, then the first bit of a code: 11 bits, 3 coefficients.
+        assert_eq!(at(0b000010101010, 12), 11 | 3 << AC_RUN_STEP_SHIFT);
     }
 
     /// Skipping blocks with the run table consumes exactly the bits, and gives exactly the
