@@ -361,6 +361,9 @@ struct Component {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Scratch {
     planes: [Vec<u8>; 3],
+    /// Each component's DC coefficients (the predictors after each block), in the planes'
+    /// order: the inverse DCT is one pass over them after the scan.
+    dc_planes: [Vec<i16>; 3],
     lines: [Vec<u8>; 3],
     /// Each component's empty-block table ([`fill_empty_blocks`]).
     empty_blocks: [Vec<u32>; 3],
@@ -547,9 +550,17 @@ impl Scan<'_> {
         }
         // Each component's plane: one sample a block, rows of `mcus_x * h` blocks (every sample
         // is written below).
-        for (plane, c) in scratch.planes.iter_mut().zip(comps) {
+        for ((plane, dc_plane), c) in scratch
+            .planes
+            .iter_mut()
+            .zip(&mut scratch.dc_planes)
+            .zip(comps)
+        {
+            let n = mcus_x * usize::from(c.h) * mcus_y * usize::from(c.v);
             plane.clear();
-            plane.resize(mcus_x * usize::from(c.h) * mcus_y * usize::from(c.v), 0);
+            plane.resize(n, 0);
+            dc_plane.clear();
+            dc_plane.resize(n, 0);
         }
         for (i, &(_, dc, ac)) in tables.iter().enumerate() {
             // Components with the same tables (Cb and Cr, mostly) share the first one's.
@@ -569,8 +580,11 @@ impl Scan<'_> {
                 }
             }
         }
-        let (planes, empty_blocks, ac_runs) =
-            (&mut scratch.planes, &scratch.empty_blocks, &scratch.ac_runs);
+        let (dc_planes, empty_blocks, ac_runs) = (
+            &mut scratch.dc_planes,
+            &scratch.empty_blocks,
+            &scratch.ac_runs,
+        );
         let mut bits = Bits::new(data, start);
         let mut predictors = [0i16; 3];
         let mut mcus_left = self.restart_interval;
@@ -599,7 +613,7 @@ impl Scan<'_> {
                     }
                     mcus_left -= 1;
                 }
-                for (i, (c, &(q0, dc, ac))) in comps.iter().zip(&tables).enumerate() {
+                for (i, (c, &(_, dc, ac))) in comps.iter().zip(&tables).enumerate() {
                     let stride = mcus_x * usize::from(c.h);
                     let (empty_block, ac_run) = (&empty_blocks[i], &ac_runs[i][..]);
                     for v in 0..usize::from(c.v) {
@@ -623,9 +637,7 @@ impl Scan<'_> {
                             }
                             let y = mcu_y * usize::from(c.v) + v;
                             let x = mcu_x * usize::from(c.h) + h;
-                            // The 1x1 inverse DCT, in the general decoder's arithmetic.
-                            let s = (i32::from(predictors[i]) * i32::from(q0) + 1024) / 8;
-                            planes[i][y * stride + x] = s.clamp(0, 255) as u8;
+                            dc_planes[i][y * stride + x] = predictors[i];
                         }
                     }
                 }
@@ -642,6 +654,18 @@ impl Scan<'_> {
         }
         if data.get(p..p + 2) != Some(&[0xFF, 0xD9]) {
             return None;
+        }
+        for ((plane, dc_plane), &(q0, _, _)) in scratch
+            .planes
+            .iter_mut()
+            .zip(&scratch.dc_planes)
+            .zip(&tables)
+        {
+            let q0 = i32::from(q0);
+            for (sample, &dc) in plane.iter_mut().zip(dc_plane) {
+                // The 1x1 inverse DCT, in the general decoder's arithmetic.
+                *sample = ((i32::from(dc) * q0 + 1024) / 8).clamp(0, 255) as u8;
+            }
         }
         Some(self.to_rgb(scratch, mcus_x, h_max, v_max))
     }
