@@ -51,17 +51,36 @@ pub struct ReproduceArgs {
     /// the synthetic gel when neither exists).
     #[arg(long)]
     samples: Option<PathBuf>,
+    /// Run only the rows of these objects (slugs as `place --list` prints them,
+    /// comma-separated; default: every row). The trials keep their seeds and tilts.
+    #[arg(long, value_delimiter = ',')]
+    objects: Vec<String>,
 }
 
 /// One F/T sweep: its heading, its factors, and the sensor model at a factor.
 type Sweep<'a> = (&'static str, &'a Vec<f64>, fn(f64) -> FtNoise);
 
 pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
-    let rows = match a.table {
+    let mut rows = match a.table {
         1 => table::table1_rows(),
         2 => table::table2_rows(),
         t => bail!("--table {t}: the paper has tables 1 and 2"),
     };
+    if !a.objects.is_empty() {
+        for slug in &a.objects {
+            if !rows.iter().any(|r| r.object.slug == slug.trim()) {
+                bail!(
+                    "--objects: table {} has no object {slug:?}; its objects: {}",
+                    a.table,
+                    rows.iter()
+                        .map(|r| r.object.slug)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+        }
+        rows.retain(|r| a.objects.iter().any(|s| s.trim() == r.object.slug));
+    }
     if a.trials == 0 || a.trials > 1000 {
         bail!("--trials must be within 1..1000");
     }

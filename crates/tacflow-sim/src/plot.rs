@@ -254,6 +254,8 @@ mod tests {
             slipping: false,
             friction_use: 0.0,
             state,
+            tactile_refused: None,
+            tactile_flags: Default::default(),
         }
     }
 

@@ -23,10 +23,10 @@
 use rapier3d_f64::math::{Pose, Rotation, Vector};
 use serde::Serialize;
 
-use tacflow::SplitMix64;
+use tacflow::{FrameFlags, SplitMix64};
 use tacflow_control::{
-    Base, Ee, FtConfig, FtWrenchSource, PlacingConfig, PlacingController, PlacingState, StepInputs,
-    TactileConfig, TactileSample, TactileWrenchSource, Wrench, V3,
+    Base, Ee, FtConfig, FtWrenchSource, PlacingConfig, PlacingController, PlacingState,
+    SampleRefusal, StepInputs, TactileConfig, TactileSample, TactileWrenchSource, Wrench, V3,
 };
 
 use super::ft::{EePose, FtNoise, FtSensorModel};
@@ -216,6 +216,13 @@ pub struct TracePoint {
     pub friction_use: f64,
     /// The controller's state.
     pub state: &'static str,
+    /// Why the controller refused this step's tactile sample, if it did (a refused sample is
+    /// not acted on: the newest accepted one ages until the stale watchdog stops motion).
+    #[serde(skip)]
+    pub tactile_refused: Option<SampleRefusal>,
+    /// The flags of the newest tactile frame pair (sensor 1, sensor 2); clear when none yet.
+    #[serde(skip)]
+    pub tactile_flags: [FrameFlags; 2],
 }
 
 /// The time series as CSV, one row per control step (units in the header).
@@ -223,11 +230,12 @@ pub fn trace_csv(trace: &[TracePoint]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
     let mut s = String::from(
         "t_s,roll_deg,pitch_deg,curl,diff_px,force_z_n,torque_x_nm,torque_y_nm,\
-         gel1_twist_rad,gel2_twist_rad,gel1_shear_z_m,gel2_shear_z_m,slipping,friction_use,state\n",
+         gel1_twist_rad,gel2_twist_rad,gel1_shear_z_m,gel2_shear_z_m,slipping,friction_use,state,\
+         tactile_refused,tactile_flags\n",
     );
     for p in trace {
         s.push_str(&format!(
-            "{:.4},{:.4},{:.4},{},{},{:.4},{:.6},{:.6},{:.6},{:.6},{:.7},{:.7},{},{:.4},{}\n",
+            "{:.4},{:.4},{:.4},{},{},{:.4},{:.6},{:.6},{:.6},{:.6},{:.7},{:.7},{},{:.4},{},{},{}\n",
             p.t_s,
             p.roll_deg,
             p.pitch_deg,
@@ -242,10 +250,24 @@ pub fn trace_csv(trace: &[TracePoint]) -> String {
             p.gel_shear_z_m[1],
             p.slipping as u8,
             p.friction_use,
-            p.state
+            p.state,
+            // The refusal's text has no comma or quote; the flag names are joined by '+'.
+            p.tactile_refused.map_or(String::new(), |r| r.to_string()),
+            flag_names(&p.tactile_flags),
         ));
     }
     s
+}
+
+/// The set flags of a frame pair as `s1:NAME+NAME s2:NAME`, empty when both are clear.
+fn flag_names(flags: &[FrameFlags; 2]) -> String {
+    flags
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| !f.is_clear())
+        .map(|(i, f)| format!("s{}:{}", i + 1, f.names().join("+")))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// The outcome of one trial.
@@ -488,6 +510,7 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
     let tactile_every = ((1.0 / cfg.tactile_rate_hz) / dt_ctl).round().max(1.0) as u64;
     let mut frames = 0u64;
     let mut last_pair: Option<(f64, f64)> = None;
+    let mut last_flags = [FrameFlags::default(); 2];
     let mut trace = Vec::new();
     let mut contact_time = None;
     let mut place_start = None;
@@ -531,6 +554,7 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
                     .sample(&reference.image, &g0, &patch, &mut img_rng)?
                     .clone();
                 let f1 = s[1].sample(&reference.image, &g1, &patch, &mut img_rng)?;
+                last_flags = [f0.flags, f1.flags];
                 let sample = TactileSample::from_frames(&f0, f1, now_s);
                 frames += 1;
                 if let (Some(c), Some(d)) = (sample.pair.curl, sample.pair.diff_px) {
@@ -617,6 +641,8 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
                 slipping: world.slipping(),
                 friction_use: world.friction_use(),
                 state: cmd.state.as_str(),
+                tactile_refused: cmd.refused,
+                tactile_flags: last_flags,
             });
         }
         if end == "settled"
