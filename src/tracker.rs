@@ -139,6 +139,10 @@ struct Agreement {
     broken: u32,
     /// Median of the pairs' relative displacement, working px.
     median_pair_error: f32,
+    /// Median of the pairs' relative displacement less what the local displacement gradient
+    /// explains, working px: near zero for any smooth field, a rotation of the whole gel
+    /// included.
+    median_pair_residual: f32,
     /// Median distance of the matched markers from their prediction, working px.
     median_jump: f32,
 }
@@ -149,9 +153,12 @@ impl Agreement {
         self.broken > 0
     }
 
-    /// The typical matched neighbour pair disagrees by [`FOREIGN_PAIR_SPACINGS`].
+    /// The typical matched neighbour pair disagrees by [`FOREIGN_PAIR_SPACINGS`], and by that
+    /// much beyond what the local displacement gradient explains: a gel turned by 7 degrees
+    /// moves every neighbour pair 0.12 spacings apart, all of it explained by its gradient.
     fn foreign(&self, spacing: f32) -> bool {
-        self.pairs > 0 && self.median_pair_error >= FOREIGN_PAIR_SPACINGS * spacing
+        let limit = FOREIGN_PAIR_SPACINGS * spacing;
+        self.pairs > 0 && self.median_pair_error >= limit && self.median_pair_residual >= limit
     }
 
     /// The matched markers moved [`JUMP_SPACINGS`] from their prediction (median).
@@ -217,6 +224,7 @@ fn agreement(
     let mut a = Agreement::default();
     scratch.jumps.clear();
     scratch.pair_err.clear();
+    scratch.pair_residual.clear();
     for (i, m) in out.iter().enumerate() {
         if m.state != state::MATCHED {
             continue;
@@ -254,6 +262,7 @@ fn agreement(
             scratch
                 .pair_err
                 .push((du[0] * du[0] + du[1] * du[1]).sqrt());
+            scratch.pair_residual.push(e2.sqrt());
             if e2 >= limit2 {
                 a.broken += 1;
             }
@@ -261,6 +270,7 @@ fn agreement(
     }
     a.median_jump = median(&mut scratch.jumps);
     a.median_pair_error = median(&mut scratch.pair_err);
+    a.median_pair_residual = median(&mut scratch.pair_residual);
     a
 }
 
@@ -277,8 +287,10 @@ fn median(v: &mut [f32]) -> f32 {
 struct CheckScratch {
     /// One distance per matched marker.
     jumps: Vec<f32>,
-    /// One residual per matched neighbour pair.
+    /// One relative displacement per matched neighbour pair.
     pair_err: Vec<f32>,
+    /// One residual (less the local gradient's share) per matched neighbour pair.
+    pair_residual: Vec<f32>,
 }
 
 impl MarkerTracker {
@@ -357,6 +369,7 @@ impl MarkerTracker {
         let scratch = CheckScratch {
             jumps: Vec::with_capacity(cal.reference.len()),
             pair_err: Vec::with_capacity(cal.neighbors.len()),
+            pair_residual: Vec::with_capacity(cal.neighbors.len()),
         };
         let contact_out = ContactOut {
             sums: ContactSums::default(),
