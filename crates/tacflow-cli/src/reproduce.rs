@@ -69,13 +69,12 @@ pub fn run(a: ReproduceArgs) -> Result<ExitCode> {
     if !a.objects.is_empty() {
         for slug in &a.objects {
             if !rows.iter().any(|r| r.object.slug == slug.trim()) {
+                let mut known: Vec<&str> = rows.iter().map(|r| r.object.slug).collect();
+                known.dedup();
                 bail!(
                     "--objects: table {} has no object {slug:?}; its objects: {}",
                     a.table,
-                    rows.iter()
-                        .map(|r| r.object.slug)
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    known.join(", ")
                 );
             }
         }

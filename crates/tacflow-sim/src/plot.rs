@@ -248,6 +248,7 @@ mod tests {
             curl: None,
             diff_px: None,
             force_z_n: 0.0,
+            force_xy_n: [0.0; 2],
             torque_ee_nm: [0.0; 2],
             gel_twist_rad: [0.0; 2],
             gel_shear_z_m: [0.0; 2],

@@ -202,6 +202,9 @@ pub struct TracePoint {
     pub diff_px: Option<f64>,
     /// Base-frame F_z the controller sees, N.
     pub force_z_n: f64,
+    /// Base-frame horizontal force (x, y) the controller sees, N: its force loop drives it to
+    /// zero only beyond its dead band, so up to that much desk friction stays at the contact.
+    pub force_xy_n: [f64; 2],
     /// Torque the controller acts on (its source's `w_current`, EE frame, roll x and pitch y),
     /// N m.
     pub torque_ee_nm: [f64; 2],
@@ -229,13 +232,13 @@ pub struct TracePoint {
 pub fn trace_csv(trace: &[TracePoint]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
     let mut s = String::from(
-        "t_s,roll_deg,pitch_deg,curl,diff_px,force_z_n,torque_x_nm,torque_y_nm,\
+        "t_s,roll_deg,pitch_deg,curl,diff_px,force_z_n,torque_x_nm,torque_y_nm,force_x_n,force_y_n,\
          gel1_twist_rad,gel2_twist_rad,gel1_shear_z_m,gel2_shear_z_m,slipping,friction_use,state,\
          tactile_refused,tactile_flags\n",
     );
     for p in trace {
         s.push_str(&format!(
-            "{:.4},{:.4},{:.4},{},{},{:.4},{:.6},{:.6},{:.6},{:.6},{:.7},{:.7},{},{:.4},{},{},{}\n",
+            "{:.4},{:.4},{:.4},{},{},{:.4},{:.6},{:.6},{:.4},{:.4},{:.6},{:.6},{:.7},{:.7},{},{:.4},{},{},{}\n",
             p.t_s,
             p.roll_deg,
             p.pitch_deg,
@@ -244,6 +247,8 @@ pub fn trace_csv(trace: &[TracePoint]) -> String {
             p.force_z_n,
             p.torque_ee_nm[0],
             p.torque_ee_nm[1],
+            p.force_xy_n[0],
+            p.force_xy_n[1],
             p.gel_twist_rad[0],
             p.gel_twist_rad[1],
             p.gel_shear_z_m[0],
@@ -633,6 +638,9 @@ pub fn run_trial(cfg: &TrialConfig) -> tacflow::Result<TrialResult> {
                 curl: last_pair.map(|p| p.0 - rf.map_or(0.0, |r| r.0)),
                 diff_px: last_pair.map(|p| p.1 - rf.map_or(0.0, |r| r.1)),
                 force_z_n: cmd.estimate.map_or(0.0, |e| e.force_base.z()),
+                force_xy_n: cmd
+                    .estimate
+                    .map_or([0.0; 2], |e| [e.force_base.x(), e.force_base.y()]),
                 torque_ee_nm: cmd.estimate.map_or([0.0; 2], |e| {
                     [e.wrench_ee.torque.x(), e.wrench_ee.torque.y()]
                 }),

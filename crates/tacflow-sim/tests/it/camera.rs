@@ -86,15 +86,25 @@ fn a_still_simulated_scene_is_noisy_like_a_real_camera_and_a_frozen_one_is_refus
     let mut last = None;
     for k in 1..=SIM_FRAMES {
         let t = k as f64 * FRAME_S;
-        let f1 = s1.sample(&reference.image, &g, &WHOLE, &mut rng).unwrap().clone();
+        let f1 = s1
+            .sample(&reference.image, &g, &WHOLE, &mut rng)
+            .unwrap()
+            .clone();
         let f2 = s2.sample(&reference.image, &g, &WHOLE, &mut rng).unwrap();
-        assert!(f1.flags.is_clear() && f2.flags.is_clear(), "frame {k} flagged");
+        assert!(
+            f1.flags.is_clear() && f2.flags.is_clear(),
+            "frame {k} flagged"
+        );
         sim_curl.push(f1.curl.expect("curl") as f64);
         sim_dz.push(f1.mean_displacement_px.expect("displacement")[1] as f64);
         let sample = TactileSample::from_frames(&f1, f2, t);
         let est = source.update(&inputs(t, sample), t, FRAME_S);
         assert_eq!(source.take_refusal(), None, "still frame {k} refused");
-        assert!(est.unavailable.is_none(), "frame {k}: {:?}", est.unavailable);
+        assert!(
+            est.unavailable.is_none(),
+            "frame {k}: {:?}",
+            est.unavailable
+        );
         last = Some(sample);
     }
     let (rc, rz) = (
@@ -139,18 +149,19 @@ fn a_still_simulated_scene_is_noisy_like_a_real_camera_and_a_frozen_one_is_refus
 }
 
 /// The `tactile-no-curl` ablation on the large block winds each gel up to 0.113 rad of twist
-/// (its torsional slip limit, mu N r_mean over G J / t, is 0.117 rad): the pattern turns by 6.5
-/// degrees, every neighbour pair 0.11 lattice spacings apart, all of it a smooth rotation. The
-/// tracker must follow it clear, or the controller goes blind exactly when the torque is
-/// largest.
+/// (its torsional slip limit, mu N r_mean over G J / t, is 0.117 rad) on top of the press's
+/// spread: the pattern turns by 6.5 degrees, every neighbour pair 0.11 lattice spacings apart
+/// and more, all of it a smooth field. The tracker must follow it clear, or the controller goes
+/// blind exactly when the torque is largest. Ramped here to 0.14 rad (8 degrees), past the
+/// 0.125 spacings at which the pairs' motion alone read as a foreign pattern.
 #[test]
-fn a_gel_twisted_to_its_slip_limit_tracks_clear() {
+fn a_gel_twisted_past_its_slip_limit_tracks_clear() {
     let dir = tacflow_test_support::samples_dir();
     let reference = ReferenceFrame::from_samples(&dir).expect("the real reference frame");
     let mut rng = SplitMix64(5);
     let mut s = TactileSensor::new(&reference.image, &relaxed(), &WHOLE, 0, &mut rng).unwrap();
-    let steps = 12;
-    let full = 0.12;
+    let steps = 14;
+    let full = 0.14;
     for k in 1..=steps {
         let theta = full * k as f64 / steps as f64;
         let g = Gel {
