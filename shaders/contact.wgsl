@@ -4,7 +4,9 @@
 // 1. measure_cells, one invocation per cell (`cell` x `cell` working px): the cell's samples
 //    (every `step`-th working pixel on both axes, read at its block's centre input pixel) off the
 //    marker dots (smoothed darkness below `dot_level` in the frame and in the reference's dot
-//    mask) add up the frame's R, G and B minus the reference's (exact i32 sums). A cell with at
+//    mask; in the ring around the reference's dots, below `halo_level` in the frame: a dot still
+//    there, or blurred over the ring, would darken the cell) add up the frame's R, G and B minus
+//    the reference's (exact i32 sums). A cell with at
 //    least `min_bare_px` such samples is measured: its shading
 //    change is the RMS over the three channels of the mean difference, intensity levels; it
 //    passes when that reaches `threshold` (compared as 3 T^2 px^2 <= the sum of squares, so no
@@ -27,11 +29,11 @@ struct ContactParams {
     step: u32,
     min_bare_px: u32,
     vote_radius: u32,
-    _pad0: u32,
+    plane_words: u32,
     dot_level: f32,
     threshold: f32,
+    halo_level: f32,
     _pad2: f32,
-    _pad3: f32,
 }
 
 // Keep in sync with `ContactSums` in src/params.rs (48 bytes).
@@ -93,7 +95,11 @@ fn measure_cells(@builtin(global_invocation_id) gid: vec3<u32>) {
         let row = (y * f + f / 2u) * params.input_width + f / 2u;
         for (var x = cx * c + st / 2u; x < (cx + 1u) * c; x += st) {
             let i = y * params.width + x;
-            if (smoothed[i] >= contact.dot_level || ((reference_dots[i >> 5u] >> (i & 31u)) & 1u) != 0u) {
+            if (((reference_dots[i >> 5u] >> (i & 31u)) & 1u) != 0u) {
+                continue;
+            }
+            let ring = ((reference_dots[contact.plane_words + (i >> 5u)] >> (i & 31u)) & 1u) != 0u;
+            if (smoothed[i] >= select(contact.dot_level, contact.halo_level, ring)) {
                 continue;
             }
             bare += 1u;

@@ -18,12 +18,21 @@ pub const CONTACT_OFF_LATTICE_CELLS: f32 = 0.5;
 /// More than this fraction of the measured cells above the threshold is a change of the whole
 /// gel's shading (lighting, exposure, another sensor), not a contact: flagged, never a contact.
 pub const GLOBAL_CHANGE_FRACTION: f32 = 0.8;
-/// A marker follows the contact's rigid (stick) motion when its residual is under this many
+/// A marker follows the contact's stick motion (affine: see [`AFFINE_REFITS`]) when its residual is under this many
 /// lattice spacings: well above the tracker's sub-pixel noise, far below the half lattice step
 /// at which an assignment becomes ambiguous.
 pub const STICK_TOLERANCE_SPACINGS: f32 = 0.1;
+/// The stick motion is refitted (affine) at most this many times as it grows from its seed:
+/// the set of markers it explains settles in two or three on real and synthetic presses; the
+/// bound keeps a frame's cost fixed.
+pub const AFFINE_REFITS: usize = 6;
+/// An affine stick motion is fitted only to markers whose reference positions spread at least
+/// this many lattice spacings (standard deviation) along every direction: a 2 x 2 block of
+/// markers reaches it and pins the motion's gradient; a row of markers does not (the fit stays
+/// the seed's rigid motion then).
+pub const AFFINE_MIN_SPREAD_SPACINGS: f32 = 0.5;
 /// `partial_slip` is set when the stick ratio falls below this: less than 70 % of the contact's
-/// markers follow one rigid motion.
+/// markers follow one stick motion.
 pub const PARTIAL_SLIP_STICK_RATIO: f32 = 0.7;
 /// `gross_slip` is set when the contact's footprint slid this many lattice spacings against
 /// the gel (see [`ContactState`]): half a lattice step, the distance at which a marker is
@@ -90,7 +99,7 @@ pub(crate) struct SlipScratch {
     pairs: Vec<([f64; 2], [f64; 2])>,
     /// Each pair's displacement, input px.
     disp: Vec<[f64; 2]>,
-    /// Whether each pair is an inlier of the best rigid motion.
+    /// Whether each pair follows the stick motion.
     inlier: Vec<bool>,
 }
 
@@ -104,37 +113,62 @@ impl SlipScratch {
     }
 }
 
-/// A rigid motion q = R(theta) p + t, input px, image axes.
+/// The stick motion q = A p + t, input px, image axes: an affine motion (a rigid motion when A
+/// is a rotation).
 #[derive(Clone, Copy, Debug)]
-struct Rigid {
-    cos: f64,
-    sin: f64,
+struct Motion {
+    /// The linear part, row-major.
+    a: [[f64; 2]; 2],
     t: [f64; 2],
 }
 
-impl Rigid {
+impl Motion {
     /// No motion.
     const IDENTITY: Self = Self {
-        cos: 1.0,
-        sin: 0.0,
+        a: [[1.0, 0.0], [0.0, 1.0]],
         t: [0.0; 2],
     };
 
+    /// A translation by `t`.
+    fn translation(t: [f64; 2]) -> Self {
+        Self {
+            t,
+            ..Self::IDENTITY
+        }
+    }
+
     fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        let a = &self.a;
         [
-            self.cos * p[0] - self.sin * p[1] + self.t[0],
-            self.sin * p[0] + self.cos * p[1] + self.t[1],
+            a[0][0] * p[0] + a[0][1] * p[1] + self.t[0],
+            a[1][0] * p[0] + a[1][1] * p[1] + self.t[1],
         ]
     }
 
-    /// The point p with `apply(p) = q`.
+    /// The point p with `apply(p) = q` (the linear part of a fitted motion is far from
+    /// singular: a stick region is never squashed flat).
     fn invert(&self, q: [f64; 2]) -> [f64; 2] {
+        let a = &self.a;
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
         let (x, y) = (q[0] - self.t[0], q[1] - self.t[1]);
-        [self.cos * x + self.sin * y, -self.sin * x + self.cos * y]
+        [
+            (a[1][1] * x - a[0][1] * y) / det,
+            (-a[1][0] * x + a[0][0] * y) / det,
+        ]
     }
 
-    /// The least-squares rigid motion (2-D Procrustes) of the pairs `use_pair` selects.
-    fn fit(pairs: &[([f64; 2], [f64; 2])], use_pair: impl Fn(usize) -> bool) -> Option<Self> {
+    /// The rotation of the linear part (its polar decomposition's), rad, image axes.
+    fn rotation(&self) -> f64 {
+        let a = &self.a;
+        (a[1][0] - a[0][1]).atan2(a[0][0] + a[1][1])
+    }
+
+    /// The means of the reference and current positions of the pairs `use_pair` selects, and
+    /// their number.
+    fn means(
+        pairs: &[([f64; 2], [f64; 2])],
+        use_pair: &impl Fn(usize) -> bool,
+    ) -> (f64, [f64; 2], [f64; 2]) {
         let (mut n, mut sp, mut sq) = (0.0, [0.0; 2], [0.0; 2]);
         for (i, (p, q)) in pairs.iter().enumerate() {
             if use_pair(i) {
@@ -143,10 +177,16 @@ impl Rigid {
                 sq = [sq[0] + q[0], sq[1] + q[1]];
             }
         }
+        let n1 = f64::max(n, 1.0);
+        (n, [sp[0] / n1, sp[1] / n1], [sq[0] / n1, sq[1] / n1])
+    }
+
+    /// The least-squares rigid motion (2-D Procrustes) of the pairs `use_pair` selects.
+    fn fit_rigid(pairs: &[([f64; 2], [f64; 2])], use_pair: impl Fn(usize) -> bool) -> Option<Self> {
+        let (n, mp, mq) = Self::means(pairs, &use_pair);
         if n < 2.0 {
             return None;
         }
-        let (mp, mq) = ([sp[0] / n, sp[1] / n], [sq[0] / n, sq[1] / n]);
         let (mut a, mut b) = (0.0, 0.0);
         for (i, (p, q)) in pairs.iter().enumerate() {
             if use_pair(i) {
@@ -162,14 +202,67 @@ impl Rigid {
             mq[0] - (cos * mp[0] - sin * mp[1]),
             mq[1] - (sin * mp[0] + cos * mp[1]),
         ];
-        Some(Self { cos, sin, t })
+        Some(Self {
+            a: [[cos, -sin], [sin, cos]],
+            t,
+        })
+    }
+
+    /// The least-squares affine motion of the pairs `use_pair` selects, when their reference
+    /// positions spread at least `min_sd` px (standard deviation) along every direction, so
+    /// that they pin the motion's gradient; `None` otherwise.
+    fn fit_affine(
+        pairs: &[([f64; 2], [f64; 2])],
+        use_pair: impl Fn(usize) -> bool,
+        min_sd: f64,
+    ) -> Option<Self> {
+        let (n, mp, mq) = Self::means(pairs, &use_pair);
+        if n < 3.0 {
+            return None;
+        }
+        // Centred scatter of the reference positions (s) and cross terms with the current
+        // ones (c): A = C S^-1.
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        let mut c = [[0.0; 2]; 2];
+        for (i, (p, q)) in pairs.iter().enumerate() {
+            if use_pair(i) {
+                let (px, py) = (p[0] - mp[0], p[1] - mp[1]);
+                let (qx, qy) = (q[0] - mq[0], q[1] - mq[1]);
+                sxx += px * px;
+                sxy += px * py;
+                syy += py * py;
+                c[0][0] += qx * px;
+                c[0][1] += qx * py;
+                c[1][0] += qy * px;
+                c[1][1] += qy * py;
+            }
+        }
+        // The scatter's smaller eigenvalue over n is the variance along the narrowest
+        // direction.
+        let half_tr = 0.5 * (sxx + syy);
+        let root = (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt();
+        if (half_tr - root) / n < min_sd * min_sd {
+            return None;
+        }
+        let det = sxx * syy - sxy * sxy;
+        let inv = [[syy / det, -sxy / det], [-sxy / det, sxx / det]];
+        let mut a = [[0.0; 2]; 2];
+        for (row, cr) in a.iter_mut().zip(&c) {
+            row[0] = cr[0] * inv[0][0] + cr[1] * inv[1][0];
+            row[1] = cr[0] * inv[0][1] + cr[1] * inv[1][1];
+        }
+        let t = [
+            mq[0] - (a[0][0] * mp[0] + a[0][1] * mp[1]),
+            mq[1] - (a[1][0] * mp[0] + a[1][1] * mp[1]),
+        ];
+        Some(Self { a, t })
     }
 }
 
 /// The shear and slip analysis of one frame, into `out`: the matched markers (`markers`,
 /// working px, `reference` their reference positions) whose current position lies in the
-/// contact mask, the rigid motion most of them follow (the largest group moving together,
-/// fitted as a rigid motion by least squares), the stick
+/// contact mask, the affine motion most of them follow (grown from the largest group moving
+/// together: see [`AFFINE_REFITS`]), the stick
 /// ratio, the slip score, `partial_slip`, and the contact region's mean curl and divergence.
 /// `to_input` turns working px into input px; `spacing_px` is the lattice spacing, input px.
 fn slip(
@@ -179,7 +272,7 @@ fn slip(
     spacing_px: f32,
     scratch: &mut SlipScratch,
     out: &mut ContactFrame,
-) -> Option<Rigid> {
+) -> Option<Motion> {
     let tol = (STICK_TOLERANCE_SPACINGS * spacing_px) as f64;
     scratch.pairs.clear();
     let (mut curl, mut div, mut field) = (0.0f32, 0.0f32, 0u32);
@@ -216,17 +309,15 @@ fn slip(
     if n < MIN_CONTACT_MARKERS {
         return None;
     }
-    let residual = |m: &Rigid, (p, q): &([f64; 2], [f64; 2])| {
+    let residual2 = |m: &Motion, (p, q): &([f64; 2], [f64; 2])| {
         let e = m.apply(*p);
-        ((e[0] - q[0]).powi(2) + (e[1] - q[1]).powi(2)).sqrt()
+        (e[0] - q[0]).powi(2) + (e[1] - q[1]).powi(2)
     };
-    // The stick motion: the largest group of markers that move together, each within half the
-    // tolerance of one of them (so within the tolerance of each other; a wider group would let
-    // one compromise motion explain a slip that spreads the markers' motion over twice the
-    // tolerance), ties to the smaller sum of differences; then the rigid motion of that group
-    // by least squares. The group's displacements are translations: a rotation of the stick
-    // region by theta over a contact of radius R spreads them by theta R, so the rigid fit takes
-    // up only rotations under half the tolerance over the radius. n^2 differences.
+    // The stick motion's seed: the largest group of markers that move together, each within
+    // half the tolerance of one of them (so within the tolerance of each other; a wider group
+    // would let one compromise motion explain a slip that spreads the markers' motion over
+    // twice the tolerance), ties to the smaller sum of differences; the rigid motion of that
+    // group by least squares. n^2 differences.
     let half = 0.5 * tol;
     let half2 = half * half;
     let disp = |(p, q): &([f64; 2], [f64; 2])| [q[0] - p[0], q[1] - p[1]];
@@ -255,24 +346,45 @@ fn slip(
     scratch
         .inlier
         .extend(d.iter().map(|&dj| near2(dj, ds) < half2));
-    let inlier = &scratch.inlier;
-    let stick = Rigid::fit(pairs, |k| inlier[k]).unwrap_or(Rigid {
-        cos: 1.0,
-        sin: 0.0,
-        t: ds,
-    });
+    let mut stick =
+        Motion::fit_rigid(pairs, |k| scratch.inlier[k]).unwrap_or(Motion::translation(ds));
+    // The seed's motion is a near-translation of a small group; the stick region moves with
+    // the object but also spreads under the press (the divergence that the paper reads as
+    // normal load) and shears with the gel: an affine motion, which a rigid one leaves as
+    // residuals growing to the contact's rim. So the stick motion is grown from the seed: the
+    // affine motion of the markers within the tolerance of the current one, refitted until
+    // that set stops changing. A slip whose lag is symmetric about the stick region (a
+    // slipping annulus) has no affine part, so growing does not take it in.
+    let tol2 = tol * tol;
+    let min_sd = AFFINE_MIN_SPREAD_SPACINGS as f64 * spacing_px as f64;
+    for _ in 0..AFFINE_REFITS {
+        let mut changed = false;
+        for (inl, pq) in scratch.inlier.iter_mut().zip(pairs) {
+            let now = residual2(&stick, pq) < tol2;
+            changed |= now != *inl;
+            *inl = now;
+        }
+        if !changed {
+            break;
+        }
+        let inlier = &scratch.inlier;
+        match Motion::fit_affine(pairs, |k| inlier[k], min_sd) {
+            Some(m) => stick = m,
+            None => break,
+        }
+    }
     let (mut k, mut ss) = (0usize, 0.0);
     for pq in pairs {
-        let r = residual(&stick, pq);
-        k += (r < tol) as usize;
-        ss += r * r;
+        let r2 = residual2(&stick, pq);
+        k += (r2 < tol2) as usize;
+        ss += r2;
     }
     let ratio = k as f32 / n as f32;
     out.stick_ratio = Some(ratio);
     out.slip_score = Some(((ss / n as f64).sqrt() / spacing_px as f64) as f32);
     // Image axes: R(theta) with y down turns clockwise as displayed; the sensor frame's angle
     // is counter-clockwise.
-    out.stick_rotation_rad = Some(-(stick.sin.atan2(stick.cos)) as f32);
+    out.stick_rotation_rad = Some(-stick.rotation() as f32);
     // The stick motion's translation at the contact's centroid, sensor frame.
     if let Some(c) = out.centroid_px {
         let c = [c[0] as f64, c[1] as f64];
@@ -309,7 +421,7 @@ pub(crate) struct ContactState {
     /// The anchor's cell centres at the gel's rest positions (reference), input px; empty
     /// before the contact's first frame.
     anchor: Vec<[f64; 2]>,
-    /// The anchor's mean point, input px (the sum of a rigid motion over the anchor's points is
+    /// The anchor's mean point, input px (the sum of an affine motion over the anchor's points is
     /// the motion of this point times their number).
     anchor_mean: [f64; 2],
     /// The slide measured from earlier anchors, input px, image axes.
@@ -334,7 +446,7 @@ impl ContactState {
 
     /// The current footprint (the set cells of `mask`, `out`'s centroid) becomes the anchor,
     /// taken back to the reference by the stick motion `stick`.
-    fn anchor_on(&mut self, mask: &ContactMask, stick: &Rigid) {
+    fn anchor_on(&mut self, mask: &ContactMask, stick: &Motion) {
         self.anchor.clear();
         let (mut sx, mut sy) = (0.0, 0.0);
         for_each_cell(mask, |c| {
@@ -349,7 +461,13 @@ impl ContactState {
 
     /// The slide of the current footprint (`mask`, its `cells` cells with centroid `centroid`)
     /// against the anchor carried by `stick`, input px, image axes (see the type's docs).
-    fn slide(&self, mask: &ContactMask, cells: f64, centroid: [f64; 2], stick: &Rigid) -> [f64; 2] {
+    fn slide(
+        &self,
+        mask: &ContactMask,
+        cells: f64,
+        centroid: [f64; 2],
+        stick: &Motion,
+    ) -> [f64; 2] {
         let (mut kept, mut kx, mut ky) = (0usize, 0.0, 0.0);
         for &p in &self.anchor {
             let q = stick.apply(p);
@@ -456,7 +574,7 @@ pub(crate) fn analyse(
     if state.anchor.is_empty() {
         // The contact's first frame: its footprint is the anchor. Without a stick motion (too
         // few markers in it yet) the gel is taken to be at rest under it.
-        state.anchor_on(&out.mask, &stick.unwrap_or(Rigid::IDENTITY));
+        state.anchor_on(&out.mask, &stick.unwrap_or(Motion::IDENTITY));
         return;
     }
     // Without a stick motion the gel's motion is unknown: no slide is measured this frame.

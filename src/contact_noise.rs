@@ -20,6 +20,19 @@ const SAMPLE_STEP_PX: u32 = 2;
 const MIN_CELL_PX: u32 = 2;
 /// A cell is measured when at least half of its pixels are bare gel (off the dots).
 const MIN_BARE_FRACTION: f32 = 0.5;
+/// The ring around each reference dot reaches this many dot diameters (rounded up to whole
+/// working px) past the dot's mask. A mildly blurred frame spreads each dot's darkness over the
+/// ring (a blur the `faint_dots` flag lets through, Gaussian sigma up to about a fifth of a
+/// diameter, darkens the gel out to about two sigmas past the dot's edge, of which the mask's
+/// own smoothing covers about one); those pixels would darken the cells beside every dot by
+/// more than the threshold and read as a contact all over the gel (a 2 px blur of the GelSight
+/// Mini sample: 1000 px^2 of contact without the ring, none with it).
+const HALO_DIAMETERS: f32 = 0.25;
+/// In the ring, a frame pixel is left out when its smoothed darkness reaches this fraction of
+/// the dots' level: a dot (still there, or blurred over the ring). A ring pixel whose dot has
+/// moved away is bare gel and still measured, so the ring does not thin the cells where the
+/// gel moves (a ring left out whole did: it moved a dragged ellipse's centroid 0.5 px).
+const HALO_LEVEL_FRACTION: f32 = 0.5;
 /// The vote window reaches this many dot diameters from a cell: past a dot's masked disc (its
 /// radius, half a diameter, plus the smoothed rim), so a cell under a dot sees bare cells.
 const VOTE_REACH_DIAMETERS: f32 = 0.75;
@@ -37,7 +50,8 @@ pub(crate) struct ContactCalibration {
     pub(crate) params: ContactParams,
     /// The reference frame, RGB8, input size.
     pub(crate) reference_rgb: Vec<u8>,
-    /// The reference's dot mask, one bit per working px.
+    /// The reference's dot mask, one bit per working px: the dots' plane, then the ring's
+    /// (`params.plane_words` words each).
     pub(crate) reference_dots: Vec<u32>,
     /// The noise of the shading change, intensity levels: the threshold is
     /// [`CONTACT_THRESHOLD_NOISE`] times this.
@@ -87,13 +101,9 @@ impl ContactCalibration {
             cell += 1;
         }
         let (cells_x, cells_y) = grid(cell);
-        let n = (w * h) as usize;
-        let mut reference_dots = vec![0u32; n.div_ceil(32)];
-        for (i, &s) in bufs.smooth.iter().enumerate() {
-            if s >= p.centroid_floor {
-                reference_dots[i >> 5] |= 1 << (i & 31);
-            }
-        }
+        let halo_px = (HALO_DIAMETERS * d).ceil() as usize;
+        let reference_dots = dot_planes(p, &bufs.smooth, halo_px);
+        let plane_words = (w * h).div_ceil(32);
         let step = if cell >= 2 * SAMPLE_STEP_PX {
             SAMPLE_STEP_PX
         } else {
@@ -115,10 +125,11 @@ impl ContactCalibration {
             step,
             min_bare_px: ((MIN_BARE_FRACTION * samples as f32).ceil() as u32).max(1),
             vote_radius,
-            _pad: 0,
+            plane_words,
             dot_level: p.centroid_floor,
             threshold: f32::INFINITY,
-            _pad2: [0.0; 2],
+            halo_level: HALO_LEVEL_FRACTION * p.centroid_floor,
+            _pad2: 0.0,
         };
         let pixel_sigma = immerkaer_sigma(p, rgb, &reference_dots).max(QUANTISATION_NOISE);
         let frames_rms = frames_rms(p, weights, &params, rgb, &reference_dots, noise_frames)?;
@@ -141,6 +152,60 @@ impl ContactCalibration {
             },
         })
     }
+}
+
+/// The reference's dot mask, two planes of one bit per working px: the dots (the pixels whose
+/// smoothed darkness `smooth` reaches the centroid floor), then the ring around them (the dots
+/// grown by a disc of `halo_px` working px, less the dots).
+fn dot_planes(p: &StageParams, smooth: &[f32], halo_px: usize) -> Vec<u32> {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let plane = (w * h).div_ceil(32);
+    let mut words = vec![0u32; 2 * plane];
+    let r = halo_px as isize;
+    // The disc's half-width on each row of the structuring element.
+    let reach: Vec<isize> = (-r..=r)
+        .map(|dy| (((r * r - dy * dy) as f64).sqrt()) as isize)
+        .collect();
+    let dot = |x: usize, y: usize| smooth[y * w + x] >= p.centroid_floor;
+    for y in 0..h {
+        for x in 0..w {
+            if !dot(x, y) {
+                continue;
+            }
+            // Only a dot pixel beside bare gel (or the frame's edge) grows the mask; inner
+            // pixels' discs lie inside their neighbours'.
+            let inner = x > 0
+                && y > 0
+                && x + 1 < w
+                && y + 1 < h
+                && dot(x - 1, y)
+                && dot(x + 1, y)
+                && dot(x, y - 1)
+                && dot(x, y + 1);
+            let (x, y) = (x as isize, y as isize);
+            let i = y as usize * w + x as usize;
+            words[i >> 5] |= 1 << (i & 31);
+            if inner {
+                continue;
+            }
+            for (dy, &half) in (-r..=r).zip(&reach) {
+                let yy = y + dy;
+                if yy < 0 || yy >= h as isize {
+                    continue;
+                }
+                for xx in (x - half).max(0)..=(x + half).min(w as isize - 1) {
+                    let i = yy as usize * w + xx as usize;
+                    words[plane + (i >> 5)] |= 1 << (i & 31);
+                }
+            }
+        }
+    }
+    // The ring is the grown mask less the dots.
+    let (dots, ring) = words.split_at_mut(plane);
+    for (r, &d) in ring.iter_mut().zip(dots.iter()) {
+        *r &= !d;
+    }
+    words
 }
 
 /// Immerkær's fast noise estimate (1996) of each channel, averaged: sqrt(pi / 2) / 6 times the

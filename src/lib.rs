@@ -78,8 +78,9 @@ mod tracker;
 
 pub use calibrate::{Calibration, CalibrationConfig, MIN_MARKERS, MIN_WORKING_SIDE};
 pub use contact::{
-    CONTACT_OFF_LATTICE_CELLS, CONTACT_ON_LATTICE_CELLS, GLOBAL_CHANGE_FRACTION,
-    GROSS_SLIP_SPACINGS, MIN_CONTACT_MARKERS, PARTIAL_SLIP_STICK_RATIO, STICK_TOLERANCE_SPACINGS,
+    AFFINE_MIN_SPREAD_SPACINGS, AFFINE_REFITS, CONTACT_OFF_LATTICE_CELLS, CONTACT_ON_LATTICE_CELLS,
+    GLOBAL_CHANGE_FRACTION, GROSS_SLIP_SPACINGS, MIN_CONTACT_MARKERS, PARTIAL_SLIP_STICK_RATIO,
+    STICK_TOLERANCE_SPACINGS,
 };
 pub use contact_noise::{ContactNoise, CONTACT_THRESHOLD_NOISE};
 pub use cpu::{simd_level, with_simd_level, SimdLevel};
@@ -104,8 +105,9 @@ pub use pair::{pair_features, PairFeatures};
 pub use record::{FeatureRecord, MarkerRecord, SourceRecord};
 pub use scale::{SensorScale, GELSIGHT_MINI_WIDTH_MM, SENSOR_PRESETS};
 pub use synth::{
-    bilinear, press_twist_slide, warp, AffineMap, GelDot, Layout, Press, PressedShape, SplitMix64,
-    SyntheticGel, RANDOM_MIN_DISTANCE_SPACINGS,
+    bilinear, press_twist_slide, pressed_gel, warp, AffineMap, GelDot, Layout, Press, PressKind,
+    PressTruth, PressedShape, SplitMix64, SyntheticGel, PRESS_SHADING, PRESS_SHIFT,
+    RANDOM_MIN_DISTANCE_SPACINGS,
 };
 pub use tactile::{
     BackendKind, ContactFrame, ContactMask, FrameFlags, Marker, MarkerState, TactileFrame,

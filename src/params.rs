@@ -229,15 +229,20 @@ pub struct ContactParams {
     /// measured cells of its (2 r + 1)^2 window pass (which fills the cells under a dot and
     /// removes lone specks).
     pub vote_radius: u32,
-    /// Padding to 16 bytes.
-    pub _pad: u32,
+    /// Words of one bit plane of the reference's dot mask (one bit per working px): the
+    /// buffer holds the dots' plane, then the plane of the ring around them.
+    pub plane_words: u32,
     /// A working pixel whose smoothed darkness reaches this, in the frame or the reference, is a
     /// marker dot (or its rim) and left out, intensity levels.
     pub dot_level: f32,
     /// A cell passes when its shading change reaches this, intensity levels (0-255 scale).
     pub threshold: f32,
+    /// In the ring around a reference dot, a working pixel whose smoothed darkness in the frame
+    /// reaches this is left out too (the dot is still there, or blurred over the ring),
+    /// intensity levels.
+    pub halo_level: f32,
     /// Padding to 16 bytes.
-    pub _pad2: [f32; 2],
+    pub _pad2: f32,
 }
 
 /// The contact stage's frame result: integer moment sums of the mask's cells (exact on both

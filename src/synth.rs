@@ -546,6 +546,138 @@ impl Press {
     }
 }
 
+/// The gel of the pressed-shape sequences (`tacflow synth --press`): 320 x 240, a 20 px square
+/// lattice of 16 x 12 dots of 3.5 px radius. A press of 60-95 px holds 30-60 markers, so one
+/// marker moves a stick ratio by 0.02-0.03, finer than the 0.05 a tracker is held to.
+pub fn pressed_gel() -> SyntheticGel {
+    SyntheticGel {
+        spacing: 20.0,
+        dot_radius: 3.5,
+        origin: [10.0, 10.0],
+        rows: 12,
+        cols: 16,
+        ..SyntheticGel::default()
+    }
+}
+
+/// The pressed shapes of `tacflow synth --press`, on [`pressed_gel`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PressKind {
+    /// A disc of 62 px radius.
+    Disc,
+    /// An ellipse of 95 x 50 px semi-axes, its major axis 0.5 rad counter-clockwise of +x.
+    Ellipse,
+    /// A ring of 45 to 95 px radius (a cup's rim).
+    Ring,
+}
+
+/// The shading change inside the presses of [`PressKind::press`], intensity levels (R, G, B):
+/// 18 levels RMS, three times the contact threshold that 8 rest frames of [`pressed_gel`]
+/// give, as a press tints a gel.
+pub const PRESS_SHADING: [f64; 3] = [24.0, -16.0, 12.0];
+
+/// The drag of the presses of [`PressKind::press`] at full shift, px, image axes: 10 px, five
+/// times the stick tolerance on [`pressed_gel`] (a slip must spread the markers' motion over
+/// more than twice the tolerance to be told from one compromise motion).
+pub const PRESS_SHIFT: [f64; 2] = [9.0, -4.5];
+
+impl PressKind {
+    /// All of them.
+    pub const ALL: [PressKind; 3] = [PressKind::Disc, PressKind::Ellipse, PressKind::Ring];
+
+    /// The name (`disc`, `ellipse`, `ring`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PressKind::Disc => "disc",
+            PressKind::Ellipse => "ellipse",
+            PressKind::Ring => "ring",
+        }
+    }
+
+    /// The press at full drag ([`PRESS_SHIFT`]), shading [`PRESS_SHADING`] inside, a stick
+    /// core of half the shape's depth (the ring's: 0.4 of its half-width around its mid-radius).
+    pub fn press(self) -> Press {
+        let (shape, stick_depth) = match self {
+            PressKind::Disc => (
+                PressedShape::Disc {
+                    centre: [150.0, 118.0],
+                    radius: 62.0,
+                },
+                0.5,
+            ),
+            PressKind::Ellipse => (
+                PressedShape::Ellipse {
+                    centre: [165.0, 120.0],
+                    axes: [95.0, 50.0],
+                    angle: 0.5,
+                },
+                0.5,
+            ),
+            PressKind::Ring => (
+                PressedShape::Ring {
+                    centre: [160.0, 120.0],
+                    radii: [45.0, 95.0],
+                },
+                0.4,
+            ),
+        };
+        Press {
+            shape,
+            shading: PRESS_SHADING,
+            shift: PRESS_SHIFT,
+            stick_depth,
+        }
+    }
+}
+
+/// What a tracker should report of a [`Press`] frame (see [`Press::truth`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PressTruth {
+    /// The footprint's area, px^2.
+    pub area_px2: f64,
+    /// The footprint's centre (its centroid: the shapes are symmetric), px, image axes.
+    pub centroid_px: [f64; 2],
+    /// The direction of the footprint's major axis, rad, counter-clockwise from +x as
+    /// displayed (sensor frame), in (-pi/2, pi/2]; `None` for a disc or a ring.
+    pub orientation_rad: Option<f64>,
+    /// [`Press::stick_ratio`] at the tolerance given.
+    pub stick_ratio: Option<f64>,
+}
+
+impl Press {
+    /// Frame `k` (from 0) of a sequence of `frames` in which the drag grows linearly to
+    /// `shift`: this press with `(k + 1) / frames` of the shift.
+    pub fn ramp(&self, k: u32, frames: u32) -> Press {
+        let s = (k + 1) as f64 / frames.max(1) as f64;
+        Press {
+            shift: [s * self.shift[0], s * self.shift[1]],
+            ..*self
+        }
+    }
+
+    /// The ground truth of this press's frame on `gel`, the stick ratio at `tolerance` px.
+    pub fn truth(&self, gel: &SyntheticGel, tolerance: f64) -> PressTruth {
+        let orientation_rad = match self.shape {
+            PressedShape::Ellipse { axes, angle, .. } if axes[0] != axes[1] => {
+                let half = std::f64::consts::FRAC_PI_2;
+                // The axis is a line: its angle is taken modulo pi.
+                let mut a = angle.rem_euclid(std::f64::consts::PI);
+                if a > half {
+                    a -= std::f64::consts::PI;
+                }
+                Some(a)
+            }
+            _ => None,
+        };
+        PressTruth {
+            area_px2: self.shape.area(),
+            centroid_px: self.footprint_centre(),
+            orientation_rad,
+            stick_ratio: self.stick_ratio(gel, tolerance),
+        }
+    }
+}
+
 /// The displacement field of the bundled synthetic sequence at `frame` of `frames`: a round
 /// indenter presses, twists counter-clockwise (as displayed) and slides right, then releases.
 /// Returns image-axis displacement (dx, dy) in px at image point (x, y).

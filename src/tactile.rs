@@ -250,8 +250,8 @@ pub struct ContactFrame {
     pub shading: Option<f32>,
     /// Matched markers whose position lies in the mask.
     pub contact_markers: usize,
-    /// Fraction of the contact's markers that follow the stick motion (the rigid motion most
-    /// of them follow) within [`STICK_TOLERANCE_SPACINGS`] lattice spacings; `None` with fewer
+    /// Fraction of the contact's markers that follow the stick motion (the affine motion most
+    /// of them follow: the object's motion and the gel's spread under the press) within [`STICK_TOLERANCE_SPACINGS`] lattice spacings; `None` with fewer
     /// than [`MIN_CONTACT_MARKERS`] contact markers.
     ///
     /// [`STICK_TOLERANCE_SPACINGS`]: crate::STICK_TOLERANCE_SPACINGS

@@ -4,7 +4,9 @@
 //! 1. `measure_cells`, one cell (`cell` x `cell` working px) at a time: the cell's samples (every
 //!    `step`-th working pixel on both axes, read at its block's centre input pixel) off the
 //!    marker dots (smoothed darkness below `dot_level` in the frame and in the reference's dot
-//!    mask) add up the frame's R, G and B minus the reference's (exact i32 sums). A cell with at
+//!    mask; in the ring around the reference's dots, below `halo_level` in the frame: a dot
+//!    still there, or blurred over the ring, would darken the cell) add up the frame's R, G and
+//!    B minus the reference's (exact i32 sums). A cell with at
 //!    least `min_bare_px` such samples is measured: its shading
 //!    change is the RMS over the three channels of the mean difference, intensity levels; it
 //!    passes when that reaches `threshold` (compared as 3 T^2 px^2 <= the sum of squares, so
@@ -49,7 +51,8 @@ pub struct ContactBuffers {
     /// The packed mask, 32 cells a word.
     pub mask: Vec<u32>,
     /// Every cell's samples off the reference's dots, cell after cell: the working pixel's
-    /// index, its sample's first input byte, and the reference's R, G, B there (bits 0, 8, 16).
+    /// index, its sample's first input byte, and the reference's R, G, B there (bits 0, 8, 16)
+    /// with [`RING_BIT`] set for a sample in the ring around a dot.
     samples: Vec<[u32; 3]>,
     /// Where cell k's samples start in `samples` (one more entry than cells).
     cell_start: Vec<u32>,
@@ -66,8 +69,9 @@ pub struct ContactBuffers {
 
 impl ContactBuffers {
     /// Buffers for the cell grid of `c`, with each cell's samples off the reference's dots
-    /// (`reference_dots`, one bit per working pixel of `p`) and the reference's pixels there
-    /// (`reference_rgb`, RGB8, input size).
+    /// (`reference_dots`, one bit per working pixel of `p`: the dots' plane, then the ring's,
+    /// `c.plane_words` words each) and the reference's pixels there (`reference_rgb`, RGB8,
+    /// input size).
     pub fn new(
         p: &StageParams,
         c: &ContactParams,
@@ -92,13 +96,17 @@ impl ContactBuffers {
                 for x in (cx * cell + step / 2..(cx + 1) * cell).step_by(step) {
                     let i = y * w + x;
                     if !bit(reference_dots, i) {
+                        let ring = bit(&reference_dots[c.plane_words as usize..], i);
                         // The sample's input pixel: its block's centre pixel.
                         let o = ((y * f + f / 2) * iw + x * f + f / 2) * 3;
                         let r = &reference_rgb[o..o + 3];
                         for (s, &v) in sum.iter_mut().zip(r) {
                             *s += v as i32;
                         }
-                        let packed = r[0] as u32 | (r[1] as u32) << 8 | (r[2] as u32) << 16;
+                        let packed = r[0] as u32
+                            | (r[1] as u32) << 8
+                            | (r[2] as u32) << 16
+                            | if ring { RING_BIT } else { 0 };
                         samples.push([i as u32, o as u32, packed]);
                     }
                 }
@@ -119,6 +127,9 @@ impl ContactBuffers {
         }
     }
 }
+
+/// Bit of a packed sample (above its reference R, G, B) set in the ring around a dot.
+const RING_BIT: u32 = 1 << 24;
 
 /// Whether working pixel `i` is a dot of the reference: bit `i % 32` of word `i / 32`.
 #[inline(always)]
@@ -146,7 +157,8 @@ pub fn contact(
 /// shader's cell-by-cell loop).
 pub fn measure_cells(c: &ContactParams, rgb: &[u8], smooth: &[f32], bufs: &mut ContactBuffers) {
     let thr3 = 3.0 * c.threshold * c.threshold;
-    let level = c.dot_level;
+    // The level a sample's frame darkness is held to: in the ring around a dot, the lower one.
+    let levels = [c.dot_level, c.halo_level];
     for (k, (state, shading)) in bufs.state.iter_mut().zip(&mut bufs.shading).enumerate() {
         let list = &bufs.samples[bufs.cell_start[k] as usize..bufs.cell_start[k + 1] as usize];
         // The frame over the bare samples, the reference over the others.
@@ -154,7 +166,7 @@ pub fn measure_cells(c: &ContactParams, rgb: &[u8], smooth: &[f32], bufs: &mut C
         let mut covered = [0u32; 3];
         let mut bare = 0u32;
         for &[i, o, r] in list {
-            if smooth[i as usize] < level {
+            if smooth[i as usize] < levels[(r >> 24) as usize] {
                 let o = o as usize;
                 let pa = &rgb[o..o + 3];
                 frame[0] += pa[0] as i32;
@@ -164,7 +176,7 @@ pub fn measure_cells(c: &ContactParams, rgb: &[u8], smooth: &[f32], bufs: &mut C
             } else {
                 covered[0] += r & 0xff;
                 covered[1] += (r >> 8) & 0xff;
-                covered[2] += r >> 16;
+                covered[2] += (r >> 16) & 0xff;
             }
         }
         let reference = bufs.reference_sums[k];

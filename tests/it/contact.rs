@@ -7,25 +7,15 @@
 use tacflow_test_support as common;
 
 use tacflow::{
-    BackendChoice, MarkerTracker, Press, PressedShape, SyntheticGel, TactileFrame, TrackerConfig,
-    STICK_TOLERANCE_SPACINGS,
+    BackendChoice, MarkerTracker, Press, PressKind, PressedShape, SyntheticGel, TactileFrame,
+    TrackerConfig, PRESS_SHADING as SHADING, STICK_TOLERANCE_SPACINGS,
 };
 
-/// A 320 x 240 gel with a 20 px lattice: a contact of 60-70 px radius holds 30-40 markers, so
-/// one marker moves the stick ratio by about 0.03.
+/// The gel of `tacflow synth --press`: a 20 px lattice, so a contact of 60-70 px radius holds
+/// 30-40 markers and one marker moves the stick ratio by about 0.03.
 fn dense_gel() -> SyntheticGel {
-    SyntheticGel {
-        spacing: 20.0,
-        dot_radius: 3.5,
-        origin: [10.0, 10.0],
-        rows: 12,
-        cols: 16,
-        ..SyntheticGel::default()
-    }
+    tacflow::pressed_gel()
 }
-
-/// The shading change of the synthetic presses, intensity levels (R, G, B).
-const SHADING: [f64; 3] = [24.0, -16.0, 12.0];
 
 /// Frames of the gel at rest with new noise, the calibration's noise frames.
 const NOISE_FRAMES: u64 = 8;
@@ -56,55 +46,15 @@ fn lone() -> TrackerConfig {
 }
 
 /// Frames over which a press's drag grows to its full shift.
-const RAMP_FRAMES: u64 = 5;
+const RAMP_FRAMES: u32 = 5;
 
-/// The presses of the ground truth: each shape with a shading change inside (a press tints
-/// the gel: here 18 levels RMS over R, G, B, three times the threshold that 8 noise frames of
+/// The presses of the ground truth, those of `tacflow synth --press`: each shape with a shading
+/// change inside (18 levels RMS over R, G, B, three times the threshold that 8 noise frames of
 /// this gel give) and a 10 px drag of its stick core, which the slipping annulus follows less
-/// and less. A slip must spread the markers' motion over more than twice the stick tolerance
-/// (2 px on this gel) to be told from one compromise motion: 10 px is 5 tolerances.
+/// and less (five stick tolerances: a slip must spread the markers' motion over more than twice
+/// the tolerance to be told from one compromise motion).
 fn presses() -> Vec<(&'static str, Press)> {
-    let shading = SHADING;
-    let shift = [9.0, -4.5];
-    vec![
-        (
-            "disc",
-            Press {
-                shape: PressedShape::Disc {
-                    centre: [150.0, 118.0],
-                    radius: 62.0,
-                },
-                shading,
-                shift,
-                stick_depth: 0.5,
-            },
-        ),
-        (
-            "ellipse",
-            Press {
-                shape: PressedShape::Ellipse {
-                    centre: [165.0, 120.0],
-                    axes: [95.0, 50.0],
-                    angle: 0.5,
-                },
-                shading,
-                shift,
-                stick_depth: 0.5,
-            },
-        ),
-        (
-            "ring",
-            Press {
-                shape: PressedShape::Ring {
-                    centre: [160.0, 120.0],
-                    radii: [45.0, 95.0],
-                },
-                shading,
-                shift,
-                stick_depth: 0.4,
-            },
-        ),
-    ]
+    PressKind::ALL.map(|k| (k.name(), k.press())).to_vec()
 }
 
 /// The tracker's contact of `press` on `gel`, reached in [`RAMP_FRAMES`] frames of a sequence
@@ -113,18 +63,22 @@ fn presses() -> Vec<(&'static str, Press)> {
 fn contact_of(gel: &SyntheticGel, press: &Press) -> (TactileFrame, f64, MarkerTracker) {
     let mut tracker = tracker_of(gel, &TrackerConfig::default());
     let mut f = TactileFrame::default();
-    for k in 1..=RAMP_FRAMES {
-        let s = k as f64 / RAMP_FRAMES as f64;
-        let step = Press {
-            shift: [s * press.shift[0], s * press.shift[1]],
-            ..*press
-        };
+    for k in 0..RAMP_FRAMES {
+        let step = press.ramp(k, RAMP_FRAMES);
         tracker
-            .process_into(gel.width, gel.height, step.render(gel, k).as_raw(), &mut f)
+            .process_into(
+                gel.width,
+                gel.height,
+                step.render(gel, k as u64 + 1).as_raw(),
+                &mut f,
+            )
             .expect("process");
     }
     let tol = STICK_TOLERANCE_SPACINGS as f64 * tracker.calibration().spacing_px() as f64;
-    let truth = press.stick_ratio(gel, tol).expect("markers in the press");
+    let truth = press
+        .truth(gel, tol)
+        .stick_ratio
+        .expect("markers in the press");
     (f, truth, tracker)
 }
 
@@ -136,9 +90,10 @@ fn synthetic_presses_give_their_area_centroid_orientation_and_stick_ratio() {
         let c = &f.contact;
         assert!(f.flags.is_clear(), "{name}: flags {:?}", f.flags.names());
         assert!(c.in_contact, "{name}: not in contact (area {})", c.area_px2);
-        let area = press.shape.area();
+        let t = press.truth(&gel, 0.0);
+        let area = t.area_px2;
         let area_err = (c.area_px2 as f64 - area) / area;
-        let centre = press.footprint_centre();
+        let centre = t.centroid_px;
         let cen = c.centroid_px.expect("a centroid");
         let cen_err =
             ((cen[0] as f64 - centre[0]).powi(2) + (cen[1] as f64 - centre[1]).powi(2)).sqrt();
@@ -173,7 +128,13 @@ fn synthetic_presses_give_their_area_centroid_orientation_and_stick_ratio() {
             (stick - truth).abs() <= 0.05,
             "{name}: stick ratio {stick:.3}, true {truth:.3}"
         );
-        if let PressedShape::Ellipse { angle, axes, .. } = press.shape {
+        assert_eq!(
+            t.orientation_rad.is_some(),
+            name == "ellipse",
+            "{name}: an orientation"
+        );
+        if let (Some(angle), PressedShape::Ellipse { axes, .. }) = (t.orientation_rad, press.shape)
+        {
             let got = c.orientation_rad.expect("an orientation") as f64;
             // Axes are undirected: compare modulo pi.
             let d = (got - angle + std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI)
@@ -248,6 +209,62 @@ fn a_press_that_sticks_but_for_its_rim_has_no_slip() {
         "{t:?}"
     );
     assert!(c.stick_rotation_rad.expect("a rotation").abs() < 0.005);
+}
+
+/// A press that sticks all over while the gel under it spreads (8 % divergence, as a pressed
+/// indenter spreads the GelSight Mini's markers by 4-12 %) and turns: every marker follows the
+/// stick motion (affine), no slip. A rigid stick motion leaves the spread as residuals of up to
+/// 2.5 px at the rim (over the 2 px tolerance).
+#[test]
+fn a_stuck_press_that_spreads_the_gel_has_no_slip() {
+    let gel = dense_gel();
+    let mut tracker = tracker_of(&gel, &TrackerConfig::default());
+    let (c0, r) = ([160.0, 120.0], 62.0);
+    let mut f = TactileFrame::default();
+    for k in 0..RAMP_FRAMES {
+        let s = (k + 1) as f64 / RAMP_FRAMES as f64;
+        // Dilation by 4 % (divergence 0.08), a 0.01 rad turn, a 6 px drag, inside the disc.
+        let (dil, turn, drag) = (0.04 * s, 0.01 * s, [6.0 * s, -3.0 * s]);
+        let field = move |x: f64, y: f64| {
+            let (dx, dy) = (x - c0[0], y - c0[1]);
+            if dx.hypot(dy) > r + 2.0 * gel_spacing() {
+                return (0.0, 0.0);
+            }
+            (
+                dil * dx - turn * dy + drag[0],
+                dil * dy + turn * dx + drag[1],
+            )
+        };
+        let at = [c0[0] + drag[0], c0[1] + drag[1]];
+        let frame = gel.render_pressed(k as u64 + 1, field, |x, y| {
+            if (x - at[0]).hypot(y - at[1]) <= r {
+                SHADING
+            } else {
+                [0.0; 3]
+            }
+        });
+        tracker
+            .process_into(gel.width, gel.height, frame.as_raw(), &mut f)
+            .expect("process");
+    }
+    let c = &f.contact;
+    assert!(c.in_contact);
+    let stick = c.stick_ratio.expect("a stick ratio");
+    eprintln!(
+        "spreading press: stick ratio {stick:.3} of {} markers, slip score {:?}, rotation {:?}",
+        c.contact_markers, c.slip_score, c.stick_rotation_rad
+    );
+    assert!(stick >= 0.95, "stick ratio {stick}");
+    assert!(!c.partial_slip && !c.gross_slip, "{c:?}");
+    // Image y down: a turn of +0.01 as drawn (x' = x - t y) is clockwise on screen, so the
+    // sensor frame's counter-clockwise angle is -0.01.
+    let rot = c.stick_rotation_rad.expect("a rotation");
+    assert!((rot + 0.01).abs() < 0.003, "rotation {rot}");
+}
+
+/// The lattice spacing of [`dense_gel`], px.
+fn gel_spacing() -> f64 {
+    dense_gel().spacing
 }
 
 /// A contact that slides across the gel: its shading moves, the gel under it stays.
@@ -565,11 +582,11 @@ fn bad_frames_give_flags_never_a_contact() {
         assert!(!f.contact.in_contact, "{name}: in contact");
         assert!(!f.flags.is_clear(), "{name}: no flag");
     }
-    // Milder blurs (up to 1.5 px) need no flag and do not read as a contact. Between them and
-    // the flagged 3 px lies a known gap: a 2 px blur keeps 0.89 of the dots' contrast (a
-    // press keeps 0.96 or more), is not flagged, and its mask (about 1 000 px^2) just passes
-    // one lattice cell; stated in the closing note.
-    for sigma in [1.0, 1.5] {
+    // Milder blurs need no flag and do not read as a contact. A 2 px blur keeps 0.89 of the
+    // dots' contrast (a press keeps 0.96 or more) and is not flagged; before the contact stage
+    // left out the ring around the dots where the frame is still dark, the dots' spread halos
+    // read as a contact of about 1000 px^2 (one lattice cell).
+    for sigma in [1.0, 1.5, 2.0, 2.5] {
         let f = tracker
             .process(&image::imageops::blur(&good, sigma))
             .expect("process");

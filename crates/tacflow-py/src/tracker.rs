@@ -513,7 +513,7 @@ impl PyTactileFrame {
         self.inner.contact.contact_markers
     }
     /// Fraction of the contact's markers within 0.1 lattice spacings of the stick motion (the
-    /// rigid motion of the largest group of them moving together); None under 4 of them.
+    /// affine motion grown from the largest group of them moving together); None under 4.
     #[getter]
     fn stick_ratio(&self) -> Option<f32> {
         self.inner.contact.stick_ratio
