@@ -31,6 +31,10 @@ pub const AFFINE_REFITS: usize = 6;
 /// markers reaches it and pins the motion's gradient; a row of markers does not (the fit stays
 /// the seed's rigid motion then).
 pub const AFFINE_MIN_SPREAD_SPACINGS: f32 = 0.5;
+/// A competing seed of the stick motion is the affine motion of the markers within this many
+/// lattice spacings of one marker at rest: its 3 x 3 block of neighbours, the smallest
+/// neighbourhood that pins a gradient in both directions.
+pub const LOCAL_SEED_SPACINGS: f32 = 1.5;
 /// `partial_slip` is set when the stick ratio falls below this: less than 70 % of the contact's
 /// markers follow one stick motion.
 pub const PARTIAL_SLIP_STICK_RATIO: f32 = 0.7;
@@ -348,6 +352,30 @@ fn slip(
         .extend(d.iter().map(|&dj| near2(dj, ds) < half2));
     let mut stick =
         Motion::fit_rigid(pairs, |k| scratch.inlier[k]).unwrap_or(Motion::translation(ds));
+    let tol2 = tol * tol;
+    let min_sd = AFFINE_MIN_SPREAD_SPACINGS as f64 * spacing_px as f64;
+    // Competing seeds: each marker's neighbourhood (the markers within
+    // `LOCAL_SEED_SPACINGS` of it at rest) fitted as an affine motion. In a stuck region that
+    // spreads, the group moving together is a thin band (the displacements differ by more than
+    // the tolerance across the region), from which no gradient can be grown; a neighbourhood
+    // pins the gradient. The seed explaining the most markers within the tolerance wins (ties
+    // to the group moving together).
+    let inliers_of = |m: &Motion| pairs.iter().filter(|pq| residual2(m, pq) < tol2).count();
+    let mut best_count = inliers_of(&stick);
+    let reach2 = (LOCAL_SEED_SPACINGS as f64 * spacing_px as f64).powi(2);
+    for (p0, _) in pairs {
+        let near = |k: usize| near2(pairs[k].0, *p0) <= reach2;
+        if let Some(m) = Motion::fit_affine(pairs, near, min_sd) {
+            let count = inliers_of(&m);
+            if count > best_count {
+                best_count = count;
+                stick = m;
+            }
+        }
+    }
+    for (inl, pq) in scratch.inlier.iter_mut().zip(pairs) {
+        *inl = residual2(&stick, pq) < tol2;
+    }
     // The seed's motion is a near-translation of a small group; the stick region moves with
     // the object but also spreads under the press (the divergence that the paper reads as
     // normal load) and shears with the gel: an affine motion, which a rigid one leaves as
@@ -355,9 +383,12 @@ fn slip(
     // affine motion of the markers within the tolerance of the current one, refitted until
     // that set stops changing. A slip whose lag is symmetric about the stick region (a
     // slipping annulus) has no affine part, so growing does not take it in.
-    let tol2 = tol * tol;
-    let min_sd = AFFINE_MIN_SPREAD_SPACINGS as f64 * spacing_px as f64;
     for _ in 0..AFFINE_REFITS {
+        let inlier = &scratch.inlier;
+        match Motion::fit_affine(pairs, |k| inlier[k], min_sd) {
+            Some(m) => stick = m,
+            None => break,
+        }
         let mut changed = false;
         for (inl, pq) in scratch.inlier.iter_mut().zip(pairs) {
             let now = residual2(&stick, pq) < tol2;
@@ -366,11 +397,6 @@ fn slip(
         }
         if !changed {
             break;
-        }
-        let inlier = &scratch.inlier;
-        match Motion::fit_affine(pairs, |k| inlier[k], min_sd) {
-            Some(m) => stick = m,
-            None => break,
         }
     }
     let (mut k, mut ss) = (0usize, 0.0);

@@ -6,7 +6,9 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde_json::json;
-use tacflow::{press_twist_slide, Layout, SyntheticGel};
+use tacflow::{
+    press_twist_slide, pressed_gel, Layout, PressKind, SyntheticGel, STICK_TOLERANCE_SPACINGS,
+};
 
 /// `--layout`: where the dots sit.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -25,6 +27,27 @@ impl From<LayoutArg> for Layout {
             LayoutArg::Square => Layout::Square,
             LayoutArg::Hex => Layout::Hex,
             LayoutArg::Random => Layout::Random,
+        }
+    }
+}
+
+/// `--press`: the pressed shape of a contact sequence.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum PressArg {
+    /// A disc.
+    Disc,
+    /// An ellipse.
+    Ellipse,
+    /// A ring (a cup's rim).
+    Ring,
+}
+
+impl From<PressArg> for PressKind {
+    fn from(p: PressArg) -> Self {
+        match p {
+            PressArg::Disc => PressKind::Disc,
+            PressArg::Ellipse => PressKind::Ellipse,
+            PressArg::Ring => PressKind::Ring,
         }
     }
 }
@@ -58,7 +81,18 @@ pub struct SynthArgs {
     /// Worn gel: fraction of the dots left out (0 to 1).
     #[arg(long, default_value_t = 0.0)]
     missing_fraction: f64,
+    /// Instead of the press, twist and slide: a contact sequence of this pressed shape on a
+    /// 20 px lattice, with a shading change inside and a drag growing to 10 px over the frames
+    /// (a stick core and a slipping annulus), its contact's area, centroid, orientation and
+    /// stick ratio in ground_truth.json, and rest_NNNN.png: frames of the gel at rest with new
+    /// noise, for the contact threshold. Not with the layout and dot options.
+    #[arg(long, value_enum)]
+    press: Option<PressArg>,
 }
+
+/// Rest frames written with `--press`: the contact threshold measured on 8 frames of new noise
+/// is about a third of the bound that the reference alone gives.
+const REST_FRAMES: u32 = 8;
 
 /// The committed sequence, rewritten by `tacflow synth --force` without `--out`.
 const COMMITTED: &str = "samples/synthetic";
@@ -66,9 +100,10 @@ const COMMITTED: &str = "samples/synthetic";
 const MAX_FRAMES: u32 = 10_000;
 
 /// The files a run writes into `out`.
-fn outputs(out: &Path, frames: u32) -> Vec<PathBuf> {
+fn outputs(out: &Path, frames: u32, rest: u32) -> Vec<PathBuf> {
     let mut v = vec![out.join("ref.png"), out.join("ground_truth.json")];
     v.extend((0..frames).map(|k| out.join(format!("frame_{k:04}.png"))));
+    v.extend((0..rest).map(|k| out.join(format!("rest_{k:04}.png"))));
     v
 }
 
@@ -92,6 +127,17 @@ pub fn run(a: SynthArgs) -> Result<ExitCode> {
         "--missing-fraction must be at least 0 and below 1, got {}",
         a.missing_fraction
     );
+    if a.press.is_some() {
+        anyhow::ensure!(
+            a.dot_size_spread == 0.0
+                && a.large_dot_fraction == 0.0
+                && a.missing_fraction == 0.0
+                && matches!(a.layout, LayoutArg::Square),
+            "--press draws its own gel: no --layout, --dot-size-spread, --large-dot-fraction or --missing-fraction"
+        );
+        // Never into the committed sequence's folder by default.
+        anyhow::ensure!(a.out.is_some(), "--press needs --out DIR");
+    }
     let out = match a.out {
         Some(p) => p,
         None if a.force => PathBuf::from(COMMITTED),
@@ -104,7 +150,8 @@ pub fn run(a: SynthArgs) -> Result<ExitCode> {
         bail!("--out {} exists and is not a folder", out.display());
     }
     if !a.force {
-        if let Some(p) = outputs(&out, a.frames).iter().find(|p| p.exists()) {
+        let rest = if a.press.is_some() { REST_FRAMES } else { 0 };
+        if let Some(p) = outputs(&out, a.frames, rest).iter().find(|p| p.exists()) {
             bail!(
                 "{} exists; use --force to overwrite the sequence in {}",
                 p.display(),
@@ -113,6 +160,9 @@ pub fn run(a: SynthArgs) -> Result<ExitCode> {
         }
     }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    if let Some(kind) = a.press {
+        return write_press(&out, kind.into(), a.frames, a.seed);
+    }
     let gel = SyntheticGel {
         seed: a.seed,
         layout: a.layout.into(),
@@ -175,6 +225,85 @@ pub fn run(a: SynthArgs) -> Result<ExitCode> {
     eprintln!(
         "wrote {} frames, ref.png and ground_truth.json to {}",
         a.frames,
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Saves `img` as `out/name`.
+fn save(out: &Path, name: &str, img: &image::RgbImage) -> Result<()> {
+    let path = out.join(name);
+    img.save(&path)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// `--press`: the contact sequence of `kind` and its ground truth.
+fn write_press(out: &Path, kind: PressKind, frames: u32, seed: u64) -> Result<ExitCode> {
+    let gel = SyntheticGel {
+        seed,
+        ..pressed_gel()
+    };
+    let full = kind.press();
+    let lattice = gel.lattice();
+    // The tracker's stick tolerance on this lattice.
+    let tolerance = STICK_TOLERANCE_SPACINGS as f64 * gel.spacing;
+    save(out, "ref.png", &gel.render(0, |_, _| (0.0, 0.0)))?;
+    // Rest frames take noise seeds past the sequence's (frame numbers 100 000 on).
+    let rest: Vec<String> = (0..REST_FRAMES)
+        .map(|k| {
+            let name = format!("rest_{k:04}.png");
+            save(
+                out,
+                &name,
+                &gel.render(100_000 + k as u64, |_, _| (0.0, 0.0)),
+            )?;
+            Ok(name)
+        })
+        .collect::<Result<_>>()?;
+    let mut truth = Vec::new();
+    for k in 0..frames {
+        let press = full.ramp(k, frames);
+        let name = format!("frame_{k:04}.png");
+        save(out, &name, &press.render(&gel, k as u64 + 1))?;
+        let t = press.truth(&gel, tolerance);
+        // Sensor frame (x right, z up), px.
+        let disp: Vec<[f64; 2]> = lattice
+            .iter()
+            .map(|p| {
+                let (dx, dy) = press.displacement(p[0], p[1]);
+                [dx, -dy]
+            })
+            .collect();
+        truth.push(json!({
+            "frame": name,
+            "shift_px": [press.shift[0], -press.shift[1]],
+            "contact_area_px2": t.area_px2,
+            "contact_centroid_px": t.centroid_px,
+            "contact_orientation_rad": t.orientation_rad,
+            "stick_ratio": t.stick_ratio,
+            "displacement_px": disp,
+        }));
+    }
+    let gt = json!({
+        "description": format!(
+            "tacflow synthetic press: a {} touching the gel, its drag growing over the frames; a stick core moves with it, a slipping annulus less and less",
+            kind.name()
+        ),
+        "press": kind.name(),
+        "width": gel.width, "height": gel.height, "spacing_px": gel.spacing,
+        "dot_radius_px": gel.dot_radius, "noise_levels": gel.noise, "seed": gel.seed,
+        "shading_levels": full.shading,
+        "stick_tolerance_px": tolerance,
+        "rest_frames": rest,
+        "reference_px": lattice,
+        "frames": truth,
+    });
+    let path = out.join("ground_truth.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&gt)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    eprintln!(
+        "wrote {frames} frames of a pressed {}, {REST_FRAMES} rest frames, ref.png and ground_truth.json to {}",
+        kind.name(),
         out.display()
     );
     Ok(ExitCode::SUCCESS)

@@ -160,3 +160,76 @@ fn synth_layouts_uneven_and_worn_gels_write_their_ground_truth() {
         std::fs::remove_dir_all(&out).ok();
     }
 }
+
+/// `tacflow synth --press ellipse`: the frames, rest frames and ground truth it writes are the
+/// library's press, and the tracker recovers the contact from the files within the issue's
+/// tolerances (area 10 %, centroid 1 px, orientation 5 degrees, stick ratio 0.05).
+#[test]
+fn synth_press_writes_a_contact_sequence_and_its_ground_truth() {
+    let guard = tacflow_test_support::TempDir::new("tacflow-synth", "press");
+    let out = guard.join("ellipse");
+    let status = crate::tacflow()
+        .args(["synth", "--press", "ellipse", "--frames", "5", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let gt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ground_truth.json")).unwrap())
+            .unwrap();
+    assert_eq!(gt["press"], "ellipse");
+    let load = |name: &str| tacflow_io::load_rgb(&out.join(name)).unwrap();
+    let reference = load("ref.png");
+    let rest: Vec<image::RgbImage> = gt["rest_frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| load(n.as_str().unwrap()))
+        .collect();
+    assert_eq!(rest.len(), 8);
+    let rest: Vec<&[u8]> = rest.iter().map(|f| f.as_raw().as_slice()).collect();
+    let mut t = MarkerTracker::with_noise_frames(
+        reference.width(),
+        reference.height(),
+        reference.as_raw(),
+        &rest,
+        &TrackerConfig::default(),
+    )
+    .unwrap();
+    let frames = gt["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 5);
+    let mut last = None;
+    for fr in frames {
+        last = Some(t.process(&load(fr["frame"].as_str().unwrap())).unwrap());
+    }
+    let (f, fr) = (last.unwrap(), frames.last().unwrap());
+    let c = &f.contact;
+    assert!(c.in_contact && f.flags.is_clear(), "{:?}", f.flags.names());
+    let num = |v: &serde_json::Value| v.as_f64().unwrap();
+    let area = num(&fr["contact_area_px2"]);
+    assert!(
+        (c.area_px2 as f64 - area).abs() <= 0.1 * area,
+        "area {}",
+        c.area_px2
+    );
+    let centre = &fr["contact_centroid_px"];
+    let cen = c.centroid_px.unwrap();
+    let off = (cen[0] as f64 - num(&centre[0])).hypot(cen[1] as f64 - num(&centre[1]));
+    assert!(off <= 1.0, "centroid {off:.2} px off");
+    let angle = num(&fr["contact_orientation_rad"]);
+    let got = c.orientation_rad.unwrap() as f64;
+    assert!(
+        (got - angle).abs().to_degrees() <= 5.0,
+        "orientation {got}, true {angle}"
+    );
+    let stick = num(&fr["stick_ratio"]);
+    let got = c.stick_ratio.unwrap() as f64;
+    assert!(
+        (got - stick).abs() <= 0.05,
+        "stick ratio {got}, true {stick}"
+    );
+    // The file's truth is the library's.
+    let press = tacflow::PressKind::Ellipse.press().ramp(4, 5);
+    assert_eq!(num(&fr["shift_px"][0]), press.shift[0]);
+    assert_eq!(num(&fr["shift_px"][1]), -press.shift[1]);
+}
