@@ -8,20 +8,41 @@
 //    pred2 prediction, each such dot the nearest unassigned prediction within the same radius
 //    (loops in index order, so ties go to the lower index); a pair is matched only when the
 //    choice is mutual. Pass 1 runs it on the predictions as given.
-// 2. fit_affine (one workgroup): least-squares affine motion q = A p + b from the pass-1 pairs
+// 2. neighbour_support + release_unsupported: a pass-1 pair is kept only when more of its
+//    matched lattice neighbours (the calibration's table) moved with it than against it, "with"
+//    meaning their displacements from the predictions differ by under
+//    NEIGHBOUR_AGREEMENT_SPACINGS; a pair that no neighbour confirms is released. A marker that
+//    moved past `match_radius` (the outer markers of a lone frame rotated by a few degrees) can
+//    only have found another marker's dot, off its neighbours' displacements by a dot distance.
+//    neighbour_support writes the kept dot to marker_best (free until the next pass).
+// 3. fit_affine (one workgroup): least-squares affine motion q = A p + b from the kept pairs
 //    (prediction -> dot) with the twin's two passes: means, then centred second moments (each a
 //    strided per-invocation sum followed by a fixed tree, deterministic), then
 //    affine_from_moments with the twin's fallbacks (fewer than AFFINE_MIN_PAIRS pairs or a
 //    degenerate spread, see solve_lsq_2x2: a translation; no pairs: the identity).
-// 3. predict_affine writes pred2 = A pred + b, and pass 2 is the same mutual pass again: it
-//    matches the unmatched markers to the dots nobody claimed. field.wgsl reads pred2 (the
-//    affine prediction) for the markers that stay unmatched.
+//    predict_affine writes pred2 = A pred + b.
+// 4. release_off_model: a kept pair whose dot lies beyond `match_radius` of pred2 is released
+//    (a region that slipped by one lattice step agrees within itself, not with the model).
+// 5. Pass 2 is the same mutual pass on pred2: it matches the unmatched markers to the dots
+//    nobody claimed.
+// 6. restore_predictions (pred2 = pred), pass 3, the same mutual pass on the predictions again
+//    (a released pair whose dot no affine prediction took is matched back: motion the affine
+//    model does not describe), then predict_affine again: field.wgsl reads pred2 (the affine
+//    prediction) for the markers that stay unmatched.
+// Steps 2 to 6 run MATCH_ROUNDS times (the host's loop, src/gpu/match_dots.rs; the twin's
+// constant): the second round checks the whole assignment and refits the model to it.
 // The number of dots is `counts.kept` from detect; per-dot passes cover the dot list's capacity
 // and stop at `kept`.
 
 // The affine fit needs this many pairs; with fewer it is a translation.
 // Keep in sync with `AFFINE_MIN_PAIRS` in src/cpu/match_dots.rs.
 const AFFINE_MIN_PAIRS: u32 = 3u;
+
+// Two lattice neighbours' displacements agree (step 2) when they differ by less than this many
+// lattice spacings: a smooth field moves neighbours together (0.14 spacings apart under a 5
+// degree rotation), another marker's dot is at least 0.7 spacings away. Keep in sync with
+// `NEIGHBOUR_AGREEMENT_SPACINGS` in src/cpu/match_dots.rs.
+const NEIGHBOUR_AGREEMENT_SPACINGS: f32 = 0.3;
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> counts: DetectCounts;
@@ -33,6 +54,7 @@ const AFFINE_MIN_PAIRS: u32 = 3u;
 @group(0) @binding(7) var<storage, read_write> assign: array<u32>;
 @group(0) @binding(8) var<storage, read_write> dot_claimed: array<u32>;
 @group(0) @binding(9) var<storage, read_write> affine: Affine;
+@group(0) @binding(10) var<storage, read> neighbors: array<u32>;
 
 fn dist2(a: vec2<f32>, d: Dot) -> f32 {
     let dx = d.x - a.x;
@@ -221,4 +243,84 @@ fn predict_affine(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = pred[i];
     let a = affine.a;
     pred2[i] = vec2<f32>(a.x * p.x + a.y * p.y + affine.b.x, a.z * p.x + a.w * p.y + affine.b.y);
+}
+
+// The twin's neighbour_support, for marker i: marker_best[i] is its pass-1 dot when more of its
+// matched neighbours agree with its displacement than disagree, else NONE.
+@compute @workgroup_size(WG_1D, 1, 1)
+fn neighbour_support(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
+    let j = assign[i];
+    var keep = j;
+    if (j != NONE) {
+        let tol = NEIGHBOUR_AGREEMENT_SPACINGS * params.spacing;
+        let tol2 = tol * tol;
+        let u = vec2<f32>(dots[j].x - pred[i].x, dots[j].y - pred[i].y);
+        var agree = 0u;
+        var disagree = 0u;
+        let stride = params.neighbor_stride;
+        for (var k = 0u; k < stride; k++) {
+            let n = neighbors[i * stride + k];
+            if (n == NONE) {
+                continue;
+            }
+            let jn = assign[n];
+            if (jn == NONE) {
+                continue;
+            }
+            let v = vec2<f32>(dots[jn].x - pred[n].x, dots[jn].y - pred[n].y);
+            let dx = u.x - v.x;
+            let dy = u.y - v.y;
+            if (dx * dx + dy * dy < tol2) {
+                agree += 1u;
+            } else {
+                disagree += 1u;
+            }
+        }
+        if (agree <= disagree) {
+            keep = NONE;
+        }
+    }
+    marker_best[i] = keep;
+}
+
+// The twin's release_unsupported: only invocation i writes assign[i] and its dot's claim.
+@compute @workgroup_size(WG_1D, 1, 1)
+fn release_unsupported(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
+    let j = assign[i];
+    if (j != NONE && marker_best[i] == NONE) {
+        dot_claimed[j] = 0u;
+        assign[i] = NONE;
+    }
+}
+
+// The twin's release_off_model: a pair whose dot is beyond match_radius of pred2 is released.
+@compute @workgroup_size(WG_1D, 1, 1)
+fn release_off_model(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
+    let j = assign[i];
+    if (j != NONE && dist2(pred2[i], dots[j]) > params.match_radius * params.match_radius) {
+        dot_claimed[j] = 0u;
+        assign[i] = NONE;
+    }
+}
+
+// Pass 3 matches from the predictions as given.
+@compute @workgroup_size(WG_1D, 1, 1)
+fn restore_predictions(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.marker_count) {
+        return;
+    }
+    pred2[i] = pred[i];
 }

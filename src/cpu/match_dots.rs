@@ -6,15 +6,29 @@
 //!    `resolve_mutual` on the predictions: each unassigned marker takes the nearest accepted,
 //!    unclaimed dot within `match_radius` of its prediction, each such dot the nearest
 //!    unassigned prediction within the same radius; a pair is matched only when the choice is
-//!    mutual (ties go to the lower index). Anything else stays unmatched: a wrong dot is never
-//!    taken.
-//! 2. `fit_affine`: least-squares affine motion q = A p + b from the pass-1 pairs (prediction to
+//!    mutual (ties go to the lower index). Anything else stays unmatched.
+//! 2. `neighbour_support` + `release_unsupported`: a pass-1 pair is kept only when more of its
+//!    matched lattice neighbours (the calibration's table) moved with it than against it,
+//!    "with" meaning their displacements from the predictions differ by under
+//!    [`NEIGHBOUR_AGREEMENT_SPACINGS`]; a pair that no neighbour confirms is released. A marker that moved past `match_radius` (the outer
+//!    markers of a lone frame rotated by a few degrees) can only have found another marker's
+//!    dot, whose displacement is off its neighbours' by a dot distance; the pairs of the
+//!    markers that moved less than the radius agree with each other.
+//! 3. `fit_affine`: least-squares affine motion q = A p + b from the kept pairs (prediction to
 //!    dot), on centred coordinates; fewer than [`AFFINE_MIN_PAIRS`] pairs or a degenerate spread
 //!    ([`solve_lsq_2x2`]) give a pure translation (or the identity without pairs).
-//! 3. `predict_affine` then pass 2, the same mutual pass on the affine predictions: the
-//!    unmatched markers are matched, mutually, to the dots nobody claimed. This recovers markers
-//!    that moved more than `match_radius` with the rest of the gel (rotations, large shears).
-
+//!    `predict_affine` writes the affine predictions.
+//! 4. `release_off_model`: a kept pair whose dot lies beyond `match_radius` of the marker's
+//!    affine prediction is released too (a whole region that slipped by the same lattice step
+//!    agrees within itself, not with the model).
+//! 5. Pass 2, the same mutual pass on the affine predictions: the unmatched markers are
+//!    matched, mutually, to the dots nobody claimed. This recovers markers that moved more than
+//!    `match_radius` with the rest of the gel (rotations, large shears).
+//! 6. Pass 3, the same mutual pass on the predictions again: a released pair whose dot no
+//!    affine prediction took is matched back (motion the affine model does not describe, as a
+//!    press's).
+//!
+//! Steps 2 to 6 run [`MATCH_ROUNDS`] times; the last round's affine prediction is kept.
 use super::lsq::solve_lsq_2x2;
 use super::simd::multiversion;
 use crate::params::{Affine, Dot, NONE};
@@ -23,6 +37,32 @@ use crate::params::{Affine, Dot, NONE};
 /// parameters); with fewer it is a pure translation. Keep in sync with `AFFINE_MIN_PAIRS` in
 /// `shaders/match_dots.wgsl`.
 pub const AFFINE_MIN_PAIRS: u32 = 3;
+
+/// Two lattice neighbours' displacements agree (step 2) when they differ by less than this many
+/// lattice spacings. A gel's field is smooth: neighbours (up to 1.6 spacings apart) move
+/// together within the strain times their distance, 0.14 spacings under a 5 degree rotation
+/// and under 0.07 in the GelSight Mini press and slide; a pair on another marker's dot is off by
+/// that dot's distance, at least 0.7 spacings (a random layout's closest dots). Keep in sync with
+/// `NEIGHBOUR_AGREEMENT_SPACINGS` in `shaders/match_dots.wgsl`.
+pub const NEIGHBOUR_AGREEMENT_SPACINGS: f32 = 0.3;
+
+/// Steps 2 to 6 run this many times: the second round checks the neighbours of the whole
+/// assignment and fits the affine model to it, so a model first fitted to a small central
+/// region (a lone frame rotated by 5 degrees, whose pass 1 matched only the markers that moved
+/// under `match_radius`) is refitted to the gel before its last pass. The GPU host
+/// (`src/gpu/match_dots.rs`) encodes this many rounds.
+pub const MATCH_ROUNDS: usize = 2;
+
+/// The reference lattice the neighbour check of step 2 reads.
+#[derive(Clone, Copy, Debug)]
+pub struct Lattice<'a> {
+    /// `stride` neighbour indices per marker, `NONE`-padded (the calibration's table).
+    pub neighbors: &'a [u32],
+    /// Slots per marker in `neighbors`.
+    pub stride: usize,
+    /// The lattice spacing, working px.
+    pub spacing: f32,
+}
 
 /// Working buffers of the match stage, allocated once per tracker.
 #[derive(Debug, Clone)]
@@ -246,6 +286,81 @@ pub fn affine_from_moments(
     }
 }
 
+/// Step 2, for every marker matched in pass 1: `keep[i]` is its dot when more of its matched
+/// neighbours agree with its displacement from the prediction than disagree
+/// ([`NEIGHBOUR_AGREEMENT_SPACINGS`]), else NONE: a pair no neighbour confirms is released.
+pub fn neighbour_support(
+    lattice: &Lattice<'_>,
+    pred: &[[f32; 2]],
+    dots: &[Dot],
+    assign: &[u32],
+    keep: &mut [u32],
+) {
+    let tol = NEIGHBOUR_AGREEMENT_SPACINGS * lattice.spacing;
+    let tol2 = tol * tol;
+    let shift = |i: usize, j: u32| {
+        let d = &dots[j as usize];
+        [d.x - pred[i][0], d.y - pred[i][1]]
+    };
+    for (i, k) in keep.iter_mut().enumerate() {
+        let j = assign[i];
+        *k = j;
+        if j == NONE {
+            continue;
+        }
+        let u = shift(i, j);
+        let (mut agree, mut disagree) = (0u32, 0u32);
+        for &n in &lattice.neighbors[i * lattice.stride..(i + 1) * lattice.stride] {
+            if n == NONE || assign[n as usize] == NONE {
+                continue;
+            }
+            let v = shift(n as usize, assign[n as usize]);
+            let (dx, dy) = (u[0] - v[0], u[1] - v[1]);
+            if dx * dx + dy * dy < tol2 {
+                agree += 1;
+            } else {
+                disagree += 1;
+            }
+        }
+        if agree <= disagree {
+            *k = NONE;
+        }
+    }
+}
+
+/// Step 2: the pairs `neighbour_support` did not keep are released (marker unassigned, dot
+/// unclaimed).
+pub fn release_unsupported(keep: &[u32], assign: &mut [u32], claimed: &mut [u32]) {
+    for (a, &k) in assign.iter_mut().zip(keep) {
+        if *a != NONE && k == NONE {
+            claimed[*a as usize] = 0;
+            *a = NONE;
+        }
+    }
+}
+
+/// Step 4: pairs whose dot is beyond `radius` of the marker's affine prediction are released.
+pub fn release_off_model(
+    radius: f32,
+    pred2: &[[f32; 2]],
+    dots: &[Dot],
+    assign: &mut [u32],
+    claimed: &mut [u32],
+) {
+    let r2 = radius * radius;
+    for (a, p) in assign.iter_mut().zip(pred2) {
+        if *a == NONE {
+            continue;
+        }
+        let d = &dots[*a as usize];
+        let (dx, dy) = (d.x - p[0], d.y - p[1]);
+        if dx * dx + dy * dy > r2 {
+            claimed[*a as usize] = 0;
+            *a = NONE;
+        }
+    }
+}
+
 /// `pred2[i] = A pred[i] + b`.
 pub fn predict_affine(affine: &Affine, pred: &[[f32; 2]], pred2: &mut [[f32; 2]]) {
     for (o, p) in pred2.iter_mut().zip(pred) {
@@ -256,8 +371,8 @@ pub fn predict_affine(affine: &Affine, pred: &[[f32; 2]], pred2: &mut [[f32; 2]]
 
 /// One mutual pass: the unassigned markers (predicted at `pred`) and the unclaimed accepted
 /// dots choose each other ([`nearest_dot_per_marker`], [`nearest_marker_per_dot`]) and the mutual
-/// choices are kept ([`resolve_mutual`]). Pass 1 runs it on the predictions, pass 2 on the affine
-/// predictions.
+/// choices are kept ([`resolve_mutual`]). Passes 1 and 3 run it on the predictions, pass 2 on the
+/// affine predictions.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn mutual_pass(
@@ -290,7 +405,13 @@ fn mutual_pass(
 
 multiversion! {
 /// Runs the whole stage; `bufs.assign` holds the result.
-pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut MatchBuffers) {
+pub fn match_dots(
+    radius: f32,
+    lattice: &Lattice<'_>,
+    pred: &[[f32; 2]],
+    dots: &[Dot],
+    bufs: &mut MatchBuffers,
+) {
     let m = pred.len();
     let MatchBuffers {
         marker_best,
@@ -307,6 +428,7 @@ pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut Match
     dot_best.clear();
     dot_best.resize(dots.len(), NONE);
 
+    // Pass 1.
     mutual_pass(
         radius,
         pred,
@@ -317,18 +439,28 @@ pub fn match_dots(radius: f32, pred: &[[f32; 2]], dots: &[Dot], bufs: &mut Match
         dot_claimed,
         points,
     );
-    *affine = fit_affine(pred, dots, assign);
-    predict_affine(affine, pred, pred2);
-    mutual_pass(
-        radius,
-        pred2,
-        dots,
-        marker_best,
-        dot_best,
-        assign,
-        dot_claimed,
-        points,
-    );
+    for _ in 0..MATCH_ROUNDS {
+        // Step 2 (marker_best is free until the next pass: the kept pairs).
+        neighbour_support(lattice, pred, dots, assign, marker_best);
+        release_unsupported(marker_best, assign, dot_claimed);
+        // Steps 3 and 4.
+        *affine = fit_affine(pred, dots, assign);
+        predict_affine(affine, pred, pred2);
+        release_off_model(radius, pred2, dots, assign, dot_claimed);
+        // Passes 2 and 3.
+        for from in [&pred2[..], pred] {
+            mutual_pass(
+                radius,
+                from,
+                dots,
+                marker_best,
+                dot_best,
+                assign,
+                dot_claimed,
+                points,
+            );
+        }
+    }
 }}
 
 #[cfg(test)]
@@ -344,9 +476,16 @@ mod tests {
         }
     }
 
+    /// No neighbour table: every pass-1 pair is kept by step 2.
+    const NO_LATTICE: Lattice<'static> = Lattice {
+        neighbors: &[],
+        stride: 0,
+        spacing: 10.0,
+    };
+
     fn run(radius: f32, pred: &[[f32; 2]], dots: &[Dot]) -> MatchBuffers {
         let mut b = MatchBuffers::new(pred.len(), dots.len());
-        match_dots(radius, pred, dots, &mut b);
+        match_dots(radius, &NO_LATTICE, pred, dots, &mut b);
         b
     }
 
@@ -383,10 +522,10 @@ mod tests {
         assert_eq!(b.assign, vec![1]);
     }
 
-    /// A 5 x 5 lattice of spacing 10 and its image under q = A p + b.
-    fn lattice(a: [f32; 4], b: [f32; 2]) -> (Vec<[f32; 2]>, Vec<Dot>) {
-        let p: Vec<[f32; 2]> = (0..25)
-            .map(|i| [10.0 * (i % 5) as f32, 10.0 * (i / 5) as f32])
+    /// An n x n lattice of spacing 10 and its image under q = A p + b.
+    fn square(n: usize, a: [f32; 4], b: [f32; 2]) -> (Vec<[f32; 2]>, Vec<Dot>) {
+        let p: Vec<[f32; 2]> = (0..n * n)
+            .map(|i| [10.0 * (i % n) as f32, 10.0 * (i / n) as f32])
             .collect();
         let model = Affine {
             a,
@@ -404,21 +543,77 @@ mod tests {
         (p, q)
     }
 
+    /// A 5 x 5 lattice of spacing 10 and its image under q = A p + b.
+    fn lattice(a: [f32; 4], b: [f32; 2]) -> (Vec<[f32; 2]>, Vec<Dot>) {
+        square(5, a, b)
+    }
+
+    /// The assignment of pass 1 alone.
+    fn pass_1(radius: f32, pred: &[[f32; 2]], dots: &[Dot]) -> Vec<u32> {
+        let mut b = MatchBuffers::new(pred.len(), dots.len());
+        let mut assign = vec![NONE; pred.len()];
+        let mut claimed = vec![0; dots.len()];
+        let mut dot_best = vec![NONE; dots.len()];
+        mutual_pass(
+            radius,
+            pred,
+            dots,
+            &mut b.marker_best,
+            &mut dot_best,
+            &mut assign,
+            &mut claimed,
+            &mut b.points,
+        );
+        assign
+    }
+
+    /// Slots per marker of [`neighbour_table`].
+    const STRIDE: usize = 8;
+
+    /// The neighbours of each point within 1.6 spacings of 10 (the calibration's radius),
+    /// `STRIDE` slots, NONE-padded.
+    fn neighbour_table(p: &[[f32; 2]]) -> Vec<u32> {
+        let mut t = vec![NONE; p.len() * STRIDE];
+        for (i, a) in p.iter().enumerate() {
+            let near = (0..p.len())
+                .filter(|&j| j != i && (p[j][0] - a[0]).hypot(p[j][1] - a[1]) <= 16.0)
+                .take(STRIDE);
+            for (k, j) in near.enumerate() {
+                t[i * STRIDE + k] = j as u32;
+            }
+        }
+        t
+    }
+
+    /// Rotation by `deg` degrees about `c`: (A, b).
+    fn rotation(deg: f32, c: f32) -> ([f32; 4], [f32; 2]) {
+        let (s, co) = deg.to_radians().sin_cos();
+        (
+            [co, -s, s, co],
+            [c - (co * c - s * c), c - (s * c + co * c)],
+        )
+    }
+
     #[test]
     fn pass_2_recovers_markers_that_moved_past_the_radius_with_the_gel() {
         // A rotation by 8 degrees about the lattice centre: the outer markers move up to 4 px,
         // beyond the 3 px radius, the inner ones less.
-        let (s, c) = (8f32.to_radians().sin(), 8f32.to_radians().cos());
-        let b = [20.0 - (c * 20.0 - s * 20.0), 20.0 - (s * 20.0 + c * 20.0)];
-        let (pred, dots) = lattice([c, -s, s, c], b);
+        let s = 8f32.to_radians().sin();
+        let (a, b) = rotation(8.0, 20.0);
+        let (pred, dots) = lattice(a, b);
+        let table = neighbour_table(&pred);
+        let grid = Lattice {
+            neighbors: &table,
+            stride: STRIDE,
+            spacing: 10.0,
+        };
+        let first = pass_1(3.0, &pred, &dots);
+        let pairs = first.iter().filter(|&&j| j != NONE).count();
+        assert!((3..25).contains(&pairs), "pass 1: {pairs} pairs");
         let mut bufs = MatchBuffers::new(pred.len(), dots.len());
-        match_dots(3.0, &pred, &dots, &mut bufs);
+        match_dots(3.0, &grid, &pred, &dots, &mut bufs);
         let (assign, affine) = (bufs.assign.clone(), bufs.affine);
-        assert!(
-            affine.pairs >= 3 && affine.pairs < 25,
-            "pass 1: {} pairs",
-            affine.pairs
-        );
+        assert_eq!(affine.pairs, 25, "the last round fits every pair");
         assert!((affine.a[1] + s).abs() < 1e-3, "{affine:?}");
         assert_eq!(
             assign,
@@ -428,6 +623,71 @@ mod tests {
         for (p2, d) in bufs.pred2.iter().zip(&dots) {
             assert!((p2[0] - d.x).abs() < 1e-3 && (p2[1] - d.y).abs() < 1e-3);
         }
+    }
+
+    /// A jittered 9 x 9 lattice of spacing 10 (each point moved by up to 3 px in x and y, a
+    /// hand-made gel) and its image under q = A p + b.
+    fn jittered(a: [f32; 4], b: [f32; 2]) -> (Vec<[f32; 2]>, Vec<Dot>) {
+        // A fixed integer hash to [0, 1): the same points on every platform.
+        let h = |i: u32| {
+            let mut x = i.wrapping_mul(2_654_435_761);
+            x ^= x >> 13;
+            x = x.wrapping_mul(0x5bd1_e995);
+            x ^= x >> 15;
+            x as f32 / 4_294_967_296.0
+        };
+        let model = Affine {
+            a,
+            b,
+            pairs: 0,
+            _pad: 0,
+        };
+        let p: Vec<[f32; 2]> = (0..81u32)
+            .map(|k| {
+                [
+                    10.0 * (k % 9) as f32 + 3.0 * (2.0 * h(2 * k) - 1.0),
+                    10.0 * (k / 9) as f32 + 3.0 * (2.0 * h(2 * k + 1) - 1.0),
+                ]
+            })
+            .collect();
+        let q = p
+            .iter()
+            .map(|&[x, y]| {
+                let (qx, qy) = model.apply(x, y);
+                dot(qx, qy)
+            })
+            .collect();
+        (p, q)
+    }
+
+    #[test]
+    fn markers_that_moved_past_the_radius_onto_a_neighbours_dot_are_matched_to_their_own() {
+        // A hand-made gel rotated by 8 degrees about its centre, radius 4 (0.4 spacings): the
+        // markers within about 30 px of the centre find their own dots in pass 1; outer ones
+        // moved up to 8 px, and several of them find another marker's dot within the radius,
+        // unclaimed because its own marker moved away.
+        let (a, b) = rotation(8.0, 40.0);
+        let (pred, dots) = jittered(a, b);
+        let table = neighbour_table(&pred);
+        let grid = Lattice {
+            neighbors: &table,
+            stride: STRIDE,
+            spacing: 10.0,
+        };
+        // Pass 1 alone takes other markers' dots: the case this test is about.
+        let assign = pass_1(4.0, &pred, &dots);
+        let wrong = (0..pred.len())
+            .filter(|&i| assign[i] != NONE && assign[i] != i as u32)
+            .count();
+        assert!(wrong >= 4, "pass 1 took {wrong} other markers' dots");
+        let mut bufs = MatchBuffers::new(pred.len(), dots.len());
+        match_dots(4.0, &grid, &pred, &dots, &mut bufs);
+        assert_eq!(
+            bufs.assign,
+            (0..81).collect::<Vec<u32>>(),
+            "every marker on its own dot"
+        );
+        assert!((bufs.affine.a[2] - a[2]).abs() < 1e-3, "{:?}", bufs.affine);
     }
 
     #[test]

@@ -114,7 +114,18 @@ impl CpuPipeline {
                     };
                 }
                 Stage::Match => {
-                    match_dots::match_dots(p.match_radius, pred, &self.dots, &mut self.matching);
+                    let lattice = match_dots::Lattice {
+                        neighbors: &cal.neighbors,
+                        stride: p.neighbor_stride as usize,
+                        spacing: p.spacing,
+                    };
+                    match_dots::match_dots(
+                        p.match_radius,
+                        &lattice,
+                        pred,
+                        &self.dots,
+                        &mut self.matching,
+                    );
                 }
                 Stage::Field => field::field(
                     p.neighbor_stride as usize,

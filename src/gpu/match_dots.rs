@@ -7,6 +7,7 @@ use super::kernels::{Bound, Kernels, STORAGE};
 use super::layout::{groups, Constants, WG_1D};
 use super::shaders::{self, entry::match_dots as ep};
 use crate::calibrate::Calibration;
+use crate::cpu::match_dots::MATCH_ROUNDS;
 use crate::error::Result;
 use crate::params::Affine;
 
@@ -59,6 +60,7 @@ impl MatchStage {
                         ("assign", &assign),
                         ("dot_claimed", &dot_claimed),
                         ("affine", &affine),
+                        ("neighbors", &k.neighbors),
                     ],
                 )
             })
@@ -73,14 +75,15 @@ impl MatchStage {
         })
     }
 
-    /// Reset, pass 1, the affine fit and prediction, pass 2, on batch slot `slot`'s
-    /// predictions. Per-dot passes cover the dot list's capacity (see `DetectStage::dot_groups`).
+    /// Reset, pass 1, then `MATCH_ROUNDS` rounds of the neighbour check, the affine fit and
+    /// prediction, the release of pairs off the model, pass 2 and pass 3, on batch slot
+    /// `slot`'s predictions. Per-dot passes cover the dot list's capacity (see `DetectStage::dot_groups`).
     pub(crate) fn encode(&self, pass: &mut wgpu::ComputePass<'_>, det: &DetectStage, slot: usize) {
         let k = &self.kernels;
         let markers = self.marker_groups;
         let dots = det.dot_groups;
-        // The mutual pass of both passes: it reads pred2 (pred in pass 1, the affine
-        // prediction in pass 2).
+        // The mutual pass of all three passes: it reads pred2 (pred in passes 1 and 3, the
+        // affine prediction in pass 2).
         let mutual_pass = |pass: &mut wgpu::ComputePass<'_>| {
             k.dispatch(pass, ep::NEAREST_DOT_PER_MARKER, markers);
             k.dispatch(pass, ep::NEAREST_MARKER_PER_DOT, dots);
@@ -90,8 +93,16 @@ impl MatchStage {
         k.dispatch(pass, ep::RESET_MARKERS, markers);
         k.dispatch(pass, ep::RESET_DOTS, dots);
         mutual_pass(pass);
-        k.dispatch(pass, ep::FIT_AFFINE, (1, 1));
-        k.dispatch(pass, ep::PREDICT_AFFINE, markers);
-        mutual_pass(pass);
+        for _ in 0..MATCH_ROUNDS {
+            k.dispatch(pass, ep::NEIGHBOUR_SUPPORT, markers);
+            k.dispatch(pass, ep::RELEASE_UNSUPPORTED, markers);
+            k.dispatch(pass, ep::FIT_AFFINE, (1, 1));
+            k.dispatch(pass, ep::PREDICT_AFFINE, markers);
+            k.dispatch(pass, ep::RELEASE_OFF_MODEL, markers);
+            mutual_pass(pass);
+            k.dispatch(pass, ep::RESTORE_PREDICTIONS, markers);
+            mutual_pass(pass);
+            k.dispatch(pass, ep::PREDICT_AFFINE, markers);
+        }
     }
 }

@@ -144,6 +144,14 @@ pub mod entry {
         pub const FIT_AFFINE: &str = "fit_affine";
         /// Pass-2 predictions through the affine model.
         pub const PREDICT_AFFINE: &str = "predict_affine";
+        /// Step 2: the pass-1 pairs their lattice neighbours confirm.
+        pub const NEIGHBOUR_SUPPORT: &str = "neighbour_support";
+        /// Step 2: the unconfirmed pass-1 pairs released.
+        pub const RELEASE_UNSUPPORTED: &str = "release_unsupported";
+        /// Step 4: pairs off the affine model released.
+        pub const RELEASE_OFF_MODEL: &str = "release_off_model";
+        /// Pass 3 predicts from `pred` again.
+        pub const RESTORE_PREDICTIONS: &str = "restore_predictions";
     }
 
     /// `shaders/field.wgsl`.
@@ -263,6 +271,10 @@ pub const MATCH_DOTS: ShaderStage = {
             RESOLVE_MUTUAL,
             FIT_AFFINE,
             PREDICT_AFFINE,
+            NEIGHBOUR_SUPPORT,
+            RELEASE_UNSUPPORTED,
+            RELEASE_OFF_MODEL,
+            RESTORE_PREDICTIONS,
         ],
         bindings: &[
             uniform(0, "params"),
@@ -275,6 +287,7 @@ pub const MATCH_DOTS: ShaderStage = {
             read_write(7, "assign"),
             read_write(8, "dot_claimed"),
             read_write(9, "affine"),
+            read(10, "neighbors"),
         ],
     }
 };

@@ -29,12 +29,12 @@ fn steady_state_frames_create_no_gpu_resources() {
         .expect("GPU tracker");
     let built = gpu.gpu_counters().expect("GPU tracker has counters");
     // 6 stages: detect's one bind group, and one per batch slot for each of the other five
-    // (they name the slot's upload, predictions or results); 22 entry points, one pipeline
-    // each (the two passes of match_dots share their three).
+    // (they name the slot's upload, predictions or results); 26 entry points, one pipeline
+    // each (the three passes of match_dots share their three).
     let slots = tacflow::default_batch_capacity(320 * 240 * 3) as u64;
     assert_eq!(slots, 32, "batch slots at 320 x 240");
     assert_eq!(built.bind_groups, 1 + 5 * slots, "{built:?}");
-    assert_eq!(built.pipelines, 22, "{built:?}");
+    assert_eq!(built.pipelines, 26, "{built:?}");
     assert_eq!(built.shader_modules, 6, "{built:?}");
     assert!(built.buffers >= 25, "{built:?}");
     let mut out = tacflow::TactileFrame::default();

@@ -269,3 +269,32 @@ fn uneven_dots_on_a_worn_hex_gel_equal_cpu() {
         gel.lattice().len()
     );
 }
+
+/// Lone frames rotated by 4 and 5 degrees on a 960 x 720 hand-made gel of uneven dots: the
+/// matcher's neighbour check, model release and three passes give the CPU's assignment.
+#[test]
+fn lone_rotations_of_a_960x720_hand_made_gel_equal_cpu() {
+    let test = "lone_rotations_960x720";
+    if !gpu_available(test) {
+        return;
+    }
+    let gel = super::uneven_dots::large_uneven_gel(tacflow::Layout::Random, 7);
+    let reference = gel.render(0, |_, _| (0.0, 0.0));
+    let (mut cpu, mut gpu) = tracker_pair(&reference, false);
+    let (cx, cy) = ((gel.width - 1) as f64 / 2.0, (gel.height - 1) as f64 / 2.0);
+    for (k, deg) in [5.0f64, -4.0].into_iter().enumerate() {
+        let theta = deg.to_radians();
+        let map = AffineMap::rotation(theta, cx, cy);
+        let frame = gel.render(k as u64 + 1, |x, y| {
+            let (qx, qy) = map.apply(x, y);
+            (qx - x, qy - y)
+        });
+        let g = check_frame(test, &format!("rotation_{deg}"), &mut cpu, &mut gpu, &frame);
+        let (curl, want) = (g.curl.expect("curl") as f64, 2.0 * theta.sin());
+        assert!(g.flags.is_clear(), "{deg} deg: flags {:?}", g.flags.names());
+        assert!(
+            (curl - want).abs() <= 0.01 * want.abs(),
+            "{deg} deg: curl {curl} vs {want}"
+        );
+    }
+}

@@ -206,3 +206,111 @@ fn touching_pairs_are_never_one_marker_between_two_dots() {
         .count();
     assert_eq!(on_plain, plain, "markers on the untouched dots");
 }
+
+// ---- Lone frames rotated by a few degrees on a large hand-made gel ----
+
+use tacflow::{AffineMap, Layout, MarkerState, SyntheticGel};
+
+/// A 960 x 720 gel with 130 dots of uneven sizes (area spread 0.4, 15 % of two to four times
+/// the median area), spacing 74 px: at random (a hand-made gel, no two dots closer than 52 px)
+/// or on a square lattice. A lone frame rotated by 5 degrees about the centre moves the corner
+/// markers 52 px, about one nearest-neighbour distance of the random layout.
+pub(crate) fn large_uneven_gel(layout: Layout, seed: u64) -> SyntheticGel {
+    SyntheticGel {
+        width: 960,
+        height: 720,
+        spacing: 74.0,
+        dot_radius: 11.0,
+        origin: [36.0, 27.0],
+        cols: 13,
+        rows: 10,
+        seed,
+        layout,
+        dot_area_spread: 0.4,
+        large_dot_fraction: 0.15,
+        ..SyntheticGel::default()
+    }
+}
+
+/// Curl is within this fraction of 2 sin(theta), divergence within this fraction of 2 s
+/// (docs/accuracy.md: "within 1 %").
+const LONE_FRAME_TOLERANCE: f64 = 0.01;
+
+#[test]
+fn lone_frames_rotated_up_to_5_degrees_on_a_960x720_gel_match_every_marker() {
+    let lone = TrackerConfig {
+        backend: BackendChoice::Cpu,
+        track_sequence: false,
+        ..TrackerConfig::default()
+    };
+    // Before the neighbour check in the matcher, the random layout's +-4 and +-5 degree frames
+    // put outer markers on other markers' dots: tracking_lost, curl 6 to 15 % off.
+    let cases: [(Layout, u64, &[f64]); 2] = [
+        (Layout::Random, 7, &[4.0, -4.0, 5.0, -5.0]),
+        (Layout::Square, 7, &[5.0]),
+    ];
+    for (layout, seed, angles) in cases {
+        let gel = large_uneven_gel(layout, seed);
+        let reference = gel.render(0, |_, _| (0.0, 0.0));
+        let mut t = MarkerTracker::from_image(&reference, &lone).expect("calibration");
+        let spacing = t.calibration().spacing_px() as f64;
+        let (cx, cy) = ((gel.width - 1) as f64 / 2.0, (gel.height - 1) as f64 / 2.0);
+        let dilation = (AffineMap::dilation(0.02, cx, cy), 0.04, false);
+        let maps = angles
+            .iter()
+            .map(|deg| {
+                let theta = deg.to_radians();
+                (AffineMap::rotation(theta, cx, cy), 2.0 * theta.sin(), true)
+            })
+            .chain((layout == Layout::Random).then_some(dilation));
+        for (k, (map, want, is_rotation)) in maps.enumerate() {
+            let f = t
+                .process(&gel.render(k as u64 + 1, |x, y| {
+                    let (qx, qy) = map.apply(x, y);
+                    (qx - x, qy - y)
+                }))
+                .expect("process");
+            let got = if is_rotation { f.curl } else { f.divergence }.expect("field") as f64;
+            // A marker on another marker's dot is off the map by a dot distance.
+            let off = f
+                .markers
+                .iter()
+                .filter(|m| m.state == MarkerState::Matched)
+                .filter(|m| {
+                    let (x, y) = (m.reference_px[0] as f64, m.reference_px[1] as f64);
+                    let (qx, qy) = map.apply(x, y);
+                    (m.displacement_px[0] as f64 - (qx - x))
+                        .hypot(m.displacement_px[1] as f64 + (qy - y))
+                        >= 0.25 * spacing
+                })
+                .count();
+            let label = format!(
+                "{layout:?} seed {seed}, {}",
+                if is_rotation {
+                    format!("{:+} deg", angles[k])
+                } else {
+                    "dilation 2 %".into()
+                }
+            );
+            println!(
+                "{label}: {} {got:.5} (want {want:.5}), matched {}/{}, {off} off, flags {:?}",
+                if is_rotation { "curl" } else { "divergence" },
+                f.matched,
+                f.markers_reference,
+                f.flags.names()
+            );
+            assert!(f.flags.is_clear(), "{label}: flags {:?}", f.flags.names());
+            assert_eq!(off, 0, "{label}: markers on other markers' dots");
+            assert!(
+                f.matched * 100 >= f.markers_reference * 98,
+                "{label}: matched {} of {}",
+                f.matched,
+                f.markers_reference
+            );
+            assert!(
+                (got - want).abs() <= LONE_FRAME_TOLERANCE * want.abs(),
+                "{label}: {got} vs {want}"
+            );
+        }
+    }
+}

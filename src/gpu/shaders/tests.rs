@@ -129,10 +129,7 @@ fn a_binding_mismatch_is_caught() {
 
 #[test]
 fn the_storage_limit_is_the_largest_stage() {
-    assert_eq!(
-        MAX_STORAGE_BUFFERS_PER_STAGE, 9,
-        "match_dots and contact bind 9"
-    );
+    assert_eq!(MAX_STORAGE_BUFFERS_PER_STAGE, 10, "match_dots binds 10");
     for stage in &ALL {
         assert!(stage.storage_buffers() <= MAX_STORAGE_BUFFERS_PER_STAGE);
     }
