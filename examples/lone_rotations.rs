@@ -177,11 +177,7 @@ fn main() {
         if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
             continue;
         }
-        let Ok(img) = image::open(path) else {
-            println!("{name}: {path} not readable, skipped");
-            continue;
-        };
-        let reference = img.to_rgb8();
+        let reference = tacflow_test_support::load(std::path::Path::new(path));
         let mut t = MarkerTracker::from_image(&reference, &cfg).expect("calibration");
         let (w, h) = reference.dimensions();
         println!(

@@ -30,7 +30,7 @@
 //    model does not describe), then predict_affine again: field.wgsl reads pred2 (the affine
 //    prediction) for the markers that stay unmatched.
 // Steps 2 to 6 run MATCH_ROUNDS times (the host's loop, src/gpu/match_dots.rs; the twin's
-// constant): the second round checks the whole assignment and refits the model to it.
+// constant, once).
 // The number of dots is `counts.kept` from detect; per-dot passes cover the dot list's capacity
 // and stop at `kept`.
 

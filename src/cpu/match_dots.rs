@@ -28,7 +28,7 @@
 //!    affine prediction took is matched back (motion the affine model does not describe, as a
 //!    press's).
 //!
-//! Steps 2 to 6 run [`MATCH_ROUNDS`] times; the last round's affine prediction is kept.
+//! Steps 2 to 6 run [`MATCH_ROUNDS`] times (once); the last round's affine prediction is kept.
 use super::lsq::solve_lsq_2x2;
 use super::simd::multiversion;
 use crate::params::{Affine, Dot, NONE};
@@ -46,12 +46,14 @@ pub const AFFINE_MIN_PAIRS: u32 = 3;
 /// `NEIGHBOUR_AGREEMENT_SPACINGS` in `shaders/match_dots.wgsl`.
 pub const NEIGHBOUR_AGREEMENT_SPACINGS: f32 = 0.3;
 
-/// Steps 2 to 6 run this many times: the second round checks the neighbours of the whole
-/// assignment and fits the affine model to it, so a model first fitted to a small central
-/// region (a lone frame rotated by 5 degrees, whose pass 1 matched only the markers that moved
-/// under `match_radius`) is refitted to the gel before its last pass. The GPU host
-/// (`src/gpu/match_dots.rs`) encodes this many rounds.
-pub const MATCH_ROUNDS: usize = 2;
+/// Steps 2 to 6 run this many times. One: a second round (neighbour check, fit and passes on
+/// the whole assignment) was measured to fix no more synthetic frames (none of 570 lone
+/// rotations and dilations of square, hex and random gels at 320 x 240 to 960 x 720 has a
+/// marker on another's dot after one round) and to turn the GelSlim reference's 5 degree lone
+/// frame, whose outer lattice sectors snap by one step as a whole, into broken sectors (curl
+/// 4.8 % off, `tracking_lost`). The GPU host (`src/gpu/match_dots.rs`) encodes this many
+/// rounds.
+pub const MATCH_ROUNDS: usize = 1;
 
 /// The reference lattice the neighbour check of step 2 reads.
 #[derive(Clone, Copy, Debug)]
@@ -613,7 +615,7 @@ mod tests {
         let mut bufs = MatchBuffers::new(pred.len(), dots.len());
         match_dots(3.0, &grid, &pred, &dots, &mut bufs);
         let (assign, affine) = (bufs.assign.clone(), bufs.affine);
-        assert_eq!(affine.pairs, 25, "the last round fits every pair");
+        assert!(affine.pairs >= 3 && affine.pairs < 25, "{affine:?}");
         assert!((affine.a[1] + s).abs() < 1e-3, "{affine:?}");
         assert_eq!(
             assign,
@@ -687,7 +689,6 @@ mod tests {
             (0..81).collect::<Vec<u32>>(),
             "every marker on its own dot"
         );
-        assert!((bufs.affine.a[2] - a[2]).abs() < 1e-3, "{:?}", bufs.affine);
     }
 
     #[test]
