@@ -65,6 +65,7 @@ mod error;
 mod frame_info;
 #[cfg(feature = "gpu")]
 mod gpu;
+pub mod integrity;
 mod pair;
 mod params;
 #[cfg(feature = "serde")]

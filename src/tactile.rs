@@ -108,6 +108,15 @@ pub struct FrameFlags {
     ///
     /// [`BLUR_CONTRAST_FRACTION`]: crate::BLUR_CONTRAST_FRACTION
     pub faint_dots: bool,
+    /// The frame is the reference's mirror image (left-right, top-bottom or both): its
+    /// illumination matches the reference's mirrored far better than as it is
+    /// (`tacflow::integrity`). A mirrored lattice still matches, with the curl's sign and
+    /// the displacements wrong.
+    pub mirrored: bool,
+    /// The frame's pixels are damaged beyond what marker motion explains: blocks of one value
+    /// where the reference has dots, or the block seams of a JPEG decoded from damaged data
+    /// (`tacflow::integrity`).
+    pub image_damaged: bool,
 }
 
 impl FrameFlags {
@@ -120,7 +129,9 @@ impl FrameFlags {
             || self.tracking_lost
             || self.foreign_pattern
             || self.shading_changed
-            || self.faint_dots)
+            || self.faint_dots
+            || self.mirrored
+            || self.image_damaged)
     }
 
     /// The names of the set flags.
@@ -135,6 +146,8 @@ impl FrameFlags {
             (self.foreign_pattern, "foreign_pattern"),
             (self.shading_changed, "shading_changed"),
             (self.faint_dots, "faint_dots"),
+            (self.mirrored, "mirrored"),
+            (self.image_damaged, "image_damaged"),
         ] {
             if on {
                 v.push(name);

@@ -8,6 +8,7 @@ use crate::calibrate::{check_buffer, Calibration, CalibrationConfig};
 use crate::contact::{self, ContactState, SlipScratch};
 use crate::cpu::CpuPipeline;
 use crate::error::{Result, TacflowError};
+use crate::integrity::{IntegrityCheck, IntegrityReport};
 use crate::params::{state, ContactOut, ContactSums, FrameSums, MarkerOut, NONE};
 use crate::tactile::{BackendKind, FrameFlags, Marker, MarkerState, TactileFrame};
 use crate::timing::StageTimings;
@@ -104,6 +105,10 @@ pub struct MarkerTracker {
     contact_state: ContactState,
     slip_scratch: SlipScratch,
     next_index: u64,
+    /// The image check against the reference (mirror, flat blocks, block seams).
+    integrity: IntegrityCheck,
+    /// What it found in the last frame processed.
+    integrity_report: IntegrityReport,
 }
 
 /// Half a lattice step, in lattice spacings: where a marker's assignment is as close to a
@@ -186,6 +191,9 @@ fn frame_flags(
         // Set by the caller from the contact stage's result.
         shading_changed: false,
         faint_dots: false,
+        // Set by the caller from the integrity check.
+        mirrored: false,
+        image_damaged: false,
     }
 }
 
@@ -376,6 +384,13 @@ impl MarkerTracker {
             mask: vec![0; cal.contact.params.mask_words as usize],
         };
         let slip_scratch = SlipScratch::new(cal.reference.len());
+        let integrity = IntegrityCheck::new(
+            &cal.contact.reference_rgb,
+            cal.params.input_width,
+            cal.params.input_height,
+            cal.spacing_px,
+            cal.params.downscale,
+        );
         let contact_state = ContactState::with_cells(
             (cal.contact.params.cells_x * cal.contact.params.cells_y) as usize,
         );
@@ -395,6 +410,8 @@ impl MarkerTracker {
             batch_contact: Vec::new(),
             contact_state,
             slip_scratch,
+            integrity,
+            integrity_report: IntegrityReport::default(),
             next_index: 0,
         })
     }
@@ -407,6 +424,12 @@ impl MarkerTracker {
             reference.as_raw(),
             config,
         )
+    }
+
+    /// What the image check ([`crate::integrity`]) found in the last frame processed (the
+    /// last of a batch): the numbers behind the `mirrored` and `image_damaged` flags.
+    pub fn last_integrity(&self) -> IntegrityReport {
+        self.integrity_report
     }
 
     /// The calibration found in the reference frame.
@@ -515,6 +538,9 @@ impl MarkerTracker {
         }
         flags.shading_changed = contact::shading_changed(&self.contact_out.sums);
         flags.faint_dots = faint_dots(&sums, &self.cal);
+        self.integrity_report = self.integrity.check(rgb);
+        flags.mirrored = self.integrity_report.mirrored;
+        flags.image_damaged = self.integrity_report.damaged;
 
         // Next prediction: where each marker is now, when every check passed; otherwise the last
         // trusted frame stays the prediction, so a bad frame cannot drag the assignment away.
@@ -640,6 +666,9 @@ impl MarkerTracker {
             let raw = &self.batch_contact[k];
             flags.shading_changed = contact::shading_changed(&raw.sums);
             flags.faint_dots = faint_dots(&sums, &self.cal);
+            self.integrity_report = self.integrity.check(&frames[k]);
+            flags.mirrored = self.integrity_report.mirrored;
+            flags.image_damaged = self.integrity_report.damaged;
             // Lone frames: no hysteresis, no slide against the gel.
             contact::analyse(
                 &self.cal,

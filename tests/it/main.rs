@@ -11,6 +11,7 @@ mod depth_gpu;
 mod depth_ground_truth;
 mod depth_real;
 mod foreign_frames;
+mod frame_integrity;
 mod fuzz_frames;
 mod gpu_backend;
 mod gpu_batch;

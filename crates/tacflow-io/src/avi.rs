@@ -505,10 +505,17 @@ fn scan_movi(file: &mut File, mut pos: u64, end: u64, ids: VideoIds) -> std::io:
             Some(next) => {
                 // Fewer bytes than a chunk header between the last frame's stated end and the
                 // next chunk: no chunk was lost there, the last frame's size was off.
-                let last = scan
-                    .frames
-                    .last_mut()
-                    .filter(|c| next < c.offset + u64::from(c.len) + CHUNK_HEADER);
+                // So is a last frame whose stated bytes do not end its JPEG while the bytes up
+                // to the next chunk do (a size of 0, or one that was far off).
+                let mut last = scan.frames.last_mut();
+                if let Some(c) = last.take() {
+                    let stated_end = c.offset + u64::from(c.len);
+                    let close = next < stated_end + CHUNK_HEADER;
+                    let far_off = next >= stated_end
+                        && !holds_eoi_before(file, c.offset, stated_end)?
+                        && holds_eoi_before(file, c.offset, next)?;
+                    last = (close || far_off).then_some(c);
+                }
                 match last {
                     Some(c) => {
                         let real = (next - c.offset) as u32;
@@ -548,6 +555,21 @@ fn scan_movi(file: &mut File, mut pos: u64, end: u64, ids: VideoIds) -> std::io:
         }
     }
     Ok(scan)
+}
+
+/// Bytes at the end of a frame chunk that may follow its JPEG's EOI (a camera's padding, the
+/// chunk's own pad byte).
+const EOI_TAIL: u64 = 16;
+
+/// Whether the bytes `start..end` of `file` end in a JPEG EOI (`FF D9`, within [`EOI_TAIL`]
+/// bytes of the end): a frame chunk of that size holds a whole JPEG.
+fn holds_eoi_before(file: &mut File, start: u64, end: u64) -> std::io::Result<bool> {
+    let from = end.saturating_sub(EOI_TAIL).max(start);
+    let mut tail = [0u8; EOI_TAIL as usize];
+    let n = (end - from) as usize;
+    file.seek(SeekFrom::Start(from))?;
+    let got = read_up_to(file, &mut tail[..n])?;
+    Ok(tail[..got].windows(2).any(|w| w == [0xFF, 0xD9]))
 }
 
 /// The offset of the next video chunk header after `from` whose data fits before `end` and,

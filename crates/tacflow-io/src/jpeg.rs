@@ -3,11 +3,13 @@
 //! Every frame is checked structurally before it is decoded: it must start with SOI, carry a
 //! frame header, and its last scan must end in an EOI marker. Decoders fill a truncated scan
 //! with zeros (libjpeg's "premature end of data segment" is only a warning), which would give a
-//! half-grey frame with plausible-looking numbers; here a frame without EOI is an error.
+//! half-grey frame with plausible-looking numbers; here a frame without EOI is an error, and
+//! so is one whose scan does not decode cleanly to that EOI ([`crate::jpeg_check`]).
 
 use image::RgbImage;
 
 use crate::error::{IoError, Result};
+use crate::jpeg_check::{check_scan, ScanCheck};
 
 /// Reduction of the 8x8 inverse DCT: a frame decodes at 1/1, 1/2, 1/4 or 1/8 of its size
 /// without computing the full-size pixels first.
@@ -362,7 +364,9 @@ impl JpegDecoder {
     }
 
     /// Decodes one complete JPEG to RGB8 at [`Self::scale`]. Missing Huffman tables (UVC MJPEG)
-    /// are supplied; a truncated or corrupt frame is an error, never a partial image.
+    /// are supplied; a truncated or corrupt frame is an error, never a partial image, and so is
+    /// a frame whose entropy-coded data does not decode cleanly to its EOI (damaged data, a
+    /// restart marker out of order, bytes left after the last block: [`crate::jpeg_check`]).
     pub fn decode(&mut self, data: &[u8]) -> Result<RgbImage> {
         let Extent::Complete {
             end,
@@ -381,15 +385,21 @@ impl JpegDecoder {
             self.scratch.extend_from_slice(&data[first_scan..end]);
             &self.scratch
         };
-        if self.scale == DctScale::Full {
-            return decode_full(bytes);
-        }
         if self.scale == DctScale::Eighth {
             // The DC coefficients alone, the same pixels as the general decoder below, which
-            // takes the frames this one leaves to it.
+            // takes the frames this one leaves to it. It decodes only scans that are clean to
+            // their EOI, so its frames need no further check.
             if let Some(img) = crate::jpeg_dc::decode_eighth(bytes, &mut self.dc) {
                 return Ok(img);
             }
+        }
+        // The decoders below fill damaged data in with shifted or grey blocks: such a frame is
+        // refused, never decoded into plausible-looking pixels.
+        if let ScanCheck::Damaged(why) = check_scan(bytes) {
+            return Err(IoError::Jpeg(format!("damaged JPEG data: {why}")));
+        }
+        if self.scale == DctScale::Full {
+            return decode_full(bytes);
         }
         decode_scaled(bytes, self.scale)
     }

@@ -51,7 +51,7 @@ fn skip_entry(len: u16, sym: u8) -> u16 {
 }
 
 /// A Huffman table: a lookahead table for the short codes, canonical code ranges for the rest.
-struct Huffman {
+pub(crate) struct Huffman {
     /// `code_len << 8 | symbol` by the next [`LOOKAHEAD_BITS`] bits; 0 where the code is longer.
     lookup: Vec<u16>,
     /// For AC use, by the same bits: how to skip the coefficient that starts there, `bits |
@@ -71,7 +71,7 @@ struct Huffman {
 impl Huffman {
     /// A table from a DHT segment's 16 code counts and its symbols; None when they do not form
     /// a prefix code.
-    fn new(counts: &[u8; 16], symbols: &[u8]) -> Option<Self> {
+    pub(crate) fn new(counts: &[u8; 16], symbols: &[u8]) -> Option<Self> {
         let mut lookup = vec![0u16; 1 << LOOKAHEAD_BITS];
         let mut max_code = [-1i32; 17];
         let mut offset = [0i32; 17];
@@ -172,7 +172,7 @@ const AC_COEFFICIENTS: u16 = 63;
 /// baseline does not have, or its code is longer than [`LOOKAHEAD_BITS`]. Skipping a run is
 /// skipping its symbols one by one: [`skip_ac`] takes a run only where each of its symbols
 /// would pass the one-by-one checks, and the bits are the same.
-fn fill_ac_runs(ac: &Huffman, table: &mut Vec<u16>) {
+pub(crate) fn fill_ac_runs(ac: &Huffman, table: &mut Vec<u16>) {
     table.clear();
     table.resize(1 << AC_RUN_BITS, 0);
     for (pattern, entry) in table.iter_mut().enumerate() {
@@ -219,19 +219,19 @@ fn extend(v: u16, size: u8) -> i16 {
 /// The entropy-coded data, read with byte stuffing (`FF 00`) undone. The buffer holds `count`
 /// real bits at its top; at a marker or the data's end it stops filling, and what is read past
 /// them is zeros and flagged.
-struct Bits<'a> {
+pub(crate) struct Bits<'a> {
     data: &'a [u8],
-    pos: usize,
+    pub(crate) pos: usize,
     buf: u64,
-    count: u32,
+    pub(crate) count: u32,
     /// The next bytes are a marker (or the end): nothing more is loaded.
-    at_marker: bool,
+    pub(crate) at_marker: bool,
     /// More bits were consumed than the data held.
-    overrun: bool,
+    pub(crate) overrun: bool,
 }
 
 impl<'a> Bits<'a> {
-    fn new(data: &'a [u8], pos: usize) -> Self {
+    pub(crate) fn new(data: &'a [u8], pos: usize) -> Self {
         Self {
             data,
             pos,
@@ -243,7 +243,7 @@ impl<'a> Bits<'a> {
     }
 
     #[inline(always)]
-    fn refill(&mut self) {
+    pub(crate) fn refill(&mut self) {
         // Eight bytes at once while they hold no 0xFF (stuffing or a marker): the bytes that
         // fit below the buffer's bits.
         if let Some(word) = self.data.get(self.pos..self.pos + 8) {
@@ -286,7 +286,7 @@ impl<'a> Bits<'a> {
 
     /// The next `n` bits (1-32), not consumed.
     #[inline(always)]
-    fn peek(&self, n: u32) -> u32 {
+    pub(crate) fn peek(&self, n: u32) -> u32 {
         (self.buf >> (64 - n)) as u32
     }
 
@@ -303,7 +303,7 @@ impl<'a> Bits<'a> {
     /// in the buffer: at least 27 bits are loaded first (16 of code, 11 of value), unless the
     /// data ends. None for a code the table does not have.
     #[inline(always)]
-    fn symbol(&mut self, h: &Huffman) -> Option<u8> {
+    pub(crate) fn symbol(&mut self, h: &Huffman) -> Option<u8> {
         if self.count < 27 {
             self.refill();
         }
@@ -335,7 +335,7 @@ impl<'a> Bits<'a> {
     /// A DC difference of `size` bits (JPEG's EXTEND), in the general decoder's i16 arithmetic;
     /// the bits are in the buffer ([`Self::symbol`]).
     #[inline(always)]
-    fn difference(&mut self, size: u8) -> i16 {
+    pub(crate) fn difference(&mut self, size: u8) -> i16 {
         if size == 0 {
             return 0;
         }
@@ -723,7 +723,7 @@ impl Scan<'_> {
 /// value bits in one step. None for an invalid code, an end-of-band run (progressive only) or a
 /// run past the block's end, which the general decoder treats in ways of its own.
 #[inline(always)]
-fn skip_ac(bits: &mut Bits<'_>, ac: &Huffman, runs: &[u16]) -> Option<()> {
+pub(crate) fn skip_ac(bits: &mut Bits<'_>, ac: &Huffman, runs: &[u16]) -> Option<()> {
     let mut k = 1u16;
     while k < 64 {
         if bits.count < 27 {

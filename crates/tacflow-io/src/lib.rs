@@ -49,6 +49,7 @@ pub mod error;
 pub mod files;
 pub mod image_file;
 pub mod jpeg;
+pub mod jpeg_check;
 mod jpeg_dc;
 pub mod limits;
 #[cfg(feature = "mcap")]

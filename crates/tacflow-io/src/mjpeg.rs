@@ -1,5 +1,11 @@
 //! Raw MJPEG streams: concatenated JPEG images in a file, a pipe or stdin, split at their
 //! markers (no container). A truncated image is reported and the stream goes on at the next SOI.
+//!
+//! Pieces are numbered by the stream's readers, so what counts as a frame decides every later
+//! sequence number: a broken image counts once when it holds a frame header or a scan, and the
+//! rest of its bytes up to its EOI belong to it; stray `FF D8` bytes that start nothing of a
+//! frame are [`Piece::Stray`] (no frame, no number); and bytes without an SOI that end in an
+//! EOI are a frame that lost its SOI, reported as one broken frame.
 
 use std::io::Read;
 
@@ -15,8 +21,23 @@ const MAX_FRAME_BYTES: usize = 64 << 20;
 pub enum Piece {
     /// A complete JPEG image.
     Jpeg(Vec<u8>),
-    /// A broken image (truncated, garbage), with the reason.
+    /// A broken image (truncated, garbage), with the reason: one frame of the stream lost.
     Corrupt(String),
+    /// Bytes that hold no frame (a stray `FF D8` followed by no frame header or scan), with
+    /// the reason: not a frame of the stream.
+    Stray(String),
+}
+
+/// The bytes hold a frame header (SOF0-SOF3) or a scan: the start of an image, not stray bytes.
+fn holds_frame(bytes: &[u8]) -> bool {
+    bytes
+        .windows(2)
+        .any(|w| w[0] == 0xFF && matches!(w[1], 0xC0..=0xC3 | 0xDA))
+}
+
+/// The bytes hold an EOI marker.
+fn holds_eoi(bytes: &[u8]) -> bool {
+    bytes.windows(2).any(|w| w == [0xFF, 0xD9])
 }
 
 /// Splits a byte stream into JPEG images.
@@ -25,6 +46,8 @@ pub struct MjpegSplitter<R> {
     buf: Vec<u8>,
     start: usize,
     eof: bool,
+    /// A broken image was reported: the bytes up to the next EOI are its own.
+    damaged_tail: bool,
 }
 
 impl<R: Read> MjpegSplitter<R> {
@@ -35,6 +58,7 @@ impl<R: Read> MjpegSplitter<R> {
             buf: Vec::new(),
             start: 0,
             eof: false,
+            damaged_tail: false,
         }
     }
 
@@ -65,17 +89,40 @@ impl<R: Read> MjpegSplitter<R> {
         Ok(n > 0)
     }
 
+    /// Passes `n` bytes without an SOI: the rest of a broken image already reported, up to its
+    /// EOI, or else, when they end in an EOI, a frame that lost its SOI (returned).
+    fn skip_garbage(&mut self, n: usize) -> Option<Piece> {
+        let garbage = &self.buf[self.start..self.start + n];
+        self.start += n;
+        if !holds_eoi(garbage) {
+            return None;
+        }
+        if std::mem::take(&mut self.damaged_tail) {
+            return None;
+        }
+        Some(Piece::Corrupt(format!(
+            "{n} bytes without an SOI ending in an EOI: a frame that lost its SOI"
+        )))
+    }
+
     /// The next image, `Ok(None)` at the end of the stream.
     pub fn next_piece(&mut self) -> std::io::Result<Option<Piece>> {
         loop {
             // Skip to the next SOI.
             let rest = &self.buf[self.start..];
             match rest.windows(2).position(|w| w == [0xFF, 0xD8]) {
-                Some(p) => self.start += p,
+                Some(p) => {
+                    let lost = self.skip_garbage(p);
+                    if let Some(piece) = lost {
+                        return Ok(Some(piece));
+                    }
+                }
                 None => {
                     let keep = usize::from(rest.last() == Some(&0xFF));
                     let garbage = rest.len() - keep;
-                    self.start += garbage;
+                    if let Some(piece) = self.skip_garbage(garbage) {
+                        return Ok(Some(piece));
+                    }
                     if !self.fill()? {
                         return Ok(None);
                     }
@@ -86,6 +133,7 @@ impl<R: Read> MjpegSplitter<R> {
                 Extent::Complete { end, .. } => {
                     let img = self.buf[self.start..self.start + end].to_vec();
                     self.start += end;
+                    self.damaged_tail = false;
                     return Ok(Some(Piece::Jpeg(img)));
                 }
                 // Read on until the new bytes hold an EOI marker: only then can the image be
@@ -113,7 +161,16 @@ impl<R: Read> MjpegSplitter<R> {
                     }
                 },
                 Extent::Corrupt { reason, resume_at } => {
-                    self.start += resume_at.max(1);
+                    let end = self.start + resume_at.max(1);
+                    let piece = &self.buf[self.start..end];
+                    self.start = end;
+                    if !holds_frame(piece) {
+                        return Ok(Some(Piece::Stray(format!(
+                            "{} stray bytes from an SOI, no frame: {reason}",
+                            piece.len()
+                        ))));
+                    }
+                    self.damaged_tail = true;
                     return Ok(Some(Piece::Corrupt(reason)));
                 }
             }

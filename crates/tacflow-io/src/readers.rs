@@ -176,6 +176,15 @@ impl AviFile {
                     ),
                 });
             }
+            // A monotonic clock moves between two frames: a repeated time is said (read_timestamps
+            // refuses times that go back).
+            let repeated = s.windows(2).filter(|w| w[1].1 == w[0].1).count();
+            if repeated > 0 {
+                notes.push(format!(
+                    "{}: {repeated} frame(s) repeat the timestamp of the frame before (a clock that did not advance)",
+                    side.display()
+                ));
+            }
             if short_by > 0 {
                 notes.push(format!(
                     "{} has no row for the last frame (the recording was stopped before it was written)",
@@ -276,13 +285,17 @@ impl<R: Read + Send> MjpegStream<R> {
 
 impl<R: Read + Send> RawSource for MjpegStream<R> {
     fn next_raw(&mut self) -> Option<Result<RawItem>> {
-        let piece = match self.split.next_piece() {
-            Ok(p) => p?,
-            Err(e) => {
-                return Some(Err(IoError::Read {
-                    path: PathBuf::from(&self.name),
-                    source: e,
-                }))
+        let piece = loop {
+            match self.split.next_piece() {
+                // Stray bytes are no frame of the stream: they take no sequence number.
+                Ok(Some(Piece::Stray(_))) => continue,
+                Ok(p) => break p?,
+                Err(e) => {
+                    return Some(Err(IoError::Read {
+                        path: PathBuf::from(&self.name),
+                        source: e,
+                    }))
+                }
             }
         };
         let sequence = self.sequence;
@@ -294,7 +307,8 @@ impl<R: Read + Send> RawSource for MjpegStream<R> {
                 name: format!("{}#{sequence}", self.name),
                 payload: Payload::Jpeg(bytes),
             }),
-            Piece::Corrupt(reason) => RawItem::Skipped { sequence, reason },
+            // (Stray bytes never get here.)
+            Piece::Corrupt(reason) | Piece::Stray(reason) => RawItem::Skipped { sequence, reason },
         }))
     }
 }

@@ -387,7 +387,8 @@ impl PyTactileFrame {
         self.inner.field_markers
     }
     /// Names of what is wrong with this frame: "no_markers", "low_match", "no_field",
-    /// "dot_overflow", "tracking_lost", "foreign_pattern", "shading_changed", "faint_dots".
+    /// "dot_overflow", "tracking_lost", "foreign_pattern", "shading_changed", "faint_dots",
+    /// "mirrored", "image_damaged".
     /// Empty when the frame can be acted on.
     #[getter]
     fn flags(&self) -> Vec<&'static str> {

@@ -454,3 +454,294 @@ impl fmt::Display for Tally {
         row(f, "total", &self.total())
     }
 }
+
+/// Damage to the bytes of a container or a stream: the AVI and MJPEG fuzz of the io crate's
+/// tests (`crates/tacflow-io/tests/it/fuzz_containers.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum ByteDamage {
+    /// 1 to 4 bytes anywhere XORed with a random non-zero value.
+    Flip,
+    /// One bit of a frame's data flipped.
+    FrameBit,
+    /// The bytes cut at a random length.
+    Cut,
+    /// A frame chunk's size field changed: by -3 to +3, to 0, or to a random 32-bit value.
+    ChunkSize,
+    /// A frame chunk's id overwritten with random bytes.
+    ChunkId,
+    /// Two bytes inside a frame overwritten with a stray SOI (`FF D8`).
+    StraySoiInside,
+    /// A stray SOI put between two frames.
+    StraySoiBetween,
+    /// A frame's SOI overwritten.
+    LostSoi,
+    /// 1 to 64 random bytes put between two frames.
+    Garbage,
+}
+
+/// Every damage of an AVI (a container of chunks).
+pub const AVI_DAMAGE: [ByteDamage; 7] = [
+    ByteDamage::Flip,
+    ByteDamage::FrameBit,
+    ByteDamage::Cut,
+    ByteDamage::ChunkSize,
+    ByteDamage::ChunkId,
+    ByteDamage::StraySoiInside,
+    ByteDamage::LostSoi,
+];
+
+/// Every damage of an MJPEG stream (concatenated JPEGs).
+pub const MJPEG_DAMAGE: [ByteDamage; 7] = [
+    ByteDamage::Flip,
+    ByteDamage::FrameBit,
+    ByteDamage::Cut,
+    ByteDamage::StraySoiInside,
+    ByteDamage::StraySoiBetween,
+    ByteDamage::LostSoi,
+    ByteDamage::Garbage,
+];
+
+/// Where one frame lies in a container or stream: `header` is its chunk header's offset (the
+/// frame's own offset in a stream without chunks), `data` its first byte, `len` its length.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameSpan {
+    /// Offset of the chunk header (AVI), or of the frame itself.
+    pub header: usize,
+    /// Offset of the frame's first byte (its SOI).
+    pub data: usize,
+    /// The frame's length, bytes.
+    pub len: usize,
+}
+
+/// `bytes` with one `kind` of damage, at a place `rng` picks among `frames`.
+pub fn damage_bytes(
+    bytes: &[u8],
+    frames: &[FrameSpan],
+    kind: ByteDamage,
+    rng: &mut SplitMix64,
+) -> Vec<u8> {
+    let mut out = bytes.to_vec();
+    let pick = |rng: &mut SplitMix64, n: usize| (rng.next_u64() % n.max(1) as u64) as usize;
+    let f = frames[pick(rng, frames.len())];
+    match kind {
+        ByteDamage::Flip => {
+            for _ in 0..1 + pick(rng, 4) {
+                let at = pick(rng, out.len());
+                out[at] ^= 1 + pick(rng, 255) as u8;
+            }
+        }
+        ByteDamage::FrameBit => {
+            // Past the SOI, before the EOI.
+            let at = f.data + 2 + pick(rng, f.len - 4);
+            out[at] ^= 1 << pick(rng, 8);
+        }
+        ByteDamage::Cut => out.truncate(pick(rng, out.len())),
+        ByteDamage::ChunkSize => {
+            let at = f.header + 4;
+            let old = u32::from_le_bytes(out[at..at + 4].try_into().unwrap());
+            let new = match pick(rng, 3) {
+                0 => old.wrapping_add(pick(rng, 7) as u32).wrapping_sub(3),
+                1 => 0,
+                _ => rng.next_u64() as u32,
+            };
+            out[at..at + 4].copy_from_slice(&new.to_le_bytes());
+        }
+        ByteDamage::ChunkId => {
+            let v = rng.next_u64().to_le_bytes();
+            out[f.header..f.header + 4].copy_from_slice(&v[..4]);
+        }
+        ByteDamage::StraySoiInside => {
+            let at = f.data + 2 + pick(rng, f.len - 5);
+            out[at..at + 2].copy_from_slice(&[0xFF, 0xD8]);
+        }
+        ByteDamage::StraySoiBetween => {
+            out.splice(f.header..f.header, [0xFF, 0xD8]);
+        }
+        ByteDamage::LostSoi => {
+            out[f.data + 1] = rng.next_u64() as u8 & 0x7F;
+        }
+        ByteDamage::Garbage => {
+            let n = 1 + pick(rng, 64);
+            let g: Vec<u8> = (0..n).map(|_| rng.next_u64() as u8).collect();
+            out.splice(f.header..f.header, g);
+        }
+    }
+    out
+}
+
+/// Damage to a recording's timestamps sidecar (`sequence,timestamp_s,dropped_before` rows).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum StampDamage {
+    /// A timestamp below 0.
+    Negative,
+    /// A timestamp below the one before.
+    Decreasing,
+    /// A timestamp equal to the one before.
+    Duplicated,
+    /// The last timestamp 1e300 s (finite, a jump past any replay's patience).
+    Huge,
+    /// The last timestamp 1.8e19 s (past a u64 of nanoseconds).
+    PastNanoseconds,
+    /// A timestamp `NaN`.
+    NotANumber,
+    /// A timestamp `inf`.
+    Infinite,
+    /// A sequence equal to the one before.
+    SequenceRepeated,
+    /// A sequence below the one before.
+    SequenceDecreasing,
+    /// The last sequence 2^64 - 1.
+    SequenceMax,
+}
+
+/// Every timestamp damage.
+pub const STAMP_DAMAGE: [StampDamage; 10] = [
+    StampDamage::Negative,
+    StampDamage::Decreasing,
+    StampDamage::Duplicated,
+    StampDamage::Huge,
+    StampDamage::PastNanoseconds,
+    StampDamage::NotANumber,
+    StampDamage::Infinite,
+    StampDamage::SequenceRepeated,
+    StampDamage::SequenceDecreasing,
+    StampDamage::SequenceMax,
+];
+
+/// What a reader must make of a damaged sidecar.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StampVerdict {
+    /// Refused with a clear error: a time or sequence no recording can have.
+    Refused,
+    /// Read, with a note saying what is odd, frames carrying these `(sequence, timestamp_s)`.
+    Noted(Vec<(u64, f64)>),
+    /// Read as it is: frames carry these `(sequence, timestamp_s)`.
+    Read(Vec<(u64, f64)>),
+}
+
+/// The sidecar text of `rows` (at least 2) with one `kind` of damage at a row `rng` picks, and
+/// what a reader must make of it.
+pub fn damage_stamps(
+    rows: &[(u64, f64)],
+    kind: StampDamage,
+    rng: &mut SplitMix64,
+) -> (String, StampVerdict) {
+    let mut rows: Vec<(u64, String)> = rows.iter().map(|&(s, t)| (s, format!("{t}"))).collect();
+    let n = rows.len();
+    // A row with one before it.
+    let i = 1 + (rng.next_u64() % (n as u64 - 1)) as usize;
+    let verdict_of = |rows: &[(u64, String)]| -> Vec<(u64, f64)> {
+        rows.iter()
+            .map(|(s, t)| (*s, t.parse::<f64>().unwrap()))
+            .collect()
+    };
+    let verdict = match kind {
+        StampDamage::Negative => {
+            rows[0].1 = "-0.5".into();
+            StampVerdict::Refused
+        }
+        StampDamage::Decreasing => {
+            let before: f64 = rows[i - 1].1.parse().unwrap();
+            rows[i].1 = format!("{}", before - 0.001);
+            StampVerdict::Refused
+        }
+        StampDamage::Duplicated => {
+            rows[i].1 = rows[i - 1].1.clone();
+            StampVerdict::Noted(verdict_of(&rows))
+        }
+        StampDamage::Huge => {
+            rows[n - 1].1 = "1e300".into();
+            StampVerdict::Read(verdict_of(&rows))
+        }
+        StampDamage::PastNanoseconds => {
+            rows[n - 1].1 = "1.8e19".into();
+            StampVerdict::Read(verdict_of(&rows))
+        }
+        StampDamage::NotANumber => {
+            rows[i].1 = "NaN".into();
+            StampVerdict::Refused
+        }
+        StampDamage::Infinite => {
+            rows[i].1 = "inf".into();
+            StampVerdict::Refused
+        }
+        StampDamage::SequenceRepeated => {
+            rows[i].0 = rows[i - 1].0;
+            StampVerdict::Refused
+        }
+        StampDamage::SequenceDecreasing => {
+            rows[i].0 = rows[i - 1].0.saturating_sub(1);
+            StampVerdict::Refused
+        }
+        StampDamage::SequenceMax => {
+            rows[n - 1].0 = u64::MAX;
+            StampVerdict::Read(verdict_of(&rows))
+        }
+    };
+    let mut text = String::from("sequence,timestamp_s,dropped_before\n");
+    for (s, t) in &rows {
+        text.push_str(&format!("{s},{t},0\n"));
+    }
+    (text, verdict)
+}
+
+/// How one damaged input ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Outcome {
+    /// A clear error (opening or reading refused it, saying why).
+    Error,
+    /// Every frame read, each as it was.
+    Intact,
+    /// Every frame read is as it was, and what was lost or odd is said (a skipped frame, a
+    /// note).
+    Reported,
+    /// Frames read with their sequences and times, but one's pixels differ: its JPEG decodes
+    /// cleanly to its EOI (a flipped bit of a coefficient's value), so nothing in the bytes
+    /// shows the damage.
+    Altered,
+    /// A frame read with a wrong sequence or time, a frame lost without a word, or (for
+    /// damage outside the JPEG data) wrong pixels.
+    SilentlyWrong,
+    /// Reading took longer than the bound.
+    Slow,
+    /// Reading panicked.
+    Panic,
+}
+
+/// Outcomes per kind of damage.
+#[derive(Clone, Debug, Default)]
+pub struct OutcomeTally {
+    counts: BTreeMap<String, BTreeMap<Outcome, u64>>,
+}
+
+impl OutcomeTally {
+    /// Counts one input damaged by `kind` that ended in `outcome`.
+    pub fn add(&mut self, kind: impl fmt::Debug, outcome: Outcome) {
+        *self
+            .counts
+            .entry(format!("{kind:?}"))
+            .or_default()
+            .entry(outcome)
+            .or_default() += 1;
+    }
+
+    /// Inputs that ended in `outcome`, over every kind.
+    pub fn count(&self, outcome: Outcome) -> u64 {
+        self.counts.values().filter_map(|c| c.get(&outcome)).sum()
+    }
+
+    /// Inputs counted.
+    pub fn total(&self) -> u64 {
+        self.counts.values().flat_map(|c| c.values()).sum()
+    }
+}
+
+impl fmt::Display for OutcomeTally {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (kind, c) in &self.counts {
+            let parts: Vec<String> = c.iter().map(|(o, n)| format!("{o:?}={n}")).collect();
+            writeln!(f, "{kind:<22} {}", parts.join(" "))?;
+        }
+        write!(f, "total {}", self.total())
+    }
+}

@@ -2,6 +2,7 @@
 //! subject.
 
 mod avi;
+mod fuzz_containers;
 mod image_files;
 #[cfg(feature = "mcap")]
 mod mcap;

@@ -106,7 +106,7 @@ class TactileFrame:
     def flags(self) -> list[str]:
         """Names of what is wrong with this frame, a subset of "no_markers", "low_match",
         "no_field", "dot_overflow", "tracking_lost", "foreign_pattern", "shading_changed",
-        "faint_dots"; empty when the frame can be acted on."""
+        "faint_dots", "mirrored", "image_damaged"; empty when the frame can be acted on."""
     @property
     def is_clear(self) -> bool: ...
     @property

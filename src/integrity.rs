@@ -1,0 +1,320 @@
+//! Whether a frame's pixels disagree with the reference beyond what marker motion explains: a
+//! mirrored frame, a block of one value over the gel, or the seams of a JPEG decoded from
+//! damaged data. Such a frame can still give a lattice of matched dots and plausible numbers
+//! (a mirrored lattice matches its own mirror image a fraction of a spacing off; the dots
+//! around a grey block are inferred), so the marker checks alone do not see it.
+//!
+//! Algorithm, on the input frame's pixels (host side, the same for every backend: it reads the
+//! frame once, a few operations a pixel, sampled every `downscale`-th pixel on both axes):
+//! 1. A grid of square cells of [`CELL_SPACINGS`] lattice spacings, centred on the frame so
+//!    that a mirror maps cells onto cells. Per cell, over its samples: the mean luminance (mean
+//!    of R, G, B) and the background (mean R, G, B of the samples at least as bright as that
+//!    mean: the bare gel, markers masked, which marker motion leaves unchanged).
+//! 2. Mirrored ([`FrameFlags::mirrored`]): the background differs from the reference's, mean
+//!    over cells and channels, by at least [`MIRROR_MIN_LEVELS`], and the reference's mirrored
+//!    background (left-right, top-bottom or both) explains it with under [`MIRROR_RATIO`] of
+//!    that difference. A press changes the shading under the object alike in every comparison;
+//!    a mirror swaps the illumination's sides.
+//! 3. Flat blocks ([`FrameFlags::image_damaged`]): tiles of [`TILE_PX`] whose luminance range
+//!    is at most [`FLAT_RANGE_LEVELS`] where the reference's reaches [`TEXTURED_RANGE_LEVELS`],
+//!    over [`FLAT_TILE_FRACTION`] of the reference's textured tiles (a block of one value: a
+//!    torn transfer, a camera glitch, a decoder's grey fill). A press or a slide moves the
+//!    dots but keeps them as dark and keeps the camera's noise; blur (flagged `faint_dots`)
+//!    lowers their contrast but leaves the noise.
+//! 4. Block seams ([`FrameFlags::image_damaged`]): along the 8-px grid of JPEG blocks, the
+//!    luminance step across each block edge against the mean of the steps beside it, summed
+//!    per band of [`SEAM_BAND_PX`] rows (columns for the horizontal edges). A JPEG decoded from
+//!    damaged data puts blocks where they do not belong, so each of its edges is a step; a
+//!    clean frame's content crosses block edges as it crosses any other pixel. Flagged when a
+//!    band's ratio exceeds the reference's largest band ratio by [`SEAM_RATIO`].
+//!
+//! [`FrameFlags::mirrored`]: crate::FrameFlags::mirrored
+//! [`FrameFlags::image_damaged`]: crate::FrameFlags::image_damaged
+
+/// Cell edge of the comparison grid, lattice spacings: every cell holds at least one dot and
+/// bare gel around it, so its brighter half is background however the dots move.
+pub const CELL_SPACINGS: f32 = 1.5;
+
+/// A mirrored frame's background differs from the reference's by at least this, intensity
+/// levels (mean over cells and channels): under it the illumination is too even for a mirror
+/// to change anything the markers do not already see.
+pub const MIRROR_MIN_LEVELS: f32 = 3.0;
+
+/// The mirrored reference explains the frame's background with under this fraction of the
+/// direct difference: mirrored. A clean frame, pressed or not, is explained best as it is.
+pub const MIRROR_RATIO: f32 = 0.5;
+
+/// Edge of the tiles judged flat, px (sampled every `downscale`-th px): the JPEG block, the
+/// smallest area a glitch fills with one value.
+pub const TILE_PX: usize = 8;
+
+/// A tile of the reference with a luminance range of at least this (intensity levels) holds a
+/// dot's edge or a gradient: something a frame of the same gel shows too, however it is
+/// pressed (a dot moves by less than a spacing and stays as dark).
+pub const TEXTURED_RANGE_LEVELS: f32 = 16.0;
+
+/// A tile whose luminance range is at most this (intensity levels) is flat: one value, give or
+/// take rounding. A camera's noise alone spreads 64 pixels over more.
+pub const FLAT_RANGE_LEVELS: f32 = 1.0;
+
+/// Flat tiles where the reference's are textured, as a fraction of the textured ones, that make
+/// a frame damaged: a block of one value over a twentieth of the gel's texture is no dot lost to
+/// a press's glare (a press keeps its dots; blur lowers their contrast but leaves noise).
+pub const FLAT_TILE_FRACTION: f32 = 0.05;
+
+/// The JPEG block edge the seams are measured on, px (8: the DCT block; MCUs of 16 px have
+/// their edges on the same grid).
+pub const SEAM_BLOCK_PX: usize = 8;
+
+/// Rows (columns) summed into one band of block-edge steps: two MCU rows of 4:2:0 JPEG, the
+/// least damage a scan can hold between restart markers that is not one block.
+pub const SEAM_BAND_PX: usize = 32;
+
+/// A band whose edge-to-neighbour step ratio exceeds the reference's largest by this factor
+/// has seams.
+pub const SEAM_RATIO: f32 = 2.0;
+
+/// Per-cell statistics of one frame.
+#[derive(Clone, Debug, Default)]
+struct CellStats {
+    /// Background R, G, B per cell.
+    background: Vec<[f32; 3]>,
+    /// Luminance range (max - min) per tile, tiles row after row.
+    tile_range: Vec<f32>,
+    /// Per band: block-edge step sum over neighbour step sum, vertical edges then horizontal.
+    seams: Vec<f32>,
+    /// Scratch: luminance sums and sample counts per cell.
+    lum: Vec<(f32, u32)>,
+    /// Scratch: background sums per cell and their counts.
+    bg_sums: Vec<([f32; 3], u32)>,
+    /// Scratch: per band, step sums (edge, neighbours) and the edges summed.
+    steps: Vec<(f32, f32, u32)>,
+}
+
+/// What the check found in one frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct IntegrityReport {
+    /// Mean background difference from the reference, intensity levels.
+    pub background_levels: f32,
+    /// The smallest of the mirrored references' differences, intensity levels.
+    pub mirrored_levels: f32,
+    /// Flat tiles where the reference's are textured, fraction of the textured ones.
+    pub flat_fraction: f32,
+    /// The largest band seam ratio over the reference's largest.
+    pub seam_excess: f32,
+    /// The frame is mirrored (see the module docs).
+    pub mirrored: bool,
+    /// The frame holds flat blocks or block seams.
+    pub damaged: bool,
+}
+
+/// The reference's statistics and the buffers of the check, made once per tracker.
+#[derive(Clone, Debug)]
+pub(crate) struct IntegrityCheck {
+    width: usize,
+    height: usize,
+    step: usize,
+    cell: usize,
+    cells_x: usize,
+    cells_y: usize,
+    x0: usize,
+    y0: usize,
+    reference: CellStats,
+    reference_seam_max: f32,
+    frame: CellStats,
+}
+
+impl IntegrityCheck {
+    /// The check of frames like `reference_rgb` (`width` x `height`, RGB8), lattice spacing
+    /// `spacing_px` (input px), sampled every `step` px.
+    pub(crate) fn new(
+        reference_rgb: &[u8],
+        width: u32,
+        height: u32,
+        spacing_px: f32,
+        step: u32,
+    ) -> Self {
+        let (width, height) = (width as usize, height as usize);
+        let cell =
+            ((CELL_SPACINGS * spacing_px).round() as usize).clamp(4, width.min(height).max(4));
+        let cells_x = (width / cell).max(1);
+        let cells_y = (height / cell).max(1);
+        let mut c = Self {
+            width,
+            height,
+            step: step.max(1) as usize,
+            cell,
+            cells_x,
+            cells_y,
+            x0: width.saturating_sub(cells_x * cell) / 2,
+            y0: height.saturating_sub(cells_y * cell) / 2,
+            reference: CellStats::default(),
+            reference_seam_max: 0.0,
+            frame: CellStats::default(),
+        };
+        let mut reference = CellStats::default();
+        c.measure(reference_rgb, &mut reference);
+        c.reference_seam_max = reference.seams.iter().copied().fold(0.0, f32::max);
+        c.reference = reference;
+        c
+    }
+
+    /// Fills `s` with the statistics of `rgb` (the reference's size).
+    fn measure(&self, rgb: &[u8], s: &mut CellStats) {
+        let n = self.cells_x * self.cells_y;
+        s.lum.clear();
+        s.lum.resize(n, (0.0, 0));
+        s.bg_sums.clear();
+        s.bg_sums.resize(n, ([0.0; 3], 0));
+        let w = self.width;
+        let px = |x: usize, y: usize| {
+            let i = (y * w + x) * 3;
+            [rgb[i] as f32, rgb[i + 1] as f32, rgb[i + 2] as f32]
+        };
+        let luma = |p: [f32; 3]| (p[0] + p[1] + p[2]) / 3.0;
+        let cell_rows = self.y0..self.y0 + self.cells_y * self.cell;
+        let cell_cols = self.x0..self.x0 + self.cells_x * self.cell;
+        let cell_of = |x: usize, y: usize| {
+            ((y - self.y0) / self.cell) * self.cells_x + (x - self.x0) / self.cell
+        };
+        for y in cell_rows.clone().step_by(self.step) {
+            for x in cell_cols.clone().step_by(self.step) {
+                let e = &mut s.lum[cell_of(x, y)];
+                e.0 += luma(px(x, y));
+                e.1 += 1;
+            }
+        }
+        for y in cell_rows.step_by(self.step) {
+            for x in cell_cols.clone().step_by(self.step) {
+                let k = cell_of(x, y);
+                let (sum, count) = s.lum[k];
+                let mean = sum / count.max(1) as f32;
+                let p = px(x, y);
+                if luma(p) >= mean {
+                    let b = &mut s.bg_sums[k];
+                    for (acc, v) in b.0.iter_mut().zip(p) {
+                        *acc += v;
+                    }
+                    b.1 += 1;
+                }
+            }
+        }
+        s.background.clear();
+        s.background.extend(s.bg_sums.iter().map(|(sum, count)| {
+            let c = (*count).max(1) as f32;
+            [sum[0] / c, sum[1] / c, sum[2] / c]
+        }));
+        self.tiles(rgb, s);
+        self.seams(rgb, s);
+    }
+
+    /// The luminance range of each whole tile of `rgb` into `s.tile_range`.
+    fn tiles(&self, rgb: &[u8], s: &mut CellStats) {
+        let edge = TILE_PX * self.step;
+        let (tx, ty) = (self.width / edge, self.height / edge);
+        s.tile_range.clear();
+        for j in 0..ty {
+            for i in 0..tx {
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                for y in (j * edge..(j + 1) * edge).step_by(self.step) {
+                    for x in (i * edge..(i + 1) * edge).step_by(self.step) {
+                        let k = (y * self.width + x) * 3;
+                        let l =
+                            (rgb[k] as u32 + rgb[k + 1] as u32 + rgb[k + 2] as u32) as f32 / 3.0;
+                        lo = lo.min(l);
+                        hi = hi.max(l);
+                    }
+                }
+                s.tile_range.push(hi - lo);
+            }
+        }
+    }
+
+    /// The band seam ratios of `rgb` into `s.seams`: vertical block edges per band of rows,
+    /// then horizontal ones per band of columns.
+    fn seams(&self, rgb: &[u8], s: &mut CellStats) {
+        let (w, h) = (self.width, self.height);
+        let luma = |x: usize, y: usize| {
+            let i = (y * w + x) * 3;
+            (rgb[i] as u32 + rgb[i + 1] as u32 + rgb[i + 2] as u32) as f32 / 3.0
+        };
+        let bands_y = h.div_ceil(SEAM_BAND_PX);
+        let bands_x = w.div_ceil(SEAM_BAND_PX);
+        s.steps.clear();
+        s.steps.resize(bands_y + bands_x, (0.0, 0.0, 0));
+        let b = SEAM_BLOCK_PX;
+        // Edges between columns x-1 and x, x a multiple of the block, with a column either side.
+        for y in (0..h).step_by(self.step) {
+            let band = &mut s.steps[y / SEAM_BAND_PX];
+            for x in (b..w.saturating_sub(1)).step_by(b) {
+                let (l0, l1, l2, l3) = (luma(x - 2, y), luma(x - 1, y), luma(x, y), luma(x + 1, y));
+                band.0 += (l2 - l1).abs();
+                band.1 += ((l1 - l0).abs() + (l3 - l2).abs()) / 2.0;
+                band.2 += 1;
+            }
+        }
+        for y in (b..h.saturating_sub(1)).step_by(b) {
+            for x in (0..w).step_by(self.step) {
+                let band = &mut s.steps[bands_y + x / SEAM_BAND_PX];
+                let (l0, l1, l2, l3) = (luma(x, y - 2), luma(x, y - 1), luma(x, y), luma(x, y + 1));
+                band.0 += (l2 - l1).abs();
+                band.1 += ((l1 - l0).abs() + (l3 - l2).abs()) / 2.0;
+                band.2 += 1;
+            }
+        }
+        s.seams.clear();
+        // A floor of one level a step beside each edge: a flat band (no content, all
+        // quantisation) has no seams to judge.
+        s.seams.extend(
+            s.steps
+                .iter()
+                .map(|&(edge, beside, n)| edge / (beside + n as f32)),
+        );
+    }
+
+    /// Checks one frame (`rgb`, the reference's size).
+    pub(crate) fn check(&mut self, rgb: &[u8]) -> IntegrityReport {
+        let mut frame = std::mem::take(&mut self.frame);
+        self.measure(rgb, &mut frame);
+        let r = &self.reference;
+        let (cx, cy) = (self.cells_x, self.cells_y);
+        let diff = |flip_x: bool, flip_y: bool| {
+            let mut sum = 0.0;
+            for y in 0..cy {
+                for x in 0..cx {
+                    let rx = if flip_x { cx - 1 - x } else { x };
+                    let ry = if flip_y { cy - 1 - y } else { y };
+                    let a = frame.background[y * cx + x];
+                    let b = r.background[ry * cx + rx];
+                    sum += (a[0] - b[0]).abs() + (a[1] - b[1]).abs() + (a[2] - b[2]).abs();
+                }
+            }
+            sum / (3 * cx * cy) as f32
+        };
+        let direct = diff(false, false);
+        let mirrored_levels = diff(true, false)
+            .min(diff(false, true))
+            .min(diff(true, true));
+        let mirrored = direct >= MIRROR_MIN_LEVELS && mirrored_levels < MIRROR_RATIO * direct;
+        let (mut textured, mut flat_tiles) = (0usize, 0usize);
+        for (&f, &t) in frame.tile_range.iter().zip(&r.tile_range) {
+            if t >= TEXTURED_RANGE_LEVELS {
+                textured += 1;
+                flat_tiles += (f <= FLAT_RANGE_LEVELS) as usize;
+            }
+        }
+        let flat_fraction = flat_tiles as f32 / textured.max(1) as f32;
+        let seam_max = frame.seams.iter().copied().fold(0.0, f32::max);
+        let seam_excess = seam_max / self.reference_seam_max.max(f32::MIN_POSITIVE);
+        let damaged = flat_fraction > FLAT_TILE_FRACTION || seam_excess > SEAM_RATIO;
+        self.frame = frame;
+        IntegrityReport {
+            background_levels: direct,
+            mirrored_levels,
+            flat_fraction,
+            seam_excess,
+            mirrored,
+            damaged,
+        }
+    }
+}
