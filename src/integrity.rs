@@ -20,7 +20,8 @@
 //!    over [`FLAT_TILE_FRACTION`] of the reference's textured tiles (a block of one value: a
 //!    torn transfer, a camera glitch, a decoder's grey fill). A press or a slide moves the
 //!    dots but keeps them as dark and keeps the camera's noise; blur (flagged `faint_dots`)
-//!    lowers their contrast but leaves the noise.
+//!    lowers their contrast but leaves the noise. Not judged when the reference itself is
+//!    noise-free ([`NOISE_FREE_TILE_FRACTION`]).
 //! 4. Block seams ([`FrameFlags::image_damaged`]): along the 8-px grid of JPEG blocks, the
 //!    luminance step across each block edge against the mean of the steps beside it, summed
 //!    per band of [`SEAM_BAND_PX`] rows (columns for the horizontal edges). A JPEG decoded from
@@ -61,6 +62,11 @@ pub const FLAT_RANGE_LEVELS: f32 = 1.0;
 /// a frame damaged: a block of one value over a twentieth of the gel's texture is no dot lost to
 /// a press's glare (a press keeps its dots; blur lowers their contrast but leaves noise).
 pub const FLAT_TILE_FRACTION: f32 = 0.05;
+
+/// A reference with flat tiles over this fraction of all its tiles is noise-free (a rendered
+/// or synthetic gel; a camera's noise leaves no tile flat): its dots move off tiles that stay
+/// flat, so flat tiles prove nothing there and are not judged.
+pub const NOISE_FREE_TILE_FRACTION: f32 = 0.01;
 
 /// The JPEG block edge the seams are measured on, px (8: the DCT block; MCUs of 16 px have
 /// their edges on the same grid).
@@ -121,6 +127,8 @@ pub(crate) struct IntegrityCheck {
     y0: usize,
     reference: CellStats,
     reference_seam_max: f32,
+    /// The reference has flat tiles of its own ([`NOISE_FREE_TILE_FRACTION`]).
+    noise_free: bool,
     frame: CellStats,
 }
 
@@ -150,11 +158,19 @@ impl IntegrityCheck {
             y0: height.saturating_sub(cells_y * cell) / 2,
             reference: CellStats::default(),
             reference_seam_max: 0.0,
+            noise_free: false,
             frame: CellStats::default(),
         };
         let mut reference = CellStats::default();
         c.measure(reference_rgb, &mut reference);
         c.reference_seam_max = reference.seams.iter().copied().fold(0.0, f32::max);
+        let flat = reference
+            .tile_range
+            .iter()
+            .filter(|&&r| r <= FLAT_RANGE_LEVELS)
+            .count();
+        c.noise_free =
+            flat as f32 > NOISE_FREE_TILE_FRACTION * reference.tile_range.len().max(1) as f32;
         c.reference = reference;
         c
     }
@@ -306,7 +322,8 @@ impl IntegrityCheck {
         let flat_fraction = flat_tiles as f32 / textured.max(1) as f32;
         let seam_max = frame.seams.iter().copied().fold(0.0, f32::max);
         let seam_excess = seam_max / self.reference_seam_max.max(f32::MIN_POSITIVE);
-        let damaged = flat_fraction > FLAT_TILE_FRACTION || seam_excess > SEAM_RATIO;
+        let flat = !self.noise_free && flat_fraction > FLAT_TILE_FRACTION;
+        let damaged = flat || seam_excess > SEAM_RATIO;
         self.frame = frame;
         IntegrityReport {
             background_levels: direct,
