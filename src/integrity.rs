@@ -10,13 +10,14 @@
 //!    that a mirror maps cells onto cells. Per cell, over its samples: the mean luminance (mean
 //!    of R, G, B) and the background (mean R, G, B of the samples at least as bright as that
 //!    mean: the bare gel, markers masked, which marker motion leaves unchanged).
-//! 2. Mirrored ([`FrameFlags::mirrored`]): the background differs from the reference's, mean
-//!    over cells and channels, by at least [`MIRROR_MIN_LEVELS`], and the reference's mirrored
+//! 2. Mirrored ([`FrameFlags::mirrored`]): the background differs from the reference's (median
+//!    over cells of the mean over channels) by at least [`MIRROR_MIN_LEVELS`], and the reference's mirrored
 //!    background (left-right, top-bottom or both) explains it with under [`MIRROR_RATIO`] of
 //!    that difference. A press changes the shading under the object alike in every comparison;
 //!    a mirror swaps the illumination's sides.
 //! 3. Flat blocks ([`FrameFlags::image_damaged`]): tiles of [`TILE_PX`] whose luminance range
 //!    is at most [`FLAT_RANGE_LEVELS`] where the reference's reaches [`TEXTURED_RANGE_LEVELS`],
+//!    and whose colour is [`OFF_GEL_LEVELS`] off the reference's background there,
 //!    over [`FLAT_TILE_FRACTION`] of the reference's textured tiles (a block of one value: a
 //!    torn transfer, a camera glitch, a decoder's grey fill). A press or a slide moves the
 //!    dots but keeps them as dark and keeps the camera's noise; blur (flagged `faint_dots`)
@@ -37,7 +38,7 @@
 pub const CELL_SPACINGS: f32 = 1.5;
 
 /// A mirrored frame's background differs from the reference's by at least this, intensity
-/// levels (mean over cells and channels): under it the illumination is too even for a mirror
+/// levels (median over cells of the mean over channels): under it the illumination is too even for a mirror
 /// to change anything the markers do not already see.
 pub const MIRROR_MIN_LEVELS: f32 = 3.0;
 
@@ -63,10 +64,18 @@ pub const FLAT_RANGE_LEVELS: f32 = 1.0;
 /// a press's glare (a press keeps its dots; blur lowers their contrast but leaves noise).
 pub const FLAT_TILE_FRACTION: f32 = 0.05;
 
+/// A flat tile counts when its mean colour is this far (intensity levels, in its most distant
+/// channel) from the reference's background in its cell: no longer the gel's colour there.
+/// Bare gel a dot moved off keeps the gel's colour within the cell's illumination gradient
+/// and the compression's rounding (a few levels); a press's shading under the object changes
+/// smoothly and is not flat in a camera's noisy frame.
+pub const OFF_GEL_LEVELS: f32 = 12.0;
+
 /// A reference with flat tiles over this fraction of all its tiles is noise-free (a rendered
-/// or synthetic gel; a camera's noise leaves no tile flat): its dots move off tiles that stay
-/// flat, so flat tiles prove nothing there and are not judged.
-pub const NOISE_FREE_TILE_FRACTION: f32 = 0.01;
+/// or synthetic gel): its pressed shading is flat too, so flat tiles prove nothing there and
+/// are not judged. A camera's JPEG frames have flat tiles where the gel is dark or saturated
+/// (a fifth of the GelSight Mini's reference) but far from half.
+pub const NOISE_FREE_TILE_FRACTION: f32 = 0.5;
 
 /// The JPEG block edge the seams are measured on, px (8: the DCT block; MCUs of 16 px have
 /// their edges on the same grid).
@@ -87,6 +96,8 @@ struct CellStats {
     background: Vec<[f32; 3]>,
     /// Luminance range (max - min) per tile, tiles row after row.
     tile_range: Vec<f32>,
+    /// Mean R, G, B per tile.
+    tile_mean: Vec<[f32; 3]>,
     /// Per band: block-edge step sum over neighbour step sum, vertical edges then horizontal.
     seams: Vec<f32>,
     /// Scratch: luminance sums and sample counts per cell.
@@ -100,7 +111,7 @@ struct CellStats {
 /// What the check found in one frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct IntegrityReport {
-    /// Mean background difference from the reference, intensity levels.
+    /// Background difference from the reference (median over cells), intensity levels.
     pub background_levels: f32,
     /// The smallest of the mirrored references' differences, intensity levels.
     pub mirrored_levels: f32,
@@ -130,6 +141,8 @@ pub(crate) struct IntegrityCheck {
     /// The reference has flat tiles of its own ([`NOISE_FREE_TILE_FRACTION`]).
     noise_free: bool,
     frame: CellStats,
+    /// Scratch: each cell's background difference of one comparison.
+    cell_diffs: Vec<f32>,
 }
 
 impl IntegrityCheck {
@@ -160,6 +173,7 @@ impl IntegrityCheck {
             reference_seam_max: 0.0,
             noise_free: false,
             frame: CellStats::default(),
+            cell_diffs: Vec::new(),
         };
         let mut reference = CellStats::default();
         c.measure(reference_rgb, &mut reference);
@@ -229,12 +243,18 @@ impl IntegrityCheck {
         let edge = TILE_PX * self.step;
         let (tx, ty) = (self.width / edge, self.height / edge);
         s.tile_range.clear();
+        s.tile_mean.clear();
         for j in 0..ty {
             for i in 0..tx {
                 let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                let (mut sum, mut n) = ([0f32; 3], 0u32);
                 for y in (j * edge..(j + 1) * edge).step_by(self.step) {
                     for x in (i * edge..(i + 1) * edge).step_by(self.step) {
                         let k = (y * self.width + x) * 3;
+                        for (acc, &v) in sum.iter_mut().zip(&rgb[k..k + 3]) {
+                            *acc += v as f32;
+                        }
+                        n += 1;
                         let l =
                             (rgb[k] as u32 + rgb[k + 1] as u32 + rgb[k + 2] as u32) as f32 / 3.0;
                         lo = lo.min(l);
@@ -242,6 +262,8 @@ impl IntegrityCheck {
                     }
                 }
                 s.tile_range.push(hi - lo);
+                let n = n.max(1) as f32;
+                s.tile_mean.push([sum[0] / n, sum[1] / n, sum[2] / n]);
             }
         }
     }
@@ -294,30 +316,52 @@ impl IntegrityCheck {
         self.measure(rgb, &mut frame);
         let r = &self.reference;
         let (cx, cy) = (self.cells_x, self.cells_y);
-        let diff = |flip_x: bool, flip_y: bool| {
-            let mut sum = 0.0;
+        let mut cells = std::mem::take(&mut self.cell_diffs);
+        // The median over cells: a press changes the shading of the cells under the object
+        // alike in every comparison, a mirror that of most cells.
+        let mut diff = |flip_x: bool, flip_y: bool| {
+            cells.clear();
             for y in 0..cy {
                 for x in 0..cx {
                     let rx = if flip_x { cx - 1 - x } else { x };
                     let ry = if flip_y { cy - 1 - y } else { y };
                     let a = frame.background[y * cx + x];
                     let b = r.background[ry * cx + rx];
-                    sum += (a[0] - b[0]).abs() + (a[1] - b[1]).abs() + (a[2] - b[2]).abs();
+                    cells.push(
+                        ((a[0] - b[0]).abs() + (a[1] - b[1]).abs() + (a[2] - b[2]).abs()) / 3.0,
+                    );
                 }
             }
-            sum / (3 * cx * cy) as f32
+            let mid = cells.len() / 2;
+            *cells.select_nth_unstable_by(mid, f32::total_cmp).1
         };
         let direct = diff(false, false);
         let mirrored_levels = diff(true, false)
             .min(diff(false, true))
             .min(diff(true, true));
+        self.cell_diffs = cells;
         let mirrored = direct >= MIRROR_MIN_LEVELS && mirrored_levels < MIRROR_RATIO * direct;
         let (mut textured, mut flat_tiles) = (0usize, 0usize);
-        for (&f, &t) in frame.tile_range.iter().zip(&r.tile_range) {
-            if t >= TEXTURED_RANGE_LEVELS {
-                textured += 1;
-                flat_tiles += (f <= FLAT_RANGE_LEVELS) as usize;
+        let edge = TILE_PX * self.step;
+        let tiles_x = self.width / edge;
+        for (k, (&f, &t)) in frame.tile_range.iter().zip(&r.tile_range).enumerate() {
+            if t < TEXTURED_RANGE_LEVELS {
+                continue;
             }
+            textured += 1;
+            if f > FLAT_RANGE_LEVELS {
+                continue;
+            }
+            // A flat tile of the gel's own colour there is bare gel (a dot moved off it, in a
+            // frame without noise); one of another colour is a block of one value.
+            let centre = |i: usize| i * edge + edge / 2;
+            let (x, y) = (centre(k % tiles_x), centre(k / tiles_x));
+            let col = (x.saturating_sub(self.x0) / self.cell).min(cx - 1);
+            let row = (y.saturating_sub(self.y0) / self.cell).min(cy - 1);
+            let gel = r.background[row * cx + col];
+            let m = frame.tile_mean[k];
+            let off = (0..3).map(|c| (m[c] - gel[c]).abs()).fold(0.0, f32::max);
+            flat_tiles += (off >= OFF_GEL_LEVELS) as usize;
         }
         let flat_fraction = flat_tiles as f32 / textured.max(1) as f32;
         let seam_max = frame.seams.iter().copied().fold(0.0, f32::max);
