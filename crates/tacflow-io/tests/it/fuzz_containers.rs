@@ -258,12 +258,7 @@ fn fuzz_recordings(per_kind: usize, seed: u64) -> OutcomeTally {
                     &avi_options(Pace::AsFast),
                 ))
             };
-            let o = judge(read, &expect, false, in_jpeg_data(kind), false);
-            if o == Outcome::SilentlyWrong && std::env::var_os("FUZZ_KEEP").is_some() {
-                let n = tally.total();
-                std::fs::copy(&path, format!("/tmp/fuzz-{kind:?}-{n}.avi")).unwrap();
-            }
-            tally.add(kind, o);
+            tally.add(kind, judge(read, &expect, false, in_jpeg_data(kind), false));
         }
     }
     std::fs::write(&path, &bytes).unwrap();
