@@ -564,7 +564,9 @@ pub(crate) fn analyse(
         || flags.dot_overflow
         || flags.foreign_pattern
         || flags.shading_changed
-        || flags.faint_dots);
+        || flags.faint_dots
+        || flags.mirrored
+        || flags.image_damaged);
     let held = state.as_ref().is_some_and(|s| s.in_contact);
     let on_area = if held {
         CONTACT_OFF_LATTICE_CELLS

@@ -111,11 +111,11 @@ pub struct FrameFlags {
     /// The frame is the reference's mirror image (left-right, top-bottom or both): its
     /// illumination matches the reference's mirrored far better than as it is
     /// (`tacflow::integrity`). A mirrored lattice still matches, with the curl's sign and
-    /// the displacements wrong.
+    /// the displacements wrong. Never a contact.
     pub mirrored: bool,
     /// The frame's pixels are damaged beyond what marker motion explains: blocks of one value
     /// where the reference has dots, or the block seams of a JPEG decoded from damaged data
-    /// (`tacflow::integrity`).
+    /// (`tacflow::integrity`). Never a contact.
     pub image_damaged: bool,
 }
 

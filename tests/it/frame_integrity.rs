@@ -1,7 +1,7 @@
 //! The image check against the reference (`tacflow::integrity`) on real GelSight Mini and
 //! GelSlim frames: mirrored frames are flagged `mirrored`, a grey block over 10-25 % of the
 //! gel and the block seams of a JPEG decoded from damaged data are flagged
-//! `image_damaged`, and the clean frames get neither. A few frames per kind (the measurement
+//! `image_damaged` (never a contact), and the clean frames get neither. A few frames per kind (the measurement
 //! over every frame is `cargo run -p tacflow-io --example frame_damage`).
 
 use image::{imageops, Rgb, RgbImage};
@@ -110,6 +110,11 @@ fn mirrored_frames_grey_blocks_and_shifted_blocks_are_flagged_clean_frames_are_n
                     "{what}: grey block {frac} not flagged: {:?}",
                     t.last_integrity()
                 );
+                // A grey block differs from the reference like a press: flagged, never one.
+                assert!(
+                    !f.contact.in_contact,
+                    "{what}: grey block {frac} read as a contact"
+                );
             }
             let rows = clean.height() / 8;
             for row in [rows / 3, rows / 2] {
@@ -118,6 +123,10 @@ fn mirrored_frames_grey_blocks_and_shifted_blocks_are_flagged_clean_frames_are_n
                     f.flags.image_damaged,
                     "{what}: blocks offset from row {row} not flagged: {:?}",
                     t.last_integrity()
+                );
+                assert!(
+                    !f.contact.in_contact,
+                    "{what}: offset blocks read as a contact"
                 );
             }
         }

@@ -54,8 +54,8 @@ bool partial_slip
 bool gross_slip
 
 # The names of the set flags (no_markers, low_match, no_field, dot_overflow, tracking_lost,
-# foreign_pattern, shading_changed, faint_dots, ...: docs/output-fields.md); empty for a clear
-# frame.
+# foreign_pattern, shading_changed, faint_dots, mirrored, image_damaged:
+# docs/output-fields.md); empty for a clear frame.
 string[] flags
 
 # Wall time of the tracker on this frame, ms.
