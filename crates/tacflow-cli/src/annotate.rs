@@ -586,6 +586,9 @@ impl GifOutput {
             style.text,
             style.warning,
             style.band,
+            // The contact ellipse and its label (orange and red on slip are `warning` and
+            // `missing` above).
+            style.contact,
             Rgb([0, 0, 0]),
             Rgb([255, 255, 255]),
         ];

@@ -88,19 +88,33 @@ fn cli_place_plot_writes_a_png() {
     let text = std::fs::read_to_string(&csv).expect("a trace CSV");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 15, "{header:?}");
-    assert_eq!(header[12], "slipping");
+    // Columns by name: the trace gains columns (the newest at the end or beside their kin).
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("no column {name}: {header:?}"))
+    };
     assert_eq!(header[0], "t_s");
+    for name in [
+        "slipping",
+        "state",
+        "force_z_n",
+        "tactile_refused",
+        "tactile_flags",
+    ] {
+        col(name);
+    }
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(rows.len() > 400, "{} rows", rows.len());
-    assert!(rows.iter().all(|r| r.len() == 15));
+    assert!(rows.iter().all(|r| r.len() == header.len()));
     let t: Vec<f64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
     assert!(t.windows(2).all(|w| (w[1] - w[0] - 0.005).abs() < 1e-3));
-    let states: Vec<&str> = rows.iter().map(|r| r[14]).collect();
+    let states: Vec<&str> = rows.iter().map(|r| r[col("state")]).collect();
     let first = |s: &str| states.iter().position(|x| *x == s).unwrap_or(usize::MAX);
     assert!(first("hold") < first("descend") && first("descend") < first("place"));
     // Where the block is pressed, F_z is near the 5 N target.
-    let fz_last: f64 = rows.last().unwrap()[5].parse().unwrap();
+    let fz_last: f64 = rows.last().unwrap()[col("force_z_n")].parse().unwrap();
     assert!((fz_last - 5.0).abs() < 1.5, "F_z {fz_last}");
     let _ = std::fs::remove_dir_all(&dir);
 }
