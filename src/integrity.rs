@@ -100,10 +100,11 @@ struct CellStats {
     tile_mean: Vec<[f32; 3]>,
     /// Per band: block-edge step sum over neighbour step sum, vertical edges then horizontal.
     seams: Vec<f32>,
-    /// Scratch: luminance sums and sample counts per cell.
-    lum: Vec<(f32, u32)>,
+    /// Scratch: sums of R + G + B (three times the luminance) and sample counts per cell, in
+    /// integers: exact, and in any order.
+    lum: Vec<(u64, u32)>,
     /// Scratch: background sums per cell and their counts.
-    bg_sums: Vec<([f32; 3], u32)>,
+    bg_sums: Vec<([u64; 3], u32)>,
     /// Scratch: per band, step sums (edge, neighbours) and the edges summed.
     steps: Vec<(f32, f32, u32)>,
 }
@@ -193,46 +194,52 @@ impl IntegrityCheck {
     fn measure(&self, rgb: &[u8], s: &mut CellStats) {
         let n = self.cells_x * self.cells_y;
         s.lum.clear();
-        s.lum.resize(n, (0.0, 0));
+        s.lum.resize(n, (0, 0));
         s.bg_sums.clear();
-        s.bg_sums.resize(n, ([0.0; 3], 0));
+        s.bg_sums.resize(n, ([0; 3], 0));
         let w = self.width;
-        let px = |x: usize, y: usize| {
-            let i = (y * w + x) * 3;
-            [rgb[i] as f32, rgb[i + 1] as f32, rgb[i + 2] as f32]
-        };
-        let luma = |p: [f32; 3]| (p[0] + p[1] + p[2]) / 3.0;
-        let cell_rows = self.y0..self.y0 + self.cells_y * self.cell;
-        let cell_cols = self.x0..self.x0 + self.cells_x * self.cell;
-        let cell_of = |x: usize, y: usize| {
-            ((y - self.y0) / self.cell) * self.cells_x + (x - self.x0) / self.cell
-        };
-        for y in cell_rows.clone().step_by(self.step) {
-            for x in cell_cols.clone().step_by(self.step) {
-                let e = &mut s.lum[cell_of(x, y)];
-                e.0 += luma(px(x, y));
-                e.1 += 1;
-            }
-        }
-        for y in cell_rows.step_by(self.step) {
-            for x in cell_cols.clone().step_by(self.step) {
-                let k = cell_of(x, y);
-                let (sum, count) = s.lum[k];
-                let mean = sum / count.max(1) as f32;
-                let p = px(x, y);
-                if luma(p) >= mean {
-                    let b = &mut s.bg_sums[k];
-                    for (acc, v) in b.0.iter_mut().zip(p) {
-                        *acc += v;
+        // Three times a pixel's luminance, (R + G + B), in integers.
+        let lum3 = |p: &[u8]| u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2]);
+        // Cell by cell (no division per pixel): the sampled pixels of a cell are those of the
+        // whole frame's grid (every `step` px from (x0, y0)) that fall in it, each cell's sums
+        // taken in row order as a whole-frame walk would.
+        let first = |origin: usize, start: usize| origin + start.div_ceil(self.step) * self.step;
+        for cy in 0..self.cells_y {
+            let rows = first(self.y0, cy * self.cell)..self.y0 + (cy + 1) * self.cell;
+            for cx in 0..self.cells_x {
+                let cols = first(self.x0, cx * self.cell)..self.x0 + (cx + 1) * self.cell;
+                let k = cy * self.cells_x + cx;
+                let (mut sum, mut count) = (0u64, 0u32);
+                // Each sampled row of the cell as one slice: no index check per pixel.
+                let row_px = |y: usize| {
+                    let (a, b) = ((y * w + cols.start) * 3, (y * w + cols.end) * 3);
+                    rgb[a..b].chunks_exact(3).step_by(self.step)
+                };
+                for y in rows.clone().step_by(self.step) {
+                    for p in row_px(y) {
+                        sum += u64::from(lum3(p));
+                        count += 1;
                     }
-                    b.1 += 1;
+                }
+                s.lum[k] = (sum, count);
+                // Brighter than the cell's mean, in integers: lum3 * count >= sum.
+                let b = &mut s.bg_sums[k];
+                for y in rows.clone().step_by(self.step) {
+                    for p in row_px(y) {
+                        if u64::from(lum3(p)) * u64::from(count) >= sum {
+                            for (acc, &v) in b.0.iter_mut().zip(p) {
+                                *acc += u64::from(v);
+                            }
+                            b.1 += 1;
+                        }
+                    }
                 }
             }
         }
         s.background.clear();
         s.background.extend(s.bg_sums.iter().map(|(sum, count)| {
             let c = (*count).max(1) as f32;
-            [sum[0] / c, sum[1] / c, sum[2] / c]
+            [sum[0] as f32 / c, sum[1] as f32 / c, sum[2] as f32 / c]
         }));
         self.tiles(rgb, s);
         self.seams(rgb, s);
@@ -246,24 +253,26 @@ impl IntegrityCheck {
         s.tile_mean.clear();
         for j in 0..ty {
             for i in 0..tx {
-                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                let (mut sum, mut n) = ([0f32; 3], 0u32);
+                // In integers (R + G + B for the luminance): exact, and cheap per pixel.
+                let (mut lo, mut hi) = (u32::MAX, 0u32);
+                let (mut sum, mut n) = ([0u32; 3], 0u32);
                 for y in (j * edge..(j + 1) * edge).step_by(self.step) {
-                    for x in (i * edge..(i + 1) * edge).step_by(self.step) {
-                        let k = (y * self.width + x) * 3;
-                        for (acc, &v) in sum.iter_mut().zip(&rgb[k..k + 3]) {
-                            *acc += v as f32;
+                    let row = y * self.width;
+                    let (a, b) = ((row + i * edge) * 3, (row + (i + 1) * edge) * 3);
+                    for p in rgb[a..b].chunks_exact(3).step_by(self.step) {
+                        for (acc, &v) in sum.iter_mut().zip(p) {
+                            *acc += u32::from(v);
                         }
                         n += 1;
-                        let l =
-                            (rgb[k] as u32 + rgb[k + 1] as u32 + rgb[k + 2] as u32) as f32 / 3.0;
+                        let l = u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2]);
                         lo = lo.min(l);
                         hi = hi.max(l);
                     }
                 }
-                s.tile_range.push(hi - lo);
+                s.tile_range.push(hi.saturating_sub(lo) as f32 / 3.0);
                 let n = n.max(1) as f32;
-                s.tile_mean.push([sum[0] / n, sum[1] / n, sum[2] / n]);
+                s.tile_mean
+                    .push([sum[0] as f32 / n, sum[1] as f32 / n, sum[2] as f32 / n]);
             }
         }
     }
