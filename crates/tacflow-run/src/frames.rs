@@ -7,7 +7,6 @@ use std::time::{Duration, Instant};
 use tacflow_io::{Frame, Item, Polled, Source};
 
 use crate::error::Result;
-use crate::losses::Losses;
 use crate::spec::SourceSpec;
 
 /// A frame that a [`FrameStream`] gives, with the frames skipped right before it.
@@ -31,15 +30,14 @@ pub enum StreamPoll {
     Pending,
 }
 
-/// An opened [`SourceSpec`], read frame by frame, its losses recorded. An error ends it (as
-/// tacflow-io ends a source after one), and so does [`FrameStream::close`].
+/// An opened [`SourceSpec`], read frame by frame, its losses recorded (`skipped`, `gaps`). An
+/// error ends it (as tacflow-io ends a source after one), and so does [`FrameStream::close`].
 pub struct FrameStream {
     source: Option<Source>,
     description: String,
     notes: Vec<String>,
     live: bool,
     fps: Option<f64>,
-    losses: Losses,
     skipped: Vec<(u64, String)>,
     gaps: Vec<(f64, String)>,
     /// The frames skipped since the last frame given, for the next one's `skipped_before`.
@@ -63,7 +61,6 @@ impl FrameStream {
             live: source.is_live(),
             fps: source.fps(),
             source: Some(source),
-            losses: Losses::default(),
             skipped: Vec::new(),
             gaps: Vec::new(),
             skipped_before: Vec::new(),
@@ -106,7 +103,6 @@ impl FrameStream {
                 }
                 Polled::Item(Ok(item)) => item,
             };
-            self.losses.count(&item);
             match item {
                 Item::Frame(frame) => {
                     self.left = self.left.map(|n| n.saturating_sub(1));
